@@ -1,0 +1,16 @@
+"""SSDO for Blender: the bpy-free engine.
+
+    from ssdo_addon import compute_ssdo, Camera, SSDOSettings
+    result = compute_ssdo(position, normal, camera, radiance=radiance,
+                          environment=(0.8, 0.9, 1.0), settings=SSDOSettings(samples=16))
+"""
+
+from .api import SSDOResult, compute_ssdo
+from .camera import Camera
+from .environment import EquirectEnvironment, UniformEnvironment
+from .errors import SSDOInputError
+from .settings import SSDOSettings
+
+__all__ = ["Camera", "EquirectEnvironment", "SSDOInputError", "SSDOResult", "SSDOSettings",
+           "UniformEnvironment", "compute_ssdo"]
+__version__ = "0.1.0"

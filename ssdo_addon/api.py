@@ -1,0 +1,111 @@
+"""The one entry point: passes and settings in, SSDO layers out."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+from .denoise import geometry_aware_blur
+from .environment import EquirectEnvironment, UniformEnvironment
+from .errors import SSDOInputError
+from .gbuffer import prepare_gbuffer
+from .kernel import estimate
+from .sampling import make_pattern
+from .settings import SSDOSettings
+
+
+@dataclass
+class SSDOResult:
+    """Layers shaped (H, W, 3) / (H, W), float32, row 0 at the top, always finite.
+
+    direct, indirect: light before albedo (multiply by Diffuse Color, as Blender's passes);
+    ao: cosine-weighted visibility in [0, 1] (1 on background).
+    stats: what was computed and skipped, and seconds per stage.
+    """
+
+    direct: np.ndarray
+    indirect: np.ndarray
+    ao: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+
+def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
+                 environment=None, settings: SSDOSettings | None = None,
+                 progress=None) -> SSDOResult:
+    """Screen-space directional occlusion and one diffuse bounce from render passes.
+
+    position, normal: (H, W, 3) world-space passes (Blender's Position and Normal).
+    camera: the render camera (`Camera`), matching the passes' resolution.
+    radiance: (H, W, 3) direct light leaving each pixel (the bounce's sender radiance), e.g.
+        Diffuse Direct * Diffuse Color + Emission; None switches the indirect term off.
+    mask: (H, W) bool, true on geometry; without it, pixels with zero/NaN normals are background.
+    environment: `UniformEnvironment`, `EquirectEnvironment`, an RGB triple, or None (white sky).
+    progress: optional callable taking a fraction in [0, 1].
+    """
+    settings = (settings or SSDOSettings()).validated()
+    if not isinstance(camera, Camera):
+        raise SSDOInputError("a camera is required (a Camera, e.g. from Camera.from_json)")
+    environment = _as_environment(environment)
+    timings = {}
+
+    start = time.perf_counter()
+    gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask)
+    prepared_env = environment.prepared(settings.samples)
+    pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed)
+    timings["prepare"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    raw = estimate(gbuffer, camera, pattern, settings, prepared_env, progress=progress)
+    timings["estimate"] = time.perf_counter() - start
+
+    height, width = gbuffer.height, gbuffer.width
+    layers = raw.planes.reshape(7, height, width)
+    del raw
+    if settings.denoise and gbuffer.valid.any():
+        start = time.perf_counter()
+        layers = geometry_aware_blur(layers, gbuffer.unpadded(gbuffer.normal_pad), gbuffer.depth,
+                                     gbuffer.valid, settings.pattern_size, settings.worker_count)
+        timings["denoise"] = time.perf_counter() - start
+    geometry_pixels = int(gbuffer.valid.sum())
+    del gbuffer  # the largest buffers; free them before the output copies
+    non_finite = _repair_non_finite(layers)
+
+    stats = {
+        "pixels": width * height,
+        "geometry_pixels": geometry_pixels,
+        "samples": settings.samples,
+        "indirect": settings.bounce > 0 and radiance is not None,
+        "environment": "black" if prepared_env.is_black else type(prepared_env).__name__,
+        "non_finite_repaired": non_finite,
+        "seconds": timings,
+    }
+    return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(layers[1:4], 0, -1)),
+                      indirect=np.ascontiguousarray(np.moveaxis(layers[4:7], 0, -1)),
+                      ao=np.ascontiguousarray(layers[0]), stats=stats)
+
+
+def _repair_non_finite(layers: np.ndarray) -> int:
+    """Count and zero NaN/inf, band by band. A bug if it ever finds any; it never reaches the user."""
+    count = 0
+    flat = layers.reshape(-1)
+    for start in range(0, flat.size, 1 << 20):
+        chunk = flat[start:start + (1 << 20)]
+        bad = ~np.isfinite(chunk)
+        if bad.any():
+            count += int(bad.sum())
+            chunk[bad] = 0.0
+    return count
+
+
+def _as_environment(environment):
+    if environment is None:
+        return UniformEnvironment((1.0, 1.0, 1.0))
+    if isinstance(environment, (UniformEnvironment, EquirectEnvironment)):
+        return environment
+    array = np.asarray(environment)
+    if array.ndim == 3:
+        return EquirectEnvironment(array)
+    return UniformEnvironment(array)

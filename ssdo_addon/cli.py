@@ -1,0 +1,145 @@
+"""Command line: `python -m ssdo_addon passes IN.exr -o OUT.exr [options]`.
+
+A user error prints one line `ssdo: error: ...` and exits with code 2; nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, exr_io
+from .api import compute_ssdo
+from .camera import Camera
+from .environment import EquirectEnvironment, UniformEnvironment
+from .errors import SSDOInputError
+from .passes import load_passes
+from .settings import MAX_SAMPLES, SSDOSettings
+
+EXIT_INPUT_ERROR = 2
+
+
+def _color(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected R,G,B numbers, got {text!r}") from None
+    if len(values) == 1:
+        values *= 3
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected R,G,B (three numbers), got {text!r}")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ssdo_addon",
+        description="Screen-Space Directional Occlusion (Ritschel et al. 2009) for Blender renders.")
+    parser.add_argument("--version", action="version", version=f"ssdo {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    passes = commands.add_parser(
+        "passes", help="light the passes of a Blender multilayer EXR",
+        description="Read Position, Normal, Diffuse Color, Diffuse Direct (and Emission, Depth) from a "
+                    "Blender multilayer EXR, compute SSDO, and write the layers SSDO Direct, SSDO "
+                    "Indirect and SSDO AO to a multilayer EXR. Direct and Indirect are light before "
+                    "albedo, like Blender's Diffuse Direct/Indirect: (Direct + Indirect) x Diffuse "
+                    "Color is their diffuse image.")
+    passes.add_argument("input", type=Path, help="multilayer EXR written by Blender (or one with the same passes)")
+    passes.add_argument("-o", "--output", type=Path, required=True, help="multilayer EXR to write (atomically)")
+    passes.add_argument("--camera", type=Path,
+                        help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
+                             "EXR's worldToCamera/worldToNDC attributes")
+    passes.add_argument("--samples", type=int, default=16, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 16)")
+    passes.add_argument("--radius", type=float, default=0.5, help="sample radius r_max in scene units (default 0.5)")
+    passes.add_argument("--bounce", type=float, default=1.0, help="indirect bounce strength, 0 = off (default 1)")
+    passes.add_argument("--seed", type=int, default=0, help="sample pattern seed (default 0)")
+    passes.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the geometry-aware blur")
+    passes.add_argument("--threads", type=int, default=0, help="worker processes, 0 = one per core (default)")
+    world = passes.add_mutually_exclusive_group()
+    world.add_argument("--world-color", type=_color, metavar="R,G,B",
+                       help="uniform world radiance, linear (default 1,1,1)")
+    world.add_argument("--world-map", type=Path, metavar="EQUIRECT.exr",
+                       help="equirectangular world radiance map in Blender's orientation")
+    passes.add_argument("--preview", type=Path, metavar="PNG",
+                        help="also write (Direct + Indirect) x Diffuse Color as an sRGB PNG to look at")
+    passes.add_argument("--view-layer", help="view layer to read (default: the first with a Position pass)")
+    for kind, example in (("position", "Position"), ("normal", "Normal"), ("color", "Diffuse Color"),
+                          ("direct", "Diffuse Direct"), ("emission", "Emission")):
+        passes.add_argument(f"--{kind}-pass", metavar="NAME",
+                            help=f"name of the {example} pass if it is named differently "
+                                 f"(a pass name, or Layer.Pass)")
+    passes.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
+    return parser
+
+
+class _Progress:
+    """One line on stderr, updated in place on a terminal, every 10% otherwise."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, fraction: float):
+        if not self.enabled:
+            return
+        percent = int(fraction * 100)
+        step = 1 if self.tty else 10
+        if percent // step == self.last // step and percent != 100:
+            return
+        self.last = percent
+        end = "\r" if self.tty and percent < 100 else "\n"
+        print(f"ssdo: lighting {percent:3d}%", end=end, file=sys.stderr, flush=True)
+
+
+def run_passes(args) -> None:
+    log = (lambda message: None) if args.quiet else (lambda message: print(f"ssdo: {message}", file=sys.stderr))
+    if args.input.resolve() == args.output.resolve():
+        raise SSDOInputError("the output would overwrite the input; choose another -o path")
+    settings = SSDOSettings(samples=args.samples, radius=args.radius, bounce=args.bounce, seed=args.seed,
+                            denoise=not args.no_denoise, threads=args.threads).validated()
+    overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
+                 "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
+    passes = load_passes(args.input, args.view_layer, {k: v for k, v in overrides.items() if v})
+    camera = Camera.from_json(args.camera) if args.camera else passes.camera
+    if camera is None:
+        raise SSDOInputError(f"{args.input} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
+    if args.world_map:
+        environment = EquirectEnvironment(exr_io.read_image(args.world_map))
+    else:
+        environment = UniformEnvironment(args.world_color or (1.0, 1.0, 1.0))
+    for note in passes.notes:
+        log(note)
+
+    start = time.perf_counter()
+    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                          environment=environment, settings=settings, progress=_Progress(not args.quiet))
+    seconds = time.perf_counter() - start
+    exr_io.write_layers(args.output, {"SSDO Direct": result.direct, "SSDO Indirect": result.indirect,
+                                      "SSDO AO": result.ao}, camera=camera, layer_prefix=passes.layer)
+    log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.samples} samples, "
+        f"{result.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+    if args.preview:
+        albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
+        exr_io.write_preview(args.preview, (result.direct + result.indirect) * albedo)
+        log(f"wrote preview {args.preview}")
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "passes":
+            run_passes(args)
+    except SSDOInputError as error:
+        print(f"ssdo: error: {error}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:
+        print("ssdo: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    return 0

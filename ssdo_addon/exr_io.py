@@ -1,0 +1,243 @@
+"""Reading Blender's multilayer EXRs and writing the SSDO layers, through OpenImageIO.
+
+Blender writes `<ViewLayer>.<Pass>.<Channel>`: 4.x all passes in one part with short pass
+names (`DiffCol`, `DiffDir`, `Emit`), 5.x one part (subimage) per pass with long names
+(`Diffuse Color`, `Diffuse Direct`, `Emission`). Both are read the same way here: every
+channel of every part is indexed by its full name. Outputs are written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Camera
+from .errors import SSDOInputError
+
+try:
+    import OpenImageIO as oiio
+except ImportError:  # pragma: no cover - reported when an EXR is actually needed
+    oiio = None
+
+# Pass names, newest first: 5.x long names, 4.x short names.
+PASS_ALIASES = {
+    "position": ("Position",),
+    "normal": ("Normal",),
+    "depth": ("Depth",),
+    "diffuse_color": ("Diffuse Color", "DiffCol"),
+    "diffuse_direct": ("Diffuse Direct", "DiffDir"),
+    "diffuse_indirect": ("Diffuse Indirect", "DiffInd"),
+    "emission": ("Emission", "Emit"),
+    "combined": ("Combined",),
+}
+PASS_CHANNELS = {"position": "XYZ", "normal": "XYZ", "depth": "Z", "diffuse_color": "RGB",
+                 "diffuse_direct": "RGB", "diffuse_indirect": "RGB", "emission": "RGB",
+                 "combined": "RGBA"}
+# Blender marks background with Depth 1e10 (Cycles); anything this far is not geometry.
+BACKGROUND_DEPTH = 1e9
+
+OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"))
+
+
+def _require_oiio():
+    if oiio is None:
+        raise SSDOInputError("OpenImageIO is not installed: pip install openimageio")
+
+
+@dataclass
+class ExrChannels:
+    """Every channel of every part of one EXR, by full name, and the first part's header."""
+
+    path: Path
+    width: int
+    height: int
+    channels: dict = field(default_factory=dict)    # name -> (subimage, channel index)
+    attributes: dict = field(default_factory=dict)
+    _input: object = None
+
+    def read(self, name: str) -> np.ndarray:
+        subimage, index = self.channels[name]
+        spec = self._input.spec(subimage, 0)
+        data = self._input.read_image(subimage, 0, index, index + 1, "float")
+        if data is None:
+            raise SSDOInputError(f"{self.path}: cannot read channel {name}: {self._input.geterror()}")
+        data = np.asarray(data, np.float32).reshape(spec.height, spec.width)
+        if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, self.width, self.height):
+            return data
+        full = np.zeros((self.height, self.width), np.float32)   # data window inside display window
+        x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+        xs, ys = slice(max(0, x0), min(self.width, x0 + spec.width)), slice(max(0, y0), min(self.height, y0 + spec.height))
+        full[ys, xs] = data[ys.start - y0:ys.stop - y0, xs.start - x0:xs.stop - x0]
+        return full
+
+    def close(self):
+        if self._input is not None:
+            self._input.close()
+            self._input = None
+
+
+def open_exr(path) -> ExrChannels:
+    _require_oiio()
+    path = Path(path)
+    if not path.is_file():
+        raise SSDOInputError(f"input file {path} does not exist")
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror()}")
+    first = image.spec()
+    exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
+    for attribute in ("worldToCamera", "worldToNDC"):
+        value = first.getattribute(attribute)
+        if value is not None:
+            exr.attributes[attribute] = value
+    subimage = 0
+    while image.seek_subimage(subimage, 0):
+        for index, name in enumerate(image.spec().channelnames):
+            exr.channels.setdefault(name, (subimage, index))
+        subimage += 1
+    image.seek_subimage(0, 0)
+    return exr
+
+
+def _split(name: str):
+    """'ViewLayer.Diffuse Color.R' -> ('ViewLayer', 'Diffuse Color', 'R'); no layer -> ''."""
+    stem, _, channel = name.rpartition(".")
+    layer, _, pass_name = stem.rpartition(".")
+    return layer, pass_name, channel
+
+
+def view_layers(exr: ExrChannels) -> list[str]:
+    """View layers that have a Position pass, in file order."""
+    layers = []
+    for name in exr.channels:
+        layer, pass_name, _ = _split(name)
+        if pass_name == "Position" and layer not in layers:
+            layers.append(layer)
+    return layers
+
+
+def find_pass(exr: ExrChannels, layer: str, kind: str, override: str | None = None):
+    """Full channel names for a pass, or None when the file lacks it.
+
+    override: a pass name ('Diffuse Color') or a full 'Layer.Pass' stem chosen by the user.
+    """
+    wanted = PASS_CHANNELS[kind]
+    candidates = (override,) if override else PASS_ALIASES[kind]
+    for candidate in candidates:
+        stems = [candidate] if "." in candidate else [f"{layer}.{candidate}" if layer else candidate]
+        for stem in stems:
+            names = [f"{stem}.{c}" for c in wanted]
+            if all(n in exr.channels for n in names):
+                return names
+            if kind == "combined" and all(f"{stem}.{c}" in exr.channels for c in "RGB"):
+                return [f"{stem}.{c}" for c in "RGB"]
+    if override:
+        raise SSDOInputError(
+            f"{exr.path}: no channels {override}.{'/'.join(wanted)} for the {kind.replace('_', ' ')} pass")
+    return None
+
+
+def read_pass(exr: ExrChannels, names) -> np.ndarray:
+    return np.stack([exr.read(n) for n in names], axis=-1)
+
+
+def read_image(path) -> np.ndarray:
+    """Any image OpenImageIO reads, as (H, W, C) float32 (for world maps)."""
+    _require_oiio()
+    path = Path(path)
+    if not path.is_file():
+        raise SSDOInputError(f"image file {path} does not exist")
+    image = oiio.ImageInput.open(str(path))
+    if image is None:
+        raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror()}")
+    try:
+        data = image.read_image(0, 0, 0, image.spec().nchannels, "float")
+    finally:
+        image.close()
+    if data is None:
+        raise SSDOInputError(f"cannot read {path}")
+    data = np.asarray(data, np.float32)
+    return data if data.ndim == 3 else data[..., None]
+
+
+def camera_from_attributes(exr: ExrChannels) -> Camera | None:
+    if "worldToCamera" in exr.attributes and "worldToNDC" in exr.attributes:
+        return Camera.from_exr_attributes(exr.attributes["worldToCamera"], exr.attributes["worldToNDC"],
+                                          exr.width, exr.height)
+    return None
+
+
+def _atomic_target(path: Path) -> Path:
+    return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+
+
+def _write(path: Path, spec, pixels: np.ndarray) -> None:
+    """Write to a temporary file beside `path`, then rename: never a truncated output."""
+    _require_oiio()
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise SSDOInputError(f"output folder {path.parent} does not exist")
+    temporary = _atomic_target(path)
+    output = oiio.ImageOutput.create(str(path))
+    if output is None:
+        raise SSDOInputError(f"cannot write {path}: {oiio.geterror()}")
+    try:
+        if not output.open(str(temporary), spec):
+            raise SSDOInputError(f"cannot write {path}: {output.geterror()}")
+        ok = output.write_image(pixels)
+        output.close()
+        if not ok:
+            raise SSDOInputError(f"cannot write {path}: {output.geterror()}")
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            output.close()
+        finally:
+            temporary.unlink(missing_ok=True)
+        raise
+
+
+def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
+                 letters: dict | None = None) -> None:
+    """Write {layer name: (H, W, C) array} as one multilayer EXR part, float32, ZIP.
+
+    letters: {layer name: channel letters, e.g. "XYZ"}; default RGB(A), or as OUTPUT_LAYERS.
+    Channels are named `<layer_prefix>.<layer>.<channel>` as Blender names its passes, so
+    Blender and compositors show each layer as a pass of the view layer.
+    """
+    _require_oiio()
+    names, planes = [], []
+    for layer, data in layers.items():
+        data = np.asarray(data, np.float32)
+        if data.ndim == 2:
+            data = data[..., None]
+        default = dict(OUTPUT_LAYERS).get(layer, "RGBA"[:data.shape[2]])
+        channel_letters = (letters or {}).get(layer, default)
+        if len(channel_letters) != data.shape[2]:
+            raise ValueError(f"layer {layer} has {data.shape[2]} channels, letters {channel_letters!r}")
+        prefix = f"{layer_prefix}.{layer}" if layer_prefix else layer
+        for index, letter in enumerate(channel_letters):
+            names.append(f"{prefix}.{letter}")
+            planes.append(data[..., index])
+    pixels = np.ascontiguousarray(np.stack(planes, axis=-1), np.float32)
+    height, width = pixels.shape[:2]
+    spec = oiio.ImageSpec(width, height, pixels.shape[2], "float")
+    spec.channelnames = tuple(names)
+    spec.attribute("compression", "zip")
+    if camera is not None:
+        for key, value in camera.exr_attributes().items():
+            spec.attribute(key, oiio.TypeMatrix, value)
+    _write(Path(path), spec, pixels)
+
+
+def write_preview(path, image: np.ndarray) -> None:
+    """Linear (H, W, 3) light as an 8-bit sRGB PNG a person can look at (clipped at 1)."""
+    _require_oiio()
+    linear = np.clip(np.nan_to_num(np.asarray(image, np.float32)), 0.0, 1.0)
+    srgb = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
+    pixels = np.ascontiguousarray((srgb * 255.0 + 0.5).astype(np.uint8))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
+    _write(Path(path), spec, pixels)

@@ -1,0 +1,123 @@
+"""Turning user passes into the kernel's buffers: validated, camera-relative, padded, planar.
+
+The kernel reads these buffers at projected sample pixels. They are padded by one pixel of
+"nothing" (depth +inf) on every side, so a sample that projects outside the image is clamped
+onto the border and reads an open sky, with no bounds test per sample. Layout is planar
+(3, pixels) so that each gather reads one contiguous plane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .errors import SSDOInputError
+
+# Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
+MAX_CAMERA_DISTANCE = 1e15
+# Rows converted per block, so a 4K frame never needs a float64 copy of the whole image.
+_ROW_BLOCK = 256
+
+
+@dataclass
+class GBuffer:
+    width: int
+    height: int
+    valid: np.ndarray          # (H, W) bool: geometry pixels the kernel lights
+    position_pad: np.ndarray   # (3, (H+2)*(W+2)) float32, camera-relative
+    normal_pad: np.ndarray     # (3, (H+2)*(W+2)) float32, unit or 0
+    radiance_pad: np.ndarray | None  # (3, (H+2)*(W+2)) float32, or None when there is none
+    depth_pad: np.ndarray      # ((H+2)*(W+2),) float32 view depth, +inf off geometry
+
+    @property
+    def padded_width(self) -> int:
+        return self.width + 2
+
+    def unpadded(self, planes: np.ndarray) -> np.ndarray:
+        """View of a padded planar buffer as (C, H, W)."""
+        return planes.reshape(planes.shape[0], self.height + 2, self.width + 2)[:, 1:-1, 1:-1]
+
+    @property
+    def depth(self) -> np.ndarray:
+        return self.depth_pad.reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
+
+
+def _as_image(name: str, array, channels: int | None, shape=None) -> np.ndarray:
+    if array is None:
+        raise SSDOInputError(f"the {name} pass is missing")
+    array = np.asarray(array)
+    if array.dtype.kind not in "fiub":
+        raise SSDOInputError(f"the {name} pass must hold numbers, got dtype {array.dtype}")
+    if channels is not None:
+        if array.ndim != 3 or array.shape[2] < channels:
+            raise SSDOInputError(
+                f"the {name} pass must be shaped (height, width, {channels}), got {array.shape}")
+        array = array[..., :channels]
+    elif array.ndim != 2:
+        raise SSDOInputError(f"the {name} pass must be shaped (height, width), got {array.shape}")
+    if array.shape[0] < 1 or array.shape[1] < 1:
+        raise SSDOInputError(f"the {name} pass is empty ({array.shape})")
+    if shape is not None and array.shape[:2] != shape:
+        raise SSDOInputError(
+            f"the {name} pass is {array.shape[1]}x{array.shape[0]} but the position pass is "
+            f"{shape[1]}x{shape[0]}")
+    return array
+
+
+def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None) -> GBuffer:
+    """Validate the passes against each other and the camera and build the kernel's buffers.
+
+    position, normal: (H, W, 3) world space, any float dtype (float16 is fine).
+    radiance: (H, W, 3) light leaving each pixel towards others (the sender radiance L_pixel).
+    mask: (H, W) true on geometry; pixels with NaN/inf/zero normals or positions are dropped too.
+    """
+    position = _as_image("position", position, 3)
+    shape = position.shape[:2]
+    normal = _as_image("normal", normal, 3, shape)
+    if radiance is not None:
+        radiance = _as_image("radiance", radiance, 3, shape)
+    if mask is not None:
+        mask = _as_image("mask", mask, None, shape)
+    height, width = shape
+    if (camera.width, camera.height) != (width, height):
+        raise SSDOInputError(
+            f"the camera is for {camera.width}x{camera.height} pixels but the passes are {width}x{height}")
+
+    padded = (height + 2) * (width + 2)
+    position_pad = np.zeros((3, padded), np.float32)
+    normal_pad = np.zeros((3, padded), np.float32)
+    radiance_pad = np.zeros((3, padded), np.float32) if radiance is not None else None
+    depth_pad = np.full(padded, np.inf, np.float32)
+    valid = np.zeros(shape, bool)
+
+    origin = camera.origin_world
+    _, depth_row = camera.relative_transforms()
+    view = lambda planes: planes.reshape(planes.shape[0], height + 2, width + 2)[:, 1:-1, 1:-1]
+    position_img, normal_img = view(position_pad), view(normal_pad)
+    depth_img = depth_pad.reshape(height + 2, width + 2)[1:-1, 1:-1]
+    radiance_img = view(radiance_pad) if radiance_pad is not None else None
+
+    with np.errstate(invalid="ignore", over="ignore"):
+        for top in range(0, height, _ROW_BLOCK):
+            rows = slice(top, min(height, top + _ROW_BLOCK))
+            p_rel = position[rows].astype(np.float64) - origin
+            n = normal[rows].astype(np.float64)
+            n_len = np.sqrt(np.einsum("...i,...i->...", n, n))
+            depth = p_rel @ depth_row[:3] + depth_row[3]
+            ok = (np.isfinite(p_rel).all(axis=-1) & np.isfinite(n_len) & (n_len > 1e-6)
+                  & (np.abs(p_rel).max(axis=-1) < MAX_CAMERA_DISTANCE) & (depth > 0))
+            if mask is not None:
+                ok &= np.asarray(mask[rows], dtype=bool)
+            valid[rows] = ok
+            n_unit = np.where(ok[..., None], n / np.where(ok, n_len, 1.0)[..., None], 0.0)
+            position_img[:, rows] = np.moveaxis(np.where(ok[..., None], p_rel, 0.0), -1, 0)
+            normal_img[:, rows] = np.moveaxis(n_unit, -1, 0)
+            depth_img[rows] = np.where(ok, depth, np.inf)
+            if radiance_img is not None:
+                r = radiance[rows].astype(np.float32)
+                r = np.where(ok[..., None] & np.isfinite(r), np.maximum(r, 0.0), 0.0)
+                radiance_img[:, rows] = np.moveaxis(r, -1, 0)
+    return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
+                   normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad)

@@ -1,0 +1,259 @@
+"""The SSDO estimator (Ritschel, Grosch, Seidel 2009) over prepared G-buffers.
+
+For a geometry pixel P with unit normal n and sample set s, sample i steps lambda_i along the
+direction w_i (uniform on the hemisphere, dw = 2 pi / N) to S_i = P + lambda_i w_i and projects
+S_i into the image. The surface seen at that pixel, P_s with normal n_s, occludes S_i when
+
+    depth(S_i) > depth(P_s)   and   (S_i - P_s) . n_s < -eps
+
+i.e. S_i lies behind the visible surface and below its tangent plane. The second test is the
+depth test corrected to first order for the pixel grid: a sample above a flat surface stays
+unoccluded however coarsely the surface is sampled. With V_i = 0 for occluded samples,
+
+    AO       = sum_i V_i cos(theta_i) / sum_i cos(theta_i)
+    Direct   = sum_i L_in(w_i) V_i cos(theta_i) / sum_i cos(theta_i)
+    Indirect = sum_i (1 - V_i) L_pixel(P_s) A_s / pi * cos(theta_s) cos(theta_r) / max(d, d_min)^2
+
+Direct is the paper's (1/pi) sum L_in V cos dw with the Monte Carlo weight dw = 2 pi / N
+replaced by its exact normalisation, so an open surface under a uniform sky gets exactly L_in.
+A_s = bounce * pi r_max^2 / N; d_min = sqrt(A_s / pi), the radius of the sender's disk, bounds
+one sample's contribution by L_pixel. Back-facing senders (cos(theta_s) <= 0) and senders
+below the receiver's horizon (cos(theta_r) <= 0) give nothing. Direct and Indirect are light
+*before* albedo, as Blender's Diffuse Direct/Indirect passes are.
+
+Work is split into tiles of pixels that share one sample set, so the sample coefficients are the
+same for the whole tile, and only geometry pixels are visited. A tile holds all N samples of
+its T pixels at once ((N, T) arrays of about 32K elements): big enough that numpy's loops, which
+release the GIL, dominate the Python overhead, small enough to stay in a core's L2 cache. Tiles
+run on a thread pool and write disjoint pixels, so the result does not depend on scheduling.
+"""
+
+from __future__ import annotations
+
+import math
+import numpy as np
+
+from .camera import Camera
+from .environment import OctahedralMap, UniformEnvironment
+from .gbuffer import GBuffer
+from .parallel import run_jobs, shared_array
+from .sampling import SamplePattern, pattern_set_index
+from .settings import SSDOSettings
+
+# Elements (samples x pixels) per tile array: ~128 KB of float32.
+TILE_ELEMENTS = 32768
+# Occlusion needs the sample this far below the occluder's tangent plane (fraction of r_max),
+# so rounding in a flat surface's positions never reads as occlusion.
+PLANE_EPSILON = 1e-4
+# Smallest denominator in the form factor: 0/0 at d = 0 becomes 0, never NaN.
+_TINY = np.float32(1e-30)
+
+
+class RawLayers:
+    """Per-pixel estimates before denoising: one (7, H*W) float32 array, rows AO, Direct RGB,
+    Indirect RGB, so that the denoiser and the output take it without a copy."""
+
+    def __init__(self, planes: np.ndarray):
+        self.planes = planes
+        self.ao, self.direct, self.indirect = planes[0:1], planes[1:4], planes[4:7]
+
+
+def _projection_rows(camera: Camera) -> np.ndarray:
+    """(3, 4) float32 rows giving [col, row, key] * w of a camera-relative point [p_rel, 1].
+
+    col/row are pixel coordinates in the one-pixel padded buffer. key orders points along
+    each pixel's ray: w itself for a perspective camera (w = view depth), view depth for an
+    orthographic one (where w = 1 and the rows need no divide).
+    """
+    pixel_rows, depth_row = camera.relative_transforms()
+    col_row = pixel_rows[0] + pixel_rows[2]      # +1 pixel for the padding, times w
+    row_row = pixel_rows[1] + pixel_rows[2]
+    key_row = depth_row if camera.is_orthographic else pixel_rows[2]
+    return np.stack([col_row, row_row, key_row]).astype(np.float32)
+
+
+def tangent_frame(n: np.ndarray):
+    """Orthonormal t, b for unit normals n (3, T); branch-free (Duff et al. 2017)."""
+    nx, ny, nz = n
+    sign = np.where(nz >= 0, np.float32(1), np.float32(-1))
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    t = np.stack([1.0 + sign * nx * nx * a, sign * b, -sign * nx])
+    bt = np.stack([b, sign + ny * ny * a, -ny])
+    return t.astype(np.float32, copy=False), bt.astype(np.float32, copy=False)
+
+
+class _TileContext:
+    """Everything a tile needs that is the same for all tiles."""
+
+    def __init__(self, gbuffer: GBuffer, camera: Camera, pattern: SamplePattern,
+                 settings: SSDOSettings, environment):
+        self.g = gbuffer
+        self.rows = _projection_rows(camera)
+        self.orthographic = camera.is_orthographic
+        self.padded_width = camera.width + 2
+        self.max_col = np.float32(camera.width + 1)
+        self.max_row = np.float32(camera.height + 1)
+        # The key (see _projection_rows) of the surface seen through each pixel; +inf off geometry.
+        key = self.rows[2, :3] @ gbuffer.position_pad + self.rows[2, 3]
+        self.key_pad = np.where(np.isfinite(gbuffer.depth_pad), key, np.inf).astype(np.float32)
+        self.pattern = pattern
+        radius = float(settings.radius)
+        # Per set: the local offsets lambda * (x, y, z) as (N, 3), and cos(theta) as (N,).
+        self.offsets = (np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1)
+                        * (radius * pattern.step)[..., None]).astype(np.float32)
+        self.cosines = pattern.local_z.astype(np.float32)
+        self.cos_sum = pattern.cos_sum().astype(np.float32)
+        self.plane_eps = np.float32(PLANE_EPSILON * radius)
+        self.do_indirect = settings.bounce > 0 and gbuffer.radiance_pad is not None \
+            and bool(np.any(gbuffer.radiance_pad))
+        area = settings.sender_area
+        self.area_over_pi = np.float32(area / math.pi)
+        self.d_min_sq = np.float32(area / math.pi)
+        self.environment = environment
+        self.use_map = isinstance(environment, OctahedralMap)
+        self.tile_pixels = max(16, TILE_ELEMENTS // pattern.samples)
+
+
+def _run_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
+    # errstate is per thread: samples that project to infinity or behind the camera are expected.
+    with np.errstate(all="ignore"):
+        _light_tile(ctx, set_index, pixels, out)
+
+
+def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
+    g = ctx.g
+    count = pixels.size
+    rows, cols = np.divmod(pixels, g.width)
+    padded = (rows + 1) * ctx.padded_width + cols + 1
+    position = g.position_pad.take(padded, axis=1)              # (3, T)
+    normal = g.normal_pad.take(padded, axis=1)                  # (3, T)
+    tangent, bitangent = tangent_frame(normal)
+    frame = np.stack([tangent, bitangent, normal])              # (3 axes, 3 xyz, T)
+    m3, m_t = ctx.rows[:, :3], ctx.rows[:, 3]
+    # projected[k] = what local axis k adds to (col*w, row*w, key) per unit offset; base = P's.
+    projected = np.einsum("rc,kct->krt", m3, frame).astype(np.float32)   # (3, 3 rows, T)
+    base = (m3 @ position + m_t[:, None]).astype(np.float32)             # (3 rows, T)
+
+    offsets = ctx.offsets[set_index]                            # (N, 3)
+    samples = offsets.shape[0]
+    # sample[r, i, t] = base[r, t] + sum_k offsets[i, k] * projected[k, r, t]
+    sample = np.empty((3, samples, count), np.float32)
+    tmp = np.empty_like(sample)
+    np.multiply(projected[0][:, None, :], offsets[None, :, 0, None], out=sample)
+    for k in (1, 2):
+        np.multiply(projected[k][:, None, :], offsets[None, :, k, None], out=tmp)
+        sample += tmp
+    sample += base[:, None, :]
+    col, row, key = sample
+    if not ctx.orthographic:
+        inv_w = np.divide(1.0, key, out=tmp[0])
+        col *= inv_w
+        row *= inv_w
+    np.fmin(np.fmax(col, 0, out=col), ctx.max_col, out=col)
+    np.fmin(np.fmax(row, 0, out=row), ctx.max_row, out=row)
+    pix = row.astype(np.intp)
+    pix *= ctx.padded_width
+    pix += col.astype(np.intp)
+    seen = ctx.key_pad.take(pix, out=tmp[1])
+    behind = key > seen
+    if not ctx.orthographic:
+        behind &= key > 0
+    candidates = np.flatnonzero(behind)                         # flat (sample i, pixel t)
+
+    occluded_cos = np.zeros(count, np.float32)
+    indirect = np.zeros((3, count), np.float32) if ctx.do_indirect else None
+    hit = candidates[:0]
+    if candidates.size:
+        sample_of, pixel_of = np.divmod(candidates, count)
+        sender = pix.ravel().take(candidates)
+        sender_pos = g.position_pad.take(sender, axis=1)
+        sender_nrm = g.normal_pad.take(sender, axis=1)
+        to_receiver = position.take(pixel_of, axis=1)
+        to_receiver -= sender_pos                              # receiver - sender
+        # S - sender = (receiver - sender) + sum_k offset_k * frame_k
+        cand_offsets = offsets.take(sample_of, axis=0)          # (K, 3)
+        cand_frame = frame.take(pixel_of, axis=2)               # (3, 3, K)
+        s_minus_sender = to_receiver.copy()
+        for k in range(3):
+            s_minus_sender += cand_frame[k] * cand_offsets[:, k]
+        below = np.einsum("ij,ij->j", s_minus_sender, sender_nrm)
+        occluded = below < -ctx.plane_eps
+        hit = candidates[occluded]
+        hit_pixel = pixel_of[occluded]
+        occluded_cos += np.bincount(hit_pixel, weights=ctx.cosines[set_index].take(sample_of[occluded]),
+                                    minlength=count).astype(np.float32)
+        if indirect is not None and hit.size:
+            _add_bounce(ctx, indirect, hit_pixel, sender[occluded], -to_receiver[:, occluded],
+                        normal.take(hit_pixel, axis=1), sender_nrm[:, occluded], count)
+
+    cos_sum = ctx.cos_sum[set_index]
+    ao = 1.0 - occluded_cos / cos_sum
+    np.clip(ao, 0.0, 1.0, out=ao)
+    out.ao[0, pixels] = ao
+    if ctx.use_map:
+        out.direct[:, pixels] = _map_direct(ctx, set_index, frame, hit) / cos_sum
+    elif isinstance(ctx.environment, UniformEnvironment) and not ctx.environment.is_black:
+        out.direct[:, pixels] = ctx.environment.color[:, None] * ao[None, :]
+    if indirect is not None:
+        out.indirect[:, pixels] = indirect
+
+
+def _map_direct(ctx: _TileContext, set_index: int, frame: np.ndarray, hit: np.ndarray) -> np.ndarray:
+    """sum_i L_in(w_i) V_i cos(theta_i) for an environment map, (3, T)."""
+    offsets = ctx.offsets[set_index]                            # (N, 3); direction up to length
+    directions = np.einsum("ik,kct->cit", offsets, frame)       # (3, N, T)
+    count = frame.shape[2]
+    radiance = ctx.environment.lookup(*(d.ravel() for d in directions))   # (3, N*T)
+    weight = np.repeat(ctx.cosines[set_index], count)
+    weight[hit] = 0
+    radiance *= weight
+    return radiance.reshape(3, -1, count).sum(axis=1)
+
+
+def _add_bounce(ctx: _TileContext, indirect, hit_pixel, sender, to_sender, receiver_nrm,
+                sender_nrm, count):
+    """Patch-light transfer from the occluders' pixels to their receivers (see module doc)."""
+    dist_sq = np.einsum("ij,ij->j", to_sender, to_sender)
+    cos_r = np.einsum("ij,ij->j", receiver_nrm, to_sender)      # cos(theta_r) * |d|
+    cos_s = np.einsum("ij,ij->j", sender_nrm, to_sender)        # -cos(theta_s) * |d|
+    np.maximum(cos_r, 0, out=cos_r)
+    np.minimum(cos_s, 0, out=cos_s)
+    weight = np.multiply(cos_r, cos_s, out=cos_r)               # <= 0
+    denominator = np.maximum(dist_sq, ctx.d_min_sq)
+    denominator *= dist_sq
+    np.maximum(denominator, _TINY, out=denominator)
+    weight *= -ctx.area_over_pi
+    weight /= denominator
+    radiance = ctx.g.radiance_pad.take(sender, axis=1)
+    radiance *= weight
+    for c in range(3):
+        indirect[c] += np.bincount(hit_pixel, weights=radiance[c], minlength=count).astype(np.float32)
+
+
+def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
+    """(set index, flat pixel indices) per tile, covering each geometry pixel once, in order."""
+    height, width = valid.shape
+    sets = pattern_set_index(height, width, pattern_size).ravel()
+    flat_valid = valid.ravel()
+    tiles = []
+    for s in range(pattern_size ** 2):
+        pixels = np.flatnonzero(flat_valid & (sets == s))
+        for start in range(0, pixels.size, tile_pixels):
+            tiles.append((s, pixels[start:start + tile_pixels]))
+    return tiles
+
+
+def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings: SSDOSettings,
+             environment, progress=None) -> RawLayers:
+    """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0)."""
+    pixels = gbuffer.width * gbuffer.height
+    workers = settings.worker_count
+    out = RawLayers(shared_array((7, pixels)) if workers > 1 else np.zeros((7, pixels), np.float32))
+    out.ao.fill(1.0)
+    if not gbuffer.valid.any():
+        return out
+    ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
+    tiles = _tiles(gbuffer.valid, pattern.pattern_size, ctx.tile_pixels)
+    run_jobs(tiles, lambda tile: _run_tile(ctx, tile[0], tile[1], out), workers, progress)
+    return out

@@ -1,0 +1,84 @@
+"""What the kernel needs, read from a Blender multilayer EXR."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import exr_io
+from .camera import Camera
+from .errors import SSDOInputError
+
+
+@dataclass
+class RenderPasses:
+    """Passes of one view layer, (H, W, C) float32, row 0 at the top."""
+
+    layer: str
+    position: np.ndarray
+    normal: np.ndarray
+    mask: np.ndarray
+    diffuse_color: np.ndarray | None
+    radiance: np.ndarray | None
+    camera: Camera | None
+    notes: list
+
+
+def sender_radiance(diffuse_direct, diffuse_color, emission=None):
+    """L_pixel, the light a pixel sends on: Diffuse Direct x Diffuse Color (+ Emission)."""
+    radiance = np.asarray(diffuse_direct, np.float32) * np.asarray(diffuse_color, np.float32)
+    if emission is not None:
+        radiance = radiance + np.asarray(emission, np.float32)
+    return radiance
+
+
+def geometry_mask(normal, depth=None):
+    """Geometry pixels: Blender writes zero normals on background (both engines), and Cycles
+    a depth of 1e10 there."""
+    mask = np.any(np.asarray(normal) != 0, axis=-1)
+    if depth is not None:
+        mask &= np.asarray(depth) < exr_io.BACKGROUND_DEPTH
+    return mask
+
+
+def load_passes(path, view_layer: str | None = None, overrides: dict | None = None) -> RenderPasses:
+    """Read Position, Normal, Diffuse Color/Direct, Emission and Depth of one view layer.
+
+    overrides: {kind: pass name} for files whose passes are named differently, kinds as in
+    exr_io.PASS_ALIASES ('position', 'normal', 'diffuse_color', 'diffuse_direct', 'emission').
+    """
+    overrides = overrides or {}
+    exr = exr_io.open_exr(path)
+    try:
+        layers = exr_io.view_layers(exr)
+        if view_layer is None:
+            layer = layers[0] if layers else ""
+        elif view_layer in layers:
+            layer = view_layer
+        else:
+            raise SSDOInputError(f"{path}: no view layer {view_layer!r} with a Position pass "
+                                 f"(found: {', '.join(layers) or 'none'})")
+        found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind))
+                 for kind in ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission")}
+        for kind in ("position", "normal"):
+            if found[kind] is None:
+                raise SSDOInputError(
+                    f"{path}: no {kind.title()} pass in view layer {layer or '(none)'}; enable the "
+                    f"{kind.title()} pass in View Layer Properties > Passes > Data, or name it with "
+                    f"--{kind}-pass")
+        read = {kind: exr_io.read_pass(exr, names) if names else None for kind, names in found.items()}
+        camera = exr_io.camera_from_attributes(exr)
+    finally:
+        exr.close()
+
+    notes = []
+    depth = read["depth"][..., 0] if read["depth"] is not None else None
+    radiance = None
+    if read["diffuse_direct"] is not None and read["diffuse_color"] is not None:
+        radiance = sender_radiance(read["diffuse_direct"], read["diffuse_color"], read["emission"])
+    else:
+        notes.append("no Diffuse Direct and Diffuse Color passes: the indirect bounce is off")
+    return RenderPasses(layer=layer, position=read["position"], normal=read["normal"],
+                        mask=geometry_mask(read["normal"], depth), diffuse_color=read["diffuse_color"],
+                        radiance=radiance, camera=camera, notes=notes)

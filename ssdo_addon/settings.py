@@ -1,0 +1,71 @@
+"""Kernel parameters, validated once so the kernel itself can trust them."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, replace
+
+from .errors import SSDOInputError
+
+MIN_SAMPLES, MAX_SAMPLES = 1, 256
+MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
+
+
+@dataclass(frozen=True)
+class SSDOSettings:
+    """What the SSDO kernel is asked to compute.
+
+    samples: hemisphere directions N per pixel (1..256).
+    radius: r_max, the longest sample step, in scene units (1e-6..1e6).
+    bounce: strength of the indirect bounce, a factor on the sender area A_s = pi r_max^2 / N;
+        0 switches the indirect term off (and skips its work).
+    seed: seeds the sample pattern; the same seed gives bit-identical output.
+    denoise: geometry-aware blur over the interleaved pattern, as in the paper; off gives
+        the raw per-pixel estimate.
+    pattern_size: side of the interleaved-sampling tile: pattern_size^2 direction sets.
+    threads: worker threads; 0 means one per CPU core.
+    """
+
+    samples: int = 16
+    radius: float = 0.5
+    bounce: float = 1.0
+    seed: int = 0
+    denoise: bool = True
+    pattern_size: int = 4
+    threads: int = 0
+
+    def validated(self) -> "SSDOSettings":
+        """Return self after checking every field, or raise SSDOInputError naming the bad one."""
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) \
+                or not MIN_SAMPLES <= self.samples <= MAX_SAMPLES:
+            raise SSDOInputError(
+                f"samples must be an integer from {MIN_SAMPLES} to {MAX_SAMPLES}, got {self.samples!r}")
+        if not _is_real(self.radius) or not MIN_RADIUS <= self.radius <= MAX_RADIUS:
+            raise SSDOInputError(
+                f"radius must be between {MIN_RADIUS:g} and {MAX_RADIUS:g} scene units, got {self.radius!r}")
+        if not _is_real(self.bounce) or not 0.0 <= self.bounce <= 1e3:
+            raise SSDOInputError(f"bounce must be a number from 0 to 1000, got {self.bounce!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise SSDOInputError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.pattern_size, int) or not 1 <= self.pattern_size <= 8:
+            raise SSDOInputError(f"pattern_size must be an integer from 1 to 8, got {self.pattern_size!r}")
+        if not isinstance(self.threads, int) or self.threads < 0:
+            raise SSDOInputError(f"threads must be 0 (all cores) or a positive integer, got {self.threads!r}")
+        return self
+
+    @property
+    def worker_count(self) -> int:
+        return self.threads or max(1, os.cpu_count() or 1)
+
+    @property
+    def sender_area(self) -> float:
+        """A_s = pi r_max^2 / N, scaled by the bounce strength: the patch each occluder stands for."""
+        return math.pi * self.radius ** 2 / self.samples * self.bounce
+
+    def with_(self, **changes) -> "SSDOSettings":
+        return replace(self, **changes).validated()
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
