@@ -52,7 +52,8 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     timings = {}
 
     start = time.perf_counter()
-    gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask)
+    gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask,
+                              workers=settings.worker_count)
     prepared_env = environment.prepared(settings.samples)
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed)
     timings["prepare"] = time.perf_counter() - start

@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     world.add_argument("--world-map", type=Path, metavar="EQUIRECT.exr",
                        help="equirectangular world radiance map in Blender's orientation")
     passes.add_argument("--preview", type=Path, metavar="PNG",
-                        help="also write (Direct + Indirect) x Diffuse Color as an sRGB PNG to look at")
+                        help="also write the lit image, (Direct + Indirect) x Diffuse Color + the render's own "
+                             "direct light, as an sRGB PNG to look at")
     passes.add_argument("--view-layer", help="view layer to read (default: the first with a Position pass)")
     for kind, example in (("position", "Position"), ("normal", "Normal"), ("color", "Diffuse Color"),
                           ("direct", "Diffuse Direct"), ("emission", "Emission")):
@@ -90,7 +91,7 @@ class _Progress:
             return
         percent = int(fraction * 100)
         step = 1 if self.tty else 10
-        if percent // step == self.last // step and percent != 100:
+        if percent // step == self.last // step:
             return
         self.last = percent
         end = "\r" if self.tty and percent < 100 else "\n"
@@ -126,7 +127,10 @@ def run_passes(args) -> None:
         f"{result.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
     if args.preview:
         albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
-        exr_io.write_preview(args.preview, (result.direct + result.indirect) * albedo)
+        image = (result.direct + result.indirect) * albedo
+        if passes.radiance is not None:  # plus the engine's own direct light: the full diffuse image
+            image += passes.radiance
+        exr_io.write_preview(args.preview, image)
         log(f"wrote preview {args.preview}")
 
 

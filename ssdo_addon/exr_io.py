@@ -178,8 +178,10 @@ def _write(path: Path, spec, pixels: np.ndarray) -> None:
     """Write to a temporary file beside `path`, then rename: never a truncated output."""
     _require_oiio()
     path = Path(path)
-    if not path.parent.is_dir():
-        raise SSDOInputError(f"output folder {path.parent} does not exist")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SSDOInputError(f"cannot create output folder {path.parent}: {error.strerror or error}") from None
     temporary = _atomic_target(path)
     output = oiio.ImageOutput.create(str(path))
     if output is None:
@@ -241,3 +243,42 @@ def write_preview(path, image: np.ndarray) -> None:
     pixels = np.ascontiguousarray((srgb * 255.0 + 0.5).astype(np.uint8))
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     _write(Path(path), spec, pixels)
+
+
+def add_camera_attributes(path, camera: Camera, output=None) -> None:
+    """Copy an EXR (every part) with the camera's worldToCamera/worldToNDC in each header,
+    so `python -m ssdo_addon passes` needs no --camera. Atomic; `output` defaults to `path`."""
+    _require_oiio()
+    path = Path(path)
+    output = Path(output) if output else path
+    source = oiio.ImageInput.open(str(path))
+    if source is None:
+        raise SSDOInputError(f"cannot open {path}: {oiio.geterror()}")
+    specs, pixels = [], []
+    try:
+        subimage = 0
+        while source.seek_subimage(subimage, 0):
+            spec = oiio.ImageSpec(source.spec())
+            data = source.read_image(subimage, 0, 0, spec.nchannels, "float")
+            spec.set_format(oiio.FLOAT)
+            for key, value in camera.exr_attributes().items():
+                spec.attribute(key, oiio.TypeMatrix, value)
+            specs.append(spec)
+            pixels.append(np.ascontiguousarray(data, np.float32))
+            subimage += 1
+    finally:
+        source.close()
+    temporary = _atomic_target(output)
+    target = oiio.ImageOutput.create(str(output))
+    try:
+        ok = target.open(str(temporary), tuple(specs))
+        for index, (spec, data) in enumerate(zip(specs, pixels)):
+            ok = ok and (index == 0 or target.open(str(temporary), spec, "AppendSubimage"))
+            ok = ok and target.write_image(data)
+        target.close()
+        if not ok:
+            raise SSDOInputError(f"cannot write {output}: {target.geterror()}")
+        os.replace(temporary, output)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise

@@ -14,11 +14,12 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
+from .parallel import run_jobs, shared_array
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
 MAX_CAMERA_DISTANCE = 1e15
 # Rows converted per block, so a 4K frame never needs a float64 copy of the whole image.
-_ROW_BLOCK = 256
+_ROW_BLOCK = 64
 
 
 @dataclass
@@ -66,7 +67,8 @@ def _as_image(name: str, array, channels: int | None, shape=None) -> np.ndarray:
     return array
 
 
-def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None) -> GBuffer:
+def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
+                    workers: int = 1) -> GBuffer:
     """Validate the passes against each other and the camera and build the kernel's buffers.
 
     position, normal: (H, W, 3) world space, any float dtype (float16 is fine).
@@ -86,11 +88,13 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None) 
             f"the camera is for {camera.width}x{camera.height} pixels but the passes are {width}x{height}")
 
     padded = (height + 2) * (width + 2)
-    position_pad = np.zeros((3, padded), np.float32)
-    normal_pad = np.zeros((3, padded), np.float32)
-    radiance_pad = np.zeros((3, padded), np.float32) if radiance is not None else None
-    depth_pad = np.full(padded, np.inf, np.float32)
-    valid = np.zeros(shape, bool)
+    make = (lambda shape, fill=0: shared_array(shape, fill=fill)) if workers > 1 else \
+        (lambda shape, fill=0: np.full(shape, fill, np.float32))
+    position_pad = make((3, padded))
+    normal_pad = make((3, padded))
+    radiance_pad = make((3, padded)) if radiance is not None else None
+    depth_pad = make((padded,), fill=np.inf)
+    valid = shared_array(shape, bool) if workers > 1 else np.zeros(shape, bool)
 
     origin = camera.origin_world
     _, depth_row = camera.relative_transforms()
@@ -98,26 +102,28 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None) 
     position_img, normal_img = view(position_pad), view(normal_pad)
     depth_img = depth_pad.reshape(height + 2, width + 2)[1:-1, 1:-1]
     radiance_img = view(radiance_pad) if radiance_pad is not None else None
+    depth_xyz, depth_offset = depth_row[:3].astype(np.float32), np.float32(depth_row[3])
 
-    with np.errstate(invalid="ignore", over="ignore"):
-        for top in range(0, height, _ROW_BLOCK):
-            rows = slice(top, min(height, top + _ROW_BLOCK))
-            p_rel = position[rows].astype(np.float64) - origin
-            n = normal[rows].astype(np.float64)
-            n_len = np.sqrt(np.einsum("...i,...i->...", n, n))
-            depth = p_rel @ depth_row[:3] + depth_row[3]
-            ok = (np.isfinite(p_rel).all(axis=-1) & np.isfinite(n_len) & (n_len > 1e-6)
-                  & (np.abs(p_rel).max(axis=-1) < MAX_CAMERA_DISTANCE) & (depth > 0))
+    def convert(top):
+        rows = slice(top, min(height, top + _ROW_BLOCK))
+        with np.errstate(invalid="ignore", over="ignore"):
+            # float64 only for the subtraction that removes the camera's distance from the origin
+            p_rel = np.moveaxis((position[rows].astype(np.float64) - origin).astype(np.float32), -1, 0)
+            n = np.moveaxis(normal[rows].astype(np.float32), -1, 0)
+            n_len = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+            depth = p_rel[0] * depth_xyz[0] + p_rel[1] * depth_xyz[1] + p_rel[2] * depth_xyz[2] + depth_offset
+            ok = (np.isfinite(p_rel).all(axis=0) & np.isfinite(n_len) & (n_len > 1e-6)
+                  & (np.abs(p_rel).max(axis=0) < MAX_CAMERA_DISTANCE) & (depth > 0))
             if mask is not None:
                 ok &= np.asarray(mask[rows], dtype=bool)
             valid[rows] = ok
-            n_unit = np.where(ok[..., None], n / np.where(ok, n_len, 1.0)[..., None], 0.0)
-            position_img[:, rows] = np.moveaxis(np.where(ok[..., None], p_rel, 0.0), -1, 0)
-            normal_img[:, rows] = np.moveaxis(n_unit, -1, 0)
+            position_img[:, rows] = np.where(ok, p_rel, 0)
+            normal_img[:, rows] = np.where(ok, n / np.where(ok, n_len, 1), 0)
             depth_img[rows] = np.where(ok, depth, np.inf)
             if radiance_img is not None:
-                r = radiance[rows].astype(np.float32)
-                r = np.where(ok[..., None] & np.isfinite(r), np.maximum(r, 0.0), 0.0)
-                radiance_img[:, rows] = np.moveaxis(r, -1, 0)
+                r = np.moveaxis(radiance[rows].astype(np.float32), -1, 0)
+                radiance_img[:, rows] = np.where(ok & np.isfinite(r), np.maximum(r, 0), 0)
+
+    run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
     return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
                    normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad)

@@ -1,0 +1,66 @@
+"""Kernel wall time at a given resolution and sample count, on an analytic scene (no Blender).
+
+    python bench/kernel_time.py                       # 1920x1080, N=16, 1 and all workers
+    python bench/kernel_time.py --width 3840 --height 2160 --samples 32 --memory
+
+Times are the median of --repeat runs of `compute_ssdo` (G-buffer preparation, estimator and
+denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ssdo_addon import SSDOSettings, compute_ssdo  # noqa: E402
+from ssdo_addon.synthetic import room_scene  # noqa: E402
+
+
+def peak_rss_mb() -> float:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--width", type=int, default=1920)
+    parser.add_argument("--height", type=int, default=1080)
+    parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--memory", action="store_true", help="report peak resident memory of one single-process run")
+    args = parser.parse_args(argv)
+
+    camera, scene = room_scene(args.width, args.height)
+    inputs = dict(position=scene.position, normal=scene.normal, radiance=scene.radiance, mask=scene.mask)
+    del scene
+    print(f"{args.width}x{args.height}, N={args.samples}, {os.cpu_count()} CPUs")
+    for workers in sorted({1, os.cpu_count() or 1}):
+        for denoise in (False, True):
+            settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise)
+            runs = []
+            for _ in range(args.repeat):
+                start = time.perf_counter()
+                result = compute_ssdo(camera=camera, settings=settings, **inputs)
+                runs.append(time.perf_counter() - start)
+            stages = ", ".join(f"{k} {v:.2f}" for k, v in result.stats["seconds"].items())
+            print(f"  workers={workers} denoise={str(denoise):5s}  median {statistics.median(runs):.2f} s  ({stages})")
+    if args.memory:
+        if os.path.exists("/proc/self/clear_refs"):
+            with open("/proc/self/clear_refs", "w") as refs:
+                refs.write("5")  # reset the peak so it measures the kernel, not the scene set-up
+        before = peak_rss_mb()
+        compute_ssdo(camera=camera, settings=SSDOSettings(samples=args.samples, radius=1.0, threads=1), **inputs)
+        print(f"  peak resident memory {peak_rss_mb():.0f} MB (inputs alone {before:.0f} MB)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,182 @@
+"""Build the sample scenes (and the small pass EXR the README's first command lights).
+
+Run with any Blender 4.2+ Python (PyPI bpy or `blender -b --python`):
+
+    python sample_blends/make_samples.py            # writes the .blend files and cornell_passes.exr
+
+Scenes are built from primitives so they rebuild identically on every Blender version:
+- cornell_box.blend: the classic box, red left wall, green right wall, area light under the ceiling.
+- outdoor_sky.blend: columns and an arch on a ground plane, lit only by a blue-white sky.
+- object_on_ground.blend: a subdivided Suzanne and a torus on a ground plane, sun and sky.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import bpy
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+PASS_RESOLUTION = (160, 120)
+
+
+def reset_scene(name: str):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.name = name
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.render.resolution_x, scene.render.resolution_y = 640, 480
+    scene.render.resolution_percentage = 100
+    world = bpy.data.worlds.new("World")
+    world.use_nodes = True
+    scene.world = world
+    return scene
+
+
+def set_world_color(scene, color, strength=1.0):
+    background = scene.world.node_tree.nodes["Background"]
+    background.inputs["Color"].default_value = (*color, 1.0)
+    background.inputs["Strength"].default_value = strength
+
+
+def material(name, color, emission=None):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    return mat
+
+
+def add_box(name, location, scale, mat, rotation=(0.0, 0.0, 0.0)):
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=location, rotation=rotation)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.scale = scale
+    obj.data.materials.append(mat)
+    return obj
+
+
+def add_camera(scene, location, target, lens=35.0):
+    data = bpy.data.cameras.new("Camera")
+    data.lens = lens
+    camera = bpy.data.objects.new("Camera", data)
+    scene.collection.objects.link(camera)
+    camera.location = location
+    direction = [t - l for t, l in zip(target, location)]
+    from mathutils import Vector  # bpy-side script: mathutils is fine here
+    camera.rotation_euler = Vector(direction).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = camera
+    return camera
+
+
+def build_cornell_box():
+    scene = reset_scene("Cornell Box")
+    white, red, green = (material("White", (0.73, 0.73, 0.73)), material("Red", (0.65, 0.05, 0.05)),
+                         material("Green", (0.12, 0.45, 0.15)))
+    add_box("Floor", (0, 0, -0.05), (2.1, 2.1, 0.1), white)
+    add_box("Ceiling", (0, 0, 2.05), (2.1, 2.1, 0.1), white)
+    add_box("Back", (0, 1.05, 1), (2.1, 0.1, 2.1), white)
+    add_box("Left", (-1.05, 0, 1), (0.1, 2.1, 2.1), red)
+    add_box("Right", (1.05, 0, 1), (0.1, 2.1, 2.1), green)
+    add_box("Tall Block", (-0.35, 0.3, 0.6), (0.6, 0.6, 1.2), white, rotation=(0, 0, math.radians(17)))
+    add_box("Short Block", (0.35, -0.35, 0.3), (0.6, 0.6, 0.6), white, rotation=(0, 0, math.radians(-17)))
+    light_data = bpy.data.lights.new("Area Light", "AREA")
+    light_data.size = 0.5
+    light_data.energy = 150.0
+    light = bpy.data.objects.new("Area Light", light_data)
+    light.location = (0, 0, 1.98)
+    scene.collection.objects.link(light)
+    set_world_color(scene, (0.0, 0.0, 0.0))
+    add_camera(scene, (0, -3.9, 1.0), (0, 0, 1.0), lens=35.0)
+    return scene
+
+
+def build_outdoor_sky():
+    scene = reset_scene("Outdoor Sky")
+    stone = material("Stone", (0.6, 0.55, 0.5))
+    add_box("Ground", (0, 0, -0.05), (40, 40, 0.1), stone)
+    for i in range(5):
+        add_box(f"Column {i}", (-3 + 1.5 * i, 1.0, 1.25), (0.4, 0.4, 2.5), stone)
+    add_box("Lintel", (0, 1.0, 2.65), (6.8, 0.6, 0.3), stone)
+    add_box("Bench", (0.5, -1.2, 0.25), (2.0, 0.5, 0.5), stone)
+    set_world_color(scene, (0.55, 0.7, 1.0), strength=1.0)
+    add_camera(scene, (4.5, -7.0, 2.2), (0, 0.5, 1.0), lens=30.0)
+    return scene
+
+
+def build_object_on_ground():
+    scene = reset_scene("Object on Ground")
+    clay, floor = material("Clay", (0.8, 0.45, 0.3)), material("Floor", (0.7, 0.7, 0.7))
+    add_box("Ground", (0, 0, -0.05), (20, 20, 0.1), floor)
+    bpy.ops.mesh.primitive_monkey_add(size=1.4, location=(0, 0, 0.75), rotation=(math.radians(-20), 0, 0))
+    monkey = bpy.context.active_object
+    monkey.modifiers.new("Subdivision", "SUBSURF").levels = 2
+    bpy.ops.object.shade_smooth()
+    monkey.data.materials.append(clay)
+    bpy.ops.mesh.primitive_torus_add(location=(1.4, 0.4, 0.25), major_radius=0.5, minor_radius=0.22)
+    bpy.context.active_object.data.materials.append(clay)
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = 3.0
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = (math.radians(40), math.radians(10), math.radians(30))
+    scene.collection.objects.link(sun)
+    set_world_color(scene, (0.4, 0.5, 0.7), strength=0.8)
+    add_camera(scene, (2.8, -4.2, 2.2), (0.3, 0, 0.6), lens=40.0)
+    return scene
+
+
+def render_pass_exr(scene, path: Path):
+    """A small multilayer EXR with the passes the engine reads, and the camera in its header."""
+    from ssdo_addon import Camera, exr_io
+
+    scene.render.resolution_x, scene.render.resolution_y = PASS_RESOLUTION
+    scene.cycles.samples = 32
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 0
+    scene.cycles.pixel_filter_type = "BOX"
+    scene.cycles.filter_width = 0.01  # no anti-aliasing: Position and Normal stay consistent
+    layer = scene.view_layers[0]
+    layer.use_pass_position = True
+    layer.use_pass_normal = True
+    layer.use_pass_diffuse_color = True
+    layer.use_pass_diffuse_direct = True
+    layer.use_pass_emit = True
+    layer.use_pass_z = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "ZIP"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    camera = scene.camera.evaluated_get(depsgraph)
+    width, height = PASS_RESOLUTION
+    world_to_camera = camera.matrix_world.inverted()
+    world_to_ndc = camera.calc_matrix_camera(depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
+                                             scale_y=scene.render.pixel_aspect_y) @ world_to_camera
+    exr_io.add_camera_attributes(path, Camera(width, height, [list(r) for r in world_to_camera],
+                                              [list(r) for r in world_to_ndc]))
+
+
+def main():
+    builders = {"cornell_box": build_cornell_box, "outdoor_sky": build_outdoor_sky,
+                "object_on_ground": build_object_on_ground}
+    for name, build in builders.items():
+        scene = build()
+        bpy.ops.wm.save_as_mainfile(filepath=str(HERE / f"{name}.blend"), compress=True)
+        if name == "cornell_box":
+            render_pass_exr(scene, HERE / "cornell_passes.exr")
+        print(f"wrote {name}.blend")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""The command line on EXRs laid out as Blender 4.x and 5.x write them."""
+
+import json
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from ssdo_addon import Camera, exr_io
+from ssdo_addon.cli import main
+
+from conftest import wall_scene
+
+LETTERS = {"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"}
+
+
+@pytest.fixture(scope="module")
+def passes():
+    camera, scene = wall_scene(48, 36, wall_color=(0.8, 0.2, 0.1))
+    albedo = np.where(scene.mask[..., None], np.float32([0.8, 0.3, 0.2]), 0).astype(np.float32)
+    direct = np.where(scene.mask[..., None], np.float32(1.0), 0).astype(np.float32) * np.ones(3, np.float32)
+    depth = np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]
+    return camera, {"Position": scene.position, "Normal": scene.normal, "Depth": depth,
+                    "Diffuse Color": albedo, "Diffuse Direct": direct}
+
+
+def write_blender_4x(path, camera, layers):
+    short = {"Diffuse Color": "DiffCol", "Diffuse Direct": "DiffDir"}
+    exr_io.write_layers(path, {short.get(k, k): v for k, v in layers.items()}, camera=camera, letters=LETTERS)
+
+
+def write_blender_5x(path, camera, layers):
+    """One part (subimage) per pass, long pass names, as Blender 5.x writes."""
+    specs, pixels = [], []
+    for name, data in layers.items():
+        letters = LETTERS.get(name, "RGB")
+        spec = oiio.ImageSpec(data.shape[1], data.shape[0], len(letters), "float")
+        spec.channelnames = tuple(f"ViewLayer.{name}.{c}" for c in letters)
+        spec.attribute("name", f"ViewLayer.{name}")
+        for key, value in camera.exr_attributes().items():
+            spec.attribute(key, oiio.TypeMatrix, value)
+        specs.append(spec)
+        pixels.append(np.ascontiguousarray(data, np.float32))
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), tuple(specs))
+    for index, (spec, data) in enumerate(zip(specs, pixels)):
+        if index:
+            assert out.open(str(path), spec, "AppendSubimage")
+        assert out.write_image(data)
+    out.close()
+
+
+def read_output(path):
+    exr = exr_io.open_exr(path)
+    try:
+        layers = {name: exr.read(name) for name in exr.channels}
+        return layers, exr_io.camera_from_attributes(exr)
+    finally:
+        exr.close()
+
+
+@pytest.mark.parametrize("writer", [write_blender_4x, write_blender_5x])
+def test_round_trip_writes_the_three_layers_and_the_camera(tmp_path, passes, writer, capsys):
+    camera, layers = passes
+    source, target, preview = tmp_path / "in.exr", tmp_path / "out.exr", tmp_path / "preview.png"
+    writer(source, camera, layers)
+    before = source.read_bytes()
+    assert main(["passes", str(source), "-o", str(target), "--samples", "8", "--radius", "0.7",
+                 "--preview", str(preview), "--world-color", "0.5,0.6,0.7"]) == 0
+    assert source.read_bytes() == before
+    channels, written_camera = read_output(target)
+    assert sorted(channels) == sorted(
+        [f"ViewLayer.SSDO {layer}.{c}" for layer in ("Direct", "Indirect") for c in "RGB"] + ["ViewLayer.SSDO AO.X"])
+    for data in channels.values():
+        assert np.all(np.isfinite(data))
+    np.testing.assert_allclose(written_camera.world_to_ndc, camera.world_to_ndc, rtol=1e-5, atol=1e-6)
+    assert channels["ViewLayer.SSDO AO.X"].min() < 0.9       # the wall occludes the floor
+    assert channels["ViewLayer.SSDO Indirect.R"].max() > 0   # and bleeds red onto it
+    assert preview.stat().st_size > 0
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_4x_and_5x_layouts_give_the_same_result(tmp_path, passes):
+    camera, layers = passes
+    results = []
+    for writer in (write_blender_4x, write_blender_5x):
+        source, target = tmp_path / f"{writer.__name__}.exr", tmp_path / f"{writer.__name__}_out.exr"
+        writer(source, camera, layers)
+        assert main(["passes", str(source), "-o", str(target), "-q"]) == 0
+        results.append(read_output(target)[0])
+    for name in results[0]:
+        np.testing.assert_array_equal(results[0][name], results[1][name])
+
+
+def test_camera_json_overrides_the_header(tmp_path, passes):
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    exr_io.write_layers(source, {"Position": layers["Position"], "Normal": layers["Normal"]}, letters=LETTERS)
+    camera_file = tmp_path / "camera.json"
+    camera_file.write_text(json.dumps(camera.to_dict()))
+    assert main(["passes", str(source), "-o", str(tmp_path / "out.exr"), "-q"]) == 2   # no camera anywhere
+    assert main(["passes", str(source), "-o", str(tmp_path / "out.exr"), "--camera", str(camera_file), "-q"]) == 0
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--samples", "0"], "samples"),
+    (["--camera", "missing.json"], "cannot read camera file"),
+    (["--world-map", "missing.exr"], "does not exist"),
+    (["--position-pass", "Nowhere"], "Nowhere"),
+])
+def test_user_errors_are_one_line_and_exit_code_2(tmp_path, passes, arguments, message, capsys):
+    camera, layers = passes
+    source, target = tmp_path / "in.exr", tmp_path / "out.exr"
+    write_blender_4x(source, camera, layers)
+    assert main(["passes", str(source), "-o", str(target)] + arguments) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and error[0].startswith("ssdo: error:") and message in error[0]
+    assert not target.exists()
+
+
+def test_missing_position_pass_names_the_pass(tmp_path, passes, capsys):
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    exr_io.write_layers(source, {"Normal": layers["Normal"]}, camera=camera, letters=LETTERS)
+    assert main(["passes", str(source), "-o", str(tmp_path / "out.exr")]) == 2
+    assert "no Position pass" in capsys.readouterr().err
+
+
+def test_refuses_to_overwrite_the_input_or_to_write_where_it_cannot(tmp_path, passes):
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+    before = source.read_bytes()
+    assert main(["passes", str(source), "-o", str(source), "-q"]) == 2
+    (tmp_path / "a_file").write_text("")
+    assert main(["passes", str(source), "-o", str(tmp_path / "a_file" / "out.exr"), "-q"]) == 2
+    assert source.read_bytes() == before
+    # a missing output folder is made, as a user would expect
+    assert main(["passes", str(source), "-o", str(tmp_path / "new" / "out.exr"), "-q"]) == 0
+
+
+def test_an_interrupted_write_leaves_no_partial_output(tmp_path, passes, monkeypatch):
+    camera, layers = passes
+    source, target = tmp_path / "in.exr", tmp_path / "out.exr"
+    write_blender_4x(source, camera, layers)
+    target.write_bytes(b"previous result")
+
+    real_create = oiio.ImageOutput.create
+
+    class Interrupted:
+        def __init__(self, path):
+            self.inner = real_create(path)
+
+        def open(self, *args):
+            return self.inner.open(*args)
+
+        def write_image(self, pixels):
+            raise KeyboardInterrupt
+
+        def close(self):
+            return self.inner.close()
+
+        def geterror(self):
+            return self.inner.geterror()
+
+    monkeypatch.setattr(exr_io.oiio.ImageOutput, "create", staticmethod(lambda path: Interrupted(path)))
+    assert main(["passes", str(source), "-o", str(target), "-q"]) == 130
+    assert target.read_bytes() == b"previous result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr", "out.exr"]
+
+
+def test_help_explains_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["passes", "--help"])
+    text = capsys.readouterr().out
+    for option in ("--camera", "--samples", "--radius", "--bounce", "--seed", "--no-denoise", "--world-color",
+                   "--world-map", "--preview", "--view-layer", "--position-pass"):
+        assert option in text
+
+
+def test_camera_json_file_round_trip(tmp_path, passes):
+    camera, _ = passes
+    path = tmp_path / "camera.json"
+    path.write_text(json.dumps(camera.to_dict()))
+    loaded = Camera.from_json(path)
+    np.testing.assert_array_equal(loaded.world_to_ndc, camera.world_to_ndc)

@@ -1,0 +1,73 @@
+"""Same inputs and seed, same bits; and work the scene does not need is not done."""
+
+import numpy as np
+import pytest
+
+from ssdo_addon import SSDOSettings, compute_ssdo
+
+from ssdo_addon.synthetic import room_scene
+
+from conftest import wall_scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return wall_scene(96, 72, wall_color=(0.9, 0.2, 0.1))
+
+
+def light(scene, **settings):
+    camera, passes = scene
+    return compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                        environment=(0.5, 0.7, 1.0), settings=SSDOSettings(samples=12, radius=0.7, **settings))
+
+
+def layer_bytes(result):
+    return result.direct.tobytes() + result.indirect.tobytes() + result.ao.tobytes()
+
+
+def test_same_seed_gives_identical_bits(scene):
+    assert layer_bytes(light(scene, seed=7)) == layer_bytes(light(scene, seed=7))
+
+
+def test_worker_count_does_not_change_a_bit(scene):
+    assert layer_bytes(light(scene, threads=1)) == layer_bytes(light(scene, threads=2))
+
+
+def test_another_seed_gives_another_pattern(scene):
+    assert layer_bytes(light(scene, seed=1)) != layer_bytes(light(scene, seed=2))
+
+
+def test_zero_bounce_skips_the_indirect_term(scene):
+    result = light(scene, bounce=0.0)
+    assert result.stats["indirect"] is False
+    assert np.all(result.indirect == 0)
+    np.testing.assert_array_equal(result.ao, light(scene).ao)  # visibility is unaffected
+
+
+def test_black_world_gives_no_direct_light(scene):
+    camera, passes = scene
+    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                          environment=(0, 0, 0), settings=SSDOSettings(samples=8))
+    assert result.stats["environment"] == "black"
+    assert np.all(result.direct == 0)
+    assert result.indirect.max() > 0
+
+
+def test_background_pixels_are_left_untouched():
+    sky_scene = room_scene(96, 72)
+    _, passes = sky_scene
+    result = light(sky_scene)
+    background = ~passes.mask
+    assert background.any()
+    assert np.all(result.direct[background] == 0) and np.all(result.indirect[background] == 0)
+    assert np.all(result.ao[background] == 1)
+
+
+def test_denoise_switch_gives_the_raw_estimate(scene):
+    raw, smooth = light(scene, denoise=False), light(scene)
+    _, passes = scene
+    # The blur keeps the mean but removes the interleaved pattern's pixel-to-pixel variation.
+    geometry = passes.mask
+    assert abs(raw.ao[geometry].mean() - smooth.ao[geometry].mean()) < 0.01
+    roughness = lambda ao: np.abs(np.diff(ao, axis=1))[geometry[:, 1:] & geometry[:, :-1]].mean()
+    assert roughness(smooth.ao) < 0.5 * roughness(raw.ao)

@@ -1,0 +1,108 @@
+"""The estimator against scenes whose answer is known."""
+
+import numpy as np
+import pytest
+
+from ssdo_addon import Camera, SSDOSettings, compute_ssdo
+from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+
+from conftest import cosine_weighted_wall_visibility, plane_scene, wall_scene
+
+SKY = (0.3, 0.6, 0.9)
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+@pytest.mark.parametrize("denoise", [False, True])
+def test_open_plane_under_uniform_sky_is_unoccluded(orthographic, denoise):
+    camera, scene = plane_scene(orthographic=orthographic)
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                          environment=SKY, settings=SSDOSettings(samples=16, radius=0.5, denoise=denoise))
+    geometry = scene.mask
+    assert geometry.all()
+    # Exact: the normalised estimator gives L_env for an open hemisphere (float32 rounding only).
+    np.testing.assert_allclose(result.direct[geometry], np.broadcast_to(SKY, result.direct[geometry].shape),
+                               rtol=1e-5)
+    np.testing.assert_allclose(result.ao[geometry], 1.0, atol=1e-6)
+    assert np.all(result.indirect == 0)
+
+
+@pytest.mark.parametrize("distance", [0.1, 0.25, 0.5])
+def test_point_beside_a_wall_matches_closed_form_visibility(distance):
+    radius = 1.0
+    camera, scene = wall_scene(240, 180)
+    result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                          settings=SSDOSettings(samples=32, radius=radius, denoise=False))
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    band = scene.mask & (z == 0) & (np.abs(x - distance) < 0.03) & (np.abs(y) < 0.8)
+    assert band.sum() > 40
+    expected = np.mean([cosine_weighted_wall_visibility(d, radius) for d in x[band]])
+    # 16 interleaved sets x 32 stratified samples averaged over the band: error well under 0.03.
+    assert abs(result.ao[band].mean() - expected) < 0.03, (result.ao[band].mean(), expected)
+    assert expected < 0.95  # the wall really occludes at this distance
+
+
+def test_a_point_further_than_the_radius_from_the_wall_is_open():
+    camera, scene = wall_scene()
+    result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                          settings=SSDOSettings(samples=16, radius=0.3, denoise=False))
+    x, _, z = np.moveaxis(scene.position, -1, 0)
+    far = scene.mask & (z == 0) & (x > 0.35)
+    np.testing.assert_allclose(result.ao[far], 1.0, atol=1e-6)
+
+
+def test_coloured_wall_bleeds_its_colour_onto_the_floor():
+    camera, scene = wall_scene(wall_color=(1.0, 0.0, 0.0))
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                          settings=SSDOSettings(samples=16, radius=1.0))
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    near = scene.mask & (z == 0) & (x < 0.3) & (np.abs(y) < 0.8)
+    far = scene.mask & (z == 0) & (x > 1.1)
+    red = result.indirect[..., 0]
+    assert red[near].mean() > 0.05
+    assert np.all(result.indirect[..., 1:] == 0)     # only red light exists in the scene
+    assert np.all(red[far] == 0)                     # beyond r_max nothing is gathered
+    # Nearer the wall, more bounce.
+    closer = scene.mask & (z == 0) & (x < 0.1) & (np.abs(y) < 0.8)
+    assert red[closer].mean() > red[near].mean()
+
+
+def test_back_facing_sender_gives_no_bounce_but_still_occludes():
+    """A red panel above the floor, lit on top and seen from above: its visible face turns away
+    from the floor beside it, so the floor is shadowed by it but gets none of its light."""
+    camera = look_at_camera((0.0, -3.0, 3.0), (0.0, 0.0, 0.0), 160, 120, fov_deg=50.0)
+    panel = Box((-0.5, -0.2, 0.25), (0.5, 1.5, 0.3))
+    scene = render_boxes(camera, [Box((-10, -10, -1), (10, 10, 0)), panel])
+    top = scene.mask & (scene.object_id == 1) & (scene.normal[..., 2] > 0.5)
+    radiance = np.where(top[..., None], np.float32([1.0, 0.0, 0.0]), np.float32(0))
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=radiance, mask=scene.mask,
+                          settings=SSDOSettings(samples=16, radius=0.6, denoise=False))
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    beside = scene.mask & (scene.object_id == 0) & (np.abs(x) < 0.4) & (y > -0.45) & (y < -0.2)
+    assert beside.sum() > 20
+    assert result.ao[beside].mean() < 0.97                    # the panel does occlude
+    assert np.all(result.indirect[beside] == 0)               # but sends nothing downwards
+
+
+def _transformed(camera: Camera, scale: float, offset):
+    """The same shot of a scene moved by `offset` and scaled by `scale` (camera moved too)."""
+    world = np.diag([scale, scale, scale, 1.0])
+    world[:3, 3] = offset
+    inverse = np.linalg.inv(world)
+    return Camera(camera.width, camera.height, camera.world_to_camera @ inverse, camera.world_to_ndc @ inverse)
+
+
+@pytest.mark.parametrize("scale, offset", [(1.0, (25000.0, -25000.0, 300.0)), (3.0, (0.0, 0.0, 0.0)),
+                                           (0.01, (-12.0, 40.0, 7.0))])
+def test_translating_and_scaling_the_scene_leaves_the_output_unchanged(scale, offset):
+    camera, scene = wall_scene(wall_color=(0.8, 0.4, 0.1))
+    settings = SSDOSettings(samples=16, radius=0.8)
+    reference = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                             settings=settings)
+    moved_position = (scene.position.astype(np.float64) * scale + np.asarray(offset)).astype(np.float32)
+    moved = compute_ssdo(moved_position, scene.normal, _transformed(camera, scale, offset),
+                         radiance=scene.radiance, mask=scene.mask, settings=settings.with_(radius=0.8 * scale))
+    for name in ("ao", "direct", "indirect"):
+        a, b = getattr(reference, name), getattr(moved, name)
+        # float32 positions 25 km out are quantised to 2 mm; a few samples flip near surfaces.
+        assert np.mean(np.abs(a - b)) < 2e-3, name
+        assert np.percentile(np.abs(a - b), 99) < 0.02, name
