@@ -34,7 +34,7 @@ class SSDOResult:
 
 def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
                  environment=None, settings: SSDOSettings | None = None,
-                 progress=None) -> SSDOResult:
+                 progress=None, albedo=None) -> SSDOResult:
     """Screen-space directional occlusion and one diffuse bounce from render passes.
 
     position, normal: (H, W, 3) world-space passes (Blender's Position and Normal).
@@ -44,6 +44,9 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     mask: (H, W) bool, true on geometry; without it, pixels with zero/NaN normals are background.
     environment: `UniformEnvironment`, `EquirectEnvironment`, an RGB triple, or None (white sky).
     progress: optional callable taking a fraction in [0, 1].
+    albedo: (H, W, 3) Diffuse Color. When given, senders also pass on the world light that
+        SSDO finds on them (Direct x albedo), so that a scene lit only by its sky still bounces;
+        this costs a second estimator pass. Use it when `radiance` holds lamp light only.
     """
     settings = (settings or SSDOSettings()).validated()
     if not isinstance(camera, Camera):
@@ -52,14 +55,20 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     timings = {}
 
     start = time.perf_counter()
+    prepared_env = environment.prepared(settings.samples)
+    world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
+    if world_bounce and radiance is None:
+        radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask,
                               workers=settings.worker_count)
-    prepared_env = environment.prepared(settings.samples)
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed)
     timings["prepare"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    raw = estimate(gbuffer, camera, pattern, settings, prepared_env, progress=progress)
+    if world_bounce:
+        raw = _estimate_with_world_bounce(gbuffer, camera, pattern, settings, prepared_env, albedo, progress)
+    else:
+        raw = estimate(gbuffer, camera, pattern, settings, prepared_env, progress=progress)
     timings["estimate"] = time.perf_counter() - start
 
     height, width = gbuffer.height, gbuffer.width
@@ -79,6 +88,7 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         "geometry_pixels": geometry_pixels,
         "samples": settings.samples,
         "indirect": settings.bounce > 0 and radiance is not None,
+        "world_bounce": world_bounce,
         "environment": "black" if prepared_env.is_black else type(prepared_env).__name__,
         "non_finite_repaired": non_finite,
         "seconds": timings,
@@ -86,6 +96,22 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(layers[1:4], 0, -1)),
                       indirect=np.ascontiguousarray(np.moveaxis(layers[4:7], 0, -1)),
                       ao=np.ascontiguousarray(layers[0]), stats=stats)
+
+
+def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment, albedo, progress):
+    """Two estimator passes: world light first, then the bounce of lamp + world light."""
+    half = (lambda f: progress(0.5 * f)) if progress else None
+    first = estimate(gbuffer, camera, pattern, settings.with_(bounce=0.0), environment, progress=half)
+    albedo = np.asarray(albedo, np.float32)
+    if albedo.shape != (gbuffer.height, gbuffer.width, 3):
+        raise SSDOInputError(f"the albedo pass must be shaped ({gbuffer.height}, {gbuffer.width}, 3), got {albedo.shape}")
+    albedo = np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
+    senders = gbuffer.unpadded(gbuffer.radiance_pad)
+    senders += first.direct.reshape(3, gbuffer.height, gbuffer.width) * albedo
+    rest = (lambda f: progress(0.5 + 0.5 * f)) if progress else None
+    second = estimate(gbuffer, camera, pattern, settings, UniformEnvironment((0, 0, 0)), progress=rest)
+    first.indirect[:] = second.indirect
+    return first
 
 
 def _repair_non_finite(layers: np.ndarray) -> int:

@@ -106,3 +106,21 @@ def test_translating_and_scaling_the_scene_leaves_the_output_unchanged(scale, of
         # float32 positions 25 km out are quantised to 2 mm; a few samples flip near surfaces.
         assert np.mean(np.abs(a - b)) < 2e-3, name
         assert np.percentile(np.abs(a - b), 99) < 0.02, name
+
+
+def test_a_sky_lit_wall_bounces_sky_light_when_albedo_is_given():
+    """Without lamps the radiance buffer is black; with the albedo the wall passes on the sky."""
+    camera, scene = wall_scene(wall_color=(0.0, 0.0, 0.0))
+    albedo = np.where((scene.object_id == 1)[..., None], np.float32([1.0, 0.2, 0.2]), np.float32(0.5))
+    settings = SSDOSettings(samples=16, radius=1.0)
+    without = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                           environment=(1, 1, 1), settings=settings)
+    with_sky = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                            environment=(1, 1, 1), settings=settings, albedo=albedo)
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    near = scene.mask & (z == 0) & (x < 0.3) & (np.abs(y) < 0.8)
+    assert np.all(without.indirect == 0)
+    assert with_sky.stats["world_bounce"]
+    red, green = with_sky.indirect[near, 0].mean(), with_sky.indirect[near, 1].mean()
+    assert red > 0.05 and red > 2 * green            # the reddish wall tints the floor
+    np.testing.assert_array_equal(with_sky.direct, without.direct)
