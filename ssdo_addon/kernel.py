@@ -95,7 +95,7 @@ class _TileContext:
         self.max_col = np.float32(camera.width + 1)
         self.max_row = np.float32(camera.height + 1)
         # The key (see _projection_rows) of the surface seen through each pixel; +inf off geometry.
-        key = self.rows[2, :3] @ gbuffer.position_pad + self.rows[2, 3]
+        key = np.einsum("c,cp->p", self.rows[2, :3], gbuffer.position_pad) + self.rows[2, 3]
         self.key_pad = np.where(np.isfinite(gbuffer.depth_pad), key, np.inf).astype(np.float32)
         self.pattern = pattern
         radius = float(settings.radius)
@@ -133,7 +133,8 @@ def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawL
     m3, m_t = ctx.rows[:, :3], ctx.rows[:, 3]
     # projected[k] = what local axis k adds to (col*w, row*w, key) per unit offset; base = P's.
     projected = np.einsum("rc,kct->krt", m3, frame).astype(np.float32)   # (3, 3 rows, T)
-    base = (m3 @ position + m_t[:, None]).astype(np.float32)             # (3 rows, T)
+    # einsum, not @: BLAS would start threads of its own inside forked workers.
+    base = (np.einsum("rc,ct->rt", m3, position) + m_t[:, None]).astype(np.float32)   # (3 rows, T)
 
     offsets = ctx.offsets[set_index]                            # (N, 3)
     samples = offsets.shape[0]

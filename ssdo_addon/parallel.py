@@ -16,6 +16,7 @@ import mmap
 import os
 import sys
 import traceback
+import warnings
 
 import numpy as np
 
@@ -48,7 +49,11 @@ def run_jobs(jobs, run, workers: int, progress=None) -> None:
     done_counts = shared_array((workers,), np.int64)
     children = []
     for worker in range(1, workers):
-        pid = os.fork()
+        with warnings.catch_warnings():
+            # Python 3.12+ warns about fork in a threaded process (Blender has threads); the
+            # child runs numpy only and exits without returning into the caller's code.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
         if pid == 0:  # child: run its share, never return into the caller's code
             status = 0
             try:

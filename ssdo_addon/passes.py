@@ -23,6 +23,9 @@ class RenderPasses:
     radiance: np.ndarray | None
     camera: Camera | None
     notes: list
+    diffuse_direct: np.ndarray | None = None
+    emission: np.ndarray | None = None
+    depth: np.ndarray | None = None
 
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
@@ -81,4 +84,5 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         notes.append("no Diffuse Direct and Diffuse Color passes: the indirect bounce is off")
     return RenderPasses(layer=layer, position=read["position"], normal=read["normal"],
                         mask=geometry_mask(read["normal"], depth), diffuse_color=read["diffuse_color"],
-                        radiance=radiance, camera=camera, notes=notes)
+                        radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
+                        emission=read["emission"], depth=depth)

@@ -1,0 +1,125 @@
+"""Every difference between Blender 4.2-4.5 and 5.x that the add-on meets, detected by feature.
+
+- Compositor: 4.x `scene.node_tree` (with `scene.use_nodes`) and a Composite node; 5.x
+  `scene.compositing_node_group`, a node group whose Group Output is the result.
+- Mix nodes: 4.x `CompositorNodeMixRGB`; 5.x `ShaderNodeMix` (RGBA), whose sockets repeat names.
+- Multilayer EXR output: 5.x needs `media_type = 'MULTI_LAYER_IMAGE'` before the format.
+- Eevee's engine id: `BLENDER_EEVEE_NEXT` in 4.2-4.5, `BLENDER_EEVEE` in 5.x.
+"""
+
+import bpy
+
+LINEAR_COLORSPACE = "Linear Rec.709"
+DATA_COLORSPACE = "Non-Color"
+
+
+def has_node_group_compositor(scene) -> bool:
+    return hasattr(scene, "compositing_node_group")
+
+
+def eevee_engine_id() -> str:
+    engines = {item.identifier for item in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items}
+    return "BLENDER_EEVEE_NEXT" if "BLENDER_EEVEE_NEXT" in engines else "BLENDER_EEVEE"
+
+
+def engine_id(choice: str) -> str:
+    return "CYCLES" if choice == "CYCLES" else eevee_engine_id()
+
+
+_IMAGE_SETTINGS_ORDER = ("media_type", "file_format", "color_depth", "exr_codec")
+
+
+def set_multilayer_exr(guard, image_settings) -> None:
+    """Float, ZIP-compressed multilayer EXR, undone by `guard`.
+
+    Restored as one unit, format before depth: a PNG's depth 8 cannot be set while the format
+    is still EXR, so restoring attribute by attribute in reverse would leave the wrong depth.
+    """
+    names = [n for n in _IMAGE_SETTINGS_ORDER if hasattr(image_settings, n)]
+    old = {name: getattr(image_settings, name) for name in names}
+
+    def undo():
+        for name in names:
+            try:
+                setattr(image_settings, name, old[name])
+            except (TypeError, ValueError):  # e.g. a codec the restored format does not offer
+                pass
+
+    guard.on_restore(undo)
+    if "media_type" in names:
+        image_settings.media_type = "MULTI_LAYER_IMAGE"
+    image_settings.file_format = "OPEN_EXR_MULTILAYER"
+    image_settings.color_depth = "32"
+    image_settings.exr_codec = "ZIP"
+
+
+def compositor_tree(scene):
+    """The scene's compositor node tree, created if the scene has none."""
+    if has_node_group_compositor(scene):
+        tree = scene.compositing_node_group
+        if tree is None:
+            tree = bpy.data.node_groups.new(f"{scene.name} Compositor", "CompositorNodeTree")
+            scene.compositing_node_group = tree
+        return tree
+    if not scene.use_nodes:
+        scene.use_nodes = True
+    return scene.node_tree
+
+
+def _interface_socket(tree, name, in_out, socket_type="NodeSocketColor"):
+    for item in tree.interface.items_tree:
+        if getattr(item, "item_type", "SOCKET") == "SOCKET" and item.in_out == in_out and item.name == name:
+            return item
+    return tree.interface.new_socket(name, in_out=in_out, socket_type=socket_type)
+
+
+def ensure_group_sockets(tree, inputs, outputs) -> None:
+    for name in inputs:
+        _interface_socket(tree, name, "INPUT")
+    for name in outputs:
+        _interface_socket(tree, name, "OUTPUT")
+
+
+def output_input_socket(scene, tree):
+    """The socket whose input is the compositor's result (created if missing)."""
+    if has_node_group_compositor(scene):
+        output = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
+        if output is None:
+            output = tree.nodes.new("NodeGroupOutput")
+            output.location = (600, 0)
+        _interface_socket(tree, "Image", "OUTPUT")
+        return next(s for s in output.inputs if s.type == "RGBA")
+    composite = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
+    if composite is None:
+        composite = tree.nodes.new("CompositorNodeComposite")
+        composite.location = (600, 0)
+    return composite.inputs["Image"]
+
+
+def new_mix(tree, blend_type: str):
+    """A colour mix node: returns (node, input A, input B, output)."""
+    if hasattr(bpy.types, "CompositorNodeMixRGB"):
+        node = tree.nodes.new("CompositorNodeMixRGB")
+        node.blend_type = blend_type
+        node.inputs[0].default_value = 1.0
+        return node, node.inputs[1], node.inputs[2], node.outputs[0]
+    node = tree.nodes.new("ShaderNodeMix")
+    node.data_type = "RGBA"
+    node.blend_type = blend_type
+    node.inputs[0].default_value = 1.0
+    return node, node.inputs[6], node.inputs[7], node.outputs[2]
+
+
+def set_panorama_equirect(camera_data) -> None:
+    camera_data.type = "PANO"
+    if hasattr(camera_data, "panorama_type"):
+        camera_data.panorama_type = "EQUIRECTANGULAR"
+    else:  # older Cycles kept it on the Cycles camera settings
+        camera_data.cycles.panorama_type = "EQUIRECTANGULAR"
+
+
+def set_colorspace(image, name: str) -> None:
+    try:
+        image.colorspace_settings.name = name
+    except TypeError:  # a colour configuration without that space: keep Blender's default
+        pass

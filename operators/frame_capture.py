@@ -1,0 +1,74 @@
+"""Capturing the passes of the user's own F12 or animation render, frame by frame.
+
+`Render Result` has no pixels in background renders and render handlers cannot save it, so for
+the automatic mode a File Output node is added to the compositor for the duration of the render:
+it writes the passes SSDO reads as a multilayer EXR per frame into a temporary folder, before
+`render_post` fires. The node, its Render Layers source and any compositor tree made for them are
+removed again when the render ends.
+"""
+
+import os
+
+import bpy
+
+from . import compat
+
+CAPTURE_NODE = "SSDO Capture"
+CAPTURE_LAYERS_NODE = "SSDO Capture Layers"
+FILE_PREFIX = "ssdo_capture_"
+# Render Layers socket names: 5.x first, then 4.x.
+PASS_SOCKETS = (("Position", "Position"), ("Normal", "Normal"), ("Diffuse Color", "DiffCol"),
+                ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"))
+
+
+def _add_slot(node, socket):
+    """A multilayer file slot for `socket`; returns the node's new input."""
+    if hasattr(node, "layer_slots"):           # 4.x
+        node.layer_slots.new(socket.name)
+        return node.inputs[-1]
+    kind = {"VECTOR": "VECTOR", "VALUE": "FLOAT"}.get(socket.type, "RGBA")
+    node.file_output_items.new(kind, socket.name)   # 5.x
+    return node.inputs[socket.name]
+
+
+def install(guard, scene, view_layer, folder: str) -> None:
+    """Add the capture nodes to the compositor; `guard` removes them afterwards."""
+    created_tree = compat.has_node_group_compositor(scene) and scene.compositing_node_group is None
+    if not compat.has_node_group_compositor(scene):
+        guard.set(scene, "use_nodes", True)
+    guard.set(scene.render, "use_compositing", True)
+    tree = compat.compositor_tree(scene)
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    layers.name = CAPTURE_LAYERS_NODE
+    layers.layer = view_layer.name
+    layers.location = (-600, 600)
+    output = tree.nodes.new("CompositorNodeOutputFile")
+    output.name = CAPTURE_NODE
+    output.location = (-300, 600)
+    compat.set_multilayer_exr(guard, output.format)
+    if hasattr(output, "base_path"):
+        output.base_path = os.path.join(folder, FILE_PREFIX)
+        output.layer_slots.clear()
+    else:
+        output.directory = folder + os.sep
+        output.file_name = FILE_PREFIX
+        output.file_output_items.clear()
+    for names in PASS_SOCKETS:
+        socket = next((layers.outputs[n] for n in names if n in layers.outputs), None)
+        if socket is not None:
+            tree.links.new(socket, _add_slot(output, socket))
+
+    def remove():
+        for name in (CAPTURE_NODE, CAPTURE_LAYERS_NODE):
+            node = tree.nodes.get(name)
+            if node is not None:
+                tree.nodes.remove(node)
+        if created_tree and scene.compositing_node_group == tree and not tree.nodes:
+            scene.compositing_node_group = None
+            bpy.data.node_groups.remove(tree)
+
+    guard.on_restore(remove)
+
+
+def captured_file(folder: str, frame: int) -> str:
+    return os.path.join(folder, f"{FILE_PREFIX}{frame:04d}.exr")

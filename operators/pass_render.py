@@ -1,0 +1,74 @@
+"""Render the passes SSDO reads, as cheaply as they allow, and leave the scene as it was.
+
+One render gives everything: Position, Normal, Diffuse Color, Depth and Emission need a single
+sample without pixel filtering, and Diffuse Direct needs lamps with shadows but no bounces. So
+the render uses the user's lamps, zero bounces, a pixel filter too narrow to blend neighbours
+(every sample then sees the pixel centre, so the passes stay consistent at any sample count),
+no denoiser, compositor, sequencer, motion blur or border, and only the active view layer. The
+world is swapped for a black one: its light is SSDO's Direct layer, not the engine's.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+
+from . import compat
+from .scene_state import SettingsGuard
+
+PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
+              "use_pass_emit", "use_pass_z", "use_pass_combined")
+NARROWEST_PIXEL_FILTER = 0.01
+
+
+def enable_passes(guard: SettingsGuard, view_layer) -> None:
+    for flag in PASS_FLAGS:
+        if hasattr(view_layer, flag):
+            guard.set(view_layer, flag, True)
+
+
+def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str) -> str:
+    """Render `scene` from its camera into a multilayer EXR at `path`; returns the path."""
+    guard = SettingsGuard()
+    black_world = bpy.data.worlds.new("SSDO Black World")
+    black_world.color = (0.0, 0.0, 0.0)
+    black_world.use_nodes = False
+    try:
+        render = scene.render
+        guard.set(render, "engine", compat.engine_id(engine_choice))
+        if engine_choice == "CYCLES":
+            cycles = scene.cycles
+            guard.set(cycles, "samples", samples)
+            guard.set(cycles, "use_denoising", False)
+            guard.set(cycles, "max_bounces", 0)
+            guard.set(cycles, "filter_width", NARROWEST_PIXEL_FILTER)
+            if hasattr(cycles, "use_adaptive_sampling"):
+                guard.set(cycles, "use_adaptive_sampling", False)
+        else:
+            eevee = scene.eevee
+            guard.set(eevee, "taa_render_samples", samples)
+            guard.set(render, "filter_size", NARROWEST_PIXEL_FILTER)
+        guard.set(scene, "world", black_world)
+        guard.set(render, "use_compositing", False)
+        guard.set(render, "use_sequencer", False)
+        guard.set(render, "use_motion_blur", False)
+        guard.set(render, "use_border", False)
+        guard.set(render, "use_single_layer", False)
+        for layer in scene.view_layers:
+            guard.set(layer, "use", layer == view_layer)
+        enable_passes(guard, view_layer)
+        compat.set_multilayer_exr(guard, render.image_settings)
+        guard.set(render, "use_file_extension", True)
+        guard.set(render, "filepath", path)  # a still gets no frame number: written as given
+        if os.path.exists(path):
+            os.unlink(path)
+        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+        if not os.path.isfile(path):
+            raise RuntimeError(f"the pass render did not write {path}")
+        return path
+    finally:
+        problems = guard.restore()
+        bpy.data.worlds.remove(black_world)
+        if problems:
+            raise RuntimeError("could not restore scene settings: " + "; ".join(problems))

@@ -1,0 +1,175 @@
+"""The SSDO pipeline in Blender: passes -> kernel -> layers, as one plain synchronous call.
+
+`SSDORun.stages()` is a generator that does one stage per step, so the interactive operator can
+step it from a timer (and stop between stages on Esc) while batch jobs, farms and headless bpy
+simply call `run()`. The passes of the last render are cached per scene and reused while only
+kernel parameters change; any edit to the scene's data (seen by the depsgraph handler), its frame,
+camera, resolution, view layer or pass settings invalidates them.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from ..ssdo_addon import SSDOInputError, compute_ssdo
+from ..ssdo_addon.passes import load_passes
+from . import pass_render, scene_inputs, writeback
+
+
+@dataclass
+class CachedPasses:
+    fingerprint: tuple
+    passes: object
+    camera: object
+
+
+@dataclass
+class _State:
+    running: bool = False
+    dirty: set = field(default_factory=set)
+    cache: dict = field(default_factory=dict)
+    renders: int = 0            # pass renders done this session (tests and the panel read it)
+    folder: str | None = None
+
+    def temp_folder(self) -> str:
+        if self.folder is None or not os.path.isdir(self.folder):
+            self.folder = tempfile.mkdtemp(prefix="ssdo_passes_")
+        return self.folder
+
+
+STATE = _State()
+
+
+def clear_cache() -> None:
+    STATE.cache.clear()
+    STATE.dirty.clear()
+    if STATE.folder and os.path.isdir(STATE.folder):
+        shutil.rmtree(STATE.folder, ignore_errors=True)
+    STATE.folder = None
+
+
+def mark_dirty(scene_key: str) -> None:
+    STATE.dirty.add(scene_key)
+
+
+def _fingerprint(scene, view_layer, settings, camera) -> tuple:
+    return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
+            settings.gbuffer_samples, camera.width, camera.height,
+            camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes())
+
+
+def _console(message: str) -> None:
+    print(f"SSDO: {message}", flush=True)
+
+
+class SSDORun:
+    """One run for one scene and frame. report(level, message) shows messages to the user."""
+
+    STAGES = ("Checking the scene", "Reading the world light", "Rendering passes", "Lighting", "Writing layers")
+
+    def __init__(self, scene, view_layer=None, report=None, rerun_only=False, output_path=None,
+                 progress=None):
+        self.scene = scene
+        self.view_layer = view_layer or scene.view_layers[0]
+        self.report = report or (lambda level, message: _console(message))
+        self.rerun_only = rerun_only
+        self.output_path = output_path
+        self.progress = progress
+        self.timings: dict[str, float] = {}
+        self.notes: list[str] = []
+        self.result = None
+
+    @property
+    def key(self) -> str:
+        return self.scene.name_full
+
+    def stages(self):
+        """Do the work, one stage per step; always leaves the scene as it was."""
+        settings = self.scene.ssdo
+        kernel_settings = settings.kernel_settings()
+        STATE.running = True
+        try:
+            yield self.STAGES[0]
+            start = time.perf_counter()
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
+            fingerprint = _fingerprint(self.scene, self.view_layer, settings, camera)
+            cached = STATE.cache.get(self.key)
+            fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
+            if self.rerun_only and not fresh:
+                raise SSDOInputError("the scene changed since the last SSDO render (or there was none): "
+                                     "use Render SSDO")
+            self.timings["check"] = time.perf_counter() - start
+
+            yield self.STAGES[1]
+            start = time.perf_counter()
+            environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
+            self.notes.append(f"world: {kind}")
+            self.timings["world"] = time.perf_counter() - start
+
+            if not fresh:
+                yield self.STAGES[2]
+                start = time.perf_counter()
+                path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
+                pass_render.render_passes(self.scene, self.view_layer, settings.gbuffer_engine,
+                                          settings.gbuffer_samples, path)
+                STATE.renders += 1
+                passes = load_passes(path, view_layer=self.view_layer.name)
+                cached = CachedPasses(fingerprint, passes, camera)
+                STATE.cache[self.key] = cached
+                STATE.dirty.discard(self.key)
+                self.timings["render"] = time.perf_counter() - start
+            else:
+                self.notes.append("passes: cached")
+
+            yield self.STAGES[3]
+            start = time.perf_counter()
+            passes = cached.passes
+            if not passes.mask.any():
+                raise SSDOInputError("nothing is visible from the camera: every pixel is background")
+            self.result = compute_ssdo(passes.position, passes.normal, cached.camera, radiance=passes.radiance,
+                                       mask=passes.mask, environment=environment, settings=kernel_settings,
+                                       albedo=passes.diffuse_color, progress=self.progress)
+            self.timings["kernel"] = time.perf_counter() - start
+
+            yield self.STAGES[4]
+            start = time.perf_counter()
+            images = writeback.write_images(self.result, passes.diffuse_color)
+            if settings.output_compositor:
+                writeback.setup_compositor(self.scene, images)
+            path = self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
+                                        if settings.output_exr else None)
+            if path:
+                writeback.write_exr(path, passes, self.result, cached.camera)
+                self.notes.append(f"wrote {path}")
+            self.timings["write"] = time.perf_counter() - start
+            settings.last_report = self.summary()
+        finally:
+            # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
+            bpy.context.view_layer.update()
+            STATE.running = False
+
+    def run(self):
+        for stage in self.stages():
+            self.report("INFO", f"{stage}...")
+        return self.result
+
+    def summary(self) -> str:
+        stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in self.timings.items())
+        return "; ".join([stages] + self.notes)
+
+
+def lit_image(passes, result) -> np.ndarray:
+    """The diffuse image SSDO gives: (Direct + Indirect) x Diffuse Color + the engine's direct light."""
+    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
+    image = (result.direct + result.indirect) * albedo
+    if passes.radiance is not None:
+        image += passes.radiance
+    return image

@@ -1,0 +1,47 @@
+"""Properties > Render > SSDO."""
+
+import bpy
+
+
+class SSDO_PT_render(bpy.types.Panel):
+    bl_label = "SSDO"
+    bl_idname = "SSDO_PT_render"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.ssdo, "apply_on_render", text="")
+
+    def draw(self, context):
+        settings = context.scene.ssdo
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+
+        column = layout.column(align=True)
+        column.prop(settings, "samples")
+        column.prop(settings, "radius")
+        column.prop(settings, "bounce")
+        column = layout.column()
+        column.prop(settings, "denoise")
+        column.prop(settings, "seed")
+
+        column = layout.column(heading="Passes")
+        column.prop(settings, "gbuffer_engine")
+        column.prop(settings, "gbuffer_samples")
+
+        column = layout.column(heading="Outputs")
+        column.prop(settings, "output_compositor")
+        column.prop(settings, "output_exr")
+        column.prop(settings, "output_path")
+
+        row = layout.row(align=True)
+        row.operator("ssdo.render", icon="RENDER_STILL")
+        row.operator("ssdo.update", icon="FILE_REFRESH")
+        if settings.last_report:
+            box = layout.box()
+            box.label(text="Last run", icon="INFO")
+            for part in settings.last_report.split("; "):
+                box.label(text=part)

@@ -1,0 +1,76 @@
+"""The scene's SSDO settings: one PropertyGroup, saved with the .blend (scene.ssdo)."""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+from .ssdo_addon.settings import MAX_RADIUS, MAX_SAMPLES, MIN_RADIUS, SSDOSettings
+
+
+class SSDOSceneSettings(bpy.types.PropertyGroup):
+    """Settings of SSDO for this scene."""
+
+    apply_on_render: BoolProperty(
+        name="Apply on Render",
+        description="Run SSDO after every F12 or animation render of this scene (also blender -b -a) and "
+                    "write the SSDO layers of each frame to the output folder",
+        default=False)
+    samples: IntProperty(
+        name="Samples", description="Hemisphere directions per pixel; more is smoother and slower",
+        default=16, min=1, max=MAX_SAMPLES, soft_max=64)
+    radius: FloatProperty(
+        name="Radius", description="Longest sample step, in scene units: how far occluders and bounce "
+                                   "senders can be from the receiving point",
+        default=0.5, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=10.0, unit="LENGTH",
+        subtype="DISTANCE")
+    bounce: FloatProperty(
+        name="Bounce", description="Strength of the indirect bounce (scales the sender patch area); "
+                                   "0 turns the indirect term off",
+        default=1.0, min=0.0, max=1000.0, soft_max=4.0)
+    denoise: BoolProperty(
+        name="Denoise", description="Geometry-aware blur over the interleaved sample pattern; off gives the "
+                                    "raw per-pixel estimate",
+        default=True)
+    seed: IntProperty(name="Seed", description="Sample pattern seed; the same seed gives the same image",
+                      default=0, min=0)
+    gbuffer_engine: EnumProperty(
+        name="Pass Engine", description="Engine that renders the passes SSDO reads",
+        items=(("CYCLES", "Cycles", "Render the passes with Cycles (CPU or GPU)"),
+               ("EEVEE", "Eevee", "Render the passes with Eevee (fast on a GPU)")),
+        default="CYCLES")
+    gbuffer_samples: IntProperty(
+        name="Pass Samples", description="Render samples for the direct light pass (the G-buffer itself "
+                                         "needs one); more gives a cleaner bounce",
+        default=16, min=1, max=4096, soft_max=256)
+    output_compositor: BoolProperty(
+        name="Compositor", description="Add or update the SSDO node group in the compositor, wired to the output",
+        default=True)
+    output_exr: BoolProperty(
+        name="EXR", description="Write a multilayer EXR with the passes, the SSDO layers and the camera, "
+                                "which `python -m ssdo_addon passes` can re-run",
+        default=False)
+    output_path: StringProperty(
+        name="Output", description="EXR file or folder; '#' marks the frame number, a folder gets "
+                                   "ssdo_####.exr. Automatic mode writes each frame here",
+        default="//ssdo/", subtype="FILE_PATH")
+    last_report: StringProperty(
+        name="Last Run", description="What the last SSDO run did and how long each stage took",
+        default="", options={"SKIP_SAVE"})
+
+    def kernel_settings(self) -> SSDOSettings:
+        return SSDOSettings(samples=self.samples, radius=self.radius, bounce=self.bounce,
+                            seed=self.seed, denoise=self.denoise).validated()
+
+
+classes = (SSDOSceneSettings,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.ssdo = PointerProperty(type=SSDOSceneSettings)
+
+
+def unregister():
+    del bpy.types.Scene.ssdo
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

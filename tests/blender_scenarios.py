@@ -1,0 +1,214 @@
+"""Scenarios run in a fresh Python with PyPI bpy: install the built extension zip the way a user
+does, then drive it. Each prints one JSON line `RESULT {...}` that tests/test_blender.py checks.
+
+    python tests/blender_scenarios.py SCENARIO ZIP WORKDIR
+"""
+
+import json
+import os
+import sys
+from pathlib import Path
+
+SCENARIO, ZIP, WORKDIR = sys.argv[1], sys.argv[2], Path(sys.argv[3])
+os.environ["BLENDER_USER_RESOURCES"] = str(WORKDIR / "user")   # keep away from the real profile
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_blends"
+result: dict = {"version": bpy.app.version_string}
+
+
+def install():
+    bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
+    result["enabled"] = "bl_ext.user_default.ssdo" in bpy.context.preferences.addons
+    import importlib
+    return importlib.import_module("bl_ext.user_default.ssdo")
+
+
+def open_sample(name, width=64, height=48):
+    bpy.ops.wm.open_mainfile(filepath=str(SAMPLES / f"{name}.blend"))
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.ssdo.gbuffer_samples = 4
+    scene.ssdo.samples = 8
+    return scene
+
+
+def snapshot(scene):
+    """Everything the pipeline touches temporarily; must be identical before and after."""
+    render, cycles = scene.render, scene.cycles
+    layers = {layer.name: {flag: getattr(layer, flag) for flag in dir(layer) if flag.startswith("use_pass")}
+              | {"use": layer.use} for layer in scene.view_layers}
+    return {"engine": render.engine, "samples": cycles.samples, "filter": round(cycles.filter_width, 6),
+            "bounces": cycles.max_bounces, "denoise": cycles.use_denoising, "filepath": render.filepath,
+            "format": render.image_settings.file_format, "depth": render.image_settings.color_depth,
+            "compositing": render.use_compositing, "sequencer": render.use_sequencer,
+            "border": render.use_border, "motion_blur": render.use_motion_blur,
+            "world": scene.world.name if scene.world else None, "worlds": len(bpy.data.worlds),
+            "scenes": len(bpy.data.scenes), "layers": layers, "eevee_samples": scene.eevee.taa_render_samples}
+
+
+def image_stats(name):
+    image = bpy.data.images.get(name)
+    if image is None:
+        return None
+    pixels = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(-1, 4)[:, :3]
+    return {"size": list(image.size), "finite": bool(np.isfinite(rgb).all()), "max": float(rgb.max()),
+            "mean": rgb.mean(axis=0).tolist(), "min": float(rgb.min())}
+
+
+def compositor_tree_of(scene):
+    return scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
+
+
+def compositor(scene):
+    tree = compositor_tree_of(scene)
+    if tree is None:
+        return None
+    group = tree.nodes.get("SSDO Group")
+    output_fed_by_group = any(link.from_node == group for link in tree.links
+                              if link.to_node.bl_idname in ("CompositorNodeComposite", "NodeGroupOutput"))
+    return {"nodes": sorted(n.name for n in tree.nodes), "links": len(tree.links),
+            "group": group is not None and group.node_tree is not None, "wired": output_fed_by_group}
+
+
+def run_operator(name):
+    try:
+        getattr(bpy.ops.ssdo, name)()
+        return "ok"
+    except RuntimeError as error:
+        return str(error)
+
+
+def scenario_render():
+    """Every sample scene: layers present and finite, compositor wired, settings restored,
+    cached passes reused, no duplicate nodes."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scenes = {}
+    for name in ("cornell_box", "outdoor_sky", "object_on_ground"):
+        scene = open_sample(name)
+        before = snapshot(scene)
+        renders = pipeline.STATE.renders
+        entry = {"run": run_operator("render")}
+        entry["restored"] = snapshot(scene) == before
+        entry["renders"] = pipeline.STATE.renders - renders
+        entry["images"] = {n: image_stats(n) for n in ("SSDO Direct", "SSDO Indirect", "SSDO AO")}
+        entry["compositor"] = compositor(scene)
+        entry["report"] = scene.ssdo.last_report
+        scene.ssdo.samples = 12                       # a kernel parameter only
+        entry["update"] = run_operator("update")
+        entry["render_again"] = run_operator("render")
+        entry["renders_after_reruns"] = pipeline.STATE.renders - renders
+        entry["compositor_again"] = compositor(scene)
+        entry["restored_after_reruns"] = snapshot(scene) == before
+        scenes[name] = entry
+    result["scenes"] = scenes
+
+
+def scenario_cache():
+    """A scene edit invalidates the cache; kernel-only changes do not."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scene = open_sample("cornell_box")
+    result["first"] = run_operator("render")
+    renders = pipeline.STATE.renders
+    scene.ssdo.radius = 0.3
+    result["kernel_change"] = run_operator("update")
+    bpy.data.objects["Tall Block"].location.x += 0.2
+    bpy.context.view_layer.update()
+    result["update_after_edit"] = run_operator("update")
+    result["render_after_edit"] = run_operator("render")
+    result["renders"] = pipeline.STATE.renders - renders
+    scene.frame_set(scene.frame_current + 1)
+    result["update_after_frame_change"] = run_operator("update")
+
+
+def scenario_failure():
+    """A failure mid-run (the pass render cannot write its file) leaves every setting as it was."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scene = open_sample("cornell_box")
+    before = snapshot(scene)
+    blocker = WORKDIR / "not_a_folder"
+    blocker.write_text("")
+    pipeline.STATE.folder = str(blocker)                # the passes EXR cannot be written there
+    pipeline.STATE.temp_folder = lambda: str(blocker / "x")
+    result["run"] = run_operator("render")
+    result["restored"] = snapshot(scene) == before
+    result["before"], result["after"] = before, snapshot(scene)
+
+
+def scenario_errors():
+    install()
+    scene = open_sample("cornell_box")
+    camera = scene.camera
+    scene.camera = None
+    result["no_camera"] = run_operator("render")
+    scene.camera = camera
+    camera.data.type = "PANO"
+    result["panoramic"] = run_operator("render")
+    camera.data.type = "PERSP"
+    camera.rotation_euler = (-1.5707963, 0, 0)         # looking straight up, out of the box: nothing
+    scene.camera.location = (0, 0, 50)
+    result["nothing_visible"] = run_operator("render")
+
+
+def scenario_world_bake():
+    """A non-uniform world is baked once and cached until it changes."""
+    install()
+    scene = open_sample("object_on_ground")
+    nodes = scene.world.node_tree.nodes
+    sky = nodes.new("ShaderNodeTexGradient")
+    scene.world.node_tree.links.new(sky.outputs["Color"], nodes["Background"].inputs["Color"])
+    result["first"] = run_operator("render")
+    result["first_report"] = scene.ssdo.last_report
+    result["second"] = run_operator("render")
+    result["second_report"] = scene.ssdo.last_report
+    result["direct"] = image_stats("SSDO Direct")
+
+
+def scenario_animation():
+    """Apply on Render: an animation render writes SSDO per frame, numbered, and restores passes."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.cycles.samples = 2
+    scene.render.filepath = str(WORKDIR / "render_")
+    scene.render.image_settings.file_format = "PNG"
+    before = snapshot(scene)
+    bpy.ops.render.render(animation=True)
+    result["frames"] = sorted(p.name for p in (WORKDIR / "frames").iterdir())
+    result["restored"] = snapshot(scene) == before
+    result["leftover_capture_nodes"] = [n.name for n in (compositor_tree_of(scene).nodes if compositor_tree_of(scene)
+                                                         else []) if n.name.startswith("SSDO Capture")]
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    exr = exr_io.open_exr(WORKDIR / "frames" / "ssdo_0002.exr")
+    result["channels"] = sorted(exr.channels)
+    result["has_camera"] = exr_io.camera_from_attributes(exr) is not None
+    ao = exr.read(next(n for n in exr.channels if n.endswith("SSDO AO.X")))
+    exr.close()
+    result["ao_range"] = [float(ao.min()), float(ao.max())]
+
+
+def scenario_eevee():
+    """The passes rendered by Eevee (small: software GL is slow here)."""
+    install()
+    scene = open_sample("object_on_ground", 32, 24)
+    scene.ssdo.gbuffer_engine = "EEVEE"
+    scene.ssdo.gbuffer_samples = 1
+    before = snapshot(scene)
+    result["run"] = run_operator("render")
+    result["restored"] = snapshot(scene) == before
+    result["ao"] = image_stats("SSDO AO")
+    result["direct"] = image_stats("SSDO Direct")
+
+
+globals()[f"scenario_{SCENARIO}"]()
+print("RESULT " + json.dumps(result), flush=True)

@@ -1,0 +1,126 @@
+"""End to end in real Blender (PyPI bpy): the built extension zip, installed as a user installs it.
+
+Each scenario runs in a fresh Python (bpy cannot be reset in-process) for every Blender Python
+listed in SSDO_BLENDER_PYTHONS (colon-separated; .ci/run sets bpy 4.5 and 5.x), or this Python if
+it has bpy. Skipped when no bpy is available.
+"""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "tests" / "blender_scenarios.py"
+
+
+def blender_pythons():
+    listed = [p for p in os.environ.get("SSDO_BLENDER_PYTHONS", "").split(os.pathsep) if p]
+    if listed:
+        return listed
+    return [sys.executable] if importlib.util.find_spec("bpy") else []
+
+
+PYTHONS = blender_pythons()
+pytestmark = pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+
+
+@pytest.fixture(scope="session")
+def extension_zip(tmp_path_factory):
+    """Built and validated with Blender's own extension tool, from the first Blender Python."""
+    out = tmp_path_factory.mktemp("dist")
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.packaging", "--output-dir", str(out)],
+                               cwd=ROOT, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
+    return Path(completed.stdout.strip().splitlines()[-1])
+
+
+def run_scenario(python, name, zip_path, workdir, timeout=600):
+    completed = subprocess.run([python, str(SCENARIOS), name, str(zip_path), str(workdir)],
+                               cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    lines = [l for l in completed.stdout.splitlines() if l.startswith("RESULT ")]
+    assert lines, f"scenario {name} printed no result:\n{completed.stdout[-4000:]}\n{completed.stderr[-4000:]}"
+    return json.loads(lines[-1][len("RESULT "):])
+
+
+@pytest.fixture(params=PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")
+def python(request):
+    return request.param
+
+
+def test_extension_zip_passes_blenders_validator_and_installs(python, extension_zip, tmp_path):
+    result = run_scenario(python, "errors", extension_zip, tmp_path)
+    assert result["enabled"] is True
+
+
+def test_render_on_every_sample_scene(python, extension_zip, tmp_path):
+    result = run_scenario(python, "render", extension_zip, tmp_path)
+    for name, scene in result["scenes"].items():
+        assert scene["run"] == "ok", (name, scene["run"])
+        assert scene["restored"] and scene["restored_after_reruns"], name
+        assert scene["renders"] == 1, name
+        for layer, stats in scene["images"].items():
+            assert stats is not None and stats["size"] == [64, 48] and stats["finite"], (name, layer)
+        assert scene["images"]["SSDO AO"]["min"] < 0.9, name         # something occludes in every scene
+        assert scene["compositor"]["group"] and scene["compositor"]["wired"], name
+        # Kernel-only changes and a second Render SSDO reuse the cached passes...
+        assert scene["update"] == "ok" and scene["render_again"] == "ok", name
+        assert scene["renders_after_reruns"] == 1, name
+        # ...and running again does not duplicate nodes.
+        assert scene["compositor_again"] == scene["compositor"], name
+    cornell = result["scenes"]["cornell_box"]["images"]
+    assert cornell["SSDO Direct"]["max"] == 0.0                          # black world: no world light
+    indirect_mean = cornell["SSDO Indirect"]["mean"]
+    assert indirect_mean[0] > indirect_mean[1]                           # the red wall outweighs the green
+    sky = result["scenes"]["outdoor_sky"]["images"]["SSDO Direct"]["mean"]
+    assert sky[2] > sky[0] > 0                                           # blue-white sky light
+
+
+def test_scene_edits_invalidate_the_cache_and_kernel_changes_do_not(python, extension_zip, tmp_path):
+    result = run_scenario(python, "cache", extension_zip, tmp_path)
+    assert result["first"] == "ok" and result["kernel_change"] == "ok"
+    assert "changed since the last SSDO render" in result["update_after_edit"]
+    assert result["render_after_edit"] == "ok" and result["renders"] == 1
+    assert "changed since the last SSDO render" in result["update_after_frame_change"]
+
+
+def test_a_failure_mid_run_restores_every_setting(python, extension_zip, tmp_path):
+    result = run_scenario(python, "failure", extension_zip, tmp_path)
+    assert result["run"] != "ok"
+    assert result["before"] == result["after"]
+
+
+def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_path):
+    result = run_scenario(python, "errors", extension_zip, tmp_path)
+    assert "has no active camera" in result["no_camera"]
+    assert "panoramic" in result["panoramic"]
+    assert "nothing is visible" in result["nothing_visible"]
+
+
+def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):
+    result = run_scenario(python, "world_bake", extension_zip, tmp_path)
+    assert result["first"] == "ok" and "world: baked map" in result["first_report"]
+    assert result["second"] == "ok" and "world: cached map" in result["second_report"]
+    assert result["direct"]["finite"] and result["direct"]["max"] > 0
+
+
+def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp_path):
+    result = run_scenario(python, "animation", extension_zip, tmp_path)
+    assert result["frames"] == ["ssdo_0001.exr", "ssdo_0001.png", "ssdo_0002.exr", "ssdo_0002.png"]
+    assert result["restored"] and result["leftover_capture_nodes"] == []
+    assert {"ViewLayer.SSDO Direct.R", "ViewLayer.SSDO Indirect.R", "ViewLayer.SSDO AO.X",
+            "ViewLayer.Position.X"} <= set(result["channels"])
+    assert result["has_camera"]
+    assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
+
+
+@pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
+def test_eevee_renders_the_passes(extension_zip, tmp_path):
+    """One small Eevee run, on the first Blender only: software GL takes minutes here."""
+    result = run_scenario(PYTHONS[0], "eevee", extension_zip, tmp_path, timeout=900)
+    assert result["run"] == "ok" and result["restored"]
+    assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
