@@ -88,7 +88,7 @@ def build_cornell_box():
     add_box("Short Block", (0.35, -0.35, 0.3), (0.6, 0.6, 0.6), white, rotation=(0, 0, math.radians(-17)))
     light_data = bpy.data.lights.new("Area Light", "AREA")
     light_data.size = 0.5
-    light_data.energy = 150.0
+    light_data.energy = 40.0
     light = bpy.data.objects.new("Area Light", light_data)
     light.location = (0, 0, 1.98)
     scene.collection.objects.link(light)
@@ -172,7 +172,7 @@ def main():
                 "object_on_ground": build_object_on_ground}
     for name, build in builders.items():
         scene = build()
-        bpy.ops.wm.save_as_mainfile(filepath=str(HERE / f"{name}.blend"), compress=True)
+        bpy.ops.wm.save_as_mainfile(filepath=str(HERE / f"{name}.blend"), compress=True, copy=True)
         if name == "cornell_box":
             render_pass_exr(scene, HERE / "cornell_passes.exr")
         print(f"wrote {name}.blend")

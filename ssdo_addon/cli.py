@@ -75,6 +75,20 @@ def build_parser() -> argparse.ArgumentParser:
                             help=f"name of the {example} pass if it is named differently "
                                  f"(a pass name, or Layer.Pass)")
     passes.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
+
+    render = commands.add_parser(
+        "render", help="render a .blend's passes with Blender (the bpy module) and light them",
+        description="Open SCENE.blend with Blender's Python module (pip install bpy), render the passes SSDO "
+                    "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, camera) "
+                    "and a PNG of the lit image. Settings not given come from the scene's SSDO panel.")
+    render.add_argument("blend", type=Path, help="the .blend file to render")
+    render.add_argument("--out", type=Path, required=True, help="output folder (made if missing)")
+    render.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,3,5-7 (default: the current frame)")
+    render.add_argument("--samples", type=int, help=f"directions per pixel, 1..{MAX_SAMPLES}")
+    render.add_argument("--radius", type=float, help="sample radius r_max in scene units")
+    render.add_argument("--bounce", type=float, help="indirect bounce strength, 0 = off")
+    render.add_argument("--seed", type=int, help="sample pattern seed")
+    render.add_argument("--no-denoise", action="store_true", help="write the raw estimate")
     return parser
 
 
@@ -134,12 +148,37 @@ def run_passes(args) -> None:
         log(f"wrote preview {args.preview}")
 
 
+def run_render(args) -> None:
+    """Load the Blender side of the add-on from beside this package; only it imports bpy."""
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "blender_manifest.toml").is_file():
+        raise SSDOInputError(f"the render command needs the SSDO add-on sources around {root}")
+    try:
+        import importlib.util
+        spec = importlib.util.spec_from_file_location("ssdo_blender", root / "__init__.py",
+                                                      submodule_search_locations=[str(root)])
+        package = importlib.util.module_from_spec(spec)
+        sys.modules["ssdo_blender"] = package
+        spec.loader.exec_module(package)
+    except ImportError as error:
+        raise SSDOInputError(f"the render command needs Blender's Python module ({error}); "
+                             "pip install bpy, or run bpy.ops.ssdo.render() inside blender -b") from None
+    from importlib import import_module
+    batch = import_module("ssdo_blender.operators.batch")
+    overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
+                 "denoise": False if args.no_denoise else None}
+    batch.render_frames(str(args.blend.resolve()), str(args.out.resolve()), args.frames, overrides,
+                        register=package.register, log=lambda message: print(message, file=sys.stderr))
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.command == "passes":
             run_passes(args)
+        elif args.command == "render":
+            run_render(args)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR
