@@ -119,8 +119,8 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
 
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
-def test_eevee_renders_the_passes(extension_zip, tmp_path):
-    """One small Eevee run, on the first Blender only: software GL takes minutes here."""
-    result = run_scenario(PYTHONS[0], "eevee", extension_zip, tmp_path, timeout=900)
+def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
+    """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here."""
+    result = run_scenario(python, "eevee", extension_zip, tmp_path, timeout=900)
     assert result["run"] == "ok" and result["restored"]
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
