@@ -6,6 +6,7 @@ A user error prints one line `ssdo: error: ...` and exits with code 2; nothing i
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -179,6 +180,10 @@ def main(argv=None) -> int:
             run_passes(args)
         elif args.command == "render":
             run_render(args)
+            # bpy can hang in its own exit handlers (a delayed-close thread); leave without them.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
         return EXIT_INPUT_ERROR

@@ -212,3 +212,5 @@ def scenario_eevee():
 
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
+sys.stderr.flush()
+os._exit(0)  # bpy's own exit handlers can hang (a delayed-close thread); all is written by now

@@ -1,0 +1,1 @@
+"""Benchmarks: run time against error, SSDO against Cycles (python -m bench --out DIR)."""

@@ -1,0 +1,154 @@
+"""The Blender half of the benchmark: sample scenes, Cycles renders, the add-on's own pipeline.
+
+Imports bpy; loads the add-on from this source tree (as `python -m ssdo_addon render` does).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_blends"
+
+_addon = None
+
+
+def addon():
+    """The add-on package, loaded from source and registered once."""
+    global _addon
+    if _addon is None:
+        spec = importlib.util.spec_from_file_location("ssdo_blender", ROOT / "__init__.py",
+                                                      submodule_search_locations=[str(ROOT)])
+        package = importlib.util.module_from_spec(spec)
+        sys.modules["ssdo_blender"] = package
+        spec.loader.exec_module(package)
+        _addon = package
+    if not hasattr(bpy.types.Scene, "ssdo"):
+        _addon.register()
+    return _addon
+
+
+def open_scene(name: str, width: int, height: int):
+    """A sample scene at the benchmark's resolution, specular off so every image is diffuse."""
+    bpy.ops.wm.open_mainfile(filepath=str(SAMPLES / f"{name}.blend"))
+    addon()
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.cycles.device = "CPU"
+    for material in bpy.data.materials:
+        if material.use_nodes:
+            for node in material.node_tree.nodes:
+                if node.bl_idname == "ShaderNodeBsdfPrincipled":
+                    for socket in ("Specular IOR Level", "Specular"):
+                        if socket in node.inputs:
+                            node.inputs[socket].default_value = 0.0
+    return scene
+
+
+def scene_file(name: str) -> Path:
+    return SAMPLES / f"{name}.blend"
+
+
+def _passes(path: str) -> dict:
+    from ssdo_blender.ssdo_addon import exr_io
+
+    exr = exr_io.open_exr(path)
+    try:
+        layer = exr_io.view_layers(exr)[0]
+        out = {}
+        for kind in ("combined", "position", "normal", "diffuse_color", "diffuse_direct", "diffuse_indirect",
+                     "emission"):
+            names = exr_io.find_pass(exr, layer, kind)
+            if names:
+                out[kind] = exr_io.read_pass(exr, names)[..., :3]
+        return out
+    finally:
+        exr.close()
+
+
+def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=False, seed=0,
+                  lamps=True, tag="render") -> tuple[dict, float]:
+    """One Cycles render with the diffuse passes; returns (passes, wall seconds of the render)."""
+    cycles, render = scene.cycles, scene.render
+    cycles.samples = samples
+    cycles.use_adaptive_sampling = False
+    cycles.seed = seed
+    cycles.max_bounces = max_bounces
+    cycles.diffuse_bounces = max_bounces
+    cycles.glossy_bounces = 0
+    cycles.transmission_bounces = 0
+    cycles.volume_bounces = 0
+    cycles.transparent_max_bounces = 8
+    cycles.caustics_reflective = cycles.caustics_refractive = False
+    cycles.use_denoising = denoise
+    cycles.filter_width = 0.01
+    cycles.use_fast_gi = fast_gi
+    if fast_gi:
+        cycles.ao_bounces_render = 1
+        scene.world.light_settings.distance = scene.ssdo.radius * 4
+    for obj in scene.objects:
+        if obj.type == "LIGHT":
+            obj.hide_render = not lamps
+    layer = scene.view_layers[0]
+    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
+                 "use_pass_diffuse_indirect", "use_pass_emit"):
+        setattr(layer, flag, True)
+    settings = render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    render.use_compositing = False
+    path = os.path.join(folder, f"{tag}.exr")
+    render.filepath = path
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - start
+    passes = _passes(path)
+    os.unlink(path)
+    return passes, seconds
+
+
+def ssdo_pass_render(scene, folder, samples) -> tuple[object, float]:
+    """The add-on's own pass render (the product path), timed; returns (RenderPasses, seconds)."""
+    package = addon()
+    from ssdo_blender.ssdo_addon.passes import load_passes
+
+    scene.ssdo.gbuffer_samples = samples
+    path = os.path.join(folder, "ssdo_passes.exr")
+    start = time.perf_counter()
+    package.operators.pass_render.render_passes(scene, scene.view_layers[0], "CYCLES", samples, path)
+    passes = load_passes(path)
+    seconds = time.perf_counter() - start
+    os.unlink(path)
+    return passes, seconds
+
+
+def ssdo_inputs(scene):
+    """Camera and world light as the add-on reads them."""
+    package = addon()
+    inputs = package.operators.scene_inputs
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return inputs.camera_from_scene(scene, depsgraph), inputs.world_light(scene)[0]
+
+
+def write_back_seconds(result, diffuse_color) -> float:
+    package = addon()
+    start = time.perf_counter()
+    package.operators.writeback.write_images(result, diffuse_color)
+    return time.perf_counter() - start
+
+
+def mean_world_color(environment) -> np.ndarray:
+    color = getattr(environment, "color", None)
+    if color is not None:
+        return np.asarray(color, np.float32)
+    return np.asarray(environment.planes.mean(axis=1), np.float32)

@@ -1,0 +1,331 @@
+"""Run time against error: SSDO against Cycles on the sample scenes, side by side in one run.
+
+    python -m bench --out DIR            # full run (about 15 minutes on 2 cores)
+    python -m bench --out DIR --smoke    # tiny images, few contenders, same outputs (CI)
+
+Writes DIR/results.md (tables), DIR/error_vs_time_<scene>.png and DIR/results.json, and prints
+where SSDO is ahead of Cycles at equal time and where it is behind.
+
+Reference: Cycles with exactly one diffuse bounce (max bounces 1, glossy, transmission and
+specular off), rendered as two independent halves whose difference estimates its own noise.
+References are cached in bench/cache/, keyed by scene file, Blender version and settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CACHE = Path(__file__).resolve().parent / "cache"
+BENCH_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Config:
+    width: int
+    height: int
+    scenes: tuple
+    reference_samples: int
+    gbuffer_samples: int
+    ssdo_samples: tuple
+    cycles_samples: tuple
+    oidn: bool
+    fast_gi: bool
+    scaling_sizes: tuple
+    scaling_samples: tuple
+    memory_check: bool
+
+
+FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground"),
+              reference_samples=2048, gbuffer_samples=16, ssdo_samples=(4, 8, 16, 32, 64),
+              cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
+              scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
+              scaling_samples=(4, 8, 16, 32, 64), memory_check=True)
+SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
+               ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
+               scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False)
+
+
+@dataclass
+class Row:
+    scene: str
+    contender: str
+    family: str
+    samples: int
+    pipeline_s: float
+    kernel_s: float
+    rmse_final: float
+    flip_final: float
+    rmse_indirect: float
+    rmse_direct: float
+
+
+# -- references ----------------------------------------------------------------------------------
+
+def _reference_key(blender, scene_name, config) -> str:
+    digest = hashlib.sha1()
+    digest.update(blender.scene_file(scene_name).read_bytes())
+    import bpy
+    digest.update(repr((BENCH_VERSION, bpy.app.version_string, config.width, config.height,
+                        config.reference_samples)).encode())
+    return digest.hexdigest()[:16]
+
+
+def reference(blender, scene_name, config, folder, log):
+    """Converged one-bounce passes and the world-only direct light, cached on disk."""
+    CACHE.mkdir(exist_ok=True)
+    path = CACHE / f"{scene_name}_{_reference_key(blender, scene_name, config)}.npz"
+    if path.is_file():
+        log(f"{scene_name}: reference from cache {path.name}")
+        return dict(np.load(path))
+    log(f"{scene_name}: rendering the reference ({config.reference_samples} samples, one bounce)")
+    half = max(1, config.reference_samples // 2)
+    scene = blender.open_scene(scene_name, config.width, config.height)
+    a, _ = blender.render_cycles(scene, folder, half, max_bounces=1, seed=1, tag="ref_a")
+    b, _ = blender.render_cycles(scene, folder, half, max_bounces=1, seed=2, tag="ref_b")
+    # Direct light from the world alone converges much faster than the bounce.
+    world, _ = blender.render_cycles(scene, folder, max(1, half // 2), max_bounces=0, lamps=False, seed=3,
+                                     tag="ref_world")
+    final_a, final_b = a["combined"], b["combined"]
+    data = {"final": 0.5 * (final_a + final_b), "final_a": final_a, "final_b": final_b,
+            "indirect": 0.5 * (a["diffuse_indirect"] + b["diffuse_indirect"]),
+            "world_direct": world["diffuse_direct"], "diffuse_color": a["diffuse_color"],
+            "normal": a["normal"]}
+    np.savez_compressed(path, **data)
+    return data
+
+
+# -- contenders ----------------------------------------------------------------------------------
+
+def _score(ref, mask, final, indirect=None, direct=None):
+    from .metrics import flip_error, relative_rmse
+
+    masked = lambda image: np.where(mask[..., None], image, 0.0)
+    return dict(rmse_final=relative_rmse(final, ref["final"], mask),
+                flip_final=flip_error(masked(final), masked(ref["final"])),
+                rmse_indirect=relative_rmse(indirect, ref["indirect"], mask) if indirect is not None else math.nan,
+                rmse_direct=relative_rmse(direct, ref["world_direct"], mask) if direct is not None else math.nan)
+
+
+def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
+    scene = blender.open_scene(scene_name, config.width, config.height)
+    from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo
+
+    passes, pass_seconds = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+    camera, environment = blender.ssdo_inputs(scene)
+    radius = scene.ssdo.radius
+    rows = []
+    albedo = passes.diffuse_color
+    for samples in config.ssdo_samples:
+        for denoise in (False, True):
+            settings = SSDOSettings(samples=samples, radius=radius, bounce=scene.ssdo.bounce, denoise=denoise)
+            start = time.perf_counter()
+            result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
+                                  mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
+            kernel = time.perf_counter() - start
+            write = blender.write_back_seconds(result, albedo)
+            final = passes.radiance + (result.direct + result.indirect) * albedo
+            family = "SSDO denoised" if denoise else "SSDO raw"
+            rows.append(Row(scene_name, f"{family} N={samples}", family, samples, pass_seconds + kernel + write,
+                            kernel, **_score(ref, mask, final, result.indirect, result.direct)))
+            log(f"{scene_name}: {rows[-1].contender}: {rows[-1].pipeline_s:.2f} s, "
+                f"final rel. RMSE {rows[-1].rmse_final:.3f}")
+    # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce.
+    samples = 16 if 16 in config.ssdo_samples else config.ssdo_samples[-1]
+    settings = SSDOSettings(samples=samples, radius=radius, bounce=0.0)
+    start = time.perf_counter()
+    result = compute_ssdo(passes.position, passes.normal, camera, mask=passes.mask, environment=environment,
+                          settings=settings)
+    kernel = time.perf_counter() - start
+    ambient = blender.mean_world_color(environment) * result.ao[..., None]
+    final = passes.radiance + ambient * albedo
+    rows.append(Row(scene_name, f"SSAO N={samples}", "SSAO", samples, pass_seconds + kernel, kernel,
+                    **_score(ref, mask, final, np.zeros_like(final), ambient)))
+    return rows
+
+
+def cycles_rows(blender, scene_name, config, ref, mask, folder, log):
+    scene = blender.open_scene(scene_name, config.width, config.height)
+    rows = []
+    variants = [(s, False) for s in config.cycles_samples]
+    if config.oidn:
+        variants += [(s, True) for s in config.cycles_samples]
+    for samples, denoise in variants:
+        passes, seconds = blender.render_cycles(scene, folder, samples, max_bounces=1, denoise=denoise, seed=7)
+        family = "Cycles 1 bounce + OIDN" if denoise else "Cycles 1 bounce"
+        rows.append(Row(scene_name, f"{family} {samples} spp", family, samples, seconds, math.nan,
+                        **_score(ref, mask, passes["combined"], None if denoise else passes["diffuse_indirect"])))
+        log(f"{scene_name}: {rows[-1].contender}: {seconds:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
+    extra = [("Cycles 0 bounces 16 spp", "Cycles 0 bounces", dict(max_bounces=0))]
+    if config.fast_gi:
+        extra.append(("Cycles Fast GI 16 spp", "Cycles Fast GI", dict(max_bounces=1, fast_gi=True)))
+    for name, family, options in extra:
+        passes, seconds = blender.render_cycles(scene, folder, 16, seed=7, **options)
+        rows.append(Row(scene_name, name, family, 16, seconds, math.nan,
+                        **_score(ref, mask, passes["combined"], passes["diffuse_indirect"])))
+    return rows
+
+
+# -- scaling -------------------------------------------------------------------------------------
+
+def scaling(config, log) -> dict:
+    sys.path.insert(0, str(ROOT))
+    from ssdo_addon import SSDOSettings, compute_ssdo
+    from ssdo_addon.synthetic import room_scene
+
+    def timed(width, height, samples):
+        camera, scene = room_scene(width, height)
+        start = time.perf_counter()
+        compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                     settings=SSDOSettings(samples=samples, radius=1.0))
+        return time.perf_counter() - start
+
+    out = {"by_size": [], "by_samples": []}
+    for width, height in config.scaling_sizes:
+        out["by_size"].append((width, height, timed(width, height, 16)))
+        log(f"scaling: {width}x{height} N=16: {out['by_size'][-1][2]:.2f} s")
+    base = config.scaling_sizes[min(2, len(config.scaling_sizes) - 1)]
+    for samples in config.scaling_samples:
+        out["by_samples"].append((samples, timed(base[0], base[1], samples)))
+    out["by_samples_size"] = base
+    if config.memory_check:
+        import subprocess
+        completed = subprocess.run([sys.executable, str(ROOT / "bench" / "kernel_time.py"), "--width", "3840",
+                                    "--height", "2160", "--samples", "32", "--repeat", "1", "--memory"],
+                                   capture_output=True, text=True)
+        line = next((l for l in completed.stdout.splitlines() if "peak resident" in l), "")
+        out["memory_4k_n32"] = line.strip()
+        log(f"scaling: {line.strip()}")
+    return out
+
+
+# -- report --------------------------------------------------------------------------------------
+
+def _fmt(value, digits=3):
+    return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def comparisons(rows) -> list[str]:
+    """Each SSDO point against Cycles' best error at the same time (log-log interpolation)."""
+    lines = []
+    for scene in sorted({r.scene for r in rows}):
+        cycles = sorted((r for r in rows if r.scene == scene and r.family.startswith("Cycles 1 bounce")),
+                        key=lambda r: r.pipeline_s)
+        if len(cycles) < 2:
+            continue
+        for row in (r for r in rows if r.scene == scene and r.family.startswith("SSDO")):
+            times = np.log([r.pipeline_s for r in cycles])
+            errors = [r.rmse_final for r in cycles]
+            best_at_time = min((e for r, e in zip(cycles, errors) if r.pipeline_s <= row.pipeline_s), default=None)
+            if best_at_time is None:
+                best_at_time = float(np.exp(np.interp(np.log(row.pipeline_s), times, np.log(errors))))
+                basis = "extrapolated"
+            else:
+                basis = "best Cycles finished by then"
+            verdict = "ahead" if row.rmse_final < best_at_time else "behind"
+            lines.append(f"{scene}: {row.contender} ({row.pipeline_s:.2f} s, error {row.rmse_final:.3f}) is "
+                         f"{verdict} of Cycles at equal time ({best_at_time:.3f}, {basis})")
+    return lines
+
+
+def write_report(out: Path, rows, references, scaling_data, config, seconds):
+    import bpy
+    import platform
+
+    lines = ["# SSDO benchmark", "",
+             f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}, "
+             f"Blender {bpy.app.version_string}. Images {config.width}x{config.height}; reference "
+             f"{config.reference_samples} spp Cycles, one diffuse bounce. Whole run {seconds:.0f} s.", "",
+             "Errors are relative RMSE over geometry pixels (final = the lit diffuse image; Indirect against the "
+             "reference's Diffuse Indirect; Direct against the world-only direct light) and mean FLIP of the "
+             "final image. Time is the whole pipeline: pass render + kernel + write-back for SSDO, the render "
+             "for Cycles.", ""]
+    for scene in config.scenes:
+        lines += [f"## {scene}", "", f"Reference noise (relative RMSE of the final image): "
+                  f"{_fmt(references[scene], 4)}", "",
+                  "| contender | time (s) | kernel (s) | final rel. RMSE | final FLIP | Indirect rel. RMSE | Direct rel. RMSE |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for r in (r for r in rows if r.scene == scene):
+            lines.append(f"| {r.contender} | {_fmt(r.pipeline_s, 2)} | {_fmt(r.kernel_s, 2)} | {_fmt(r.rmse_final)} "
+                         f"| {_fmt(r.flip_final)} | {_fmt(r.rmse_indirect)} | {_fmt(r.rmse_direct)} |")
+        lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})", ""]
+    lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
+    lines += ["", "## Kernel scaling (analytic room scene, all cores)", "", "| pixels | N | seconds |", "| --- | --- | --- |"]
+    lines += [f"| {w}x{h} | 16 | {t:.2f} |" for w, h, t in scaling_data["by_size"]]
+    w, h = scaling_data["by_samples_size"]
+    lines += [f"| {w}x{h} | {n} | {t:.2f} |" for n, t in scaling_data["by_samples"]]
+    if scaling_data.get("memory_4k_n32"):
+        lines += ["", f"3840x2160, N=32: {scaling_data['memory_4k_n32']}."]
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps({"rows": [asdict(r) for r in rows], "reference_noise": references,
+                                                  "scaling": scaling_data}, indent=1))
+
+
+def plot(out: Path, rows, config):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for scene in config.scenes:
+        figure, axis = plt.subplots(figsize=(6.4, 4.4), dpi=110)
+        families = []
+        for r in rows:
+            if r.scene == scene and r.family not in families:
+                families.append(r.family)
+        for family in families:
+            points = sorted(((r.pipeline_s, r.rmse_final) for r in rows if r.scene == scene and r.family == family))
+            xs, ys = zip(*points)
+            axis.plot(xs, ys, marker="o", label=family, linestyle="-" if len(xs) > 1 else "none")
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_xlabel("pipeline time (s)")
+        axis.set_ylabel("final image relative RMSE")
+        axis.set_title(f"{scene}: error against time")
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=7)
+        figure.tight_layout()
+        figure.savefig(out / f"error_vs_time_{scene}.png")
+        plt.close(figure)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, required=True, help="folder for results.md and the plots")
+    parser.add_argument("--smoke", action="store_true", help="tiny images and few contenders (CI)")
+    parser.add_argument("--scenes", nargs="*", help="subset of the sample scenes")
+    args = parser.parse_args(argv)
+    config = SMOKE if args.smoke else FULL
+    if args.scenes:
+        config = Config(**{**asdict(config), "scenes": tuple(args.scenes)})
+    args.out.mkdir(parents=True, exist_ok=True)
+    log = lambda message: print(f"bench: {message}", flush=True)
+    from . import blender_runs as blender
+
+    start = time.perf_counter()
+    rows, noise = [], {}
+    with tempfile.TemporaryDirectory(prefix="ssdo_bench_") as folder:
+        for scene_name in config.scenes:
+            ref = reference(blender, scene_name, config, folder, log)
+            mask = np.any(ref["normal"] != 0, axis=-1)
+            from .metrics import reference_noise
+            noise[scene_name] = reference_noise(ref["final_a"], ref["final_b"], mask)
+            rows += ssdo_rows(blender, scene_name, config, ref, mask, folder, log)
+            rows += cycles_rows(blender, scene_name, config, ref, mask, folder, log)
+    scaling_data = scaling(config, log)
+    write_report(args.out, rows, noise, scaling_data, config, time.perf_counter() - start)
+    plot(args.out, rows, config)
+    for line in comparisons(rows):
+        print(line)
+    log(f"wrote {args.out / 'results.md'}")
+    return 0

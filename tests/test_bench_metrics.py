@@ -1,0 +1,50 @@
+"""The benchmark's metrics on inputs whose answer is known."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bench.metrics import flip_error, reference_noise, relative_rmse
+
+
+def test_identical_images_have_zero_error():
+    image = np.random.default_rng(0).random((8, 9, 3))
+    assert relative_rmse(image, image) == 0.0
+
+
+def test_a_constant_offset_gives_offset_over_rms():
+    reference = np.full((4, 4, 3), 2.0)
+    assert relative_rmse(reference + 0.5, reference) == pytest.approx(0.25)
+
+
+def test_a_scaled_image_gives_the_scale_error():
+    reference = np.random.default_rng(1).random((16, 16, 3)) + 0.1
+    assert relative_rmse(1.1 * reference, reference) == pytest.approx(0.1)
+
+
+def test_mask_restricts_to_geometry_pixels():
+    reference = np.ones((2, 2))
+    test = np.array([[1.0, 1.0], [1.0, 9.0]])
+    mask = np.array([[True, True], [True, False]])
+    assert relative_rmse(test, reference, mask) == 0.0
+    assert relative_rmse(test, reference) == pytest.approx(4.0)
+
+
+def test_black_reference_has_no_relative_error():
+    assert math.isnan(relative_rmse(np.ones((3, 3)), np.zeros((3, 3))))
+
+
+def test_two_identical_halves_estimate_zero_noise_and_opposite_ones_their_spread():
+    image = np.full((5, 5, 3), 1.0)
+    assert reference_noise(image, image) == 0.0
+    assert reference_noise(image * 1.2, image * 0.8) == pytest.approx(0.2)
+
+
+def test_flip_is_zero_for_identical_and_grows_with_difference():
+    pytest.importorskip("flip_evaluator")
+    rng = np.random.default_rng(2)
+    image = rng.random((32, 32, 3)).astype(np.float32) * 0.8
+    assert flip_error(image, image) == pytest.approx(0.0, abs=1e-6)
+    slightly, very = flip_error(image * 0.9, image), flip_error(image * 0.3, image)
+    assert 0 < slightly < very <= 1

@@ -1,0 +1,27 @@
+"""The benchmark's smoke run: same outputs as the full run, tiny images (keeps bench/ from rotting)."""
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+needs = [m for m in ("bpy", "matplotlib", "flip_evaluator") if importlib.util.find_spec(m) is None]
+
+
+@pytest.mark.skipif(bool(needs), reason=f"benchmark needs {', '.join(needs)}")
+def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
+    completed = subprocess.run([sys.executable, "-m", "bench", "--out", str(tmp_path), "--smoke"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=900,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert completed.returncode == 0, completed.stdout[-3000:] + completed.stderr[-3000:]
+    table = (tmp_path / "results.md").read_text()
+    for contender in ("SSDO raw N=4", "SSDO denoised N=8", "SSAO", "Cycles 1 bounce 4 spp", "Cycles 0 bounces"):
+        assert contender in table
+    assert "Reference noise" in table and "Kernel scaling" in table
+    assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000
+    assert "at equal time" in completed.stdout
