@@ -1,6 +1,6 @@
 """Kernel wall time at a given resolution and sample count, on an analytic scene (no Blender).
 
-    python bench/kernel_time.py                       # 1920x1080, N=16, 1 and all workers
+    python bench/kernel_time.py --mode classic        # 1920x1080, N=16, 1 and all workers
     python bench/kernel_time.py --width 3840 --height 2160 --samples 32 --memory
 
 Times are the median of --repeat runs of `compute_ssdo` (G-buffer preparation, estimator and
@@ -36,16 +36,21 @@ def main(argv=None):
     parser.add_argument("--height", type=int, default=1080)
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--memory", action="store_true", help="report peak resident memory of one single-process run")
+    parser.add_argument("--mode", choices=("classic", "marched"), default="marched")
+    parser.add_argument("--steps", type=int, default=4, help="march steps (marched mode)")
+    parser.add_argument("--memory", action="store_true",
+                        help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
 
     camera, scene = room_scene(args.width, args.height)
     inputs = dict(position=scene.position, normal=scene.normal, radiance=scene.radiance, mask=scene.mask)
     del scene
-    print(f"{args.width}x{args.height}, N={args.samples}, {os.cpu_count()} CPUs")
-    for workers in sorted({1, os.cpu_count() or 1}):
+    print(f"{args.width}x{args.height}, N={args.samples}, {args.mode} mode"
+          f"{f', {args.steps} steps' if args.mode == 'marched' else ''}, {os.cpu_count()} CPUs")
+    for workers in ([] if args.memory else sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
-            settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise)
+            settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise,
+                                    mode=args.mode, steps=args.steps)
             runs = []
             for _ in range(args.repeat):
                 start = time.perf_counter()
@@ -58,7 +63,8 @@ def main(argv=None):
             with open("/proc/self/clear_refs", "w") as refs:
                 refs.write("5")  # reset the peak so it measures the kernel, not the scene set-up
         before = peak_rss_mb()
-        compute_ssdo(camera=camera, settings=SSDOSettings(samples=args.samples, radius=1.0, threads=1), **inputs)
+        compute_ssdo(camera=camera, settings=SSDOSettings(samples=args.samples, radius=1.0, threads=1, mode=args.mode,
+                                                          steps=args.steps), **inputs)
         print(f"  peak resident memory {peak_rss_mb():.0f} MB (inputs alone {before:.0f} MB)")
 
 

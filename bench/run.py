@@ -45,16 +45,21 @@ class Config:
     scaling_sizes: tuple
     scaling_samples: tuple
     memory_check: bool
+    marched: tuple = ()       # (samples, steps) of the Marched contenders
+    marched_radius: float = 2.0
+    classic_radius: float = 0.5   # pinned, so results do not move with the add-on's defaults
 
 
 FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground"),
               reference_samples=2048, gbuffer_samples=16, ssdo_samples=(4, 8, 16, 32, 64),
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
-              scaling_samples=(4, 8, 16, 32, 64), memory_check=True)
+              scaling_samples=(4, 8, 16, 32, 64), memory_check=True,
+              marched=((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
-               scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False)
+               scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False,
+               marched=((4, 4),))
 
 
 @dataclass
@@ -124,26 +129,40 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
 
     passes, pass_seconds = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
     camera, environment = blender.ssdo_inputs(scene)
-    radius = scene.ssdo.radius
+    radius = config.classic_radius
     rows = []
     albedo = passes.diffuse_color
     for samples in config.ssdo_samples:
         for denoise in (False, True):
-            settings = SSDOSettings(samples=samples, radius=radius, bounce=scene.ssdo.bounce, denoise=denoise)
+            settings = SSDOSettings(samples=samples, radius=radius, bounce=1.0, denoise=denoise, mode="classic")
             start = time.perf_counter()
             result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
                                   mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
             kernel = time.perf_counter() - start
             write = blender.write_back_seconds(result, albedo)
             final = passes.radiance + (result.direct + result.indirect) * albedo
-            family = "SSDO denoised" if denoise else "SSDO raw"
+            family = "SSDO classic denoised" if denoise else "SSDO classic raw"
             rows.append(Row(scene_name, f"{family} N={samples}", family, samples, pass_seconds + kernel + write,
                             kernel, **_score(ref, mask, final, result.indirect, result.direct)))
             log(f"{scene_name}: {rows[-1].contender}: {rows[-1].pipeline_s:.2f} s, "
                 f"final rel. RMSE {rows[-1].rmse_final:.3f}")
+    for samples, steps in config.marched:
+        settings = SSDOSettings(samples=samples, radius=config.marched_radius, bounce=1.0,
+                                mode="marched", steps=steps)
+        start = time.perf_counter()
+        result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
+                              mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
+        kernel = time.perf_counter() - start
+        write = blender.write_back_seconds(result, albedo)
+        final = passes.radiance + (result.direct + result.indirect) * albedo
+        rows.append(Row(scene_name, f"SSDO marched N={samples} steps={steps}", "SSDO marched", samples,
+                        pass_seconds + kernel + write, kernel, **_score(ref, mask, final, result.indirect,
+                                                                         result.direct)))
+        log(f"{scene_name}: {rows[-1].contender}: {rows[-1].pipeline_s:.2f} s, "
+            f"final rel. RMSE {rows[-1].rmse_final:.3f}")
     # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce.
     samples = 16 if 16 in config.ssdo_samples else config.ssdo_samples[-1]
-    settings = SSDOSettings(samples=samples, radius=radius, bounce=0.0)
+    settings = SSDOSettings(samples=samples, radius=radius, bounce=0.0, mode="classic")
     start = time.perf_counter()
     result = compute_ssdo(passes.position, passes.normal, camera, mask=passes.mask, environment=environment,
                           settings=settings)
@@ -233,7 +252,7 @@ def comparisons(rows) -> list[str]:
                 basis = "extrapolated"
             else:
                 basis = "best Cycles finished by then"
-            verdict = "ahead" if row.rmse_final < best_at_time else "behind"
+            verdict = "ahead of" if row.rmse_final < best_at_time else "behind"
             lines.append(f"{scene}: {row.contender} ({row.pipeline_s:.2f} s, error {row.rmse_final:.3f}) is "
                          f"{verdict} of Cycles at equal time ({best_at_time:.3f}, {basis})")
     return lines

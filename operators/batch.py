@@ -11,7 +11,6 @@ import bpy
 from ..ssdo_addon import SSDOInputError, exr_io
 from .pipeline import STATE, SSDORun, lit_image
 
-KERNEL_FIELDS = ("samples", "radius", "bounce", "seed", "denoise")
 
 
 def parse_frames(text: str, current: int) -> list[int]:

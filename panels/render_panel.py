@@ -20,10 +20,14 @@ class SSDO_PT_render(bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
 
+        layout.prop(settings, "mode")
         column = layout.column(align=True)
         column.prop(settings, "samples")
         column.prop(settings, "radius")
         column.prop(settings, "bounce")
+        if settings.mode == "MARCHED":
+            column.prop(settings, "steps")
+        column.prop(settings, "thickness")
         column = layout.column()
         column.prop(settings, "denoise")
         column.prop(settings, "seed")

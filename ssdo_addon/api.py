@@ -61,7 +61,8 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask,
                               workers=settings.worker_count)
-    pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed)
+    pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
+                           cosine_weighted=settings.mode == "marched")
     timings["prepare"] = time.perf_counter() - start
 
     start = time.perf_counter()

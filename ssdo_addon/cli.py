@@ -55,11 +55,18 @@ def build_parser() -> argparse.ArgumentParser:
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    passes.add_argument("--samples", type=int, default=16, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 16)")
-    passes.add_argument("--radius", type=float, default=0.5, help="sample radius r_max in scene units (default 0.5)")
+    passes.add_argument("--samples", type=int, default=8, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 8)")
+    passes.add_argument("--radius", type=float, default=2.0,
+                        help="r_max in scene units: how far occluders and senders are looked for (default 2)")
     passes.add_argument("--bounce", type=float, default=1.0, help="indirect bounce strength, 0 = off (default 1)")
     passes.add_argument("--seed", type=int, default=0, help="sample pattern seed (default 0)")
     passes.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the geometry-aware blur")
+    passes.add_argument("--mode", choices=("classic", "marched"), default="marched",
+                        help="marched: march each direction to the radius and take the first surface as the "
+                             "sender (default, chosen by the benchmark); classic: the paper's estimator")
+    passes.add_argument("--steps", type=int, default=4, help="march steps per direction in marched mode (default 4)")
+    passes.add_argument("--thickness", type=float, default=0.0,
+                        help="assumed surface thickness in scene units; 0 = infinitely thick (default)")
     passes.add_argument("--threads", type=int, default=0, help="worker processes, 0 = one per core (default)")
     world = passes.add_mutually_exclusive_group()
     world.add_argument("--world-color", type=_color, metavar="R,G,B",
@@ -90,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--bounce", type=float, help="indirect bounce strength, 0 = off")
     render.add_argument("--seed", type=int, help="sample pattern seed")
     render.add_argument("--no-denoise", action="store_true", help="write the raw estimate")
+    render.add_argument("--mode", choices=("classic", "marched"), help="estimator (see passes --help)")
+    render.add_argument("--steps", type=int, help="march steps per direction in marched mode")
+    render.add_argument("--thickness", type=float, help="assumed surface thickness in scene units")
     return parser
 
 
@@ -118,7 +128,8 @@ def run_passes(args) -> None:
     if args.input.resolve() == args.output.resolve():
         raise SSDOInputError("the output would overwrite the input; choose another -o path")
     settings = SSDOSettings(samples=args.samples, radius=args.radius, bounce=args.bounce, seed=args.seed,
-                            denoise=not args.no_denoise, threads=args.threads).validated()
+                            denoise=not args.no_denoise, threads=args.threads, mode=args.mode, steps=args.steps,
+                            thickness=args.thickness).validated()
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
                  "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
     passes = load_passes(args.input, args.view_layer, {k: v for k, v in overrides.items() if v})
@@ -167,7 +178,8 @@ def run_render(args) -> None:
     from importlib import import_module
     batch = import_module("ssdo_blender.operators.batch")
     overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
-                 "denoise": False if args.no_denoise else None}
+                 "denoise": False if args.no_denoise else None,
+                 "mode": args.mode.upper() if args.mode else None, "steps": args.steps, "thickness": args.thickness}
     batch.render_frames(str(args.blend.resolve()), str(args.out.resolve()), args.frames, overrides,
                         register=package.register, log=lambda message: print(message, file=sys.stderr))
 

@@ -112,6 +112,19 @@ class _TileContext:
         self.d_min_sq = np.float32(area / math.pi)
         self.environment = environment
         self.use_map = isinstance(environment, OctahedralMap)
+        # Marched mode (see _march): unit directions, per-sample jitter, cosine-weighted weights.
+        self.radius = radius
+        self.march_steps = settings.steps if settings.mode == "marched" else 0
+        self.directions = np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1).astype(np.float32)
+        self.jitter = pattern.step.astype(np.float32)
+        # thickness is in scene units; the depth key is in camera units (they differ by the
+        # camera's own scale, if any)
+        camera_scale = float(np.cbrt(abs(np.linalg.det(camera.world_to_camera[:3, :3]))))
+        self.thickness = float(settings.thickness) * camera_scale
+        self.bounce_over_n = np.float32(settings.bounce / pattern.samples)
+        if pattern.cosine_weighted:  # the cosine is in the density: every sample weighs the same
+            self.cosines = np.ones_like(self.cosines)
+            self.cos_sum = np.full_like(self.cos_sum, pattern.samples)
         self.tile_pixels = max(16, TILE_ELEMENTS // pattern.samples)
 
 
@@ -121,23 +134,15 @@ def _run_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLay
         _light_tile(ctx, set_index, pixels, out)
 
 
-def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
-    g = ctx.g
-    count = pixels.size
-    rows, cols = np.divmod(pixels, g.width)
-    padded = (rows + 1) * ctx.padded_width + cols + 1
-    position = g.position_pad.take(padded, axis=1)              # (3, T)
-    normal = g.normal_pad.take(padded, axis=1)                  # (3, T)
-    tangent, bitangent = tangent_frame(normal)
-    frame = np.stack([tangent, bitangent, normal])              # (3 axes, 3 xyz, T)
-    m3, m_t = ctx.rows[:, :3], ctx.rows[:, 3]
-    # projected[k] = what local axis k adds to (col*w, row*w, key) per unit offset; base = P's.
-    projected = np.einsum("rc,kct->krt", m3, frame).astype(np.float32)   # (3, 3 rows, T)
-    # einsum, not @: BLAS would start threads of its own inside forked workers.
-    base = (np.einsum("rc,ct->rt", m3, position) + m_t[:, None]).astype(np.float32)   # (3 rows, T)
+def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thickness=0.0):
+    """Samples P + offset_i (local frame) that lie behind the visible surface and below its tangent
+    plane (and, with a thickness, no deeper behind it than that).
 
-    offsets = ctx.offsets[set_index]                            # (N, 3)
-    samples = offsets.shape[0]
+    Returns (flat (sample, pixel) indices of the hits, their sender pixels in the padded buffer,
+    receiver - sender vectors (3, K), sender normals (3, K)).
+    """
+    g = ctx.g
+    samples, count = offsets.shape[0], base.shape[1]
     # sample[r, i, t] = base[r, t] + sum_k offsets[i, k] * projected[k, r, t]
     sample = np.empty((3, samples, count), np.float32)
     tmp = np.empty_like(sample)
@@ -160,33 +165,60 @@ def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawL
     behind = key > seen
     if not ctx.orthographic:
         behind &= key > 0
+    if thickness > 0:
+        seen += thickness
+        behind &= key <= seen
     candidates = np.flatnonzero(behind)                         # flat (sample i, pixel t)
+    if not candidates.size:
+        empty = np.empty((3, 0), np.float32)
+        return candidates, candidates, empty, empty
+    sample_of, pixel_of = np.divmod(candidates, count)
+    sender = pix.ravel().take(candidates)
+    sender_pos = g.position_pad.take(sender, axis=1)
+    sender_nrm = g.normal_pad.take(sender, axis=1)
+    to_receiver = position.take(pixel_of, axis=1)
+    to_receiver -= sender_pos                                  # receiver - sender
+    # S - sender = (receiver - sender) + sum_k offset_k * frame_k
+    cand_offsets = offsets.take(sample_of, axis=0)              # (K, 3)
+    cand_frame = frame.take(pixel_of, axis=2)                   # (3, 3, K)
+    s_minus_sender = to_receiver.copy()
+    for k in range(3):
+        s_minus_sender += cand_frame[k] * cand_offsets[:, k]
+    below = np.einsum("ij,ij->j", s_minus_sender, sender_nrm)
+    occluded = below < -ctx.plane_eps
+    return candidates[occluded], sender[occluded], to_receiver[:, occluded], sender_nrm[:, occluded]
 
-    occluded_cos = np.zeros(count, np.float32)
+
+def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
+    g = ctx.g
+    count = pixels.size
+    rows, cols = np.divmod(pixels, g.width)
+    padded = (rows + 1) * ctx.padded_width + cols + 1
+    position = g.position_pad.take(padded, axis=1)              # (3, T)
+    normal = g.normal_pad.take(padded, axis=1)                  # (3, T)
+    tangent, bitangent = tangent_frame(normal)
+    frame = np.stack([tangent, bitangent, normal])              # (3 axes, 3 xyz, T)
+    m3, m_t = ctx.rows[:, :3], ctx.rows[:, 3]
+    # projected[k] = what local axis k adds to (col*w, row*w, key) per unit offset; base = P's.
+    projected = np.einsum("rc,kct->krt", m3, frame).astype(np.float32)   # (3, 3 rows, T)
+    # einsum, not @: BLAS would start threads of its own inside forked workers.
+    base = (np.einsum("rc,ct->rt", m3, position) + m_t[:, None]).astype(np.float32)   # (3 rows, T)
+    weights = ctx.cosines[set_index]                            # per-sample visibility weight
+
     indirect = np.zeros((3, count), np.float32) if ctx.do_indirect else None
-    hit = candidates[:0]
-    if candidates.size:
-        sample_of, pixel_of = np.divmod(candidates, count)
-        sender = pix.ravel().take(candidates)
-        sender_pos = g.position_pad.take(sender, axis=1)
-        sender_nrm = g.normal_pad.take(sender, axis=1)
-        to_receiver = position.take(pixel_of, axis=1)
-        to_receiver -= sender_pos                              # receiver - sender
-        # S - sender = (receiver - sender) + sum_k offset_k * frame_k
-        cand_offsets = offsets.take(sample_of, axis=0)          # (K, 3)
-        cand_frame = frame.take(pixel_of, axis=2)               # (3, 3, K)
-        s_minus_sender = to_receiver.copy()
-        for k in range(3):
-            s_minus_sender += cand_frame[k] * cand_offsets[:, k]
-        below = np.einsum("ij,ij->j", s_minus_sender, sender_nrm)
-        occluded = below < -ctx.plane_eps
-        hit = candidates[occluded]
-        hit_pixel = pixel_of[occluded]
-        occluded_cos += np.bincount(hit_pixel, weights=ctx.cosines[set_index].take(sample_of[occluded]),
-                                    minlength=count).astype(np.float32)
-        if indirect is not None and hit.size:
-            _add_bounce(ctx, indirect, hit_pixel, sender[occluded], -to_receiver[:, occluded],
-                        normal.take(hit_pixel, axis=1), sender_nrm[:, occluded], count)
+    if ctx.march_steps:
+        hit, sender, to_receiver, sender_nrm = _march(ctx, set_index, base, projected, position, frame)
+    else:
+        hit, sender, to_receiver, sender_nrm = _occluders(ctx, ctx.offsets[set_index], base, projected,
+                                                          position, frame)
+    sample_of, hit_pixel = np.divmod(hit, count)
+    occluded_cos = np.bincount(hit_pixel, weights=weights.take(sample_of), minlength=count).astype(np.float32)
+    if indirect is not None and hit.size:
+        if ctx.march_steps:
+            _add_marched_bounce(ctx, indirect, hit_pixel, sample_of, sender, sender_nrm, frame, set_index, count)
+        else:
+            _add_bounce(ctx, indirect, hit_pixel, sender, -to_receiver, normal.take(hit_pixel, axis=1),
+                        sender_nrm, count)
 
     cos_sum = ctx.cos_sum[set_index]
     ao = 1.0 - occluded_cos / cos_sum
@@ -198,6 +230,48 @@ def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawL
         out.direct[:, pixels] = ctx.environment.color[:, None] * ao[None, :]
     if indirect is not None:
         out.indirect[:, pixels] = indirect
+
+
+def _march(ctx: _TileContext, set_index: int, base, projected, position, frame):
+    """First hit along each direction, stepping out to r_max (Marched mode).
+
+    Step k of S tests the point at distance r_max * (k + u_i) / S, u_i the sample's stratified
+    jitter, so the S steps of a direction cover (0, r_max] once. A sample resolved at one step
+    is not tested again; its sender is the surface seen at its first hit.
+    """
+    count = base.shape[1]
+    directions = ctx.directions[set_index]                      # (N, 3) unit, local frame
+    jitter = ctx.jitter[set_index]                              # (N,) in (0, 1]
+    samples = directions.shape[0]
+    resolved = np.zeros(samples * count, bool)
+    parts = []
+    for step in range(ctx.march_steps):
+        distance = (ctx.radius * (step + jitter) / ctx.march_steps).astype(np.float32)
+        hit, sender, to_receiver, sender_nrm = _occluders(ctx, directions * distance[:, None], base, projected,
+                                                          position, frame, ctx.thickness)
+        new = ~resolved[hit]
+        hit, sender, to_receiver, sender_nrm = hit[new], sender[new], to_receiver[:, new], sender_nrm[:, new]
+        resolved[hit] = True
+        parts.append((hit, sender, to_receiver, sender_nrm))
+    hit = np.concatenate([p[0] for p in parts])
+    order = np.argsort(hit, kind="stable")                      # deterministic, scheduling-free order
+    return (hit[order], np.concatenate([p[1] for p in parts])[order],
+            np.concatenate([p[2] for p in parts], axis=1)[:, order],
+            np.concatenate([p[3] for p in parts], axis=1)[:, order])
+
+
+def _add_marched_bounce(ctx, indirect, hit_pixel, sample_of, sender, sender_nrm, frame, set_index, count):
+    """Cosine-weighted estimator: Indirect = (1/N) sum over hits of L_pixel(sender), for senders
+    that face back along the ray (n_s . w_i < 0); the cosine is in the sampling density."""
+    directions = ctx.directions[set_index].take(sample_of, axis=0)        # (K, 3) local
+    local_frame = frame.take(hit_pixel, axis=2)                         # (3 axes, 3 xyz, K)
+    world = local_frame[0] * directions[:, 0] + local_frame[1] * directions[:, 1] + local_frame[2] * directions[:, 2]
+    facing = np.einsum("ij,ij->j", world, sender_nrm) < 0
+    weight = np.where(facing, ctx.bounce_over_n, np.float32(0)).astype(np.float32)
+    radiance = ctx.g.radiance_pad.take(sender, axis=1)
+    radiance *= weight
+    for c in range(3):
+        indirect[c] += np.bincount(hit_pixel, weights=radiance[c], minlength=count).astype(np.float32)
 
 
 def _map_direct(ctx: _TileContext, set_index: int, frame: np.ndarray, hit: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ class SamplePattern:
     local_y: np.ndarray
     local_z: np.ndarray
     step: np.ndarray
+    cosine_weighted: bool = False
 
     @property
     def set_count(self) -> int:
@@ -45,7 +46,9 @@ class SamplePattern:
         return self.local_z.sum(axis=1)
 
 
-def make_pattern(samples: int, pattern_size: int, seed: int) -> SamplePattern:
+def make_pattern(samples: int, pattern_size: int, seed: int, cosine_weighted: bool = False) -> SamplePattern:
+    """The sample sets; uniform in solid angle (the paper's dw = 2 pi / N), or cosine-weighted
+    (density cos(theta) / pi, Malley's method) for the Marched estimator."""
     rng = np.random.default_rng([seed, samples, pattern_size])
     sets = pattern_size ** 2
     index = np.arange(samples, dtype=np.float64)
@@ -53,7 +56,10 @@ def make_pattern(samples: int, pattern_size: int, seed: int) -> SamplePattern:
     # Rank-1 (Fibonacci) lattice in [0,1)^2, Cranley-Patterson rotated per set.
     u = np.mod(index[None, :] / samples + rotation[:, :1], 1.0)
     v = np.mod(index[None, :] * GOLDEN_FRACTION + rotation[:, 1:], 1.0)
-    cos_theta = 1.0 - u                      # uniform in solid angle; in (0, 1], never 0
+    if cosine_weighted:
+        cos_theta = np.sqrt(np.maximum(1.0 - u, 1e-12))   # cos^2 uniform: density cos / pi
+    else:
+        cos_theta = 1.0 - u                  # uniform in solid angle; in (0, 1], never 0
     sin_theta = np.sqrt(np.maximum(0.0, 1.0 - cos_theta ** 2))
     phi = 2.0 * np.pi * v
     # Stratified step lengths: one per stratum of (0, 1], in a random order per set.
@@ -62,7 +68,7 @@ def make_pattern(samples: int, pattern_size: int, seed: int) -> SamplePattern:
     step = np.clip(step, 1e-3 / samples, 1.0)
     return SamplePattern(pattern_size=pattern_size,
                          local_x=sin_theta * np.cos(phi), local_y=sin_theta * np.sin(phi),
-                         local_z=cos_theta, step=step)
+                         local_z=cos_theta, step=step, cosine_weighted=cosine_weighted)
 
 
 def pattern_set_index(height: int, width: int, pattern_size: int) -> np.ndarray:

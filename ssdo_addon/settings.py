@@ -10,6 +10,7 @@ from .errors import SSDOInputError
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
+MODES = ("classic", "marched")
 
 
 @dataclass(frozen=True)
@@ -24,16 +25,25 @@ class SSDOSettings:
     denoise: geometry-aware blur over the interleaved pattern, as in the paper; off gives
         the raw per-pixel estimate.
     pattern_size: side of the interleaved-sampling tile: pattern_size^2 direction sets.
-    threads: worker threads; 0 means one per CPU core.
+    threads: worker processes; 0 means one per CPU core.
+    mode: "classic", the paper's estimator (one point per direction, patch senders of area A_s);
+        or "marched": each direction is marched in `steps` steps out to r_max and its first hit is
+        the sender, whose light arrives with the cosine-weighted estimator (no A_s heuristic).
+    steps: march steps per direction (marched mode); cost is linear in steps.
+    thickness: how deep (scene units along the view) a surface is assumed to be; samples further
+        behind it pass behind the object. 0 means infinitely thick, as in the paper.
     """
 
-    samples: int = 16
-    radius: float = 0.5
+    samples: int = 8
+    radius: float = 2.0
     bounce: float = 1.0
     seed: int = 0
     denoise: bool = True
     pattern_size: int = 4
     threads: int = 0
+    mode: str = "marched"
+    steps: int = 4
+    thickness: float = 0.0
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
@@ -50,6 +60,12 @@ class SSDOSettings:
             raise SSDOInputError(f"seed must be a non-negative integer, got {self.seed!r}")
         if not isinstance(self.pattern_size, int) or not 1 <= self.pattern_size <= 8:
             raise SSDOInputError(f"pattern_size must be an integer from 1 to 8, got {self.pattern_size!r}")
+        if self.mode not in MODES:
+            raise SSDOInputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= 64:
+            raise SSDOInputError(f"steps must be an integer from 1 to 64, got {self.steps!r}")
+        if not _is_real(self.thickness) or self.thickness < 0:
+            raise SSDOInputError(f"thickness must be 0 (infinite) or a positive number, got {self.thickness!r}")
         if not isinstance(self.threads, int) or self.threads < 0:
             raise SSDOInputError(f"threads must be 0 (all cores) or a positive integer, got {self.threads!r}")
         return self

@@ -197,6 +197,26 @@ def scenario_animation():
     result["ao_range"] = [float(ao.min()), float(ao.max())]
 
 
+def scenario_static_frames():
+    """A static camera on a static scene gives bit-identical SSDO frames (no flicker): the
+    sample pattern is fixed in screen space and the pass render's noise does not move."""
+    addon = install()
+    scene_path = WORKDIR / "static.blend"
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.ssdo.mode = "MARCHED"
+    bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
+    written = addon.operators.batch.render_frames(str(scene_path), str(WORKDIR / "frames"), "1-2",
+                                                  log=lambda message: None)
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    layers = []
+    for path in written:
+        exr = exr_io.open_exr(path)
+        layers.append({n: exr.read(n).tobytes() for n in exr.channels if "SSDO" in n})
+        exr.close()
+    result["frames"] = [Path(p).name for p in written]
+    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 7
+
+
 def scenario_eevee():
     """The passes rendered by Eevee (small: software GL is slow here)."""
     install()

@@ -20,7 +20,8 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
                                env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert completed.returncode == 0, completed.stdout[-3000:] + completed.stderr[-3000:]
     table = (tmp_path / "results.md").read_text()
-    for contender in ("SSDO raw N=4", "SSDO denoised N=8", "SSAO", "Cycles 1 bounce 4 spp", "Cycles 0 bounces"):
+    for contender in ("SSDO classic raw N=4", "SSDO classic denoised N=8", "SSDO marched N=4 steps=4", "SSAO",
+                      "Cycles 1 bounce 4 spp", "Cycles 0 bounces"):
         assert contender in table
     assert "Reference noise" in table and "Kernel scaling" in table
     assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000

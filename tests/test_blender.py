@@ -118,6 +118,12 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 
 
+def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
+    result = run_scenario(python, "static_frames", extension_zip, tmp_path)
+    assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
+    assert result["identical"]
+
+
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
 def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here."""

@@ -25,12 +25,14 @@ def layer_bytes(result):
     return result.direct.tobytes() + result.indirect.tobytes() + result.ao.tobytes()
 
 
-def test_same_seed_gives_identical_bits(scene):
-    assert layer_bytes(light(scene, seed=7)) == layer_bytes(light(scene, seed=7))
+@pytest.mark.parametrize("mode", ["classic", "marched"])
+def test_same_seed_gives_identical_bits(scene, mode):
+    assert layer_bytes(light(scene, seed=7, mode=mode)) == layer_bytes(light(scene, seed=7, mode=mode))
 
 
-def test_worker_count_does_not_change_a_bit(scene):
-    assert layer_bytes(light(scene, threads=1)) == layer_bytes(light(scene, threads=2))
+@pytest.mark.parametrize("mode", ["classic", "marched"])
+def test_worker_count_does_not_change_a_bit(scene, mode):
+    assert layer_bytes(light(scene, threads=1, mode=mode)) == layer_bytes(light(scene, threads=2, mode=mode))
 
 
 def test_another_seed_gives_another_pattern(scene):

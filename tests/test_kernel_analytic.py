@@ -16,7 +16,7 @@ SKY = (0.3, 0.6, 0.9)
 def test_open_plane_under_uniform_sky_is_unoccluded(orthographic, denoise):
     camera, scene = plane_scene(orthographic=orthographic)
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                          environment=SKY, settings=SSDOSettings(samples=16, radius=0.5, denoise=denoise))
+                          environment=SKY, settings=SSDOSettings(samples=16, radius=0.5, denoise=denoise, mode="classic"))
     geometry = scene.mask
     assert geometry.all()
     # Exact: the normalised estimator gives L_env for an open hemisphere (float32 rounding only).
@@ -31,7 +31,7 @@ def test_point_beside_a_wall_matches_closed_form_visibility(distance):
     radius = 1.0
     camera, scene = wall_scene(240, 180)
     result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
-                          settings=SSDOSettings(samples=32, radius=radius, denoise=False))
+                          settings=SSDOSettings(samples=32, radius=radius, denoise=False, mode="classic"))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     band = scene.mask & (z == 0) & (np.abs(x - distance) < 0.03) & (np.abs(y) < 0.8)
     assert band.sum() > 40
@@ -44,7 +44,7 @@ def test_point_beside_a_wall_matches_closed_form_visibility(distance):
 def test_a_point_further_than_the_radius_from_the_wall_is_open():
     camera, scene = wall_scene()
     result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
-                          settings=SSDOSettings(samples=16, radius=0.3, denoise=False))
+                          settings=SSDOSettings(samples=16, radius=0.3, denoise=False, mode="classic"))
     x, _, z = np.moveaxis(scene.position, -1, 0)
     far = scene.mask & (z == 0) & (x > 0.35)
     np.testing.assert_allclose(result.ao[far], 1.0, atol=1e-6)
@@ -53,7 +53,7 @@ def test_a_point_further_than_the_radius_from_the_wall_is_open():
 def test_coloured_wall_bleeds_its_colour_onto_the_floor():
     camera, scene = wall_scene(wall_color=(1.0, 0.0, 0.0))
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                          settings=SSDOSettings(samples=16, radius=1.0))
+                          settings=SSDOSettings(samples=16, radius=1.0, mode="classic"))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     near = scene.mask & (z == 0) & (x < 0.3) & (np.abs(y) < 0.8)
     far = scene.mask & (z == 0) & (x > 1.1)
@@ -75,7 +75,7 @@ def test_back_facing_sender_gives_no_bounce_but_still_occludes():
     top = scene.mask & (scene.object_id == 1) & (scene.normal[..., 2] > 0.5)
     radiance = np.where(top[..., None], np.float32([1.0, 0.0, 0.0]), np.float32(0))
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=radiance, mask=scene.mask,
-                          settings=SSDOSettings(samples=16, radius=0.6, denoise=False))
+                          settings=SSDOSettings(samples=16, radius=0.6, denoise=False, mode="classic"))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     beside = scene.mask & (scene.object_id == 0) & (np.abs(x) < 0.4) & (y > -0.45) & (y < -0.2)
     assert beside.sum() > 20
@@ -95,7 +95,7 @@ def _transformed(camera: Camera, scale: float, offset):
                                            (0.01, (-12.0, 40.0, 7.0))])
 def test_translating_and_scaling_the_scene_leaves_the_output_unchanged(scale, offset):
     camera, scene = wall_scene(wall_color=(0.8, 0.4, 0.1))
-    settings = SSDOSettings(samples=16, radius=0.8)
+    settings = SSDOSettings(samples=16, radius=0.8, mode="classic")
     reference = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
                              settings=settings)
     moved_position = (scene.position.astype(np.float64) * scale + np.asarray(offset)).astype(np.float32)
@@ -112,7 +112,7 @@ def test_a_sky_lit_wall_bounces_sky_light_when_albedo_is_given():
     """Without lamps the radiance buffer is black; with the albedo the wall passes on the sky."""
     camera, scene = wall_scene(wall_color=(0.0, 0.0, 0.0))
     albedo = np.where((scene.object_id == 1)[..., None], np.float32([1.0, 0.2, 0.2]), np.float32(0.5))
-    settings = SSDOSettings(samples=16, radius=1.0)
+    settings = SSDOSettings(samples=16, radius=1.0, mode="classic")
     without = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
                            environment=(1, 1, 1), settings=settings)
     with_sky = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
@@ -124,3 +124,76 @@ def test_a_sky_lit_wall_bounces_sky_light_when_albedo_is_given():
     red, green = with_sky.indirect[near, 0].mean(), with_sky.indirect[near, 1].mean()
     assert red > 0.05 and red > 2 * green            # the reddish wall tints the floor
     np.testing.assert_array_equal(with_sky.direct, without.direct)
+
+
+def ray_cast_wall_visibility(distance, radius, steps=400):
+    """Closed form for a marched ray: a direction is blocked when it reaches the wall (x = 0)
+    within r_max, i.e. w_x < 0 and distance / |w_x| <= r_max."""
+    theta = (np.arange(steps) + 0.5) / steps * (np.pi / 2)
+    phi = (np.arange(2 * steps) + 0.5) / (2 * steps) * (2 * np.pi)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    wx = np.sin(t) * np.cos(p)
+    blocked = (wx < 0) & (distance <= radius * -wx)
+    d_omega = (np.pi / 2 / steps) * (2 * np.pi / (2 * steps)) * np.sin(t)
+    return 1.0 - float(np.sum(np.cos(t) * blocked * d_omega) / np.pi)
+
+
+MARCHED = dict(mode="marched", steps=8)
+
+
+@pytest.mark.parametrize("orthographic", [False, True])
+def test_marched_open_plane_under_uniform_sky_is_unoccluded(orthographic):
+    camera, scene = plane_scene(orthographic=orthographic)
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                          environment=SKY, settings=SSDOSettings(samples=16, radius=2.0, **MARCHED))
+    np.testing.assert_allclose(result.direct[scene.mask], np.broadcast_to(SKY, result.direct[scene.mask].shape),
+                               rtol=1e-5)
+    assert np.all(result.indirect == 0)
+
+
+@pytest.mark.parametrize("distance", [0.1, 0.3, 0.6])
+def test_marched_visibility_beside_a_wall_matches_the_ray_cast_closed_form(distance):
+    camera, scene = wall_scene(240, 180)
+    result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                          settings=SSDOSettings(samples=32, radius=1.0, denoise=False, mode="marched", steps=16))
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    band = scene.mask & (z == 0) & (np.abs(x - distance) < 0.03) & (np.abs(y) < 0.8)
+    expected = np.mean([ray_cast_wall_visibility(d, 1.0) for d in x[band]])
+    # 16 steps resolve the hit distance to r/16; 512 cosine-weighted directions per block.
+    assert abs(result.ao[band].mean() - expected) < 0.04, (result.ao[band].mean(), expected)
+
+
+def test_marched_bounce_from_a_lit_wall_is_its_radiance_times_its_view_factor():
+    """At the foot of an infinite wall of radiance L, the wall fills half of the floor point's
+    projected solid angle (pi / 2 of pi), so the light arriving before albedo is L / 2."""
+    camera, scene = wall_scene(240, 180, wall_color=(1.0, 1.0, 1.0))
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                          settings=SSDOSettings(samples=32, radius=50.0, denoise=False, mode="marched", steps=32))
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    foot = scene.mask & (z == 0) & (x < 0.05) & (np.abs(y) < 0.5)
+    # The wall is 4 high and the frame is finite, so a little less than L/2 arrives.
+    assert 0.3 < result.indirect[foot, 0].mean() <= 0.5
+
+
+def test_thickness_lets_light_pass_behind_a_thin_object():
+    camera, scene = wall_scene(160, 120)
+    thick = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                         settings=SSDOSettings(samples=16, radius=1.0, **MARCHED))
+    thin = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                        settings=SSDOSettings(samples=16, radius=1.0, thickness=0.05, **MARCHED))
+    x, _, z = np.moveaxis(scene.position, -1, 0)
+    near = scene.mask & (z == 0) & (x < 0.3)
+    assert thin.ao[near].mean() > thick.ao[near].mean() + 0.02
+
+
+def test_marched_mode_is_translation_and_scale_invariant():
+    camera, scene = wall_scene(wall_color=(0.8, 0.4, 0.1))
+    settings = SSDOSettings(samples=16, radius=0.8, thickness=0.3, **MARCHED)
+    reference = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                             settings=settings)
+    scale, offset = 3.0, (1000.0, -200.0, 50.0)
+    moved_position = (scene.position.astype(np.float64) * scale + np.asarray(offset)).astype(np.float32)
+    moved = compute_ssdo(moved_position, scene.normal, _transformed(camera, scale, offset), radiance=scene.radiance,
+                         mask=scene.mask, settings=settings.with_(radius=0.8 * scale, thickness=0.3 * scale))
+    for name in ("ao", "direct", "indirect"):
+        assert np.mean(np.abs(getattr(reference, name) - getattr(moved, name))) < 2e-3, name

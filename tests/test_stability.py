@@ -70,10 +70,11 @@ def test_tiny_images(width, height):
 
 @pytest.mark.parametrize("radius", [1e-6, 1e-3, 1e3, 1e6])
 @pytest.mark.parametrize("samples", [1, 256])
-def test_extreme_radii_and_sample_counts(radius, samples):
+@pytest.mark.parametrize("mode", ["classic", "marched"])
+def test_extreme_radii_and_sample_counts(radius, samples, mode):
     camera, scene = wall_scene(48, 36, wall_color=(1, 1, 1))
     result = run(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                 settings=SSDOSettings(samples=samples, radius=radius))
+                 settings=SSDOSettings(samples=samples, radius=radius, mode=mode, thickness=0.1))
     assert_sane(result, (36, 48))
     if radius <= 1e-3:  # far below a pixel: nothing can occlude
         np.testing.assert_allclose(result.ao[scene.mask], 1.0, atol=1e-6)
@@ -115,6 +116,7 @@ def test_bad_passes_are_named_in_the_error(change, message):
     (dict(samples=0), "samples"), (dict(samples=257), "samples"), (dict(samples=2.5), "samples"),
     (dict(radius=0.0), "radius"), (dict(radius=float("nan")), "radius"), (dict(radius=1e7), "radius"),
     (dict(bounce=-1), "bounce"), (dict(seed=-3), "seed"), (dict(threads=-1), "threads"),
+    (dict(mode="fast"), "mode"), (dict(steps=0), "steps"), (dict(thickness=-1.0), "thickness"),
 ])
 def test_bad_settings_are_named_in_the_error(settings, message):
     with pytest.raises(SSDOInputError, match=message):
