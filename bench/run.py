@@ -254,7 +254,7 @@ def comparisons(rows) -> list[str]:
                 basis = "best Cycles finished by then"
             verdict = "ahead of" if row.rmse_final < best_at_time else "behind"
             lines.append(f"{scene}: {row.contender} ({row.pipeline_s:.2f} s, error {row.rmse_final:.3f}) is "
-                         f"{verdict} of Cycles at equal time ({best_at_time:.3f}, {basis})")
+                         f"{verdict} Cycles at equal time ({best_at_time:.3f}, {basis})")
     return lines
 
 

@@ -205,7 +205,9 @@ def scenario_static_frames():
     scene = open_sample("object_on_ground", 48, 36)
     scene.ssdo.mode = "MARCHED"
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
-    written = addon.operators.batch.render_frames(str(scene_path), str(WORKDIR / "frames"), "1-2",
+    import importlib
+    batch = importlib.import_module("bl_ext.user_default.ssdo.operators.batch")
+    written = batch.render_frames(str(scene_path), str(WORKDIR / "frames"), "1-2",
                                                   log=lambda message: None)
     from bl_ext.user_default.ssdo.ssdo_addon import exr_io
     layers = []
