@@ -54,6 +54,11 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         name="Pass Samples", description="Render samples for the direct light pass (the G-buffer itself "
                                          "needs one); more gives a cleaner bounce",
         default=16, min=1, max=4096, soft_max=256)
+    guard_band: FloatProperty(
+        name="Guard Band", description="Render the passes with a border of this share of the frame on every "
+                                       "side, so that occluders and senders just outside the frame count; the "
+                                       "layers are cropped back to the frame",
+        default=0.0, min=0.0, max=50.0, soft_max=25.0, subtype="PERCENTAGE")
     output_compositor: BoolProperty(
         name="Compositor", description="Add or update the SSDO node group in the compositor, wired to the output",
         default=True)

@@ -117,19 +117,26 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     return passes, seconds
 
 
-def ssdo_pass_render(scene, folder, samples) -> tuple[object, float]:
-    """The add-on's own pass render (the product path), timed; returns (RenderPasses, seconds)."""
+def ssdo_pass_render(scene, folder, samples, guard_band=0.0):
+    """The add-on's own pass render (the product path), timed.
+
+    Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with)."""
     package = addon()
     from ssdo_blender.ssdo_addon.passes import load_passes
 
     scene.ssdo.gbuffer_samples = samples
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
-    package.operators.pass_render.render_passes(scene, scene.view_layers[0], "CYCLES", samples, path)
+    border, camera = package.operators.pass_render.render_passes(scene, scene.view_layers[0], "CYCLES", samples,
+                                                                 path, guard_band=guard_band)
     passes = load_passes(path)
     seconds = time.perf_counter() - start
     os.unlink(path)
-    return passes, seconds
+    return passes, seconds, border, camera
+
+
+def crop(array, border):
+    return addon().operators.overscan.crop(array, border)
 
 
 def ssdo_inputs(scene):

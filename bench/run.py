@@ -46,6 +46,7 @@ class Config:
     scaling_samples: tuple
     memory_check: bool
     marched: tuple = ()       # (samples, steps) of the Marched contenders
+    guard_bands: tuple = ()   # guard band percentages tried with the first Marched contender
     marched_radius: float = 2.0
     classic_radius: float = 0.5   # pinned, so results do not move with the add-on's defaults
 
@@ -55,11 +56,11 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
               scaling_samples=(4, 8, 16, 32, 64), memory_check=True,
-              marched=((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)))
+              marched=((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)), guard_bands=(10.0, 20.0))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False,
-               marched=((4, 4),))
+               marched=((4, 4),), guard_bands=(10.0,))
 
 
 @dataclass
@@ -127,42 +128,49 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     scene = blender.open_scene(scene_name, config.width, config.height)
     from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo
 
-    passes, pass_seconds = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+    passes, pass_seconds, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
     camera, environment = blender.ssdo_inputs(scene)
-    radius = config.classic_radius
     rows = []
     albedo = passes.diffuse_color
-    for samples in config.ssdo_samples:
-        for denoise in (False, True):
-            settings = SSDOSettings(samples=samples, radius=radius, bounce=1.0, denoise=denoise, mode="classic")
-            start = time.perf_counter()
-            result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
-                                  mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
-            kernel = time.perf_counter() - start
-            write = blender.write_back_seconds(result, albedo)
-            final = passes.radiance + (result.direct + result.indirect) * albedo
-            family = "SSDO classic denoised" if denoise else "SSDO classic raw"
-            rows.append(Row(scene_name, f"{family} N={samples}", family, samples, pass_seconds + kernel + write,
-                            kernel, **_score(ref, mask, final, result.indirect, result.direct)))
-            log(f"{scene_name}: {rows[-1].contender}: {rows[-1].pipeline_s:.2f} s, "
-                f"final rel. RMSE {rows[-1].rmse_final:.3f}")
-    for samples, steps in config.marched:
-        settings = SSDOSettings(samples=samples, radius=config.marched_radius, bounce=1.0,
-                                mode="marched", steps=steps)
+
+    def lit(name, family, settings):
+        """One SSDO contender: kernel + write-back timed, scored on the lit image."""
         start = time.perf_counter()
         result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
                               mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
         kernel = time.perf_counter() - start
         write = blender.write_back_seconds(result, albedo)
         final = passes.radiance + (result.direct + result.indirect) * albedo
-        rows.append(Row(scene_name, f"SSDO marched N={samples} steps={steps}", "SSDO marched", samples,
-                        pass_seconds + kernel + write, kernel, **_score(ref, mask, final, result.indirect,
-                                                                         result.direct)))
-        log(f"{scene_name}: {rows[-1].contender}: {rows[-1].pipeline_s:.2f} s, "
-            f"final rel. RMSE {rows[-1].rmse_final:.3f}")
+        rows.append(Row(scene_name, name, family, settings.samples, pass_seconds + kernel + write, kernel,
+                        **_score(ref, mask, final, result.indirect, result.direct)))
+        log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
+
+    for samples in config.ssdo_samples:
+        for denoise in (False, True):
+            family = "SSDO classic denoised" if denoise else "SSDO classic raw"
+            lit(f"{family} N={samples}", family, SSDOSettings(samples=samples, radius=config.classic_radius,
+                                                              denoise=denoise, mode="classic"))
+    for samples, steps in config.marched:
+        lit(f"SSDO marched N={samples} steps={steps}", "SSDO marched",
+            SSDOSettings(samples=samples, radius=config.marched_radius, mode="marched", steps=steps))
+    for percent in config.guard_bands:
+        samples, steps = config.marched[0]
+        wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples,
+                                                                           guard_band=percent)
+        settings = SSDOSettings(samples=samples, radius=config.marched_radius, mode="marched", steps=steps)
+        start = time.perf_counter()
+        result = compute_ssdo(wide.position, wide.normal, wide_camera, radiance=wide.radiance, mask=wide.mask,
+                              environment=environment, settings=settings, albedo=wide.diffuse_color)
+        kernel = time.perf_counter() - start
+        direct, indirect = blender.crop(result.direct, border), blender.crop(result.indirect, border)
+        final = passes.radiance + (direct + indirect) * albedo
+        name = f"SSDO marched N={samples} steps={steps} guard {percent:g}%"
+        rows.append(Row(scene_name, name, "SSDO marched + guard band", samples, wide_seconds + kernel, kernel,
+                        **_score(ref, mask, final, indirect, direct)))
+        log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
     # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce.
     samples = 16 if 16 in config.ssdo_samples else config.ssdo_samples[-1]
-    settings = SSDOSettings(samples=samples, radius=radius, bounce=0.0, mode="classic")
+    settings = SSDOSettings(samples=samples, radius=config.classic_radius, bounce=0.0, mode="classic")
     start = time.perf_counter()
     result = compute_ssdo(passes.position, passes.normal, camera, mask=passes.mask, environment=environment,
                           settings=settings)

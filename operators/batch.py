@@ -9,7 +9,7 @@ import os
 import bpy
 
 from ..ssdo_addon import SSDOInputError, exr_io
-from .pipeline import STATE, SSDORun, lit_image
+from .pipeline import SSDORun, lit_image
 
 
 
@@ -52,7 +52,7 @@ def render_frames(blend_path, out_dir, frames_text=None, overrides=None, registe
         run = SSDORun(scene, bpy.context.view_layer, output_path=path,
                       report=lambda level, message: log(f"ssdo: frame {frame}: {message}"))
         result = run.run()
-        passes = STATE.cache[scene.name_full].passes
+        passes = run.passes
         preview = os.path.splitext(path)[0] + ".png"
         exr_io.write_preview(preview, lit_image(passes, result))
         log(f"ssdo: frame {frame}: wrote {path} and {os.path.basename(preview)} ({run.summary()})")

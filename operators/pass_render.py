@@ -14,7 +14,7 @@ import os
 
 import bpy
 
-from . import compat
+from . import compat, overscan, scene_inputs
 from .scene_state import SettingsGuard
 
 PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
@@ -28,8 +28,12 @@ def enable_passes(guard: SettingsGuard, view_layer) -> None:
             guard.set(view_layer, flag, True)
 
 
-def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str) -> str:
-    """Render `scene` from its camera into a multilayer EXR at `path`; returns the path."""
+def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0):
+    """Render `scene` from its camera into a multilayer EXR at `path`.
+
+    guard_band: border in percent of the frame (see overscan.py). Returns (border pixels, the
+    camera the passes were rendered with), the camera read while the border is in place.
+    """
     guard = SettingsGuard()
     black_world = bpy.data.worlds.new("SSDO Black World")
     black_world.color = (0.0, 0.0, 0.0)
@@ -61,12 +65,16 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         compat.set_multilayer_exr(guard, render.image_settings)
         guard.set(render, "use_file_extension", True)
         guard.set(render, "filepath", path)  # a still gets no frame number: written as given
+        width, height = scene_inputs.render_size(scene)
+        border = overscan.apply(guard, scene, width, height, guard_band)
+        bpy.context.view_layer.update()      # the camera matrix comes from the evaluated camera
+        camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
         if os.path.exists(path):
             os.unlink(path)
         bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
         if not os.path.isfile(path):
             raise RuntimeError(f"the pass render did not write {path}")
-        return path
+        return border, camera
     finally:
         problems = guard.restore()
         bpy.data.worlds.remove(black_world)

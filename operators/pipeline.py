@@ -13,21 +13,23 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import bpy
 import numpy as np
 
 from ..ssdo_addon import SSDOInputError, compute_ssdo
 from ..ssdo_addon.passes import load_passes
-from . import pass_render, scene_inputs, writeback
+from . import overscan, pass_render, scene_inputs, writeback
 
 
 @dataclass
 class CachedPasses:
     fingerprint: tuple
-    passes: object
-    camera: object
+    passes: object         # as rendered, with the guard band
+    camera: object         # the camera they were rendered with
+    border: tuple = (0, 0)
+    frame_camera: object = None   # the frame's own camera (written to EXRs)
 
 
 @dataclass
@@ -61,7 +63,7 @@ def mark_dirty(scene_key: str) -> None:
 
 def _fingerprint(scene, view_layer, settings, camera) -> tuple:
     return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
-            settings.gbuffer_samples, camera.width, camera.height,
+            settings.gbuffer_samples, round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes())
 
 
@@ -85,6 +87,7 @@ class SSDORun:
         self.timings: dict[str, float] = {}
         self.notes: list[str] = []
         self.result = None
+        self.passes = None
 
     @property
     def key(self) -> str:
@@ -118,11 +121,12 @@ class SSDORun:
                 yield self.STAGES[2]
                 start = time.perf_counter()
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
-                pass_render.render_passes(self.scene, self.view_layer, settings.gbuffer_engine,
-                                          settings.gbuffer_samples, path)
+                border, render_camera = pass_render.render_passes(
+                    self.scene, self.view_layer, settings.gbuffer_engine, settings.gbuffer_samples, path,
+                    guard_band=settings.guard_band)
                 STATE.renders += 1
                 passes = load_passes(path, view_layer=self.view_layer.name)
-                cached = CachedPasses(fingerprint, passes, camera)
+                cached = CachedPasses(fingerprint, passes, render_camera, border, camera)
                 STATE.cache[self.key] = cached
                 STATE.dirty.discard(self.key)
                 self.timings["render"] = time.perf_counter() - start
@@ -134,9 +138,12 @@ class SSDORun:
             passes = cached.passes
             if not passes.mask.any():
                 raise SSDOInputError("nothing is visible from the camera: every pixel is background")
-            self.result = compute_ssdo(passes.position, passes.normal, cached.camera, radiance=passes.radiance,
-                                       mask=passes.mask, environment=environment, settings=kernel_settings,
-                                       albedo=passes.diffuse_color, progress=self.progress)
+            result = compute_ssdo(passes.position, passes.normal, cached.camera, radiance=passes.radiance,
+                                  mask=passes.mask, environment=environment, settings=kernel_settings,
+                                  albedo=passes.diffuse_color, progress=self.progress)
+            self.result = cropped_result(result, cached.border)
+            passes = cropped_passes(passes, cached.border)
+            self.passes = passes
             self.timings["kernel"] = time.perf_counter() - start
 
             yield self.STAGES[4]
@@ -147,7 +154,7 @@ class SSDORun:
             path = self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
                                         if settings.output_exr else None)
             if path:
-                writeback.write_exr(path, passes, self.result, cached.camera)
+                writeback.write_exr(path, passes, self.result, cached.frame_camera or cached.camera)
                 self.notes.append(f"wrote {path}")
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()
@@ -164,6 +171,21 @@ class SSDORun:
     def summary(self) -> str:
         stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in self.timings.items())
         return "; ".join([stages] + self.notes)
+
+
+def cropped_result(result, border):
+    if not any(border):
+        return result
+    return replace(result, direct=overscan.crop(result.direct, border), indirect=overscan.crop(result.indirect, border),
+                   ao=overscan.crop(result.ao, border))
+
+
+def cropped_passes(passes, border):
+    if not any(border):
+        return passes
+    fields = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth")
+    return replace(passes, **{name: overscan.crop(getattr(passes, name), border) for name in fields
+                              if getattr(passes, name) is not None})
 
 
 def lit_image(passes, result) -> np.ndarray:

@@ -35,6 +35,7 @@ class SSDO_PT_render(bpy.types.Panel):
         column = layout.column(heading="Passes")
         column.prop(settings, "gbuffer_engine")
         column.prop(settings, "gbuffer_samples")
+        column.prop(settings, "guard_band")
 
         column = layout.column(heading="Outputs")
         column.prop(settings, "output_compositor")

@@ -79,14 +79,20 @@ class ExrChannels:
             self._input = None
 
 
-def open_exr(path) -> ExrChannels:
+def _open_input(path, what: str):
+    """An OpenImageIO input for an existing file, or an SSDOInputError naming it."""
     _require_oiio()
     path = Path(path)
     if not path.is_file():
-        raise SSDOInputError(f"input file {path} does not exist")
+        raise SSDOInputError(f"{what} {path} does not exist")
     image = oiio.ImageInput.open(str(path))
     if image is None:
         raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror()}")
+    return path, image
+
+
+def open_exr(path) -> ExrChannels:
+    path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
     for attribute in ("worldToCamera", "worldToNDC"):
@@ -146,13 +152,7 @@ def read_pass(exr: ExrChannels, names) -> np.ndarray:
 
 def read_image(path) -> np.ndarray:
     """Any image OpenImageIO reads, as (H, W, C) float32 (for world maps)."""
-    _require_oiio()
-    path = Path(path)
-    if not path.is_file():
-        raise SSDOInputError(f"image file {path} does not exist")
-    image = oiio.ImageInput.open(str(path))
-    if image is None:
-        raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror()}")
+    path, image = _open_input(path, "image file")
     try:
         data = image.read_image(0, 0, 0, image.spec().nchannels, "float")
     finally:

@@ -47,7 +47,17 @@ def snapshot(scene):
             "compositing": render.use_compositing, "sequencer": render.use_sequencer,
             "border": render.use_border, "motion_blur": render.use_motion_blur,
             "world": scene.world.name if scene.world else None, "worlds": len(bpy.data.worlds),
-            "scenes": len(bpy.data.scenes), "layers": layers, "eevee_samples": scene.eevee.taa_render_samples}
+            "scenes": len(bpy.data.scenes), "layers": layers, "eevee_samples": scene.eevee.taa_render_samples,
+            "resolution": (render.resolution_x, render.resolution_y, render.resolution_percentage),
+            "camera": (scene.camera.data.lens, scene.camera.data.shift_x, scene.camera.data.shift_y,
+                       scene.camera.data.ortho_scale) if scene.camera else None}
+
+
+def image_pixels(name):
+    image = bpy.data.images[name]
+    pixels = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels
 
 
 def image_stats(name):
@@ -108,6 +118,25 @@ def scenario_render():
         entry["restored_after_reruns"] = snapshot(scene) == before
         scenes[name] = entry
     result["scenes"] = scenes
+
+
+def scenario_guard_band():
+    """With a guard band the passes are rendered wider and the layers cropped to the frame; the
+    border changes the image near the frame edges only, and every setting comes back."""
+    install()
+    scene = open_sample("cornell_box")
+    scene.camera.data.shift_x = 0.05          # shift must be kept right through the overscan
+    run_operator("render")
+    plain = image_stats("SSDO AO")
+    albedo_plain = image_pixels("SSDO Diffuse Color")
+    before = snapshot(scene)
+    scene.ssdo.guard_band = 20.0
+    result["run"] = run_operator("render")
+    result["restored"] = snapshot(scene) == before
+    result["plain"], result["guarded"] = plain, image_stats("SSDO AO")
+    # The albedo is noise-free: if the crop is aligned to the pixel, both frames hold the same one.
+    result["albedo_difference"] = float(np.abs(image_pixels("SSDO Diffuse Color") - albedo_plain).mean())
+    result["report"] = scene.ssdo.last_report
 
 
 def scenario_cache():

@@ -118,6 +118,17 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 
 
+def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_zip, tmp_path):
+    result = run_scenario(python, "guard_band", extension_zip, tmp_path)
+    assert result["run"] == "ok" and result["restored"]
+    assert result["guarded"]["size"] == result["plain"]["size"] == [64, 48]
+    assert result["guarded"]["finite"]
+    # Same frame, same scene: the mean visibility moves a little (edges), not a lot.
+    assert abs(result["guarded"]["mean"][0] - result["plain"]["mean"][0]) < 0.05
+    assert result["guarded"]["mean"] != result["plain"]["mean"]
+    assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
+
+
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
