@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--mode", choices=("classic", "marched"), help="estimator (see passes --help)")
     render.add_argument("--steps", type=int, help="march steps per direction in marched mode")
     render.add_argument("--thickness", type=float, help="assumed surface thickness in scene units")
+    render.add_argument("--guard-band", type=float, metavar="PERCENT",
+                        help="render the passes with this border (percent of the frame) and crop back")
     return parser
 
 
@@ -179,7 +181,8 @@ def run_render(args) -> None:
     batch = import_module("ssdo_blender.operators.batch")
     overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
                  "denoise": False if args.no_denoise else None,
-                 "mode": args.mode.upper() if args.mode else None, "steps": args.steps, "thickness": args.thickness}
+                 "mode": args.mode.upper() if args.mode else None, "steps": args.steps, "thickness": args.thickness,
+                 "guard_band": args.guard_band}
     batch.render_frames(str(args.blend.resolve()), str(args.out.resolve()), args.frames, overrides,
                         register=package.register, log=lambda message: print(message, file=sys.stderr))
 
