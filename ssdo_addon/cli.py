@@ -167,8 +167,19 @@ def run_render(args) -> None:
     root = Path(__file__).resolve().parents[1]
     if not (root / "blender_manifest.toml").is_file():
         raise SSDOInputError(f"the render command needs the SSDO add-on sources around {root}")
+    import importlib
+    import importlib.util
+    import pkgutil
+
+    # The add-on imports this engine as `ssdo_blender.ssdo_addon`: give it this very package, so
+    # there is one SSDOInputError (and one Camera...) on both sides.
+    engine = sys.modules[__package__]
+    for info in pkgutil.iter_modules(engine.__path__):
+        if info.name != "__main__":
+            importlib.import_module(f"{__package__}.{info.name}")
+    for name in [n for n in sys.modules if n == __package__ or n.startswith(__package__ + ".")]:
+        sys.modules["ssdo_blender." + name] = sys.modules[name]
     try:
-        import importlib.util
         spec = importlib.util.spec_from_file_location("ssdo_blender", root / "__init__.py",
                                                       submodule_search_locations=[str(root)])
         package = importlib.util.module_from_spec(spec)
@@ -177,8 +188,7 @@ def run_render(args) -> None:
     except ImportError as error:
         raise SSDOInputError(f"the render command needs Blender's Python module ({error}); "
                              "pip install bpy, or run bpy.ops.ssdo.render() inside blender -b") from None
-    from importlib import import_module
-    batch = import_module("ssdo_blender.operators.batch")
+    batch = importlib.import_module("ssdo_blender.operators.batch")
     overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
                  "denoise": False if args.no_denoise else None,
                  "mode": args.mode.upper() if args.mode else None, "steps": args.steps, "thickness": args.thickness,

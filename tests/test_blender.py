@@ -141,3 +141,15 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     result = run_scenario(python, "eevee", extension_zip, tmp_path, timeout=900)
     assert result["run"] == "ok" and result["restored"]
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
+
+
+def test_command_line_render_writes_frames_and_previews(tmp_path):
+    """`python -m ssdo_addon render` from the source tree, as the README runs it."""
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+                                "--out", str(tmp_path), "--frames", "1", "--samples", "4"],
+                               cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Cornell_Box_0001.exr", "Cornell_Box_0001.png"]
+    missing = subprocess.run([PYTHONS[0], "-m", "ssdo_addon", "render", "nowhere.blend", "--out", str(tmp_path)],
+                             cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert missing.returncode == 2 and "does not exist" in missing.stderr
