@@ -3,9 +3,10 @@
 import bpy
 
 from . import handlers
+from .calibrate import SSDO_OT_calibrate
 from .render import SSDO_OT_render, SSDO_OT_update
 
-classes = (SSDO_OT_render, SSDO_OT_update)
+classes = (SSDO_OT_render, SSDO_OT_update, SSDO_OT_calibrate)
 
 
 def register():

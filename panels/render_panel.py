@@ -45,6 +45,7 @@ class SSDO_PT_render(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("ssdo.render", icon="RENDER_STILL")
         row.operator("ssdo.update", icon="FILE_REFRESH")
+        layout.operator("ssdo.calibrate", icon="DRIVER_DISTANCE")
         if settings.last_report:
             box = layout.box()
             box.label(text="Last run", icon="INFO")

@@ -139,6 +139,19 @@ def scenario_guard_band():
     result["report"] = scene.ssdo.last_report
 
 
+def scenario_calibrate():
+    """Calibrate fits radius and bounce to a small reference, lowering the error, and changes
+    nothing else."""
+    install()
+    scene = open_sample("cornell_box")
+    scene.ssdo.radius, scene.ssdo.bounce = 0.1, 0.5
+    before = snapshot(scene)
+    result["run"] = run_operator("calibrate")
+    result["restored"] = snapshot(scene) == before
+    result["radius"], result["bounce"] = scene.ssdo.radius, scene.ssdo.bounce
+    result["report"] = scene.ssdo.last_report
+
+
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()

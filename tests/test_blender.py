@@ -129,6 +129,14 @@ def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_
     assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
 
 
+def test_calibrate_fits_radius_and_bounce_and_lowers_the_error(python, extension_zip, tmp_path):
+    result = run_scenario(python, "calibrate", extension_zip, tmp_path)
+    assert result["run"] == "ok" and result["restored"]
+    assert (result["radius"], result["bounce"]) != (0.1, 0.5)
+    before, after = (float(x) for x in result["report"].split("error ")[1].split(" (")[0].split(" -> "))
+    assert after < before
+
+
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
