@@ -112,13 +112,6 @@ class Camera:
         origin = np.linalg.solve(self.world_to_camera, np.array([0.0, 0.0, 0.0, 1.0]))
         return origin[:3] / origin[3]
 
-    @property
-    def forward_world(self) -> np.ndarray:
-        """Unit view direction in world space (Blender cameras look down their local -Z)."""
-        rotation = self.world_to_camera[:3, :3]
-        forward = -np.linalg.inv(rotation)[:, 2]
-        return forward / np.linalg.norm(forward)
-
     def relative_transforms(self):
         """Matrices for camera-relative points p_rel = p_world - origin_world (float64).
 

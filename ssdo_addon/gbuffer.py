@@ -32,17 +32,17 @@ class GBuffer:
     radiance_pad: np.ndarray | None  # (3, (H+2)*(W+2)) float32, or None when there is none
     depth_pad: np.ndarray      # ((H+2)*(W+2),) float32 view depth, +inf off geometry
 
-    @property
-    def padded_width(self) -> int:
-        return self.width + 2
-
     def unpadded(self, planes: np.ndarray) -> np.ndarray:
         """View of a padded planar buffer as (C, H, W)."""
-        return planes.reshape(planes.shape[0], self.height + 2, self.width + 2)[:, 1:-1, 1:-1]
+        return _unpadded(planes, self.height, self.width)
 
     @property
     def depth(self) -> np.ndarray:
         return self.depth_pad.reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
+
+
+def _unpadded(planes: np.ndarray, height: int, width: int) -> np.ndarray:
+    return planes.reshape(planes.shape[0], height + 2, width + 2)[:, 1:-1, 1:-1]
 
 
 def _as_image(name: str, array, channels: int | None, shape=None) -> np.ndarray:
@@ -98,10 +98,9 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
 
     origin = camera.origin_world
     _, depth_row = camera.relative_transforms()
-    view = lambda planes: planes.reshape(planes.shape[0], height + 2, width + 2)[:, 1:-1, 1:-1]
-    position_img, normal_img = view(position_pad), view(normal_pad)
-    depth_img = depth_pad.reshape(height + 2, width + 2)[1:-1, 1:-1]
-    radiance_img = view(radiance_pad) if radiance_pad is not None else None
+    position_img, normal_img = _unpadded(position_pad, height, width), _unpadded(normal_pad, height, width)
+    depth_img = _unpadded(depth_pad[None], height, width)[0]
+    radiance_img = _unpadded(radiance_pad, height, width) if radiance_pad is not None else None
     depth_xyz, depth_offset = depth_row[:3].astype(np.float32), np.float32(depth_row[3])
 
     def convert(top):

@@ -34,10 +34,6 @@ class SamplePattern:
     cosine_weighted: bool = False
 
     @property
-    def set_count(self) -> int:
-        return self.pattern_size ** 2
-
-    @property
     def samples(self) -> int:
         return self.local_x.shape[1]
 
