@@ -188,6 +188,14 @@ def scenario_failure():
 def scenario_errors():
     install()
     scene = open_sample("cornell_box")
+    blocker = WORKDIR / "a_file"
+    blocker.write_text("")
+    scene.ssdo.output_exr = True
+    scene.ssdo.output_path = str(blocker / "out.exr")          # a folder that cannot exist
+    before = snapshot(scene)
+    result["unwritable"] = run_operator("render")
+    result["unwritable_restored"] = snapshot(scene) == before
+    scene.ssdo.output_exr = False
     camera = scene.camera
     scene.camera = None
     result["no_camera"] = run_operator("render")

@@ -99,6 +99,8 @@ def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_pa
     assert "has no active camera" in result["no_camera"]
     assert "panoramic" in result["panoramic"]
     assert "nothing is visible" in result["nothing_visible"]
+    assert "cannot create output folder" in result["unwritable"] and result["unwritable_restored"]
+    assert "Traceback" not in result["unwritable"]
 
 
 def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):
