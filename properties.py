@@ -16,11 +16,11 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         default=False)
     samples: IntProperty(
         name="Samples", description="Hemisphere directions per pixel; more is smoother and slower",
-        default=8, min=1, max=MAX_SAMPLES, soft_max=64)
+        default=4, min=1, max=MAX_SAMPLES, soft_max=64)
     radius: FloatProperty(
         name="Radius", description="Longest sample step, in scene units: how far occluders and bounce "
                                    "senders can be from the receiving point",
-        default=2.0, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
+        default=4.0, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
         subtype="DISTANCE")
     bounce: FloatProperty(
         name="Bounce", description="Strength of the indirect bounce (scales the sender patch area); "
@@ -34,11 +34,11 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
                                       "meets as the sender: distant walls bounce light, free air is not sky")),
         default="MARCHED")
     steps: IntProperty(name="Steps", description="March steps per direction (Marched mode); cost grows linearly",
-                       default=4, min=1, max=64)
+                       default=8, min=1, max=64)
     thickness: FloatProperty(
         name="Thickness", description="Assumed depth of each visible surface; light passes behind thinner "
                                       "objects. 0 treats every surface as infinitely thick (as the paper)",
-        default=0.0, min=0.0, soft_max=10.0, unit="LENGTH", subtype="DISTANCE")
+        default=1.0, min=0.0, soft_max=10.0, unit="LENGTH", subtype="DISTANCE")
     denoise: BoolProperty(
         name="Denoise", description="Geometry-aware blur over the interleaved sample pattern; off gives the "
                                     "raw per-pixel estimate",

@@ -45,9 +45,8 @@ class Config:
     scaling_sizes: tuple
     scaling_samples: tuple
     memory_check: bool
-    marched: tuple = ()       # (samples, steps) of the Marched contenders
+    marched: tuple = ()       # (samples, steps, radius, thickness) of the Marched contenders
     guard_bands: tuple = ()   # guard band percentages tried with the first Marched contender
-    marched_radius: float = 2.0
     classic_radius: float = 0.5   # pinned, so results do not move with the add-on's defaults
 
 
@@ -56,11 +55,13 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
               scaling_samples=(4, 8, 16, 32, 64), memory_check=True,
-              marched=((4, 4), (8, 4), (8, 8), (16, 8), (16, 16)), guard_bands=(10.0, 20.0))
+              marched=((4, 4, 2.0, 0.0), (8, 4, 2.0, 0.0), (16, 16, 2.0, 0.0), (4, 8, 4.0, 1.0), (8, 8, 4.0, 1.0),
+                       (8, 16, 8.0, 1.0)),
+              guard_bands=(10.0,))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False,
-               marched=((4, 4),), guard_bands=(10.0,))
+               marched=((4, 4, 2.0, 0.0), (4, 8, 4.0, 1.0)), guard_bands=(10.0,))
 
 
 @dataclass
@@ -150,21 +151,22 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
             family = "SSDO classic denoised" if denoise else "SSDO classic raw"
             lit(f"{family} N={samples}", family, SSDOSettings(samples=samples, radius=config.classic_radius,
                                                               denoise=denoise, mode="classic"))
-    for samples, steps in config.marched:
-        lit(f"SSDO marched N={samples} steps={steps}", "SSDO marched",
-            SSDOSettings(samples=samples, radius=config.marched_radius, mode="marched", steps=steps))
+    for samples, steps, radius, thickness in config.marched:
+        family = "SSDO marched, thin" if thickness else "SSDO marched"
+        lit(f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g}", family,
+            SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness))
     for percent in config.guard_bands:
-        samples, steps = config.marched[0]
+        samples, steps, radius, thickness = next((m for m in config.marched if m[3]), config.marched[0])
         wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples,
                                                                            guard_band=percent)
-        settings = SSDOSettings(samples=samples, radius=config.marched_radius, mode="marched", steps=steps)
+        settings = SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness)
         start = time.perf_counter()
         result = compute_ssdo(wide.position, wide.normal, wide_camera, radiance=wide.radiance, mask=wide.mask,
                               environment=environment, settings=settings, albedo=wide.diffuse_color)
         kernel = time.perf_counter() - start
         direct, indirect = blender.crop(result.direct, border), blender.crop(result.indirect, border)
         final = passes.radiance + (direct + indirect) * albedo
-        name = f"SSDO marched N={samples} steps={steps} guard {percent:g}%"
+        name = f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g} guard {percent:g}%"
         rows.append(Row(scene_name, name, "SSDO marched + guard band", samples, wide_seconds + kernel, kernel,
                         **_score(ref, mask, final, indirect, direct)))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")

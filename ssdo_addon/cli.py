@@ -55,18 +55,18 @@ def build_parser() -> argparse.ArgumentParser:
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    passes.add_argument("--samples", type=int, default=8, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 8)")
-    passes.add_argument("--radius", type=float, default=2.0,
-                        help="r_max in scene units: how far occluders and senders are looked for (default 2)")
+    passes.add_argument("--samples", type=int, default=4, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 4)")
+    passes.add_argument("--radius", type=float, default=4.0,
+                        help="r_max in scene units: how far occluders and senders are looked for (default 4)")
     passes.add_argument("--bounce", type=float, default=1.0, help="indirect bounce strength, 0 = off (default 1)")
     passes.add_argument("--seed", type=int, default=0, help="sample pattern seed (default 0)")
     passes.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the geometry-aware blur")
     passes.add_argument("--mode", choices=("classic", "marched"), default="marched",
                         help="marched: march each direction to the radius and take the first surface as the "
                              "sender (default, chosen by the benchmark); classic: the paper's estimator")
-    passes.add_argument("--steps", type=int, default=4, help="march steps per direction in marched mode (default 4)")
-    passes.add_argument("--thickness", type=float, default=0.0,
-                        help="assumed surface thickness in scene units; 0 = infinitely thick (default)")
+    passes.add_argument("--steps", type=int, default=8, help="march steps per direction in marched mode (default 8)")
+    passes.add_argument("--thickness", type=float, default=1.0,
+                        help="assumed surface thickness in scene units; 0 = infinitely thick (default 1)")
     passes.add_argument("--threads", type=int, default=0, help="worker processes, 0 = one per core (default)")
     world = passes.add_mutually_exclusive_group()
     world.add_argument("--world-color", type=_color, metavar="R,G,B",

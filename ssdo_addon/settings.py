@@ -34,16 +34,16 @@ class SSDOSettings:
         behind it pass behind the object. 0 means infinitely thick, as in the paper.
     """
 
-    samples: int = 8
-    radius: float = 2.0
+    samples: int = 4
+    radius: float = 4.0
     bounce: float = 1.0
     seed: int = 0
     denoise: bool = True
     pattern_size: int = 4
     threads: int = 0
     mode: str = "marched"
-    steps: int = 4
-    thickness: float = 0.0
+    steps: int = 8
+    thickness: float = 1.0
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
