@@ -91,12 +91,9 @@ def _light_frame(scene, passes_path, layer_name):
     environment, _ = scene_inputs.world_light(scene)
     result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
                           environment=environment, settings=settings.kernel_settings())
-    images = writeback.write_images(result, passes.diffuse_color)
-    if settings.output_compositor:
-        writeback.setup_compositor(scene, images)
     path = writeback.frame_output_path(settings.output_path, frame)
     passes.layer = layer_name
-    writeback.write_exr(path, passes, result, camera)
+    writeback.publish(scene, passes, result, camera, path)
     exr_io.write_preview(os.path.splitext(path)[0] + ".png", pipeline.lit_image(passes, result))
     print(f"SSDO: frame {frame}: wrote {path}", flush=True)
 

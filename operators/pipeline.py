@@ -148,13 +148,10 @@ class SSDORun:
 
             yield self.STAGES[4]
             start = time.perf_counter()
-            images = writeback.write_images(self.result, passes.diffuse_color)
-            if settings.output_compositor:
-                writeback.setup_compositor(self.scene, images)
             path = self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
                                         if settings.output_exr else None)
+            writeback.publish(self.scene, passes, self.result, cached.frame_camera or cached.camera, path)
             if path:
-                writeback.write_exr(path, passes, self.result, cached.frame_camera or cached.camera)
                 self.notes.append(f"wrote {path}")
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()

@@ -136,6 +136,16 @@ def frame_output_path(path: str, frame: int) -> str:
     return path
 
 
+def publish(scene, passes, result, camera, exr_path=None) -> None:
+    """Everything a run hands to the user: the images, the compositor group (if the scene asks
+    for it) and, given a path, the multilayer EXR."""
+    images = write_images(result, passes.diffuse_color)
+    if scene.ssdo.output_compositor:
+        setup_compositor(scene, images)
+    if exr_path:
+        write_exr(exr_path, passes, result, camera)
+
+
 def write_exr(path: str, passes, result, camera) -> None:
     """Passes + SSDO layers + camera attributes: `python -m ssdo_addon passes` re-runs on it."""
     layers = {"Position": passes.position, "Normal": passes.normal}

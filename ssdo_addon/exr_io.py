@@ -175,7 +175,12 @@ def _atomic_target(path: Path) -> Path:
 
 
 def _write(path: Path, spec, pixels: np.ndarray) -> None:
-    """Write to a temporary file beside `path`, then rename: never a truncated output."""
+    _write_parts(path, [spec], [pixels])
+
+
+def _write_parts(path, specs, pixels) -> None:
+    """Write one or more parts to a temporary file beside `path`, then rename: an interrupted
+    or failed write never leaves a truncated output, and never touches an existing one."""
     _require_oiio()
     path = Path(path)
     try:
@@ -187,9 +192,10 @@ def _write(path: Path, spec, pixels: np.ndarray) -> None:
     if output is None:
         raise SSDOInputError(f"cannot write {path}: {oiio.geterror()}")
     try:
-        if not output.open(str(temporary), spec):
-            raise SSDOInputError(f"cannot write {path}: {output.geterror()}")
-        ok = output.write_image(pixels)
+        ok = output.open(str(temporary), tuple(specs)) if len(specs) > 1 else output.open(str(temporary), specs[0])
+        for index, (spec, data) in enumerate(zip(specs, pixels)):
+            ok = ok and (index == 0 or output.open(str(temporary), spec, "AppendSubimage"))
+            ok = ok and output.write_image(data)
         output.close()
         if not ok:
             raise SSDOInputError(f"cannot write {path}: {output.geterror()}")
@@ -248,12 +254,7 @@ def write_preview(path, image: np.ndarray) -> None:
 def add_camera_attributes(path, camera: Camera, output=None) -> None:
     """Copy an EXR (every part) with the camera's worldToCamera/worldToNDC in each header,
     so `python -m ssdo_addon passes` needs no --camera. Atomic; `output` defaults to `path`."""
-    _require_oiio()
-    path = Path(path)
-    output = Path(output) if output else path
-    source = oiio.ImageInput.open(str(path))
-    if source is None:
-        raise SSDOInputError(f"cannot open {path}: {oiio.geterror()}")
+    path, source = _open_input(path, "input file")
     specs, pixels = [], []
     try:
         subimage = 0
@@ -268,17 +269,4 @@ def add_camera_attributes(path, camera: Camera, output=None) -> None:
             subimage += 1
     finally:
         source.close()
-    temporary = _atomic_target(output)
-    target = oiio.ImageOutput.create(str(output))
-    try:
-        ok = target.open(str(temporary), tuple(specs))
-        for index, (spec, data) in enumerate(zip(specs, pixels)):
-            ok = ok and (index == 0 or target.open(str(temporary), spec, "AppendSubimage"))
-            ok = ok and target.write_image(data)
-        target.close()
-        if not ok:
-            raise SSDOInputError(f"cannot write {output}: {target.geterror()}")
-        os.replace(temporary, output)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    _write_parts(Path(output) if output else path, specs, pixels)
