@@ -5,6 +5,9 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 
 from .ssdo_addon.settings import MAX_RADIUS, MAX_SAMPLES, MIN_RADIUS, SSDOSettings
 
+# The kernel's defaults (chosen by the benchmark) are the panel's defaults.
+DEFAULTS = SSDOSettings()
+
 
 class SSDOSceneSettings(bpy.types.PropertyGroup):
     """Settings of SSDO for this scene."""
@@ -15,30 +18,34 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
                     "write the SSDO layers of each frame to the output folder",
         default=False)
     samples: IntProperty(
-        name="Samples", description="Hemisphere directions per pixel; more is smoother and slower",
-        default=4, min=1, max=MAX_SAMPLES, soft_max=64)
+        name="Samples", description="Hemisphere directions per pixel (slices in Bitmask mode); more is "
+                                    "smoother and slower",
+        default=DEFAULTS.samples, min=1, max=MAX_SAMPLES, soft_max=64)
     radius: FloatProperty(
         name="Radius", description="Longest sample step, in scene units: how far occluders and bounce "
                                    "senders can be from the receiving point",
-        default=4.0, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
+        default=DEFAULTS.radius, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
         subtype="DISTANCE")
     bounce: FloatProperty(
         name="Bounce", description="Strength of the indirect bounce (scales the sender patch area); "
                                    "0 turns the indirect term off",
-        default=1.0, min=0.0, max=1000.0, soft_max=4.0)
+        default=DEFAULTS.bounce, min=0.0, max=1000.0, soft_max=4.0)
     mode: EnumProperty(
         name="Mode", description="Which estimator lights the image",
         items=(("CLASSIC", "Classic", "The paper's estimator: one point per direction within the radius, "
                                       "occluders as small patch lights"),
                ("MARCHED", "Marched", "March each direction out to the radius and take the first surface it "
-                                      "meets as the sender: distant walls bounce light, free air is not sky")),
-        default="MARCHED")
-    steps: IntProperty(name="Steps", description="March steps per direction (Marched mode); cost grows linearly",
-                       default=8, min=1, max=64)
+                                      "meets as the sender: distant walls bounce light, free air is not sky"),
+               ("BITMASK", "Bitmask", "March screen-space slices and integrate each slice's hemisphere in 32 "
+                                      "sectors (visibility bitmask): every surface sample shadows and lights a "
+                                      "range of directions; Samples counts slices, each two directions")),
+        default=DEFAULTS.mode.upper())
+    steps: IntProperty(name="Steps", description="March steps per direction (Marched and Bitmask modes); cost grows linearly",
+                       default=DEFAULTS.steps, min=1, max=64)
     thickness: FloatProperty(
         name="Thickness", description="Assumed depth of each visible surface; light passes behind thinner "
                                       "objects. 0 treats every surface as infinitely thick (as the paper)",
-        default=1.0, min=0.0, soft_max=10.0, unit="LENGTH", subtype="DISTANCE")
+        default=DEFAULTS.thickness, min=0.0, soft_max=10.0, unit="LENGTH", subtype="DISTANCE")
     denoise: BoolProperty(
         name="Denoise", description="Geometry-aware blur over the interleaved sample pattern; off gives the "
                                     "raw per-pixel estimate",

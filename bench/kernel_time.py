@@ -36,8 +36,8 @@ def main(argv=None):
     parser.add_argument("--height", type=int, default=1080)
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--mode", choices=("classic", "marched"), default="marched")
-    parser.add_argument("--steps", type=int, default=4, help="march steps (marched mode)")
+    parser.add_argument("--mode", choices=("classic", "marched", "bitmask"), default="marched")
+    parser.add_argument("--steps", type=int, default=4, help="march steps (marched and bitmask modes)")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
@@ -46,7 +46,7 @@ def main(argv=None):
     inputs = dict(position=scene.position, normal=scene.normal, radiance=scene.radiance, mask=scene.mask)
     del scene
     print(f"{args.width}x{args.height}, N={args.samples}, {args.mode} mode"
-          f"{f', {args.steps} steps' if args.mode == 'marched' else ''}, {os.cpu_count()} CPUs")
+          f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
     for workers in ([] if args.memory else sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
             settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise,

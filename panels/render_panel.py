@@ -25,7 +25,7 @@ class SSDO_PT_render(bpy.types.Panel):
         column.prop(settings, "samples")
         column.prop(settings, "radius")
         column.prop(settings, "bounce")
-        if settings.mode == "MARCHED":
+        if settings.mode != "CLASSIC":
             column.prop(settings, "steps")
         column.prop(settings, "thickness")
         column = layout.column()

@@ -19,7 +19,9 @@ from .camera import Camera
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
-from .settings import MAX_SAMPLES, SSDOSettings
+from .settings import MAX_SAMPLES, MODES, SSDOSettings
+
+DEFAULTS = SSDOSettings()
 
 EXIT_INPUT_ERROR = 2
 
@@ -55,18 +57,22 @@ def build_parser() -> argparse.ArgumentParser:
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    passes.add_argument("--samples", type=int, default=4, help=f"directions per pixel, 1..{MAX_SAMPLES} (default 4)")
-    passes.add_argument("--radius", type=float, default=4.0,
-                        help="r_max in scene units: how far occluders and senders are looked for (default 4)")
-    passes.add_argument("--bounce", type=float, default=1.0, help="indirect bounce strength, 0 = off (default 1)")
-    passes.add_argument("--seed", type=int, default=0, help="sample pattern seed (default 0)")
+    passes.add_argument("--samples", type=int, default=DEFAULTS.samples,
+                        help=f"directions per pixel (slices in bitmask mode), 1..{MAX_SAMPLES} (default {DEFAULTS.samples})")
+    passes.add_argument("--radius", type=float, default=DEFAULTS.radius,
+                        help=f"r_max in scene units: how far occluders and senders are looked for (default {DEFAULTS.radius:g})")
+    passes.add_argument("--bounce", type=float, default=DEFAULTS.bounce,
+                        help=f"indirect bounce strength, 0 = off (default {DEFAULTS.bounce:g})")
+    passes.add_argument("--seed", type=int, default=DEFAULTS.seed, help=f"sample pattern seed (default {DEFAULTS.seed})")
     passes.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the geometry-aware blur")
-    passes.add_argument("--mode", choices=("classic", "marched"), default="marched",
-                        help="marched: march each direction to the radius and take the first surface as the "
-                             "sender (default, chosen by the benchmark); classic: the paper's estimator")
-    passes.add_argument("--steps", type=int, default=8, help="march steps per direction in marched mode (default 8)")
-    passes.add_argument("--thickness", type=float, default=1.0,
-                        help="assumed surface thickness in scene units; 0 = infinitely thick (default 1)")
+    passes.add_argument("--mode", choices=MODES, default=DEFAULTS.mode,
+                        help="classic: the paper's estimator; marched: march each direction to the radius and take "
+                             "the first surface as the sender; bitmask: march screen-space slices and integrate "
+                             f"each slice in 32 sectors (default {DEFAULTS.mode}, chosen by the benchmark)")
+    passes.add_argument("--steps", type=int, default=DEFAULTS.steps,
+                        help=f"march steps per direction in marched and bitmask modes (default {DEFAULTS.steps})")
+    passes.add_argument("--thickness", type=float, default=DEFAULTS.thickness,
+                        help=f"assumed surface thickness in scene units; 0 = infinitely thick (default {DEFAULTS.thickness:g})")
     passes.add_argument("--threads", type=int, default=0, help="worker processes, 0 = one per core (default)")
     world = passes.add_mutually_exclusive_group()
     world.add_argument("--world-color", type=_color, metavar="R,G,B",
@@ -97,8 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--bounce", type=float, help="indirect bounce strength, 0 = off")
     render.add_argument("--seed", type=int, help="sample pattern seed")
     render.add_argument("--no-denoise", action="store_true", help="write the raw estimate")
-    render.add_argument("--mode", choices=("classic", "marched"), help="estimator (see passes --help)")
-    render.add_argument("--steps", type=int, help="march steps per direction in marched mode")
+    render.add_argument("--mode", choices=MODES, help="estimator (see passes --help)")
+    render.add_argument("--steps", type=int, help="march steps per direction (marched and bitmask modes)")
     render.add_argument("--thickness", type=float, help="assumed surface thickness in scene units")
     render.add_argument("--guard-band", type=float, metavar="PERCENT",
                         help="render the passes with this border (percent of the frame) and crop back")

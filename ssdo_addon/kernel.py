@@ -21,6 +21,9 @@ one sample's contribution by L_pixel. Back-facing senders (cos(theta_s) <= 0) an
 below the receiver's horizon (cos(theta_r) <= 0) give nothing. Direct and Indirect are light
 *before* albedo, as Blender's Diffuse Direct/Indirect passes are.
 
+Mode "bitmask" integrates each direction's whole slice of the hemisphere instead of testing points;
+it lives in bitmask.py and shares this module's tiles, buffers and output.
+
 Work is split into tiles of pixels that share one sample set, so the sample coefficients are the
 same for the whole tile, and only geometry pixels are visited. A tile holds all N samples of
 its T pixels at once ((N, T) arrays of about 32K elements): big enough that numpy's loops, which
@@ -37,7 +40,8 @@ from .camera import Camera
 from .environment import OctahedralMap, UniformEnvironment
 from .gbuffer import GBuffer
 from .parallel import run_jobs, shared_array
-from .sampling import SamplePattern, pattern_set_index
+from . import bitmask
+from .sampling import SamplePattern, make_slices, pattern_set_index
 from .settings import SSDOSettings
 
 # Elements (samples x pixels) per tile array: ~128 KB of float32.
@@ -115,17 +119,21 @@ class _TileContext:
         # Marched mode (see _march): unit directions, per-sample jitter, cosine-weighted weights.
         self.radius = radius
         self.march_steps = settings.steps if settings.mode == "marched" else 0
+        self.workers = settings.worker_count
         self.directions = np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1).astype(np.float32)
         self.jitter = pattern.step.astype(np.float32)
         # thickness is in scene units; the depth key is in camera units (they differ by the
         # camera's own scale, if any)
         camera_scale = float(np.cbrt(abs(np.linalg.det(camera.world_to_camera[:3, :3]))))
         self.thickness = float(settings.thickness) * camera_scale
+        self.settings = settings
         self.bounce_over_n = np.float32(settings.bounce / pattern.samples)
         if pattern.cosine_weighted:  # the cosine is in the density: every sample weighs the same
             self.cosines = np.ones_like(self.cosines)
             self.cos_sum = np.full_like(self.cos_sum, pattern.samples)
-        self.tile_pixels = max(16, TILE_ELEMENTS // pattern.samples)
+        # the bitmask estimator marches both halves of each slice in one array
+        lanes = pattern.samples * (2 if settings.mode == "bitmask" else 1)
+        self.tile_pixels = max(16, TILE_ELEMENTS // lanes)
 
 
 def _run_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
@@ -330,5 +338,14 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
         return out
     ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
     tiles = _tiles(gbuffer.valid, pattern.pattern_size, ctx.tile_pixels)
-    run_jobs(tiles, lambda tile: _run_tile(ctx, tile[0], tile[1], out), workers, progress)
+    if settings.mode == "bitmask":
+        sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, pattern.pattern_size, settings.seed))
+
+        def run(tile):
+            with np.errstate(all="ignore"):
+                bitmask.light_tile(ctx, sctx, tile[0], tile[1], out)
+    else:
+        def run(tile):
+            _run_tile(ctx, tile[0], tile[1], out)
+    run_jobs(tiles, run, workers, progress)
     return out

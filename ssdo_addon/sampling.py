@@ -72,3 +72,28 @@ def pattern_set_index(height: int, width: int, pattern_size: int) -> np.ndarray:
     rows = np.arange(height) % pattern_size
     cols = np.arange(width) % pattern_size
     return (rows[:, None] * pattern_size + cols[None, :]).astype(np.int32)
+
+
+@dataclass(frozen=True)
+class SlicePattern:
+    """Per-set slice directions for the bitmask estimator, each array (pattern_size^2, samples).
+
+    angles: screen-space slice directions in [0, pi) (a slice covers both +d and -d).
+    jitter: offset of the march steps along the slice, in (0, 1).
+    Over a P x P block the P^2 sets' angles interleave evenly: set s rotates its N slices by
+    (stratum(s) + u) / P^2 of the spacing pi / N, so the blur sees P^2 N distinct directions.
+    """
+
+    pattern_size: int
+    angles: np.ndarray
+    jitter: np.ndarray
+
+
+def make_slices(samples: int, pattern_size: int, seed: int) -> SlicePattern:
+    rng = np.random.default_rng([seed, samples, pattern_size, 2])
+    sets = pattern_size ** 2
+    rotation = (rng.permutation(sets) + rng.random(sets)) / sets
+    angles = np.pi * (np.arange(samples)[None, :] + rotation[:, None]) / samples
+    base = (rng.permutation(sets) + rng.random(sets)) / sets
+    jitter = np.mod(base[:, None] + np.arange(samples)[None, :] * GOLDEN_FRACTION, 1.0)
+    return SlicePattern(pattern_size=pattern_size, angles=angles, jitter=np.clip(jitter, 1e-3, 1.0 - 1e-3))

@@ -10,7 +10,7 @@ from .errors import SSDOInputError
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
-MODES = ("classic", "marched")
+MODES = ("classic", "marched", "bitmask")
 
 
 @dataclass(frozen=True)
@@ -27,9 +27,11 @@ class SSDOSettings:
     pattern_size: side of the interleaved-sampling tile: pattern_size^2 direction sets.
     threads: worker processes; 0 means one per CPU core.
     mode: "classic", the paper's estimator (one point per direction, patch senders of area A_s);
-        or "marched": each direction is marched in `steps` steps out to r_max and its first hit is
-        the sender, whose light arrives with the cosine-weighted estimator (no A_s heuristic).
-    steps: march steps per direction (marched mode); cost is linear in steps.
+        "marched": each direction is marched in `steps` steps out to r_max and its first hit is
+        the sender, whose light arrives with the cosine-weighted estimator (no A_s heuristic); or
+        "bitmask": `samples` screen-space slices, each marched both ways in `steps` steps, each
+        sample shadowing and lighting a range of 32 equal-weight sectors (see bitmask.py).
+    steps: march steps per direction (marched and bitmask modes); cost is linear in steps.
     thickness: how deep (scene units along the view) a surface is assumed to be; samples further
         behind it pass behind the object. 0 means infinitely thick, as in the paper.
     """

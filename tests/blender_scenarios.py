@@ -253,7 +253,6 @@ def scenario_static_frames():
     addon = install()
     scene_path = WORKDIR / "static.blend"
     scene = open_sample("object_on_ground", 48, 36)
-    scene.ssdo.mode = "MARCHED"
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
     import importlib
     batch = importlib.import_module("bl_ext.user_default.ssdo.operators.batch")

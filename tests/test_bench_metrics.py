@@ -48,3 +48,15 @@ def test_flip_is_zero_for_identical_and_grows_with_difference():
     assert flip_error(image, image) == pytest.approx(0.0, abs=1e-6)
     slightly, very = flip_error(image * 0.9, image), flip_error(image * 0.3, image)
     assert 0 < slightly < very <= 1
+
+
+def test_interior_mask_drops_the_pixels_that_touch_the_background():
+    from bench.metrics import interior_mask
+
+    normal = np.zeros((5, 6, 3))
+    normal[1:5, 1:5, 2] = 1.0          # a 4x4 block of geometry, touching the bottom edge
+    interior = interior_mask(normal)
+    expected = np.zeros((5, 6), bool)
+    expected[2:4, 2:4] = True          # the image edge is not background: row 4 keeps its inner pixels
+    expected[4, 2:4] = True
+    np.testing.assert_array_equal(interior, expected)

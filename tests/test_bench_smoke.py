@@ -20,9 +20,11 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
                                env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert completed.returncode == 0, completed.stdout[-3000:] + completed.stderr[-3000:]
     table = (tmp_path / "results.md").read_text()
-    for contender in ("SSDO classic raw N=4", "SSDO classic denoised N=8", "SSDO marched N=4 steps=8 r=4 thickness=1", "SSAO",
-                      "Cycles 1 bounce 4 spp", "Cycles 0 bounces"):
+    for contender in ("SSDO classic raw N=4", "SSDO classic denoised N=8", "SSDO marched N=4 steps=8 r=4 thickness=1",
+                      "SSDO bitmask N=1 steps=8 r=4 thickness=0.5", "SSDO default: ", "SSDO classic denoised N=16 r=4",
+                      "SSAO", "Cycles 1 bounce 4 spp", "Cycles 0 bounces"):
         assert contender in table
     assert "Reference noise" in table and "Kernel scaling" in table
+    assert "The defaults against Classic at the same kernel time" in table
     assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000
     assert "at equal time" in completed.stdout

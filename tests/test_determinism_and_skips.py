@@ -25,12 +25,12 @@ def layer_bytes(result):
     return result.direct.tobytes() + result.indirect.tobytes() + result.ao.tobytes()
 
 
-@pytest.mark.parametrize("mode", ["classic", "marched"])
+@pytest.mark.parametrize("mode", ["classic", "marched", "bitmask"])
 def test_same_seed_gives_identical_bits(scene, mode):
     assert layer_bytes(light(scene, seed=7, mode=mode)) == layer_bytes(light(scene, seed=7, mode=mode))
 
 
-@pytest.mark.parametrize("mode", ["classic", "marched"])
+@pytest.mark.parametrize("mode", ["classic", "marched", "bitmask"])
 def test_worker_count_does_not_change_a_bit(scene, mode):
     assert layer_bytes(light(scene, threads=1, mode=mode)) == layer_bytes(light(scene, threads=2, mode=mode))
 
@@ -66,7 +66,8 @@ def test_background_pixels_are_left_untouched():
 
 
 def test_denoise_switch_gives_the_raw_estimate(scene):
-    raw, smooth = light(scene, denoise=False), light(scene)
+    # Classic: its point samples leave the interleaved pattern plainly visible in the raw estimate
+    raw, smooth = light(scene, denoise=False, mode="classic"), light(scene, mode="classic")
     _, passes = scene
     # The blur keeps the mean but removes the interleaved pattern's pixel-to-pixel variation.
     geometry = passes.mask

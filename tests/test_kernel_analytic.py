@@ -138,57 +138,63 @@ def ray_cast_wall_visibility(distance, radius, steps=400):
     return 1.0 - float(np.sum(np.cos(t) * blocked * d_omega) / np.pi)
 
 
-MARCHED = dict(mode="marched", steps=8)
+MARCHING = ["marched", "bitmask"]   # the estimators that march, sharing these closed forms
 
 
+@pytest.mark.parametrize("mode", MARCHING)
 @pytest.mark.parametrize("orthographic", [False, True])
-def test_marched_open_plane_under_uniform_sky_is_unoccluded(orthographic):
+def test_marching_open_plane_under_uniform_sky_is_unoccluded(orthographic, mode):
     camera, scene = plane_scene(orthographic=orthographic)
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                          environment=SKY, settings=SSDOSettings(samples=16, radius=2.0, **MARCHED))
+                          environment=SKY, settings=SSDOSettings(samples=16, radius=2.0, mode=mode, steps=8))
     np.testing.assert_allclose(result.direct[scene.mask], np.broadcast_to(SKY, result.direct[scene.mask].shape),
                                rtol=1e-5)
     assert np.all(result.indirect == 0)
 
 
+@pytest.mark.parametrize("mode", MARCHING)
 @pytest.mark.parametrize("distance", [0.1, 0.3, 0.6])
-def test_marched_visibility_beside_a_wall_matches_the_ray_cast_closed_form(distance):
+def test_marching_visibility_beside_a_wall_matches_the_ray_cast_closed_form(distance, mode):
     camera, scene = wall_scene(240, 180)
     result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
-                          settings=SSDOSettings(samples=32, radius=1.0, denoise=False, mode="marched", steps=16))
+                          settings=SSDOSettings(samples=32, radius=1.0, denoise=False, mode=mode, steps=16))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     band = scene.mask & (z == 0) & (np.abs(x - distance) < 0.03) & (np.abs(y) < 0.8)
     expected = np.mean([ray_cast_wall_visibility(d, 1.0) for d in x[band]])
-    # 16 steps resolve the hit distance to r/16; 512 cosine-weighted directions per block.
+    # Marched: 16 steps resolve the hit distance to r/16, 512 cosine-weighted directions per block.
+    # Bitmask: 32 sectors per slice; the radius is the screen-space reach at the pixel's depth.
     assert abs(result.ao[band].mean() - expected) < 0.04, (result.ao[band].mean(), expected)
 
 
-def test_marched_bounce_from_a_lit_wall_is_its_radiance_times_its_view_factor():
+@pytest.mark.parametrize("mode", MARCHING)
+def test_marching_bounce_from_a_lit_wall_is_its_radiance_times_its_view_factor(mode):
     """At the foot of an infinite wall of radiance L, the wall fills half of the floor point's
     projected solid angle (pi / 2 of pi), so the light arriving before albedo is L / 2."""
     camera, scene = wall_scene(240, 180, wall_color=(1.0, 1.0, 1.0))
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                          settings=SSDOSettings(samples=32, radius=50.0, denoise=False, mode="marched", steps=32))
+                          settings=SSDOSettings(samples=32, radius=50.0, denoise=False, mode=mode, steps=32))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     foot = scene.mask & (z == 0) & (x < 0.05) & (np.abs(y) < 0.5)
     # The wall is 4 high and the frame is finite, so a little less than L/2 arrives.
     assert 0.3 < result.indirect[foot, 0].mean() <= 0.5
 
 
-def test_thickness_lets_light_pass_behind_a_thin_object():
+@pytest.mark.parametrize("mode", MARCHING)
+def test_thickness_lets_light_pass_behind_a_thin_object(mode):
     camera, scene = wall_scene(160, 120)
     thick = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
-                         settings=SSDOSettings(samples=16, radius=1.0, **MARCHED))
+                         settings=SSDOSettings(samples=16, radius=1.0, mode=mode, steps=8, thickness=0.0))
     thin = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
-                        settings=SSDOSettings(samples=16, radius=1.0, thickness=0.05, **MARCHED))
+                        settings=SSDOSettings(samples=16, radius=1.0, thickness=0.05, mode=mode, steps=8))
     x, _, z = np.moveaxis(scene.position, -1, 0)
     near = scene.mask & (z == 0) & (x < 0.3)
     assert thin.ao[near].mean() > thick.ao[near].mean() + 0.02
 
 
-def test_marched_mode_is_translation_and_scale_invariant():
+@pytest.mark.parametrize("mode", MARCHING)
+def test_marching_modes_are_translation_and_scale_invariant(mode):
     camera, scene = wall_scene(wall_color=(0.8, 0.4, 0.1))
-    settings = SSDOSettings(samples=16, radius=0.8, thickness=0.3, **MARCHED)
+    settings = SSDOSettings(samples=16, radius=0.8, thickness=0.3, mode=mode, steps=8)
     reference = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
                              settings=settings)
     scale, offset = 3.0, (1000.0, -200.0, 50.0)
@@ -197,3 +203,42 @@ def test_marched_mode_is_translation_and_scale_invariant():
                          mask=scene.mask, settings=settings.with_(radius=0.8 * scale, thickness=0.3 * scale))
     for name in ("ao", "direct", "indirect"):
         assert np.mean(np.abs(getattr(reference, name) - getattr(moved, name))) < 2e-3, name
+
+
+def test_bitmask_sectors_have_equal_cosine_weighted_solid_angle():
+    """The sector table splits each slice's half-circle above the surface into 32 parts of equal
+    measure cos(h - gamma) |sin h| dh, so that counting set bits counts projected solid angle."""
+    from ssdo_addon import bitmask
+
+    for gamma in (-1.2, -0.4, 0.0, 0.7, 1.3):
+        h = np.linspace(gamma - np.pi / 2, gamma + np.pi / 2, 200001)
+        density = np.cos(h - gamma) * np.abs(np.sin(h))
+        cumulative = np.concatenate([[0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(h))])
+        cumulative /= cumulative[-1]
+        a = np.sign(np.sin(h)) * (1 - np.cos(h) / (np.abs(np.cos(h)) + np.abs(np.sin(h))))   # pseudo-angle
+        gamma_bin = int(np.rint((gamma + bitmask._GAMMA_LIMIT) * (bitmask.GAMMA_BINS - 1) / (2 * bitmask._GAMMA_LIMIT)))
+        index = np.rint(a * bitmask.ANGLE_BINS / 4 + bitmask.ANGLE_BINS // 2).astype(int)
+        boundary = bitmask.BOUNDARY[gamma_bin * (bitmask.ANGLE_BINS + 1) + index]
+        centre = bitmask._gamma_centres()[gamma_bin]
+        # the table is built at the bin's centre gamma; compare with the exact fraction there
+        assert np.max(np.abs(boundary / 32 - cumulative)) < 0.04 + abs(gamma - centre), gamma
+
+
+def test_bitmask_finds_the_world_map_s_bright_side():
+    """With an environment map, Bitmask looks each slice's visible sectors up in it."""
+    from ssdo_addon.environment import EquirectEnvironment
+    from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+    camera = look_at_camera((0, -6, 1), (0, 0, 1), 96, 64, fov_deg=60)
+    scene = render_boxes(camera, [Box((-3, -1, 0), (-2, 1, 2)), Box((2, -1, 0), (3, 1, 2))])
+    image = np.zeros((32, 64, 3), np.float32)
+    image[8:24, 24:40] = 5.0           # a bright patch around +X
+    settings = SSDOSettings(samples=8, mode="bitmask", steps=8)
+    result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                          environment=EquirectEnvironment(image), settings=settings)
+    classic = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                           environment=EquirectEnvironment(image), settings=settings.with_(mode="classic", samples=64))
+    facing_plus_x = scene.mask & (scene.normal[..., 0] > 0.5)
+    facing_minus_x = scene.mask & (scene.normal[..., 0] < -0.5)
+    assert result.direct[facing_plus_x, 0].mean() > 10 * result.direct[facing_minus_x, 0].mean() + 0.1
+    # the same light as the point estimator with many samples, within the prefiltering's blur
+    assert result.direct[facing_plus_x, 0].mean() == pytest.approx(classic.direct[facing_plus_x, 0].mean(), rel=0.15)

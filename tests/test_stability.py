@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import Camera, SSDOInputError, SSDOSettings, compute_ssdo
-from ssdo_addon.synthetic import look_at_camera
+from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
 
 from conftest import plane_scene, wall_scene
 
@@ -59,18 +59,18 @@ def test_float16_passes_give_the_same_image_as_float32():
 
 @pytest.mark.parametrize("width, height", [(1, 1), (1, 9), (9, 1), (2, 3)])
 def test_tiny_images(width, height):
-    camera = look_at_camera((0, -3, 2), (0, 0, 0), width, height)
-    position = np.zeros((height, width, 3), np.float32)
-    normal = np.zeros((height, width, 3), np.float32)
-    normal[..., 2] = 1
-    result = run(position, normal, camera, radiance=np.ones((height, width, 3), np.float32), environment=(2, 2, 2))
+    camera = look_at_camera((0, -1, 4), (0, 0, 0), width, height, fov_deg=10.0)
+    plane = render_boxes(camera, [Box((-50, -50, -1), (50, 50, 0))])     # an open floor: nothing occludes
+    assert plane.mask.all()
+    result = run(plane.position, plane.normal, camera, radiance=np.ones((height, width, 3), np.float32),
+                 environment=(2, 2, 2))
     assert_sane(result, (height, width))
     np.testing.assert_allclose(result.direct, 2.0, rtol=1e-5)
 
 
 @pytest.mark.parametrize("radius", [1e-6, 1e-3, 1e3, 1e6])
 @pytest.mark.parametrize("samples", [1, 256])
-@pytest.mark.parametrize("mode", ["classic", "marched"])
+@pytest.mark.parametrize("mode", ["classic", "marched", "bitmask"])
 def test_extreme_radii_and_sample_counts(radius, samples, mode):
     camera, scene = wall_scene(48, 36, wall_color=(1, 1, 1))
     result = run(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,

@@ -1,0 +1,339 @@
+"""Visibility-bitmask slices (mode "bitmask"): the hemisphere integrated slice by slice.
+
+The point estimators (Classic, Marched) learn one bit per direction: is this ray blocked. Here
+each direction is a *slice*: the plane through the eye that contains the pixel's view vector v
+and a screen direction d. Every pixel of the image that lies on the screen line through P along
++-d also lies in that plane, so marching the line in screen space reads real surface points, not
+points in free air, and each one covers an interval of angles in the slice: from its front (the
+surface point itself) to its back (the same point pushed `thickness` away from the camera, the
+slab of Therrien, Levesque and Gilet 2023, "Screen Space Indirect Lighting with Visibility
+Bitmask"). The slice's half-circle above the surface is split into 32 sectors of *equal
+cosine-weighted solid angle*, one bit each, so
+
+    visibility of the slice = unset bits / 32
+    light from a sender     = L_sender x (bits it sets that no nearer sample had) / 32
+
+and sectors that no sample covers see the world. Steps go from near to far, so a sector's
+sender is the nearest surface in it.
+
+Measure. With v as the pole, a direction is (slice angle phi in [0, pi), signed angle h from v
+in the slice), d omega = |sin h| dh dphi, and
+
+    E / pi = (1 / pi) int_0^pi |n_p| int L(h) cos(h - gamma)^+ |sin h| dh dphi
+
+where n_p is the normal projected into the slice, |n_p| its length and gamma its angle from v.
+A sector boundary is where the inner integral's running fraction crosses k / 32; the map from a
+sample's angle to that fraction is a small table over (gamma, pseudo-angle), so the kernel does
+no trigonometry per step. Slices are weighted by |n_p| x (their inner integral) and the result is
+divided by the sum of those weights, so an open surface under a uniform sky gets exactly L_in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .environment import OctahedralMap, UniformEnvironment
+from .parallel import shared_array
+
+SECTORS = 32
+# Table resolution: pseudo-angle a in [-2, 2] (see _pseudo_angle) and gamma in [-pi/2, pi/2].
+ANGLE_BINS = 512
+GAMMA_BINS = 96
+# Step t covers ((k + u) / steps) ** STEP_EXPONENT of the radius: denser near the pixel, where
+# occlusion changes fastest.
+STEP_EXPONENT = 1.5
+# Environment maps are looked up once per group of sectors (4 groups of 8).
+ENV_GROUPS = 4
+PLANE_TOLERANCE = np.float32(1e-5)
+_GAMMA_LIMIT = 0.5 * math.pi - 1e-3
+_TINY = np.float32(1e-30)
+
+
+def _inner_integral(h, gamma):
+    """F(h) = int_0^h cos(x - gamma) |sin x| dx (odd-symmetric pieces joined at 0)."""
+    g = -np.cos(2.0 * h - gamma) / 4.0 + h * np.sin(gamma) / 2.0
+    g0 = -np.cos(-gamma) / 4.0
+    return np.where(h >= 0, g - g0, -(g - g0))
+
+
+def _angle_of_pseudo(a):
+    """Inverse of _pseudo_angle for |xv| + |xe| = 1."""
+    c = 1.0 - np.abs(a)                          # xv / (|xv| + |xe|)
+    return np.arctan2(np.sign(a) * (1.0 - np.abs(c)), c)
+
+
+def _gamma_centres():
+    return np.linspace(-_GAMMA_LIMIT, _GAMMA_LIMIT, GAMMA_BINS)
+
+
+def _build_tables():
+    """(sector boundary table, inverse CDF at the environment groups' centres, bit masks, popcounts)."""
+    gamma = _gamma_centres()[:, None]
+    a = (np.arange(ANGLE_BINS + 1) - ANGLE_BINS / 2) / (ANGLE_BINS / 4)
+    h = np.clip(_angle_of_pseudo(a)[None, :], gamma - 0.5 * math.pi, gamma + 0.5 * math.pi)
+    low = _inner_integral(gamma - 0.5 * math.pi, gamma)
+    total = _inner_integral(gamma + 0.5 * math.pi, gamma) - low
+    fraction = np.clip((_inner_integral(h, gamma) - low) / total, 0.0, 1.0)
+    boundary = np.rint(fraction * SECTORS).astype(np.uint8).ravel()
+    # Environment groups: the angle whose running fraction is each group's centre (bisection).
+    targets = (np.arange(ENV_GROUPS) + 0.5) / ENV_GROUPS
+    lo = np.broadcast_to(gamma - 0.5 * math.pi, (GAMMA_BINS, ENV_GROUPS)).copy()
+    hi = np.broadcast_to(gamma + 0.5 * math.pi, (GAMMA_BINS, ENV_GROUPS)).copy()
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        below = (_inner_integral(mid, gamma) - low) / total < targets
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    group_angles = (0.5 * (lo + hi)).astype(np.float32)
+    start = np.arange(SECTORS + 1)[:, None]
+    stop = np.arange(SECTORS + 1)[None, :]
+    width = np.clip(stop - start, 0, SECTORS)
+    masks = ((np.left_shift(np.uint64(1), width.astype(np.uint64)) - np.uint64(1))
+             << start.astype(np.uint64)).astype(np.uint32).ravel()
+    popcount16 = np.array([bin(i).count("1") for i in range(1 << 16)], np.uint8)
+    return boundary, group_angles, masks, popcount16, total.ravel().astype(np.float32)
+
+
+BOUNDARY, GROUP_ANGLES, MASKS, POPCOUNT16, SLICE_INTEGRAL = _build_tables()
+
+
+def popcount(bits: np.ndarray) -> np.ndarray:
+    """Set bits per uint32 element, as float32."""
+    low = POPCOUNT16.take(bits & np.uint32(0xFFFF))
+    high = POPCOUNT16.take(bits >> np.uint32(16))
+    return np.add(low, high, dtype=np.float32)
+
+
+def _pseudo_angle(xv, xe, out=None):
+    """A monotonic stand-in for atan2(xe, xv) over (-pi, pi]: sign(xe) (1 - xv / (|xv| + |xe|)),
+    in [-2, 2]; 0 towards the camera, +-1 across the view, +-2 straight away from it."""
+    den = np.abs(xv)
+    den += np.abs(xe)
+    den += _TINY
+    a = np.divide(xv, den, out=out)
+    np.subtract(1.0, a, out=a)
+    return np.copysign(a, xe, out=a)
+
+
+class SliceContext:
+    """What every tile shares: camera geometry for slices and the per-set slice pattern."""
+
+    def __init__(self, ctx, camera, slices):
+        rows = ctx.rows.astype(np.float64)
+        inverse = np.linalg.inv(rows[:, :3])
+        self.screen_x, self.screen_y = inverse[:, 0], inverse[:, 1]   # world moves of one col / row (x w)
+        self.pixels_per_unit = 2.0 / (np.linalg.norm(self.screen_x) + np.linalg.norm(self.screen_y))
+        self.orthographic = camera.is_orthographic
+        _, depth_row = camera.relative_transforms()
+        forward = depth_row[:3] / np.linalg.norm(depth_row[:3])
+        self.ortho_view = (-forward).astype(np.float32)
+        self.slices = slices
+        self.steps = ctx.settings.steps
+        # xv is in scene units (camera-relative world coordinates), as the setting is
+        self.thickness = float(ctx.settings.thickness)
+        # A sample's position is rebuilt from its pixel centre and its depth key (the key of
+        # _projection_rows), so a step gathers one float. NaN marks background: every test on
+        # a background sample is then false.
+        self.key = np.where(np.isfinite(ctx.key_pad), ctx.key_pad, np.nan).astype(np.float32)
+        self.inverse = np.linalg.inv(rows[:, :3])                     # (c w, r w, w) -> p_rel (x w)
+        self.offset = self.inverse @ rows[:, 3]                       # p_rel = inverse @ q - offset
+
+
+def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out) -> None:
+    """AO, Direct and Indirect for one tile's pixels by visibility-bitmask slices.
+
+    Both halves of a slice (+d and -d) are marched as rows of one array: they share the slice
+    frame (v, e, gamma) and set disjoint bits (h > 0 and h < 0), so their masks are OR-ed at the end.
+    """
+    g = ctx.g
+    count = pixels.size
+    rows, cols = np.divmod(pixels, g.width)
+    padded = (rows + 1) * ctx.padded_width + cols + 1
+    position = g.position_pad.take(padded, axis=1)                 # (3, T) camera-relative
+    normal = g.normal_pad.take(padded, axis=1)
+    if sctx.orthographic:
+        view = np.ascontiguousarray(np.broadcast_to(sctx.ortho_view[:, None], (3, count)))
+        key = np.ones(count, np.float32)
+    else:
+        view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
+        key = np.einsum("c,ct->t", ctx.rows[2, :3], position) + ctx.rows[2, 3]
+    radius_px = (ctx.radius * sctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
+    # Steps are at least one pixel long, so that none reads the pixel itself; a radius under a
+    # pixel cannot be resolved at all: its steps stay on the pixel, which never occludes itself.
+    resolvable = radius_px >= 1
+    radius_px *= resolvable
+    min_step = resolvable.astype(np.float32)
+
+    angles = sctx.slices.angles[set_index]                        # (N,)
+    n_slices = angles.size
+    d_col, d_row = np.cos(angles), np.sin(angles)
+    world_dir = (d_col[:, None] * sctx.screen_x[None, :] + d_row[:, None] * sctx.screen_y[None, :]).T  # (3, N)
+    world_dir = world_dir.astype(np.float32)
+    # e: unit vector in the slice plane, perpendicular to v, pointing along +d.
+    along = np.einsum("cn,ct->nt", world_dir, view)
+    e = world_dir[:, :, None] - along[None] * view[:, None, :]    # (3, N, T)
+    e /= np.maximum(np.sqrt(np.einsum("cnt,cnt->nt", e, e)), _TINY)
+    n_view = np.einsum("ct,ct->t", normal, view)                  # n . v
+    n_e = np.einsum("ct,cnt->nt", normal, e)                      # n . e
+    gamma = np.clip(np.arctan2(n_e, n_view[None, :]), -_GAMMA_LIMIT, _GAMMA_LIMIT)
+    gamma_bin = np.rint((gamma + _GAMMA_LIMIT) * ((GAMMA_BINS - 1) / (2 * _GAMMA_LIMIT))).astype(np.intp)
+    slice_weight = (np.sqrt(n_e * n_e + n_view[None, :] ** 2) * SLICE_INTEGRAL.take(gamma_bin)).astype(np.float32)
+
+    # Rows 0..N-1 march +d, rows N..2N-1 march -d.
+    both = lambda a: np.concatenate([a, a], axis=-2)
+    e2 = both(e)                                                  # (3, 2N, T)
+    table_base = both((gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5))
+    scale = np.float32(ANGLE_BINS / 4)
+    sign = np.repeat(np.float32([1, -1]), n_slices)[:, None]       # (2N, 1)
+    step_col = both(d_col[:, None].astype(np.float32) * np.ones((1, count), np.float32)) * sign
+    step_row = both(d_row[:, None].astype(np.float32) * np.ones((1, count), np.float32)) * sign
+    col0 = (cols + 1.5).astype(np.float32)
+    row0 = (rows + 1.5).astype(np.float32)
+    # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
+    p_view = np.einsum("ct,ct->t", position, view)
+    p_e = np.einsum("ct,cnt->nt", position, e2)
+    p_n = np.einsum("ct,ct->t", position, normal)
+    lin_v = _linear_coefficients(sctx, view, p_view)
+    lin_e = _linear_coefficients(sctx, e2, p_e)
+    lin_n = _linear_coefficients(sctx, normal, p_n)
+    jitter = np.concatenate([sctx.slices.jitter[set_index]] * 2)[:, None]   # (2N, 1)
+
+    shape = (2 * n_slices, count)
+    occluded = np.zeros(shape, np.uint32)
+    do_indirect = ctx.do_indirect
+    indirect = np.zeros((3, count), np.float32) if do_indirect else None
+    infinite = sctx.thickness <= 0
+    thickness = np.float32(sctx.thickness)
+    steps = sctx.steps
+    distance = np.empty(shape, np.float32)
+    col = np.empty(shape, np.float32)
+    row = np.empty(shape, np.float32)
+    xv = np.empty(shape, np.float32)
+    xe = np.empty(shape, np.float32)
+    xn = np.empty(shape, np.float32)
+    tmp = np.empty(shape, np.float32)
+    angle = np.empty(shape, np.float32)
+    if infinite:   # the back of every sample is the end of its half of the slice
+        back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
+    for step in range(steps):
+        fraction = (((step + jitter) / steps) ** STEP_EXPONENT).astype(np.float32)   # (2N, 1)
+        np.maximum(np.multiply(fraction, radius_px, out=distance), min_step, out=distance)
+        np.multiply(step_col, distance, out=col)
+        col += col0
+        np.multiply(step_row, distance, out=row)
+        row += row0
+        np.fmin(np.fmax(col, 0, out=col), ctx.max_col, out=col)
+        np.fmin(np.fmax(row, 0, out=row), ctx.max_row, out=row)
+        colf = np.floor(col, out=col)
+        rowf = np.floor(row, out=row)
+        pix = (rowf * np.float32(ctx.padded_width) + colf).astype(np.intp)
+        key_s = sctx.key.take(pix)
+        # x . axis for x = s - p, s rebuilt from (pixel centre, key): linear in the centre's
+        # (col, row), times the key for a perspective camera, plus the key for an orthographic one.
+        for target, (l0, l1, l2, const) in ((xv, lin_v), (xe, lin_e), (xn, lin_n)):
+            np.multiply(colf, l0, out=target)
+            target += np.multiply(rowf, l1, out=tmp)
+            target += l2
+            if sctx.orthographic:
+                target += np.multiply(key_s, const[1], out=tmp)
+            else:
+                target *= key_s
+            target -= const[0]
+        # front: the surface point; back: the same point `thickness` further from the camera
+        _pseudo_angle(xv, xe, out=angle)
+        angle *= scale
+        angle += table_base
+        front = BOUNDARY.take(angle.astype(np.intp), mode="clip")
+        if not infinite:
+            xv -= thickness
+            _pseudo_angle(xv, xe, out=angle)
+            xv += thickness
+            angle *= scale
+            angle += table_base
+            back = BOUNDARY.take(angle.astype(np.intp), mode="clip")
+        lo = np.minimum(front, back).astype(np.intp)
+        lo *= SECTORS + 1
+        lo += np.maximum(front, back)
+        bits = MASKS.take(lo)
+        # Nothing at or below the tangent plane occludes (the slice coordinates drop the part of
+        # the sample off the slice plane, which could lift a coplanar neighbour above it; the
+        # tolerance covers float32 rounding in the rebuilt position, relative to its depth).
+        np.multiply(key_s, PLANE_TOLERANCE, out=tmp)
+        bits *= xn > tmp
+        new = np.bitwise_and(bits, np.invert(occluded), out=bits)
+        occluded |= new
+        if do_indirect:
+            _add_senders(ctx, indirect, new, pix, xv, xe, view, e2, both(slice_weight), count)
+    occluded = occluded[:n_slices] | occluded[n_slices:]
+    weight_sum = np.maximum(slice_weight.sum(axis=0), _TINY)
+    visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
+    ao = visible.sum(axis=0) / (weight_sum * SECTORS)
+    np.clip(ao, 0.0, 1.0, out=ao)
+    out.ao[0, pixels] = ao
+    env = ctx.environment
+    if isinstance(env, OctahedralMap):
+        out.direct[:, pixels] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight) / weight_sum
+    elif isinstance(env, UniformEnvironment) and not env.is_black:
+        out.direct[:, pixels] = env.color[:, None] * ao[None, :]
+    if indirect is not None:
+        indirect /= weight_sum * SECTORS
+        out.indirect[:, pixels] = indirect
+
+
+def _linear_coefficients(sctx, axis, p_axis):
+    """(l0, l1, l2, (const, key factor)) with x . axis = (l0 col + l1 row + l2) key - const
+    (perspective) or l0 col + l1 row + l2 + key factor x key - const (orthographic), where
+    (col, row) is the floor of the padded pixel coordinate.
+
+    p_rel = inverse @ (q - m) with q = (c w, r w, w) (or (c, r, depth) for an orthographic
+    camera) and c = col + 0.5 at the centre of padded pixel col (the rows include the padding)."""
+    inverse = sctx.inverse.astype(np.float32)
+    coeff = np.einsum("ci,c...->i...", inverse, axis)                      # inverse^T axis: (3, ...)
+    offset_dot = np.einsum("c,c...->...", sctx.offset.astype(np.float32), axis)
+    l0, l1, l2 = coeff[0], coeff[1], coeff[2]
+    if sctx.orthographic:
+        base = 0.5 * (l0 + l1)
+        return l0, l1, base, (p_axis + offset_dot, l2)
+    return l0, l1, l2 + 0.5 * (l0 + l1), (p_axis + offset_dot, None)
+
+
+def _add_senders(ctx, indirect, new, pix, xv, xe, view, e, slice_weight, count):
+    """Light from the samples that claimed sectors: L_sender x new bits x slice weight, for
+    senders facing the receiver."""
+    hits = np.flatnonzero(new)
+    if not hits.size:
+        return
+    claimed = popcount(new.ravel().take(hits))
+    sender = pix.ravel().take(hits)
+    pixel_of = hits % count
+    g = ctx.g
+    # receiver - sender = -(xv v + xe e) in the slice plane
+    sxv = xv.ravel().take(hits)
+    sxe = xe.ravel().take(hits)
+    sender_nrm = g.normal_pad.take(sender, axis=1)
+    v_hits = view.take(pixel_of, axis=1)
+    e_hits = e.reshape(3, -1).take(hits, axis=1)
+    facing = sxv * np.einsum("ck,ck->k", sender_nrm, v_hits)
+    facing += sxe * np.einsum("ck,ck->k", sender_nrm, e_hits)
+    claimed *= slice_weight.ravel().take(hits)
+    claimed *= facing < 0
+    radiance = g.radiance_pad.take(sender, axis=1)
+    radiance *= claimed
+    for c in range(3):
+        indirect[c] += np.bincount(pixel_of, weights=radiance[c], minlength=count).astype(np.float32)
+
+
+def _map_direct(env, occluded, gamma_bin, view, e, slice_weight):
+    """sum over slices and sector groups of L_in(group centre) x visible fraction x slice weight."""
+    per_group = SECTORS // ENV_GROUPS
+    total = np.zeros((3, occluded.shape[1]), np.float32)
+    group_mask = np.uint32((1 << per_group) - 1)
+    for group in range(ENV_GROUPS):
+        h = GROUP_ANGLES[:, group].take(gamma_bin)                 # (N, T)
+        direction = np.cos(h)[None] * view[:, None, :] + np.sin(h)[None] * e   # (3, N, T)
+        radiance = env.lookup(*(d.ravel() for d in direction)).reshape(3, *h.shape)
+        hidden = popcount((occluded >> np.uint32(group * per_group)) & group_mask)
+        visible = (np.float32(per_group) - hidden) * slice_weight * np.float32(1.0 / SECTORS)
+        total += np.einsum("cnt,nt->ct", radiance, visible)
+    return total
