@@ -46,8 +46,10 @@ class Config:
     scaling_samples: tuple
     memory_check: bool
     marched: tuple = ()       # (samples, steps, radius, thickness) of the Marched contenders
-    guard_bands: tuple = ()   # guard band percentages tried with the first Marched contender
+    guard_bands: tuple = ()   # guard band percentages tried with the default settings
     classic_radius: float = 0.5   # pinned, so results do not move with the add-on's defaults
+    bitmask: tuple = ()       # (slices, steps, radius, thickness) of the Bitmask contenders
+    classic_radii: tuple = () # Classic at N=16 with these radii too: the paper's estimator at its best
 
 
 FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground"),
@@ -55,13 +57,15 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
               scaling_samples=(4, 8, 16, 32, 64), memory_check=True,
-              marched=((4, 4, 2.0, 0.0), (8, 4, 2.0, 0.0), (16, 16, 2.0, 0.0), (4, 8, 4.0, 1.0), (8, 8, 4.0, 1.0),
-                       (8, 16, 8.0, 1.0)),
-              guard_bands=(10.0,))
+              marched=((4, 8, 4.0, 1.0), (2, 16, 4.0, 1.0), (2, 32, 4.0, 1.0), (8, 16, 8.0, 1.0), (2, 16, 4.0, 0.5)),
+              guard_bands=(10.0,),
+              bitmask=((1, 16, 4.0, 0.5), (1, 32, 4.0, 0.5), (2, 32, 4.0, 0.5), (1, 32, 4.0, 1.0), (1, 32, 8.0, 1.0),
+                       (4, 32, 4.0, 0.5)),
+              classic_radii=(1.0, 2.0, 4.0))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False,
-               marched=((4, 4, 2.0, 0.0), (4, 8, 4.0, 1.0)), guard_bands=(10.0,))
+               marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,))
 
 
 @dataclass
@@ -151,23 +155,30 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
             family = "SSDO classic denoised" if denoise else "SSDO classic raw"
             lit(f"{family} N={samples}", family, SSDOSettings(samples=samples, radius=config.classic_radius,
                                                               denoise=denoise, mode="classic"))
+    for radius in config.classic_radii:
+        lit(f"SSDO classic denoised N=16 r={radius:g}", "SSDO classic, other radii",
+            SSDOSettings(samples=16, radius=radius, mode="classic"))
     for samples, steps, radius, thickness in config.marched:
-        family = "SSDO marched, thin" if thickness else "SSDO marched"
-        lit(f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g}", family,
+        lit(f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO marched",
             SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness))
+    for slices, steps, radius, thickness in config.bitmask:
+        lit(f"SSDO bitmask N={slices} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO bitmask",
+            SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness))
+    defaults = SSDOSettings()
+    lit(f"SSDO default: {describe(defaults)}", "SSDO default", defaults)
     for percent in config.guard_bands:
-        samples, steps, radius, thickness = next((m for m in config.marched if m[3]), config.marched[0])
         wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples,
                                                                            guard_band=percent)
-        settings = SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness)
+        settings = defaults
+        samples = settings.samples
         start = time.perf_counter()
         result = compute_ssdo(wide.position, wide.normal, wide_camera, radiance=wide.radiance, mask=wide.mask,
                               environment=environment, settings=settings, albedo=wide.diffuse_color)
         kernel = time.perf_counter() - start
         direct, indirect = blender.crop(result.direct, border), blender.crop(result.indirect, border)
         final = passes.radiance + (direct + indirect) * albedo
-        name = f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g} guard {percent:g}%"
-        rows.append(Row(scene_name, name, "SSDO marched + guard band", samples, wide_seconds + kernel, kernel,
+        name = f"SSDO default + guard band {percent:g}%"
+        rows.append(Row(scene_name, name, "SSDO default + guard band", samples, wide_seconds + kernel, kernel,
                         **_score(ref, mask, final, indirect, direct)))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
     # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce.
@@ -182,6 +193,14 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     rows.append(Row(scene_name, f"SSAO N={samples}", "SSAO", samples, pass_seconds + kernel, kernel,
                     **_score(ref, mask, final, np.zeros_like(final), ambient)))
     return rows
+
+
+def describe(settings) -> str:
+    """A contender's name for a settings object, e.g. 'bitmask N=1 steps=32 r=4 thickness=0.5'."""
+    text = f"{settings.mode} N={settings.samples}"
+    if settings.mode != "classic":
+        text += f" steps={settings.steps}"
+    return text + f" r={settings.radius:g}" + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
 
 
 def cycles_rows(blender, scene_name, config, ref, mask, folder, log):
@@ -268,6 +287,31 @@ def comparisons(rows) -> list[str]:
     return lines
 
 
+def acceptance(rows) -> list[str]:
+    """The defaults against Classic at the same kernel time, scene by scene (the issue's bar: at
+    most half of Classic's final error). Classic at the same time = its best row whose kernel
+    took no longer than the default's (its fastest row if none did); once with the pinned radius,
+    once over every radius tried."""
+    lines = ["| scene | default kernel (s) | default error | Classic r=0.5 at that time | ratio | "
+             "Classic, best radius, at that time | ratio |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for scene in sorted({r.scene for r in rows}):
+        default = next((r for r in rows if r.scene == scene and r.family == "SSDO default"), None)
+        if default is None:
+            continue
+
+        def classic_at_time(families):
+            pool = [r for r in rows if r.scene == scene and r.family in families]
+            in_time = [r for r in pool if r.kernel_s <= default.kernel_s]
+            return min(in_time, key=lambda r: r.rmse_final) if in_time else min(pool, key=lambda r: r.kernel_s)
+
+        pinned = classic_at_time({"SSDO classic raw", "SSDO classic denoised"})
+        best = classic_at_time({"SSDO classic raw", "SSDO classic denoised", "SSDO classic, other radii"})
+        lines.append(f"| {scene} | {default.kernel_s:.2f} | {default.rmse_final:.3f} | {pinned.rmse_final:.3f} "
+                     f"({pinned.contender}) | {default.rmse_final / pinned.rmse_final:.2f} | {best.rmse_final:.3f} "
+                     f"({best.contender}) | {default.rmse_final / best.rmse_final:.2f} |")
+    return lines
+
+
 def write_report(out: Path, rows, references, scaling_data, config, seconds):
     import bpy
     import platform
@@ -289,6 +333,7 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
             lines.append(f"| {r.contender} | {_fmt(r.pipeline_s, 2)} | {_fmt(r.kernel_s, 2)} | {_fmt(r.rmse_final)} "
                          f"| {_fmt(r.flip_final)} | {_fmt(r.rmse_indirect)} | {_fmt(r.rmse_direct)} |")
         lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})", ""]
+    lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
     lines += ["", "## Kernel scaling (analytic room scene, all cores)", "", "| pixels | N | seconds |", "| --- | --- | --- |"]
     lines += [f"| {w}x{h} | 16 | {t:.2f} |" for w, h, t in scaling_data["by_size"]]
@@ -346,7 +391,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="ssdo_bench_") as folder:
         for scene_name in config.scenes:
             ref = reference(blender, scene_name, config, folder, log)
-            mask = np.any(ref["normal"] != 0, axis=-1)
+            from .metrics import interior_mask
+            mask = interior_mask(ref["normal"])
             from .metrics import reference_noise
             noise[scene_name] = reference_noise(ref["final_a"], ref["final_b"], mask)
             rows += ssdo_rows(blender, scene_name, config, ref, mask, folder, log)
@@ -354,7 +400,7 @@ def main(argv=None) -> int:
     scaling_data = scaling(config, log)
     write_report(args.out, rows, noise, scaling_data, config, time.perf_counter() - start)
     plot(args.out, rows, config)
-    for line in comparisons(rows):
+    for line in acceptance(rows) + comparisons(rows):
         print(line)
     log(f"wrote {args.out / 'results.md'}")
     return 0
