@@ -105,15 +105,15 @@ def popcount(bits: np.ndarray) -> np.ndarray:
     return np.add(low, high, dtype=np.float32)
 
 
-def _pseudo_angle(xv, xe, out=None):
+def _pseudo_angle(xv, xe, abs_xe, out):
     """A monotonic stand-in for atan2(xe, xv) over (-pi, pi]: sign(xe) (1 - xv / (|xv| + |xe|)),
-    in [-2, 2]; 0 towards the camera, +-1 across the view, +-2 straight away from it."""
-    den = np.abs(xv)
-    den += np.abs(xe)
-    den += _TINY
-    a = np.divide(xv, den, out=out)
-    np.subtract(1.0, a, out=a)
-    return np.copysign(a, xe, out=a)
+    in [-2, 2]; 0 towards the camera, +-1 across the view, +-2 straight away from it. (0, 0)
+    gives NaN: only a sample at the receiver itself, which the plane test rejects anyway.)"""
+    np.abs(xv, out=out)
+    out += abs_xe
+    np.divide(xv, out, out=out)
+    np.subtract(1.0, out, out=out)
+    return np.copysign(out, xe, out=out)
 
 
 class SliceContext:
@@ -138,6 +138,17 @@ class SliceContext:
         self.key = np.where(np.isfinite(ctx.key_pad), ctx.key_pad, np.nan).astype(np.float32)
         self.inverse = np.linalg.inv(rows[:, :3])                     # (c w, r w, w) -> p_rel (x w)
         self.offset = self.inverse @ rows[:, 3]                       # p_rel = inverse @ q - offset
+        # What a sender contributes, one row per padded pixel so that a hit gathers one row:
+        # [normal, normal . position (its plane), radiance, 0].
+        self.senders = None
+        if ctx.do_indirect:
+            g = ctx.g
+            make = (lambda shape: shared_array(shape)) if ctx.workers > 1 else (lambda shape: np.zeros(shape, np.float32))
+            senders = make((g.position_pad.shape[1], 8))
+            senders[:, 0:3] = g.normal_pad.T
+            senders[:, 3] = np.einsum("cp,cp->p", g.normal_pad, g.position_pad)
+            senders[:, 4:7] = g.radiance_pad.T
+            self.senders = senders
 
 
 def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out) -> None:
@@ -190,6 +201,10 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     step_row = both(d_row[:, None].astype(np.float32) * np.ones((1, count), np.float32)) * sign
     col0 = (cols + 1.5).astype(np.float32)
     row0 = (rows + 1.5).astype(np.float32)
+    # How far each half-slice can step before it leaves the padded image (its border pixels are
+    # background): stepping is clamped there instead of clamping every coordinate.
+    reach = np.minimum(_reach(col0, step_col, float(ctx.max_col) + 0.999),
+                       _reach(row0, step_row, float(ctx.max_row) + 0.999)).astype(np.float32)
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
     p_view = np.einsum("ct,ct->t", position, view)
     p_e = np.einsum("ct,cnt->nt", position, e2)
@@ -200,6 +215,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     jitter = np.concatenate([sctx.slices.jitter[set_index]] * 2)[:, None]   # (2N, 1)
 
     shape = (2 * n_slices, count)
+    slice_weight2 = both(slice_weight)
+    position_rows = np.ascontiguousarray(position.T)                  # (T, 3) for the senders' plane test
     occluded = np.zeros(shape, np.uint32)
     do_indirect = ctx.do_indirect
     indirect = np.zeros((3, count), np.float32) if do_indirect else None
@@ -214,17 +231,18 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     xn = np.empty(shape, np.float32)
     tmp = np.empty(shape, np.float32)
     angle = np.empty(shape, np.float32)
+    xe_abs = np.empty(shape, np.float32)
+    xv_back = np.empty(shape, np.float32)
     if infinite:   # the back of every sample is the end of its half of the slice
         back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
     for step in range(steps):
         fraction = (((step + jitter) / steps) ** STEP_EXPONENT).astype(np.float32)   # (2N, 1)
         np.maximum(np.multiply(fraction, radius_px, out=distance), min_step, out=distance)
+        np.minimum(distance, reach, out=distance)
         np.multiply(step_col, distance, out=col)
         col += col0
         np.multiply(step_row, distance, out=row)
         row += row0
-        np.fmin(np.fmax(col, 0, out=col), ctx.max_col, out=col)
-        np.fmin(np.fmax(row, 0, out=row), ctx.max_row, out=row)
         colf = np.floor(col, out=col)
         rowf = np.floor(row, out=row)
         pix = (rowf * np.float32(ctx.padded_width) + colf).astype(np.intp)
@@ -241,14 +259,14 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
                 target *= key_s
             target -= const[0]
         # front: the surface point; back: the same point `thickness` further from the camera
-        _pseudo_angle(xv, xe, out=angle)
+        abs_xe = np.abs(xe, out=xe_abs)
+        _pseudo_angle(xv, xe, abs_xe, out=angle)
         angle *= scale
         angle += table_base
         front = BOUNDARY.take(angle.astype(np.intp), mode="clip")
         if not infinite:
-            xv -= thickness
-            _pseudo_angle(xv, xe, out=angle)
-            xv += thickness
+            np.subtract(xv, thickness, out=xv_back)
+            _pseudo_angle(xv_back, xe, abs_xe, out=angle)
             angle *= scale
             angle += table_base
             back = BOUNDARY.take(angle.astype(np.intp), mode="clip")
@@ -264,7 +282,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)
         occluded |= new
         if do_indirect:
-            _add_senders(ctx, indirect, new, pix, xv, xe, view, e2, both(slice_weight), count)
+            _add_senders(sctx, indirect, new, pix, position_rows, slice_weight2, count)
     occluded = occluded[:n_slices] | occluded[n_slices:]
     weight_sum = np.maximum(slice_weight.sum(axis=0), _TINY)
     visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
@@ -279,6 +297,13 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     if indirect is not None:
         indirect /= weight_sum * SECTORS
         out.indirect[:, pixels] = indirect
+
+
+def _reach(start, direction, limit):
+    """Largest t >= 0 with 0 <= start + t direction <= limit (inf along a zero direction)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(direction > 0, (limit - start) / direction, np.where(direction < 0, -start / direction, np.inf))
+    return np.maximum(t, 0)
 
 
 def _linear_coefficients(sctx, axis, p_axis):
@@ -298,30 +323,21 @@ def _linear_coefficients(sctx, axis, p_axis):
     return l0, l1, l2 + 0.5 * (l0 + l1), (p_axis + offset_dot, None)
 
 
-def _add_senders(ctx, indirect, new, pix, xv, xe, view, e, slice_weight, count):
+def _add_senders(sctx, indirect, new, pix, position_rows, slice_weight, count):
     """Light from the samples that claimed sectors: L_sender x new bits x slice weight, for
-    senders facing the receiver."""
+    senders facing the receiver (receiver above the sender's plane)."""
     hits = np.flatnonzero(new)
     if not hits.size:
         return
-    claimed = popcount(new.ravel().take(hits))
-    sender = pix.ravel().take(hits)
     pixel_of = hits % count
-    g = ctx.g
-    # receiver - sender = -(xv v + xe e) in the slice plane
-    sxv = xv.ravel().take(hits)
-    sxe = xe.ravel().take(hits)
-    sender_nrm = g.normal_pad.take(sender, axis=1)
-    v_hits = view.take(pixel_of, axis=1)
-    e_hits = e.reshape(3, -1).take(hits, axis=1)
-    facing = sxv * np.einsum("ck,ck->k", sender_nrm, v_hits)
-    facing += sxe * np.einsum("ck,ck->k", sender_nrm, e_hits)
-    claimed *= slice_weight.ravel().take(hits)
-    claimed *= facing < 0
-    radiance = g.radiance_pad.take(sender, axis=1)
-    radiance *= claimed
+    rows = sctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
+    receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
+    facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
+    weight = popcount(new.ravel().take(hits))
+    weight *= slice_weight.ravel().take(hits)
+    weight *= facing
     for c in range(3):
-        indirect[c] += np.bincount(pixel_of, weights=radiance[c], minlength=count).astype(np.float32)
+        indirect[c] += np.bincount(pixel_of, weights=rows[:, 4 + c] * weight, minlength=count).astype(np.float32)
 
 
 def _map_direct(env, occluded, gamma_bin, view, e, slice_weight):
