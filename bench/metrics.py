@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-# relative_rmse lives in the engine, which calibration uses too.
-from ssdo_addon.metrics import MIN_REFERENCE_ENERGY, relative_rmse  # noqa: F401
+# relative_rmse and interior_mask live in the engine, which calibration uses too.
+from ssdo_addon.metrics import MIN_REFERENCE_ENERGY, interior_mask, relative_rmse  # noqa: F401
 
 
 def tonemap(image, exposure: float = 1.0):
@@ -39,18 +39,3 @@ def reference_noise(half_a, half_b, mask=None) -> float:
         return float("nan")
     return float(0.5 * np.sqrt(np.mean((a - b) ** 2) / energy))
 
-
-def interior_mask(normal) -> np.ndarray:
-    """Geometry pixels whose four neighbours are geometry too.
-
-    A silhouette pixel against the world mixes surface and sky: its reference colour is partly
-    the background, which no diffuse-lighting method is asked to produce (measured here: at
-    the outdoor scene's horizon and column edges these few pixels alone gave 0.12 relative RMSE
-    to a reconstruction from the reference's own passes, 0.014 without them)."""
-    geometry = np.any(np.asarray(normal) != 0, axis=-1)
-    interior = geometry.copy()
-    interior[1:] &= geometry[:-1]
-    interior[:-1] &= geometry[1:]
-    interior[:, 1:] &= geometry[:, :-1]
-    interior[:, :-1] &= geometry[:, 1:]
-    return interior

@@ -1,10 +1,13 @@
-"""Calibrate (`bpy.ops.ssdo.calibrate`): fit radius and bounce to a small Cycles reference.
+"""Calibrate (`bpy.ops.ssdo.calibrate`): fit radius, bounce and thickness to a small Cycles reference.
 
 Renders the current frame small (CALIBRATION_WIDTH pixels wide): once the passes SSDO reads, once
 a low-sample Cycles image with exactly one diffuse bounce and the real world. Then it lights the
-small passes for a grid of radii and bounce strengths and keeps the pair whose lit diffuse image
-is closest to the reference (relative RMSE over geometry pixels, the benchmark's metric). The
-scene's settings are restored afterwards except the two fitted values.
+small passes for a grid of radii and bounce strengths, then (for the marching modes) for a range
+of thicknesses at the best pair, then for the bounce again at the best thickness, and keeps the
+values whose lit diffuse image is closest to the reference (relative RMSE over interior geometry
+pixels, the benchmark's metric). Thickness is fitted too because the benchmark found it the most
+scene-dependent setting: the best value differed by 2x between its scenes. The scene's settings
+are restored afterwards except the fitted values.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import bpy
 import numpy as np
 
 from ..ssdo_addon import SSDOInputError, compute_ssdo
-from ..ssdo_addon.metrics import relative_rmse
+from ..ssdo_addon.metrics import interior_mask, relative_rmse
 from ..ssdo_addon.passes import load_passes
 from . import compat, pass_render, scene_inputs
 from .render import report_failure
@@ -26,6 +29,7 @@ CALIBRATION_WIDTH = 96
 REFERENCE_SAMPLES = 64
 RADIUS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 BOUNCES = (0.5, 1.0, 1.5, 2.0, 3.0)
+THICKNESS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 
 
 def _small(guard, scene):
@@ -85,33 +89,47 @@ def calibrate(scene, view_layer) -> dict:
     if not passes.mask.any():
         raise SSDOInputError("nothing is visible from the camera: every pixel is background")
     base = settings.kernel_settings()
+    scored = interior_mask(passes.mask)
+    if not scored.any():
+        scored = passes.mask
 
-    def error(radius, bounce):
-        candidate = base.with_(radius=radius, bounce=bounce)
+    def error(radius, bounce, thickness):
+        candidate = base.with_(radius=radius, bounce=bounce, thickness=thickness)
         result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
                               environment=environment, settings=candidate, albedo=passes.diffuse_color)
         lit = passes.radiance + (result.direct + result.indirect) * passes.diffuse_color
-        return relative_rmse(lit, reference, passes.mask)
+        return relative_rmse(lit, reference, scored)
 
-    before = error(base.radius, base.bounce)
-    tried = {(base.radius, base.bounce): before}
-    for factor in RADIUS_FACTORS:
-        for bounce in BOUNCES:
-            radius = base.radius * factor
-            if (radius, bounce) not in tried:
-                tried[(radius, bounce)] = error(radius, bounce)
-    finite = {key: value for key, value in tried.items() if np.isfinite(value)}
-    if not finite:
-        raise SSDOInputError("the calibration reference is black: nothing to fit against")
-    (radius, bounce), after = min(finite.items(), key=lambda item: item[1])
-    settings.radius, settings.bounce = radius, bounce
+    tried = {}
+
+    def best(candidates):
+        for key in candidates:
+            if key not in tried:
+                tried[key] = error(*key)
+        finite = {key: tried[key] for key in candidates if np.isfinite(tried[key])}
+        if not finite:
+            raise SSDOInputError("the calibration reference is black: nothing to fit against")
+        return min(finite.items(), key=lambda item: item[1])
+
+    start = (base.radius, base.bounce, base.thickness)
+    before = best([start])[1]
+    (radius, bounce, thickness), after = best([start] + [(base.radius * f, b, base.thickness)
+                                                         for f in RADIUS_FACTORS for b in BOUNCES])
+    if base.mode != "classic" and base.thickness > 0:
+        (radius, bounce, thickness), after = best([(radius, bounce, thickness)] + [
+            (radius, bounce, base.thickness * f) for f in THICKNESS_FACTORS])
+        (radius, bounce, thickness), after = best([(radius, bounce, thickness)] + [
+            (radius, b, thickness) for b in BOUNCES])
+    settings.radius, settings.bounce, settings.thickness = radius, bounce, thickness
     settings.last_report = (f"calibrated: radius {base.radius:.3g} -> {radius:.3g}, bounce {base.bounce:.3g} -> "
-                            f"{bounce:.3g}; error {before:.3f} -> {after:.3f} (relative RMSE, {len(tried)} tried)")
-    return {"radius": radius, "bounce": bounce, "before": before, "after": after, "tried": len(tried)}
+                            f"{bounce:.3g}, thickness {base.thickness:.3g} -> {thickness:.3g}; error {before:.3f} -> "
+                            f"{after:.3f} (relative RMSE, {len(tried)} tried)")
+    return {"radius": radius, "bounce": bounce, "thickness": thickness, "before": before, "after": after,
+            "tried": len(tried)}
 
 
 class SSDO_OT_calibrate(bpy.types.Operator):
-    """Fit Radius and Bounce to a small one-bounce Cycles render of this frame"""
+    """Fit Radius, Bounce and Thickness to a small one-bounce Cycles render of this frame"""
 
     bl_idname = "ssdo.calibrate"
     bl_label = "Calibrate"

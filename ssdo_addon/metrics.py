@@ -20,3 +20,23 @@ def relative_rmse(test, reference, mask=None) -> float:
     if energy < MIN_REFERENCE_ENERGY:
         return float("nan")
     return float(np.sqrt(np.mean((test - reference) ** 2) / energy))
+
+
+def interior_mask(geometry) -> np.ndarray:
+    """Geometry pixels whose four neighbours are geometry too.
+
+    `geometry` is an (H, W) bool mask, or an (H, W, 3) normal pass (zero off geometry). A
+    silhouette pixel against the world mixes surface and sky: its reference colour is partly
+    the background, which no diffuse-lighting method is asked to produce (measured on the
+    benchmark's outdoor scene: these few pixels alone gave 0.12 relative RMSE to a
+    reconstruction from the reference's own passes, 0.014 without them)."""
+    geometry = np.asarray(geometry)
+    if geometry.ndim == 3:
+        geometry = np.any(geometry != 0, axis=-1)
+    geometry = geometry.astype(bool)
+    interior = geometry.copy()
+    interior[1:] &= geometry[:-1]
+    interior[:-1] &= geometry[1:]
+    interior[:, 1:] &= geometry[:, :-1]
+    interior[:, :-1] &= geometry[:, 1:]
+    return interior

@@ -140,15 +140,17 @@ def scenario_guard_band():
 
 
 def scenario_calibrate():
-    """Calibrate fits radius and bounce to a small reference, lowering the error, and changes
-    nothing else."""
+    """Calibrate fits radius, bounce and thickness to a small reference, lowering the error, and
+    changes nothing else."""
     install()
     scene = open_sample("cornell_box")
     scene.ssdo.radius, scene.ssdo.bounce = 0.1, 0.5
+    result["start_thickness"] = scene.ssdo.thickness
     before = snapshot(scene)
     result["run"] = run_operator("calibrate")
     result["restored"] = snapshot(scene) == before
     result["radius"], result["bounce"] = scene.ssdo.radius, scene.ssdo.bounce
+    result["thickness"] = scene.ssdo.thickness
     result["report"] = scene.ssdo.last_report
 
 

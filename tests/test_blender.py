@@ -131,10 +131,11 @@ def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_
     assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
 
 
-def test_calibrate_fits_radius_and_bounce_and_lowers_the_error(python, extension_zip, tmp_path):
+def test_calibrate_fits_radius_bounce_and_thickness_and_lowers_the_error(python, extension_zip, tmp_path):
     result = run_scenario(python, "calibrate", extension_zip, tmp_path)
     assert result["run"] == "ok" and result["restored"]
     assert (result["radius"], result["bounce"]) != (0.1, 0.5)
+    assert f"thickness {result['start_thickness']:.3g} -> {result['thickness']:.3g}" in result["report"]
     before, after = (float(x) for x in result["report"].split("error ")[1].split(" (")[0].split(" -> "))
     assert after < before
 
