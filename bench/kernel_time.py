@@ -1,7 +1,8 @@
 """Kernel wall time at a given resolution and sample count, on an analytic scene (no Blender).
 
-    python bench/kernel_time.py --mode classic        # 1920x1080, N=16, 1 and all workers
-    python bench/kernel_time.py --width 3840 --height 2160 --samples 32 --memory
+    python bench/kernel_time.py                       # 1920x1080, the default settings, 1 and all workers
+    python bench/kernel_time.py --mode classic --samples 16
+    python bench/kernel_time.py --width 3840 --height 2160 --memory
 
 Times are the median of --repeat runs of `compute_ssdo` (G-buffer preparation, estimator and
 denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
@@ -19,6 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings, compute_ssdo  # noqa: E402
+from ssdo_addon.settings import MODES  # noqa: E402
 from ssdo_addon.synthetic import room_scene  # noqa: E402
 
 
@@ -34,10 +36,11 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--width", type=int, default=1920)
     parser.add_argument("--height", type=int, default=1080)
-    parser.add_argument("--samples", type=int, default=16)
+    defaults = SSDOSettings()
+    parser.add_argument("--samples", type=int, default=defaults.samples)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--mode", choices=("classic", "marched", "bitmask"), default="marched")
-    parser.add_argument("--steps", type=int, default=4, help="march steps (marched and bitmask modes)")
+    parser.add_argument("--mode", choices=MODES, default=defaults.mode)
+    parser.add_argument("--steps", type=int, default=defaults.steps, help="march steps (marched and bitmask modes)")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)

@@ -56,7 +56,7 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               reference_samples=2048, gbuffer_samples=16, ssdo_samples=(4, 8, 16, 32, 64),
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),
-              scaling_samples=(4, 8, 16, 32, 64), memory_check=True,
+              scaling_samples=(1, 2, 4, 8), memory_check=True,
               marched=((4, 8, 4.0, 1.0), (2, 16, 4.0, 1.0), (2, 32, 4.0, 1.0), (8, 16, 8.0, 1.0), (2, 16, 4.0, 0.5)),
               guard_bands=(10.0,),
               bitmask=((1, 16, 4.0, 0.5), (1, 32, 4.0, 0.5), (2, 32, 4.0, 0.5), (1, 32, 4.0, 1.0), (1, 32, 8.0, 1.0),
@@ -64,7 +64,7 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               classic_radii=(1.0, 2.0, 4.0))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
-               scaling_sizes=((64, 64), (128, 96)), scaling_samples=(4, 8), memory_check=False,
+               scaling_sizes=((64, 64), (128, 96)), scaling_samples=(1, 2), memory_check=False,
                marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,))
 
 
@@ -232,17 +232,20 @@ def scaling(config, log) -> dict:
     from ssdo_addon import SSDOSettings, compute_ssdo
     from ssdo_addon.synthetic import room_scene
 
+    defaults = SSDOSettings()
+
     def timed(width, height, samples):
         camera, scene = room_scene(width, height)
         start = time.perf_counter()
         compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                     settings=SSDOSettings(samples=samples, radius=1.0))
+                     settings=defaults.with_(samples=samples, radius=1.0))
         return time.perf_counter() - start
 
-    out = {"by_size": [], "by_samples": []}
+    out = {"by_size": [], "by_samples": [], "settings": describe(defaults.with_(radius=1.0)),
+           "samples": defaults.samples}
     for width, height in config.scaling_sizes:
-        out["by_size"].append((width, height, timed(width, height, 16)))
-        log(f"scaling: {width}x{height} N=16: {out['by_size'][-1][2]:.2f} s")
+        out["by_size"].append((width, height, timed(width, height, defaults.samples)))
+        log(f"scaling: {width}x{height} N={defaults.samples}: {out['by_size'][-1][2]:.2f} s")
     base = config.scaling_sizes[min(2, len(config.scaling_sizes) - 1)]
     for samples in config.scaling_samples:
         out["by_samples"].append((samples, timed(base[0], base[1], samples)))
@@ -250,7 +253,7 @@ def scaling(config, log) -> dict:
     if config.memory_check:
         import subprocess
         completed = subprocess.run([sys.executable, str(ROOT / "bench" / "kernel_time.py"), "--width", "3840",
-                                    "--height", "2160", "--samples", "32", "--repeat", "1", "--memory"],
+                                    "--height", "2160", "--repeat", "1", "--memory"],
                                    capture_output=True, text=True)
         line = next((l for l in completed.stdout.splitlines() if "peak resident" in l), "")
         out["memory_4k_n32"] = line.strip()
@@ -335,12 +338,13 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
         lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})", ""]
     lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
-    lines += ["", "## Kernel scaling (analytic room scene, all cores)", "", "| pixels | N | seconds |", "| --- | --- | --- |"]
-    lines += [f"| {w}x{h} | 16 | {t:.2f} |" for w, h, t in scaling_data["by_size"]]
+    lines += ["", f"## Kernel scaling (analytic room scene, all cores, {scaling_data['settings']})", "",
+              "| pixels | N | seconds |", "| --- | --- | --- |"]
+    lines += [f"| {w}x{h} | {scaling_data['samples']} | {t:.2f} |" for w, h, t in scaling_data["by_size"]]
     w, h = scaling_data["by_samples_size"]
     lines += [f"| {w}x{h} | {n} | {t:.2f} |" for n, t in scaling_data["by_samples"]]
     if scaling_data.get("memory_4k_n32"):
-        lines += ["", f"3840x2160, N=32: {scaling_data['memory_4k_n32']}."]
+        lines += ["", f"3840x2160, default settings: {scaling_data['memory_4k_n32']}."]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     (out / "results.json").write_text(json.dumps({"rows": [asdict(r) for r in rows], "reference_noise": references,
                                                   "scaling": scaling_data}, indent=1))

@@ -15,7 +15,7 @@ MODES = ("classic", "marched", "bitmask")
 
 @dataclass(frozen=True)
 class SSDOSettings:
-    """What the SSDO kernel is asked to compute.
+    """What the SSDO kernel is asked to compute. The defaults are the benchmark's choice (README).
 
     samples: hemisphere directions N per pixel (1..256).
     radius: r_max, the longest sample step, in scene units (1e-6..1e6).
@@ -36,16 +36,16 @@ class SSDOSettings:
         behind it pass behind the object. 0 means infinitely thick, as in the paper.
     """
 
-    samples: int = 4
+    samples: int = 1
     radius: float = 4.0
     bounce: float = 1.0
     seed: int = 0
     denoise: bool = True
     pattern_size: int = 4
     threads: int = 0
-    mode: str = "marched"
-    steps: int = 8
-    thickness: float = 1.0
+    mode: str = "bitmask"
+    steps: int = 32
+    thickness: float = 0.5
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
