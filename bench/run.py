@@ -335,7 +335,8 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
         for r in (r for r in rows if r.scene == scene):
             lines.append(f"| {r.contender} | {_fmt(r.pipeline_s, 2)} | {_fmt(r.kernel_s, 2)} | {_fmt(r.rmse_final)} "
                          f"| {_fmt(r.flip_final)} | {_fmt(r.rmse_indirect)} | {_fmt(r.rmse_direct)} |")
-        lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})", ""]
+        lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})",
+                  f"![SSDO estimators by kernel time]({f'kernel_time_{scene}.png'})", ""]
     lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
     lines += ["", f"## Kernel scaling (analytic room scene, all cores, {scaling_data['settings']})", "",
@@ -375,6 +376,35 @@ def plot(out: Path, rows, config):
         figure.tight_layout()
         figure.savefig(out / f"error_vs_time_{scene}.png")
         plt.close(figure)
+        _plot_kernel_time(plt, out, rows, scene)
+
+
+def _plot_kernel_time(plt, out: Path, rows, scene):
+    """SSDO's estimators against each other by kernel time alone (the pass render they share
+    is left out), where the bar "half of Classic's error at the same kernel time" is read."""
+    figure, axis = plt.subplots(figsize=(6.4, 4.4), dpi=110)
+    families = []
+    for r in rows:
+        if r.scene == scene and r.family.startswith("SSDO") and r.family not in families:
+            families.append(r.family)
+    for family in families:
+        points = sorted((r.kernel_s, r.rmse_final) for r in rows if r.scene == scene and r.family == family)
+        xs, ys = zip(*points)
+        axis.plot(xs, ys, marker="o", label=family, linestyle="none")
+    classic = [r for r in rows if r.scene == scene and r.family in ("SSDO classic raw", "SSDO classic denoised")]
+    if classic:
+        half = 0.5 * min(r.rmse_final for r in classic)
+        axis.axhline(half, color="grey", linestyle="--", linewidth=1, label="half of Classic's best (r=0.5)")
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.set_xlabel("kernel time (s)")
+    axis.set_ylabel("final image relative RMSE")
+    axis.set_title(f"{scene}: SSDO estimators by kernel time")
+    axis.grid(True, which="both", alpha=0.3)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(out / f"kernel_time_{scene}.png")
+    plt.close(figure)
 
 
 def main(argv=None) -> int:

@@ -60,3 +60,17 @@ def test_interior_mask_drops_the_pixels_that_touch_the_background():
     expected[2:4, 2:4] = True          # the image edge is not background: row 4 keeps its inner pixels
     expected[4, 2:4] = True
     np.testing.assert_array_equal(interior, expected)
+
+
+def test_the_limit_script_casts_cosine_weighted_rays():
+    from bench.screen_space_limit import _cosine_directions
+
+    normal = np.array([0.3, -0.5, 0.81])
+    normal /= np.linalg.norm(normal)
+    directions = _cosine_directions(normal, 200000, np.random.default_rng(0))
+    np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0, atol=1e-12)
+    cosines = directions @ normal
+    assert cosines.min() >= 0
+    # density cos(theta) / pi: E[cos] = 2/3, E[cos^2] = 1/2
+    assert cosines.mean() == pytest.approx(2 / 3, abs=3e-3)
+    assert (cosines ** 2).mean() == pytest.approx(0.5, abs=3e-3)

@@ -27,4 +27,5 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
     assert "Reference noise" in table and "Kernel scaling" in table
     assert "The defaults against Classic at the same kernel time" in table
     assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000
+    assert (tmp_path / "kernel_time_cornell_box.png").stat().st_size > 1000
     assert "at equal time" in completed.stdout

@@ -1,0 +1,122 @@
+"""The best any screen-space bounce can do on each sample scene, by exact ray casting.
+
+    python -m bench.screen_space_limit [--pixels 1500] [--rays 512] [--scenes ...]
+
+For a fixed random set of interior pixels, cosine-weighted rays are cast from the visible surface
+with Blender's own `scene.ray_cast`. A ray brings the light leaving the surface it hits (lamp light
+from the add-on's pass render plus the reference's world light, times albedo) when the camera sees
+that surface, and nothing when the surface is hidden. That is the Indirect layer of a perfect
+screen-space method: exact visibility and exact senders, but only the senders on screen. With the
+reference's own world light as Direct, its final-image error on those pixels is a floor under every
+screen-space estimator's; it is printed beside the default's and Classic's error on the same pixels.
+References come from the benchmark's cache (run `python -m bench` first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+from . import run as bench_run
+
+
+def _cosine_directions(normal, count, rng):
+    """(count, 3) cosine-weighted unit directions around a unit normal."""
+    u1, u2 = rng.random(count), rng.random(count)
+    radius, phi = np.sqrt(u1), 2 * np.pi * u2
+    helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    tangent = np.cross(normal, helper)
+    tangent /= np.linalg.norm(tangent)
+    bitangent = np.cross(normal, tangent)
+    return (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
+            + np.outer(np.sqrt(1 - u1), normal))
+
+
+def screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, rays, rng):
+    """Indirect light (before albedo) at each (row, col) from on-screen senders only."""
+    import mathutils
+
+    rows, _ = camera.relative_transforms()
+    origin = camera.origin_world
+    height, width = passes.mask.shape
+    p_rel = passes.position.astype(np.float64) - origin
+    key = np.einsum("c,hwc->hw", rows[2, :3], p_rel) + rows[2, 3]
+    out = np.zeros((len(pixels), 3))
+    for index, (row, col) in enumerate(pixels):
+        point = passes.position[row, col].astype(np.float64)
+        normal = passes.normal[row, col].astype(np.float64)
+        normal /= np.linalg.norm(normal)
+        start = mathutils.Vector(point + normal * 1e-4 * max(1.0, np.abs(point).max()))
+        total = np.zeros(3)
+        for direction in _cosine_directions(normal, rays, rng):
+            hit, location, *_ = scene.ray_cast(depsgraph, start, mathutils.Vector(direction))
+            if not hit:
+                continue
+            projected = rows @ np.append(np.asarray(location) - origin, 1.0)
+            if projected[2] <= 0:
+                continue
+            c, r = int(projected[0] / projected[2]), int(projected[1] / projected[2])
+            if not (0 <= r < height and 0 <= c < width) or not passes.mask[r, c]:
+                continue
+            if abs(projected[2] - key[r, c]) > 0.01 * key[r, c] + 1e-3:
+                continue                                  # hidden behind what the camera sees there
+            total += senders[r, c]
+        out[index] = total / rays
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--pixels", type=int, default=1500)
+    parser.add_argument("--rays", type=int, default=512)
+    parser.add_argument("--scenes", nargs="*", default=list(bench_run.FULL.scenes))
+    args = parser.parse_args(argv)
+    import bpy
+    from . import blender_runs as blender
+    from .metrics import interior_mask
+
+    config = bench_run.FULL
+    lines = ["| scene | screen-space limit | default | Classic N=16 r=0.5 | default / Classic | limit / Classic |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    with tempfile.TemporaryDirectory(prefix="ssdo_limit_") as folder:
+        for name in args.scenes:
+            ref = bench_run.reference(blender, name, config, folder, print)
+            scene = blender.open_scene(name, config.width, config.height)
+            from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo   # loaded by open_scene
+            passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+            camera, environment = blender.ssdo_inputs(scene)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            rng = np.random.default_rng(0)
+            interior = np.argwhere(interior_mask(ref["normal"]) & passes.mask)
+            pixels = interior[rng.choice(len(interior), min(args.pixels, len(interior)), replace=False)]
+            albedo = passes.diffuse_color
+            senders = passes.radiance + ref["world_direct"] * albedo
+            indirect = screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, args.rays, rng)
+            r, c = pixels[:, 0], pixels[:, 1]
+            truth = ref["final"][r, c]
+
+            def error(final):
+                return float(np.sqrt(np.mean((final - truth) ** 2) / np.mean(truth ** 2)))
+
+            limit = error(passes.radiance[r, c] + (ref["world_direct"][r, c] + indirect) * albedo[r, c])
+            scores = {}
+            for label, settings in (("default", SSDOSettings()),
+                                    ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic"))):
+                result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
+                                      mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
+                final = passes.radiance + (result.direct + result.indirect) * albedo
+                scores[label] = error(final[r, c])
+            lines.append(f"| {name} | {limit:.3f} | {scores['default']:.3f} | {scores['classic']:.3f} | "
+                         f"{scores['default'] / scores['classic']:.2f} | {limit / scores['classic']:.2f} |")
+            print(lines[-1], flush=True)
+    print("\n".join(lines))
+    sys.stdout.flush()
+    os._exit(0)   # PyPI bpy can hang in its exit handlers
+
+
+if __name__ == "__main__":
+    main()
