@@ -352,58 +352,40 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
 
 
 def plot(out: Path, rows, config):
+    """Per scene: everything by pipeline time, and SSDO's estimators alone by kernel time (the pass
+    render they share left out), where the bar "half of Classic's error at the same kernel time"
+    is read."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     for scene in config.scenes:
-        figure, axis = plt.subplots(figsize=(6.4, 4.4), dpi=110)
-        families = []
-        for r in rows:
-            if r.scene == scene and r.family not in families:
-                families.append(r.family)
-        for family in families:
-            points = sorted(((r.pipeline_s, r.rmse_final) for r in rows if r.scene == scene and r.family == family))
-            xs, ys = zip(*points)
-            axis.plot(xs, ys, marker="o", label=family, linestyle="-" if len(xs) > 1 else "none")
-        axis.set_xscale("log")
-        axis.set_yscale("log")
-        axis.set_xlabel("pipeline time (s)")
-        axis.set_ylabel("final image relative RMSE")
-        axis.set_title(f"{scene}: error against time")
-        axis.grid(True, which="both", alpha=0.3)
-        axis.legend(fontsize=7)
-        figure.tight_layout()
-        figure.savefig(out / f"error_vs_time_{scene}.png")
-        plt.close(figure)
-        _plot_kernel_time(plt, out, rows, scene)
+        here = [r for r in rows if r.scene == scene]
+        _error_plot(plt, out / f"error_vs_time_{scene}.png", here, lambda r: r.pipeline_s, "pipeline time (s)",
+                    f"{scene}: error against time", connect=True)
+        classic = [r.rmse_final for r in here if r.family in ("SSDO classic raw", "SSDO classic denoised")]
+        _error_plot(plt, out / f"kernel_time_{scene}.png", [r for r in here if r.family.startswith("SSDO")],
+                    lambda r: r.kernel_s, "kernel time (s)", f"{scene}: SSDO estimators by kernel time",
+                    connect=False, half=0.5 * min(classic) if classic else None)
 
 
-def _plot_kernel_time(plt, out: Path, rows, scene):
-    """SSDO's estimators against each other by kernel time alone (the pass render they share
-    is left out), where the bar "half of Classic's error at the same kernel time" is read."""
+def _error_plot(plt, path: Path, rows, time_of, xlabel, title, connect, half=None):
     figure, axis = plt.subplots(figsize=(6.4, 4.4), dpi=110)
-    families = []
-    for r in rows:
-        if r.scene == scene and r.family.startswith("SSDO") and r.family not in families:
-            families.append(r.family)
+    families = list(dict.fromkeys(r.family for r in rows))
     for family in families:
-        points = sorted((r.kernel_s, r.rmse_final) for r in rows if r.scene == scene and r.family == family)
-        xs, ys = zip(*points)
-        axis.plot(xs, ys, marker="o", label=family, linestyle="none")
-    classic = [r for r in rows if r.scene == scene and r.family in ("SSDO classic raw", "SSDO classic denoised")]
-    if classic:
-        half = 0.5 * min(r.rmse_final for r in classic)
+        xs, ys = zip(*sorted((time_of(r), r.rmse_final) for r in rows if r.family == family))
+        axis.plot(xs, ys, marker="o", label=family, linestyle="-" if connect and len(xs) > 1 else "none")
+    if half is not None:
         axis.axhline(half, color="grey", linestyle="--", linewidth=1, label="half of Classic's best (r=0.5)")
     axis.set_xscale("log")
     axis.set_yscale("log")
-    axis.set_xlabel("kernel time (s)")
+    axis.set_xlabel(xlabel)
     axis.set_ylabel("final image relative RMSE")
-    axis.set_title(f"{scene}: SSDO estimators by kernel time")
+    axis.set_title(title)
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=7)
     figure.tight_layout()
-    figure.savefig(out / f"kernel_time_{scene}.png")
+    figure.savefig(path)
     plt.close(figure)
 
 
