@@ -295,7 +295,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     elif isinstance(env, UniformEnvironment) and not env.is_black:
         out.direct[:, pixels] = env.color[:, None] * ao[None, :]
     if indirect is not None:
-        indirect /= weight_sum * SECTORS
+        indirect *= np.float32(ctx.settings.bounce) / (weight_sum * SECTORS)   # Bounce scales the light
         out.indirect[:, pixels] = indirect
 
 

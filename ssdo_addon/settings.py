@@ -19,7 +19,8 @@ class SSDOSettings:
 
     samples: hemisphere directions N per pixel (1..256).
     radius: r_max, the longest sample step, in scene units (1e-6..1e6).
-    bounce: strength of the indirect bounce, a factor on the sender area A_s = pi r_max^2 / N;
+    bounce: strength of the indirect bounce: a factor on the sender area A_s = pi r_max^2 / N
+        (Classic) or on the gathered light (Marched, Bitmask), 1 being physical there;
         0 switches the indirect term off (and skips its work).
     seed: seeds the sample pattern; the same seed gives bit-identical output.
     denoise: geometry-aware blur over the interleaved pattern, as in the paper; off gives

@@ -242,3 +242,15 @@ def test_bitmask_finds_the_world_map_s_bright_side():
     assert result.direct[facing_plus_x, 0].mean() > 10 * result.direct[facing_minus_x, 0].mean() + 0.1
     # the same light as the point estimator with many samples, within the prefiltering's blur
     assert result.direct[facing_plus_x, 0].mean() == pytest.approx(classic.direct[facing_plus_x, 0].mean(), rel=0.15)
+
+
+@pytest.mark.parametrize("mode", MARCHING)
+def test_bounce_strength_scales_the_marching_modes_indirect_light(mode):
+    camera, scene = wall_scene(96, 72, wall_color=(0.9, 0.5, 0.2))
+    light = lambda bounce: compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance,
+                                        mask=scene.mask, settings=SSDOSettings(mode=mode, samples=4, radius=1.0,
+                                                                               steps=8, bounce=bounce))
+    once, twice = light(1.0), light(2.0)
+    assert once.indirect.max() > 0.05
+    np.testing.assert_allclose(twice.indirect, 2 * once.indirect, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(twice.ao, once.ao)          # visibility does not depend on it
