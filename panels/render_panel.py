@@ -22,7 +22,8 @@ class SSDO_PT_render(bpy.types.Panel):
 
         layout.prop(settings, "mode")
         column = layout.column(align=True)
-        column.prop(settings, "samples")
+        # in Bitmask mode a sample is a slice: two directions and 32 sectors of the hemisphere
+        column.prop(settings, "samples", text="Slices" if settings.mode == "BITMASK" else "Samples")
         column.prop(settings, "radius")
         column.prop(settings, "bounce")
         if settings.mode != "CLASSIC":
