@@ -28,7 +28,7 @@ Work is split into tiles of pixels that share one sample set, so the sample coef
 same for the whole tile, and only geometry pixels are visited. A tile holds all N samples of
 its T pixels at once ((N, T) arrays of about 32K elements): big enough that numpy's loops, which
 release the GIL, dominate the Python overhead, small enough to stay in a core's L2 cache. Tiles
-run on a thread pool and write disjoint pixels, so the result does not depend on scheduling.
+run on forked workers (parallel.py) and write disjoint pixels, so the result does not depend on scheduling.
 """
 
 from __future__ import annotations
