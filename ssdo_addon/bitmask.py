@@ -136,8 +136,8 @@ class SliceContext:
         # _projection_rows), so a step gathers one float. NaN marks background: every test on
         # a background sample is then false.
         self.key = np.where(np.isfinite(ctx.key_pad), ctx.key_pad, np.nan).astype(np.float32)
-        self.inverse = np.linalg.inv(rows[:, :3])                     # (c w, r w, w) -> p_rel (x w)
-        self.offset = self.inverse @ rows[:, 3]                       # p_rel = inverse @ q - offset
+        self.inverse = inverse                                        # (c w, r w, w) -> p_rel (x w)
+        self.offset = inverse @ rows[:, 3]                            # p_rel = inverse @ q - offset
         # What a sender contributes, one row per padded pixel so that a hit gathers one row:
         # [normal, normal . position (its plane), radiance, 0].
         self.senders = None
