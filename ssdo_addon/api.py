@@ -12,7 +12,7 @@ from .denoise import geometry_aware_blur
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .gbuffer import prepare_gbuffer
-from .kernel import estimate
+from .kernel import estimate, normalise
 from .sampling import make_pattern
 from .settings import SSDOSettings
 
@@ -76,13 +76,14 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     timings["estimate"] = time.perf_counter() - start
 
     height, width = gbuffer.height, gbuffer.width
-    layers = raw.planes.reshape(7, height, width)
+    layers = raw.planes.reshape(raw.planes.shape[0], height, width)
     del raw
     if settings.denoise and gbuffer.valid.any():
         start = time.perf_counter()
         layers = geometry_aware_blur(layers, gbuffer.unpadded(gbuffer.normal_pad), gbuffer.depth,
                                      gbuffer.valid, settings.pattern_size, settings.worker_count)
         timings["denoise"] = time.perf_counter() - start
+    layers = normalise(layers)
     geometry_pixels = int(gbuffer.valid.sum())
     del gbuffer  # the largest buffers; free them before the output copies
     non_finite = _repair_non_finite(layers)
@@ -121,7 +122,8 @@ def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment,
         raise SSDOInputError(f"the albedo pass must be shaped ({gbuffer.height}, {gbuffer.width}, 3), got {albedo.shape}")
     albedo = np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
     senders = gbuffer.unpadded(gbuffer.radiance_pad)
-    senders += first.direct.reshape(3, gbuffer.height, gbuffer.width) * albedo
+    world_light = normalise(first.planes)[1:4]
+    senders += world_light.reshape(3, gbuffer.height, gbuffer.width) * albedo
     del first
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest)

@@ -24,8 +24,12 @@ in the slice), d omega = |sin h| dh dphi, and
 where n_p is the normal projected into the slice, |n_p| its length and gamma its angle from v.
 A sector boundary is where the inner integral's running fraction crosses k / 32; the map from a
 sample's angle to that fraction is a small table over (gamma, pseudo-angle), so the kernel does
-no trigonometry per step. Slices are weighted by |n_p| x (their inner integral) and the result is
-divided by the sum of those weights, so an open surface under a uniform sky gets exactly L_in.
+no trigonometry per step. Slices are weighted by |n_p| x (their inner integral), whose mean over
+phi is exactly 1, and the result is divided by the sum of those weights, so an open surface under
+a uniform sky gets exactly L_in. The division comes after the denoiser's blur (the tile writes
+weighted sums and the weight, kernel.RawLayers): with one slice per pixel, dividing first would
+average per-pixel ratios whose weights differ by up to 5x between slice directions on surfaces
+seen at grazing angles, which measured 7% more error in the benchmark's Cornell box.
 """
 
 from __future__ import annotations
@@ -41,9 +45,10 @@ SECTORS = 32
 # Table resolution: pseudo-angle a in [-2, 2] (see _pseudo_angle) and gamma in [-pi/2, pi/2].
 ANGLE_BINS = 512
 GAMMA_BINS = 96
-# Step t covers ((k + u) / steps) ** STEP_EXPONENT of the radius: denser near the pixel, where
-# occlusion changes fastest.
-STEP_EXPONENT = 1.5
+# Step t covers ((k + u) / steps) ** STEP_EXPONENT of the radius. Evenly spaced steps measured
+# best on the benchmark (exponent 1.0: Cornell box 0.157, 1.5: 0.159, 2.0: 0.163 at 32 steps):
+# the light lost between steps far out matters more than detail near the pixel.
+STEP_EXPONENT = 1.0
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -283,19 +288,19 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         occluded |= new
         if do_indirect:
             _add_senders(sctx, indirect, new, pix, position_rows, slice_weight2, count)
+    # Weighted sums and their weight (see kernel.RawLayers): the layers are sums / weight.
     occluded = occluded[:n_slices] | occluded[n_slices:]
-    weight_sum = np.maximum(slice_weight.sum(axis=0), _TINY)
+    out.weight[0, pixels] = slice_weight.sum(axis=0)
     visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
-    ao = visible.sum(axis=0) / (weight_sum * SECTORS)
-    np.clip(ao, 0.0, 1.0, out=ao)
-    out.ao[0, pixels] = ao
+    ao_sum = visible.sum(axis=0) * np.float32(1.0 / SECTORS)
+    out.ao[0, pixels] = ao_sum
     env = ctx.environment
     if isinstance(env, OctahedralMap):
-        out.direct[:, pixels] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight) / weight_sum
+        out.direct[:, pixels] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight)
     elif isinstance(env, UniformEnvironment) and not env.is_black:
-        out.direct[:, pixels] = env.color[:, None] * ao[None, :]
+        out.direct[:, pixels] = env.color[:, None] * ao_sum[None, :]
     if indirect is not None:
-        indirect *= np.float32(ctx.settings.bounce) / (weight_sum * SECTORS)   # Bounce scales the light
+        indirect *= np.float32(ctx.settings.bounce / SECTORS)     # Bounce scales the light
         out.indirect[:, pixels] = indirect
 
 
@@ -341,7 +346,8 @@ def _add_senders(sctx, indirect, new, pix, position_rows, slice_weight, count):
 
 
 def _map_direct(env, occluded, gamma_bin, view, e, slice_weight):
-    """sum over slices and sector groups of L_in(group centre) x visible fraction x slice weight."""
+    """sum over slices and sector groups of L_in(group centre) x visible fraction x slice weight
+    (a weighted sum, like the other layers: divided by the weight later)."""
     per_group = SECTORS // ENV_GROUPS
     total = np.zeros((3, occluded.shape[1]), np.float32)
     group_mask = np.uint32((1 << per_group) - 1)

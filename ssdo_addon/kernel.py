@@ -55,11 +55,27 @@ _TINY = np.float32(1e-30)
 
 class RawLayers:
     """Per-pixel estimates before denoising: one (7, H*W) float32 array, rows AO, Direct RGB,
-    Indirect RGB, so that the denoiser and the output take it without a copy."""
+    Indirect RGB, so that the denoiser and the output take it without a copy.
+
+    A ratio estimator (Bitmask) adds an eighth row, its weight: rows 0-6 then hold weighted sums
+    and the layers are sums / weight. Blurring sums and weight alike before dividing (see
+    `normalise`) gives the ratio over the whole neighbourhood rather than a mean of per-pixel
+    ratios, which is biased when the weights differ between the pattern's sample sets."""
 
     def __init__(self, planes: np.ndarray):
         self.planes = planes
         self.ao, self.direct, self.indirect = planes[0:1], planes[1:4], planes[4:7]
+        self.weight = planes[7:8] if planes.shape[0] > 7 else None
+
+
+def normalise(planes: np.ndarray) -> np.ndarray:
+    """(7, ...) layers from (8, ...) weighted sums and weight; pixels of weight 0 keep rows 0-6."""
+    if planes.shape[0] == 7:
+        return planes
+    weight = planes[7:8]
+    layers = np.divide(planes[:7], weight, out=planes[:7].copy(), where=weight > 0)
+    np.clip(layers[0], 0.0, 1.0, out=layers[0])
+    return layers
 
 
 def _projection_rows(camera: Camera) -> np.ndarray:
@@ -332,7 +348,8 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0)."""
     pixels = gbuffer.width * gbuffer.height
     workers = settings.worker_count
-    out = RawLayers(shared_array((7, pixels)) if workers > 1 else np.zeros((7, pixels), np.float32))
+    rows = 8 if settings.mode == "bitmask" else 7
+    out = RawLayers(shared_array((rows, pixels)) if workers > 1 else np.zeros((rows, pixels), np.float32))
     out.ao.fill(1.0)
     if not gbuffer.valid.any():
         return out

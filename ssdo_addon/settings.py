@@ -45,8 +45,8 @@ class SSDOSettings:
     pattern_size: int = 4
     threads: int = 0
     mode: str = "bitmask"
-    steps: int = 32
-    thickness: float = 0.5
+    steps: int = 36
+    thickness: float = 0.6
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""

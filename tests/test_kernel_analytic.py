@@ -254,3 +254,22 @@ def test_bounce_strength_scales_the_marching_modes_indirect_light(mode):
     assert once.indirect.max() > 0.05
     np.testing.assert_allclose(twice.indirect, 2 * once.indirect, rtol=1e-5, atol=1e-7)
     np.testing.assert_array_equal(twice.ao, once.ao)          # visibility does not depend on it
+
+
+def test_ratio_layers_are_divided_by_their_weight_after_the_blur():
+    """Bitmask writes weighted sums and their weight; `normalise` divides, leaving weightless
+    (background) pixels as they were and AO within [0, 1]."""
+    from ssdo_addon.kernel import normalise
+
+    planes = np.zeros((8, 3), np.float32)
+    planes[:7, 0], planes[7, 0] = 0.6, 1.2              # weight 1.2: every layer 0.5
+    planes[:7, 1], planes[7, 1] = 3.0, 2.0              # AO sum above its weight clips to 1
+    planes[0, 2], planes[7, 2] = 1.0, 0.0               # background: AO 1, no light, kept
+    layers = normalise(planes)
+    np.testing.assert_allclose(layers[:, 0], 0.5, rtol=1e-6)
+    assert layers[0, 1] == 1.0 and layers[1, 1] == pytest.approx(1.5)
+    assert layers[0, 2] == 1.0 and np.all(layers[1:, 2] == 0)
+    # blurring sums and weight, then dividing, gives the neighbourhood's ratio (3.6 / 3.2), not
+    # the mean of the pixels' ratios ((0.5 + 1.5) / 2)
+    blurred = planes[:, :2].mean(axis=1, keepdims=True)
+    assert normalise(blurred)[1, 0] == pytest.approx(3.6 / 3.2)
