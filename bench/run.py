@@ -59,8 +59,8 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               scaling_samples=(1, 2, 4, 8), memory_check=True,
               marched=((4, 8, 4.0, 1.0), (2, 16, 4.0, 1.0), (2, 32, 4.0, 1.0), (8, 16, 8.0, 1.0), (2, 16, 4.0, 0.5)),
               guard_bands=(10.0,),
-              bitmask=((1, 16, 4.0, 0.5), (1, 32, 4.0, 0.5), (2, 32, 4.0, 0.5), (1, 32, 4.0, 1.0), (1, 32, 8.0, 1.0),
-                       (4, 32, 4.0, 0.5)),
+              bitmask=((1, 16, 4.0, 0.6), (1, 24, 4.0, 0.6), (1, 48, 4.0, 0.6), (2, 36, 4.0, 0.6), (1, 36, 4.0, 0.5),
+                       (1, 36, 4.0, 1.0), (1, 36, 8.0, 0.6), (1, 36, 2.0, 0.6)),
               classic_radii=(1.0, 2.0, 4.0))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
