@@ -10,6 +10,10 @@ screen-space method: exact visibility and exact senders, but only the senders on
 reference's own world light as Direct, its final-image error on those pixels is a floor under every
 screen-space estimator's; it is printed beside the default's and Classic's error on the same pixels.
 References come from the benchmark's cache (run `python -m bench` first).
+
+--second-layer also renders the surfaces just behind the visible ones (depth peeling: every
+material lets camera rays pass its first surface) and lets hits on those bring their light too:
+what a second depth layer could add to a screen-space bounce.
 """
 
 from __future__ import annotations
@@ -36,15 +40,49 @@ def _cosine_directions(normal, count, rng):
             + np.outer(np.sqrt(1 - u1), normal))
 
 
-def screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, rays, rng):
-    """Indirect light (before albedo) at each (row, col) from on-screen senders only."""
+def peel_first_surface(bpy):
+    """Make every node material transparent to camera rays at their first surface, so that a
+    render shows the second layer (the Position and Normal passes skip transparent surfaces)."""
+    for material in bpy.data.materials:
+        if not material.use_nodes:
+            continue
+        tree = material.node_tree
+        output = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output), None)
+        if output is None or not output.inputs["Surface"].links:
+            continue
+        surface = output.inputs["Surface"].links[0].from_socket
+        path = tree.nodes.new("ShaderNodeLightPath")
+        first = tree.nodes.new("ShaderNodeMath")
+        first.operation = "LESS_THAN"
+        first.inputs[1].default_value = 0.5
+        tree.links.new(path.outputs["Transparent Depth"], first.inputs[0])
+        camera_first = tree.nodes.new("ShaderNodeMath")
+        camera_first.operation = "MULTIPLY"
+        tree.links.new(path.outputs["Is Camera Ray"], camera_first.inputs[0])
+        tree.links.new(first.outputs[0], camera_first.inputs[1])
+        mix = tree.nodes.new("ShaderNodeMixShader")
+        tree.links.new(camera_first.outputs[0], mix.inputs[0])
+        tree.links.new(surface, mix.inputs[1])
+        tree.links.new(tree.nodes.new("ShaderNodeBsdfTransparent").outputs[0], mix.inputs[2])
+        tree.links.new(mix.outputs[0], output.inputs["Surface"])
+
+
+def _keys(camera, passes):
+    rows, _ = camera.relative_transforms()
+    p_rel = passes.position.astype(np.float64) - camera.origin_world
+    return np.where(passes.mask, np.einsum("c,hwc->hw", rows[2, :3], p_rel) + rows[2, 3], np.nan)
+
+
+def screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, rays, rng, layer2=None):
+    """Indirect light (before albedo) at each (row, col) from on-screen senders only; with
+    layer2 = (passes, senders) of the peeled render, from senders in either layer."""
     import mathutils
 
     rows, _ = camera.relative_transforms()
     origin = camera.origin_world
     height, width = passes.mask.shape
-    p_rel = passes.position.astype(np.float64) - origin
-    key = np.einsum("c,hwc->hw", rows[2, :3], p_rel) + rows[2, 3]
+    key = _keys(camera, passes)
+    key2 = _keys(camera, layer2[0]) if layer2 is not None else None
     out = np.zeros((len(pixels), 3))
     for index, (row, col) in enumerate(pixels):
         point = passes.position[row, col].astype(np.float64)
@@ -60,11 +98,14 @@ def screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, ray
             if projected[2] <= 0:
                 continue
             c, r = int(projected[0] / projected[2]), int(projected[1] / projected[2])
-            if not (0 <= r < height and 0 <= c < width) or not passes.mask[r, c]:
+            if not (0 <= r < height and 0 <= c < width):
                 continue
-            if abs(projected[2] - key[r, c]) > 0.01 * key[r, c] + 1e-3:
-                continue                                  # hidden behind what the camera sees there
-            total += senders[r, c]
+            tolerance = 0.01 * projected[2] + 1e-3
+            if abs(projected[2] - key[r, c]) <= tolerance:
+                total += senders[r, c]
+            elif key2 is not None and abs(projected[2] - key2[r, c]) <= tolerance:
+                total += layer2[1][r, c]                  # hidden, but in the second layer
+            # else hidden behind what the camera sees there (NaN keys compare false)
         out[index] = total / rays
     return out
 
@@ -74,13 +115,16 @@ def main(argv=None) -> int:
     parser.add_argument("--pixels", type=int, default=1500)
     parser.add_argument("--rays", type=int, default=512)
     parser.add_argument("--scenes", nargs="*", default=list(bench_run.FULL.scenes))
+    parser.add_argument("--second-layer", action="store_true",
+                        help="also let hits on the second depth layer (peeled render) bring their light")
     args = parser.parse_args(argv)
     import bpy
     from . import blender_runs as blender
     from .metrics import interior_mask
 
     config = bench_run.FULL
-    lines = ["| scene | screen-space limit | default | Classic N=16 r=0.5 | default / Classic | limit / Classic |",
+    limit_name = "screen-space limit, layers 1+2" if args.second_layer else "screen-space limit"
+    lines = [f"| scene | {limit_name} | default | Classic N=16 r=0.5 | default / Classic | limit / Classic |",
              "| --- | --- | --- | --- | --- | --- |"]
     with tempfile.TemporaryDirectory(prefix="ssdo_limit_") as folder:
         for name in args.scenes:
@@ -95,7 +139,18 @@ def main(argv=None) -> int:
             pixels = interior[rng.choice(len(interior), min(args.pixels, len(interior)), replace=False)]
             albedo = passes.diffuse_color
             senders = passes.radiance + ref["world_direct"] * albedo
-            indirect = screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, args.rays, rng)
+            layer2 = None
+            if args.second_layer:
+                import time
+                peel_first_surface(bpy)
+                start = time.perf_counter()
+                peeled, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+                print(f"{name}: second layer rendered in {time.perf_counter() - start:.2f} s; mean radiance "
+                      f"{peeled.radiance[peeled.mask].mean():.3g} (first layer {passes.radiance[passes.mask].mean():.3g})")
+                layer2 = (peeled, peeled.radiance)      # world light of hidden surfaces: not known
+                depsgraph = bpy.context.evaluated_depsgraph_get()
+            indirect = screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, args.rays,
+                                             rng, layer2)
             r, c = pixels[:, 0], pixels[:, 1]
             truth = ref["final"][r, c]
 
