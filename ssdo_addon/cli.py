@@ -157,8 +157,10 @@ def run_passes(args) -> None:
     seconds = time.perf_counter() - start
     exr_io.write_layers(args.output, {"SSDO Direct": result.direct, "SSDO Indirect": result.indirect,
                                       "SSDO AO": result.ao}, camera=camera, layer_prefix=passes.layer)
-    log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.samples} samples, "
-        f"{result.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+    unit = "slice" if settings.mode == "bitmask" else "sample"
+    log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
+        f"{unit}{'s' if settings.samples != 1 else ''}, {result.stats['geometry_pixels']} geometry pixels, "
+        f"{seconds:.2f} s)")
     if args.preview:
         albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
         image = (result.direct + result.indirect) * albedo
