@@ -132,6 +132,7 @@ def _score(ref, mask, final, indirect=None, direct=None):
 def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     scene = blender.open_scene(scene_name, config.width, config.height)
     from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo
+    from ssdo_blender.ssdo_addon.passes import lit_image
 
     passes, pass_seconds, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
     camera, environment = blender.ssdo_inputs(scene)
@@ -145,7 +146,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
                               mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
         kernel = time.perf_counter() - start
         write = blender.write_back_seconds(result, albedo)
-        final = passes.radiance + (result.direct + result.indirect) * albedo
+        final = lit_image(passes, result)
         rows.append(Row(scene_name, name, family, settings.samples, pass_seconds + kernel + write, kernel,
                         **_score(ref, mask, final, result.indirect, result.direct)))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")

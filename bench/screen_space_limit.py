@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     import bpy
     from . import blender_runs as blender
-    from .metrics import interior_mask
+    from .metrics import interior_mask, relative_rmse
 
     config = bench_run.FULL
     limit_name = "screen-space limit, layers 1+2" if args.second_layer else "screen-space limit"
@@ -131,6 +131,7 @@ def main(argv=None) -> int:
             ref = bench_run.reference(blender, name, config, folder, print)
             scene = blender.open_scene(name, config.width, config.height)
             from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo   # loaded by open_scene
+            from ssdo_blender.ssdo_addon.passes import lit_image
             passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
             camera, environment = blender.ssdo_inputs(scene)
             depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -154,17 +155,14 @@ def main(argv=None) -> int:
             r, c = pixels[:, 0], pixels[:, 1]
             truth = ref["final"][r, c]
 
-            def error(final):
-                return float(np.sqrt(np.mean((final - truth) ** 2) / np.mean(truth ** 2)))
-
+            error = lambda final: relative_rmse(final, truth)
             limit = error(passes.radiance[r, c] + (ref["world_direct"][r, c] + indirect) * albedo[r, c])
             scores = {}
             for label, settings in (("default", SSDOSettings()),
                                     ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic"))):
                 result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
                                       mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
-                final = passes.radiance + (result.direct + result.indirect) * albedo
-                scores[label] = error(final[r, c])
+                scores[label] = error(lit_image(passes, result)[r, c])
             lines.append(f"| {name} | {limit:.3f} | {scores['default']:.3f} | {scores['classic']:.3f} | "
                          f"{scores['default'] / scores['classic']:.2f} | {limit / scores['classic']:.2f} |")
             print(lines[-1], flush=True)

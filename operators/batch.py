@@ -9,7 +9,8 @@ import os
 import bpy
 
 from ..ssdo_addon import SSDOInputError, exr_io
-from .pipeline import SSDORun, lit_image
+from ..ssdo_addon.passes import lit_image
+from .pipeline import SSDORun
 
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..ssdo_addon import SSDOInputError, compute_ssdo
 from ..ssdo_addon.metrics import interior_mask, relative_rmse
-from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon.passes import lit_image, load_passes
 from . import compat, pass_render, scene_inputs
 from .render import report_failure
 from .scene_state import SettingsGuard
@@ -97,8 +97,7 @@ def calibrate(scene, view_layer) -> dict:
         candidate = base.with_(radius=radius, bounce=bounce, thickness=thickness)
         result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
                               environment=environment, settings=candidate, albedo=passes.diffuse_color)
-        lit = passes.radiance + (result.direct + result.indirect) * passes.diffuse_color
-        return relative_rmse(lit, reference, scored)
+        return relative_rmse(lit_image(passes, result), reference, scored)
 
     tried = {}
 

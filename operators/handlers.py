@@ -15,7 +15,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..ssdo_addon import SSDOInputError, compute_ssdo, exr_io
-from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon.passes import lit_image, load_passes
 from . import frame_capture, pass_render, pipeline, scene_inputs, writeback
 from .scene_state import SettingsGuard
 
@@ -94,7 +94,7 @@ def _light_frame(scene, passes_path, layer_name):
     path = writeback.frame_output_path(settings.output_path, frame)
     passes.layer = layer_name
     writeback.publish(scene, passes, result, camera, path)
-    exr_io.write_preview(os.path.splitext(path)[0] + ".png", pipeline.lit_image(passes, result))
+    exr_io.write_preview(os.path.splitext(path)[0] + ".png", lit_image(passes, result))
     print(f"SSDO: frame {frame}: wrote {path}", flush=True)
 
 

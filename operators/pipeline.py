@@ -16,7 +16,6 @@ import time
 from dataclasses import dataclass, field, replace
 
 import bpy
-import numpy as np
 
 from ..ssdo_addon import SSDOInputError, compute_ssdo
 from ..ssdo_addon.passes import load_passes
@@ -183,12 +182,3 @@ def cropped_passes(passes, border):
     fields = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth")
     return replace(passes, **{name: overscan.crop(getattr(passes, name), border) for name in fields
                               if getattr(passes, name) is not None})
-
-
-def lit_image(passes, result) -> np.ndarray:
-    """The diffuse image SSDO gives: (Direct + Indirect) x Diffuse Color + the engine's direct light."""
-    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
-    image = (result.direct + result.indirect) * albedo
-    if passes.radiance is not None:
-        image += passes.radiance
-    return image

@@ -64,6 +64,8 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask,
                               workers=settings.worker_count)
+    if world_bounce:
+        albedo = _albedo_planes(albedo, (gbuffer.height, gbuffer.width))
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
                            cosine_weighted=settings.mode == "marched")
     timings["prepare"] = time.perf_counter() - start
@@ -117,16 +119,20 @@ def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment,
     first_share = 0.2 if settings.mode != "classic" else 0.5
     head = (lambda f: progress(first_share * f)) if progress else None
     first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head)
-    albedo = np.asarray(albedo, np.float32)
-    if albedo.shape != (gbuffer.height, gbuffer.width, 3):
-        raise SSDOInputError(f"the albedo pass must be shaped ({gbuffer.height}, {gbuffer.width}, 3), got {albedo.shape}")
-    albedo = np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
     senders = gbuffer.unpadded(gbuffer.radiance_pad)
     world_light = normalise(first.planes)[1:4]
     senders += world_light.reshape(3, gbuffer.height, gbuffer.width) * albedo
     del first
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest)
+
+
+def _albedo_planes(albedo, shape) -> np.ndarray:
+    """Diffuse Color as finite, non-negative (3, H, W) planes; checked before any work is done."""
+    albedo = np.asarray(albedo, np.float32)
+    if albedo.shape != tuple(shape) + (3,):
+        raise SSDOInputError(f"the albedo pass must be shaped ({shape[0]}, {shape[1]}, 3), got {albedo.shape}")
+    return np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
 
 
 def _repair_non_finite(layers: np.ndarray) -> int:

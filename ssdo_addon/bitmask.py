@@ -201,9 +201,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     e2 = both(e)                                                  # (3, 2N, T)
     table_base = both((gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5))
     scale = np.float32(ANGLE_BINS / 4)
-    sign = np.repeat(np.float32([1, -1]), n_slices)[:, None]       # (2N, 1)
-    step_col = both(d_col[:, None].astype(np.float32) * np.ones((1, count), np.float32)) * sign
-    step_row = both(d_row[:, None].astype(np.float32) * np.ones((1, count), np.float32)) * sign
+    step_col = np.concatenate([d_col, -d_col]).astype(np.float32)[:, None]   # (2N, 1): +d, then -d
+    step_row = np.concatenate([d_row, -d_row]).astype(np.float32)[:, None]
     col0 = (cols + 1.5).astype(np.float32)
     row0 = (rows + 1.5).astype(np.float32)
     # How far each half-slice can step before it leaves the padded image (its border pixels are

@@ -11,14 +11,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from . import __version__, exr_io
 from .api import compute_ssdo
 from .camera import Camera
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
-from .passes import load_passes
+from .passes import lit_image, load_passes
 from .settings import MAX_SAMPLES, MODES, SSDOSettings
 
 DEFAULTS = SSDOSettings()
@@ -162,11 +161,7 @@ def run_passes(args) -> None:
         f"{unit}{'s' if settings.samples != 1 else ''}, {result.stats['geometry_pixels']} geometry pixels, "
         f"{seconds:.2f} s)")
     if args.preview:
-        albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
-        image = (result.direct + result.indirect) * albedo
-        if passes.radiance is not None:  # plus the engine's own direct light: the full diffuse image
-            image += passes.radiance
-        exr_io.write_preview(args.preview, image)
+        exr_io.write_preview(args.preview, lit_image(passes, result))
         log(f"wrote preview {args.preview}")
 
 

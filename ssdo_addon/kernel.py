@@ -152,12 +152,6 @@ class _TileContext:
         self.tile_pixels = max(16, TILE_ELEMENTS // lanes)
 
 
-def _run_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
-    # errstate is per thread: samples that project to infinity or behind the camera are expected.
-    with np.errstate(all="ignore"):
-        _light_tile(ctx, set_index, pixels, out)
-
-
 def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thickness=0.0):
     """Samples P + offset_i (local frame) that lie behind the visible surface and below its tangent
     plane (and, with a thickness, no deeper behind it than that).
@@ -357,12 +351,15 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     tiles = _tiles(gbuffer.valid, pattern.pattern_size, ctx.tile_pixels)
     if settings.mode == "bitmask":
         sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, pattern.pattern_size, settings.seed))
-
-        def run(tile):
-            with np.errstate(all="ignore"):
-                bitmask.light_tile(ctx, sctx, tile[0], tile[1], out)
+        light = lambda set_index, pixels: bitmask.light_tile(ctx, sctx, set_index, pixels, out)
     else:
-        def run(tile):
-            _run_tile(ctx, tile[0], tile[1], out)
+        light = lambda set_index, pixels: _light_tile(ctx, set_index, pixels, out)
+
+    def run(tile):
+        # errstate is per thread: samples that project to infinity or behind the camera (and
+        # Bitmask's NaN background) are expected.
+        with np.errstate(all="ignore"):
+            light(*tile)
+
     run_jobs(tiles, run, workers, progress)
     return out

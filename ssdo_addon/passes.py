@@ -86,3 +86,13 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         mask=geometry_mask(read["normal"], depth), diffuse_color=read["diffuse_color"],
                         radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
                         emission=read["emission"], depth=depth)
+
+
+def lit_image(passes: RenderPasses, result) -> np.ndarray:
+    """The diffuse image SSDO gives: (Direct + Indirect) x Diffuse Color + the engine's direct light
+    (`passes.radiance`); a missing Diffuse Color counts as white."""
+    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
+    image = (result.direct + result.indirect) * albedo
+    if passes.radiance is not None:
+        image += passes.radiance
+    return image
