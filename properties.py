@@ -3,7 +3,9 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from .ssdo_addon.settings import MAX_RADIUS, MAX_SAMPLES, MIN_RADIUS, SSDOSettings
+from .ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
+from .ssdo_addon.settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES, MAX_STEPS,
+                                  MIN_RADIUS, SSDOSettings)
 
 # The kernel's defaults (chosen by the benchmark) are the panel's defaults.
 DEFAULTS = SSDOSettings()
@@ -15,7 +17,8 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
     apply_on_render: BoolProperty(
         name="Apply on Render",
         description="Run SSDO after every F12 or animation render of this scene (also blender -b -a) and "
-                    "write the SSDO layers of each frame to the output folder",
+                    "write each frame's SSDO layers and lit image (SSDO Lit) to the output folder. The render's "
+                    "own world light is kept; the composite holds the render as it is",
         default=False)
     samples: IntProperty(
         name="Samples", description="Hemisphere directions per pixel (slices in Bitmask mode); more is "
@@ -29,7 +32,15 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
     bounce: FloatProperty(
         name="Bounce", description="Strength of the indirect bounce (scales the sender patch area); "
                                    "0 turns the indirect term off",
-        default=DEFAULTS.bounce, min=0.0, max=1000.0, soft_max=4.0)
+        default=DEFAULTS.bounce, min=0.0, max=MAX_BOUNCE, soft_max=4.0)
+    world_light: EnumProperty(
+        name="World Light", description="Where the world's own light on the scene comes from",
+        items=(("TRACED", "Traced", "The pass render keeps the world, so the engine traces its light with exact "
+                                    "shadows; SSDO adds the bounce"),
+               ("SCREEN", "Screen Space", "The pass render uses a black world and SSDO brings the world's light "
+                                          "with screen-space visibility (SSDO Direct); no sky noise at few "
+                                          "samples, but nothing off screen casts a shadow")),
+        default=DEFAULT_WORLD_LIGHT.upper())
     mode: EnumProperty(
         name="Mode", description="Which estimator lights the image",
         items=(("CLASSIC", "Classic", "The paper's estimator: one point per direction within the radius, "
@@ -41,7 +52,7 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
                                       "range of directions; Samples counts slices, each two directions")),
         default=DEFAULTS.mode.upper())
     steps: IntProperty(name="Steps", description="March steps per direction (Marched and Bitmask modes); cost grows linearly",
-                       default=DEFAULTS.steps, min=1, max=64)
+                       default=DEFAULTS.steps, min=1, max=MAX_STEPS)
     thickness: FloatProperty(
         name="Thickness", description="Assumed depth of each visible surface; light passes behind thinner "
                                       "objects. 0 treats every surface as infinitely thick (as the paper)",
@@ -60,12 +71,12 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
     gbuffer_samples: IntProperty(
         name="Pass Samples", description="Render samples for the direct light pass (the G-buffer itself "
                                          "needs one); more gives a cleaner bounce",
-        default=16, min=1, max=4096, soft_max=256)
+        default=16, min=1, max=MAX_PASS_SAMPLES, soft_max=256)
     guard_band: FloatProperty(
         name="Guard Band", description="Render the passes with a border of this share of the frame on every "
                                        "side, so that occluders and senders just outside the frame count; the "
                                        "layers are cropped back to the frame",
-        default=0.0, min=0.0, max=50.0, soft_max=25.0, subtype="PERCENTAGE")
+        default=0.0, min=0.0, max=MAX_GUARD_BAND, soft_max=25.0, subtype="PERCENTAGE")
     output_compositor: BoolProperty(
         name="Compositor", description="Add or update the SSDO node group in the compositor, wired to the output",
         default=True)

@@ -5,7 +5,6 @@ Imports bpy; loads the add-on from this source tree (as `python -m ssdo_addon re
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import sys
 import time
@@ -17,22 +16,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_blends"
 
-_addon = None
-
-
 def addon():
-    """The add-on package, loaded from source and registered once."""
-    global _addon
-    if _addon is None:
-        spec = importlib.util.spec_from_file_location("ssdo_blender", ROOT / "__init__.py",
-                                                      submodule_search_locations=[str(ROOT)])
-        package = importlib.util.module_from_spec(spec)
-        sys.modules["ssdo_blender"] = package
-        spec.loader.exec_module(package)
-        _addon = package
-    if not hasattr(bpy.types.Scene, "ssdo"):
-        _addon.register()
-    return _addon
+    """The add-on package, loaded from source and registered once (the render command's loader)."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    from ssdo_addon.addon_loader import load_addon
+
+    return load_addon()
 
 
 def open_scene(name: str, width: int, height: int):
@@ -117,8 +107,8 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     return passes, seconds
 
 
-def ssdo_pass_render(scene, folder, samples, guard_band=0.0):
-    """The add-on's own pass render (the product path), timed.
+def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True):
+    """The add-on's own pass render (the product path), timed; keep_world as world light "traced".
 
     Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with)."""
     package = addon()
@@ -128,7 +118,7 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0):
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
     border, camera = package.operators.pass_render.render_passes(scene, scene.view_layers[0], "CYCLES", samples,
-                                                                 path, guard_band=guard_band)
+                                                                 path, guard_band=guard_band, keep_world=keep_world)
     passes = load_passes(path)
     seconds = time.perf_counter() - start
     os.unlink(path)

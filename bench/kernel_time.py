@@ -32,6 +32,14 @@ def peak_rss_mb() -> float:
     return float("nan")
 
 
+def time_kernel(width, height, settings) -> float:
+    """Seconds of one kernel run over the analytic room at this size (the benchmark's scaling table)."""
+    camera, scene = room_scene(width, height)
+    start = time.perf_counter()
+    compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask, settings=settings)
+    return time.perf_counter() - start
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--width", type=int, default=1920)

@@ -50,6 +50,7 @@ class Config:
     classic_radius: float = 0.5   # pinned, so results do not move with the add-on's defaults
     bitmask: tuple = ()       # (slices, steps, radius, thickness) of the Bitmask contenders
     classic_radii: tuple = () # Classic at N=16 with these radii too: the paper's estimator at its best
+    world_pass_samples: tuple = ()  # both world lights with the defaults at these pass samples
 
 
 FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground"),
@@ -61,11 +62,12 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               guard_bands=(10.0,),
               bitmask=((1, 16, 4.0, 0.6), (1, 24, 4.0, 0.6), (1, 48, 4.0, 0.6), (2, 36, 4.0, 0.6), (1, 36, 4.0, 0.5),
                        (1, 36, 4.0, 1.0), (1, 36, 8.0, 0.6), (1, 36, 2.0, 0.6)),
-              classic_radii=(1.0, 2.0, 4.0))
+              classic_radii=(1.0, 2.0, 4.0), world_pass_samples=(4, 64))
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(1, 2), memory_check=False,
-               marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,))
+               marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,),
+               world_pass_samples=(2,))
 
 
 @dataclass
@@ -130,30 +132,42 @@ def _score(ref, mask, final, indirect=None, direct=None):
 
 
 def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
+    """Every SSDO contender, lit through the add-on's one recipe from the add-on's own pass render:
+    the default world light (traced: the world kept in the pass render), and the other choice."""
     scene = blender.open_scene(scene_name, config.width, config.height)
-    from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo
-    from ssdo_blender.ssdo_addon.passes import lit_image
+    from ssdo_blender.ssdo_addon import SSDOSettings
+    from ssdo_blender.ssdo_addon.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
 
-    passes, pass_seconds, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
     camera, environment = blender.ssdo_inputs(scene)
-    rows = []
-    albedo = passes.diffuse_color
+    rendered = {}
 
-    def lit(name, family, settings):
+    def pass_render(world_light, samples):
+        key = (world_light, samples)
+        if key not in rendered:
+            contents = PassContents.for_world_light(world_light)
+            passes, seconds, _, _ = blender.ssdo_pass_render(scene, folder, samples,
+                                                             keep_world=contents.direct_has_world)
+            rendered[key] = (passes, seconds, contents)
+        return rendered[key]
+
+    rows = []
+
+    def lit(name, family, settings, world_light=DEFAULT_WORLD_LIGHT, pass_samples=config.gbuffer_samples):
         """One SSDO contender: kernel + write-back timed, scored on the lit image."""
+        passes, pass_seconds, contents = pass_render(world_light, pass_samples)
         start = time.perf_counter()
-        result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
-                              mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
+        lighting = light_passes(passes, camera, settings, contents, environment)
         kernel = time.perf_counter() - start
-        write = blender.write_back_seconds(result, albedo)
-        final = lit_image(passes, result)
+        write = blender.write_back_seconds(lighting, passes.diffuse_color)
+        direct = lighting.direct if not contents.direct_has_world else None
         rows.append(Row(scene_name, name, family, settings.samples, pass_seconds + kernel + write, kernel,
-                        **_score(ref, mask, final, result.indirect, result.direct)))
+                        **_score(ref, mask, lighting.lit, lighting.indirect, direct)))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
+        return lighting
 
     for samples in config.ssdo_samples:
         for denoise in (False, True):
-            family = "SSDO classic denoised" if denoise else "SSDO classic raw"
+            family = "SSDO classic raw" if not denoise else "SSDO classic denoised"
             lit(f"{family} N={samples}", family, SSDOSettings(samples=samples, radius=config.classic_radius,
                                                               denoise=denoise, mode="classic"))
     for radius in config.classic_radii:
@@ -166,31 +180,35 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         lit(f"SSDO bitmask N={slices} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO bitmask",
             SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness))
     defaults = SSDOSettings()
-    lit(f"SSDO default: {describe(defaults)}", "SSDO default", defaults)
+    lit(f"SSDO default: {describe(defaults)}, world {DEFAULT_WORLD_LIGHT}", "SSDO default", defaults)
+    other = next(w for w in ("traced", "screen") if w != DEFAULT_WORLD_LIGHT)
+    lit(f"SSDO default, world {other}", "SSDO world light", defaults, world_light=other)
+    for pass_samples in config.world_pass_samples:
+        for world_light in ("traced", "screen"):
+            lit(f"SSDO default, world {world_light}, {pass_samples} pass samples", "SSDO world light", defaults,
+                world_light=world_light, pass_samples=pass_samples)
     for percent in config.guard_bands:
-        wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples,
-                                                                           guard_band=percent)
-        settings = defaults
-        samples = settings.samples
+        passes, _, contents = pass_render(DEFAULT_WORLD_LIGHT, config.gbuffer_samples)
+        wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(
+            scene, folder, config.gbuffer_samples, guard_band=percent, keep_world=contents.direct_has_world)
         start = time.perf_counter()
-        result = compute_ssdo(wide.position, wide.normal, wide_camera, radiance=wide.radiance, mask=wide.mask,
-                              environment=environment, settings=settings, albedo=wide.diffuse_color)
+        lighting = light_passes(wide, wide_camera, defaults, contents, environment)
         kernel = time.perf_counter() - start
-        direct, indirect = blender.crop(result.direct, border), blender.crop(result.indirect, border)
-        final = passes.radiance + (direct + indirect) * albedo
+        final, indirect = blender.crop(lighting.lit, border), blender.crop(lighting.indirect, border)
         name = f"SSDO default + guard band {percent:g}%"
-        rows.append(Row(scene_name, name, "SSDO default + guard band", samples, wide_seconds + kernel, kernel,
-                        **_score(ref, mask, final, indirect, direct)))
+        rows.append(Row(scene_name, name, "SSDO default + guard band", defaults.samples, wide_seconds + kernel,
+                        kernel, **_score(ref, mask, final, indirect)))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
-    # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce.
+    # Classic SSAO from the same samples: ambient = mean world colour x AO, no bounce, on the
+    # black-world passes (the ambient term is the world light).
     samples = 16 if 16 in config.ssdo_samples else config.ssdo_samples[-1]
+    passes, pass_seconds, contents = pass_render("screen", config.gbuffer_samples)
     settings = SSDOSettings(samples=samples, radius=config.classic_radius, bounce=0.0, mode="classic")
     start = time.perf_counter()
-    result = compute_ssdo(passes.position, passes.normal, camera, mask=passes.mask, environment=environment,
-                          settings=settings)
+    lighting = light_passes(passes, camera, settings, contents, environment)
     kernel = time.perf_counter() - start
-    ambient = blender.mean_world_color(environment) * result.ao[..., None]
-    final = passes.radiance + ambient * albedo
+    ambient = blender.mean_world_color(environment) * lighting.ao[..., None]
+    final = passes.radiance + ambient * passes.diffuse_color
     rows.append(Row(scene_name, f"SSAO N={samples}", "SSAO", samples, pass_seconds + kernel, kernel,
                     **_score(ref, mask, final, np.zeros_like(final), ambient)))
     return rows
@@ -230,17 +248,14 @@ def cycles_rows(blender, scene_name, config, ref, mask, folder, log):
 
 def scaling(config, log) -> dict:
     sys.path.insert(0, str(ROOT))
-    from ssdo_addon import SSDOSettings, compute_ssdo
-    from ssdo_addon.synthetic import room_scene
+    from ssdo_addon import SSDOSettings
+
+    from .kernel_time import time_kernel
 
     defaults = SSDOSettings()
 
     def timed(width, height, samples):
-        camera, scene = room_scene(width, height)
-        start = time.perf_counter()
-        compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                     settings=defaults.with_(samples=samples, radius=1.0))
-        return time.perf_counter() - start
+        return time_kernel(width, height, defaults.with_(samples=samples, radius=1.0))
 
     out = {"by_size": [], "by_samples": [], "settings": describe(defaults.with_(radius=1.0)),
            "samples": defaults.samples}

@@ -130,9 +130,10 @@ def main(argv=None) -> int:
         for name in args.scenes:
             ref = bench_run.reference(blender, name, config, folder, print)
             scene = blender.open_scene(name, config.width, config.height)
-            from ssdo_blender.ssdo_addon import SSDOSettings, compute_ssdo   # loaded by open_scene
-            from ssdo_blender.ssdo_addon.passes import lit_image
-            passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+            from ssdo_blender.ssdo_addon import SSDOSettings   # loaded by open_scene
+            from ssdo_blender.ssdo_addon.recipe import BLACK_WORLD_RENDER, light_passes
+            # Black-world passes: the limit itself adds the exact world light (ref["world_direct"]).
+            passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples, keep_world=False)
             camera, environment = blender.ssdo_inputs(scene)
             depsgraph = bpy.context.evaluated_depsgraph_get()
             rng = np.random.default_rng(0)
@@ -145,7 +146,7 @@ def main(argv=None) -> int:
                 import time
                 peel_first_surface(bpy)
                 start = time.perf_counter()
-                peeled, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples)
+                peeled, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples, keep_world=False)
                 print(f"{name}: second layer rendered in {time.perf_counter() - start:.2f} s; mean radiance "
                       f"{peeled.radiance[peeled.mask].mean():.3g} (first layer {passes.radiance[passes.mask].mean():.3g})")
                 layer2 = (peeled, peeled.radiance)      # world light of hidden surfaces: not known
@@ -160,9 +161,8 @@ def main(argv=None) -> int:
             scores = {}
             for label, settings in (("default", SSDOSettings()),
                                     ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic"))):
-                result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
-                                      mask=passes.mask, environment=environment, settings=settings, albedo=albedo)
-                scores[label] = error(lit_image(passes, result)[r, c])
+                lighting = light_passes(passes, camera, settings, BLACK_WORLD_RENDER, environment)
+                scores[label] = error(lighting.lit[r, c])
             lines.append(f"| {name} | {limit:.3f} | {scores['default']:.3f} | {scores['classic']:.3f} | "
                          f"{scores['default'] / scores['classic']:.2f} | {limit / scores['classic']:.2f} |")
             print(lines[-1], flush=True)

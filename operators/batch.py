@@ -1,61 +1,81 @@
 """`python -m ssdo_addon render SCENE.blend --out DIR`: the pipeline over frames, headless.
 
-Runs with PyPI bpy (or any Blender Python); the add-on is registered from this source tree.
-Each frame gets DIR/<scene>_<frame>.exr (passes, SSDO layers, camera) and a PNG of the lit image.
+The command line checks what the user typed before Blender starts, then calls `main`, which
+opens the scene, renders and lights each frame, and always cleans up after itself: the cached
+passes, Blender's own temporary folder, and the scene file is never saved. Each frame gets
+DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, camera) and a PNG of SSDO Lit.
 """
 
 import os
+import shutil
+import sys
+import time
 
 import bpy
 
 from ..ssdo_addon import SSDOInputError, exr_io
-from ..ssdo_addon.passes import lit_image
+from . import console, pipeline, scene_inputs
 from .pipeline import SSDORun
 
+EXIT_OK, EXIT_INPUT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 1, 130
 
 
-def parse_frames(text: str, current: int) -> list[int]:
-    """'1-10', '5', '1,3,7-9' -> frame numbers; None or '' -> the current frame."""
-    if not text:
-        return [current]
-    frames = []
-    try:
-        for part in text.split(","):
-            if "-" in part.strip()[1:]:
-                first, last = part.split("-", 1) if not part.startswith("-") else part[1:].split("-", 1)
-                frames.extend(range(int(first), int(last) + 1))
-            else:
-                frames.append(int(part))
-    except ValueError:
-        raise SSDOInputError(f"--frames must look like 1-10 or 1,3,5-7, got {text!r}") from None
-    if not frames:
-        raise SSDOInputError(f"--frames {text!r} names no frame")
-    return frames
+def _log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
-def render_frames(blend_path, out_dir, frames_text=None, overrides=None, register=None, log=print) -> list[str]:
-    if not os.path.isfile(blend_path):
-        raise SSDOInputError(f"scene file {blend_path} does not exist")
-    bpy.ops.wm.open_mainfile(filepath=str(blend_path))
-    if not hasattr(bpy.types.Scene, "ssdo") and register is not None:
-        register()
+def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log) -> list[str]:
+    """Render and light `frames` (None: the current frame) of the .blend; returns the EXRs written."""
+    with console.engine_output():
+        bpy.ops.wm.open_mainfile(filepath=str(blend_path), load_ui=False)
     scene = bpy.context.scene
     for name, value in (overrides or {}).items():
         if value is not None:
             setattr(scene.ssdo, name, value)
-    scene.ssdo.kernel_settings()  # validate once, before any render
+    scene.ssdo.kernel_settings()  # the scene's own settings too, before any render
+    scene_inputs.check_camera(scene)
     os.makedirs(out_dir, exist_ok=True)
     written = []
     safe_name = bpy.path.clean_name(scene.name)
-    for frame in parse_frames(frames_text, scene.frame_current):
+    for frame in frames or [scene.frame_current]:
+        start = time.perf_counter()
         scene.frame_set(frame)
         path = os.path.join(out_dir, f"{safe_name}_{frame:04d}.exr")
-        run = SSDORun(scene, bpy.context.view_layer, output_path=path,
-                      report=lambda level, message: log(f"ssdo: frame {frame}: {message}"))
-        result = run.run()
-        passes = run.passes
+        run = SSDORun(scene, bpy.context.view_layer, output_path=path, report=lambda level, message: None)
+        lighting = run.run()
         preview = os.path.splitext(path)[0] + ".png"
-        exr_io.write_preview(preview, lit_image(passes, result))
-        log(f"ssdo: frame {frame}: wrote {path} and {os.path.basename(preview)} ({run.summary()})")
+        exr_io.write_preview(preview, lighting.lit)
+        log(f"ssdo: frame {frame}: wrote {path} and {os.path.basename(preview)} in "
+            f"{time.perf_counter() - start:.2f} s ({run.summary(paths=False)})")
         written.append(path)
     return written
+
+
+def main(blend_path, out_dir, frames, overrides, verbose=False) -> int:
+    """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
+    console.SHOW_ENGINE_OUTPUT = verbose
+    try:
+        render_frames(blend_path, out_dir, frames, overrides)
+        return EXIT_OK
+    except SSDOInputError as error:
+        _log(f"ssdo: error: {error}")
+        return EXIT_INPUT_ERROR
+    except KeyboardInterrupt:
+        _log("ssdo: interrupted; frames finished so far are complete, no partial file was left")
+        return EXIT_INTERRUPTED
+    except Exception as error:  # a bug in this project: say so, with the trace for the report
+        import traceback
+        traceback.print_exc()
+        _log(f"ssdo: error: internal error ({type(error).__name__}: {error}); please report it")
+        return EXIT_FAILED
+    finally:
+        pipeline.clear_cache()
+        remove_blender_temp()
+
+
+def remove_blender_temp() -> None:
+    """Blender's session folder (blender_*) is removed by its exit handlers, which a headless
+    command skips (they can hang); remove it here."""
+    folder = bpy.app.tempdir
+    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
+        shutil.rmtree(folder, ignore_errors=True)

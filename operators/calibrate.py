@@ -1,12 +1,9 @@
 """Calibrate (`bpy.ops.ssdo.calibrate`): fit radius, bounce and thickness to a small Cycles reference.
 
-Renders the current frame small (CALIBRATION_WIDTH pixels wide): once the passes SSDO reads, once
-a low-sample Cycles image with exactly one diffuse bounce and the real world. Then it lights the
-small passes for a grid of radii and bounce strengths, then (for the marching modes) for a range
-of thicknesses at the best pair, then for the bounce again at the best thickness, and keeps the
-values whose lit diffuse image is closest to the reference (relative RMSE over interior geometry
-pixels, the benchmark's metric). Thickness is fitted too because the benchmark found it the most
-scene-dependent setting: the best value differed by 2x between its scenes. The scene's settings
+Renders the current frame small (CALIBRATION_WIDTH pixels wide): once the passes SSDO reads
+(the same pass render and world-light choice as Render SSDO), once a low-sample Cycles image with
+exactly one diffuse bounce and the real world. The search itself is bpy-free
+(ssdo_addon.calibration) and lights every candidate through the one recipe. The scene's settings
 are restored afterwards except the fitted values.
 """
 
@@ -18,18 +15,15 @@ import tempfile
 import bpy
 import numpy as np
 
-from ..ssdo_addon import SSDOInputError, compute_ssdo
-from ..ssdo_addon.metrics import interior_mask, relative_rmse
-from ..ssdo_addon.passes import lit_image, load_passes
-from . import compat, pass_render, scene_inputs
+from ..ssdo_addon import calibration, exr_io
+from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon.recipe import PassContents
+from . import compat, console, pass_render, scene_inputs
 from .render import report_failure
 from .scene_state import SettingsGuard
 
 CALIBRATION_WIDTH = 96
 REFERENCE_SAMPLES = 64
-RADIUS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
-BOUNCES = (0.5, 1.0, 1.5, 2.0, 3.0)
-THICKNESS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
 
 
 def _small(guard, scene):
@@ -57,10 +51,10 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
         compat.set_multilayer_exr(guard, render.image_settings)
         path = os.path.join(folder, "reference.exr")
         guard.set(render, "filepath", path)
-        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+        with console.engine_output():
+            bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
     finally:
         guard.restore()
-    from ..ssdo_addon import exr_io
     exr = exr_io.open_exr(path)
     try:
         layer = exr_io.view_layers(exr)[0]
@@ -71,60 +65,28 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
     return (read["diffuse_direct"] + read["diffuse_indirect"]) * read["diffuse_color"] + read["emission"]
 
 
-def calibrate(scene, view_layer) -> dict:
-    """Fit radius and bounce; returns what was tried and chosen (and sets them on scene.ssdo)."""
+def calibrate(scene, view_layer) -> calibration.Fit:
+    """Fit radius, bounce and thickness; sets them on scene.ssdo and returns the fit."""
     settings = scene.ssdo
     scene_inputs.check_camera(scene)
+    contents = PassContents.for_world_light(settings.world_light.lower())
     guard = SettingsGuard()
     with tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
             _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.gbuffer_samples,
-                                                  os.path.join(folder, "passes.exr"))
+                                                  os.path.join(folder, "passes.exr"),
+                                                  keep_world=contents.direct_has_world)
             passes = load_passes(os.path.join(folder, "passes.exr"), view_layer=view_layer.name)
             reference = _reference(scene, view_layer, folder)
-            environment, _ = scene_inputs.world_light(scene)
+            environment = None if contents.direct_has_world else scene_inputs.world_light(scene)[0]
         finally:
             guard.restore()
-    if not passes.mask.any():
-        raise SSDOInputError("nothing is visible from the camera: every pixel is background")
-    base = settings.kernel_settings()
-    scored = interior_mask(passes.mask)
-    if not scored.any():
-        scored = passes.mask
-
-    def error(radius, bounce, thickness):
-        candidate = base.with_(radius=radius, bounce=bounce, thickness=thickness)
-        result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                              environment=environment, settings=candidate, albedo=passes.diffuse_color)
-        return relative_rmse(lit_image(passes, result), reference, scored)
-
-    tried = {}
-
-    def best(candidates):
-        for key in candidates:
-            if key not in tried:
-                tried[key] = error(*key)
-        finite = {key: tried[key] for key in candidates if np.isfinite(tried[key])}
-        if not finite:
-            raise SSDOInputError("the calibration reference is black: nothing to fit against")
-        return min(finite.items(), key=lambda item: item[1])
-
-    start = (base.radius, base.bounce, base.thickness)
-    before = best([start])[1]
-    (radius, bounce, thickness), after = best([start] + [(base.radius * f, b, base.thickness)
-                                                         for f in RADIUS_FACTORS for b in BOUNCES])
-    if base.mode != "classic" and base.thickness > 0:
-        (radius, bounce, thickness), after = best([(radius, bounce, thickness)] + [
-            (radius, bounce, base.thickness * f) for f in THICKNESS_FACTORS])
-        (radius, bounce, thickness), after = best([(radius, bounce, thickness)] + [
-            (radius, b, thickness) for b in BOUNCES])
-    settings.radius, settings.bounce, settings.thickness = radius, bounce, thickness
-    settings.last_report = (f"calibrated: radius {base.radius:.3g} -> {radius:.3g}, bounce {base.bounce:.3g} -> "
-                            f"{bounce:.3g}, thickness {base.thickness:.3g} -> {thickness:.3g}; error {before:.3f} -> "
-                            f"{after:.3f} (relative RMSE, {len(tried)} tried)")
-    return {"radius": radius, "bounce": bounce, "thickness": thickness, "before": before, "after": after,
-            "tried": len(tried)}
+    start = settings.kernel_settings()
+    fitted = calibration.fit(passes, camera, start, contents, reference, environment)
+    settings.radius, settings.bounce, settings.thickness = fitted.radius, fitted.bounce, fitted.thickness
+    settings.last_report = fitted.describe(start)
+    return fitted
 
 
 class SSDO_OT_calibrate(bpy.types.Operator):

@@ -5,6 +5,8 @@
 - Mix nodes: 4.x `CompositorNodeMixRGB`; 5.x `ShaderNodeMix` (RGBA), whose sockets repeat names.
 - Multilayer EXR output: 5.x needs `media_type = 'MULTI_LAYER_IMAGE'` before the format.
 - Eevee's engine id: `BLENDER_EEVEE_NEXT` in 4.2-4.5, `BLENDER_EEVEE` in 5.x.
+- New worlds: 4.x has no node tree and uses `world.color`; 5.x makes a 0.05-grey Background
+  node tree and ignores `use_nodes = False`.
 """
 
 import bpy
@@ -108,6 +110,20 @@ def new_mix(tree, blend_type: str):
     node.blend_type = blend_type
     node.inputs[0].default_value = 1.0
     return node, node.inputs[6], node.inputs[7], node.outputs[2]
+
+
+def new_black_world(name: str):
+    """A world that gives no light on every line (see the module docstring for 5.x's grey one)."""
+    world = bpy.data.worlds.new(name)
+    world.color = (0.0, 0.0, 0.0)
+    if world.node_tree is None:
+        world.use_nodes = False
+        return world
+    for node in world.node_tree.nodes:
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+            node.inputs["Strength"].default_value = 0.0
+    return world
 
 
 def set_panorama_equirect(camera_data) -> None:

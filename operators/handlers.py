@@ -4,7 +4,13 @@ With "Apply on Render" on, every F12 or animation render (also `blender -b file.
 SSDO per frame: the needed passes are switched on for the render and captured to a temporary
 EXR per frame (frame_capture.py), everything is switched back when the render ends, and after
 each frame the passes are lit and written as `<output>/ssdo_####.exr` (passes, SSDO layers,
-camera) plus a PNG of the lit image, and the SSDO images are updated.
+`SSDO Lit`, camera) plus a PNG of `SSDO Lit`, and the SSDO images are updated.
+
+The user's render keeps its world, so its Diffuse Direct holds the world's light, traced: the
+recipe adds the bounce only (world light counted once) and no world bake is needed, so nothing
+renders from inside a render handler. The compositor runs for a frame before `render_post`, so
+the SSDO group is bypassed during the job: the composite holds the render as it is, and each
+frame's SSDO lighting is in that frame's files.
 """
 
 import os
@@ -14,8 +20,9 @@ import tempfile
 import bpy
 from bpy.app.handlers import persistent
 
-from ..ssdo_addon import SSDOInputError, compute_ssdo, exr_io
-from ..ssdo_addon.passes import lit_image, load_passes
+from ..ssdo_addon import SSDOInputError, exr_io
+from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
 from . import frame_capture, pass_render, pipeline, scene_inputs, writeback
 from .scene_state import SettingsGuard
 
@@ -53,6 +60,7 @@ def on_render_init(scene, *_):
     try:
         pass_render.enable_passes(guard, layer)
         frame_capture.install(guard, scene, layer, folder)
+        writeback.bypass_group(guard, scene)
     except Exception:
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
@@ -88,13 +96,11 @@ def _light_frame(scene, passes_path, layer_name):
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     camera = scene_inputs.camera_from_scene(scene, depsgraph)
-    environment, _ = scene_inputs.world_light(scene)
-    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                          environment=environment, settings=settings.kernel_settings())
+    lighting = light_passes(passes, camera, settings.kernel_settings(), NORMAL_RENDER)
     path = writeback.frame_output_path(settings.output_path, frame)
     passes.layer = layer_name
-    writeback.publish(scene, passes, result, camera, path)
-    exr_io.write_preview(os.path.splitext(path)[0] + ".png", lit_image(passes, result))
+    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False)
+    exr_io.write_preview(os.path.splitext(path)[0] + ".png", lighting.lit)
     print(f"SSDO: frame {frame}: wrote {path}", flush=True)
 
 

@@ -4,8 +4,11 @@ One render gives everything: Position, Normal, Diffuse Color, Depth and Emission
 sample without pixel filtering, and Diffuse Direct needs lamps with shadows but no bounces. So
 the render uses the user's lamps, zero bounces, a pixel filter too narrow to blend neighbours
 (every sample then sees the pixel centre, so the passes stay consistent at any sample count),
-no denoiser, compositor, sequencer, motion blur or border, and only the active view layer. The
-world is swapped for a black one: its light is SSDO's Direct layer, not the engine's.
+no denoiser, compositor, sequencer, motion blur or border, and only the active view layer.
+
+The world stays when its light is to be traced by the engine (world light "traced": Diffuse
+Direct then holds it, with ray-traced shadows) and is swapped for a black one when SSDO brings
+it in screen space (world light "screen"); recipe.PassContents states which the passes hold.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import os
 
 import bpy
 
-from . import compat, overscan, scene_inputs
+from . import compat, console, overscan, scene_inputs
 from .scene_state import SettingsGuard
 
 PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
@@ -28,16 +31,16 @@ def enable_passes(guard: SettingsGuard, view_layer) -> None:
             guard.set(view_layer, flag, True)
 
 
-def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0):
+def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
+                  keep_world: bool = True):
     """Render `scene` from its camera into a multilayer EXR at `path`.
 
-    guard_band: border in percent of the frame (see overscan.py). Returns (border pixels, the
-    camera the passes were rendered with), the camera read while the border is in place.
+    guard_band: border in percent of the frame (see overscan.py). keep_world: False swaps the
+    world for a black one, so that Diffuse Direct holds the lamps' light alone. Returns (border
+    pixels, the camera the passes were rendered with), the camera read while the border is in place.
     """
     guard = SettingsGuard()
-    black_world = bpy.data.worlds.new("SSDO Black World")
-    black_world.color = (0.0, 0.0, 0.0)
-    black_world.use_nodes = False
+    black_world = None if keep_world else compat.new_black_world("SSDO Black World")
     try:
         render = scene.render
         guard.set(render, "engine", compat.engine_id(engine_choice))
@@ -53,7 +56,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             eevee = scene.eevee
             guard.set(eevee, "taa_render_samples", samples)
             guard.set(render, "filter_size", NARROWEST_PIXEL_FILTER)
-        guard.set(scene, "world", black_world)
+        if black_world is not None:
+            guard.set(scene, "world", black_world)
         guard.set(render, "use_compositing", False)
         guard.set(render, "use_sequencer", False)
         guard.set(render, "use_motion_blur", False)
@@ -71,12 +75,14 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
         if os.path.exists(path):
             os.unlink(path)
-        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+        with console.engine_output():
+            bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
         if not os.path.isfile(path):
             raise RuntimeError(f"the pass render did not write {path}")
         return border, camera
     finally:
         problems = guard.restore()
-        bpy.data.worlds.remove(black_world)
+        if black_world is not None:
+            bpy.data.worlds.remove(black_world)
         if problems:
             raise RuntimeError("could not restore scene settings: " + "; ".join(problems))

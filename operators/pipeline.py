@@ -17,8 +17,9 @@ from dataclasses import dataclass, field, replace
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError, compute_ssdo
+from ..ssdo_addon import SSDOInputError
 from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon.recipe import PassContents, light_passes
 from . import overscan, pass_render, scene_inputs, writeback
 
 
@@ -60,10 +61,12 @@ def mark_dirty(scene_key: str) -> None:
     STATE.dirty.add(scene_key)
 
 
-def _fingerprint(scene, view_layer, settings, camera) -> tuple:
+def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
+    """What the cached passes depend on. A traced world is in the passes, so its key is too."""
+    world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
             settings.gbuffer_samples, round(settings.guard_band, 6), camera.width, camera.height,
-            camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes())
+            camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
 def _console(message: str) -> None:
@@ -87,6 +90,7 @@ class SSDORun:
         self.notes: list[str] = []
         self.result = None
         self.passes = None
+        self.written = None
 
     @property
     def key(self) -> str:
@@ -96,13 +100,14 @@ class SSDORun:
         """Do the work, one stage per step; always leaves the scene as it was."""
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
+        contents = PassContents.for_world_light(settings.world_light.lower())
         STATE.running = True
         try:
             yield self.STAGES[0]
             start = time.perf_counter()
             depsgraph = bpy.context.evaluated_depsgraph_get()
             camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
-            fingerprint = _fingerprint(self.scene, self.view_layer, settings, camera)
+            fingerprint = _fingerprint(self.scene, self.view_layer, settings, camera, contents)
             cached = STATE.cache.get(self.key)
             fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
             if self.rerun_only and not fresh:
@@ -112,8 +117,12 @@ class SSDORun:
 
             yield self.STAGES[1]
             start = time.perf_counter()
-            environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
-            self.notes.append(f"world: {kind}")
+            environment = None
+            if contents.direct_has_world:
+                self.notes.append("world: traced by the engine")
+            else:
+                environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
+                self.notes.append(f"world: screen space, {kind}")
             self.timings["world"] = time.perf_counter() - start
 
             if not fresh:
@@ -122,7 +131,7 @@ class SSDORun:
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.gbuffer_engine, settings.gbuffer_samples, path,
-                    guard_band=settings.guard_band)
+                    guard_band=settings.guard_band, keep_world=contents.direct_has_world)
                 STATE.renders += 1
                 passes = load_passes(path, view_layer=self.view_layer.name)
                 cached = CachedPasses(fingerprint, passes, render_camera, border, camera)
@@ -137,10 +146,9 @@ class SSDORun:
             passes = cached.passes
             if not passes.mask.any():
                 raise SSDOInputError("nothing is visible from the camera: every pixel is background")
-            result = compute_ssdo(passes.position, passes.normal, cached.camera, radiance=passes.radiance,
-                                  mask=passes.mask, environment=environment, settings=kernel_settings,
-                                  albedo=passes.diffuse_color, progress=self.progress)
-            self.result = cropped_result(result, cached.border)
+            lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
+                                    progress=self.progress)
+            self.result = cropped_result(lighting, cached.border)
             passes = cropped_passes(passes, cached.border)
             self.passes = passes
             self.timings["kernel"] = time.perf_counter() - start
@@ -149,9 +157,8 @@ class SSDORun:
             start = time.perf_counter()
             path = self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
                                         if settings.output_exr else None)
-            writeback.publish(self.scene, passes, self.result, cached.frame_camera or cached.camera, path)
-            if path:
-                self.notes.append(f"wrote {path}")
+            writeback.publish(self.scene, passes, self.result, contents, cached.frame_camera or cached.camera, path)
+            self.written = path
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()
         finally:
@@ -164,16 +171,19 @@ class SSDORun:
             self.report("INFO", f"{stage}...")
         return self.result
 
-    def summary(self) -> str:
+    def summary(self, paths: bool = True) -> str:
+        """Seconds per stage and what was done; `paths` False leaves out the file written (for a
+        caller that names it itself)."""
         stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in self.timings.items())
-        return "; ".join([stages] + self.notes)
+        notes = self.notes + ([f"wrote {self.written}"] if paths and self.written else [])
+        return "; ".join([stages] + notes)
 
 
 def cropped_result(result, border):
     if not any(border):
         return result
-    return replace(result, direct=overscan.crop(result.direct, border), indirect=overscan.crop(result.indirect, border),
-                   ao=overscan.crop(result.ao, border))
+    return replace(result, **{name: overscan.crop(getattr(result, name), border)
+                              for name in ("direct", "indirect", "ao", "lit")})
 
 
 def cropped_passes(passes, border):

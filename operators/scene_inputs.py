@@ -35,7 +35,8 @@ def check_camera(scene):
 
 
 def camera_from_scene(scene, depsgraph) -> Camera:
-    """The render camera as the engine's Camera (matrices of the evaluated camera)."""
+    """The render camera as the engine's Camera (matrices of the evaluated camera), at the
+    precision the EXRs store it, so `passes` re-lighting a written EXR gets the same bits."""
     camera = check_camera(scene).evaluated_get(depsgraph)
     width, height = render_size(scene)
     world_to_camera = camera.matrix_world.inverted()
@@ -43,7 +44,7 @@ def camera_from_scene(scene, depsgraph) -> Camera:
                                            scale_x=scene.render.pixel_aspect_x,
                                            scale_y=scene.render.pixel_aspect_y)
     return Camera(width, height, [list(row) for row in world_to_camera],
-                  [list(row) for row in projection @ world_to_camera])
+                  [list(row) for row in projection @ world_to_camera]).as_stored()
 
 
 # -- world light --------------------------------------------------------------------------------

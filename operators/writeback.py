@@ -10,7 +10,7 @@ import numpy as np
 from ..ssdo_addon import exr_io
 from . import compat
 
-IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO",
+IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",
                "diffuse_color": "SSDO Diffuse Color"}
 GROUP_NAME = "SSDO"
 GROUP_INPUTS = ("Image", "Diffuse Color", "SSDO Direct", "SSDO Indirect")
@@ -40,9 +40,11 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
 
 
 def write_images(result, diffuse_color) -> dict:
+    """result: a recipe.Lighting."""
     images = {"direct": set_image(IMAGE_NAMES["direct"], result.direct, compat.LINEAR_COLORSPACE),
               "indirect": set_image(IMAGE_NAMES["indirect"], result.indirect, compat.LINEAR_COLORSPACE),
-              "ao": set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE)}
+              "ao": set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE),
+              "lit": set_image(IMAGE_NAMES["lit"], result.lit, compat.LINEAR_COLORSPACE)}
     if diffuse_color is not None:
         images["diffuse_color"] = set_image(IMAGE_NAMES["diffuse_color"], diffuse_color, compat.LINEAR_COLORSPACE)
     return images
@@ -119,6 +121,28 @@ def setup_compositor(scene, images: dict):
     return group_node
 
 
+def bypass_group(guard, scene) -> None:
+    """While `guard` holds, feed the compositor's output from what feeds the SSDO group, not the group.
+
+    In an animation render the compositor runs for a frame before `render_post`, so the group
+    would composite the previous frame's SSDO images; Apply on Render writes each frame's own
+    lighting to its files instead, and the composite holds the render as it is."""
+    tree = scene.compositing_node_group if compat.has_node_group_compositor(scene) else scene.node_tree
+    group_node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
+    if group_node is None or not group_node.inputs["Image"].is_linked:
+        return
+    source = group_node.inputs["Image"].links[0].from_socket
+    targets = [link.to_socket for link in tree.links if link.from_node == group_node]
+    for target in targets:
+        tree.links.new(source, target)
+
+    def relink():
+        for target in targets:
+            tree.links.new(group_node.outputs["Image"], target)
+
+    guard.on_restore(relink)
+
+
 def frame_output_path(path: str, frame: int) -> str:
     """Blender-style output path: '//' is the .blend folder, '#'s become the frame number,
     a folder gets ssdo_####.exr."""
@@ -136,18 +160,19 @@ def frame_output_path(path: str, frame: int) -> str:
     return path
 
 
-def publish(scene, passes, result, camera, exr_path=None) -> None:
+def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True) -> None:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
-    for it) and, given a path, the multilayer EXR."""
+    for it and `compositor`) and, given a path, the multilayer EXR."""
     images = write_images(result, passes.diffuse_color)
-    if scene.ssdo.output_compositor:
+    if compositor and scene.ssdo.output_compositor:
         setup_compositor(scene, images)
     if exr_path:
-        write_exr(exr_path, passes, result, camera)
+        write_exr(exr_path, passes, result, contents, camera)
 
 
-def write_exr(path: str, passes, result, camera) -> None:
-    """Passes + SSDO layers + camera attributes: `python -m ssdo_addon passes` re-runs on it."""
+def write_exr(path: str, passes, result, contents, camera) -> None:
+    """Passes + SSDO layers + camera + what Diffuse Direct holds: `python -m ssdo_addon passes`
+    re-runs on it and gets the same layers."""
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}
     if passes.diffuse_color is not None:
@@ -159,5 +184,6 @@ def write_exr(path: str, passes, result, camera) -> None:
     if passes.depth is not None:
         layers["Depth"] = passes.depth[..., None]
         letters["Depth"] = "Z"
-    layers.update({"SSDO Direct": result.direct, "SSDO Indirect": result.indirect, "SSDO AO": result.ao})
-    exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters)
+    layers.update(result.layers())
+    exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters,
+                        direct_has_world=contents.direct_has_world)

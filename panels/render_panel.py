@@ -26,6 +26,7 @@ class SSDO_PT_render(bpy.types.Panel):
         column.prop(settings, "samples", text="Slices" if settings.mode == "BITMASK" else "Samples")
         column.prop(settings, "radius")
         column.prop(settings, "bounce")
+        column.prop(settings, "world_light")
         if settings.mode != "CLASSIC":
             column.prop(settings, "steps")
         column.prop(settings, "thickness")
@@ -37,6 +38,11 @@ class SSDO_PT_render(bpy.types.Panel):
         column.prop(settings, "gbuffer_engine")
         column.prop(settings, "gbuffer_samples")
         column.prop(settings, "guard_band")
+
+        if settings.apply_on_render:
+            box = layout.box()
+            box.label(text="Apply on Render: each frame's SSDO Lit goes to its ssdo_#### files;", icon="INFO")
+            box.label(text="the composite is the render as is (world light traced by the render)")
 
         column = layout.column(heading="Outputs")
         column.prop(settings, "output_compositor")

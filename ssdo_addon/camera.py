@@ -94,6 +94,13 @@ class Camera:
                 "world_to_camera": self.world_to_camera.tolist(),
                 "world_to_ndc": self.world_to_ndc.tolist()}
 
+    def as_stored(self) -> "Camera":
+        """This camera as an EXR header holds it (float32 matrices), so that passes re-lit from
+        their file's header give the same bits as the run that wrote them."""
+        return Camera(width=self.width, height=self.height,
+                      world_to_camera=self.world_to_camera.astype(np.float32).astype(np.float64),
+                      world_to_ndc=self.world_to_ndc.astype(np.float32).astype(np.float64))
+
     def exr_attributes(self) -> dict:
         """The matrices as OpenEXR row-vector attributes (16 floats each)."""
         return {"worldToCamera": tuple(float(v) for v in self.world_to_camera.T.ravel()),

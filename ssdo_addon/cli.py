@@ -6,23 +6,53 @@ A user error prints one line `ssdo: error: ...` and exits with code 2; nothing i
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import re
+import signal
 import sys
 import time
 from pathlib import Path
 
-
-from . import __version__, exr_io
-from .api import compute_ssdo
+from . import __version__, exr_io, paths
 from .camera import Camera
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
-from .passes import lit_image, load_passes
-from .settings import MAX_SAMPLES, MODES, SSDOSettings
+from .passes import load_passes
+from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHTS, light_passes
+from .settings import MAX_SAMPLES, MODES, SSDOSettings, check_pass_settings, parse_frames
 
 DEFAULTS = SSDOSettings()
 
 EXIT_INPUT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one `ssdo: error:` line (the usage stays in --help)."""
+
+    def error(self, message):
+        raise SSDOInputError(message)
+
+
+class _Typed:
+    """A number type that remembers what the user typed, so messages name it ('got -1')."""
+
+    def __init__(self, kind):
+        self.kind = kind
+        self.__name__ = kind.__name__
+
+    def __call__(self, text):
+        try:
+            value = self.kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if self.kind is int else 'a number'}, "
+                                             f"got {text!r}") from None
+        typed = type(f"Typed{self.kind.__name__}", (self.kind,), {"__repr__": lambda _self: text})
+        return typed(value)
+
+
+INT, FLOAT = _Typed(int), _Typed(float)
 
 
 def _color(text: str):
@@ -34,53 +64,100 @@ def _color(text: str):
         values *= 3
     if len(values) != 3:
         raise argparse.ArgumentTypeError(f"expected R,G,B (three numbers), got {text!r}")
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"world colour must be three finite non-negative numbers, got {text!r}")
     return values
 
 
+_NUMBER_LIKE = re.compile(r"-[0-9.][0-9.,eE+-]*")
+
+
+def _attach_negative_values(argv, parser):
+    """`--radius -1` and `--world-color -1,-1,-1` as `--radius=-1`: argparse would take a value
+    that starts with '-' (and is not a plain negative number) for an option."""
+    takes_value = {option for action in _all_actions(parser) if action.nargs is None and action.option_strings
+                   and not isinstance(action, (argparse._StoreTrueAction, argparse._VersionAction))
+                   for option in action.option_strings}
+    out, index = [], 0
+    while index < len(argv):
+        token = argv[index]
+        if token in takes_value and index + 1 < len(argv) and _NUMBER_LIKE.fullmatch(argv[index + 1]):
+            out.append(f"{token}={argv[index + 1]}")
+            index += 2
+            continue
+        out.append(token)
+        index += 1
+    return out
+
+
+def _all_actions(parser):
+    for action in parser._actions:
+        yield action
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                yield from _all_actions(sub)
+
+
+def _kernel_options(command, defaults):
+    """The kernel's settings, shared by both commands; `defaults` None: the scene's panel decides."""
+    default = (lambda name: getattr(DEFAULTS, name)) if defaults else (lambda name: None)
+    said = (lambda name: f" (default {getattr(DEFAULTS, name):g})") if defaults else (lambda name: "")
+    command.add_argument("--mode", choices=MODES, default=default("mode"),
+                         help="classic: the paper's estimator; marched: march each direction to the radius and "
+                              "take the first surface as the sender; bitmask: march screen-space slices and "
+                              "integrate each slice in 32 sectors" + (f" (default {DEFAULTS.mode}, chosen by the "
+                                                                      "benchmark)" if defaults else ""))
+    command.add_argument("--samples", type=INT, default=default("samples"),
+                         help=f"directions per pixel (slices in bitmask mode), 1..{MAX_SAMPLES}{said('samples')}")
+    command.add_argument("--radius", type=FLOAT, default=default("radius"),
+                         help=f"r_max in scene units: how far occluders and senders are looked for{said('radius')}")
+    command.add_argument("--bounce", type=FLOAT, default=default("bounce"),
+                         help=f"indirect bounce strength, 0 = off{said('bounce')}")
+    command.add_argument("--steps", type=INT, default=default("steps"),
+                         help=f"march steps per direction in marched and bitmask modes{said('steps')}")
+    command.add_argument("--thickness", type=FLOAT, default=default("thickness"),
+                         help=f"assumed surface thickness in scene units; 0 = infinitely thick{said('thickness')}")
+    command.add_argument("--seed", type=INT, default=default("seed"), help=f"sample pattern seed{said('seed')}")
+    command.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the "
+                                                                     "geometry-aware blur")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m ssdo_addon",
         description="Screen-Space Directional Occlusion (Ritschel et al. 2009) for Blender renders.")
     parser.add_argument("--version", action="version", version=f"ssdo {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     passes = commands.add_parser(
         "passes", help="light the passes of a Blender multilayer EXR",
         description="Read Position, Normal, Diffuse Color, Diffuse Direct (and Emission, Depth) from a "
                     "Blender multilayer EXR, compute SSDO, and write the layers SSDO Direct, SSDO "
-                    "Indirect and SSDO AO to a multilayer EXR. Direct and Indirect are light before "
-                    "albedo, like Blender's Diffuse Direct/Indirect: (Direct + Indirect) x Diffuse "
-                    "Color is their diffuse image.")
+                    "Indirect, SSDO AO and SSDO Lit (the finished diffuse image) to a multilayer EXR. "
+                    "Direct and Indirect are light before albedo, like Blender's Diffuse Direct/Indirect. "
+                    "Every file is checked before any work; the input is never written.")
     passes.add_argument("input", type=Path, help="multilayer EXR written by Blender (or one with the same passes)")
-    passes.add_argument("-o", "--output", type=Path, required=True, help="multilayer EXR to write (atomically)")
+    passes.add_argument("-o", "--output", type=Path, required=True,
+                        help="multilayer .exr to write (atomically; its folder is made if missing)")
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    passes.add_argument("--samples", type=int, default=DEFAULTS.samples,
-                        help=f"directions per pixel (slices in bitmask mode), 1..{MAX_SAMPLES} (default {DEFAULTS.samples})")
-    passes.add_argument("--radius", type=float, default=DEFAULTS.radius,
-                        help=f"r_max in scene units: how far occluders and senders are looked for (default {DEFAULTS.radius:g})")
-    passes.add_argument("--bounce", type=float, default=DEFAULTS.bounce,
-                        help=f"indirect bounce strength, 0 = off (default {DEFAULTS.bounce:g})")
-    passes.add_argument("--seed", type=int, default=DEFAULTS.seed, help=f"sample pattern seed (default {DEFAULTS.seed})")
-    passes.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the geometry-aware blur")
-    passes.add_argument("--mode", choices=MODES, default=DEFAULTS.mode,
-                        help="classic: the paper's estimator; marched: march each direction to the radius and take "
-                             "the first surface as the sender; bitmask: march screen-space slices and integrate "
-                             f"each slice in 32 sectors (default {DEFAULTS.mode}, chosen by the benchmark)")
-    passes.add_argument("--steps", type=int, default=DEFAULTS.steps,
-                        help=f"march steps per direction in marched and bitmask modes (default {DEFAULTS.steps})")
-    passes.add_argument("--thickness", type=float, default=DEFAULTS.thickness,
-                        help=f"assumed surface thickness in scene units; 0 = infinitely thick (default {DEFAULTS.thickness:g})")
-    passes.add_argument("--threads", type=int, default=0, help="worker processes, 0 = one per core (default)")
+    _kernel_options(passes, defaults=True)
+    passes.add_argument("--threads", type=INT, default=0, help="worker processes, 0 = one per core (default)")
+    passes.add_argument("--direct-without-world", action="store_true",
+                        help="the input's Diffuse Direct holds no world light (a render with a black world, "
+                             "like the add-on's screen-space pass render): SSDO then adds the world's light "
+                             "from --world-color or --world-map. Default: Blender's normal render, whose "
+                             "Diffuse Direct already holds the world (SSDO adds the bounce only), unless the "
+                             "file states otherwise (EXRs written by this add-on do)")
     world = passes.add_mutually_exclusive_group()
     world.add_argument("--world-color", type=_color, metavar="R,G,B",
-                       help="uniform world radiance, linear (default 1,1,1)")
+                       help="uniform world radiance, linear, with --direct-without-world (default 1,1,1)")
     world.add_argument("--world-map", type=Path, metavar="EQUIRECT.exr",
-                       help="equirectangular world radiance map in Blender's orientation")
+                       help="equirectangular world radiance map in Blender's orientation, with "
+                            "--direct-without-world (8-bit images are taken as sRGB and made linear)")
     passes.add_argument("--preview", type=Path, metavar="PNG",
-                        help="also write the lit image, (Direct + Indirect) x Diffuse Color + the render's own "
-                             "direct light, as an sRGB PNG to look at")
+                        help="also write SSDO Lit as an 8-bit sRGB .png, .jpg or .tif to look at")
     passes.add_argument("--view-layer", help="view layer to read (default: the first with a Position pass)")
     for kind, example in (("position", "Position"), ("normal", "Normal"), ("color", "Diffuse Color"),
                           ("direct", "Diffuse Direct"), ("emission", "Emission")):
@@ -92,21 +169,22 @@ def build_parser() -> argparse.ArgumentParser:
     render = commands.add_parser(
         "render", help="render a .blend's passes with Blender (the bpy module) and light them",
         description="Open SCENE.blend with Blender's Python module (pip install bpy), render the passes SSDO "
-                    "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, camera) "
-                    "and a PNG of the lit image. Settings not given come from the scene's SSDO panel.")
+                    "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, "
+                    "camera) and DIR/<scene>_<frame>.png (SSDO Lit). Existing frames there are replaced. "
+                    "Settings not given come from the scene's SSDO panel. Every option is checked before "
+                    "Blender starts; the .blend is never written.")
     render.add_argument("blend", type=Path, help="the .blend file to render")
     render.add_argument("--out", type=Path, required=True, help="output folder (made if missing)")
-    render.add_argument("--frames", help="frames to render, e.g. 1-10 or 1,3,5-7 (default: the current frame)")
-    render.add_argument("--samples", type=int, help=f"directions per pixel, 1..{MAX_SAMPLES}")
-    render.add_argument("--radius", type=float, help="sample radius r_max in scene units")
-    render.add_argument("--bounce", type=float, help="indirect bounce strength, 0 = off")
-    render.add_argument("--seed", type=int, help="sample pattern seed")
-    render.add_argument("--no-denoise", action="store_true", help="write the raw estimate")
-    render.add_argument("--mode", choices=MODES, help="estimator (see passes --help)")
-    render.add_argument("--steps", type=int, help="march steps per direction (marched and bitmask modes)")
-    render.add_argument("--thickness", type=float, help="assumed surface thickness in scene units")
-    render.add_argument("--guard-band", type=float, metavar="PERCENT",
+    render.add_argument("--frames", help="frames to render: 5, 1-10, 1-100:5 (every 5th) or 1,3,5-7 "
+                                         "(default: the scene's current frame)")
+    _kernel_options(render, defaults=False)
+    render.add_argument("--world-light", choices=WORLD_LIGHTS,
+                        help="traced: the pass render keeps the world and the engine traces its light; "
+                             "screen: a black-world pass render, SSDO brings the world in screen space")
+    render.add_argument("--pass-samples", type=INT, help="render samples of the pass render")
+    render.add_argument("--guard-band", type=FLOAT, metavar="PERCENT",
                         help="render the passes with this border (percent of the frame) and crop back")
+    render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
     return parser
 
 
@@ -130,92 +208,123 @@ class _Progress:
         print(f"ssdo: lighting {percent:3d}%", end=end, file=sys.stderr, flush=True)
 
 
+def kernel_settings(args, base: SSDOSettings) -> SSDOSettings:
+    """`base` with the options the user gave, validated (the message names what was typed)."""
+    given = {name: getattr(args, name) for name in ("samples", "radius", "bounce", "seed", "mode", "steps",
+                                                    "thickness") if getattr(args, name) is not None}
+    if args.no_denoise:
+        given["denoise"] = False
+    if getattr(args, "threads", None) is not None:
+        given["threads"] = args.threads
+    return base.with_(**given)
+
+
 def run_passes(args) -> None:
     log = (lambda message: None) if args.quiet else (lambda message: print(f"ssdo: {message}", file=sys.stderr))
-    if args.input.resolve() == args.output.resolve():
-        raise SSDOInputError("the output would overwrite the input; choose another -o path")
-    settings = SSDOSettings(samples=args.samples, radius=args.radius, bounce=args.bounce, seed=args.seed,
-                            denoise=not args.no_denoise, threads=args.threads, mode=args.mode, steps=args.steps,
-                            thickness=args.thickness).validated()
+    settings = kernel_settings(args, DEFAULTS)
+    source = paths.exr_input(args.input)
+    camera_file = paths.existing_file(args.camera, "camera file") if args.camera else None
+    world_map = paths.existing_file(args.world_map, "world map") if args.world_map else None
+    paths.check_outputs([source, camera_file, world_map], {
+        "-o": (args.output, (".exr",), "the SSDO layers (a multilayer OpenEXR)"),
+        "--preview": (args.preview, paths.PREVIEW_SUFFIXES, "the 8-bit sRGB preview")})
+    fixed_camera = Camera.from_json(camera_file) if camera_file else None
+
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
                  "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
-    passes = load_passes(args.input, args.view_layer, {k: v for k, v in overrides.items() if v})
-    camera = Camera.from_json(args.camera) if args.camera else passes.camera
+    passes = load_passes(source, args.view_layer, {k: v for k, v in overrides.items() if v})
+    camera = fixed_camera or passes.camera
     if camera is None:
-        raise SSDOInputError(f"{args.input} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
-    if args.world_map:
-        environment = EquirectEnvironment(exr_io.read_image(args.world_map))
+        raise SSDOInputError(f"{source} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
+    if args.direct_without_world:
+        contents = BLACK_WORLD_RENDER
+    elif passes.direct_has_world is not None:
+        contents = BLACK_WORLD_RENDER if not passes.direct_has_world else NORMAL_RENDER
     else:
-        environment = UniformEnvironment(args.world_color or (1.0, 1.0, 1.0))
+        contents = NORMAL_RENDER
+    environment = None
+    if not contents.direct_has_world:
+        environment = (EquirectEnvironment(exr_io.read_world_map(world_map, log)) if world_map
+                       else UniformEnvironment(args.world_color or (1.0, 1.0, 1.0)))
+    elif args.world_color or world_map:
+        log("the input's Diffuse Direct already holds the world's light (a normal render), so the world "
+            "option is not used; add --direct-without-world if the render's world was black")
     for note in passes.notes:
         log(note)
 
     start = time.perf_counter()
-    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                          environment=environment, settings=settings, progress=_Progress(not args.quiet))
+    lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet))
     seconds = time.perf_counter() - start
-    exr_io.write_layers(args.output, {"SSDO Direct": result.direct, "SSDO Indirect": result.indirect,
-                                      "SSDO AO": result.ao}, camera=camera, layer_prefix=passes.layer)
+    exr_io.write_layers(args.output, lighting.layers(), camera=camera, layer_prefix=passes.layer,
+                        direct_has_world=contents.direct_has_world)
     unit = "slice" if settings.mode == "bitmask" else "sample"
+    world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
-        f"{unit}{'s' if settings.samples != 1 else ''}, {result.stats['geometry_pixels']} geometry pixels, "
-        f"{seconds:.2f} s)")
+        f"{unit}{'s' if settings.samples != 1 else ''}, {world[lighting.world_light]}, "
+        f"{lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
     if args.preview:
-        exr_io.write_preview(args.preview, lit_image(passes, result))
+        exr_io.write_preview(args.preview, lighting.lit)
         log(f"wrote preview {args.preview}")
 
 
-def run_render(args) -> None:
-    """Load the Blender side of the add-on from beside this package; only it imports bpy."""
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "blender_manifest.toml").is_file():
-        raise SSDOInputError(f"the render command needs the SSDO add-on sources around {root}")
+def run_render(args) -> int:
+    """Check everything the user typed, then hand the job to the add-on's batch entry point
+    (loaded from beside this package; only it imports bpy). Returns the exit code."""
+    kernel_settings(args, DEFAULTS)                       # the overrides alone, before any Blender work
+    check_pass_settings(args.pass_samples, args.guard_band)
+    frames = parse_frames(args.frames)
+    blend = paths.blend_input(args.blend)
+    if args.out.exists() and not args.out.is_dir():
+        raise SSDOInputError(f"--out {args.out} is a file; name a folder (it is made if missing)")
+    paths.writable_folder(args.out, f"--out {args.out}")
     import importlib
-    import importlib.util
-    import pkgutil
 
-    # The add-on imports this engine as `ssdo_blender.ssdo_addon`: give it this very package, so
-    # there is one SSDOInputError (and one Camera...) on both sides.
-    engine = sys.modules[__package__]
-    for info in pkgutil.iter_modules(engine.__path__):
-        if info.name != "__main__":
-            importlib.import_module(f"{__package__}.{info.name}")
-    for name in [n for n in sys.modules if n == __package__ or n.startswith(__package__ + ".")]:
-        sys.modules["ssdo_blender." + name] = sys.modules[name]
-    try:
-        spec = importlib.util.spec_from_file_location("ssdo_blender", root / "__init__.py",
-                                                      submodule_search_locations=[str(root)])
-        package = importlib.util.module_from_spec(spec)
-        sys.modules["ssdo_blender"] = package
-        spec.loader.exec_module(package)
-    except ImportError as error:
-        raise SSDOInputError(f"the render command needs Blender's Python module ({error}); "
-                             "pip install bpy, or run bpy.ops.ssdo.render() inside blender -b") from None
-    batch = importlib.import_module("ssdo_blender.operators.batch")
+    from .addon_loader import PACKAGE, load_addon
+
+    load_addon()
+    batch = importlib.import_module(f"{PACKAGE}.operators.batch")
     overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
-                 "denoise": False if args.no_denoise else None,
-                 "mode": args.mode.upper() if args.mode else None, "steps": args.steps, "thickness": args.thickness,
-                 "guard_band": args.guard_band}
-    batch.render_frames(str(args.blend.resolve()), str(args.out.resolve()), args.frames, overrides,
-                        register=package.register, log=lambda message: print(message, file=sys.stderr))
+                 "denoise": False if args.no_denoise else None, "mode": args.mode.upper() if args.mode else None,
+                 "steps": args.steps, "thickness": args.thickness, "guard_band": args.guard_band,
+                 "gbuffer_samples": args.pass_samples,
+                 "world_light": args.world_light.upper() if args.world_light else None}
+    overrides = {name: (value if value is None or isinstance(value, str) else type(value).__mro__[1](value))
+                 for name, value in overrides.items()}
+    return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    rendering = False
     try:
+        args = parser.parse_args(_attach_negative_values(argv, parser))
         if args.command == "passes":
             run_passes(args)
-        elif args.command == "render":
-            run_render(args)
-            # bpy can hang in its own exit handlers (a delayed-close thread); leave without them.
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(0)
+            return 0
+        rendering = True
+        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C
+        code = run_render(args)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
+        code = EXIT_INPUT_ERROR
     except KeyboardInterrupt:
-        print("ssdo: interrupted; nothing was written", file=sys.stderr)
-        return 130
-    return 0
+        print("ssdo: interrupted; no partial file was left", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except Exception:
+        if not rendering:
+            raise
+        import traceback
+        traceback.print_exc()   # a bug in this project; still never hang a farm task
+        code = 1
+    if rendering:
+        # bpy can hang in its own exit handlers (a delayed-close thread): once `render` has
+        # started, leave without them, on every path.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code

@@ -8,6 +8,7 @@ channel of every part is indexed by its full name. Outputs are written atomicall
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +40,27 @@ PASS_CHANNELS = {"position": "XYZ", "normal": "XYZ", "depth": "Z", "diffuse_colo
 # Blender marks background with Depth 1e10 (Cycles); anything this far is not geometry.
 BACKGROUND_DEPTH = 1e9
 
-OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"))
+OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"), ("SSDO Lit", "RGB"))
+# Header attribute (int 0/1) stating whether Diffuse Direct holds the world's light; see recipe.py.
+CONTENTS_ATTRIBUTE = "ssdoDiffuseDirectHasWorld"
+
+
+@contextlib.contextmanager
+def quiet_library():
+    """OpenEXR prints its own lines for a damaged file straight to the process's stderr; the
+    same news reaches the user as one `ssdo: error:` line, so those are kept off the terminal."""
+    try:
+        saved = os.dup(2)
+    except OSError:   # no stderr at all
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _require_oiio():
@@ -61,9 +82,11 @@ class ExrChannels:
     def read(self, name: str) -> np.ndarray:
         subimage, index = self.channels[name]
         spec = self._input.spec(subimage, 0)
-        data = self._input.read_image(subimage, 0, index, index + 1, "float")
+        with quiet_library():
+            data = self._input.read_image(subimage, 0, index, index + 1, "float")
         if data is None:
-            raise SSDOInputError(f"{self.path}: cannot read channel {name}: {self._input.geterror()}")
+            raise SSDOInputError(f"{self.path} is damaged or truncated: cannot read channel {name} "
+                                 f"({self._input.geterror().strip() or 'no detail'})")
         data = np.asarray(data, np.float32).reshape(spec.height, spec.width)
         if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, self.width, self.height):
             return data
@@ -85,9 +108,12 @@ def _open_input(path, what: str):
     path = Path(path)
     if not path.is_file():
         raise SSDOInputError(f"{what} {path} does not exist")
-    image = oiio.ImageInput.open(str(path))
+    if path.is_dir():
+        raise SSDOInputError(f"{what} {path} is a folder, not a file")
+    with quiet_library():
+        image = oiio.ImageInput.open(str(path))
     if image is None:
-        raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror()}")
+        raise SSDOInputError(f"cannot open {path} as an image: {oiio.geterror().strip()}")
     return path, image
 
 
@@ -95,7 +121,7 @@ def open_exr(path) -> ExrChannels:
     path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
-    for attribute in ("worldToCamera", "worldToNDC"):
+    for attribute in ("worldToCamera", "worldToNDC", CONTENTS_ATTRIBUTE):
         value = first.getattribute(attribute)
         if value is not None:
             exr.attributes[attribute] = value
@@ -163,6 +189,23 @@ def read_image(path) -> np.ndarray:
     return data if data.ndim == 3 else data[..., None]
 
 
+def read_world_map(path, log=None) -> np.ndarray:
+    """A world radiance map as linear float. Integer images (PNG, 8-bit TIFF...) hold sRGB-encoded
+    colour, not radiance: they are decoded to linear, and `log` is told so."""
+    path, image = _open_input(path, "world map")
+    try:
+        encoded = image.spec().format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16)
+    finally:
+        image.close()
+    data = read_image(path)
+    if encoded:
+        data = np.where(data <= 0.04045, data / 12.92, np.power((np.maximum(data, 0) + 0.055) / 1.055, 2.4))
+        if log is not None:
+            log(f"world map {path} is an integer image: decoded from sRGB to linear radiance (max 1); "
+                "use a float EXR or HDR for a sky brighter than white")
+    return data.astype(np.float32)
+
+
 def camera_from_attributes(exr: ExrChannels) -> Camera | None:
     if "worldToCamera" in exr.attributes and "worldToNDC" in exr.attributes:
         return Camera.from_exr_attributes(exr.attributes["worldToCamera"], exr.attributes["worldToNDC"],
@@ -209,10 +252,11 @@ def _write_parts(path, specs, pixels) -> None:
 
 
 def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
-                 letters: dict | None = None) -> None:
+                 letters: dict | None = None, direct_has_world: bool | None = None) -> None:
     """Write {layer name: (H, W, C) array} as one multilayer EXR part, float32, ZIP.
 
     letters: {layer name: channel letters, e.g. "XYZ"}; default RGB(A), or as OUTPUT_LAYERS.
+    direct_has_world: stated in the header (CONTENTS_ATTRIBUTE) when the file holds Diffuse Direct.
     Channels are named `<layer_prefix>.<layer>.<channel>` as Blender names its passes, so
     Blender and compositors show each layer as a pass of the view layer.
     """
@@ -238,6 +282,8 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     if camera is not None:
         for key, value in camera.exr_attributes().items():
             spec.attribute(key, oiio.TypeMatrix, value)
+    if direct_has_world is not None:
+        spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
     _write(Path(path), spec, pixels)
 
 

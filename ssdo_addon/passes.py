@@ -26,6 +26,7 @@ class RenderPasses:
     diffuse_direct: np.ndarray | None = None
     emission: np.ndarray | None = None
     depth: np.ndarray | None = None
+    direct_has_world: bool | None = None   # as the file states it (recipe.CONTENTS_ATTRIBUTE), else None
 
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
@@ -72,6 +73,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                     f"--{kind}-pass")
         read = {kind: exr_io.read_pass(exr, names) if names else None for kind, names in found.items()}
         camera = exr_io.camera_from_attributes(exr)
+        stated = exr.attributes.get(exr_io.CONTENTS_ATTRIBUTE)
     finally:
         exr.close()
 
@@ -85,14 +87,5 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
     return RenderPasses(layer=layer, position=read["position"], normal=read["normal"],
                         mask=geometry_mask(read["normal"], depth), diffuse_color=read["diffuse_color"],
                         radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
-                        emission=read["emission"], depth=depth)
-
-
-def lit_image(passes: RenderPasses, result) -> np.ndarray:
-    """The diffuse image SSDO gives: (Direct + Indirect) x Diffuse Color + the engine's direct light
-    (`passes.radiance`); a missing Diffuse Color counts as white."""
-    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(result.direct)
-    image = (result.direct + result.indirect) * albedo
-    if passes.radiance is not None:
-        image += passes.radiance
-    return image
+                        emission=read["emission"], depth=depth,
+                        direct_has_world=None if stated is None else bool(stated))

@@ -10,7 +10,12 @@ from .errors import SSDOInputError
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
+MAX_BOUNCE = 1e3
+MAX_STEPS = 64
 MODES = ("classic", "marched", "bitmask")
+# The pass render's settings (the panel's Passes, `render --pass-samples/--guard-band`).
+MAX_PASS_SAMPLES = 4096
+MAX_GUARD_BAND = 50.0
 
 
 @dataclass(frozen=True)
@@ -57,16 +62,16 @@ class SSDOSettings:
         if not _is_real(self.radius) or not MIN_RADIUS <= self.radius <= MAX_RADIUS:
             raise SSDOInputError(
                 f"radius must be between {MIN_RADIUS:g} and {MAX_RADIUS:g} scene units, got {self.radius!r}")
-        if not _is_real(self.bounce) or not 0.0 <= self.bounce <= 1e3:
-            raise SSDOInputError(f"bounce must be a number from 0 to 1000, got {self.bounce!r}")
+        if not _is_real(self.bounce) or not 0.0 <= self.bounce <= MAX_BOUNCE:
+            raise SSDOInputError(f"bounce must be a number from 0 to {MAX_BOUNCE:g}, got {self.bounce!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise SSDOInputError(f"seed must be a non-negative integer, got {self.seed!r}")
         if not isinstance(self.pattern_size, int) or not 1 <= self.pattern_size <= 8:
             raise SSDOInputError(f"pattern_size must be an integer from 1 to 8, got {self.pattern_size!r}")
         if self.mode not in MODES:
             raise SSDOInputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= 64:
-            raise SSDOInputError(f"steps must be an integer from 1 to 64, got {self.steps!r}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= MAX_STEPS:
+            raise SSDOInputError(f"steps must be an integer from 1 to {MAX_STEPS}, got {self.steps!r}")
         if not _is_real(self.thickness) or self.thickness < 0:
             raise SSDOInputError(f"thickness must be 0 (infinite) or a positive number, got {self.thickness!r}")
         if not isinstance(self.threads, int) or self.threads < 0:
@@ -84,6 +89,40 @@ class SSDOSettings:
 
     def with_(self, **changes) -> "SSDOSettings":
         return replace(self, **changes).validated()
+
+
+def check_pass_settings(samples=None, guard_band=None) -> None:
+    """The pass render's settings, checked as the panel's limits state them; None = not given."""
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or not 1 <= samples <= MAX_PASS_SAMPLES):
+        raise SSDOInputError(f"pass samples must be an integer from 1 to {MAX_PASS_SAMPLES}, got {samples!r}")
+    if guard_band is not None and (not _is_real(guard_band) or not 0.0 <= guard_band <= MAX_GUARD_BAND):
+        raise SSDOInputError(f"guard band must be a percentage from 0 to {MAX_GUARD_BAND:g}, got {guard_band!r}")
+
+
+def parse_frames(text) -> list[int] | None:
+    """'7', '1-10', '1,3,5-7', '1-100:5' (OpenJD's range syntax) -> frame numbers; None or '' -> None
+    (the scene's current frame). Frames may be negative ('-5--1'), as Blender allows."""
+    if text is None or not str(text).strip():
+        return None
+    import re
+
+    frames = []
+    for part in str(text).split(","):
+        match = re.fullmatch(r"\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?::\s*(\d+)\s*)?)?", part)
+        if match is None:
+            raise SSDOInputError(f"frames must look like 5, 1-10, 1-100:5 or 1,3,5-7, got {text!r}")
+        first, last, step = match.group(1), match.group(2), match.group(3)
+        if last is None:
+            frames.append(int(first))
+            continue
+        first, last, step = int(first), int(last), int(step or 1)
+        if last < first:
+            raise SSDOInputError(f"frames {part.strip()!r} ends before it starts (in {text!r})")
+        if step < 1:
+            raise SSDOInputError(f"frames {part.strip()!r}: the step must be at least 1 (in {text!r})")
+        frames.extend(range(first, last + 1, step))
+    return list(dict.fromkeys(frames))
 
 
 def _is_real(value) -> bool:

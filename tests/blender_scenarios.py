@@ -107,7 +107,7 @@ def scenario_render():
         entry = {"run": run_operator("render")}
         entry["restored"] = snapshot(scene) == before
         entry["renders"] = pipeline.STATE.renders - renders
-        entry["images"] = {n: image_stats(n) for n in ("SSDO Direct", "SSDO Indirect", "SSDO AO")}
+        entry["images"] = {n: image_stats(n) for n in ("SSDO Direct", "SSDO Indirect", "SSDO AO", "SSDO Lit")}
         entry["compositor"] = compositor(scene)
         entry["report"] = scene.ssdo.last_report
         scene.ssdo.samples = 12                       # a kernel parameter only
@@ -116,6 +116,10 @@ def scenario_render():
         entry["renders_after_reruns"] = pipeline.STATE.renders - renders
         entry["compositor_again"] = compositor(scene)
         entry["restored_after_reruns"] = snapshot(scene) == before
+        scene.ssdo.world_light = "SCREEN"
+        entry["screen"] = run_operator("render")
+        entry["screen_direct"] = image_stats("SSDO Direct")
+        entry["screen_report"] = scene.ssdo.last_report
         scenes[name] = entry
     result["scenes"] = scenes
 
@@ -214,6 +218,7 @@ def scenario_world_bake():
     """A non-uniform world is baked once and cached until it changes."""
     install()
     scene = open_sample("object_on_ground")
+    scene.ssdo.world_light = "SCREEN"            # a traced world needs no bake at all
     nodes = scene.world.node_tree.nodes
     sky = nodes.new("ShaderNodeTexGradient")
     scene.world.node_tree.links.new(sky.outputs["Color"], nodes["Background"].inputs["Color"])
@@ -258,8 +263,7 @@ def scenario_static_frames():
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
     import importlib
     batch = importlib.import_module("bl_ext.user_default.ssdo.operators.batch")
-    written = batch.render_frames(str(scene_path), str(WORKDIR / "frames"), "1-2",
-                                                  log=lambda message: None)
+    written = batch.render_frames(str(scene_path), str(WORKDIR / "frames"), [1, 2], log=lambda message: None)
     from bl_ext.user_default.ssdo.ssdo_addon import exr_io
     layers = []
     for path in written:
@@ -267,7 +271,7 @@ def scenario_static_frames():
         layers.append({n: exr.read(n).tobytes() for n in exr.channels if "SSDO" in n})
         exr.close()
     result["frames"] = [Path(p).name for p in written]
-    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 7
+    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 10
 
 
 def scenario_eevee():
@@ -283,7 +287,146 @@ def scenario_eevee():
     result["direct"] = image_stats("SSDO Direct")
 
 
+def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",
+                              "Diffuse Color")):
+    """{pass name: (H, W, C) array} of an EXR this add-on wrote."""
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    exr = exr_io.open_exr(path)
+    try:
+        layer = next(n for n in exr.channels if ".SSDO " in n).split(".SSDO ")[0]
+        out = {}
+        for name in names:
+            channels = sorted((n for n in exr.channels if n.startswith(f"{layer}.{name}.")),
+                              key=lambda n: "RGBXYZ".find(n[-1]))
+            if channels:
+                out[name] = exr_io.read_pass(exr, channels)
+        return out
+    finally:
+        exr.close()
+
+
+def relative_rmse(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2) / max(np.mean(b ** 2), 1e-20)))
+
+
+def set_world_strength(scene, strength):
+    scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = strength
+
+
+def match_pass_render(scene):
+    """The user's own render set up as the add-on's pass render is, so both give the same passes."""
+    cycles = scene.cycles
+    cycles.samples = scene.ssdo.gbuffer_samples
+    cycles.max_bounces = 0
+    cycles.filter_width = 0.01
+    cycles.use_denoising = False
+    cycles.use_adaptive_sampling = False
+
+
+def scenario_black_world():
+    """The pass render's black world is black on every Blender line: with the world swapped out,
+    Diffuse Direct equals a render whose own world gives no light (the lamps alone)."""
+    addon = install()
+    pass_render = addon.operators.pass_render
+    from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
+    scene = open_sample("object_on_ground", 48, 36)
+    layer = scene.view_layers[0]
+    swapped, kept, lamps_only = (str(WORKDIR / f"{n}.exr") for n in ("swapped", "kept", "lamps_only"))
+    pass_render.render_passes(scene, layer, "CYCLES", 4, swapped, keep_world=False)
+    pass_render.render_passes(scene, layer, "CYCLES", 4, kept, keep_world=True)
+    set_world_strength(scene, 0.0)
+    pass_render.render_passes(scene, layer, "CYCLES", 4, lamps_only, keep_world=True)
+    direct = {name: load_passes(path).diffuse_direct for name, path in
+              (("swapped", swapped), ("kept", kept), ("lamps_only", lamps_only))}
+    result["swapped_vs_lamps_only"] = float(np.abs(direct["swapped"] - direct["lamps_only"]).max())
+    result["world_share"] = float(direct["kept"].mean() / direct["lamps_only"].mean() - 1.0)
+
+
+def scenario_apply_on_render():
+    """Apply on Render over a 3-frame animation with a moving object: each frame's files hold that
+    frame's lighting (as a one-shot Render SSDO of it), the world's light enters once, and the
+    composite is the render as it is."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    match_pass_render(scene)
+    monkey = next(o for o in scene.objects if o.type == "MESH" and o.name.startswith("Suzanne"))
+    for frame, x in ((1, -0.6), (3, 0.6)):
+        monkey.location.x = x
+        monkey.keyframe_insert("location", frame=frame)
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.filepath = str(WORKDIR / "render_")
+    scene.render.image_settings.file_format = "PNG"
+    run_operator("render")                                   # puts the SSDO group in the compositor
+    result["group_before"] = compositor(scene)
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "auto") + "/"
+    bpy.ops.render.render(animation=True)
+    result["group_after"] = compositor(scene)
+    scene.ssdo.apply_on_render = False
+    scene.ssdo.output_exr = True
+    errors, lagged = [], []
+    auto = [read_layers(WORKDIR / "auto" / f"ssdo_{f:04d}.exr") for f in (1, 2, 3)]
+    for frame in (1, 2, 3):
+        scene.frame_set(frame)
+        scene.ssdo.output_path = str(WORKDIR / "oneshot") + "/"
+        run_operator("render")
+        oneshot = read_layers(WORKDIR / "oneshot" / f"ssdo_{frame:04d}.exr")
+        errors.append(relative_rmse(auto[frame - 1]["SSDO Lit"], oneshot["SSDO Lit"]))
+        if frame > 1:
+            lagged.append(relative_rmse(auto[frame - 2]["SSDO Lit"], oneshot["SSDO Lit"]))
+    result["errors"], result["lagged"] = errors, lagged
+    result["pngs"] = sorted(p.name for p in (WORKDIR / "auto").iterdir() if p.suffix == ".png")
+    # The world once: what the world adds to SSDO Lit is what it adds to the render's direct
+    # light (x albedo), plus its small bounce; counted twice it would be about double.
+    scene.frame_set(1)
+    scene.ssdo.apply_on_render = True
+    scene.frame_start = scene.frame_end = 1
+    lit = {}
+    for strength in (0.0, 1.0):
+        set_world_strength(scene, strength)
+        scene.ssdo.output_path = str(WORKDIR / f"world_{strength:g}") + "/"
+        bpy.ops.render.render(animation=True)
+        lit[strength] = read_layers(WORKDIR / f"world_{strength:g}" / "ssdo_0001.exr")
+    added = lit[1.0]["SSDO Lit"] - lit[0.0]["SSDO Lit"]
+    traced = (lit[1.0]["Diffuse Direct"] - lit[0.0]["Diffuse Direct"]) * lit[1.0]["Diffuse Color"]
+    result["world_ratio"] = float(added.mean() / traced.mean())
+
+
+def scenario_lighting_statement():
+    """`passes` on the add-on's traced (world kept) and black-world pass EXRs gives the same lit
+    image when told which it got, and the layers of Render SSDO's own EXR come back bit for bit."""
+    install()
+    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.ssdo.gbuffer_samples = 64
+    scene.ssdo.output_exr = True
+    lit = {}
+    for choice in ("TRACED", "SCREEN"):
+        scene.ssdo.world_light = choice
+        scene.ssdo.output_path = str(WORKDIR / f"{choice}.exr")
+        run_operator("render")
+        written = read_layers(WORKDIR / f"{choice}.exr")
+        relit = WORKDIR / f"{choice}_relit.exr"
+        background = scene.world.node_tree.nodes["Background"].inputs
+        world = [c * background["Strength"].default_value for c in background["Color"].default_value[:3]]
+        extra = ["--world-color", ",".join(repr(c) for c in world)] if choice == "SCREEN" else []
+        code = main(["passes", str(WORKDIR / f"{choice}.exr"), "-o", str(relit), "-q", "--samples",
+                     str(scene.ssdo.samples)] + extra)
+        again = read_layers(relit)
+        result[f"{choice}_code"] = code
+        result[f"{choice}_bit_identical"] = all(np.array_equal(written[n], again[n]) for n in
+                                                ("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO"))
+        lit[choice] = written["SSDO Lit"]
+    result["traced_vs_screen"] = relative_rmse(lit["SCREEN"], lit["TRACED"])
+    wrong = WORKDIR / "wrong.exr"
+    main(["passes", str(WORKDIR / "TRACED.exr"), "-o", str(wrong), "-q", "--direct-without-world",
+          "--samples", str(scene.ssdo.samples)])
+    result["told_wrong_vs_traced"] = relative_rmse(read_layers(wrong)["SSDO Lit"], lit["TRACED"])
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()
+import shutil  # noqa: E402
+shutil.rmtree(bpy.app.tempdir, ignore_errors=True)   # Blender's session folder: its exit handlers are skipped
 os._exit(0)  # bpy's own exit handlers can hang (a delayed-close thread); all is written by now

@@ -76,8 +76,14 @@ def test_render_on_every_sample_scene(python, extension_zip, tmp_path):
     assert cornell["SSDO Direct"]["max"] == 0.0                          # black world: no world light
     indirect_mean = cornell["SSDO Indirect"]["mean"]
     assert indirect_mean[0] > indirect_mean[1]                           # the red wall outweighs the green
-    sky = result["scenes"]["outdoor_sky"]["images"]["SSDO Direct"]["mean"]
-    assert sky[2] > sky[0] > 0                                           # blue-white sky light
+    outdoor = result["scenes"]["outdoor_sky"]
+    assert "world: traced by the engine" in outdoor["report"]
+    assert outdoor["images"]["SSDO Direct"]["max"] == 0.0                # traced: the sky is in the render...
+    lit = outdoor["images"]["SSDO Lit"]["mean"]
+    assert lit[2] > lit[0] > 0                                           # ...and in the lit image, blue-white
+    assert outdoor["screen"] == "ok" and "world: screen space, uniform" in outdoor["screen_report"]
+    sky = outdoor["screen_direct"]["mean"]
+    assert sky[2] > sky[0] > 0                                           # screen space: SSDO Direct holds it
 
 
 def test_scene_edits_invalidate_the_cache_and_kernel_changes_do_not(python, extension_zip, tmp_path):
@@ -105,8 +111,8 @@ def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_pa
 
 def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):
     result = run_scenario(python, "world_bake", extension_zip, tmp_path)
-    assert result["first"] == "ok" and "world: baked map" in result["first_report"]
-    assert result["second"] == "ok" and "world: cached map" in result["second_report"]
+    assert result["first"] == "ok" and "world: screen space, baked map" in result["first_report"]
+    assert result["second"] == "ok" and "world: screen space, cached map" in result["second_report"]
     assert result["direct"]["finite"] and result["direct"]["max"] > 0
 
 
@@ -115,9 +121,32 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert result["frames"] == ["ssdo_0001.exr", "ssdo_0001.png", "ssdo_0002.exr", "ssdo_0002.png"]
     assert result["restored"] and result["leftover_capture_nodes"] == []
     assert {"ViewLayer.SSDO Direct.R", "ViewLayer.SSDO Indirect.R", "ViewLayer.SSDO AO.X",
-            "ViewLayer.Position.X"} <= set(result["channels"])
+            "ViewLayer.SSDO Lit.R", "ViewLayer.Position.X"} <= set(result["channels"])
     assert result["has_camera"]
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
+
+
+def test_the_pass_renders_black_world_is_black(python, extension_zip, tmp_path):
+    result = run_scenario(python, "black_world", extension_zip, tmp_path)
+    assert result["swapped_vs_lamps_only"] < 1e-6        # the world swapped out = a world that gives nothing
+    assert result["world_share"] > 0.05                  # and the world does light this scene when kept
+
+
+def test_apply_on_render_lights_each_frame_once_with_its_own_layers(python, extension_zip, tmp_path):
+    result = run_scenario(python, "apply_on_render", extension_zip, tmp_path)
+    assert max(result["errors"]) < 1e-3, result["errors"]       # frame N's files hold frame N
+    assert min(result["lagged"]) > 1e-2, result["lagged"]       # (a one-frame lag would show)
+    assert result["pngs"] == ["ssdo_0001.png", "ssdo_0002.png", "ssdo_0003.png"]
+    assert result["group_before"]["wired"] and result["group_after"] == result["group_before"]
+    assert 0.95 < result["world_ratio"] < 1.5, result["world_ratio"]   # twice would be about 2
+
+
+def test_passes_told_what_it_got_lights_both_pass_renders_alike(python, extension_zip, tmp_path):
+    result = run_scenario(python, "lighting_statement", extension_zip, tmp_path)
+    assert result["TRACED_code"] == result["SCREEN_code"] == 0
+    assert result["TRACED_bit_identical"] and result["SCREEN_bit_identical"]   # Render SSDO == passes
+    assert result["traced_vs_screen"] < 0.1, result                   # the same image, two world lights
+    assert result["told_wrong_vs_traced"] > 2 * result["traced_vs_screen"], result   # the world twice
 
 
 def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_zip, tmp_path):
@@ -164,3 +193,4 @@ def test_command_line_render_writes_frames_and_previews(tmp_path):
     missing = subprocess.run([PYTHONS[0], "-m", "ssdo_addon", "render", "nowhere.blend", "--out", str(tmp_path)],
                              cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
+    assert "Fra:" not in completed.stdout + completed.stderr             # Blender's own lines need --verbose

@@ -60,17 +60,19 @@ def read_output(path):
 
 
 @pytest.mark.parametrize("writer", [write_blender_4x, write_blender_5x])
-def test_round_trip_writes_the_three_layers_and_the_camera(tmp_path, passes, writer, capsys):
+def test_round_trip_writes_the_four_layers_and_the_camera(tmp_path, passes, writer, capsys):
     camera, layers = passes
     source, target, preview = tmp_path / "in.exr", tmp_path / "out.exr", tmp_path / "preview.png"
     writer(source, camera, layers)
     before = source.read_bytes()
     assert main(["passes", str(source), "-o", str(target), "--samples", "8", "--radius", "0.7",
-                 "--preview", str(preview), "--world-color", "0.5,0.6,0.7"]) == 0
+                 "--preview", str(preview), "--direct-without-world", "--world-color", "0.5,0.6,0.7"]) == 0
     assert source.read_bytes() == before
     channels, written_camera = read_output(target)
     assert sorted(channels) == sorted(
-        [f"ViewLayer.SSDO {layer}.{c}" for layer in ("Direct", "Indirect") for c in "RGB"] + ["ViewLayer.SSDO AO.X"])
+        [f"ViewLayer.SSDO {layer}.{c}" for layer in ("Direct", "Indirect", "Lit") for c in "RGB"]
+        + ["ViewLayer.SSDO AO.X"])
+    assert channels["ViewLayer.SSDO Direct.B"].max() > 0.5   # the world's light, told it is not in the passes
     for data in channels.values():
         assert np.all(np.isfinite(data))
     np.testing.assert_allclose(written_camera.world_to_ndc, camera.world_to_ndc, rtol=1e-5, atol=1e-6)
@@ -104,7 +106,7 @@ def test_camera_json_overrides_the_header(tmp_path, passes):
 
 @pytest.mark.parametrize("arguments, message", [
     (["--samples", "0"], "samples"),
-    (["--camera", "missing.json"], "cannot read camera file"),
+    (["--camera", "missing.json"], "camera file missing.json does not exist"),
     (["--world-map", "missing.exr"], "does not exist"),
     (["--position-pass", "Nowhere"], "Nowhere"),
 ])

@@ -1,0 +1,98 @@
+"""Every file a command reads or writes, checked before any work: nothing lost, nothing half-done.
+
+Inputs must exist and be of the right kind (told by their first bytes, not their names). Outputs
+must not be an input or another output (by any path: `./`, a symlink or a hard link), must not
+be a folder, must have a format that can hold what is written, and their folder must exist or
+be creatable and writable. A missing output folder is made, as `--help` says.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .errors import SSDOInputError
+
+EXR_MAGIC = b"\x76\x2f\x31\x01"
+BLEND_MAGICS = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")   # plain, gzip, zstd-compressed .blend
+PREVIEW_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff")
+
+
+def _first_bytes(path: Path, count: int = 8) -> bytes:
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(count)
+    except OSError as error:
+        raise SSDOInputError(f"cannot read {path}: {error.strerror or error}") from None
+
+
+def existing_file(path, what: str) -> Path:
+    """`path` as a Path if it is a readable file; else an error naming `what` it should be."""
+    path = Path(path)
+    if path.is_dir():
+        raise SSDOInputError(f"{what} {path} is a folder, not a file")
+    if not path.exists():
+        raise SSDOInputError(f"{what} {path} does not exist")
+    return path
+
+
+def exr_input(path, what: str = "input file") -> Path:
+    path = existing_file(path, what)
+    if _first_bytes(path, 4) != EXR_MAGIC:
+        raise SSDOInputError(f"{what} {path} is not an OpenEXR file (render a multilayer EXR in Blender: "
+                             "Output Properties > File Format > OpenEXR MultiLayer)")
+    return path
+
+
+def blend_input(path) -> Path:
+    path = existing_file(path, "scene file")
+    if not _first_bytes(path).startswith(BLEND_MAGICS):
+        raise SSDOInputError(f"scene file {path} is not a .blend file")
+    return path
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """True when writing `b` would replace `a`: the same path, a link to it, or a hard link."""
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def writable_folder(folder: Path, what: str) -> None:
+    """`folder` exists and is writable, or can be made: its nearest existing ancestor is a
+    writable folder."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise SSDOInputError(f"cannot create the folder for {what}: {probe} is a file")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise SSDOInputError(f"cannot write {what}: folder {probe} is not writable")
+
+
+def check_outputs(inputs, outputs) -> None:
+    """inputs: paths read; outputs: {flag: (path, allowed suffixes, what the file holds)}.
+
+    Raises an SSDOInputError naming the flag and the path at fault; writes nothing."""
+    seen = {}
+    for flag, (path, suffixes, holds) in outputs.items():
+        if path is None:
+            continue
+        path = Path(path)
+        if path.is_dir() or str(path).endswith(("/", os.sep)):
+            raise SSDOInputError(f"{flag} {path} is a folder; name the file to write")
+        if path.suffix.lower() not in suffixes:
+            raise SSDOInputError(f"{flag} {path}: {holds} needs a {' or '.join(suffixes)} file")
+        for source in inputs:
+            if source is not None and same_file(Path(source), path):
+                raise SSDOInputError(f"{flag} {path} would overwrite the input {source}; choose another path")
+        for other_flag, other in seen.items():
+            if same_file(other, path):
+                raise SSDOInputError(f"{flag} {path} is the same file as {other_flag}; choose another path")
+        writable_folder(path.parent, f"{flag} {path}")
+        seen[flag] = path

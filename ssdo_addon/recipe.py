@@ -1,0 +1,109 @@
+"""One lighting recipe: passes, and a statement of what they hold, in; the SSDO layers and the lit
+diffuse image out. Every caller (Render SSDO, Apply on Render, Calibrate, `passes`, the benchmark)
+lights through `light_passes`, so the same passes and settings give the same bits on every path.
+
+Every light is counted once. The statement that decides how is `PassContents.direct_has_world`:
+
+- True (Blender's normal render; Apply on Render; the add-on's pass render with world light
+  "traced"): Diffuse Direct already holds the world's light with ray-traced shadows, and every
+  sender's radiance (Diffuse Direct x Diffuse Color + Emission) already holds the world it
+  passes on. SSDO then adds the bounce only: SSDO Direct is zero and no world map is needed.
+- False (the add-on's black-world pass render, world light "screen"): Diffuse Direct holds the
+  lamps alone, so SSDO Direct brings the world with per-direction screen-space visibility, and
+  senders pass on that world light too (the kernel's albedo pre-pass).
+
+The lit image, the `SSDO Lit` layer, is the same sum either way:
+    Diffuse Direct x Diffuse Color + Emission + (SSDO Direct + SSDO Indirect) x Diffuse Color.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .api import compute_ssdo
+from .environment import UniformEnvironment
+from .errors import SSDOInputError
+
+WORLD_LIGHTS = ("traced", "screen")
+# Chosen by the benchmark (README, "World light"): the engine's ray-traced world light wins on
+# every scene once the pass render has enough samples for clean sky shadows.
+DEFAULT_WORLD_LIGHT = "traced"
+BLACK = UniformEnvironment((0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class PassContents:
+    """What a set of passes already holds; stated by whoever rendered them, never guessed."""
+
+    direct_has_world: bool
+
+    @property
+    def world_light(self) -> str:
+        """Where the world's direct light comes from for passes like these."""
+        return "traced" if self.direct_has_world else "screen"
+
+    @classmethod
+    def for_world_light(cls, world_light: str) -> "PassContents":
+        """What the add-on's own pass render holds for a world-light choice."""
+        if world_light not in WORLD_LIGHTS:
+            raise SSDOInputError(f"world light must be one of {', '.join(WORLD_LIGHTS)}, got {world_light!r}")
+        return cls(direct_has_world=world_light == "traced")
+
+
+NORMAL_RENDER = PassContents(direct_has_world=True)
+BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
+
+
+@dataclass
+class Lighting:
+    """The layers of one frame, (H, W, 3) / (H, W) float32, row 0 at the top, always finite.
+
+    direct, indirect: light before albedo (Blender's light-pass convention); ao: visibility;
+    lit: the finished diffuse image (`SSDO Lit`); world_light: "traced" or "screen".
+    """
+
+    direct: np.ndarray
+    indirect: np.ndarray
+    ao: np.ndarray
+    lit: np.ndarray
+    world_light: str
+    stats: dict = field(default_factory=dict)
+
+    def layers(self) -> dict:
+        """The layers as the EXRs name them."""
+        return {"SSDO Direct": self.direct, "SSDO Indirect": self.indirect, "SSDO AO": self.ao,
+                "SSDO Lit": self.lit}
+
+
+def light_passes(passes, camera, settings, contents: PassContents, environment=None,
+                 progress=None) -> Lighting:
+    """Light `passes` (a passes.RenderPasses) seen by `camera` with `settings` (SSDOSettings).
+
+    environment: the world light (UniformEnvironment, EquirectEnvironment or an RGB triple);
+    read only when the passes hold no world light (contents.direct_has_world False).
+    """
+    if contents.direct_has_world:
+        world, albedo = BLACK, None           # the world is in Diffuse Direct and in the senders
+    else:
+        if environment is None:
+            raise SSDOInputError("the passes hold no world light, so SSDO needs the world's: "
+                                 "give a world colour or map")
+        world, albedo = environment, passes.diffuse_color
+    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                          environment=world, settings=settings, albedo=albedo, progress=progress)
+    lit = lit_image(passes, result.direct, result.indirect)
+    stats = dict(result.stats, world_light=contents.world_light)
+    return Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao, lit=lit,
+                    world_light=contents.world_light, stats=stats)
+
+
+def lit_image(passes, direct, indirect) -> np.ndarray:
+    """Diffuse Direct x Diffuse Color + Emission (the senders' radiance, `passes.radiance`) +
+    (SSDO Direct + SSDO Indirect) x Diffuse Color; a missing Diffuse Color counts as white."""
+    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(direct)
+    image = (direct + indirect) * albedo
+    if passes.radiance is not None:
+        image += passes.radiance
+    return np.ascontiguousarray(image, np.float32)

@@ -1,0 +1,154 @@
+"""Nothing lost, nothing hangs: every careless use of the two commands gets one line and exit code 2,
+before any work, and leaves every input, every unrelated file and the temp directory as it was."""
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ssdo_addon.cli import main
+from test_blender import PYTHONS, ROOT
+from test_cli import write_blender_4x
+from conftest import wall_scene
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A folder with a pass EXR, an unrelated EXR and a camera; TMPDIR pointed at an empty folder."""
+    camera, scene = wall_scene(32, 24, wall_color=(0.8, 0.2, 0.1))
+    albedo = np.where(scene.mask[..., None], np.float32([0.8, 0.3, 0.2]), 0).astype(np.float32)
+    direct = np.repeat(scene.mask[..., None].astype(np.float32), 3, axis=-1)
+    layers = {"Position": scene.position, "Normal": scene.normal, "Diffuse Color": albedo, "Diffuse Direct": direct,
+              "Depth": np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]}
+    write_blender_4x(tmp_path / "in.exr", camera, layers)
+    write_blender_4x(tmp_path / "other.exr", camera, {"Position": scene.position, "Normal": scene.normal})
+    (tmp_path / "camera_bad.json").write_text("{not json")
+    (tmp_path / "notes.txt").write_text("my notes\n")
+    (tmp_path / "a_folder").mkdir()
+    (tmp_path / "a_file").write_text("")
+    (tmp_path / "picture.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 64)
+    data = (tmp_path / "in.exr").read_bytes()
+    (tmp_path / "truncated.exr").write_bytes(data[:len(data) // 2])
+    write_blender_4x(tmp_path / "no_normal.exr", camera, {"Position": scene.position})
+    os.symlink(tmp_path / "in.exr", tmp_path / "link.exr")
+    os.link(tmp_path / "in.exr", tmp_path / "hard.exr")
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temp))
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def snapshot(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+PASSES_CASES = [
+    # (arguments after `passes`, what the one line must say)
+    (["in.exr", "-o", "out.exr", "--preview", "in.exr"], "--preview in.exr"),
+    (["in.exr", "-o", "out.exr", "--preview", "other.exr"], "--preview other.exr"),
+    (["in.exr", "-o", "x.exr", "--preview", "x.exr"], "--preview x.exr"),
+    (["in.exr", "-o", "out.png"], "needs a .exr file"),
+    (["in.exr", "-o", "a_folder"], "is a folder"),
+    (["in.exr", "-o", "out.exr", "--preview", "notes.txt"], "--preview notes.txt"),
+    (["in.exr", "-o", "out.exr", "--preview", "out.png", "--world-color", "1,2"], "three numbers"),
+    (["in.exr", "-o", "out.exr", "--direct-without-world", "--world-color", "-1,-1,-1"], "non-negative"),
+    (["truncated.exr", "-o", "out.exr"], "damaged or truncated"),
+    (["picture.png", "-o", "out.exr"], "not an OpenEXR file"),
+    (["a_folder", "-o", "out.exr"], "is a folder"),
+    (["missing.exr", "-o", "out.exr"], "does not exist"),
+    (["no_normal.exr", "-o", "out.exr"], "no Normal pass"),
+    (["in.exr", "-o", "out.exr", "--samples", "0"], "got 0"),
+    (["in.exr", "-o", "out.exr", "--radius", "-1"], "got -1"),
+    (["in.exr", "-o", "out.exr", "--radius", "abc"], "expected a number, got 'abc'"),
+    (["in.exr", "-o", "out.exr", "--camera", "camera_bad.json"], "camera"),
+    (["in.exr", "-o", "in.exr"], "would overwrite the input"),
+    (["in.exr", "-o", "./in.exr"], "would overwrite the input"),
+    (["in.exr", "-o", "link.exr"], "would overwrite the input"),
+    (["in.exr", "-o", "hard.exr"], "would overwrite the input"),
+    (["link.exr", "-o", "hard.exr"], "would overwrite the input"),
+    (["in.exr", "-o", "a_file/out.exr"], "is a file"),
+    (["in.exr", "-o", "out.exr", "--mode", "fast"], "invalid choice"),
+]
+
+
+@pytest.mark.parametrize("arguments, message", PASSES_CASES, ids=[" ".join(c[0][2:]) or c[0][0] for c in PASSES_CASES])
+def test_passes_refuses_careless_input_with_one_line(workdir, capfd, arguments, message):
+    before = snapshot(workdir)
+    assert main(["passes"] + arguments) == 2
+    captured = capfd.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("ssdo: error:") and message in lines[0], lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert snapshot(workdir) == before        # inputs, unrelated files and the temp folder untouched
+
+
+def _render(arguments, env_tmp, timeout=120):
+    """Run `render` in a fresh Python; fails if it is still alive 60 s after printing its error."""
+    env = dict(os.environ, TMPDIR=str(env_tmp))
+    process = subprocess.Popen([PYTHONS[0], "-m", "ssdo_addon", "render"] + arguments, cwd=ROOT, env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    start = time.monotonic()
+    try:
+        out, err = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        out, err = process.communicate()
+        pytest.fail(f"render still running after {time.monotonic() - start:.0f} s: {err[-2000:]}")
+    return process.returncode, out, err
+
+
+@pytest.fixture(scope="module")
+def no_camera_blend(tmp_path_factory):
+    if not PYTHONS:
+        pytest.skip("no Python with bpy")
+    path = tmp_path_factory.mktemp("blend") / "no_camera.blend"
+    script = ("import bpy, os, sys; bpy.ops.wm.open_mainfile(filepath=sys.argv[1]); "
+              "bpy.data.objects.remove(bpy.context.scene.camera); "
+              "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2]); os._exit(0)")
+    subprocess.run([PYTHONS[0], "-c", script, str(ROOT / "sample_blends" / "cornell_box.blend"), str(path)],
+                   check=True, capture_output=True, timeout=300)
+    return path
+
+
+RENDER_CASES = [
+    ("no camera", lambda w, b: [str(b), "--out", str(w / "out")], "has no active camera"),
+    ("frames backwards", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--frames", "5-3"],
+     "ends before it starts"),
+    ("frames garbage", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--frames", "abc"],
+     "got 'abc'"),
+    ("negative radius", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--radius", "-1"],
+     "got -1"),
+    ("zero samples", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--samples", "0"],
+     "got 0"),
+    ("zero pass samples", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"),
+                                        "--pass-samples", "0"], "pass samples"),
+    ("out is a file", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "a_file")], "is a file"),
+    ("not a blend", lambda w, b: ["sample_blends/cornell_passes.exr", "--out", str(w / "out")], "not a .blend file"),
+    ("missing blend", lambda w, b: ["nowhere.blend", "--out", str(w / "out")], "does not exist"),
+]
+
+
+@pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+@pytest.mark.parametrize("name, arguments, message", RENDER_CASES, ids=[c[0] for c in RENDER_CASES])
+def test_render_refuses_careless_input_exits_and_leaves_no_litter(tmp_path, no_camera_blend, name, arguments,
+                                                                  message):
+    (tmp_path / "a_file").write_text("keep me")
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    blend_before = no_camera_blend.read_bytes()
+    code, out, err = _render(arguments(tmp_path, no_camera_blend), temp)
+    lines = [line for line in err.strip().splitlines()]
+    assert code == 2, err[-2000:]
+    assert len(lines) == 1 and lines[0].startswith("ssdo: error:") and message in lines[0], err[-2000:]
+    assert "Traceback" not in out + err
+    assert list(temp.iterdir()) == []
+    assert (tmp_path / "a_file").read_text() == "keep me"
+    assert not (tmp_path / "out").exists()
+    assert no_camera_blend.read_bytes() == blend_before
