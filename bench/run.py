@@ -53,7 +53,7 @@ class Config:
     world_pass_samples: tuple = ()  # both world lights with the defaults at these pass samples
 
 
-FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground"),
+FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground", "street_canyon"),
               reference_samples=2048, gbuffer_samples=16, ssdo_samples=(4, 8, 16, 32, 64),
               cycles_samples=(1, 4, 16, 64), oidn=True, fast_gi=True,
               scaling_sizes=((256, 256), (640, 360), (1280, 720), (1920, 1080), (3840, 2160)),

@@ -24,8 +24,19 @@ def _log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log) -> list[str]:
-    """Render and light `frames` (None: the current frame) of the .blend; returns the EXRs written."""
+def frame_outputs(out_dir, scene_name, frame) -> tuple[str, str]:
+    """The EXR and PNG of one frame. Both are written atomically, the EXR first: a frame whose
+    PNG exists is complete."""
+    path = os.path.join(out_dir, f"{bpy.path.clean_name(scene_name)}_{frame:04d}.exr")
+    return path, os.path.splitext(path)[0] + ".png"
+
+
+def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, skip_existing=False) -> list[str]:
+    """Render and light `frames` (None: the current frame) of the .blend; returns the EXRs written.
+
+    A frame that fails with an input error is reported in one line and the others still run
+    (a farm task then fails as a whole, with every reason in its log); skip_existing leaves
+    frames whose outputs are complete alone, so a re-run does only what is missing."""
     with console.engine_output():
         bpy.ops.wm.open_mainfile(filepath=str(blend_path), load_ui=False)
     scene = bpy.context.scene
@@ -35,28 +46,46 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log) ->
     scene.ssdo.kernel_settings()  # the scene's own settings too, before any render
     scene_inputs.check_camera(scene)
     os.makedirs(out_dir, exist_ok=True)
-    written = []
-    safe_name = bpy.path.clean_name(scene.name)
+    written, failed = [], []
     for frame in frames or [scene.frame_current]:
+        path, preview = frame_outputs(out_dir, scene.name, frame)
+        if skip_existing and os.path.isfile(path) and os.path.isfile(preview):
+            log(f"ssdo: frame {frame}: complete already, skipped ({os.path.basename(path)})")
+            continue
         start = time.perf_counter()
-        scene.frame_set(frame)
-        path = os.path.join(out_dir, f"{safe_name}_{frame:04d}.exr")
-        run = SSDORun(scene, bpy.context.view_layer, output_path=path, report=lambda level, message: None)
-        lighting = run.run()
-        preview = os.path.splitext(path)[0] + ".png"
-        exr_io.write_preview(preview, lighting.lit)
+        try:
+            scene.frame_set(frame)
+            run = SSDORun(scene, bpy.context.view_layer, output_path=path, report=lambda level, message: None)
+            lighting = run.run()
+            exr_io.write_preview(preview, lighting.lit)
+        except SSDOInputError as error:
+            log(f"ssdo: error: frame {frame}: {error}")
+            failed.append(frame)
+            continue
         log(f"ssdo: frame {frame}: wrote {path} and {os.path.basename(preview)} in "
             f"{time.perf_counter() - start:.2f} s ({run.summary(paths=False)})")
         written.append(path)
+    if failed:
+        raise FramesFailed(failed)
     return written
 
 
-def main(blend_path, out_dir, frames, overrides, verbose=False) -> int:
+class FramesFailed(Exception):
+    """Some frames failed (each already reported in its own line)."""
+
+    def __init__(self, frames):
+        super().__init__(f"{len(frames)} frame(s) failed: {', '.join(map(str, frames))}")
+        self.frames = frames
+
+
+def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=False) -> int:
     """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
     console.SHOW_ENGINE_OUTPUT = verbose
     try:
-        render_frames(blend_path, out_dir, frames, overrides)
+        render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing)
         return EXIT_OK
+    except FramesFailed:
+        return EXIT_INPUT_ERROR
     except SSDOInputError as error:
         _log(f"ssdo: error: {error}")
         return EXIT_INPUT_ERROR

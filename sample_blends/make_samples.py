@@ -8,6 +8,11 @@ Scenes are built from primitives so they rebuild identically on every Blender ve
 - cornell_box.blend: the classic box, red left wall, green right wall, area light under the ceiling.
 - outdoor_sky.blend: columns and an arch on a ground plane, lit only by a blue-white sky.
 - object_on_ground.blend: a subdivided Suzanne and a torus on a ground plane, sun and sky.
+- street_canyon.blend: a street between rows of tall buildings with balconies, lit only by a
+  bright sky; the buildings' upper floors are out of frame, so most of what shadows the street
+  from the sky is off screen (the case screen-space world light cannot see).
+
+    python sample_blends/make_samples.py street_canyon   # rebuild only the scenes named
 """
 
 from __future__ import annotations
@@ -131,6 +136,23 @@ def build_object_on_ground():
     return scene
 
 
+def build_street_canyon():
+    scene = reset_scene("Street Canyon")
+    asphalt, plaster, brick = (material("Asphalt", (0.25, 0.25, 0.27)), material("Plaster", (0.75, 0.7, 0.62)),
+                               material("Brick", (0.55, 0.3, 0.22)))
+    add_box("Street", (0, 10, -0.05), (60, 60, 0.1), asphalt)
+    for side, mat in ((-1, plaster), (1, brick)):
+        for i in range(6):
+            height = 9.0 + 3.0 * ((i * 7 + (side > 0) * 3) % 4)
+            add_box(f"Building {side:+d} {i}", (side * 5.5, -4 + 6.5 * i, height / 2), (5.0, 6.0, height), mat)
+            for floor in range(1, int(height // 3)):
+                add_box(f"Balcony {side:+d} {i} {floor}", (side * 2.6, -4 + 6.5 * i, floor * 3.0),
+                        (0.8, 3.0, 0.15), mat)
+    set_world_color(scene, (0.6, 0.75, 1.0), strength=1.5)
+    add_camera(scene, (0.8, -9.0, 1.7), (0, 12, 3.0), lens=28.0)
+    return scene
+
+
 def render_pass_exr(scene, path: Path):
     """A small multilayer EXR with the passes the engine reads, and the camera in its header."""
     from ssdo_addon import Camera, exr_io
@@ -155,6 +177,7 @@ def render_pass_exr(scene, path: Path):
     settings.color_depth = "32"
     settings.exr_codec = "ZIP"
     scene.render.filepath = str(path)
+    scene.render.use_stamp_filename = False   # no path of the machine that made it in the header
     bpy.ops.render.render(write_still=True)
 
     depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -163,14 +186,16 @@ def render_pass_exr(scene, path: Path):
     world_to_camera = camera.matrix_world.inverted()
     world_to_ndc = camera.calc_matrix_camera(depsgraph, x=width, y=height, scale_x=scene.render.pixel_aspect_x,
                                              scale_y=scene.render.pixel_aspect_y) @ world_to_camera
+    # A normal render: its Diffuse Direct holds the world's light (black here), as the header says.
     exr_io.add_camera_attributes(path, Camera(width, height, [list(r) for r in world_to_camera],
-                                              [list(r) for r in world_to_ndc]))
+                                              [list(r) for r in world_to_ndc]), direct_has_world=True)
 
 
 def main():
     builders = {"cornell_box": build_cornell_box, "outdoor_sky": build_outdoor_sky,
-                "object_on_ground": build_object_on_ground}
-    for name, build in builders.items():
+                "object_on_ground": build_object_on_ground, "street_canyon": build_street_canyon}
+    wanted = [name for name in sys.argv[1:] if name in builders] or list(builders)
+    for name, build in ((n, builders[n]) for n in wanted):
         scene = build()
         bpy.ops.wm.save_as_mainfile(filepath=str(HERE / f"{name}.blend"), compress=True, copy=True)
         if name == "cornell_box":

@@ -58,7 +58,7 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     timings = {}
 
     start = time.perf_counter()
-    prepared_env = environment.prepared(settings.samples)
+    prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
     if world_bounce and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
@@ -103,6 +103,20 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(layers[1:4], 0, -1)),
                       indirect=np.ascontiguousarray(np.moveaxis(layers[4:7], 0, -1)),
                       ao=np.ascontiguousarray(layers[0]), stats=stats)
+
+
+def map_lookups(settings: SSDOSettings) -> int:
+    """How many world-map lookups share a receiver's hemisphere, so the map is prefiltered to
+    what one lookup stands for. Classic and Marched: one per direction. Bitmask: one per group of
+    sectors of each slice, and the denoiser's blur joins the slices of every interleaved set, so
+    one lookup stands for 1 / (slices x groups x sets) of the hemisphere (at the default 1 slice,
+    1/64, where prefiltering to one slice blurred the map over the whole hemisphere)."""
+    if settings.mode != "bitmask":
+        return settings.samples
+    from .bitmask import ENV_GROUPS
+
+    sets = settings.pattern_size ** 2 if settings.denoise else 1
+    return settings.samples * ENV_GROUPS * sets
 
 
 def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment, albedo, progress):

@@ -209,6 +209,10 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     # background): stepping is clamped there instead of clamping every coordinate.
     reach = np.minimum(_reach(col0, step_col, float(ctx.max_col) + 0.999),
                        _reach(row0, step_row, float(ctx.max_row) + 0.999)).astype(np.float32)
+    # The radius in pixels is clamped to the reach before the steps are spaced: steps past the
+    # image would all read its border (background), so a radius wider than the screen would
+    # find nothing at all instead of the surfaces the screen holds.
+    radius_half = np.minimum(radius_px[None, :], reach)                       # (2N, T)
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
     p_view = np.einsum("ct,ct->t", position, view)
     p_e = np.einsum("ct,cnt->nt", position, e2)
@@ -227,7 +231,13 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     infinite = sctx.thickness <= 0
     thickness = np.float32(sctx.thickness)
     steps = sctx.steps
+    # The plane test cannot be finer than the input positions themselves (float32 far from the
+    # origin, half floats from Eevee): their rounding, in scene units, is a floor under it.
+    plane_floor = np.float32(ctx.g.plane_floor)
     distance = np.empty(shape, np.float32)
+    pix = np.empty(shape, np.intp)
+    pix_col = np.empty(shape, np.intp)
+    padded_width = ctx.padded_width
     col = np.empty(shape, np.float32)
     row = np.empty(shape, np.float32)
     xv = np.empty(shape, np.float32)
@@ -241,7 +251,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
     for step in range(steps):
         fraction = (((step + jitter) / steps) ** STEP_EXPONENT).astype(np.float32)   # (2N, 1)
-        np.maximum(np.multiply(fraction, radius_px, out=distance), min_step, out=distance)
+        np.maximum(np.multiply(fraction, radius_half, out=distance), min_step, out=distance)
         np.minimum(distance, reach, out=distance)
         np.multiply(step_col, distance, out=col)
         col += col0
@@ -249,7 +259,12 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         row += row0
         colf = np.floor(col, out=col)
         rowf = np.floor(row, out=row)
-        pix = (rowf * np.float32(ctx.padded_width) + colf).astype(np.intp)
+        # The gathered pixel's index in integers: a float32 index is exact only below 2^24
+        # padded pixels (an 8K frame has more).
+        np.copyto(pix, rowf, casting="unsafe")
+        pix *= padded_width
+        np.copyto(pix_col, colf, casting="unsafe")
+        pix += pix_col
         key_s = sctx.key.take(pix)
         # x . axis for x = s - p, s rebuilt from (pixel centre, key): linear in the centre's
         # (col, row), times the key for a perspective camera, plus the key for an orthographic one.
@@ -282,6 +297,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         # the sample off the slice plane, which could lift a coplanar neighbour above it; the
         # tolerance covers float32 rounding in the rebuilt position, relative to its depth).
         np.multiply(key_s, PLANE_TOLERANCE, out=tmp)
+        tmp += plane_floor
         bits *= xn > tmp
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)
         occluded |= new

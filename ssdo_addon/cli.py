@@ -170,7 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
         "render", help="render a .blend's passes with Blender (the bpy module) and light them",
         description="Open SCENE.blend with Blender's Python module (pip install bpy), render the passes SSDO "
                     "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, "
-                    "camera) and DIR/<scene>_<frame>.png (SSDO Lit). Existing frames there are replaced. "
+                    "camera) and DIR/<scene>_<frame>.png (SSDO Lit), each atomically. Existing frames there are "
+                    "replaced (see --skip-existing). A frame that fails is reported and the others still "
+                    "run; the exit code is then 2. "
                     "Settings not given come from the scene's SSDO panel. Every option is checked before "
                     "Blender starts; the .blend is never written.")
     render.add_argument("blend", type=Path, help="the .blend file to render")
@@ -184,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--pass-samples", type=INT, help="render samples of the pass render")
     render.add_argument("--guard-band", type=FLOAT, metavar="PERCENT",
                         help="render the passes with this border (percent of the frame) and crop back")
+    render.add_argument("--skip-existing", action="store_true",
+                        help="leave frames whose EXR and PNG are both in DIR alone (a farm's re-run)")
     render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
     return parser
 
@@ -290,7 +294,8 @@ def run_render(args) -> int:
                  "world_light": args.world_light.upper() if args.world_light else None}
     overrides = {name: (value if value is None or isinstance(value, str) else type(value).__mro__[1](value))
                  for name, value in overrides.items()}
-    return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose)
+    return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose,
+                      skip_existing=args.skip_existing)
 
 
 def _interrupt(signum, frame):

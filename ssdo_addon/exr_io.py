@@ -297,9 +297,12 @@ def write_preview(path, image: np.ndarray) -> None:
     _write(Path(path), spec, pixels)
 
 
-def add_camera_attributes(path, camera: Camera, output=None) -> None:
-    """Copy an EXR (every part) with the camera's worldToCamera/worldToNDC in each header,
-    so `python -m ssdo_addon passes` needs no --camera. Atomic; `output` defaults to `path`."""
+def add_camera_attributes(path, camera: Camera, output=None, direct_has_world: bool | None = None,
+                          drop=("File",)) -> None:
+    """Copy an EXR (every part) with the camera's worldToCamera/worldToNDC in each header (and,
+    given, what its Diffuse Direct holds), so `python -m ssdo_addon passes` needs no --camera.
+    Attributes in `drop` are left out: Blender's `File` stamp names the machine's own path.
+    Atomic; `output` defaults to `path`."""
     path, source = _open_input(path, "input file")
     specs, pixels = [], []
     try:
@@ -308,8 +311,12 @@ def add_camera_attributes(path, camera: Camera, output=None) -> None:
             spec = oiio.ImageSpec(source.spec())
             data = source.read_image(subimage, 0, 0, spec.nchannels, "float")
             spec.set_format(oiio.FLOAT)
+            for name in drop:
+                spec.erase_attribute(name)
             for key, value in camera.exr_attributes().items():
                 spec.attribute(key, oiio.TypeMatrix, value)
+            if direct_has_world is not None:
+                spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
             specs.append(spec)
             pixels.append(np.ascontiguousarray(data, np.float32))
             subimage += 1

@@ -18,6 +18,7 @@ from .parallel import run_jobs, shared_array
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
 MAX_CAMERA_DISTANCE = 1e15
+PRECISION_MARGIN = 4.0
 # Rows converted per block, so a 4K frame never needs a float64 copy of the whole image.
 _ROW_BLOCK = 64
 
@@ -31,6 +32,13 @@ class GBuffer:
     normal_pad: np.ndarray     # (3, (H+2)*(W+2)) float32, unit or 0
     radiance_pad: np.ndarray | None  # (3, (H+2)*(W+2)) float32, or None when there is none
     depth_pad: np.ndarray      # ((H+2)*(W+2),) float32 view depth, +inf off geometry
+    position_precision: float = 0.0   # rounding of the input positions, scene units (see input_precision)
+
+    @property
+    def plane_floor(self) -> float:
+        """The smallest height above a tangent plane that can mean anything for these positions:
+        x = s - p and its dot product with n add the rounding of two points, three components each."""
+        return PRECISION_MARGIN * self.position_precision
 
     def unpadded(self, planes: np.ndarray) -> np.ndarray:
         """View of a padded planar buffer as (C, H, W)."""
@@ -125,4 +133,21 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
 
     run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
     return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
-                   normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad)
+                   normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad,
+                   position_precision=input_precision(position, valid))
+
+
+def input_precision(position, valid) -> float:
+    """Half the spacing of representable positions at the scene's largest world coordinate: how
+    far apart two points of one flat surface may be stored from where they are. Float32 positions
+    25 km from the origin are stored to about 1 mm, half floats (Eevee) to 1/2048 of the
+    coordinate: no geometric test on the passes can be finer."""
+    if position.dtype.kind != "f":
+        return 0.5
+    largest = 0.0
+    for top in range(0, position.shape[0], _ROW_BLOCK):
+        rows = slice(top, top + _ROW_BLOCK)
+        block = np.abs(position[rows][valid[rows]])
+        if block.size:
+            largest = max(largest, float(block.max()))
+    return 0.5 * float(np.finfo(position.dtype).eps) * largest

@@ -124,7 +124,8 @@ class _TileContext:
                         * (radius * pattern.step)[..., None]).astype(np.float32)
         self.cosines = pattern.local_z.astype(np.float32)
         self.cos_sum = pattern.cos_sum().astype(np.float32)
-        self.plane_eps = np.float32(PLANE_EPSILON * radius)
+        # relative to the radius, and never finer than the input positions are stored
+        self.plane_eps = np.float32(PLANE_EPSILON * radius + gbuffer.plane_floor)
         self.do_indirect = settings.bounce > 0 and gbuffer.radiance_pad is not None \
             and bool(np.any(gbuffer.radiance_pad))
         area = settings.sender_area
@@ -306,18 +307,25 @@ def _map_direct(ctx: _TileContext, set_index: int, frame: np.ndarray, hit: np.nd
 
 def _add_bounce(ctx: _TileContext, indirect, hit_pixel, sender, to_sender, receiver_nrm,
                 sender_nrm, count):
-    """Patch-light transfer from the occluders' pixels to their receivers (see module doc)."""
+    """Patch-light transfer from the occluders' pixels to their receivers (see module doc):
+    L x (A_s / pi) cos(theta_r) cos(theta_s) / max(d, d_min)^2, with the cosines formed from
+    the unit direction, so no power of d above the second is ever formed (d^4 overflows float32
+    from d ~ 4e9, inside the camera range)."""
     dist_sq = np.einsum("ij,ij->j", to_sender, to_sender)
+    inv_length = np.maximum(dist_sq, _TINY)
+    np.sqrt(inv_length, out=inv_length)
+    np.divide(1.0, inv_length, out=inv_length)
     cos_r = np.einsum("ij,ij->j", receiver_nrm, to_sender)      # cos(theta_r) * |d|
     cos_s = np.einsum("ij,ij->j", sender_nrm, to_sender)        # -cos(theta_s) * |d|
+    cos_r *= inv_length
+    cos_s *= inv_length
     np.maximum(cos_r, 0, out=cos_r)
     np.minimum(cos_s, 0, out=cos_s)
-    weight = np.multiply(cos_r, cos_s, out=cos_r)               # <= 0
+    weight = np.multiply(cos_r, cos_s, out=cos_r)               # in [-1, 0]
     denominator = np.maximum(dist_sq, ctx.d_min_sq)
-    denominator *= dist_sq
     np.maximum(denominator, _TINY, out=denominator)
-    weight *= -ctx.area_over_pi
-    weight /= denominator
+    np.divide(-ctx.area_over_pi, denominator, out=denominator)  # A_s / pi / d^2, at most about 1
+    weight *= denominator
     radiance = ctx.g.radiance_pad.take(sender, axis=1)
     radiance *= weight
     for c in range(3):

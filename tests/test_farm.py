@@ -1,0 +1,83 @@
+"""The farm templates, run for real through Open Job Description's own runtime (`openjd run`)."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ssdo_addon import exr_io
+from test_blender import PYTHONS, ROOT
+
+OPENJD = shutil.which("openjd") or str(Path(sys.executable).parent / "openjd")
+pytestmark = pytest.mark.skipif(not os.path.exists(OPENJD), reason="openjd-cli is not installed")
+RENDER_TEMPLATE = ROOT / "farm" / "ssdo.openjd.yaml"
+PASSES_TEMPLATE = ROOT / "farm" / "ssdo_passes.openjd.yaml"
+
+
+def openjd(*arguments, timeout=900):
+    completed = subprocess.run([OPENJD, *map(str, arguments)], cwd=ROOT, capture_output=True, text=True,
+                               timeout=timeout)
+    return completed.returncode, completed.stdout + completed.stderr
+
+
+def layers(path):
+    exr = exr_io.open_exr(path)
+    try:
+        return {name: exr.read(name) for name in exr.channels if ".SSDO " in name}
+    finally:
+        exr.close()
+
+
+@pytest.mark.parametrize("template", [RENDER_TEMPLATE, PASSES_TEMPLATE], ids=lambda p: p.name)
+def test_templates_pass_openjd_check(template):
+    code, log = openjd("check", template)
+    assert code == 0, log
+
+
+@pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+def test_render_template_renders_chunks_skips_complete_frames_and_fails_clearly(tmp_path):
+    out, direct = tmp_path / "farm", tmp_path / "direct"
+    params = ["-p", f"SceneFile={ROOT / 'sample_blends' / 'cornell_box.blend'}", "-p", "Frames=1-3",
+              "-p", f"OutputDir={out}", "-p", f"AddonDir={ROOT}", "-p", f"Python={PYTHONS[0]}",
+              "-p", "FramesPerTask=2"]
+    code, log = openjd("run", RENDER_TEMPLATE, *params)
+    assert code == 0, log[-3000:]
+    assert "Chunks run: 2" in log                                  # 3 frames in tasks of 2
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [f"Cornell_Box_000{f}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
+    for frame in (1, 2, 3):
+        assert f"ssdo: frame {frame}: wrote" in log and " s (check " in log   # per-frame timings
+    # The same frames from the command line give the same layers, bit for bit.
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+                                "--out", str(direct), "--frames", "1-3"], cwd=ROOT, capture_output=True, text=True,
+                               timeout=900)
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    for frame in (1, 2, 3):
+        farm, cli = layers(out / f"Cornell_Box_000{frame}.exr"), layers(direct / f"Cornell_Box_000{frame}.exr")
+        assert farm.keys() == cli.keys() and all(np.array_equal(farm[k], cli[k]) for k in farm)
+    # A re-run does no work: every frame is complete.
+    stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    code, log = openjd("run", RENDER_TEMPLATE, *params)
+    assert code == 0 and log.count("complete already, skipped") == 3, log[-3000:]
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == stamps
+    # A broken scene path fails the task, with the reason in the log.
+    broken = [p if not p.startswith("SceneFile=") else f"SceneFile={tmp_path / 'missing.blend'}" for p in params]
+    code, log = openjd("run", RENDER_TEMPLATE, *broken)
+    assert code != 0
+    assert "ssdo: error: scene file" in log and "does not exist" in log
+
+
+def test_passes_template_lights_the_bundled_pass_exr(tmp_path):
+    out = tmp_path / "lit"
+    code, log = openjd("run", PASSES_TEMPLATE, "-p", f"InputPattern={ROOT / 'sample_blends' / 'cornell_passes.exr'}",
+                       "-p", "Frames=1", "-p", f"OutputDir={out}", "-p", f"AddonDir={ROOT}",
+                       "-p", f"Python={sys.executable}")
+    assert code == 0, log[-3000:]
+    assert sorted(p.name for p in out.iterdir()) == ["cornell_passes_ssdo.exr", "cornell_passes_ssdo.png"]
+    lit = layers(out / "cornell_passes_ssdo.exr")
+    assert "ViewLayer.SSDO Lit.R" in lit and lit["ViewLayer.SSDO Lit.R"].max() > 0
+    assert "ssdo: frame 1: wrote" in log

@@ -1,0 +1,66 @@
+"""The one lighting recipe: what the passes hold decides how the world's light enters, exactly once."""
+
+import numpy as np
+import pytest
+
+from ssdo_addon import SSDOInputError, SSDOSettings, UniformEnvironment
+from ssdo_addon.passes import RenderPasses, sender_radiance
+from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, light_passes
+
+from conftest import plane_scene, wall_scene
+
+SKY = np.float32([0.3, 0.4, 0.6])
+LAMP = np.float32([1.0, 0.9, 0.8])
+SETTINGS = SSDOSettings(samples=2, radius=1.5)
+
+
+def make_passes(scene, diffuse_direct):
+    albedo = np.where(scene.mask[..., None], np.float32([0.6, 0.5, 0.4]), 0).astype(np.float32)
+    return RenderPasses(layer="ViewLayer", position=scene.position, normal=scene.normal, mask=scene.mask,
+                        diffuse_color=albedo, radiance=sender_radiance(diffuse_direct, albedo), camera=None, notes=[],
+                        diffuse_direct=diffuse_direct)
+
+
+def test_an_open_plane_gets_the_same_lit_image_from_either_statement():
+    """Open plane under a uniform sky: a normal render's Diffuse Direct is lamp + sky (nothing
+    shadows it), the black-world render's is the lamp alone; told which, both light it alike."""
+    camera, scene = plane_scene()
+    geometry = scene.mask[..., None]
+    normal_render = make_passes(scene, np.where(geometry, LAMP + SKY, 0).astype(np.float32))
+    black_world = make_passes(scene, np.where(geometry, LAMP, 0).astype(np.float32))
+    traced = light_passes(normal_render, camera, SETTINGS, NORMAL_RENDER, UniformEnvironment(SKY))
+    screen = light_passes(black_world, camera, SETTINGS, BLACK_WORLD_RENDER, UniformEnvironment(SKY))
+    assert traced.world_light == "traced" and screen.world_light == "screen"
+    assert traced.direct.max() == 0.0                      # the world is in Diffuse Direct already
+    np.testing.assert_allclose(screen.direct[scene.mask], np.broadcast_to(SKY, screen.direct[scene.mask].shape),
+                               rtol=1e-5)
+    # Same finished image: lamp + sky, once, times albedo (a plane bounces nothing onto itself).
+    np.testing.assert_allclose(traced.lit[scene.mask], screen.lit[scene.mask], rtol=1e-5, atol=1e-6)
+    # Told the wrong thing, the sky would be counted twice: the statement matters.
+    twice = light_passes(normal_render, camera, SETTINGS, BLACK_WORLD_RENDER, UniformEnvironment(SKY))
+    assert twice.lit[scene.mask].mean() > traced.lit[scene.mask].mean() * 1.2
+
+
+def test_traced_world_light_still_bounces_and_occludes():
+    camera, scene = wall_scene(80, 60, wall_color=(0.8, 0.2, 0.1))
+    direct = np.where(scene.mask[..., None], LAMP + SKY, 0).astype(np.float32)
+    lighting = light_passes(make_passes(scene, direct), camera, SETTINGS, NORMAL_RENDER)
+    assert lighting.ao[scene.mask].min() < 0.9              # the wall still occludes the floor
+    assert lighting.indirect.max() > 0                      # and its light (sky included) bounces
+    assert set(lighting.layers()) == {"SSDO Direct", "SSDO Indirect", "SSDO AO", "SSDO Lit"}
+    for layer in lighting.layers().values():
+        assert layer.dtype == np.float32 and np.isfinite(layer).all()
+
+
+def test_passes_without_world_light_need_the_world():
+    camera, scene = plane_scene()
+    passes = make_passes(scene, np.where(scene.mask[..., None], LAMP, 0).astype(np.float32))
+    with pytest.raises(SSDOInputError, match="world"):
+        light_passes(passes, camera, SETTINGS, BLACK_WORLD_RENDER, None)
+
+
+def test_world_light_choice_names_the_pass_render():
+    assert PassContents.for_world_light("traced") == NORMAL_RENDER
+    assert PassContents.for_world_light("screen") == BLACK_WORLD_RENDER
+    with pytest.raises(SSDOInputError, match="world light must be one of"):
+        PassContents.for_world_light("sky")
