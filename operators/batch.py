@@ -7,7 +7,7 @@ DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, camera) and a PNG of SSD
 """
 
 import os
-import shutil
+import signal
 import sys
 import time
 
@@ -53,6 +53,7 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
             log(f"ssdo: frame {frame}: complete already, skipped ({os.path.basename(path)})")
             continue
         start = time.perf_counter()
+        console.raise_if_interrupted()
         try:
             scene.frame_set(frame)
             run = SSDORun(scene, bpy.context.view_layer, output_path=path, report=lambda level, message: None)
@@ -81,6 +82,8 @@ class FramesFailed(Exception):
 def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=False) -> int:
     """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
     console.SHOW_ENGINE_OUTPUT = verbose
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, console.on_interrupt)
     try:
         render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing)
         return EXIT_OK
@@ -99,12 +102,3 @@ def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=Fa
         return EXIT_FAILED
     finally:
         pipeline.clear_cache()
-        remove_blender_temp()
-
-
-def remove_blender_temp() -> None:
-    """Blender's session folder (blender_*) is removed by its exit handlers, which a headless
-    command skips (they can hang); remove it here."""
-    folder = bpy.app.tempdir
-    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
-        shutil.rmtree(folder, ignore_errors=True)

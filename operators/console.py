@@ -9,6 +9,23 @@ import os
 import sys
 
 SHOW_ENGINE_OUTPUT = True   # the batch command sets it from --verbose
+INTERRUPTED = False         # set by the batch command's SIGINT/SIGTERM handler
+_RENDERING = False
+
+
+def on_interrupt(signum, frame):
+    """Ctrl-C or a farm's kill. Inside a render it only sets the flag: Cycles would print a
+    KeyboardInterrupt raised there and render on, so the render ends (seconds at most) and
+    raise_if_interrupted stops the job right after it; anywhere else it stops at once."""
+    global INTERRUPTED
+    INTERRUPTED = True
+    if not _RENDERING:
+        raise KeyboardInterrupt
+
+
+def raise_if_interrupted() -> None:
+    if INTERRUPTED:
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
@@ -16,16 +33,21 @@ def engine_output():
     """Run a render with Blender's stdout shown or, when SHOW_ENGINE_OUTPUT is off, discarded.
 
     Blender writes from C, so the file descriptor itself is redirected, not sys.stdout."""
-    if SHOW_ENGINE_OUTPUT:
-        yield
-        return
+    global _RENDERING
     sys.stdout.flush()
-    saved = os.dup(1)
+    saved = None if SHOW_ENGINE_OUTPUT else os.dup(1)
+    _RENDERING = True
     try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
+        if saved is None:
             yield
+        else:
+            with open(os.devnull, "w") as devnull:
+                os.dup2(devnull.fileno(), 1)
+                yield
     finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        _RENDERING = False
+        if saved is not None:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+    raise_if_interrupted()

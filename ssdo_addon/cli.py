@@ -312,7 +312,8 @@ def main(argv=None) -> int:
             run_passes(args)
             return 0
         rendering = True
-        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C
+        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (until
+        # the add-on's batch entry point installs its own, which Cycles cannot swallow)
         code = run_render(args)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
@@ -328,8 +329,20 @@ def main(argv=None) -> int:
         code = 1
     if rendering:
         # bpy can hang in its own exit handlers (a delayed-close thread): once `render` has
-        # started, leave without them, on every path.
+        # started, leave without them, on every path, removing what they would have removed.
+        _remove_blender_session_folder()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
     return code
+
+
+def _remove_blender_session_folder() -> None:
+    """Blender makes a blender_* folder in the temp directory when bpy is imported and removes it
+    in the exit handlers that `render` skips."""
+    bpy = sys.modules.get("bpy")
+    folder = getattr(getattr(bpy, "app", None), "tempdir", "") if bpy is not None else ""
+    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
+        import shutil
+
+        shutil.rmtree(folder, ignore_errors=True)

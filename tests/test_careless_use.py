@@ -2,6 +2,7 @@
 before any work, and leaves every input, every unrelated file and the temp directory as it was."""
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -89,10 +90,10 @@ def test_passes_refuses_careless_input_with_one_line(workdir, capfd, arguments, 
     assert snapshot(workdir) == before        # inputs, unrelated files and the temp folder untouched
 
 
-def _render(arguments, env_tmp, timeout=120):
+def _render(python, arguments, env_tmp, timeout=120):
     """Run `render` in a fresh Python; fails if it is still alive 60 s after printing its error."""
     env = dict(os.environ, TMPDIR=str(env_tmp))
-    process = subprocess.Popen([PYTHONS[0], "-m", "ssdo_addon", "render"] + arguments, cwd=ROOT, env=env,
+    process = subprocess.Popen([python, "-m", "ssdo_addon", "render"] + arguments, cwd=ROOT, env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     start = time.monotonic()
     try:
@@ -136,14 +137,15 @@ RENDER_CASES = [
 
 
 @pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+@pytest.mark.parametrize("python", PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")
 @pytest.mark.parametrize("name, arguments, message", RENDER_CASES, ids=[c[0] for c in RENDER_CASES])
-def test_render_refuses_careless_input_exits_and_leaves_no_litter(tmp_path, no_camera_blend, name, arguments,
-                                                                  message):
+def test_render_refuses_careless_input_exits_and_leaves_no_litter(tmp_path, no_camera_blend, python, name,
+                                                                  arguments, message):
     (tmp_path / "a_file").write_text("keep me")
     temp = tmp_path / "temp"
     temp.mkdir()
     blend_before = no_camera_blend.read_bytes()
-    code, out, err = _render(arguments(tmp_path, no_camera_blend), temp)
+    code, out, err = _render(python, arguments(tmp_path, no_camera_blend), temp)
     lines = [line for line in err.strip().splitlines()]
     assert code == 2, err[-2000:]
     assert len(lines) == 1 and lines[0].startswith("ssdo: error:") and message in lines[0], err[-2000:]
@@ -152,3 +154,46 @@ def test_render_refuses_careless_input_exits_and_leaves_no_litter(tmp_path, no_c
     assert (tmp_path / "a_file").read_text() == "keep me"
     assert not (tmp_path / "out").exists()
     assert no_camera_blend.read_bytes() == blend_before
+
+
+@pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
+def test_render_interrupted_mid_frame_exits_130_and_leaves_no_litter(tmp_path, signum):
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    process = subprocess.Popen([PYTHONS[0], "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+                                "--out", str(tmp_path / "out"), "--frames", "1-3"], cwd=ROOT,
+                               env=dict(os.environ, TMPDIR=str(temp)), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(p.name.startswith("ssdo_passes_") for p in temp.iterdir()):   # the pass render began
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    process.send_signal(signum)
+    try:
+        _, err = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        pytest.fail("render still running 60 s after it was interrupted")
+    assert process.returncode == 130, err[-2000:]
+    assert err.strip().splitlines() == ["ssdo: interrupted; frames finished so far are complete, "
+                                        "no partial file was left"]
+    assert list(temp.iterdir()) == []
+
+
+def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
+    import OpenImageIO as oiio
+
+    pixels = np.full((8, 16, 3), 188, np.uint8)              # sRGB 188/255 is linear 0.5
+    spec = oiio.ImageSpec(16, 8, 3, "uint8")
+    out = oiio.ImageOutput.create("sky.png")
+    assert out.open("sky.png", spec) and out.write_image(pixels)
+    out.close()
+    assert main(["passes", "in.exr", "-o", "out.exr", "--direct-without-world", "--world-map", "sky.png",
+                 "--bounce", "0"]) == 0
+    assert "decoded from sRGB to linear" in capfd.readouterr().err
+    from ssdo_addon import exr_io
+    exr = exr_io.open_exr(workdir / "out.exr")
+    direct = exr.read("ViewLayer.SSDO Direct.R")
+    exr.close()
+    assert abs(float(direct.max()) - 0.5) < 0.02          # an open patch sees the linear sky, not 0.74

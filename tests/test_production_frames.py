@@ -5,18 +5,12 @@ inside the kernel, and the environment prefilter at one slice."""
 import numpy as np
 import pytest
 
-from ssdo_addon import Camera, EquirectEnvironment, SSDOSettings, compute_ssdo
+from ssdo_addon import EquirectEnvironment, SSDOSettings, compute_ssdo
 from ssdo_addon.metrics import relative_rmse
 from ssdo_addon.synthetic import room_scene
 
 from conftest import plane_scene, wall_scene
-
-
-def _transformed(camera: Camera, scale: float, offset):
-    world = np.diag([scale, scale, scale, 1.0])
-    world[:3, 3] = offset
-    inverse = np.linalg.inv(world)
-    return Camera(camera.width, camera.height, camera.world_to_camera @ inverse, camera.world_to_ndc @ inverse)
+from test_kernel_analytic import _transformed
 
 
 def _layers(result):
