@@ -72,6 +72,10 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         name="Pass Samples", description="Render samples for the direct light pass (the G-buffer itself "
                                          "needs one); more gives a cleaner bounce",
         default=16, min=1, max=MAX_PASS_SAMPLES, soft_max=256)
+    denoise_passes: BoolProperty(
+        name="Denoise Pass Light", description="Denoise the Cycles pass render's direct light (lamps and a traced "
+                                               "sky) with OpenImageDenoise, so few samples give clean shadows",
+        default=True)
     guard_band: FloatProperty(
         name="Guard Band", description="Render the passes with a border of this share of the frame on every "
                                        "side, so that occluders and senders just outside the frame count; the "

@@ -107,19 +107,17 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     return passes, seconds
 
 
-def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True):
+def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True):
     """The add-on's own pass render (the product path), timed; keep_world as world light "traced".
 
     Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with)."""
     package = addon()
-    from ssdo_blender.ssdo_addon.passes import load_passes
-
     scene.ssdo.gbuffer_samples = samples
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
-    border, camera = package.operators.pass_render.render_passes(scene, scene.view_layers[0], "CYCLES", samples,
-                                                                 path, guard_band=guard_band, keep_world=keep_world)
-    passes = load_passes(path)
+    passes, border, camera = package.operators.pass_render.render_passes(
+        scene, scene.view_layers[0], "CYCLES", samples, path, guard_band=guard_band, keep_world=keep_world,
+        denoise=denoise)
     seconds = time.perf_counter() - start
     os.unlink(path)
     return passes, seconds, border, camera

@@ -141,20 +141,21 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     camera, environment = blender.ssdo_inputs(scene)
     rendered = {}
 
-    def pass_render(world_light, samples):
-        key = (world_light, samples)
+    def pass_render(world_light, samples, denoise=True):
+        key = (world_light, samples, denoise)
         if key not in rendered:
             contents = PassContents.for_world_light(world_light)
             passes, seconds, _, _ = blender.ssdo_pass_render(scene, folder, samples,
-                                                             keep_world=contents.direct_has_world)
+                                                             keep_world=contents.direct_has_world, denoise=denoise)
             rendered[key] = (passes, seconds, contents)
         return rendered[key]
 
     rows = []
 
-    def lit(name, family, settings, world_light=DEFAULT_WORLD_LIGHT, pass_samples=config.gbuffer_samples):
+    def lit(name, family, settings, world_light=DEFAULT_WORLD_LIGHT, pass_samples=config.gbuffer_samples,
+            denoise=True):
         """One SSDO contender: kernel + write-back timed, scored on the lit image."""
-        passes, pass_seconds, contents = pass_render(world_light, pass_samples)
+        passes, pass_seconds, contents = pass_render(world_light, pass_samples, denoise)
         start = time.perf_counter()
         lighting = light_passes(passes, camera, settings, contents, environment)
         kernel = time.perf_counter() - start
@@ -187,6 +188,9 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         for world_light in ("traced", "screen"):
             lit(f"SSDO default, world {world_light}, {pass_samples} pass samples", "SSDO world light", defaults,
                 world_light=world_light, pass_samples=pass_samples)
+    for world_light in ("traced", "screen"):
+        lit(f"SSDO default, world {world_light}, pass light not denoised", "SSDO pass light not denoised",
+            defaults, world_light=world_light, denoise=False)
     for percent in config.guard_bands:
         passes, _, contents = pass_render(DEFAULT_WORLD_LIGHT, config.gbuffer_samples)
         wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(
@@ -435,4 +439,7 @@ def main(argv=None) -> int:
     for line in acceptance(rows) + comparisons(rows):
         print(line)
     log(f"wrote {args.out / 'results.md'}")
+    from ssdo_addon.addon_loader import remove_blender_session_folder
+
+    remove_blender_session_folder()
     return 0

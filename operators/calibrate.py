@@ -16,7 +16,6 @@ import bpy
 import numpy as np
 
 from ..ssdo_addon import calibration, exr_io
-from ..ssdo_addon.passes import load_passes
 from ..ssdo_addon.recipe import PassContents
 from . import compat, console, pass_render, scene_inputs
 from .render import report_failure
@@ -74,10 +73,10 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     with tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
-            _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.gbuffer_samples,
-                                                  os.path.join(folder, "passes.exr"),
-                                                  keep_world=contents.direct_has_world)
-            passes = load_passes(os.path.join(folder, "passes.exr"), view_layer=view_layer.name)
+            passes, _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.gbuffer_samples,
+                                                          os.path.join(folder, "passes.exr"),
+                                                          keep_world=contents.direct_has_world,
+                                                          denoise=settings.denoise_passes)
             reference = _reference(scene, view_layer, folder)
             environment = None if contents.direct_has_world else scene_inputs.world_light(scene)[0]
         finally:

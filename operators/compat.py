@@ -126,6 +126,16 @@ def new_black_world(name: str):
     return world
 
 
+def set_denoise_options(node, prefilter: str, quality: str) -> None:
+    """The Denoise node's prefilter and quality: node properties in 4.x ('NONE', 'BALANCED'),
+    menu input sockets in 5.x ('None', 'Balanced')."""
+    if hasattr(node, "prefilter"):
+        node.prefilter, node.quality = prefilter, quality
+        return
+    node.inputs["Prefilter"].default_value = prefilter.title()
+    node.inputs["Quality"].default_value = quality.title()
+
+
 def set_panorama_equirect(camera_data) -> None:
     camera_data.type = "PANO"
     if hasattr(camera_data, "panorama_type"):

@@ -21,45 +21,25 @@ PASS_SOCKETS = (("Position", "Position"), ("Normal", "Normal"), ("Diffuse Color"
                 ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"))
 
 
-def _add_slot(node, socket):
-    """A multilayer file slot for `socket`; returns the node's new input."""
-    if hasattr(node, "layer_slots"):           # 4.x
-        node.layer_slots.new(socket.name)
-        return node.inputs[-1]
-    kind = {"VECTOR": "VECTOR", "VALUE": "FLOAT"}.get(socket.type, "RGBA")
-    node.file_output_items.new(kind, socket.name)   # 5.x
-    return node.inputs[socket.name]
-
-
-def install(guard, scene, view_layer, folder: str) -> None:
-    """Add the capture nodes to the compositor; `guard` removes them afterwards."""
+def temporary_nodes(guard, scene):
+    """The scene's compositor tree with compositing on, and `new(node type or node, name)` adding
+    (or adopting) nodes that `guard` removes again (with any tree made for them)."""
     created_tree = compat.has_node_group_compositor(scene) and scene.compositing_node_group is None
     if not compat.has_node_group_compositor(scene):
         guard.set(scene, "use_nodes", True)
     guard.set(scene.render, "use_compositing", True)
     tree = compat.compositor_tree(scene)
-    layers = tree.nodes.new("CompositorNodeRLayers")
-    layers.name = CAPTURE_LAYERS_NODE
-    layers.layer = view_layer.name
-    layers.location = (-600, 600)
-    output = tree.nodes.new("CompositorNodeOutputFile")
-    output.name = CAPTURE_NODE
-    output.location = (-300, 600)
-    compat.set_multilayer_exr(guard, output.format)
-    if hasattr(output, "base_path"):
-        output.base_path = os.path.join(folder, FILE_PREFIX)
-        output.layer_slots.clear()
-    else:
-        output.directory = folder + os.sep
-        output.file_name = FILE_PREFIX
-        output.file_output_items.clear()
-    for names in PASS_SOCKETS:
-        socket = next((layers.outputs[n] for n in names if n in layers.outputs), None)
-        if socket is not None:
-            tree.links.new(socket, _add_slot(output, socket))
+    names = []
+
+    def new(node_type, name: str, location=(-600, 600)):
+        node = tree.nodes.new(node_type) if isinstance(node_type, str) else node_type
+        node.name = name
+        node.location = location
+        names.append(node.name)
+        return node
 
     def remove():
-        for name in (CAPTURE_NODE, CAPTURE_LAYERS_NODE):
+        for name in names:
             node = tree.nodes.get(name)
             if node is not None:
                 tree.nodes.remove(node)
@@ -68,6 +48,48 @@ def install(guard, scene, view_layer, folder: str) -> None:
             bpy.data.node_groups.remove(tree)
 
     guard.on_restore(remove)
+    return tree, new
+
+
+def exr_file_output(guard, new, name: str, folder: str, prefix: str):
+    """A File Output node writing a multilayer float EXR `<folder>/<prefix><frame>.exr`, no slots yet."""
+    output = new("CompositorNodeOutputFile", name, (-300, 600))
+    compat.set_multilayer_exr(guard, output.format)
+    if hasattr(output, "base_path"):
+        output.base_path = os.path.join(folder, prefix)
+        output.layer_slots.clear()
+    else:
+        output.directory = folder + os.sep
+        output.file_name = prefix
+        output.file_output_items.clear()
+    return output
+
+
+def add_slot(node, socket, name=None):
+    """A multilayer file slot for `socket` (named `name`, default the socket's); returns the node's
+    new input, already linked."""
+    name = name or socket.name
+    if hasattr(node, "layer_slots"):           # 4.x
+        node.layer_slots.new(name)
+        target = node.inputs[-1]
+    else:
+        kind = {"VECTOR": "VECTOR", "VALUE": "FLOAT"}.get(socket.type, "RGBA")
+        node.file_output_items.new(kind, name)   # 5.x
+        target = node.inputs[name]
+    node.id_data.links.new(socket, target)
+    return target
+
+
+def install(guard, scene, view_layer, folder: str) -> None:
+    """Add the capture nodes to the compositor; `guard` removes them afterwards."""
+    tree, new = temporary_nodes(guard, scene)
+    layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
+    layers.layer = view_layer.name
+    output = exr_file_output(guard, new, CAPTURE_NODE, folder, FILE_PREFIX)
+    for names in PASS_SOCKETS:
+        socket = next((layers.outputs[n] for n in names if n in layers.outputs), None)
+        if socket is not None:
+            add_slot(output, socket)
 
 
 def captured_file(folder: str, frame: int) -> str:

@@ -17,7 +17,9 @@ import os
 
 import bpy
 
-from . import compat, console, overscan, scene_inputs
+from ..ssdo_addon import exr_io
+from ..ssdo_addon.passes import load_passes, with_denoised_direct
+from . import compat, console, overscan, pass_denoise, scene_inputs
 from .scene_state import SettingsGuard
 
 PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
@@ -32,11 +34,12 @@ def enable_passes(guard: SettingsGuard, view_layer) -> None:
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
-                  keep_world: bool = True):
-    """Render `scene` from its camera into a multilayer EXR at `path`.
+                  keep_world: bool = True, denoise: bool = True):
+    """Render `scene` from its camera into a multilayer EXR at `path` and read it.
 
     guard_band: border in percent of the frame (see overscan.py). keep_world: False swaps the
-    world for a black one, so that Diffuse Direct holds the lamps' light alone. Returns (border
+    world for a black one, so that Diffuse Direct holds the lamps' light alone. denoise: Cycles'
+    Diffuse Direct denoised by OpenImageDenoise (pass_denoise.py). Returns (RenderPasses, border
     pixels, the camera the passes were rendered with), the camera read while the border is in place.
     """
     guard = SettingsGuard()
@@ -71,6 +74,9 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         guard.set(render, "filepath", path)  # a still gets no frame number: written as given
         width, height = scene_inputs.render_size(scene)
         border = overscan.apply(guard, scene, width, height, guard_band)
+        denoised = denoise and engine_choice == "CYCLES"
+        if denoised:
+            pass_denoise.install(guard, scene, view_layer, os.path.dirname(path))
         bpy.context.view_layer.update()      # the camera matrix comes from the evaluated camera
         camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
         if os.path.exists(path):
@@ -79,7 +85,19 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
         if not os.path.isfile(path):
             raise RuntimeError(f"the pass render did not write {path}")
-        return border, camera
+        passes = load_passes(path, view_layer=view_layer.name)
+        if denoised:
+            denoised_path = pass_denoise.written(os.path.dirname(path))
+            if denoised_path is None:
+                raise RuntimeError("the pass render's denoiser wrote no file")
+            exr = exr_io.open_exr(denoised_path)
+            try:
+                light = exr_io.read_pass(exr, [f"{pass_denoise.SLOT}.{c}" for c in "RGB"])
+            finally:
+                exr.close()
+                os.unlink(denoised_path)
+            passes = with_denoised_direct(passes, light)
+        return passes, border, camera
     finally:
         problems = guard.restore()
         if black_world is not None:

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..ssdo_addon import SSDOInputError
-from ..ssdo_addon.passes import load_passes
 from ..ssdo_addon.recipe import PassContents, light_passes
 from . import overscan, pass_render, scene_inputs, writeback
 
@@ -65,7 +64,7 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     """What the cached passes depend on. A traced world is in the passes, so its key is too."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
-            settings.gbuffer_samples, round(settings.guard_band, 6), camera.width, camera.height,
+            settings.gbuffer_samples, settings.denoise_passes, round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -129,11 +128,11 @@ class SSDORun:
                 yield self.STAGES[2]
                 start = time.perf_counter()
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
-                border, render_camera = pass_render.render_passes(
+                passes, border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.gbuffer_engine, settings.gbuffer_samples, path,
-                    guard_band=settings.guard_band, keep_world=contents.direct_has_world)
+                    guard_band=settings.guard_band, keep_world=contents.direct_has_world,
+                    denoise=settings.denoise_passes)
                 STATE.renders += 1
-                passes = load_passes(path, view_layer=self.view_layer.name)
                 cached = CachedPasses(fingerprint, passes, render_camera, border, camera)
                 STATE.cache[self.key] = cached
                 STATE.dirty.discard(self.key)

@@ -37,6 +37,7 @@ class SSDO_PT_render(bpy.types.Panel):
         column = layout.column(heading="Passes")
         column.prop(settings, "gbuffer_engine")
         column.prop(settings, "gbuffer_samples")
+        column.prop(settings, "denoise_passes")
         column.prop(settings, "guard_band")
 
         if settings.apply_on_render:

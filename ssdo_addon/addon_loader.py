@@ -39,3 +39,14 @@ def load_addon():
     if not hasattr(bpy.types.Scene, "ssdo"):
         package.register()
     return package
+
+
+def remove_blender_session_folder() -> None:
+    """Blender makes a blender_* folder in the temp directory when bpy is imported and removes it
+    in exit handlers that headless scripts skip or never reach (they can hang); remove it here."""
+    bpy = sys.modules.get("bpy")
+    folder = getattr(getattr(bpy, "app", None), "tempdir", "") if bpy is not None else ""
+    if folder and Path(folder).name.startswith("blender_"):
+        import shutil
+
+        shutil.rmtree(folder, ignore_errors=True)

@@ -330,19 +330,11 @@ def main(argv=None) -> int:
     if rendering:
         # bpy can hang in its own exit handlers (a delayed-close thread): once `render` has
         # started, leave without them, on every path, removing what they would have removed.
-        _remove_blender_session_folder()
+        from .addon_loader import remove_blender_session_folder
+
+        remove_blender_session_folder()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
     return code
 
-
-def _remove_blender_session_folder() -> None:
-    """Blender makes a blender_* folder in the temp directory when bpy is imported and removes it
-    in the exit handlers that `render` skips."""
-    bpy = sys.modules.get("bpy")
-    folder = getattr(getattr(bpy, "app", None), "tempdir", "") if bpy is not None else ""
-    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
-        import shutil
-
-        shutil.rmtree(folder, ignore_errors=True)

@@ -89,3 +89,24 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
                         emission=read["emission"], depth=depth,
                         direct_has_world=None if stated is None else bool(stated))
+
+
+# Below this albedo the diffuse light cannot be divided back out of a denoised radiance.
+MIN_DENOISE_ALBEDO = 1e-3
+
+
+def with_denoised_direct(passes: RenderPasses, denoised_light) -> RenderPasses:
+    """The passes with Diffuse Direct replaced by a denoised Diffuse Direct x Diffuse Color
+    (`denoised_light`, (H, W, 3+)) divided by the albedo; where the albedo is too dark to divide by,
+    the raw pass stays (its light reaches no image there anyway)."""
+    if passes.diffuse_direct is None or passes.diffuse_color is None:
+        return passes
+    light = np.asarray(denoised_light, np.float32)[..., :3]
+    albedo = passes.diffuse_color
+    usable = albedo > MIN_DENOISE_ALBEDO
+    direct = np.where(usable, np.maximum(light, 0) / np.where(usable, albedo, 1), passes.diffuse_direct)
+    direct = np.where(passes.mask[..., None], direct, 0).astype(np.float32)
+    from dataclasses import replace
+
+    return replace(passes, diffuse_direct=direct,
+                   radiance=sender_radiance(direct, passes.diffuse_color, passes.emission))

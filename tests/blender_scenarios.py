@@ -332,14 +332,37 @@ def scenario_black_world():
     scene = open_sample("object_on_ground", 48, 36)
     layer = scene.view_layers[0]
     swapped, kept, lamps_only = (str(WORKDIR / f"{n}.exr") for n in ("swapped", "kept", "lamps_only"))
-    pass_render.render_passes(scene, layer, "CYCLES", 4, swapped, keep_world=False)
-    pass_render.render_passes(scene, layer, "CYCLES", 4, kept, keep_world=True)
+    pass_render.render_passes(scene, layer, "CYCLES", 4, swapped, keep_world=False, denoise=False)
+    pass_render.render_passes(scene, layer, "CYCLES", 4, kept, keep_world=True, denoise=False)
     set_world_strength(scene, 0.0)
-    pass_render.render_passes(scene, layer, "CYCLES", 4, lamps_only, keep_world=True)
+    pass_render.render_passes(scene, layer, "CYCLES", 4, lamps_only, keep_world=True, denoise=False)
     direct = {name: load_passes(path).diffuse_direct for name, path in
               (("swapped", swapped), ("kept", kept), ("lamps_only", lamps_only))}
     result["swapped_vs_lamps_only"] = float(np.abs(direct["swapped"] - direct["lamps_only"]).max())
     result["world_share"] = float(direct["kept"].mean() / direct["lamps_only"].mean() - 1.0)
+    # The pass light denoised (OpenImageDenoise in the pass render's compositor) is closer to a
+    # converged pass than the raw one at the same samples. A File Output node of the user's own
+    # must write nothing meanwhile.
+    set_world_strength(scene, 1.0)
+    tree, user_file = None, WORKDIR / "user_output"
+    from bl_ext.user_default.ssdo.operators import compat
+    tree = compat.compositor_tree(scene)
+    user_node = tree.nodes.new("CompositorNodeOutputFile")
+    if hasattr(user_node, "base_path"):
+        user_node.base_path = str(user_file) + "/"
+    else:
+        user_node.directory = str(user_file) + "/"
+    nodes_before = sorted(n.name for n in tree.nodes)
+    denoised, _, _ = pass_render.render_passes(scene, layer, "CYCLES", 4, str(WORKDIR / "denoised.exr"))
+    converged, _, _ = pass_render.render_passes(scene, layer, "CYCLES", 512, str(WORKDIR / "converged.exr"),
+                                                denoise=False)
+    raw = load_passes(kept)
+    light = lambda passes: passes.diffuse_direct[raw.mask]
+    result["error_raw"] = relative_rmse(light(raw), light(converged))
+    result["error_denoised"] = relative_rmse(light(denoised), light(converged))
+    result["user_output_written"] = user_file.exists()
+    result["nodes_restored"] = sorted(n.name for n in tree.nodes) == nodes_before
+    result["left_in_folder"] = sorted(p.name for p in WORKDIR.iterdir() if p.name.startswith("ssdo_denoised"))
 
 
 def scenario_apply_on_render():
@@ -348,6 +371,7 @@ def scenario_apply_on_render():
     composite is the render as it is."""
     install()
     scene = open_sample("object_on_ground", 48, 36)
+    scene.ssdo.denoise_passes = False        # Apply on Render lights the render's passes as rendered
     match_pass_render(scene)
     monkey = next(o for o in scene.objects if o.type == "MESH" and o.name.startswith("Suzanne"))
     for frame, x in ((1, -0.6), (3, 0.6)):

@@ -126,10 +126,13 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 
 
-def test_the_pass_renders_black_world_is_black(python, extension_zip, tmp_path):
+def test_the_pass_renders_black_world_is_black_and_its_light_denoised(python, extension_zip, tmp_path):
     result = run_scenario(python, "black_world", extension_zip, tmp_path)
     assert result["swapped_vs_lamps_only"] < 1e-6        # the world swapped out = a world that gives nothing
     assert result["world_share"] > 0.05                  # and the world does light this scene when kept
+    # the pass light denoised: nearer a converged (512-sample) pass than the raw one at 4 samples
+    assert result["error_denoised"] < 0.7 * result["error_raw"], result
+    assert not result["user_output_written"] and result["nodes_restored"] and result["left_in_folder"] == []
 
 
 def test_apply_on_render_lights_each_frame_once_with_its_own_layers(python, extension_zip, tmp_path):

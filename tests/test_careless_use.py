@@ -4,7 +4,6 @@ before any work, and leaves every input, every unrelated file and the temp direc
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -112,7 +111,8 @@ def no_camera_blend(tmp_path_factory):
     path = tmp_path_factory.mktemp("blend") / "no_camera.blend"
     script = ("import bpy, os, sys; bpy.ops.wm.open_mainfile(filepath=sys.argv[1]); "
               "bpy.data.objects.remove(bpy.context.scene.camera); "
-              "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2]); os._exit(0)")
+              "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2]); "
+              "import shutil; shutil.rmtree(bpy.app.tempdir, ignore_errors=True); os._exit(0)")
     subprocess.run([PYTHONS[0], "-c", script, str(ROOT / "sample_blends" / "cornell_box.blend"), str(path)],
                    check=True, capture_output=True, timeout=300)
     return path

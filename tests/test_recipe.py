@@ -64,3 +64,18 @@ def test_world_light_choice_names_the_pass_render():
     assert PassContents.for_world_light("screen") == BLACK_WORLD_RENDER
     with pytest.raises(SSDOInputError, match="world light must be one of"):
         PassContents.for_world_light("sky")
+
+
+def test_denoised_pass_light_divides_the_albedo_back_out_where_it_can():
+    from ssdo_addon.passes import MIN_DENOISE_ALBEDO, with_denoised_direct
+
+    camera, scene = plane_scene(16, 12)
+    raw = np.where(scene.mask[..., None], np.float32([2.0, 2.0, 2.0]), 0).astype(np.float32)
+    passes = make_passes(scene, raw)
+    passes.diffuse_color[:2] = 0.0                          # a black strip: nothing to divide by
+    denoised = passes.diffuse_color * np.float32(1.5)       # the denoiser's Diffuse Direct x Diffuse Color
+    out = with_denoised_direct(passes, denoised)
+    lit_albedo = scene.mask & (passes.diffuse_color[..., 0] > MIN_DENOISE_ALBEDO)
+    np.testing.assert_allclose(out.diffuse_direct[lit_albedo], 1.5, rtol=1e-6)
+    np.testing.assert_array_equal(out.diffuse_direct[:2], raw[:2])          # the raw pass stays there
+    np.testing.assert_allclose(out.radiance, out.diffuse_direct * passes.diffuse_color, rtol=1e-6)

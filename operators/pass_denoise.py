@@ -1,0 +1,50 @@
+"""OpenImageDenoise on the pass render's direct light, in the compositor of that same render.
+
+A traced sky's shadows carry the pass render's few-sample noise into every image SSDO makes (the
+benchmark's outdoor scene: 0.077 relative RMSE at 16 samples against 0.059 denoised). Cycles
+denoises only Combined, so for the pass render the compositor's Denoise node (OpenImageDenoise)
+gets the diffuse light Diffuse Direct x Diffuse Color with Diffuse Color as its albedo and the
+Normal pass, and a File Output node writes the result beside the passes. The core divides the
+albedo back out (ssdo_addon.passes.with_denoised_direct).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+
+from . import compat, frame_capture
+
+PREFIX = "ssdo_denoised_"
+SLOT = "Denoised"
+_SOCKETS = {"direct": ("Diffuse Direct", "DiffDir"), "color": ("Diffuse Color", "DiffCol"), "normal": ("Normal",)}
+
+
+def install(guard, scene, view_layer, folder: str) -> None:
+    """Add the denoising nodes for this render; `guard` removes them afterwards. The user's own
+    File Output nodes are muted meanwhile: this render must write no file of theirs."""
+    tree, new = frame_capture.temporary_nodes(guard, scene)
+    for node in tree.nodes:
+        if node.bl_idname == "CompositorNodeOutputFile" and not node.mute:
+            guard.set(node, "mute", True)
+    layers = new("CompositorNodeRLayers", "SSDO Denoise Layers", (-900, 900))
+    layers.layer = view_layer.name
+    socket = {kind: next(layers.outputs[n] for n in names if n in layers.outputs) for kind, names in _SOCKETS.items()}
+    multiply, a, b, product = compat.new_mix(tree, "MULTIPLY")
+    new(multiply, "SSDO Denoise Diffuse Light", (-750, 900))
+    tree.links.new(socket["direct"], a)
+    tree.links.new(socket["color"], b)
+    denoise = new("CompositorNodeDenoise", "SSDO Denoise", (-600, 900))
+    # The pass render's albedo and normal are sampled at pixel centres: noise-free, nothing to prefilter.
+    compat.set_denoise_options(denoise, "NONE", "BALANCED")
+    tree.links.new(product, denoise.inputs["Image"])
+    tree.links.new(socket["color"], denoise.inputs["Albedo"])
+    tree.links.new(socket["normal"], denoise.inputs["Normal"])
+    output = frame_capture.exr_file_output(guard, new, "SSDO Denoise Output", folder, PREFIX)
+    frame_capture.add_slot(output, denoise.outputs["Image"], SLOT)
+
+
+def written(folder: str) -> str | None:
+    """The EXR the File Output node wrote for this render (it appends the frame number)."""
+    found = sorted(glob.glob(os.path.join(folder, PREFIX + "*.exr")))
+    return found[-1] if found else None
