@@ -5,8 +5,9 @@ temporary file would drown the add-on's own progress (and read like the output).
 from __future__ import annotations
 
 import contextlib
-import os
 import sys
+
+from ..ssdo_addon import exr_io
 
 SHOW_ENGINE_OUTPUT = True   # the batch command sets it from --verbose
 INTERRUPTED = False         # set by the batch command's SIGINT/SIGTERM handler
@@ -35,19 +36,11 @@ def engine_output():
     Blender writes from C, so the file descriptor itself is redirected, not sys.stdout."""
     global _RENDERING
     sys.stdout.flush()
-    saved = None if SHOW_ENGINE_OUTPUT else os.dup(1)
     _RENDERING = True
     try:
-        if saved is None:
+        with contextlib.nullcontext() if SHOW_ENGINE_OUTPUT else exr_io.silenced(1):
             yield
-        else:
-            with open(os.devnull, "w") as devnull:
-                os.dup2(devnull.fileno(), 1)
-                yield
+            sys.stdout.flush()
     finally:
         _RENDERING = False
-        if saved is not None:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-            os.close(saved)
     raise_if_interrupted()

@@ -46,21 +46,27 @@ CONTENTS_ATTRIBUTE = "ssdoDiffuseDirectHasWorld"
 
 
 @contextlib.contextmanager
-def quiet_library():
-    """OpenEXR prints its own lines for a damaged file straight to the process's stderr; the
-    same news reaches the user as one `ssdo: error:` line, so those are kept off the terminal."""
+def silenced(fd: int):
+    """What C code writes to file descriptor `fd` goes to the null device meanwhile (Python's own
+    sys.stdout/sys.stderr objects are left alone; flush them first if they hold anything)."""
     try:
-        saved = os.dup(2)
-    except OSError:   # no stderr at all
+        saved = os.dup(fd)
+    except OSError:   # no such descriptor at all
         yield
         return
     try:
         with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 2)
+            os.dup2(devnull.fileno(), fd)
             yield
     finally:
-        os.dup2(saved, 2)
+        os.dup2(saved, fd)
         os.close(saved)
+
+
+def quiet_library():
+    """OpenEXR prints its own lines for a damaged file straight to the process's stderr; the
+    same news reaches the user as one `ssdo: error:` line, so those are kept off the terminal."""
+    return silenced(2)
 
 
 def _require_oiio():
