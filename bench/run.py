@@ -192,7 +192,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         lit(f"SSDO default, world {world_light}, pass light not denoised", "SSDO pass light not denoised",
             defaults, world_light=world_light, denoise=False)
     for percent in config.guard_bands:
-        passes, _, contents = pass_render(DEFAULT_WORLD_LIGHT, config.gbuffer_samples)
+        _, _, contents = pass_render(DEFAULT_WORLD_LIGHT, config.gbuffer_samples)
         wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(
             scene, folder, config.gbuffer_samples, guard_band=percent, keep_world=contents.direct_has_world)
         start = time.perf_counter()

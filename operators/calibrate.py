@@ -1,7 +1,8 @@
 """Calibrate (`bpy.ops.ssdo.calibrate`): fit radius, bounce and thickness to a small Cycles reference.
 
 Renders the current frame small (CALIBRATION_WIDTH pixels wide): once the passes SSDO reads
-(the same pass render and world-light choice as Render SSDO), once a low-sample Cycles image with
+(a Cycles pass render with Render SSDO's world-light choice and pass denoising, no guard band),
+once a low-sample Cycles image with
 exactly one diffuse bounce and the real world. The search itself is bpy-free
 (ssdo_addon.calibration) and lights every candidate through the one recipe. The scene's settings
 are restored afterwards except the fitted values.
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..ssdo_addon import calibration, exr_io
 from ..ssdo_addon.recipe import PassContents
-from . import compat, console, pass_render, scene_inputs
+from . import compat, console, pass_render, pipeline, scene_inputs
 from .render import report_failure
 from .scene_state import SettingsGuard
 
@@ -70,6 +71,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     scene_inputs.check_camera(scene)
     contents = PassContents.for_world_light(settings.world_light.lower())
     guard = SettingsGuard()
+    pipeline.STATE.running = True      # its small renders are not the user's: Apply on Render stays out
     with tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
@@ -81,6 +83,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
             environment = None if contents.direct_has_world else scene_inputs.world_light(scene)[0]
         finally:
             guard.restore()
+            pipeline.STATE.running = False
     start = settings.kernel_settings()
     fitted = calibration.fit(passes, camera, start, contents, reference, environment)
     settings.radius, settings.bounce, settings.thickness = fitted.radius, fitted.bounce, fitted.thickness

@@ -25,11 +25,15 @@ def temporary_nodes(guard, scene):
     """The scene's compositor tree with compositing on, and `new(node type or node, name)` adding
     (or adopting) nodes that `guard` removes again (with any tree made for them)."""
     created_tree = compat.has_node_group_compositor(scene) and scene.compositing_node_group is None
+    before = set()
     if not compat.has_node_group_compositor(scene):
+        before = {n.name for n in scene.node_tree.nodes} if scene.node_tree is not None else set()
         guard.set(scene, "use_nodes", True)
     guard.set(scene.render, "use_compositing", True)
     tree = compat.compositor_tree(scene)
-    names = []
+    # 4.x fills the tree it makes when use_nodes is first switched on (Render Layers, Composite):
+    # those nodes are removed afterwards too
+    names = [] if compat.has_node_group_compositor(scene) else [n.name for n in tree.nodes if n.name not in before]
 
     def new(node_type, name: str, location=(-600, 600)):
         node = tree.nodes.new(node_type) if isinstance(node_type, str) else node_type

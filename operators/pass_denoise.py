@@ -22,10 +22,12 @@ _SOCKETS = {"direct": ("Diffuse Direct", "DiffDir"), "color": ("Diffuse Color", 
 
 def install(guard, scene, view_layer, folder: str) -> None:
     """Add the denoising nodes for this render; `guard` removes them afterwards. The user's own
-    File Output nodes are muted meanwhile: this render must write no file of theirs."""
+    compositor nodes are muted meanwhile: this render must neither run their compositing nor
+    write a file of theirs."""
+    clear(folder)
     tree, new = frame_capture.temporary_nodes(guard, scene)
     for node in tree.nodes:
-        if node.bl_idname == "CompositorNodeOutputFile" and not node.mute:
+        if not node.name.startswith("SSDO Denoise") and not node.mute:
             guard.set(node, "mute", True)
     layers = new("CompositorNodeRLayers", "SSDO Denoise Layers", (-900, 900))
     layers.layer = view_layer.name
@@ -42,6 +44,12 @@ def install(guard, scene, view_layer, folder: str) -> None:
     tree.links.new(socket["normal"], denoise.inputs["Normal"])
     output = frame_capture.exr_file_output(guard, new, "SSDO Denoise Output", folder, PREFIX)
     frame_capture.add_slot(output, denoise.outputs["Image"], SLOT)
+
+
+def clear(folder: str) -> None:
+    """Remove what an earlier, failed render may have left, so `written` finds this render's file."""
+    for path in glob.glob(os.path.join(folder, PREFIX + "*.exr")):
+        os.unlink(path)
 
 
 def written(folder: str) -> str | None:

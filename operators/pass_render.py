@@ -4,7 +4,9 @@ One render gives everything: Position, Normal, Diffuse Color, Depth and Emission
 sample without pixel filtering, and Diffuse Direct needs lamps with shadows but no bounces. So
 the render uses the user's lamps, zero bounces, a pixel filter too narrow to blend neighbours
 (every sample then sees the pixel centre, so the passes stay consistent at any sample count),
-no denoiser, compositor, sequencer, motion blur or border, and only the active view layer.
+no Cycles denoiser, user compositing, sequencer, motion blur or border, and only the active
+view layer. With Denoise Pass Light the compositor runs only the add-on's own denoising nodes
+(pass_denoise.py; the user's nodes are muted for that render).
 
 The world stays when its light is to be traced by the engine (world light "traced": Diffuse
 Direct then holds it, with ray-traced shadows) and is swapped for a black one when SSDO brings
@@ -100,6 +102,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         return passes, border, camera
     finally:
         problems = guard.restore()
+        pass_denoise.clear(os.path.dirname(path))
         if black_world is not None:
             bpy.data.worlds.remove(black_world)
         if problems:

@@ -36,7 +36,7 @@ def check_camera(scene):
 
 def camera_from_scene(scene, depsgraph) -> Camera:
     """The render camera as the engine's Camera (matrices of the evaluated camera), at the
-    precision the EXRs store it, so `passes` re-lighting a written EXR gets the same bits."""
+    precision the EXRs store it, so `passes` re-lighting a written EXR can get the same bits."""
     camera = check_camera(scene).evaluated_get(depsgraph)
     width, height = render_size(scene)
     world_to_camera = camera.matrix_world.inverted()

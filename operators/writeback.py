@@ -172,7 +172,8 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
 
 def write_exr(path: str, passes, result, contents, camera) -> None:
     """Passes + SSDO layers + camera + what Diffuse Direct holds: `python -m ssdo_addon passes`
-    re-runs on it and gets the same layers."""
+    re-runs on it and gets the same layers (without a guard band, whose border is cropped off, and
+    given the world's colour for a screen-space world light, which the file does not hold)."""
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}
     if passes.diffuse_color is not None:

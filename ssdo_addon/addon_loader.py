@@ -35,6 +35,9 @@ def load_addon():
             del sys.modules[PACKAGE]
             raise SSDOInputError(f"the render command needs Blender's Python module ({error}); "
                                  "pip install bpy, or run bpy.ops.ssdo.render() inside blender -b") from None
+        except BaseException:
+            sys.modules.pop(PACKAGE, None)   # never leave a half-initialised add-on behind
+            raise
     bpy = sys.modules["bpy"]   # imported by the add-on; this engine never imports it itself
     if not hasattr(bpy.types.Scene, "ssdo"):
         package.register()

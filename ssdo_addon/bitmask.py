@@ -232,7 +232,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     thickness = np.float32(sctx.thickness)
     steps = sctx.steps
     # The plane test cannot be finer than the input positions themselves (float32 far from the
-    # origin, half floats from Eevee): their rounding, in scene units, is a floor under it.
+    # origin, half floats passed in as such): their rounding, in scene units, is a floor under it.
     plane_floor = np.float32(ctx.g.plane_floor)
     distance = np.empty(shape, np.float32)
     pix = np.empty(shape, np.intp)

@@ -171,8 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Open SCENE.blend with Blender's Python module (pip install bpy), render the passes SSDO "
                     "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, "
                     "camera) and DIR/<scene>_<frame>.png (SSDO Lit), each atomically. Existing frames there are "
-                    "replaced (see --skip-existing). A frame that fails is reported and the others still "
-                    "run; the exit code is then 2. "
+                    "replaced (see --skip-existing). A frame that fails on its input is reported and the "
+                    "others still run; the exit code is then 2. "
                     "Settings not given come from the scene's SSDO panel. Every option is checked before "
                     "Blender starts; the .blend is never written.")
     render.add_argument("blend", type=Path, help="the .blend file to render")
@@ -248,6 +248,9 @@ def run_passes(args) -> None:
         contents = NORMAL_RENDER
     environment = None
     if not contents.direct_has_world:
+        if not (world_map or args.world_color):
+            log("the input's Diffuse Direct holds no world light: lighting it with a white world "
+                "(1,1,1); give --world-color or --world-map for the scene's own")
         environment = (EquirectEnvironment(exr_io.read_world_map(world_map, log)) if world_map
                        else UniformEnvironment(args.world_color or (1.0, 1.0, 1.0)))
     elif args.world_color or world_map:
@@ -308,12 +311,12 @@ def main(argv=None) -> int:
     rendering = False
     try:
         args = parser.parse_args(_attach_negative_values(argv, parser))
+        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (for
+        # `render`, until the add-on's batch entry point installs its own, which Cycles cannot swallow)
         if args.command == "passes":
             run_passes(args)
             return 0
         rendering = True
-        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (until
-        # the add-on's batch entry point installs its own, which Cycles cannot swallow)
         code = run_render(args)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)

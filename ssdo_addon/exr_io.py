@@ -112,10 +112,10 @@ def _open_input(path, what: str):
     """An OpenImageIO input for an existing file, or an SSDOInputError naming it."""
     _require_oiio()
     path = Path(path)
-    if not path.is_file():
-        raise SSDOInputError(f"{what} {path} does not exist")
     if path.is_dir():
         raise SSDOInputError(f"{what} {path} is a folder, not a file")
+    if not path.is_file():
+        raise SSDOInputError(f"{what} {path} does not exist")
     with quiet_library():
         image = oiio.ImageInput.open(str(path))
     if image is None:

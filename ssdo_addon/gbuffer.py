@@ -140,8 +140,9 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
 def input_precision(position, valid) -> float:
     """Half the spacing of representable positions at the scene's largest world coordinate: how
     far apart two points of one flat surface may be stored from where they are. Float32 positions
-    25 km from the origin are stored to about 1 mm, half floats (Eevee) to 1/2048 of the
-    coordinate: no geometric test on the passes can be finer."""
+    25 km from the origin are stored to about 1 mm, half floats to 1/2048 of the coordinate: no
+    geometric test on the passes can be finer. (Known from the array's dtype: a half-float EXR
+    read as float32 is not seen as such.)"""
     if position.dtype.kind != "f":
         return 0.5
     largest = 0.0

@@ -84,7 +84,7 @@ def check_outputs(inputs, outputs) -> None:
         if path is None:
             continue
         path = Path(path)
-        if path.is_dir() or str(path).endswith(("/", os.sep)):
+        if path.is_dir():
             raise SSDOInputError(f"{flag} {path} is a folder; name the file to write")
         if path.suffix.lower() not in suffixes:
             raise SSDOInputError(f"{flag} {path}: {holds} needs a {' or '.join(suffixes)} file")
