@@ -56,7 +56,8 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
         console.raise_if_interrupted()
         try:
             scene.frame_set(frame)
-            run = SSDORun(scene, bpy.context.view_layer, output_path=path, report=lambda level, message: None)
+            run = SSDORun(scene, bpy.context.view_layer, output_path=path,
+                          report=lambda level, message: console.raise_if_interrupted())   # between stages
             lighting = run.run()
             exr_io.write_preview(preview, lighting.lit)
         except SSDOInputError as error:

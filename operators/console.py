@@ -11,17 +11,14 @@ from ..ssdo_addon import exr_io
 
 SHOW_ENGINE_OUTPUT = True   # the batch command sets it from --verbose
 INTERRUPTED = False         # set by the batch command's SIGINT/SIGTERM handler
-_RENDERING = False
 
 
 def on_interrupt(signum, frame):
-    """Ctrl-C or a farm's kill. Inside a render it only sets the flag: Cycles would print a
-    KeyboardInterrupt raised there and render on, so the render ends (seconds at most) and
-    raise_if_interrupted stops the job right after it; anywhere else it stops at once."""
+    """Ctrl-C or a farm's kill: only sets the flag. Raised inside Blender (a render, an engine's
+    set-up), a KeyboardInterrupt is printed and swallowed there, so the job stops at the next
+    safe point instead (raise_if_interrupted: after each render, between stages and frames)."""
     global INTERRUPTED
     INTERRUPTED = True
-    if not _RENDERING:
-        raise KeyboardInterrupt
 
 
 def raise_if_interrupted() -> None:
@@ -34,13 +31,8 @@ def engine_output():
     """Run a render with Blender's stdout shown or, when SHOW_ENGINE_OUTPUT is off, discarded.
 
     Blender writes from C, so the file descriptor itself is redirected, not sys.stdout."""
-    global _RENDERING
     sys.stdout.flush()
-    _RENDERING = True
-    try:
-        with contextlib.nullcontext() if SHOW_ENGINE_OUTPUT else exr_io.silenced(1):
-            yield
-            sys.stdout.flush()
-    finally:
-        _RENDERING = False
+    with contextlib.nullcontext() if SHOW_ENGINE_OUTPUT else exr_io.silenced(1):
+        yield
+        sys.stdout.flush()
     raise_if_interrupted()

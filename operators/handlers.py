@@ -56,7 +56,7 @@ def on_render_init(scene, *_):
         return
     guard = SettingsGuard()
     layer = next((l for l in scene.view_layers if l.use), scene.view_layers[0])
-    folder = tempfile.mkdtemp(prefix="ssdo_frames_")
+    folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
     try:
         pass_render.enable_passes(guard, layer)
         frame_capture.install(guard, scene, layer, folder)

@@ -40,8 +40,10 @@ class _State:
     folder: str | None = None
 
     def temp_folder(self) -> str:
+        """Inside Blender's own session folder, which Blender removes when it quits (add-ons are
+        not unregistered then), so cached passes never outlive the session."""
         if self.folder is None or not os.path.isdir(self.folder):
-            self.folder = tempfile.mkdtemp(prefix="ssdo_passes_")
+            self.folder = tempfile.mkdtemp(prefix="ssdo_passes_", dir=bpy.app.tempdir or None)
         return self.folder
 
 

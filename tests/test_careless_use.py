@@ -166,7 +166,7 @@ def test_render_interrupted_mid_frame_exits_130_and_leaves_no_litter(tmp_path, s
                                env=dict(os.environ, TMPDIR=str(temp)), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not any(p.name.startswith("ssdo_passes_") for p in temp.iterdir()):   # the pass render began
+    while not any(temp.glob("blender_*/ssdo_passes_*")):       # the pass render began (in Blender's folder)
         assert process.poll() is None and time.monotonic() < deadline
         time.sleep(0.1)
     process.send_signal(signum)
