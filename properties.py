@@ -4,8 +4,8 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 from .ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
-from .ssdo_addon.settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES, MAX_STEPS,
-                                  MIN_RADIUS, SSDOSettings)
+from .ssdo_addon.settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES,
+                                  MAX_SMOOTHING, MAX_STEPS, MIN_RADIUS, RESOLUTION_NAMES, SSDOSettings)
 
 # The kernel's defaults (chosen by the benchmark) are the panel's defaults.
 DEFAULTS = SSDOSettings()
@@ -57,10 +57,23 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         name="Thickness", description="Assumed depth of each visible surface; light passes behind thinner "
                                       "objects. 0 treats every surface as infinitely thick (as the paper)",
         default=DEFAULTS.thickness, min=0.0, soft_max=10.0, unit="LENGTH", subtype="DISTANCE")
+    resolution: EnumProperty(
+        name="Resolution", description="Trace the light on a coarser grid and bring it back along the "
+                                       "image's edges (as Eevee's ray-tracing resolution)",
+        items=(("AUTO", "Auto", "The coarsest of the grids below with at least 120 rows: full for small "
+                                "previews, half at 320x240, quarter from 480 rows up"),
+               ("FULL", "Full", "Trace every pixel"),
+               ("HALF", "Half", "Trace one pixel in 2x2"),
+               ("QUARTER", "Quarter", "Trace one pixel in 4x4")),
+        default=next(name for name, value in RESOLUTION_NAMES.items() if value == DEFAULTS.resolution).upper())
     denoise: BoolProperty(
-        name="Denoise", description="Geometry-aware blur over the interleaved sample pattern; off gives the "
-                                    "raw per-pixel estimate",
+        name="Denoise", description="Geometry-aware blur over the interleaved sample pattern, then the "
+                                    "edge-aware smoothing; off gives the raw per-pixel estimate",
         default=True)
+    smoothing: IntProperty(
+        name="Smoothing", description="Levels of the edge-aware a-trous filter after the pattern blur; each "
+                                      "doubles its reach. 0 keeps the paper's blur alone",
+        default=DEFAULTS.smoothing, min=0, max=MAX_SMOOTHING)
     seed: IntProperty(name="Seed", description="Sample pattern seed; the same seed gives the same image",
                       default=0, min=0)
     gbuffer_engine: EnumProperty(
@@ -99,7 +112,8 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
     def kernel_settings(self) -> SSDOSettings:
         return SSDOSettings(samples=self.samples, radius=self.radius, bounce=self.bounce, seed=self.seed,
                             denoise=self.denoise, mode=self.mode.lower(), steps=self.steps,
-                            thickness=self.thickness).validated()
+                            thickness=self.thickness, resolution=RESOLUTION_NAMES[self.resolution.lower()],
+                            smoothing=self.smoothing).validated()
 
 
 classes = (SSDOSceneSettings,)

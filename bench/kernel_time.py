@@ -49,9 +49,19 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--mode", choices=MODES, default=defaults.mode)
     parser.add_argument("--steps", type=int, default=defaults.steps, help="march steps (marched and bitmask modes)")
+    parser.add_argument("--resolution", type=int, default=None,
+                        help="trace resolution divisor (0 auto, 1, 2, 4); default: the settings' (classic: 1)")
+    parser.add_argument("--smoothing", type=int, default=None, help="a-trous levels (default: the settings'; classic: 0)")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
+    extra = {}
+    if args.mode == "classic":   # the paper's estimator: full resolution, its own blur only
+        extra.update(resolution=1, smoothing=0)
+    if args.resolution is not None:
+        extra["resolution"] = args.resolution
+    if args.smoothing is not None:
+        extra["smoothing"] = args.smoothing
 
     camera, scene = room_scene(args.width, args.height)
     inputs = dict(position=scene.position, normal=scene.normal, radiance=scene.radiance, mask=scene.mask)
@@ -61,7 +71,7 @@ def main(argv=None):
     for workers in ([] if args.memory else sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
             settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise,
-                                    mode=args.mode, steps=args.steps)
+                                    mode=args.mode, steps=args.steps, **extra)
             runs = []
             for _ in range(args.repeat):
                 start = time.perf_counter()
@@ -75,7 +85,7 @@ def main(argv=None):
                 refs.write("5")  # reset the peak so it measures the kernel, not the scene set-up
         before = peak_rss_mb()
         compute_ssdo(camera=camera, settings=SSDOSettings(samples=args.samples, radius=1.0, threads=1, mode=args.mode,
-                                                          steps=args.steps), **inputs)
+                                                          steps=args.steps, **extra), **inputs)
         print(f"  peak resident memory {peak_rss_mb():.0f} MB (inputs alone {before:.0f} MB)")
 
 

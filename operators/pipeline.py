@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..ssdo_addon import SSDOInputError
-from ..ssdo_addon.recipe import PassContents, light_passes
+from ..ssdo_addon.recipe import PassContents, light_passes, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
 
 
@@ -150,6 +150,7 @@ class SSDORun:
             lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
                                     progress=self.progress)
             self.result = cropped_result(lighting, cached.border)
+            self.notes.append(trace_note(lighting.stats))
             passes = cropped_passes(passes, cached.border)
             self.passes = passes
             self.timings["kernel"] = time.perf_counter() - start

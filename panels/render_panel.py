@@ -30,8 +30,12 @@ class SSDO_PT_render(bpy.types.Panel):
         if settings.mode != "CLASSIC":
             column.prop(settings, "steps")
         column.prop(settings, "thickness")
+        column.prop(settings, "resolution")
         column = layout.column()
         column.prop(settings, "denoise")
+        row = column.row()
+        row.enabled = settings.denoise
+        row.prop(settings, "smoothing")
         column.prop(settings, "seed")
 
         column = layout.column(heading="Passes")

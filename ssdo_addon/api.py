@@ -8,16 +8,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .denoise import geometry_aware_blur
+from .denoise import atrous, geometry_aware_blur
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .gbuffer import prepare_gbuffer
 from .kernel import estimate, normalise
+from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
 from .settings import SSDOSettings
 
 # The world-bounce pre-pass marches this many times fewer steps (see _estimate_with_world_bounce).
 FIRST_PASS_STEP_DIVISOR = 4
+# Pixels the upsampler cannot fill are traced at full resolution with at least this many slices.
+UNRESOLVED_SLICES = 16
 
 
 @dataclass
@@ -62,38 +65,59 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
     if world_bounce and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
-    gbuffer = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask,
-                              workers=settings.worker_count)
+    workers = settings.worker_count
+    full = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask, workers=workers)
     if world_bounce:
-        albedo = _albedo_planes(albedo, (gbuffer.height, gbuffer.width))
+        albedo = _albedo_planes(albedo, (full.height, full.width))
+    factor = trace_factor(settings.resolution, full.height)
+    if factor > 1:
+        gbuffer, traced_camera = downsample(full, factor, workers), low_resolution_camera(camera, factor)
+    else:
+        gbuffer, traced_camera = full, camera
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
                            cosine_weighted=settings.mode == "marched")
     timings["prepare"] = time.perf_counter() - start
 
     start = time.perf_counter()
     if world_bounce:
-        raw = _estimate_with_world_bounce(gbuffer, camera, pattern, settings, prepared_env, albedo, progress)
+        small_albedo = albedo[:, ::factor, ::factor] if factor > 1 else albedo
+        raw = _estimate_with_world_bounce(gbuffer, traced_camera, pattern, settings, prepared_env,
+                                          small_albedo, progress)
     else:
-        raw = estimate(gbuffer, camera, pattern, settings, prepared_env, progress=progress)
+        raw = estimate(gbuffer, traced_camera, pattern, settings, prepared_env, progress=progress)
     timings["estimate"] = time.perf_counter() - start
 
-    height, width = gbuffer.height, gbuffer.width
-    layers = raw.planes.reshape(raw.planes.shape[0], height, width)
+    layers = raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
     del raw
     if settings.denoise and gbuffer.valid.any():
         start = time.perf_counter()
-        layers = geometry_aware_blur(layers, gbuffer.unpadded(gbuffer.normal_pad), gbuffer.depth,
-                                     gbuffer.valid, settings.pattern_size, settings.worker_count)
+        normals = gbuffer.unpadded(gbuffer.normal_pad)
+        layers = geometry_aware_blur(layers, normals, gbuffer.depth, gbuffer.valid, settings.pattern_size, workers)
+        if settings.smoothing:
+            layers = atrous(layers, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.depth,
+                            gbuffer.valid, settings.smoothing, workers)
         timings["denoise"] = time.perf_counter() - start
     layers = normalise(layers)
-    geometry_pixels = int(gbuffer.valid.sum())
-    del gbuffer  # the largest buffers; free them before the output copies
+    full_resolution_pixels = 0
+    if factor > 1:
+        start = time.perf_counter()
+        layers, unresolved = upsample(layers, gbuffer, full, factor, workers)
+        full_resolution_pixels = int(unresolved.sum())
+        if full_resolution_pixels:
+            _trace_unresolved(layers, unresolved, full, camera, pattern, settings, prepared_env,
+                              albedo if world_bounce else None)
+        timings["upsample"] = time.perf_counter() - start
+    height, width = full.height, full.width
+    geometry_pixels = int(full.valid.sum())
+    del gbuffer, full  # the largest buffers; free them before the output copies
     non_finite = _repair_non_finite(layers)
 
     stats = {
         "pixels": width * height,
         "geometry_pixels": geometry_pixels,
         "samples": settings.samples,
+        "resolution": factor,
+        "full_resolution_pixels": full_resolution_pixels,
         "indirect": settings.bounce > 0 and radiance is not None,
         "world_bounce": world_bounce,
         "environment": "black" if prepared_env.is_black else type(prepared_env).__name__,
@@ -139,6 +163,22 @@ def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment,
     del first
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest)
+
+
+def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo):
+    """Trace at full resolution the pixels the upsampler could not fill (surfaces thinner than a
+    traced block), in place. With albedo (screen-space world light), senders pass on the world
+    light the upsampled Direct found on them, as the traced grid's pre-pass did."""
+    if albedo is not None and full.radiance_pad is not None:
+        full.unpadded(full.radiance_pad)[:] += layers[1:4] * albedo
+    # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.
+    settings = settings.with_(samples=max(settings.samples, UNRESOLVED_SLICES))
+    pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
+                           cosine_weighted=settings.mode == "marched")
+    raw = estimate(full, camera, pattern, settings, environment, visit=unresolved)
+    traced = normalise(raw.planes)
+    flat = np.flatnonzero(unresolved)
+    layers.reshape(layers.shape[0], -1)[:, flat] = traced[:, flat]
 
 
 def _albedo_planes(albedo, shape) -> np.ndarray:

@@ -181,14 +181,14 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     radius_px *= resolvable
     min_step = resolvable.astype(np.float32)
 
-    angles = sctx.slices.angles[set_index]                        # (N,)
-    n_slices = angles.size
+    angles, jitter = sctx.slices.at(cols, rows)                  # (N, T) each, per pixel
+    n_slices = angles.shape[0]
     d_col, d_row = np.cos(angles), np.sin(angles)
-    world_dir = (d_col[:, None] * sctx.screen_x[None, :] + d_row[:, None] * sctx.screen_y[None, :]).T  # (3, N)
-    world_dir = world_dir.astype(np.float32)
+    world_dir = (d_col[None] * sctx.screen_x[:, None, None] + d_row[None] * sctx.screen_y[:, None, None])
+    world_dir = world_dir.astype(np.float32)                       # (3, N, T)
     # e: unit vector in the slice plane, perpendicular to v, pointing along +d.
-    along = np.einsum("cn,ct->nt", world_dir, view)
-    e = world_dir[:, :, None] - along[None] * view[:, None, :]    # (3, N, T)
+    along = np.einsum("cnt,ct->nt", world_dir, view)
+    e = world_dir - along[None] * view[:, None, :]                # (3, N, T)
     e /= np.maximum(np.sqrt(np.einsum("cnt,cnt->nt", e, e)), _TINY)
     n_view = np.einsum("ct,ct->t", normal, view)                  # n . v
     n_e = np.einsum("ct,cnt->nt", normal, e)                      # n . e
@@ -201,8 +201,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     e2 = both(e)                                                  # (3, 2N, T)
     table_base = both((gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5))
     scale = np.float32(ANGLE_BINS / 4)
-    step_col = np.concatenate([d_col, -d_col]).astype(np.float32)[:, None]   # (2N, 1): +d, then -d
-    step_row = np.concatenate([d_row, -d_row]).astype(np.float32)[:, None]
+    step_col = np.concatenate([d_col, -d_col]).astype(np.float32)   # (2N, T): +d, then -d
+    step_row = np.concatenate([d_row, -d_row]).astype(np.float32)
     col0 = (cols + 1.5).astype(np.float32)
     row0 = (rows + 1.5).astype(np.float32)
     # How far each half-slice can step before it leaves the padded image (its border pixels are
@@ -220,7 +220,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     lin_v = _linear_coefficients(sctx, view, p_view)
     lin_e = _linear_coefficients(sctx, e2, p_e)
     lin_n = _linear_coefficients(sctx, normal, p_n)
-    jitter = np.concatenate([sctx.slices.jitter[set_index]] * 2)[:, None]   # (2N, 1)
+    jitter = both(jitter.astype(np.float32))                       # (2N, T)
 
     shape = (2 * n_slices, count)
     slice_weight2 = both(slice_weight)
@@ -249,8 +249,12 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     xv_back = np.empty(shape, np.float32)
     if infinite:   # the back of every sample is the end of its half of the slice
         back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
+    fraction = np.empty(shape, np.float32)
     for step in range(steps):
-        fraction = (((step + jitter) / steps) ** STEP_EXPONENT).astype(np.float32)   # (2N, 1)
+        np.add(jitter, np.float32(step), out=fraction)
+        fraction *= np.float32(1.0 / steps)
+        if STEP_EXPONENT != 1.0:
+            np.power(fraction, np.float32(STEP_EXPONENT), out=fraction)
         np.maximum(np.multiply(fraction, radius_half, out=distance), min_step, out=distance)
         np.minimum(distance, reach, out=distance)
         np.multiply(step_col, distance, out=col)

@@ -19,8 +19,9 @@ from .camera import Camera
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
-from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHTS, light_passes
-from .settings import MAX_SAMPLES, MODES, SSDOSettings, check_pass_settings, parse_frames
+from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHTS, light_passes, trace_note
+from .settings import (MAX_SAMPLES, MAX_SMOOTHING, MODES, RESOLUTION_NAMES, SSDOSettings, check_pass_settings,
+                       parse_frames)
 
 DEFAULTS = SSDOSettings()
 
@@ -117,6 +118,12 @@ def _kernel_options(command, defaults):
                          help=f"march steps per direction in marched and bitmask modes{said('steps')}")
     command.add_argument("--thickness", type=FLOAT, default=default("thickness"),
                          help=f"assumed surface thickness in scene units; 0 = infinitely thick{said('thickness')}")
+    command.add_argument("--resolution", choices=tuple(RESOLUTION_NAMES), default=None,
+                         help="trace the light at full, half or quarter resolution and upsample it along edges; "
+                              "auto: the coarsest grid with at least 120 rows" + (" (default auto)" if defaults else ""))
+    command.add_argument("--smoothing", type=INT, default=default("smoothing"),
+                         help=f"levels of the edge-aware a-trous filter after the pattern blur, 0..{MAX_SMOOTHING}"
+                              f"{said('smoothing')}")
     command.add_argument("--seed", type=INT, default=default("seed"), help=f"sample pattern seed{said('seed')}")
     command.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the "
                                                                      "geometry-aware blur")
@@ -215,7 +222,9 @@ class _Progress:
 def kernel_settings(args, base: SSDOSettings) -> SSDOSettings:
     """`base` with the options the user gave, validated (the message names what was typed)."""
     given = {name: getattr(args, name) for name in ("samples", "radius", "bounce", "seed", "mode", "steps",
-                                                    "thickness") if getattr(args, name) is not None}
+                                                    "thickness", "smoothing") if getattr(args, name) is not None}
+    if args.resolution is not None:
+        given["resolution"] = RESOLUTION_NAMES[args.resolution]
     if args.no_denoise:
         given["denoise"] = False
     if getattr(args, "threads", None) is not None:
@@ -268,7 +277,7 @@ def run_passes(args) -> None:
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
         f"{unit}{'s' if settings.samples != 1 else ''}, {world[lighting.world_light]}, "
-        f"{lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+        f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
     if args.preview:
         exr_io.write_preview(args.preview, lighting.lit)
         log(f"wrote preview {args.preview}")
@@ -293,6 +302,7 @@ def run_render(args) -> int:
     overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
                  "denoise": False if args.no_denoise else None, "mode": args.mode.upper() if args.mode else None,
                  "steps": args.steps, "thickness": args.thickness, "guard_band": args.guard_band,
+                 "smoothing": args.smoothing, "resolution": args.resolution.upper() if args.resolution else None,
                  "gbuffer_samples": args.pass_samples,
                  "world_light": args.world_light.upper() if args.world_light else None}
     overrides = {name: (value if value is None or isinstance(value, str) else type(value).__mro__[1](value))

@@ -1,4 +1,5 @@
-"""Geometry-aware blur over the interleaved sample pattern (the paper's noise removal).
+"""Geometry-aware blur over the interleaved sample pattern (the paper's noise removal), and an
+edge-aware a-trous filter after it.
 
 A separable filter whose taps give each of the pattern_size^2 sample sets the same total weight
 (for P = 4: taps 1/2, 1, 1, 1, 1/2), so the structured noise of interleaved sampling cancels.
@@ -8,6 +9,14 @@ Each tap is weighted by how alike the two surfaces are, so light does not bleed 
 
 Background pixels have zero normals, so their weight is zero and they are never mixed in.
 Rows are filtered in bands, over both cores (see parallel.py); bands write disjoint rows.
+
+The pattern blur removes the 4x4 tile but leaves the noise of one slice per pixel, in blotches of
+the tile's size. `atrous` then smooths over a footprint that doubles with each level (Dammertz et
+al. 2010: taps 1/16, 1/4, 3/8, 1/4, 1/16 spaced 1, 2, 4, ... pixels apart, each level separable),
+stopped at geometric edges by the normal and by the distance of a neighbour from the pixel's
+tangent plane, so slanted floors are smoothed along their length where a depth difference would
+stop the filter. Its weights hold no light term: noise cannot steer it, and every sample set
+keeps its share.
 """
 
 from __future__ import annotations
@@ -18,6 +27,12 @@ from .parallel import run_jobs, shared_array
 
 NORMAL_POWER = 8
 DEPTH_TOLERANCE = 0.05
+# A-trous: a neighbour this far from the pixel's tangent plane (fraction of its depth) weighs 0.
+PLANE_TOLERANCE = 0.02
+# Measured on the benchmark (half resolution, 2 slices): power 4 lowers the seed-to-seed noise on
+# the faceted torus (4.1% -> 3.4%) but blurs its light across facets (error 0.0378 -> 0.0387).
+ATROUS_NORMAL_POWER = 8
+ATROUS_TAPS = ((-2, 1 / 16), (-1, 1 / 4), (0, 3 / 8), (1, 1 / 4), (2, 1 / 16))
 _BAND_ROWS = 64
 
 
@@ -31,14 +46,22 @@ def pattern_taps(pattern_size: int) -> list[tuple[int, float]]:
     return [(k, 0.5 if abs(k) == half else 1.0) for k in range(-half, half + 1)]
 
 
-def _similarity(n_p, z_p, inv_tol_p, n_q, z_q):
+def _similarity(n_p, z_p, inv_tol_p, n_q, z_q, x_p=None, x_q=None):
+    """Normal term x closeness: in depth, or (given positions x) off the tangent plane of p."""
+    power = NORMAL_POWER if x_p is None else ATROUS_NORMAL_POWER
     dot = n_p[0] * n_q[0]
     dot += n_p[1] * n_q[1]
     dot += n_p[2] * n_q[2]
     np.maximum(dot, 0, out=dot)
-    for _ in range(NORMAL_POWER.bit_length() - 1):
+    for _ in range(power.bit_length() - 1):
         np.multiply(dot, dot, out=dot)
-    closeness = np.abs(z_p - z_q)
+    if x_p is None:
+        closeness = np.abs(z_p - z_q)
+    else:
+        closeness = n_p[0] * (x_q[0] - x_p[0])
+        closeness += n_p[1] * (x_q[1] - x_p[1])
+        closeness += n_p[2] * (x_q[2] - x_p[2])
+        np.abs(closeness, out=closeness)
     closeness *= inv_tol_p
     np.subtract(1.0, closeness, out=closeness)
     np.maximum(closeness, 0, out=closeness)
@@ -46,7 +69,7 @@ def _similarity(n_p, z_p, inv_tol_p, n_q, z_q):
     return dot
 
 
-def _pass(values, normals, depth, inv_tol, taps, axis):
+def _pass(values, normals, depth, inv_tol, taps, axis, positions=None):
     """One 1-D pass along image axis `axis` (0 rows, 1 columns) of arrays padded by the tap
     reach along that axis; the result is that much smaller on both sides."""
     pad = max(abs(k) for k, _ in taps)
@@ -59,11 +82,13 @@ def _pass(values, normals, depth, inv_tol, taps, axis):
 
     centre = shifted(0)
     n_p, z_p, inv_p = normals[(slice(None),) + centre], depth[centre], inv_tol[centre]
+    x_p = positions[(slice(None),) + centre] if positions is not None else None
     acc = np.zeros((values.shape[0],) + z_p.shape, np.float32)
     total = np.zeros(z_p.shape, np.float32)
     for k, tap in taps:
         q = shifted(k)
-        weight = _similarity(n_p, z_p, inv_p, normals[(slice(None),) + q], depth[q])
+        x_q = positions[(slice(None),) + q] if positions is not None else None
+        weight = _similarity(n_p, z_p, inv_p, normals[(slice(None),) + q], depth[q], x_p, x_q)
         weight *= np.float32(tap)
         total += weight
         acc += values[(slice(None),) + q] * weight
@@ -82,6 +107,23 @@ def geometry_aware_blur(channels: np.ndarray, normals: np.ndarray, depth: np.nda
     taps = pattern_taps(pattern_size)
     if len(taps) == 1:
         return channels.copy()
+    return _separable(channels, normals, depth, None, valid, taps, DEPTH_TOLERANCE, workers)
+
+
+def atrous(channels: np.ndarray, normals: np.ndarray, positions: np.ndarray, depth: np.ndarray,
+           valid: np.ndarray, levels: int, workers: int = 1) -> np.ndarray:
+    """`levels` edge-aware a-trous levels over (C, H, W) channels (spacing 1, 2, 4, ... pixels).
+
+    positions (3, H, W) camera-relative, in the same units as depth. Background keeps its input."""
+    for level in range(levels):
+        spacing = 1 << level
+        taps = [(k * spacing, weight) for k, weight in ATROUS_TAPS]
+        channels = _separable(channels, normals, depth, positions, valid, taps, PLANE_TOLERANCE, workers)
+    return channels
+
+
+def _separable(channels, normals, depth, positions, valid, taps, tolerance, workers):
+    """Rows, then columns, with `taps`; similarity in depth (positions None) or off the plane."""
     pad = max(abs(k) for k, _ in taps)
     channel_count, height, width = channels.shape
     out = shared_array(channels.shape) if workers > 1 else np.empty(channels.shape, np.float32)
@@ -99,13 +141,18 @@ def geometry_aware_blur(channels: np.ndarray, normals: np.ndarray, depth: np.nda
         normals_l[(slice(None),) + inner] = np.where(keep, normals[:, top:bottom], 0)
         depth_l = np.zeros(local_shape, np.float32)
         depth_l[inner] = np.where(keep, depth[top:bottom], 0)
+        positions_l = None
+        if positions is not None:
+            positions_l = np.zeros((3,) + local_shape, np.float32)
+            positions_l[(slice(None),) + inner] = np.where(keep, positions[:, top:bottom], 0)
         inv_l = np.zeros(local_shape, np.float32)
-        np.divide(1.0, DEPTH_TOLERANCE * depth_l, out=inv_l, where=depth_l > 0)
-        horizontal = _pass(values_l, normals_l, depth_l, inv_l, taps, axis=1)
+        np.divide(1.0, tolerance * depth_l, out=inv_l, where=depth_l > 0)
+        horizontal = _pass(values_l, normals_l, depth_l, inv_l, taps, axis=1, positions=positions_l)
         columns = slice(pad, pad + width)
         blurred = _pass(horizontal, normals_l[:, :, columns], depth_l[:, columns], inv_l[:, columns],
-                        taps, axis=0)
+                        taps, axis=0, positions=positions_l[:, :, columns] if positions_l is not None else None)
         out[:, lo:hi] = np.where(valid[lo:hi], blurred, channels[:, lo:hi])
 
-    run_jobs([(lo, min(height, lo + _BAND_ROWS)) for lo in range(0, height, _BAND_ROWS)], band, workers)
+    band_rows = max(_BAND_ROWS, 2 * pad)
+    run_jobs([(lo, min(height, lo + band_rows)) for lo in range(0, height, band_rows)], band, workers)
     return out

@@ -346,19 +346,22 @@ def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
 
 
 def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings: SSDOSettings,
-             environment, progress=None) -> RawLayers:
-    """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0)."""
+             environment, progress=None, visit=None) -> RawLayers:
+    """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0).
+
+    visit: (H, W) bool, the geometry pixels to light (default all); others are left as background."""
     pixels = gbuffer.width * gbuffer.height
     workers = settings.worker_count
     rows = 8 if settings.mode == "bitmask" else 7
     out = RawLayers(shared_array((rows, pixels)) if workers > 1 else np.zeros((rows, pixels), np.float32))
     out.ao.fill(1.0)
-    if not gbuffer.valid.any():
+    visit = gbuffer.valid if visit is None else visit & gbuffer.valid
+    if not visit.any():
         return out
     ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
-    tiles = _tiles(gbuffer.valid, pattern.pattern_size, ctx.tile_pixels)
+    tiles = _tiles(visit, pattern.pattern_size, ctx.tile_pixels)
     if settings.mode == "bitmask":
-        sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, pattern.pattern_size, settings.seed))
+        sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, settings.seed))
         light = lambda set_index, pixels: bitmask.light_tile(ctx, sctx, set_index, pixels, out)
     else:
         light = lambda set_index, pixels: _light_tile(ctx, set_index, pixels, out)

@@ -99,6 +99,15 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
                     world_light=contents.world_light, stats=stats)
 
 
+def trace_note(stats: dict) -> str:
+    """How the light was traced, for the panel's report and the command line's summary."""
+    names = {1: "full", 2: "half", 4: "quarter"}
+    note = f"traced at {names.get(stats.get('resolution'), '?')} resolution"
+    if stats.get("full_resolution_pixels"):
+        note += f" ({stats['full_resolution_pixels']} thin-surface pixels at full)"
+    return note
+
+
 def lit_image(passes, direct, indirect) -> np.ndarray:
     """Diffuse Direct x Diffuse Color + Emission (the senders' radiance, `passes.radiance`) +
     (SSDO Direct + SSDO Indirect) x Diffuse Color; a missing Diffuse Color counts as white."""

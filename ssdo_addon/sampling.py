@@ -6,6 +6,7 @@ directions per pixel for the price of N (interleaved sampling, Keller and Heidri
 SSDO paper uses). Within a set, directions are stratified (a rotated Fibonacci lattice over the
 hemisphere, uniform in solid angle so that dw = 2 pi / N) and step lengths are stratified too.
 Everything comes from one seeded generator: the same seed gives the same pattern.
+The bitmask estimator's slices vary per pixel instead (`SlicePattern`).
 """
 
 from __future__ import annotations
@@ -76,24 +77,39 @@ def pattern_set_index(height: int, width: int, pattern_size: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SlicePattern:
-    """Per-set slice directions for the bitmask estimator, each array (pattern_size^2, samples).
+    """Per-pixel slice directions and step jitter for the bitmask estimator.
 
-    angles: screen-space slice directions in [0, pi) (a slice covers both +d and -d).
-    jitter: offset of the march steps along the slice, in (0, 1).
-    Over a P x P block the P^2 sets' angles interleave evenly: set s rotates its N slices by
-    (stratum(s) + u) / P^2 of the spacing pi / N, so the blur sees P^2 N distinct directions.
+    Pixel (col, row) turns its N slices, evenly spaced over [0, pi), by u of their spacing and
+    jitters its march steps by v (plus the golden ratio per slice). u is interleaved gradient
+    noise (Jimenez 2014) and v the same noise with rows and columns swapped, each shifted by a
+    seeded offset. Along any row or column the noise steps by a near-golden fraction per pixel,
+    so even a surface two pixels wide (a pillar, a window frame) sees its directions spread
+    evenly over [0, 1) along its length, and the pattern never repeats a small tile: the
+    denoiser's footprint averages many distinct directions. With one 4x4 tile of direction sets
+    repeated over the frame, every tile carried the same error, which no blur removes and which
+    moved wholesale with the seed (12-17% seed-to-seed in SSDO Indirect at the old defaults).
     """
 
-    pattern_size: int
-    angles: np.ndarray
-    jitter: np.ndarray
+    samples: int
+    offset_u: float
+    offset_v: float
+
+    def at(self, cols: np.ndarray, rows: np.ndarray):
+        """(angles (N, T) in [0, pi + pi/N), jitter (N, T) in (0, 1)) for pixels (cols, rows)."""
+        cols, rows = cols.astype(np.float64), rows.astype(np.float64)
+        u = np.mod(interleaved_gradient_noise(cols, rows) + self.offset_u, 1.0)
+        v = np.mod(interleaved_gradient_noise(rows, cols) + self.offset_v, 1.0)
+        index = np.arange(self.samples, dtype=np.float64)[:, None]
+        angles = np.pi * (index + u[None, :]) / self.samples
+        jitter = np.mod(v[None, :] + index * GOLDEN_FRACTION, 1.0)
+        return angles, np.clip(jitter, 1e-3, 1.0 - 1e-3)
 
 
-def make_slices(samples: int, pattern_size: int, seed: int) -> SlicePattern:
-    rng = np.random.default_rng([seed, samples, pattern_size, 2])
-    sets = pattern_size ** 2
-    rotation = (rng.permutation(sets) + rng.random(sets)) / sets
-    angles = np.pi * (np.arange(samples)[None, :] + rotation[:, None]) / samples
-    base = (rng.permutation(sets) + rng.random(sets)) / sets
-    jitter = np.mod(base[:, None] + np.arange(samples)[None, :] * GOLDEN_FRACTION, 1.0)
-    return SlicePattern(pattern_size=pattern_size, angles=angles, jitter=np.clip(jitter, 1e-3, 1.0 - 1e-3))
+def interleaved_gradient_noise(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Jimenez (2014), "Next Generation Post Processing in Call of Duty: Advanced Warfare"."""
+    return np.mod(52.9829189 * np.mod(0.06711056 * x + 0.00583715 * y, 1.0), 1.0)
+
+
+def make_slices(samples: int, seed: int) -> SlicePattern:
+    offset_u, offset_v = np.random.default_rng([seed, samples, 2]).random(2)
+    return SlicePattern(samples=samples, offset_u=float(offset_u), offset_v=float(offset_v))

@@ -13,6 +13,10 @@ MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
 MAX_BOUNCE = 1e3
 MAX_STEPS = 64
 MODES = ("classic", "marched", "bitmask")
+RESOLUTION_SETTINGS = (0, 1, 2, 4)
+# The names the CLI and the panel give them.
+RESOLUTION_NAMES = {"auto": 0, "full": 1, "half": 2, "quarter": 4}
+MAX_SMOOTHING = 5
 # The pass render's settings (the panel's Passes, `render --pass-samples/--guard-band`).
 MAX_PASS_SAMPLES = 4096
 MAX_GUARD_BAND = 50.0
@@ -40,9 +44,15 @@ class SSDOSettings:
     steps: march steps per direction (marched and bitmask modes); cost is linear in steps.
     thickness: how deep (scene units along the view) a surface is assumed to be; samples further
         behind it pass behind the object. 0 means infinitely thick, as in the paper.
+    resolution: trace one pixel in resolution x resolution (1 full, 2 half, 4 quarter) and
+        bring the layers back with a depth- and normal-aware upsampler (resolution.py); 0, auto,
+        traces the coarsest of those grids with at least 120 rows (half at 320x240, quarter
+        from 480 rows up).
+    smoothing: levels of the edge-aware a-trous filter after the pattern blur (denoise.py),
+        each doubling its footprint; 0 leaves the paper's blur alone. Only with denoise.
     """
 
-    samples: int = 1
+    samples: int = 2
     radius: float = 4.0
     bounce: float = 1.0
     seed: int = 0
@@ -52,6 +62,8 @@ class SSDOSettings:
     mode: str = "bitmask"
     steps: int = 36
     thickness: float = 0.6
+    resolution: int = 0
+    smoothing: int = 3
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
@@ -74,6 +86,12 @@ class SSDOSettings:
             raise SSDOInputError(f"steps must be an integer from 1 to {MAX_STEPS}, got {self.steps!r}")
         if not _is_real(self.thickness) or self.thickness < 0:
             raise SSDOInputError(f"thickness must be 0 (infinite) or a positive number, got {self.thickness!r}")
+        if isinstance(self.resolution, bool) or self.resolution not in RESOLUTION_SETTINGS:
+            raise SSDOInputError(f"resolution must be one of {', '.join(map(str, RESOLUTION_SETTINGS))} "
+                                 f"(0 auto, 1 full, 2 half, 4 quarter), got {self.resolution!r}")
+        if isinstance(self.smoothing, bool) or not isinstance(self.smoothing, int) \
+                or not 0 <= self.smoothing <= MAX_SMOOTHING:
+            raise SSDOInputError(f"smoothing must be an integer from 0 to {MAX_SMOOTHING}, got {self.smoothing!r}")
         if not isinstance(self.threads, int) or self.threads < 0:
             raise SSDOInputError(f"threads must be 0 (all cores) or a positive integer, got {self.threads!r}")
         return self

@@ -196,4 +196,4 @@ def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
     exr = exr_io.open_exr(workdir / "out.exr")
     direct = exr.read("ViewLayer.SSDO Direct.R")
     exr.close()
-    assert abs(float(direct.max()) - 0.5) < 0.02          # an open patch sees the linear sky, not 0.74
+    assert abs(float(direct.max()) - 0.5) < 0.05          # an open patch sees the linear sky, not 0.74

@@ -53,7 +53,7 @@ def test_a_point_further_than_the_radius_from_the_wall_is_open():
 def test_coloured_wall_bleeds_its_colour_onto_the_floor():
     camera, scene = wall_scene(wall_color=(1.0, 0.0, 0.0))
     result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                          settings=SSDOSettings(samples=16, radius=1.0, mode="classic"))
+                          settings=SSDOSettings(samples=16, radius=1.0, mode="classic", resolution=1, smoothing=0))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     near = scene.mask & (z == 0) & (x < 0.3) & (np.abs(y) < 0.8)
     far = scene.mask & (z == 0) & (x > 1.1)

@@ -19,8 +19,9 @@ def _layers(result):
 
 def test_gather_indices_stay_exact_on_an_8k_frame():
     """Above 2^24 padded pixels a float32 index reads the wrong pixel. The bottom band of the
-    room at 7680x4320 (indices past 3e7) must give the AO of the same band at 3840x2160."""
-    settings = SSDOSettings(radius=0.5, bounce=0.0)
+    room at 7680x4320 (indices past 3e7) must give the AO of the same band at 3840x2160. Traced
+    at full resolution (the default traces a quarter of the rows there), without the a-trous."""
+    settings = SSDOSettings(radius=0.5, bounce=0.0, resolution=1, smoothing=0)
     bands = {}
     for width, height in ((3840, 2160), (7680, 4320)):
         camera, scene = room_scene(width, height)

@@ -1,0 +1,164 @@
+"""Tracing at a lower resolution (the `resolution` setting, as Eevee's ray-tracing "Resolution").
+
+The estimator's cost is per pixel and its light is smooth, so at production sizes it pays to
+trace one pixel in every k x k block and bring the result back with a joint upsampler.
+
+The traced pixel of each block is always its top-left one, and the low-resolution camera is the
+full one moved by a constant fraction of a pixel, so that those pixels' centres are exactly its
+pixel centres. The small G-buffer then holds real surface points where the kernel expects them
+(the kernel rebuilds positions from pixel centres and depth), so flat surfaces stay flat.
+A sender's radiance is the mean over its block's pixels on the same surface (less noise than one
+pixel's).
+
+Upsampling weighs the four traced neighbours of a pixel bilinearly, times how alike their surface
+is to the pixel's (normal, and distance from the pixel's tangent plane), so light never crosses a
+geometric edge. A pixel with no alike neighbour (a surface thinner than a block) is traced at
+full resolution afterwards: `upsample` returns those pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera
+from .gbuffer import GBuffer
+from .parallel import run_jobs, shared_array
+
+RESOLUTIONS = (1, 2, 4)
+# "Auto" traces the coarsest grid that keeps at least this many rows: the bounce is resolved to
+# the same fraction of the frame at any size (320x240 traces 160x120, 1920x1080 480x270), so the
+# kernel's cost stops growing with the frame where its light has no more detail to show.
+AUTO_MIN_ROWS = 120
+# Similarity of a traced neighbour q to pixel p: max(0, n_p . n_q)^NORMAL_POWER x
+# max(0, 1 - |n_p . (x_q - x_p)| / (PLANE_TOLERANCE x depth_p)).
+NORMAL_POWER = 8
+PLANE_TOLERANCE = 0.02
+# Below this total weight a pixel has no alike neighbour and is traced at full resolution.
+MIN_WEIGHT = 0.05
+_BAND_ROWS = 64
+
+
+def trace_factor(resolution: int, height: int) -> int:
+    """The divisor the `resolution` setting means for a frame `height` rows tall (0: auto)."""
+    if resolution:
+        return resolution
+    return max(k for k in RESOLUTIONS if k == 1 or -(-height // k) >= AUTO_MIN_ROWS)
+
+
+def low_resolution_camera(camera: Camera, factor: int) -> Camera:
+    """The camera of the traced grid: pixel (i, j) there is centred on full pixel (k i, k j)'s centre.
+
+    col' = col / k + c and row' = row / k + c with c = (1 - 1/k) / 2, written into world_to_ndc
+    (x' = a x + (a + 2c / W' - 1) w with a = W / (k W'), and likewise for y, which points up)."""
+    width, height = -(-camera.width // factor), -(-camera.height // factor)
+    c = 0.5 * (1.0 - 1.0 / factor)
+    a = camera.width / (factor * width)
+    b = camera.height / (factor * height)
+    ndc = camera.world_to_ndc.copy()
+    w_row = camera.world_to_ndc[3]
+    ndc[0] = a * camera.world_to_ndc[0] + (a + 2.0 * c / width - 1.0) * w_row
+    ndc[1] = b * camera.world_to_ndc[1] + (1.0 - b - 2.0 * c / height) * w_row
+    return Camera(width=width, height=height, world_to_camera=camera.world_to_camera, world_to_ndc=ndc)
+
+
+def downsample(g: GBuffer, factor: int, workers: int = 1) -> GBuffer:
+    """The G-buffer of the traced pixels (every factor-th row and column, from the top-left)."""
+    height, width = -(-g.height // factor), -(-g.width // factor)
+    padded = (height + 2) * (width + 2)
+    make = (lambda shape, fill=0: shared_array(shape, fill=fill)) if workers > 1 else \
+        (lambda shape, fill=0: np.full(shape, fill, np.float32))
+    small = GBuffer(width=width, height=height, valid=g.valid[::factor, ::factor].copy(),
+                    position_pad=make((3, padded)), normal_pad=make((3, padded)),
+                    radiance_pad=make((3, padded)) if g.radiance_pad is not None else None,
+                    depth_pad=make((padded,), fill=np.inf), position_precision=g.position_precision)
+    pick = (slice(None), slice(None, None, factor), slice(None, None, factor))
+    small.unpadded(small.position_pad)[:] = g.unpadded(g.position_pad)[pick]
+    small.unpadded(small.normal_pad)[:] = g.unpadded(g.normal_pad)[pick]
+    small.unpadded(small.depth_pad[None])[:] = g.unpadded(g.depth_pad[None])[pick]
+    if g.radiance_pad is not None:
+        small.unpadded(small.radiance_pad)[:] = _block_radiance(g, factor, height, width)
+    return small
+
+
+def _block_radiance(g: GBuffer, factor: int, height: int, width: int) -> np.ndarray:
+    """(3, h, w) mean radiance of each block's pixels that lie on the traced pixel's surface."""
+    full_h, full_w = g.height, g.width
+    pad_h, pad_w = height * factor - full_h, width * factor - full_w
+
+    def blocks(planes, fill):
+        planes = np.pad(planes, ((0, 0), (0, pad_h), (0, pad_w)), constant_values=fill)
+        return planes.reshape(planes.shape[0], height, factor, width, factor)
+
+    radiance = blocks(g.unpadded(g.radiance_pad), 0.0)
+    normal = blocks(g.unpadded(g.normal_pad), 0.0)
+    depth = blocks(g.unpadded(g.depth_pad[None]), np.inf)[0]
+    centre_n = normal[:, :, :1, :, :1]
+    centre_z = depth[:, :1, :, :1]
+    with np.errstate(invalid="ignore"):
+        alike = (np.einsum("chawb,chawb->hawb", normal, np.broadcast_to(centre_n, normal.shape)) > 0.9) \
+            & (np.abs(depth - centre_z) <= PLANE_TOLERANCE * 5 * centre_z) & np.isfinite(depth)
+    weight = alike.astype(np.float32)
+    total = weight.sum(axis=(1, 3))
+    summed = (radiance * weight[None]).sum(axis=(2, 4))
+    return np.where(total > 0, summed / np.maximum(total, 1), radiance[:, :, 0, :, 0]).astype(np.float32)
+
+
+def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, workers: int = 1):
+    """(C, H, W) layers at full resolution from (C, h, w) traced ones, and the (H, W) bool mask of
+    geometry pixels with no alike traced neighbour (their values are 0: trace them).
+
+    Full pixel (k i + a, k j + b) lies between traced pixels i, i + 1 (weights 1 - a/k, a/k) and
+    j, j + 1: each of the k^2 classes (a, b) reads the traced arrays as plain shifted slices.
+    Background pixels keep AO 1 (row 0) and 0 elsewhere, as the kernel leaves them."""
+    channels = layers.shape[0]
+    height, width = full.height, full.width
+    out = shared_array((channels, height, width)) if workers > 1 else np.zeros((channels, height, width), np.float32)
+    unresolved = shared_array((height, width), bool) if workers > 1 else np.zeros((height, width), bool)
+    grow = lambda a, fill: np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, 1), (0, 1)], constant_values=fill)
+    s_valid = grow(small.valid, False)
+    s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
+    s_pos = grow(small.unpadded(small.position_pad), 0.0)
+    s_layers = grow(layers, 0.0)
+    f_pos, f_nrm, f_depth = full.unpadded(full.position_pad), full.unpadded(full.normal_pad), full.depth
+
+    def job(spec):
+        a, b, lo, hi = spec
+        rows = slice(factor * lo + a, min(height, factor * hi + a), factor)
+        cols = slice(b, width, factor)
+        valid = full.valid[rows, cols]
+        count_r, count_c = valid.shape
+        if a == 0 and b == 0:   # the traced pixels themselves
+            band = s_layers[:, lo:lo + count_r, :count_c].copy()
+            band[0][~valid] = 1.0
+            out[:, rows, cols] = band
+            return
+        p, n, z = f_pos[:, rows, cols], f_nrm[:, rows, cols], f_depth[rows, cols]
+        inv_tol = np.where(valid, 1.0 / (PLANE_TOLERANCE * np.where(valid, z, 1)), 0).astype(np.float32)
+        acc = np.zeros((channels, count_r, count_c), np.float32)
+        total = np.zeros((count_r, count_c), np.float32)
+        for di, w_row in ((0, 1 - a / factor), (1, a / factor)):
+            for dj, w_col in ((0, 1 - b / factor), (1, b / factor)):
+                if w_row == 0 or w_col == 0:
+                    continue
+                q = (slice(lo + di, lo + di + count_r), slice(dj, dj + count_c))
+                q_n, q_p = s_nrm[(slice(None),) + q], s_pos[(slice(None),) + q]
+                dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
+                np.maximum(dot, 0, out=dot)
+                for _ in range(NORMAL_POWER.bit_length() - 1):
+                    dot *= dot
+                off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
+                closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
+                weight = (np.float32(w_row * w_col) * dot * closeness * s_valid[q]).astype(np.float32)
+                total += weight
+                acc += s_layers[(slice(None),) + q] * weight
+        resolved = valid & (total >= MIN_WEIGHT)
+        band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
+        band[0][~valid] = 1.0
+        out[:, rows, cols] = band
+        unresolved[rows, cols] = valid & ~resolved
+
+    band_rows = max(1, _BAND_ROWS // factor)
+    jobs = [(a, b, lo, min(small.height, lo + band_rows))
+            for a in range(factor) for b in range(factor) for lo in range(0, small.height, band_rows)]
+    run_jobs(jobs, job, workers)
+    return out, unresolved
