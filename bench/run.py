@@ -51,6 +51,7 @@ class Config:
     bitmask: tuple = ()       # (slices, steps, radius, thickness) of the Bitmask contenders
     classic_radii: tuple = () # Classic at N=16 with these radii too: the paper's estimator at its best
     world_pass_samples: tuple = ()  # both world lights with the defaults at these pass samples
+    production_size: tuple = (1920, 1080)   # the default against Classic N=16, in one run
 
 
 FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground", "street_canyon"),
@@ -67,7 +68,7 @@ SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=3
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(1, 2), memory_check=False,
                marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,),
-               world_pass_samples=(2,))
+               world_pass_samples=(2,), production_size=(128, 96))
 
 
 @dataclass
@@ -82,6 +83,13 @@ class Row:
     flip_final: float
     rmse_indirect: float
     rmse_direct: float
+    seed_to_seed_indirect: float = math.nan   # seed 1 against seed 2, SSDO Indirect
+    seed_to_seed_final: float = math.nan      # seed 1 against seed 2, the lit image
+
+
+# The paper's estimator as it was published: every pixel traced, its interleaving blur alone.
+PAPER = dict(resolution=1, smoothing=0)
+RESOLUTION_LADDER = ((1, "full"), (2, "half"), (4, "quarter"))
 
 
 # -- references ----------------------------------------------------------------------------------
@@ -139,6 +147,8 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     from ssdo_blender.ssdo_addon.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
 
     camera, environment = blender.ssdo_inputs(scene)
+    from .metrics import relative_rmse
+
     rendered = {}
 
     def pass_render(world_light, samples, denoise=True):
@@ -151,37 +161,51 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         return rendered[key]
 
     rows = []
+    images = {"reference": ref["final"]}
 
     def lit(name, family, settings, world_light=DEFAULT_WORLD_LIGHT, pass_samples=config.gbuffer_samples,
-            denoise=True):
-        """One SSDO contender: kernel + write-back timed, scored on the lit image."""
+            denoise=True, seed_pair=False):
+        """One SSDO contender: kernel + write-back timed, scored on the lit image; with seed_pair,
+        also lit with seeds 1 and 2, whose difference is the estimator's residual noise alone."""
         passes, pass_seconds, contents = pass_render(world_light, pass_samples, denoise)
         start = time.perf_counter()
         lighting = light_passes(passes, camera, settings, contents, environment)
         kernel = time.perf_counter() - start
         write = blender.write_back_seconds(lighting, passes.diffuse_color)
         direct = lighting.direct if not contents.direct_has_world else None
+        noise = {}
+        if seed_pair:
+            one, two = (light_passes(passes, camera, settings.with_(seed=seed), contents, environment)
+                        for seed in (1, 2))
+            noise = dict(seed_to_seed_indirect=relative_rmse(one.indirect, two.indirect, mask),
+                         seed_to_seed_final=relative_rmse(one.lit, two.lit, mask))
         rows.append(Row(scene_name, name, family, settings.samples, pass_seconds + kernel + write, kernel,
-                        **_score(ref, mask, lighting.lit, lighting.indirect, direct)))
+                        **_score(ref, mask, lighting.lit, lighting.indirect, direct), **noise))
         log(f"{scene_name}: {name}: {rows[-1].pipeline_s:.2f} s, final rel. RMSE {rows[-1].rmse_final:.3f}")
+        images[name] = lighting.lit
         return lighting
 
     for samples in config.ssdo_samples:
         for denoise in (False, True):
             family = "SSDO classic raw" if not denoise else "SSDO classic denoised"
             lit(f"{family} N={samples}", family, SSDOSettings(samples=samples, radius=config.classic_radius,
-                                                              denoise=denoise, mode="classic"))
+                                                              denoise=denoise, mode="classic", **PAPER))
     for radius in config.classic_radii:
         lit(f"SSDO classic denoised N=16 r={radius:g}", "SSDO classic, other radii",
-            SSDOSettings(samples=16, radius=radius, mode="classic"))
+            SSDOSettings(samples=16, radius=radius, mode="classic", **PAPER))
     for samples, steps, radius, thickness in config.marched:
         lit(f"SSDO marched N={samples} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO marched",
-            SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness))
+            SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness, **PAPER))
     for slices, steps, radius, thickness in config.bitmask:
         lit(f"SSDO bitmask N={slices} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO bitmask",
             SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness))
     defaults = SSDOSettings()
-    lit(f"SSDO default: {describe(defaults)}, world {DEFAULT_WORLD_LIGHT}", "SSDO default", defaults)
+    lit(f"SSDO default: {describe(defaults)}, world {DEFAULT_WORLD_LIGHT}", "SSDO default", defaults, seed_pair=True)
+    for factor, label in RESOLUTION_LADDER:
+        lit(f"SSDO default, {label} resolution", "SSDO trace resolution", defaults.with_(resolution=factor),
+            seed_pair=True)
+    lit("SSDO default, pattern blur only (smoothing 0)", "SSDO smoothing", defaults.with_(smoothing=0),
+        seed_pair=True)
     other = next(w for w in ("traced", "screen") if w != DEFAULT_WORLD_LIGHT)
     lit(f"SSDO default, world {other}", "SSDO world light", defaults, world_light=other)
     for pass_samples in config.world_pass_samples:
@@ -207,7 +231,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     # black-world passes (the ambient term is the world light).
     samples = 16 if 16 in config.ssdo_samples else config.ssdo_samples[-1]
     passes, pass_seconds, contents = pass_render("screen", config.gbuffer_samples)
-    settings = SSDOSettings(samples=samples, radius=config.classic_radius, bounce=0.0, mode="classic")
+    settings = SSDOSettings(samples=samples, radius=config.classic_radius, bounce=0.0, mode="classic", **PAPER)
     start = time.perf_counter()
     lighting = light_passes(passes, camera, settings, contents, environment)
     kernel = time.perf_counter() - start
@@ -215,7 +239,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     final = passes.radiance + ambient * passes.diffuse_color
     rows.append(Row(scene_name, f"SSAO N={samples}", "SSAO", samples, pass_seconds + kernel, kernel,
                     **_score(ref, mask, final, np.zeros_like(final), ambient)))
-    return rows
+    return rows, images
 
 
 def describe(settings) -> str:
@@ -223,7 +247,9 @@ def describe(settings) -> str:
     text = f"{settings.mode} N={settings.samples}"
     if settings.mode != "classic":
         text += f" steps={settings.steps}"
-    return text + f" r={settings.radius:g}" + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
+    text += f" r={settings.radius:g}" + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
+    names = {0: "auto", 1: "full", 2: "half", 4: "quarter"}
+    return text + f" resolution={names[settings.resolution]} smoothing={settings.smoothing}"
 
 
 def cycles_rows(blender, scene_name, config, ref, mask, folder, log):
@@ -270,6 +296,14 @@ def scaling(config, log) -> dict:
     for samples in config.scaling_samples:
         out["by_samples"].append((samples, timed(base[0], base[1], samples)))
     out["by_samples_size"] = base
+    width, height = config.production_size
+    paper = SSDOSettings(samples=16, radius=1.0, mode="classic", **PAPER)
+    production = {"size": (width, height), "classic": time_kernel(width, height, paper),
+                  "default": time_kernel(width, height, defaults.with_(radius=1.0))}
+    for factor, label in RESOLUTION_LADDER:
+        production[label] = time_kernel(width, height, defaults.with_(radius=1.0, resolution=factor))
+    out["production"] = production
+    log(f"scaling: {width}x{height}: default {production['default']:.2f} s, Classic N=16 {production['classic']:.2f} s")
     if config.memory_check:
         import subprocess
         completed = subprocess.run([sys.executable, str(ROOT / "bench" / "kernel_time.py"), "--width", "3840",
@@ -279,6 +313,48 @@ def scaling(config, log) -> dict:
         out["memory_4k_n32"] = line.strip()
         log(f"scaling: {line.strip()}")
     return out
+
+
+# -- check images --------------------------------------------------------------------------------
+
+# Regions an artist looks at first, as fractions of the frame (top, bottom, left, right): in the
+# Cornell box the ceiling (lit by the bounce alone) and the blocks' faces and bases.
+CROPS = {"cornell_box": {"ceiling": (0.04, 0.22, 0.26, 0.74), "blocks": (0.42, 0.96, 0.28, 0.72)}}
+CHECK_CONTENDERS = ("SSDO default", "SSDO default, pattern blur only (smoothing 0)", "reference")
+CROP_ZOOM = 3
+
+
+def _display(image) -> np.ndarray:
+    from .metrics import tonemap
+
+    return (tonemap(image) * 255 + 0.5).astype(np.uint8)
+
+
+def write_check_image(out: Path, scene_name: str, images: dict) -> None:
+    """check_<scene>.png: the default, the default with the paper's blur alone, and the reference,
+    side by side at 100%; crops_<scene>.png: the CROPS regions of each, magnified CROP_ZOOM times
+    (nearest neighbour, so every pixel shows as it is)."""
+    import OpenImageIO as oiio
+
+    default = next(image for name, image in images.items() if name.startswith("SSDO default:"))
+    chosen = [default] + [images[name] for name in CHECK_CONTENDERS[1:]]
+    frames = [_display(image) for image in chosen]
+    gap = np.full((frames[0].shape[0], 4, 3), 255, np.uint8)
+    strip = np.concatenate(sum(([f, gap] for f in frames), [])[:-1], axis=1)
+    oiio.ImageBuf(np.ascontiguousarray(strip)).write(str(out / f"check_{scene_name}.png"))
+    crops = CROPS.get(scene_name)
+    if not crops:
+        return
+    height, width = frames[0].shape[:2]
+    rows = []
+    for top, bottom, left, right in crops.values():
+        region = (slice(int(top * height), int(bottom * height)), slice(int(left * width), int(right * width)))
+        pieces = [np.repeat(np.repeat(f[region], CROP_ZOOM, 0), CROP_ZOOM, 1) for f in frames]
+        gap = np.full((pieces[0].shape[0], 8, 3), 255, np.uint8)
+        rows.append(np.concatenate(sum(([p, gap] for p in pieces), [])[:-1], axis=1))
+    width_max = max(r.shape[1] for r in rows)
+    rows = [np.pad(r, ((0, 8), (0, width_max - r.shape[1]), (0, 0)), constant_values=255) for r in rows]
+    oiio.ImageBuf(np.ascontiguousarray(np.concatenate(rows, axis=0))).write(str(out / f"crops_{scene_name}.png"))
 
 
 # -- report --------------------------------------------------------------------------------------
@@ -335,6 +411,34 @@ def acceptance(rows) -> list[str]:
     return lines
 
 
+def _auto_label(height: int) -> str:
+    from ssdo_addon.resolution import trace_factor
+
+    return {1: "full", 2: "half", 4: "quarter"}[trace_factor(0, height)]
+
+
+def quality(rows) -> list[str]:
+    lines = ["| scene | final rel. RMSE | final FLIP | seed-to-seed Indirect | seed-to-seed final | kernel (s) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        if r.family in ("SSDO default", "SSDO smoothing"):
+            name = r.scene if r.family == "SSDO default" else f"{r.scene}, pattern blur only"
+            lines.append(f"| {name} | {_fmt(r.rmse_final)} | {_fmt(r.flip_final)} | "
+                         f"{_fmt(r.seed_to_seed_indirect)} | {_fmt(r.seed_to_seed_final, 4)} | {_fmt(r.kernel_s, 2)} |")
+    return lines
+
+
+def resolution_ladder(rows) -> list[str]:
+    lines = ["| scene | resolution | final rel. RMSE | final FLIP | seed-to-seed Indirect | kernel (s) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        if r.family == "SSDO trace resolution":
+            label = r.contender.split(", ")[-1].replace(" resolution", "")
+            lines.append(f"| {r.scene} | {label} | {_fmt(r.rmse_final)} | {_fmt(r.flip_final)} | "
+                         f"{_fmt(r.seed_to_seed_indirect)} | {_fmt(r.kernel_s, 2)} |")
+    return lines
+
+
 def write_report(out: Path, rows, references, scaling_data, config, seconds):
     import bpy
     import platform
@@ -357,6 +461,12 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
                          f"| {_fmt(r.flip_final)} | {_fmt(r.rmse_indirect)} | {_fmt(r.rmse_direct)} |")
         lines += ["", f"![error against time]({f'error_vs_time_{scene}.png'})",
                   f"![SSDO estimators by kernel time]({f'kernel_time_{scene}.png'})", ""]
+    lines += ["## Image quality at the defaults", "",
+              "Seed-to-seed: the same passes lit with seed 1 and seed 2; their relative RMSE is the estimator's "
+              "residual noise alone (its bias cancels).", ""] + quality(rows) + [""]
+    lines += ["## Trace resolution", "", "The default traced on every pixel, one in 2x2 and one in 4x4 (auto picks "
+              f"the coarsest with at least 120 rows: at {config.width}x{config.height}, "
+              f"{_auto_label(config.height)}).", ""] + resolution_ladder(rows) + [""]
     lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
     lines += ["", f"## Kernel scaling (analytic room scene, all cores, {scaling_data['settings']})", "",
@@ -364,6 +474,16 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
     lines += [f"| {w}x{h} | {scaling_data['samples']} | {t:.2f} |" for w, h, t in scaling_data["by_size"]]
     w, h = scaling_data["by_samples_size"]
     lines += [f"| {w}x{h} | {n} | {t:.2f} |" for n, t in scaling_data["by_samples"]]
+    production = scaling_data.get("production")
+    if production:
+        w, h = production["size"]
+        lines += ["", f"### {w}x{h}, analytic room, one run", "",
+                  "| kernel | seconds | against Classic N=16 |", "| --- | --- | --- |",
+                  f"| Classic N=16 (the paper's: full resolution, its blur only) | {production['classic']:.2f} | 1.00 |",
+                  f"| default ({scaling_data['settings']}) | {production['default']:.2f} | "
+                  f"{production['default'] / production['classic']:.2f} |"]
+        lines += [f"| default at {label} resolution | {production[label]:.2f} | "
+                  f"{production[label] / production['classic']:.2f} |" for _, label in RESOLUTION_LADDER]
     if scaling_data.get("memory_4k_n32"):
         lines += ["", f"3840x2160, default settings: {scaling_data['memory_4k_n32']}."]
     (out / "results.md").write_text("\n".join(lines) + "\n")
@@ -431,7 +551,9 @@ def main(argv=None) -> int:
             mask = interior_mask(ref["normal"])
             from .metrics import reference_noise
             noise[scene_name] = reference_noise(ref["final_a"], ref["final_b"], mask)
-            rows += ssdo_rows(blender, scene_name, config, ref, mask, folder, log)
+            scene_rows, images = ssdo_rows(blender, scene_name, config, ref, mask, folder, log)
+            rows += scene_rows
+            write_check_image(args.out, scene_name, images)
             rows += cycles_rows(blender, scene_name, config, ref, mask, folder, log)
     scaling_data = scaling(config, log)
     write_report(args.out, rows, noise, scaling_data, config, time.perf_counter() - start)

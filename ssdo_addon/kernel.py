@@ -359,7 +359,8 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     if not visit.any():
         return out
     ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
-    tiles = _tiles(visit, pattern.pattern_size, ctx.tile_pixels)
+    # Bitmask slices vary per pixel (sampling.SlicePattern), so its tiles need not share a set.
+    tiles = _tiles(visit, 1 if settings.mode == "bitmask" else pattern.pattern_size, ctx.tile_pixels)
     if settings.mode == "bitmask":
         sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, settings.seed))
         light = lambda set_index, pixels: bitmask.light_tile(ctx, sctx, set_index, pixels, out)

@@ -26,6 +26,11 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
         assert contender in table
     assert "Reference noise" in table and "Kernel scaling" in table
     assert "The defaults against Classic at the same kernel time" in table
+    for section in ("Image quality at the defaults", "seed-to-seed Indirect", "## Trace resolution",
+                    "| cornell_box | quarter |", "against Classic N=16"):
+        assert section in table
+    for image in ("check_cornell_box.png", "crops_cornell_box.png"):
+        assert (tmp_path / image).stat().st_size > 1000
     assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000
     assert (tmp_path / "kernel_time_cornell_box.png").stat().st_size > 1000
     assert "at equal time" in completed.stdout
