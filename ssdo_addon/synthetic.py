@@ -113,9 +113,12 @@ def render_boxes(camera: Camera, boxes) -> SyntheticPasses:
                            radiance=colors[best_id], mask=mask, object_id=best_id)
 
 
-def room_scene(width=320, height=240):
+ROOM_EYE = (4.0, -5.0, 3.5)
+
+
+def room_scene(width=320, height=240, eye=ROOM_EYE):
     """A floor with a wall and a box on it, seen from above at an angle (benchmarks, CLI demo)."""
-    camera = look_at_camera((4.0, -5.0, 3.5), (0.0, 0.0, 0.6), width, height, fov_deg=55.0)
+    camera = look_at_camera(eye, (0.0, 0.0, 0.6), width, height, fov_deg=55.0)
     boxes = [Box((-6, -6, -1), (6, 6, 0), (0.5, 0.5, 0.5)),
              Box((-6, 2, 0), (6, 2.5, 3), (0.8, 0.1, 0.1)),
              Box((-0.7, -0.7, 0), (0.7, 0.7, 1.4), (0.1, 0.6, 0.1)),

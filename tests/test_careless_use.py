@@ -74,6 +74,8 @@ PASSES_CASES = [
     (["link.exr", "-o", "hard.exr"], "would overwrite the input"),
     (["in.exr", "-o", "a_file/out.exr"], "is a file"),
     (["in.exr", "-o", "out.exr", "--mode", "fast"], "invalid choice"),
+    (["in.exr", "-o", "out.exr", "--resolution", "eighth"], "invalid choice"),
+    (["in.exr", "-o", "out.exr", "--smoothing", "9"], "smoothing must be an integer from 0 to 5, got 9"),
 ]
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from ssdo_addon import Camera, exr_io
+from ssdo_addon import Camera, SSDOSettings, exr_io
 from ssdo_addon.cli import main
 
 from conftest import wall_scene
@@ -186,3 +186,21 @@ def test_camera_json_file_round_trip(tmp_path, passes):
     path.write_text(json.dumps(camera.to_dict()))
     loaded = Camera.from_json(path)
     np.testing.assert_array_equal(loaded.world_to_ndc, camera.world_to_ndc)
+
+
+def test_resolution_and_smoothing_reach_the_kernel_and_are_reported(tmp_path, passes, capsys):
+    """--resolution and --smoothing give the layers compute_ssdo gives with those settings, and the
+    summary says how the light was traced."""
+    from ssdo_addon.passes import load_passes
+    from ssdo_addon.recipe import NORMAL_RENDER, light_passes
+
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+    for name, factor in (("full", 1), ("quarter", 4)):
+        target = tmp_path / f"{name}.exr"
+        assert main(["passes", str(source), "-o", str(target), "--resolution", name, "--smoothing", "1"]) == 0
+        assert f"traced at {name} resolution" in capsys.readouterr().err
+        loaded = load_passes(source)
+        expected = light_passes(loaded, loaded.camera, SSDOSettings(resolution=factor, smoothing=1), NORMAL_RENDER)
+        np.testing.assert_array_equal(read_output(target)[0]["ViewLayer.SSDO Indirect.R"], expected.indirect[..., 0])
