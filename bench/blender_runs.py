@@ -107,7 +107,32 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     return passes, seconds
 
 
-def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True):
+def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, float]:
+    """Eevee's own image at its default settings (its GI: the world probe with horizon scan; with
+    raytracing on, screen-space traced diffuse too); (passes, wall seconds, on software GL here)."""
+    render = scene.render
+    render.engine = addon().operators.compat.eevee_engine_id()
+    scene.eevee.use_raytracing = raytracing
+    layer = scene.view_layers[0]
+    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct"):
+        setattr(layer, flag, True)
+    settings = render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    render.use_compositing = False
+    path = os.path.join(folder, f"{tag}.exr")
+    render.filepath = path
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - start
+    passes = _passes(path)
+    os.unlink(path)
+    return passes, seconds
+
+
+def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True, engine="CYCLES"):
     """The add-on's own pass render (the product path), timed; keep_world as world light "traced".
 
     Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with)."""
@@ -116,7 +141,7 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, de
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
     passes, border, camera = package.operators.pass_render.render_passes(
-        scene, scene.view_layers[0], "CYCLES", samples, path, guard_band=guard_band, keep_world=keep_world,
+        scene, scene.view_layers[0], engine, samples, path, guard_band=guard_band, keep_world=keep_world,
         denoise=denoise)
     seconds = time.perf_counter() - start
     os.unlink(path)

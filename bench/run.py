@@ -52,6 +52,9 @@ class Config:
     classic_radii: tuple = () # Classic at N=16 with these radii too: the paper's estimator at its best
     world_pass_samples: tuple = ()  # both world lights with the defaults at these pass samples
     production_size: tuple = (1920, 1080)   # the default against Classic N=16, in one run
+    crawl_sizes: tuple = ((320, 240), (640, 480))   # bench.temporal: noise moving with the camera
+    eevee: bool = False       # Eevee contenders (software GL here: about a minute a render)
+    eevee_pass_samples: int = 16
 
 
 FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "object_on_ground", "street_canyon"),
@@ -63,12 +66,12 @@ FULL = Config(width=320, height=240, scenes=("cornell_box", "outdoor_sky", "obje
               guard_bands=(10.0,),
               bitmask=((1, 16, 4.0, 0.6), (1, 24, 4.0, 0.6), (1, 48, 4.0, 0.6), (2, 36, 4.0, 0.6), (1, 36, 4.0, 0.5),
                        (1, 36, 4.0, 1.0), (1, 36, 8.0, 0.6), (1, 36, 2.0, 0.6)),
-              classic_radii=(1.0, 2.0, 4.0), world_pass_samples=(4, 64))
+              classic_radii=(1.0, 2.0, 4.0), world_pass_samples=(4, 64), eevee=True)
 SMOKE = Config(width=48, height=36, scenes=("cornell_box",), reference_samples=32, gbuffer_samples=4,
                ssdo_samples=(4, 8), cycles_samples=(1, 4), oidn=False, fast_gi=False,
                scaling_sizes=((64, 64), (128, 96)), scaling_samples=(1, 2), memory_check=False,
                marched=((4, 8, 4.0, 1.0),), guard_bands=(10.0,), bitmask=((1, 8, 4.0, 0.5),), classic_radii=(4.0,),
-               world_pass_samples=(2,), production_size=(128, 96))
+               world_pass_samples=(2,), production_size=(128, 96), crawl_sizes=((64, 48),))
 
 
 @dataclass
@@ -240,6 +243,54 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     rows.append(Row(scene_name, f"SSAO N={samples}", "SSAO", samples, pass_seconds + kernel, kernel,
                     **_score(ref, mask, final, np.zeros_like(final), ambient)))
     return rows, images
+
+
+def eevee_rows(blender, scene_name, config, ref, mask, folder, log):
+    """Where Eevee users stand: Eevee's own image (default settings, then ray tracing on), and
+    Eevee's passes lit by the add-on with either world light. Times are software GL here (not a
+    GPU's): the tables give SSDO's kernel time apart, to add to a GPU's pass render."""
+    from ssdo_blender.ssdo_addon import SSDOSettings
+    from ssdo_blender.ssdo_addon.recipe import PassContents, light_passes
+
+    rows = []
+    for raytracing in (False, True):
+        scene = blender.open_scene(scene_name, config.width, config.height)
+        passes, seconds = blender.render_eevee(scene, folder, raytracing=raytracing)
+        name = "Eevee, ray tracing on" if raytracing else "Eevee, default settings"
+        rows.append(Row(scene_name, name, "Eevee", 0, seconds, math.nan, **_score(ref, mask, passes["combined"])))
+        log(f"{scene_name}: {name}: {seconds:.2f} s (software GL), final rel. RMSE {rows[-1].rmse_final:.3f}")
+    defaults = SSDOSettings()
+    for world_light in ("traced", "screen"):
+        scene = blender.open_scene(scene_name, config.width, config.height)
+        camera, environment = blender.ssdo_inputs(scene)
+        contents = PassContents.for_world_light(world_light)
+        passes, pass_seconds, _, _ = blender.ssdo_pass_render(scene, folder, config.eevee_pass_samples,
+                                                              keep_world=contents.direct_has_world, engine="EEVEE")
+        start = time.perf_counter()
+        lighting = light_passes(passes, camera, defaults, contents, environment)
+        kernel = time.perf_counter() - start
+        name = f"Eevee passes + SSDO default, world {'kept in the passes' if world_light == 'traced' else 'screen space'}"
+        direct = lighting.direct if not contents.direct_has_world else None
+        rows.append(Row(scene_name, name, "Eevee + SSDO", defaults.samples, pass_seconds + kernel, kernel,
+                        **_score(ref, mask, lighting.lit, lighting.indirect, direct)))
+        log(f"{scene_name}: {name}: passes {pass_seconds:.2f} s (software GL) + kernel {kernel:.2f} s, "
+            f"final rel. RMSE {rows[-1].rmse_final:.3f}")
+    return rows
+
+
+def eevee_table(rows) -> list[str]:
+    lines = ["| scene | contender | final rel. RMSE | final FLIP | Eevee render (s, software GL) | SSDO kernel (s) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        if r.family in ("Eevee", "Eevee + SSDO"):
+            render = r.pipeline_s - (r.kernel_s if not math.isnan(r.kernel_s) else 0.0)
+            lines.append(f"| {r.scene} | {r.contender} | {_fmt(r.rmse_final)} | {_fmt(r.flip_final)} | "
+                         f"{render:.1f} | {_fmt(r.kernel_s, 2)} |")
+    for r in rows:
+        if r.family == "Cycles 1 bounce" and r.samples == 16:
+            lines.append(f"| {r.scene} | {r.contender} (for scale) | {_fmt(r.rmse_final)} | {_fmt(r.flip_final)} | "
+                         "n/a | n/a |")
+    return lines
 
 
 def describe(settings) -> str:
@@ -467,6 +518,11 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
     lines += ["## Trace resolution", "", "The default traced on every pixel, one in 2x2 and one in 4x4 (auto picks "
               f"the coarsest with at least 120 rows: at {config.width}x{config.height}, "
               f"{_auto_label(config.height)}).", ""] + resolution_ladder(rows) + [""]
+    if any(r.family == "Eevee" for r in rows):
+        lines += ["## Eevee users", "", "Eevee's own image at its default settings and with ray tracing on, and "
+                  "Eevee's passes lit by SSDO (the same reference). Eevee runs on software GL on this machine, so "
+                  "its times are not a GPU's; SSDO's kernel time is apart, to add to a GPU's pass render.", ""]
+        lines += eevee_table(rows) + [""]
     lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
     lines += ["", f"## Kernel scaling (analytic room scene, all cores, {scaling_data['settings']})", "",
@@ -484,6 +540,14 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
                   f"{production['default'] / production['classic']:.2f} |"]
         lines += [f"| default at {label} resolution | {production[label]:.2f} | "
                   f"{production[label] / production['classic']:.2f} |" for _, label in RESOLUTION_LADDER]
+    if scaling_data.get("crawl"):
+        from . import temporal
+
+        lines += ["", "## Crawl: the noise when the camera moves", "",
+                  f"The analytic room over {temporal.FRAMES} frames of a slow orbit ({temporal.DEGREES_PER_FRAME} "
+                  "degrees a frame): the relative RMSE of SSDO Indirect on the same surface points in consecutive "
+                  "frames at the defaults, against the converged estimator's own (32 slices, every pixel, no "
+                  "smoothing), which is what the view change itself makes. A ratio of 1 is no crawl.", ""] + temporal.table(scaling_data["crawl"])
     if scaling_data.get("memory_4k_n32"):
         lines += ["", f"3840x2160, default settings: {scaling_data['memory_4k_n32']}."]
     (out / "results.md").write_text("\n".join(lines) + "\n")
@@ -500,7 +564,8 @@ def plot(out: Path, rows, config):
     import matplotlib.pyplot as plt
 
     for scene in config.scenes:
-        here = [r for r in rows if r.scene == scene]
+        # Eevee's times are software GL's here, not comparable on a time axis (its own table has them)
+        here = [r for r in rows if r.scene == scene and not r.family.startswith("Eevee")]
         _error_plot(plt, out / f"error_vs_time_{scene}.png", here, lambda r: r.pipeline_s, "pipeline time (s)",
                     f"{scene}: error against time", connect=True)
         classic = [r.rmse_final for r in here if r.family in ("SSDO classic raw", "SSDO classic denoised")]
@@ -555,7 +620,13 @@ def main(argv=None) -> int:
             rows += scene_rows
             write_check_image(args.out, scene_name, images)
             rows += cycles_rows(blender, scene_name, config, ref, mask, folder, log)
+            if config.eevee:
+                rows += eevee_rows(blender, scene_name, config, ref, mask, folder, log)
     scaling_data = scaling(config, log)
+    from . import temporal
+
+    scaling_data["crawl"] = temporal.crawl(config.crawl_sizes)
+    log("crawl: " + "; ".join(f"{r['size'][0]}x{r['size'][1]} ratio {r['ratio']:.2f}" for r in scaling_data["crawl"]))
     write_report(args.out, rows, noise, scaling_data, config, time.perf_counter() - start)
     plot(args.out, rows, config)
     for line in acceptance(rows) + comparisons(rows):

@@ -27,7 +27,7 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
     assert "Reference noise" in table and "Kernel scaling" in table
     assert "The defaults against Classic at the same kernel time" in table
     for section in ("Image quality at the defaults", "seed-to-seed Indirect", "## Trace resolution",
-                    "| cornell_box | quarter |", "against Classic N=16"):
+                    "| cornell_box | quarter |", "against Classic N=16", "Crawl: the noise when the camera moves"):
         assert section in table
     for image in ("check_cornell_box.png", "crops_cornell_box.png"):
         assert (tmp_path / image).stat().st_size > 1000
