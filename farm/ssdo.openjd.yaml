@@ -50,6 +50,11 @@ parameterDefinitions:
     default: ""
     allowedValues: ["", traced, screen]
     description: "World light: traced by the engine, or in screen space; empty keeps the scene's setting."
+  - name: Resolution
+    type: STRING
+    default: ""
+    allowedValues: ["", auto, full, half, quarter]
+    description: "How finely SSDO traces the light (auto: the coarsest grid with at least 120 rows); empty keeps the scene's setting."
   - name: Overwrite
     type: STRING
     default: "false"
@@ -90,5 +95,6 @@ steps:
             [ -n "{{Param.Radius}}" ] && args+=(--radius "{{Param.Radius}}")
             [ -n "{{Param.Bounce}}" ] && args+=(--bounce "{{Param.Bounce}}")
             [ -n "{{Param.WorldLight}}" ] && args+=(--world-light "{{Param.WorldLight}}")
+            [ -n "{{Param.Resolution}}" ] && args+=(--resolution "{{Param.Resolution}}")
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" -m ssdo_addon "${args[@]}" 2>&1

@@ -53,6 +53,9 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     albedo: (H, W, 3) Diffuse Color. When given, senders also pass on the world light that
         SSDO finds on them (Direct x albedo), so that a scene lit only by its sky still bounces;
         this costs a second estimator pass. Use it when `radiance` holds lamp light only.
+
+    The light is traced on the grid `settings.resolution` asks for (resolution.py), denoised
+    there (pattern blur, then `settings.smoothing` a-trous levels) and brought back to full size.
     """
     settings = (settings or SSDOSettings()).validated()
     if not isinstance(camera, Camera):

@@ -25,7 +25,8 @@ Mode "bitmask" integrates each direction's whole slice of the hemisphere instead
 it lives in bitmask.py and shares this module's tiles, buffers and output.
 
 Work is split into tiles of pixels that share one sample set, so the sample coefficients are the
-same for the whole tile, and only geometry pixels are visited. A tile holds all N samples of
+same for the whole tile (Bitmask's slices vary per pixel and its tiles take any pixels), and only
+geometry pixels are visited. A tile holds all N samples of
 its T pixels at once ((N, T) arrays of about 32K elements): big enough that numpy's loops, which
 release the GIL, dominate the Python overhead, small enough to stay in a core's L2 cache. Tiles
 run on forked workers (parallel.py) and write disjoint pixels, so the result does not depend on scheduling.
