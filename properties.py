@@ -35,7 +35,9 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         default=DEFAULTS.bounce, min=0.0, max=MAX_BOUNCE, soft_max=4.0)
     world_light: EnumProperty(
         name="World Light", description="Where the world's own light on the scene comes from",
-        items=(("TRACED", "Traced", "The pass render keeps the world, so the engine traces its light with exact "
+        items=(("AUTO", "Auto", "Traced with Cycles passes, Screen Space with Eevee passes (Eevee's own world "
+                                "light has no traced sky shadows: the benchmark measured it worse outdoors)"),
+               ("TRACED", "Traced", "The pass render keeps the world, so the engine traces its light with exact "
                                     "shadows; SSDO adds the bounce"),
                ("SCREEN", "Screen Space", "The pass render uses a black world and SSDO brings the world's light "
                                           "with screen-space visibility (SSDO Direct); no sky noise at few "

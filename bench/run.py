@@ -1,6 +1,6 @@
 """Run time against error: SSDO against Cycles on the sample scenes, side by side in one run.
 
-    python -m bench --out DIR            # full run (about 15 minutes on 2 cores)
+    python -m bench --out DIR            # full run (about 35 minutes on 2 cores, Eevee's rows half of it)
     python -m bench --out DIR --smoke    # tiny images, few contenders, same outputs (CI)
 
 Writes DIR/results.md (tables), DIR/error_vs_time_<scene>.png and DIR/results.json, and prints
@@ -154,6 +154,8 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
 
     rendered = {}
 
+    default_world = PassContents.for_world_light(DEFAULT_WORLD_LIGHT, "CYCLES").world_light   # these are Cycles passes
+
     def pass_render(world_light, samples, denoise=True):
         key = (world_light, samples, denoise)
         if key not in rendered:
@@ -166,7 +168,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     rows = []
     images = {"reference": ref["final"]}
 
-    def lit(name, family, settings, world_light=DEFAULT_WORLD_LIGHT, pass_samples=config.gbuffer_samples,
+    def lit(name, family, settings, world_light=default_world, pass_samples=config.gbuffer_samples,
             denoise=True, seed_pair=False):
         """One SSDO contender: kernel + write-back timed, scored on the lit image; with seed_pair,
         also lit with seeds 1 and 2, whose difference is the estimator's residual noise alone."""
@@ -203,13 +205,13 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         lit(f"SSDO bitmask N={slices} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO bitmask",
             SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness))
     defaults = SSDOSettings()
-    lit(f"SSDO default: {describe(defaults)}, world {DEFAULT_WORLD_LIGHT}", "SSDO default", defaults, seed_pair=True)
+    lit(f"SSDO default: {describe(defaults)}, world {default_world}", "SSDO default", defaults, seed_pair=True)
     for factor, label in RESOLUTION_LADDER:
         lit(f"SSDO default, {label} resolution", "SSDO trace resolution", defaults.with_(resolution=factor),
             seed_pair=True)
     lit("SSDO default, pattern blur only (smoothing 0)", "SSDO smoothing", defaults.with_(smoothing=0),
         seed_pair=True)
-    other = next(w for w in ("traced", "screen") if w != DEFAULT_WORLD_LIGHT)
+    other = next(w for w in ("traced", "screen") if w != default_world)
     lit(f"SSDO default, world {other}", "SSDO world light", defaults, world_light=other)
     for pass_samples in config.world_pass_samples:
         for world_light in ("traced", "screen"):
@@ -219,7 +221,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         lit(f"SSDO default, world {world_light}, pass light not denoised", "SSDO pass light not denoised",
             defaults, world_light=world_light, denoise=False)
     for percent in config.guard_bands:
-        _, _, contents = pass_render(DEFAULT_WORLD_LIGHT, config.gbuffer_samples)
+        _, _, contents = pass_render(default_world, config.gbuffer_samples)
         wide, wide_seconds, border, wide_camera = blender.ssdo_pass_render(
             scene, folder, config.gbuffer_samples, guard_band=percent, keep_world=contents.direct_has_world)
         start = time.perf_counter()
@@ -269,7 +271,9 @@ def eevee_rows(blender, scene_name, config, ref, mask, folder, log):
         start = time.perf_counter()
         lighting = light_passes(passes, camera, defaults, contents, environment)
         kernel = time.perf_counter() - start
-        name = f"Eevee passes + SSDO default, world {'kept in the passes' if world_light == 'traced' else 'screen space'}"
+        auto = PassContents.for_world_light("auto", "EEVEE") == contents
+        name = (f"Eevee passes + SSDO default, world {'kept in the passes' if world_light == 'traced' else 'screen space'}"
+                + (" (auto)" if auto else ""))
         direct = lighting.direct if not contents.direct_has_world else None
         rows.append(Row(scene_name, name, "Eevee + SSDO", defaults.samples, pass_seconds + kernel, kernel,
                         **_score(ref, mask, lighting.lit, lighting.indirect, direct)))

@@ -48,8 +48,8 @@ parameterDefinitions:
   - name: WorldLight
     type: STRING
     default: ""
-    allowedValues: ["", traced, screen]
-    description: "World light: traced by the engine, or in screen space; empty keeps the scene's setting."
+    allowedValues: ["", auto, traced, screen]
+    description: "World light: traced by the engine, in screen space, or auto (traced with Cycles passes, screen space with Eevee's); empty keeps the scene's setting."
   - name: Resolution
     type: STRING
     default: ""

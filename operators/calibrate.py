@@ -69,7 +69,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     """Fit radius, bounce and thickness; sets them on scene.ssdo and returns the fit."""
     settings = scene.ssdo
     scene_inputs.check_camera(scene)
-    contents = PassContents.for_world_light(settings.world_light.lower())
+    contents = PassContents.for_world_light(settings.world_light.lower(), "CYCLES")   # its passes are Cycles'
     guard = SettingsGuard()
     pipeline.STATE.running = True      # its small renders are not the user's: Apply on Render stays out
     with tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:

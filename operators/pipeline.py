@@ -101,7 +101,7 @@ class SSDORun:
         """Do the work, one stage per step; always leaves the scene as it was."""
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
-        contents = PassContents.for_world_light(settings.world_light.lower())
+        contents = PassContents.for_world_light(settings.world_light.lower(), settings.gbuffer_engine)
         STATE.running = True
         try:
             yield self.STAGES[0]

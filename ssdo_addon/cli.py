@@ -19,7 +19,7 @@ from .camera import Camera
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
-from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHTS, light_passes, trace_note
+from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHT_CHOICES, light_passes, trace_note
 from .settings import (MAX_SAMPLES, MAX_SMOOTHING, MODES, RESOLUTION_NAMES, SSDOSettings, check_pass_settings,
                        parse_frames)
 
@@ -187,9 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--frames", help="frames to render: 5, 1-10, 1-100:5 (every 5th) or 1,3,5-7 "
                                          "(default: the scene's current frame)")
     _kernel_options(render, defaults=False)
-    render.add_argument("--world-light", choices=WORLD_LIGHTS,
+    render.add_argument("--world-light", choices=WORLD_LIGHT_CHOICES,
                         help="traced: the pass render keeps the world and the engine traces its light; "
-                             "screen: a black-world pass render, SSDO brings the world in screen space")
+                             "screen: a black-world pass render, SSDO brings the world in screen space; "
+                             "auto: traced with Cycles passes, screen space with Eevee's")
     render.add_argument("--pass-samples", type=INT, help="render samples of the pass render")
     render.add_argument("--guard-band", type=FLOAT, metavar="PERCENT",
                         help="render the passes with this border (percent of the frame) and crop back")

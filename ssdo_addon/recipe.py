@@ -27,9 +27,14 @@ from .environment import UniformEnvironment
 from .errors import SSDOInputError
 
 WORLD_LIGHTS = ("traced", "screen")
-# Chosen by the benchmark (README, "World light"): the engine's ray-traced world light wins on
-# every scene once the pass render has enough samples for clean sky shadows.
-DEFAULT_WORLD_LIGHT = "traced"
+# What a user chooses: one of WORLD_LIGHTS, or "auto", which picks by the engine that renders the
+# passes (the benchmark, README "World light"): Cycles traces the world's light with exact shadows
+# and wins on every scene once its sky shadows are denoised; Eevee's Diffuse Light holds the world
+# probe's light with no traced sky shadows, which measured worse than Eevee's own image outdoors,
+# where SSDO's screen-space world light beat both.
+WORLD_LIGHT_CHOICES = ("auto",) + WORLD_LIGHTS
+DEFAULT_WORLD_LIGHT = "auto"
+AUTO_WORLD_LIGHT = {"CYCLES": "traced", "EEVEE": "screen"}
 BLACK = UniformEnvironment((0.0, 0.0, 0.0))
 
 
@@ -45,10 +50,15 @@ class PassContents:
         return "traced" if self.direct_has_world else "screen"
 
     @classmethod
-    def for_world_light(cls, world_light: str) -> "PassContents":
-        """What the add-on's own pass render holds for a world-light choice."""
-        if world_light not in WORLD_LIGHTS:
-            raise SSDOInputError(f"world light must be one of {', '.join(WORLD_LIGHTS)}, got {world_light!r}")
+    def for_world_light(cls, world_light: str, engine: str = "CYCLES") -> "PassContents":
+        """What the add-on's own pass render with `engine` ("CYCLES" or "EEVEE") holds for a
+        world-light choice (one of WORLD_LIGHT_CHOICES)."""
+        if world_light not in WORLD_LIGHT_CHOICES:
+            raise SSDOInputError(f"world light must be one of {', '.join(WORLD_LIGHT_CHOICES)}, got {world_light!r}")
+        if world_light == "auto":
+            if engine not in AUTO_WORLD_LIGHT:
+                raise SSDOInputError(f"pass engine must be one of {', '.join(AUTO_WORLD_LIGHT)}, got {engine!r}")
+            world_light = AUTO_WORLD_LIGHT[engine]
         return cls(direct_has_world=world_light == "traced")
 
 

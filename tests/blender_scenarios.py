@@ -285,6 +285,8 @@ def scenario_eevee():
     result["restored"] = snapshot(scene) == before
     result["ao"] = image_stats("SSDO AO")
     result["direct"] = image_stats("SSDO Direct")
+    result["world_light"] = scene.ssdo.world_light
+    result["report"] = scene.ssdo.last_report
 
 
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",

@@ -180,10 +180,13 @@ def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path)
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
 def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
-    """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here."""
+    """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here. The default world
+    light (auto) takes the world out of Eevee's passes and brings it in screen space."""
     result = run_scenario(python, "eevee", extension_zip, tmp_path, timeout=900)
     assert result["run"] == "ok" and result["restored"]
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
+    assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
+    assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
 
 
 def test_command_line_render_writes_frames_and_previews(python, tmp_path):

@@ -66,6 +66,19 @@ def test_world_light_choice_names_the_pass_render():
         PassContents.for_world_light("sky")
 
 
+def test_auto_world_light_traces_with_cycles_and_uses_the_screen_with_eevee():
+    """Eevee's Diffuse Light holds its world probe's light, without traced sky shadows: auto swaps
+    the world out of an Eevee pass render and brings it in screen space instead."""
+    from ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
+
+    assert DEFAULT_WORLD_LIGHT == "auto"
+    assert PassContents.for_world_light("auto", "CYCLES") == NORMAL_RENDER
+    assert PassContents.for_world_light("auto", "EEVEE") == BLACK_WORLD_RENDER
+    assert PassContents.for_world_light("traced", "EEVEE") == NORMAL_RENDER     # a stated choice is kept
+    with pytest.raises(SSDOInputError, match="pass engine"):
+        PassContents.for_world_light("auto", "WORKBENCH")
+
+
 def test_denoised_pass_light_divides_the_albedo_back_out_where_it_can():
     from ssdo_addon.passes import MIN_DENOISE_ALBEDO, with_denoised_direct
 
