@@ -64,10 +64,29 @@ def _passes(path: str) -> dict:
         exr.close()
 
 
+def _render_to_exr(scene, folder, tag) -> tuple[dict, float]:
+    """Render the scene as it is set into a 32-bit multilayer EXR, read its passes back, remove it."""
+    render = scene.render
+    settings = render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    render.use_compositing = False
+    path = os.path.join(folder, f"{tag}.exr")
+    render.filepath = path
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    seconds = time.perf_counter() - start
+    passes = _passes(path)
+    os.unlink(path)
+    return passes, seconds
+
+
 def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=False, seed=0,
                   lamps=True, tag="render") -> tuple[dict, float]:
     """One Cycles render with the diffuse passes; returns (passes, wall seconds of the render)."""
-    cycles, render = scene.cycles, scene.render
+    cycles = scene.cycles
     cycles.samples = samples
     cycles.use_adaptive_sampling = False
     cycles.seed = seed
@@ -91,20 +110,7 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
                  "use_pass_diffuse_indirect", "use_pass_emit"):
         setattr(layer, flag, True)
-    settings = render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    render.use_compositing = False
-    path = os.path.join(folder, f"{tag}.exr")
-    render.filepath = path
-    start = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    seconds = time.perf_counter() - start
-    passes = _passes(path)
-    os.unlink(path)
-    return passes, seconds
+    return _render_to_exr(scene, folder, tag)
 
 
 def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, float]:
@@ -116,20 +122,7 @@ def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, fl
     layer = scene.view_layers[0]
     for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct"):
         setattr(layer, flag, True)
-    settings = render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = "MULTI_LAYER_IMAGE"
-    settings.file_format = "OPEN_EXR_MULTILAYER"
-    settings.color_depth = "32"
-    render.use_compositing = False
-    path = os.path.join(folder, f"{tag}.exr")
-    render.filepath = path
-    start = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    seconds = time.perf_counter() - start
-    passes = _passes(path)
-    os.unlink(path)
-    return passes, seconds
+    return _render_to_exr(scene, folder, tag)
 
 
 def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True, engine="CYCLES"):
