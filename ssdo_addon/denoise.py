@@ -29,8 +29,9 @@ NORMAL_POWER = 8
 DEPTH_TOLERANCE = 0.05
 # A-trous: a neighbour this far from the pixel's tangent plane (fraction of its depth) weighs 0.
 PLANE_TOLERANCE = 0.02
-# Measured on the benchmark (half resolution, 2 slices): power 4 lowers the seed-to-seed noise on
-# the faceted torus (4.1% -> 3.4%) but blurs its light across facets (error 0.0378 -> 0.0387).
+# Measured on the benchmark (half resolution, 2 slices): power 4 lowered the seed-to-seed noise on
+# the faceted torus (4.1% -> 3.4%) but blurred its light across facets (error 0.0378 -> 0.0387);
+# a third slice lowered it to 2.4% at no cost in error.
 ATROUS_NORMAL_POWER = 8
 ATROUS_TAPS = ((-2, 1 / 16), (-1, 1 / 4), (0, 3 / 8), (1, 1 / 4), (2, 1 / 16))
 _BAND_ROWS = 64

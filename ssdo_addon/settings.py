@@ -52,7 +52,9 @@ class SSDOSettings:
         each doubling its footprint; 0 leaves the paper's blur alone. Only with denoise.
     """
 
-    samples: int = 2
+    # 3 slices: at 2 the flat-shaded torus of the benchmark's object scene kept 4.1% seed-to-seed
+    # noise in SSDO Indirect (the normal-guided filter averages little on facets), at 3, 2.4%.
+    samples: int = 3
     radius: float = 4.0
     bounce: float = 1.0
     seed: int = 0
