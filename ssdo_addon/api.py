@@ -97,7 +97,7 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         normals = gbuffer.unpadded(gbuffer.normal_pad)
         layers = geometry_aware_blur(layers, normals, gbuffer.depth, gbuffer.valid, settings.pattern_size, workers)
         if settings.smoothing:
-            layers = atrous(layers, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.depth,
+            layers = atrous(layers, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
                             gbuffer.valid, settings.smoothing, workers)
         timings["denoise"] = time.perf_counter() - start
     layers = normalise(layers)

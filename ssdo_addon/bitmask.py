@@ -137,6 +137,8 @@ class SliceContext:
         self.steps = ctx.settings.steps
         # xv is in scene units (camera-relative world coordinates), as the setting is
         self.thickness = float(ctx.settings.thickness)
+        # the tangent-plane tolerance is relative to the depth in scene units; keys are camera units
+        self.plane_tolerance = np.float32(PLANE_TOLERANCE / ctx.camera_scale)
         # A sample's position is rebuilt from its pixel centre and its depth key (the key of
         # _projection_rows), so a step gathers one float. NaN marks background: every test on
         # a background sample is then false.
@@ -300,7 +302,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         # Nothing at or below the tangent plane occludes (the slice coordinates drop the part of
         # the sample off the slice plane, which could lift a coplanar neighbour above it; the
         # tolerance covers float32 rounding in the rebuilt position, relative to its depth).
-        np.multiply(key_s, PLANE_TOLERANCE, out=tmp)
+        np.multiply(key_s, sctx.plane_tolerance, out=tmp)
         tmp += plane_floor
         bits *= xn > tmp
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)

@@ -114,6 +114,12 @@ class Camera:
         return float(np.abs(w_row[:3]).max()) <= _ORTHO_TOLERANCE * float(np.abs(self.world_to_ndc).max())
 
     @property
+    def scale(self) -> float:
+        """Camera units per scene unit: 1 unless the camera object itself is scaled (its matrix_world
+        holds the scale, so view depths and w come out in its units, not the scene's)."""
+        return float(np.cbrt(abs(np.linalg.det(self.world_to_camera[:3, :3]))))
+
+    @property
     def origin_world(self) -> np.ndarray:
         """Camera position in world space (float64)."""
         origin = np.linalg.solve(self.world_to_camera, np.array([0.0, 0.0, 0.0, 1.0]))

@@ -33,6 +33,7 @@ class GBuffer:
     radiance_pad: np.ndarray | None  # (3, (H+2)*(W+2)) float32, or None when there is none
     depth_pad: np.ndarray      # ((H+2)*(W+2),) float32 view depth, +inf off geometry
     position_precision: float = 0.0   # rounding of the input positions, scene units (see input_precision)
+    camera_scale: float = 1.0   # camera units per scene unit (Camera.scale): depth_pad is in camera units
 
     @property
     def plane_floor(self) -> float:
@@ -47,6 +48,10 @@ class GBuffer:
     @property
     def depth(self) -> np.ndarray:
         return self.depth_pad.reshape(self.height + 2, self.width + 2)[1:-1, 1:-1]
+
+    def scene_depth(self) -> np.ndarray:
+        """(H, W) view depth in scene units, the length positions are in (a new array unless 1:1)."""
+        return self.depth if self.camera_scale == 1.0 else self.depth / np.float32(self.camera_scale)
 
 
 def _unpadded(planes: np.ndarray, height: int, width: int) -> np.ndarray:
@@ -134,7 +139,7 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
     return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
                    normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad,
-                   position_precision=input_precision(position, valid))
+                   position_precision=input_precision(position, valid), camera_scale=camera.scale)
 
 
 def input_precision(position, valid) -> float:

@@ -142,8 +142,8 @@ class _TileContext:
         self.jitter = pattern.step.astype(np.float32)
         # thickness is in scene units; the depth key is in camera units (they differ by the
         # camera's own scale, if any)
-        camera_scale = float(np.cbrt(abs(np.linalg.det(camera.world_to_camera[:3, :3]))))
-        self.thickness = float(settings.thickness) * camera_scale
+        self.camera_scale = camera.scale
+        self.thickness = float(settings.thickness) * self.camera_scale
         self.settings = settings
         self.bounce_over_n = np.float32(settings.bounce / pattern.samples)
         if pattern.cosine_weighted:  # the cosine is in the density: every sample weighs the same

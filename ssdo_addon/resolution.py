@@ -70,7 +70,8 @@ def downsample(g: GBuffer, factor: int, workers: int = 1) -> GBuffer:
     small = GBuffer(width=width, height=height, valid=g.valid[::factor, ::factor].copy(),
                     position_pad=make((3, padded)), normal_pad=make((3, padded)),
                     radiance_pad=make((3, padded)) if g.radiance_pad is not None else None,
-                    depth_pad=make((padded,), fill=np.inf), position_precision=g.position_precision)
+                    depth_pad=make((padded,), fill=np.inf), position_precision=g.position_precision,
+                    camera_scale=g.camera_scale)
     pick = (slice(None), slice(None, None, factor), slice(None, None, factor))
     small.unpadded(small.position_pad)[:] = g.unpadded(g.position_pad)[pick]
     small.unpadded(small.normal_pad)[:] = g.unpadded(g.normal_pad)[pick]
@@ -119,7 +120,7 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
     s_pos = grow(small.unpadded(small.position_pad), 0.0)
     s_layers = grow(layers, 0.0)
-    f_pos, f_nrm, f_depth = full.unpadded(full.position_pad), full.unpadded(full.normal_pad), full.depth
+    f_pos, f_nrm, f_depth = full.unpadded(full.position_pad), full.unpadded(full.normal_pad), full.scene_depth()
 
     def job(spec):
         a, b, lo, hi = spec
@@ -133,7 +134,9 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
             out[:, rows, cols] = band
             return
         p, n, z = f_pos[:, rows, cols], f_nrm[:, rows, cols], f_depth[rows, cols]
-        inv_tol = np.where(valid, 1.0 / (PLANE_TOLERANCE * np.where(valid, z, 1)), 0).astype(np.float32)
+        # finite for any depth: a tiny one must not turn 0 x inf into NaN below
+        inv_tol = np.where(valid, 1.0 / np.maximum(PLANE_TOLERANCE * np.where(valid, z, 1), 1e-30), 0)
+        inv_tol = np.minimum(inv_tol, 1e30).astype(np.float32)
         acc = np.zeros((channels, count_r, count_c), np.float32)
         total = np.zeros((count_r, count_c), np.float32)
         for di, w_row in ((0, 1 - a / factor), (1, a / factor)):

@@ -5,7 +5,7 @@ inside the kernel, and the environment prefilter at one slice."""
 import numpy as np
 import pytest
 
-from ssdo_addon import EquirectEnvironment, SSDOSettings, compute_ssdo
+from ssdo_addon import Camera, EquirectEnvironment, SSDOSettings, compute_ssdo
 from ssdo_addon.metrics import relative_rmse
 from ssdo_addon.synthetic import room_scene
 
@@ -95,3 +95,25 @@ def test_one_slice_reads_a_sky_map_prefiltered_to_its_sector_groups():
     direct = result.direct[scene.mask][:, 0]
     # 4 lookups per slice leave some quadrature error (+9% here); one slice's prefilter gave -30%
     assert abs(float(direct.mean()) - exact) / exact < 0.12, direct.mean()
+
+
+@pytest.mark.parametrize("scale", [1e-4, 1e3])
+def test_a_scaled_camera_object_gives_the_same_layers(scale):
+    """A camera object scaled with the scene (its matrix_world holds the scale, so view depths come
+    out in camera units): every tolerance is relative to the depth in scene units, so the layers
+    stay (1e-6 gave AO 1 everywhere, at half and quarter resolution, when they were not)."""
+    camera, scene = room_scene(320, 240)
+    settings = SSDOSettings(radius=1.5, thickness=0.4)
+    reference = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                             settings=settings)
+    unscale = np.linalg.inv(np.diag([scale, scale, scale, 1.0]))
+    scaled_camera = Camera(camera.width, camera.height, camera.world_to_camera @ unscale, camera.world_to_ndc @ unscale)
+    assert abs(scaled_camera.scale - 1 / scale) < 1e-6 / scale
+    for resolution in (1, 4):
+        scaled = compute_ssdo(scene.position * np.float32(scale), scene.normal, scaled_camera, radiance=scene.radiance,
+                              mask=scene.mask, settings=settings.with_(radius=1.5 * scale, thickness=0.4 * scale,
+                                                                       resolution=resolution))
+        same = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                            settings=settings.with_(resolution=resolution))
+        assert relative_rmse(_layers(scaled), _layers(same), scene.mask) < 0.003
+    assert reference.ao[scene.mask].mean() < 0.95
