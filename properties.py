@@ -5,7 +5,8 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 
 from .ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
 from .ssdo_addon.settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES,
-                                  MAX_SMOOTHING, MAX_STEPS, MIN_RADIUS, RESOLUTION_NAMES, SSDOSettings)
+                                  MAX_SMOOTHING, MAX_STEPS, MIN_RADIUS, RESOLUTION_NAMES, SSDOSettings,
+                                  resolution_name)
 
 # The kernel's defaults (chosen by the benchmark) are the panel's defaults.
 DEFAULTS = SSDOSettings()
@@ -67,7 +68,7 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
                ("FULL", "Full", "Trace every pixel"),
                ("HALF", "Half", "Trace one pixel in 2x2"),
                ("QUARTER", "Quarter", "Trace one pixel in 4x4")),
-        default=next(name for name, value in RESOLUTION_NAMES.items() if value == DEFAULTS.resolution).upper())
+        default=resolution_name(DEFAULTS.resolution).upper())
     denoise: BoolProperty(
         name="Denoise", description="Geometry-aware blur over the interleaved sample pattern, then the "
                                     "edge-aware smoothing; off gives the raw per-pixel estimate",

@@ -4,7 +4,8 @@
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
 
-Times are the median of --repeat runs of `compute_ssdo` (G-buffer preparation, estimator and
+Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
+Diffuse Direct holds the world, as Blender's normal render: G-buffer preparation, estimator and
 denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
 """
 
@@ -19,7 +20,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ssdo_addon import SSDOSettings, compute_ssdo  # noqa: E402
+from ssdo_addon import SSDOSettings  # noqa: E402
+from ssdo_addon.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.settings import MODES  # noqa: E402
 from ssdo_addon.synthetic import room_scene  # noqa: E402
 
@@ -36,7 +38,7 @@ def time_kernel(width, height, settings) -> float:
     """Seconds of one kernel run over the analytic room at this size (the benchmark's scaling table)."""
     camera, scene = room_scene(width, height)
     start = time.perf_counter()
-    compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask, settings=settings)
+    light_passes(scene.as_render_passes(), camera, settings, NORMAL_RENDER)
     return time.perf_counter() - start
 
 
@@ -64,7 +66,7 @@ def main(argv=None):
         extra["smoothing"] = args.smoothing
 
     camera, scene = room_scene(args.width, args.height)
-    inputs = dict(position=scene.position, normal=scene.normal, radiance=scene.radiance, mask=scene.mask)
+    passes = scene.as_render_passes()
     del scene
     print(f"{args.width}x{args.height}, N={args.samples}, {args.mode} mode"
           f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
@@ -75,7 +77,7 @@ def main(argv=None):
             runs = []
             for _ in range(args.repeat):
                 start = time.perf_counter()
-                result = compute_ssdo(camera=camera, settings=settings, **inputs)
+                result = light_passes(passes, camera, settings, NORMAL_RENDER)
                 runs.append(time.perf_counter() - start)
             stages = ", ".join(f"{k} {v:.2f}" for k, v in result.stats["seconds"].items())
             print(f"  workers={workers} denoise={str(denoise):5s}  median {statistics.median(runs):.2f} s  ({stages})")
@@ -84,8 +86,8 @@ def main(argv=None):
             with open("/proc/self/clear_refs", "w") as refs:
                 refs.write("5")  # reset the peak so it measures the kernel, not the scene set-up
         before = peak_rss_mb()
-        compute_ssdo(camera=camera, settings=SSDOSettings(samples=args.samples, radius=1.0, threads=1, mode=args.mode,
-                                                          steps=args.steps, **extra), **inputs)
+        light_passes(passes, camera, SSDOSettings(samples=args.samples, radius=1.0, threads=1, mode=args.mode,
+                                                  steps=args.steps, **extra), NORMAL_RENDER)
         print(f"  peak resident memory {peak_rss_mb():.0f} MB (inputs alone {before:.0f} MB)")
 
 

@@ -92,7 +92,7 @@ class Row:
 
 # The paper's estimator as it was published: every pixel traced, its interleaving blur alone.
 PAPER = dict(resolution=1, smoothing=0)
-RESOLUTION_LADDER = ((1, "full"), (2, "half"), (4, "quarter"))
+RESOLUTION_LADDER = ((1, "full"), (2, "half"), (4, "quarter"))   # (factor, settings.resolution_name)
 
 
 # -- references ----------------------------------------------------------------------------------
@@ -303,8 +303,9 @@ def describe(settings) -> str:
     if settings.mode != "classic":
         text += f" steps={settings.steps}"
     text += f" r={settings.radius:g}" + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
-    names = {0: "auto", 1: "full", 2: "half", 4: "quarter"}
-    return text + f" resolution={names[settings.resolution]} smoothing={settings.smoothing}"
+    from ssdo_addon.settings import resolution_name
+
+    return text + f" resolution={resolution_name(settings.resolution)} smoothing={settings.smoothing}"
 
 
 def cycles_rows(blender, scene_name, config, ref, mask, folder, log):
@@ -468,8 +469,9 @@ def acceptance(rows) -> list[str]:
 
 def _auto_label(height: int) -> str:
     from ssdo_addon.resolution import trace_factor
+    from ssdo_addon.settings import resolution_name
 
-    return {1: "full", 2: "half", 4: "quarter"}[trace_factor(0, height)]
+    return resolution_name(trace_factor(0, height))
 
 
 def quality(rows) -> list[str]:

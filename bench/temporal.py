@@ -21,8 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ssdo_addon import SSDOSettings, compute_ssdo  # noqa: E402
+from ssdo_addon import SSDOSettings  # noqa: E402
 from ssdo_addon.metrics import relative_rmse  # noqa: E402
+from ssdo_addon.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.synthetic import ROOM_EYE, room_scene  # noqa: E402
 
 FRAMES = 5
@@ -57,8 +58,7 @@ def frame_to_frame(width: int, height: int, settings: SSDOSettings) -> float:
     frames = []
     for frame in range(FRAMES):
         camera, scene = room_scene(width, height, eye=orbit(frame))
-        result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
-                              settings=settings)
+        result = light_passes(scene.as_render_passes(), camera, settings, NORMAL_RENDER)
         frames.append((result.indirect, scene, camera))
     differences = []
     for (a, scene_a, _), (b, scene_b, camera_b) in zip(frames, frames[1:]):

@@ -25,6 +25,7 @@ import numpy as np
 from .api import compute_ssdo
 from .environment import UniformEnvironment
 from .errors import SSDOInputError
+from .settings import resolution_name
 
 WORLD_LIGHTS = ("traced", "screen")
 # What a user chooses: one of WORLD_LIGHTS, or "auto", which picks by the engine that renders the
@@ -111,8 +112,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
 
 def trace_note(stats: dict) -> str:
     """How the light was traced, for the panel's report and the command line's summary."""
-    names = {1: "full", 2: "half", 4: "quarter"}
-    note = f"traced at {names.get(stats.get('resolution'), '?')} resolution"
+    note = f"traced at {resolution_name(stats['resolution'])} resolution"
     if stats.get("full_resolution_pixels"):
         note += f" ({stats['full_resolution_pixels']} thin-surface pixels at full)"
     return note

@@ -16,6 +16,11 @@ MODES = ("classic", "marched", "bitmask")
 RESOLUTION_SETTINGS = (0, 1, 2, 4)
 # The names the CLI and the panel give them.
 RESOLUTION_NAMES = {"auto": 0, "full": 1, "half": 2, "quarter": 4}
+
+
+def resolution_name(resolution: int) -> str:
+    """'auto', 'full', 'half' or 'quarter' for a resolution setting or trace factor."""
+    return next(name for name, value in RESOLUTION_NAMES.items() if value == resolution)
 MAX_SMOOTHING = 5
 # The pass render's settings (the panel's Passes, `render --pass-samples/--guard-band`).
 MAX_PASS_SAMPLES = 4096

@@ -64,6 +64,14 @@ class SyntheticPasses:
     mask: np.ndarray       # (H, W) bool
     object_id: np.ndarray  # (H, W) int, -1 on background
 
+    def as_render_passes(self):
+        """These passes as a render hands them to the recipe (recipe.light_passes): `radiance` is
+        the senders' light, and with no Diffuse Color pass the lit image is radiance + the layers."""
+        from .passes import RenderPasses
+
+        return RenderPasses(layer="ViewLayer", position=self.position, normal=self.normal, mask=self.mask,
+                            diffuse_color=None, radiance=self.radiance, camera=None, notes=[])
+
 
 def camera_rays(camera: Camera):
     """World-space origins and unit directions through each pixel centre, (H, W, 3) float64."""
