@@ -5,7 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 
 from .ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
 from .ssdo_addon.settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES,
-                                  MAX_SMOOTHING, MAX_STEPS, MIN_RADIUS, RESOLUTION_NAMES, SSDOSettings,
+                                  MAX_SMOOTHING, MAX_STEPS, RESOLUTION_NAMES, SSDOSettings,
                                   resolution_name)
 
 # The kernel's defaults (chosen by the benchmark) are the panel's defaults.
@@ -27,8 +27,9 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         default=DEFAULTS.samples, min=1, max=MAX_SAMPLES, soft_max=64)
     radius: FloatProperty(
         name="Radius", description="Longest sample step, in scene units: how far occluders and bounce "
-                                   "senders can be from the receiving point",
-        default=DEFAULTS.radius, min=MIN_RADIUS, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
+                                   "senders can be from the receiving point. 0: the whole frame (Bitmask; "
+                                   "Classic and Marched need a radius)",
+        default=DEFAULTS.radius, min=0.0, max=MAX_RADIUS, soft_min=0.01, soft_max=20.0, unit="LENGTH",
         subtype="DISTANCE")
     bounce: FloatProperty(
         name="Bounce", description="Strength of the indirect bounce (scales the sender patch area); "

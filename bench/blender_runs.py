@@ -15,6 +15,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_blends"
+# Cycles Fast GI's AO distance for its contender, in scene units: pinned, so that its row does not
+# move with the add-on's defaults (16 m covers the sample scenes).
+FAST_GI_DISTANCE = 16.0
 
 def addon():
     """The add-on package, loaded from source and registered once (the render command's loader)."""
@@ -102,7 +105,7 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
     cycles.use_fast_gi = fast_gi
     if fast_gi:
         cycles.ao_bounces_render = 1
-        scene.world.light_settings.distance = scene.ssdo.radius * 4
+        scene.world.light_settings.distance = FAST_GI_DISTANCE
     for obj in scene.objects:
         if obj.type == "LIGHT":
             obj.hide_render = not lamps

@@ -60,6 +60,8 @@ def main(argv=None):
     extra = {}
     if args.mode == "classic":   # the paper's estimator: full resolution, its own blur only
         extra.update(resolution=1, smoothing=0)
+    if args.mode != "bitmask":   # the point estimators need a radius; Bitmask's default is the whole frame
+        extra["radius"] = 1.0
     if args.resolution is not None:
         extra["resolution"] = args.resolution
     if args.smoothing is not None:
@@ -72,7 +74,7 @@ def main(argv=None):
           f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
     for workers in ([] if args.memory else sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
-            settings = SSDOSettings(samples=args.samples, radius=1.0, threads=workers, denoise=denoise,
+            settings = SSDOSettings(samples=args.samples, threads=workers, denoise=denoise,
                                     mode=args.mode, steps=args.steps, **extra)
             runs = []
             for _ in range(args.repeat):
@@ -86,7 +88,7 @@ def main(argv=None):
             with open("/proc/self/clear_refs", "w") as refs:
                 refs.write("5")  # reset the peak so it measures the kernel, not the scene set-up
         before = peak_rss_mb()
-        light_passes(passes, camera, SSDOSettings(samples=args.samples, radius=1.0, threads=1, mode=args.mode,
+        light_passes(passes, camera, SSDOSettings(samples=args.samples, threads=1, mode=args.mode,
                                                   steps=args.steps, **extra), NORMAL_RENDER)
         print(f"  peak resident memory {peak_rss_mb():.0f} MB (inputs alone {before:.0f} MB)")
 

@@ -40,7 +40,7 @@ parameterDefinitions:
   - name: Radius
     type: STRING
     default: ""
-    description: Sample radius in scene units; empty keeps the scene's setting.
+    description: Sample radius in scene units (0, the whole frame, needs bitmask); empty keeps the scene's setting.
   - name: Bounce
     type: STRING
     default: ""

@@ -51,6 +51,9 @@ GAMMA_BINS = 96
 STEP_EXPONENT = 1.0
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
+# A march that the frame's border ended (not the radius) takes the surface seen at the border to
+# continue past it, flat: see _continuation_boundary.
+CONTINUE_PAST_BORDER = True
 PLANE_TOLERANCE = np.float32(1e-5)
 _GAMMA_LIMIT = 0.5 * math.pi - 1e-3
 _TINY = np.float32(1e-30)
@@ -176,7 +179,10 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     else:
         view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
         key = np.einsum("c,ct->t", ctx.rows[2, :3], position) + ctx.rows[2, 3]
-    radius_px = (ctx.radius * sctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
+    if ctx.radius > 0:
+        radius_px = (ctx.radius * sctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
+    else:    # the whole frame: the march is clamped to the frame's border below
+        radius_px = np.full(count, np.inf, np.float32)
     # Steps are at least one pixel long, so that none reads the pixel itself; a radius under a
     # pixel cannot be resolved at all: its steps stay on the pixel, which never occludes itself.
     resolvable = radius_px >= 1
@@ -215,6 +221,11 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     # image would all read its border (background), so a radius wider than the screen would
     # find nothing at all instead of the surfaces the screen holds.
     radius_half = np.minimum(radius_px[None, :], reach)                       # (2N, T)
+    # The last pixel inside the frame on each half-slice, and whether the frame's border (not
+    # the radius) ended the march there: see the border sample after the steps.
+    border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(ctx.max_col) - 1.002),
+                              _reach(row0 - 1.001, step_row, float(ctx.max_row) - 1.002)).astype(np.float32)
+    past_border = (radius_px[None, :] >= border_reach) if CONTINUE_PAST_BORDER else None
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
     p_view = np.einsum("ct,ct->t", position, view)
     p_e = np.einsum("ct,cnt->nt", position, e2)
@@ -249,16 +260,21 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     angle = np.empty(shape, np.float32)
     xe_abs = np.empty(shape, np.float32)
     xv_back = np.empty(shape, np.float32)
+    far_end = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
     if infinite:   # the back of every sample is the end of its half of the slice
-        back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
+        back = far_end
     fraction = np.empty(shape, np.float32)
-    for step in range(steps):
-        np.add(jitter, np.float32(step), out=fraction)
-        fraction *= np.float32(1.0 / steps)
-        if STEP_EXPONENT != 1.0:
-            np.power(fraction, np.float32(STEP_EXPONENT), out=fraction)
-        np.maximum(np.multiply(fraction, radius_half, out=distance), min_step, out=distance)
-        np.minimum(distance, reach, out=distance)
+    for step in range(steps + (past_border is not None)):
+        border = step == steps
+        if border:
+            np.copyto(distance, border_reach)
+        else:
+            np.add(jitter, np.float32(step), out=fraction)
+            fraction *= np.float32(1.0 / steps)
+            if STEP_EXPONENT != 1.0:
+                np.power(fraction, np.float32(STEP_EXPONENT), out=fraction)
+            np.maximum(np.multiply(fraction, radius_half, out=distance), min_step, out=distance)
+            np.minimum(distance, reach, out=distance)
         np.multiply(step_col, distance, out=col)
         col += col0
         np.multiply(step_row, distance, out=row)
@@ -289,7 +305,9 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         angle *= scale
         angle += table_base
         front = BOUNDARY.take(angle.astype(np.intp), mode="clip")
-        if not infinite:
+        if border:
+            back = _continuation_boundary(ctx.g.normal_pad.take(pix, axis=1), view, e2, table_base, scale, front)
+        elif not infinite:
             np.subtract(xv, thickness, out=xv_back)
             _pseudo_angle(xv_back, xe, abs_xe, out=angle)
             angle *= scale
@@ -305,6 +323,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         np.multiply(key_s, sctx.plane_tolerance, out=tmp)
         tmp += plane_floor
         bits *= xn > tmp
+        if border:
+            bits *= past_border
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)
         occluded |= new
         if do_indirect:
@@ -323,6 +343,32 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     if indirect is not None:
         indirect *= np.float32(ctx.settings.bounce / SECTORS)     # Bounce scales the light
         out.indirect[:, pixels] = indirect
+
+
+def _continuation_boundary(border_normal, view, e, table_base, scale, front):
+    """The sector where the surface seen at the frame's border, continued flat past the border,
+    ends as seen from the receiver: its tangent plane meets the slice plane in a line, and the
+    receiver's rays between the border sample and that line's outward direction hit the plane
+    off screen (a wall running up out of the frame, a floor running under its bottom edge).
+
+    The line's direction is n_border x (v x e); outward is along +e on the +d half and -e on the
+    -d half, the side the half's samples lie on. A sender plane that holds the slice gives no line
+    (and no continuation: the returned boundary is the front itself)."""
+    slice_normal = np.cross(view[:, None, :], e, axis=0)                       # (3, 2N, T)
+    line = np.cross(border_normal, slice_normal, axis=0)
+    line_v = np.einsum("cnt,ct->nt", line, view)
+    line_e = np.einsum("cnt,cnt->nt", line, e)
+    outward = np.ones(line_e.shape[0], np.float32)
+    outward[line_e.shape[0] // 2:] = -1.0
+    flip = np.where(line_e * outward[:, None] < 0, np.float32(-1.0), np.float32(1.0))
+    line_v, line_e = line_v * flip, line_e * flip
+    angle = np.empty(line_v.shape, np.float32)
+    _pseudo_angle(line_v.astype(np.float32), line_e.astype(np.float32), np.abs(line_e).astype(np.float32), out=angle)
+    angle *= scale
+    angle += table_base
+    degenerate = ~np.isfinite(angle)
+    boundary = BOUNDARY.take(np.where(degenerate, 0, angle).astype(np.intp), mode="clip")
+    return np.where(degenerate, front, boundary)
 
 
 def _reach(start, direction, limit):

@@ -111,7 +111,8 @@ def _kernel_options(command, defaults):
     command.add_argument("--samples", type=INT, default=default("samples"),
                          help=f"directions per pixel (slices in bitmask mode), 1..{MAX_SAMPLES}{said('samples')}")
     command.add_argument("--radius", type=FLOAT, default=default("radius"),
-                         help=f"r_max in scene units: how far occluders and senders are looked for{said('radius')}")
+                         help=f"r_max in scene units: how far occluders and senders are looked for; 0, the whole "
+                              f"frame (bitmask only){said('radius')}")
     command.add_argument("--bounce", type=FLOAT, default=default("bounce"),
                          help=f"indirect bounce strength, 0 = off{said('bounce')}")
     command.add_argument("--steps", type=INT, default=default("steps"),

@@ -10,6 +10,10 @@ from .errors import SSDOInputError
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
+# radius 0: the Bitmask slices reach the frame's border, so every surface on screen can shadow and
+# light every other; light has no range in nature, and a fixed one in scene units cut the street
+# canyon's bounce across a 6 m street (the point estimators need a radius to place their samples).
+WHOLE_FRAME = 0.0
 MAX_BOUNCE = 1e3
 MAX_STEPS = 64
 MODES = ("classic", "marched", "bitmask")
@@ -32,7 +36,8 @@ class SSDOSettings:
     """What the SSDO kernel is asked to compute. The defaults are the benchmark's choice (README).
 
     samples: hemisphere directions N per pixel (1..256).
-    radius: r_max, the longest sample step, in scene units (1e-6..1e6).
+    radius: r_max, the longest sample step, in scene units (1e-6..1e6); 0 (the default), the
+        whole frame: Bitmask slices march to the frame's border (Classic and Marched need a radius).
     bounce: strength of the indirect bounce: a factor on the sender area A_s = pi r_max^2 / N
         (Classic) or on the gathered light (Marched, Bitmask), 1 being physical there;
         0 switches the indirect term off (and skips its work).
@@ -60,7 +65,7 @@ class SSDOSettings:
     # 3 slices: at 2 the flat-shaded torus of the benchmark's object scene kept 4.1% seed-to-seed
     # noise in SSDO Indirect (the normal-guided filter averages little on facets), at 3, 2.4%.
     samples: int = 3
-    radius: float = 4.0
+    radius: float = WHOLE_FRAME
     bounce: float = 1.0
     seed: int = 0
     denoise: bool = True
@@ -78,9 +83,9 @@ class SSDOSettings:
                 or not MIN_SAMPLES <= self.samples <= MAX_SAMPLES:
             raise SSDOInputError(
                 f"samples must be an integer from {MIN_SAMPLES} to {MAX_SAMPLES}, got {self.samples!r}")
-        if not _is_real(self.radius) or not MIN_RADIUS <= self.radius <= MAX_RADIUS:
-            raise SSDOInputError(
-                f"radius must be between {MIN_RADIUS:g} and {MAX_RADIUS:g} scene units, got {self.radius!r}")
+        if not _is_real(self.radius) or not (self.radius == WHOLE_FRAME or MIN_RADIUS <= self.radius <= MAX_RADIUS):
+            raise SSDOInputError(f"radius must be 0 (the whole frame) or between {MIN_RADIUS:g} and "
+                                 f"{MAX_RADIUS:g} scene units, got {self.radius!r}")
         if not _is_real(self.bounce) or not 0.0 <= self.bounce <= MAX_BOUNCE:
             raise SSDOInputError(f"bounce must be a number from 0 to {MAX_BOUNCE:g}, got {self.bounce!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -89,6 +94,9 @@ class SSDOSettings:
             raise SSDOInputError(f"pattern_size must be an integer from 1 to 8, got {self.pattern_size!r}")
         if self.mode not in MODES:
             raise SSDOInputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.radius == WHOLE_FRAME and self.mode != "bitmask":
+            raise SSDOInputError(f"radius 0 (the whole frame) needs mode bitmask; mode {self.mode} places its "
+                                 f"samples within a radius: give one in scene units (for example 4)")
         if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= MAX_STEPS:
             raise SSDOInputError(f"steps must be an integer from 1 to {MAX_STEPS}, got {self.steps!r}")
         if not _is_real(self.thickness) or self.thickness < 0:

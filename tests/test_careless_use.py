@@ -192,7 +192,7 @@ def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
     assert out.open("sky.png", spec) and out.write_image(pixels)
     out.close()
     assert main(["passes", "in.exr", "-o", "out.exr", "--direct-without-world", "--world-map", "sky.png",
-                 "--bounce", "0"]) == 0
+                 "--bounce", "0", "--radius", "0.5"]) == 0     # a short radius: the far floor is open
     assert "decoded from sRGB to linear" in capfd.readouterr().err
     from ssdo_addon import exr_io
     exr = exr_io.open_exr(workdir / "out.exr")

@@ -175,8 +175,10 @@ def test_marching_bounce_from_a_lit_wall_is_its_radiance_times_its_view_factor(m
                           settings=SSDOSettings(samples=32, radius=50.0, denoise=False, mode=mode, steps=32))
     x, y, z = np.moveaxis(scene.position, -1, 0)
     foot = scene.mask & (z == 0) & (x < 0.05) & (np.abs(y) < 0.5)
-    # The wall is 4 high and the frame is finite, so a little less than L/2 arrives.
-    assert 0.3 < result.indirect[foot, 0].mean() <= 0.5
+    # The wall is 4 high (L/2 x 0.994 at x = 0.025) and its top is above the frame: Marched loses
+    # what the frame does not show; Bitmask takes the wall to continue flat past the border.
+    low, high = (0.49, 0.51) if mode == "bitmask" else (0.3, 0.5)
+    assert low < result.indirect[foot, 0].mean() < high
 
 
 @pytest.mark.parametrize("mode", MARCHING)
@@ -232,7 +234,7 @@ def test_bitmask_finds_the_world_map_s_bright_side():
     scene = render_boxes(camera, [Box((-3, -1, 0), (-2, 1, 2)), Box((2, -1, 0), (3, 1, 2))])
     image = np.zeros((32, 64, 3), np.float32)
     image[8:24, 24:40] = 5.0           # a bright patch around +X
-    settings = SSDOSettings(samples=8, mode="bitmask", steps=8)
+    settings = SSDOSettings(samples=8, mode="bitmask", steps=8, radius=4.0)
     result = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
                           environment=EquirectEnvironment(image), settings=settings)
     classic = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
@@ -273,3 +275,27 @@ def test_ratio_layers_are_divided_by_their_weight_after_the_blur():
     # the mean of the pixels' ratios ((0.5 + 1.5) / 2)
     blurred = planes[:, :2].mean(axis=1, keepdims=True)
     assert normalise(blurred)[1, 0] == pytest.approx(3.6 / 3.2)
+
+
+def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
+    """A floor in front of a wall far taller and wider than the frame: the wall fills half of every
+    floor point's hemisphere, so its bounce there is exactly half the wall's radiance (view factor
+    1/2 for any distance). The frame shows only the wall's lower part; what the border shows is
+    taken to continue past it, and a march the border stopped does not lose the rest."""
+    import ssdo_addon.bitmask as bitmask
+    camera = look_at_camera((0, -2, 1), (0, 3, 0.6), 160, 120, fov_deg=60)
+    scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0)), Box((-500, 3, 0), (500, 4, 500), (1, 1, 1))])
+    floor = scene.mask & (scene.normal[..., 2] > 0.5)
+    floor[:, :16] = floor[:, -16:] = False      # keep clear of the side borders' own clipping
+    settings = SSDOSettings(samples=8, steps=32, resolution=1, smoothing=0)
+    run = lambda: compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                               environment=SKY, settings=settings)
+    continued = run()
+    assert continued.indirect[floor, 0].mean() == pytest.approx(0.5, abs=0.04)
+    assert continued.ao[floor].mean() == pytest.approx(0.5, abs=0.04)
+    try:
+        bitmask.CONTINUE_PAST_BORDER = False
+        cut = run()
+    finally:
+        bitmask.CONTINUE_PAST_BORDER = True
+    assert cut.indirect[floor, 0].mean() < 0.45     # the wall above the frame, lost

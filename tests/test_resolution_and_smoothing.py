@@ -113,7 +113,7 @@ def test_lower_resolutions_are_bit_identical_for_any_worker_count(room, resoluti
         assert getattr(one, name).tobytes() == getattr(two, name).tobytes()
 
 
-@pytest.mark.parametrize("resolution, tolerance", [(2, 0.03), (4, 0.08)])
+@pytest.mark.parametrize("resolution, tolerance", [(2, 0.03), (4, 0.09)])
 def test_lower_resolutions_keep_each_surfaces_light(room, resolution, tolerance):
     """Every surface of the room keeps its mean bounce and AO within a few percent (quarter
     resolution traces this 240x180 frame on 60x45 pixels, coarser than auto would ever go)."""

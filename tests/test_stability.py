@@ -114,7 +114,8 @@ def test_bad_passes_are_named_in_the_error(change, message):
 
 @pytest.mark.parametrize("settings, message", [
     (dict(samples=0), "samples"), (dict(samples=257), "samples"), (dict(samples=2.5), "samples"),
-    (dict(radius=0.0), "radius"), (dict(radius=float("nan")), "radius"), (dict(radius=1e7), "radius"),
+    (dict(radius=-0.5), "radius"), (dict(radius=1e-9), "radius"),
+        (dict(radius=0.0, mode="classic"), "radius 0 .the whole frame. needs mode bitmask"), (dict(radius=float("nan")), "radius"), (dict(radius=1e7), "radius"),
     (dict(bounce=-1), "bounce"), (dict(seed=-3), "seed"), (dict(threads=-1), "threads"),
     (dict(mode="fast"), "mode"), (dict(steps=0), "steps"), (dict(thickness=-1.0), "thickness"),
 ])
