@@ -67,8 +67,9 @@ def _passes(path: str) -> dict:
         exr.close()
 
 
-def _render_to_exr(scene, folder, tag) -> tuple[dict, float]:
-    """Render the scene as it is set into a 32-bit multilayer EXR, read its passes back, remove it."""
+def _render_to_exr(scene, folder, tag, read=None) -> tuple[dict, float]:
+    """Render the scene as it is set into a 32-bit multilayer EXR, read its passes back, remove it
+    (`read(path)`, when given, is what is read instead)."""
     render = scene.render
     settings = render.image_settings
     if hasattr(settings, "media_type"):
@@ -81,9 +82,35 @@ def _render_to_exr(scene, folder, tag) -> tuple[dict, float]:
     start = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     seconds = time.perf_counter() - start
-    passes = _passes(path)
+    passes = (read or _passes)(path)
     os.unlink(path)
     return passes, seconds
+
+
+def render_production(scene, folder, samples, max_bounces) -> tuple:
+    """A studio's own render: Cycles at `samples` with adaptive sampling and OpenImageDenoise on
+    and Blender's default pixel filter, diffuse bounces only (specular is off in every benchmark
+    scene), with the passes SSDO reads, as Apply on Render finds them. Returns (combined image,
+    RenderPasses, wall seconds)."""
+    cycles = scene.cycles
+    cycles.samples = samples
+    cycles.use_adaptive_sampling = True
+    cycles.use_denoising = True
+    cycles.max_bounces = max_bounces
+    cycles.diffuse_bounces = max_bounces
+    cycles.glossy_bounces = cycles.transmission_bounces = cycles.volume_bounces = 0
+    cycles.caustics_reflective = cycles.caustics_refractive = False
+    layer = scene.view_layers[0]
+    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
+                 "use_pass_emit", "use_pass_z"):
+        setattr(layer, flag, True)
+    package = addon()
+
+    def read(path):
+        return _passes(path)["combined"], package.ssdo_addon.passes.load_passes(path, view_layer=layer.name)
+
+    (combined, passes), seconds = _render_to_exr(scene, folder, f"production_{max_bounces}", read=read)
+    return combined, passes, seconds
 
 
 def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=False, seed=0,
@@ -128,10 +155,13 @@ def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, fl
     return _render_to_exr(scene, folder, tag)
 
 
-def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True, engine="CYCLES"):
+def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, denoise=True, engine="CYCLES",
+                     timing=None):
     """The add-on's own pass render (the product path), timed; keep_world as world light "traced".
 
-    Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with)."""
+    Returns (RenderPasses, seconds, border pixels, the camera the passes were rendered with).
+    Given a dict as `timing`, sets timing["read"] to the seconds one more read of the pass file
+    takes (the part of the pass render that is file I/O on this side)."""
     package = addon()
     scene.ssdo.gbuffer_samples = samples
     path = os.path.join(folder, "ssdo_passes.exr")
@@ -140,6 +170,10 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, de
         scene, scene.view_layers[0], engine, samples, path, guard_band=guard_band, keep_world=keep_world,
         denoise=denoise)
     seconds = time.perf_counter() - start
+    if timing is not None:
+        start = time.perf_counter()
+        package.ssdo_addon.passes.load_passes(path, view_layer=scene.view_layers[0].name)
+        timing["read"] = time.perf_counter() - start
     os.unlink(path)
     return passes, seconds, border, camera
 
@@ -161,6 +195,16 @@ def write_back_seconds(result, diffuse_color) -> float:
     start = time.perf_counter()
     package.operators.writeback.write_images(result, diffuse_color)
     return time.perf_counter() - start
+
+
+def write_exr_seconds(path, passes, result, contents, camera) -> float:
+    """The multilayer EXR a run writes (panel EXR on, the `render` command, a farm task), timed."""
+    package = addon()
+    start = time.perf_counter()
+    package.operators.writeback.write_exr(path, passes, result, contents, camera)
+    seconds = time.perf_counter() - start
+    os.unlink(path)
+    return seconds
 
 
 def mean_world_color(environment) -> np.ndarray:

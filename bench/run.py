@@ -1,10 +1,11 @@
 """Run time against error: SSDO against Cycles on the sample scenes, side by side in one run.
 
-    python -m bench --out DIR            # full run (about 35 minutes on 2 cores, Eevee's rows half of it)
+    python -m bench --out DIR            # full run (about an hour on 2 cores: Eevee's rows, the pipeline's)
     python -m bench --out DIR --smoke    # tiny images, few contenders, same outputs (CI)
 
-Writes DIR/results.md (tables), DIR/error_vs_time_<scene>.png and DIR/results.json, and prints
-where SSDO is ahead of Cycles at equal time and where it is behind.
+Writes DIR/results.md (tables), DIR/error_vs_time_<scene>.png, DIR/pipeline_time.png and
+DIR/results.json, and prints where SSDO is ahead of Cycles at equal time and where it is behind.
+bench/pipeline.py's tables (production sizes, the heavy scene) come at the end.
 
 Reference: Cycles with exactly one diffuse bounce (max bounces 1, glossy, transmission and
 specular off), rendered as two independent halves whose difference estimates its own noise.
@@ -358,9 +359,9 @@ def scaling(config, log) -> dict:
     defaults = SSDOSettings()
 
     def timed(width, height, samples):
-        return time_kernel(width, height, defaults.with_(samples=samples, radius=1.0))
+        return time_kernel(width, height, defaults.with_(samples=samples))
 
-    out = {"by_size": [], "by_samples": [], "settings": describe(defaults.with_(radius=1.0)),
+    out = {"by_size": [], "by_samples": [], "settings": describe(defaults),
            "samples": defaults.samples}
     for width, height in config.scaling_sizes:
         out["by_size"].append((width, height, timed(width, height, defaults.samples)))
@@ -372,9 +373,9 @@ def scaling(config, log) -> dict:
     width, height = config.production_size
     paper = SSDOSettings(samples=16, radius=1.0, mode="classic", **PAPER)
     production = {"size": (width, height), "classic": time_kernel(width, height, paper),
-                  "default": time_kernel(width, height, defaults.with_(radius=1.0))}
+                  "default": time_kernel(width, height, defaults)}
     for factor, label in RESOLUTION_LADDER:
-        production[label] = time_kernel(width, height, defaults.with_(radius=1.0, resolution=factor))
+        production[label] = time_kernel(width, height, defaults.with_(resolution=factor))
     out["production"] = production
     log(f"scaling: {width}x{height}: default {production['default']:.2f} s, Classic N=16 {production['classic']:.2f} s")
     if config.memory_check:
@@ -484,6 +485,21 @@ def acceptance(rows) -> list[str]:
     return lines
 
 
+def against_no_gi(rows) -> list[str]:
+    """The default's final error against the engine's direct light alone (Cycles with 0 bounces:
+    what a render without GI shows), scene by scene: the ratio is what the add-on buys."""
+    lines = ["| scene | default error | no GI (Cycles 0 bounces) | default / no GI | better by |",
+             "| --- | --- | --- | --- | --- |"]
+    for scene in sorted({r.scene for r in rows}):
+        default = next((r for r in rows if r.scene == scene and r.family == "SSDO default"), None)
+        none = next((r for r in rows if r.scene == scene and r.family == "Cycles 0 bounces"), None)
+        if default is None or none is None:
+            continue
+        lines.append(f"| {scene} | {default.rmse_final:.3f} | {none.rmse_final:.3f} | "
+                     f"{default.rmse_final / none.rmse_final:.2f} | {none.rmse_final / default.rmse_final:.1f}x |")
+    return lines
+
+
 def _auto_label(height: int) -> str:
     from ssdo_addon.resolution import trace_factor
     from ssdo_addon.settings import resolution_name
@@ -546,6 +562,7 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
                   "Eevee's passes lit by SSDO (the same reference). Eevee runs on software GL on this machine, so "
                   "its times are not a GPU's; SSDO's kernel time is apart, to add to a GPU's pass render.", ""]
         lines += eevee_table(rows) + [""]
+    lines += ["## The default against no GI", ""] + against_no_gi(rows) + [""]
     lines += ["## The defaults against Classic at the same kernel time", ""] + acceptance(rows) + [""]
     lines += ["## Where SSDO stands against Cycles at equal time", ""] + [f"- {l}" for l in comparisons(rows)]
     lines += ["", f"## Kernel scaling (analytic room scene, all cores, {scaling_data['settings']})", "",
@@ -575,7 +592,7 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
         lines += ["", f"3840x2160, default settings: {scaling_data['memory_4k_n32']}."]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     (out / "results.json").write_text(json.dumps({"rows": [asdict(r) for r in rows], "reference_noise": references,
-                                                  "scaling": scaling_data}, indent=1))
+                                                  "scaling": scaling_data, "seconds": seconds}, indent=1))
 
 
 def plot(out: Path, rows, config):
@@ -622,7 +639,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="folder for results.md and the plots")
     parser.add_argument("--smoke", action="store_true", help="tiny images and few contenders (CI)")
     parser.add_argument("--scenes", nargs="*", help="subset of the sample scenes")
+    parser.add_argument("--skip-pipeline", action="store_true",
+                        help="leave out bench.pipeline's tables (the resolution ladder, pass samples, the heavy scene)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="render nothing: rewrite results.md and the plots from DIR's results.json "
+                             "(and pipeline.json)")
     args = parser.parse_args(argv)
+    if args.report_only:
+        return report_only(args.out, args.smoke)
     config = SMOKE if args.smoke else FULL
     if args.scenes:
         config = Config(**{**asdict(config), "scenes": tuple(args.scenes)})
@@ -645,17 +669,58 @@ def main(argv=None) -> int:
             rows += cycles_rows(blender, scene_name, config, ref, mask, folder, log)
             if config.eevee:
                 rows += eevee_rows(blender, scene_name, config, ref, mask, folder, log)
+        pipeline_data = None
+        if not args.skip_pipeline:
+            from . import pipeline
+
+            pipeline_config = pipeline.SMOKE if args.smoke else pipeline.FULL
+            pipeline_data = pipeline.run(blender, pipeline_config, config, folder, log)
     scaling_data = scaling(config, log)
     from . import temporal
 
     scaling_data["crawl"] = temporal.crawl(config.crawl_sizes)
     log("crawl: " + "; ".join(f"{r['size'][0]}x{r['size'][1]} ratio {r['ratio']:.2f}" for r in scaling_data["crawl"]))
-    write_report(args.out, rows, noise, scaling_data, config, time.perf_counter() - start)
-    plot(args.out, rows, config)
-    for line in acceptance(rows) + comparisons(rows):
-        print(line)
+    if pipeline_data is not None:
+        (args.out / "pipeline.json").write_text(json.dumps(pipeline_data, indent=1))
+    publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data,
+            None if args.skip_pipeline else args.smoke)
     log(f"wrote {args.out / 'results.md'}")
     from ssdo_addon.addon_loader import remove_blender_session_folder
 
     remove_blender_session_folder()
+    return 0
+
+
+def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data=None, smoke=False) -> None:
+    """results.md, results.json and the plots from the measured data (and bench.pipeline's, if any)."""
+    write_report(out, rows, noise, scaling_data, config, seconds)
+    plot(out, rows, config)
+    if pipeline_data is not None:
+        from . import pipeline
+
+        pipeline_config = pipeline.SMOKE if smoke else pipeline.FULL
+        with open(out / "results.md", "a") as report:
+            report.write("\n" + "\n".join(pipeline.tables(pipeline_data, pipeline_config)) + "\n\n"
+                         "![where the time goes](pipeline_time.png)\n")
+        pipeline.plot(out, pipeline_data, pipeline_config)
+    for line in acceptance(rows) + comparisons(rows):
+        print(line)
+
+
+def report_only(out: Path, smoke: bool) -> int:
+    """Rewrite results.md and the plots from DIR/results.json (and DIR/pipeline.json, which
+    `python -m bench.pipeline --out DIR` writes): after editing a table, or to merge the two runs."""
+    data = json.loads((out / "results.json").read_text())
+    rows = [Row(**r) for r in data["rows"]]
+    seconds = data.get("seconds")
+    if seconds is None:   # a results.json from before it kept the run's time: the old report has it
+        import re
+
+        found = re.search(r"Whole run (\d+) s", (out / "results.md").read_text()) if (out / "results.md").is_file() else None
+        seconds = float(found.group(1)) if found else math.nan
+    pipeline_path = out / "pipeline.json"
+    pipeline_data = json.loads(pipeline_path.read_text()) if pipeline_path.is_file() else None
+    config = SMOKE if smoke else FULL
+    config = Config(**{**asdict(config), "scenes": tuple(dict.fromkeys(r.scene for r in rows))})
+    publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data, smoke)
     return 0

@@ -46,7 +46,7 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
         guard.set(render, "use_sequencer", False)
         for layer in scene.view_layers:
             guard.set(layer, "use", layer == view_layer)
-        for flag in pass_render.PASS_FLAGS + ("use_pass_diffuse_indirect",):
+        for flag in pass_render.PASS_FLAGS + ("use_pass_diffuse_indirect", "use_pass_combined"):
             guard.set(view_layer, flag, True)
         compat.set_multilayer_exr(guard, render.image_settings)
         path = os.path.join(folder, "reference.exr")

@@ -31,8 +31,8 @@ def engine_id(choice: str) -> str:
 _IMAGE_SETTINGS_ORDER = ("media_type", "file_format", "color_depth", "exr_codec")
 
 
-def set_multilayer_exr(guard, image_settings) -> None:
-    """Float, ZIP-compressed multilayer EXR, undone by `guard`.
+def set_multilayer_exr(guard, image_settings, codec: str = "ZIP") -> None:
+    """Float multilayer EXR (ZIP-compressed unless told otherwise), undone by `guard`.
 
     Restored as one unit, format before depth: a PNG's depth 8 cannot be set while the format
     is still EXR, so restoring attribute by attribute in reverse would leave the wrong depth.
@@ -52,7 +52,7 @@ def set_multilayer_exr(guard, image_settings) -> None:
         image_settings.media_type = "MULTI_LAYER_IMAGE"
     image_settings.file_format = "OPEN_EXR_MULTILAYER"
     image_settings.color_depth = "32"
-    image_settings.exr_codec = "ZIP"
+    image_settings.exr_codec = codec
 
 
 def compositor_tree(scene):

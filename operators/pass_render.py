@@ -25,14 +25,34 @@ from . import compat, console, overscan, pass_denoise, scene_inputs
 from .scene_state import SettingsGuard
 
 PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
-              "use_pass_emit", "use_pass_z", "use_pass_combined")
+              "use_pass_emit", "use_pass_z")
+# Passes the user's view layer may have on that SSDO never reads: off for the pass render, so the
+# file it writes and reads back holds only what is read (and Combined, which Blender always writes).
+UNREAD_PASS_FLAGS = ("use_pass_mist", "use_pass_diffuse_indirect", "use_pass_glossy_direct",
+                     "use_pass_glossy_indirect", "use_pass_glossy_color", "use_pass_transmission_direct",
+                     "use_pass_transmission_indirect", "use_pass_transmission_color", "use_pass_ambient_occlusion",
+                     "use_pass_shadow", "use_pass_uv", "use_pass_vector", "use_pass_object_index",
+                     "use_pass_material_index", "use_pass_environment")
 NARROWEST_PIXEL_FILTER = 0.01
+# The pass file is written once and read once, on this machine, straight away: compressing it
+# only costs time (ZIP took a large part of the pass render's file time at 1280x960).
+PASS_FILE_CODEC = "NONE"
 
 
 def enable_passes(guard: SettingsGuard, view_layer) -> None:
+    """Turn on the passes SSDO reads (the user's others stay as they are: this is also used on
+    the user's own render, for Apply on Render)."""
     for flag in PASS_FLAGS:
         if hasattr(view_layer, flag):
             guard.set(view_layer, flag, True)
+
+
+def only_read_passes(guard: SettingsGuard, view_layer) -> None:
+    """For the add-on's own pass render: the passes SSDO reads and no others."""
+    enable_passes(guard, view_layer)
+    for flag in UNREAD_PASS_FLAGS:
+        if getattr(view_layer, flag, False):
+            guard.set(view_layer, flag, False)
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
@@ -70,8 +90,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         guard.set(render, "use_single_layer", False)
         for layer in scene.view_layers:
             guard.set(layer, "use", layer == view_layer)
-        enable_passes(guard, view_layer)
-        compat.set_multilayer_exr(guard, render.image_settings)
+        only_read_passes(guard, view_layer)
+        compat.set_multilayer_exr(guard, render.image_settings, codec=PASS_FILE_CODEC)
         guard.set(render, "use_file_extension", True)
         guard.set(render, "filepath", path)  # a still gets no frame number: written as given
         width, height = scene_inputs.render_size(scene)

@@ -24,7 +24,9 @@ class SSDO_PT_render(bpy.types.Panel):
         column = layout.column(align=True)
         # in Bitmask mode a sample is a slice: two directions and 32 sectors of the hemisphere
         column.prop(settings, "samples", text="Slices" if settings.mode == "BITMASK" else "Samples")
-        column.prop(settings, "radius")
+        column.prop(settings, "radius", text="Radius (0: whole frame)" if settings.radius == 0 else "Radius")
+        if settings.radius == 0 and settings.mode != "BITMASK":
+            column.label(text=f"{settings.mode.title()} needs a radius in scene units", icon="ERROR")
         column.prop(settings, "bounce")
         column.prop(settings, "world_light")
         if settings.mode != "CLASSIC":

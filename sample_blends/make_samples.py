@@ -11,6 +11,9 @@ Scenes are built from primitives so they rebuild identically on every Blender ve
 - street_canyon.blend: a street between rows of tall buildings with balconies, lit only by a
   bright sky; the buildings' upper floors are out of frame, so most of what shadows the street
   from the sky is off screen (the case screen-space world light cannot see).
+- city_block.blend: the benchmark's heavy scene (bench/pipeline.py): 2,300 textured buildings
+  (instances of one mesh) around a plaza with a statue of about a million triangles (a Suzanne
+  subdivided five times, kept as a modifier so the file stays small), sun and sky, 1920x1080.
 
     python sample_blends/make_samples.py street_canyon   # rebuild only the scenes named
 """
@@ -153,6 +156,70 @@ def build_street_canyon():
     return scene
 
 
+def textured_material(name, color_a, color_b, scale):
+    """A diffuse material whose colour is a procedural noise between two colours (the texture
+    reaches Diffuse Color like an image texture would, with no file beside the .blend)."""
+    mat = material(name, color_a)
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    noise = nodes.new("ShaderNodeTexNoise")
+    noise.inputs["Scale"].default_value = scale
+    ramp = nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (*color_a, 1.0)
+    ramp.color_ramp.elements[1].color = (*color_b, 1.0)
+    links.new(noise.outputs["Fac"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    return mat
+
+
+def build_city_block():
+    import random
+
+    scene = reset_scene("City Block")
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    rng = random.Random(7)
+    ground = textured_material("Paving", (0.35, 0.34, 0.32), (0.55, 0.53, 0.5), 40.0)
+    facades = [textured_material(f"Facade {i}", a, b, 6.0) for i, (a, b) in enumerate((
+        ((0.7, 0.62, 0.5), (0.8, 0.74, 0.62)), ((0.5, 0.28, 0.2), (0.62, 0.36, 0.26)),
+        ((0.6, 0.6, 0.62), (0.75, 0.75, 0.78)), ((0.45, 0.5, 0.42), (0.58, 0.62, 0.52))))]
+    add_box("Ground", (0, 0, -0.05), (400, 400, 0.1), ground)
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    block = bpy.context.active_object
+    meshes = []
+    for mat in facades:   # one mesh per material, shared by every building that wears it
+        mesh = block.data.copy()
+        mesh.materials.append(mat)
+        meshes.append(mesh)
+    bpy.data.objects.remove(block)
+    grid, pitch = 48, 12.0
+    for i in range(grid):
+        for j in range(grid):
+            x, y = (i - grid / 2 + 0.5) * pitch, (j - grid / 2 + 0.5) * pitch
+            if abs(x) < 20 and abs(y) < 20:
+                continue                                   # the plaza
+            width, depth, height = rng.uniform(6, 9), rng.uniform(6, 9), rng.uniform(6, 30)
+            building = bpy.data.objects.new(f"Building {i} {j}", meshes[rng.randrange(len(meshes))])
+            building.location = (x, y, height / 2)
+            building.scale = (width, depth, height)
+            scene.collection.objects.link(building)
+    bpy.ops.mesh.primitive_monkey_add(size=6.0, location=(0, 0, 4.5), rotation=(math.radians(-10), 0, math.radians(200)))
+    statue = bpy.context.active_object
+    statue.name = "Statue"
+    statue.modifiers.new("Subdivision", "SUBSURF").levels = 5
+    statue.modifiers["Subdivision"].render_levels = 5
+    bpy.ops.object.shade_smooth()
+    statue.data.materials.append(material("Bronze", (0.55, 0.4, 0.25)))
+    add_box("Plinth", (0, 0, 0.75), (5, 5, 1.5), facades[2])
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = 3.5
+    sun_data.angle = math.radians(2)
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = (math.radians(50), math.radians(15), math.radians(40))
+    scene.collection.objects.link(sun)
+    set_world_color(scene, (0.5, 0.65, 0.95), strength=0.9)
+    add_camera(scene, (0.0, -44.0, 3.0), (0.0, 0.0, 5.0), lens=20.0)   # down a street to the plaza
+    return scene
+
+
 def render_pass_exr(scene, path: Path):
     """A small multilayer EXR with the passes the engine reads, and the camera in its header."""
     from ssdo_addon import Camera, exr_io
@@ -193,7 +260,8 @@ def render_pass_exr(scene, path: Path):
 
 def main():
     builders = {"cornell_box": build_cornell_box, "outdoor_sky": build_outdoor_sky,
-                "object_on_ground": build_object_on_ground, "street_canyon": build_street_canyon}
+                "object_on_ground": build_object_on_ground, "street_canyon": build_street_canyon,
+                "city_block": build_city_block}
     wanted = [name for name in sys.argv[1:] if name in builders] or list(builders)
     for name, build in ((n, builders[n]) for n in wanted):
         scene = build()

@@ -44,6 +44,7 @@ def snapshot(scene):
     return {"engine": render.engine, "samples": cycles.samples, "filter": round(cycles.filter_width, 6),
             "bounces": cycles.max_bounces, "denoise": cycles.use_denoising, "filepath": render.filepath,
             "format": render.image_settings.file_format, "depth": render.image_settings.color_depth,
+            "codec": getattr(render.image_settings, "exr_codec", None),
             "compositing": render.use_compositing, "sequencer": render.use_sequencer,
             "border": render.use_border, "motion_blur": render.use_motion_blur,
             "world": scene.world.name if scene.world else None, "worlds": len(bpy.data.worlds),
@@ -102,6 +103,8 @@ def scenario_render():
     scenes = {}
     for name in ("cornell_box", "outdoor_sky", "object_on_ground"):
         scene = open_sample(name)
+        # passes SSDO does not read are off for its pass render, and back on afterwards
+        scene.view_layers[0].use_pass_mist = scene.view_layers[0].use_pass_glossy_direct = True
         before = snapshot(scene)
         renders = pipeline.STATE.renders
         entry = {"run": run_operator("render")}
@@ -272,6 +275,30 @@ def scenario_static_frames():
         exr.close()
     result["frames"] = [Path(p).name for p in written]
     result["identical"] = layers[0] == layers[1] and len(layers[0]) == 10
+
+
+def scenario_pass_file():
+    """The pass render's own file: uncompressed (written once, read once) and holding only the
+    passes SSDO reads (and Combined), whatever else the user's view layer has on."""
+    import OpenImageIO as oiio
+
+    addon = install()
+    scene = open_sample("cornell_box")
+    layer = scene.view_layers[0]
+    layer.use_pass_mist = layer.use_pass_diffuse_indirect = True
+    path = str(WORKDIR / "passes.exr")
+    passes, _, _ = addon.operators.pass_render.render_passes(scene, layer, "CYCLES", 2, path, denoise=False)
+    source = oiio.ImageInput.open(path)
+    channels = []
+    subimage = 0
+    while source.seek_subimage(subimage, 0):
+        channels += list(source.spec().channelnames)
+        result.setdefault("compression", []).append(source.spec().getattribute("compression"))
+        subimage += 1
+    source.close()
+    result["channels"] = channels
+    result["mask_pixels"] = int(passes.mask.sum())
+    result["user_passes_back"] = bool(layer.use_pass_mist and layer.use_pass_diffuse_indirect and layer.use_pass_combined)
 
 
 def scenario_eevee():

@@ -26,6 +26,7 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
         assert contender in table
     assert "Reference noise" in table and "Kernel scaling" in table
     assert "The defaults against Classic at the same kernel time" in table
+    assert "## The default against no GI" in table and "| cornell_box | " in table.split("against no GI")[1]
     for section in ("Image quality at the defaults", "seed-to-seed Indirect", "## Trace resolution",
                     "| cornell_box | quarter |", "against Classic N=16", "Crawl: the noise when the camera moves"):
         assert section in table
@@ -34,3 +35,9 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
     assert (tmp_path / "error_vs_time_cornell_box.png").stat().st_size > 1000
     assert (tmp_path / "kernel_time_cornell_box.png").stat().st_size > 1000
     assert "at equal time" in completed.stdout
+    # bench.pipeline: the time split up the sizes, the pass samples, the heavy scene added to a render
+    for section in ("## Resolution ladder: where the time goes", "| cornell_box | 96x72 | SSDO default, 4 pass samples |",
+                    "## Pass samples at 96x72", "## Added to a real render: city_block",
+                    "| Cycles 0 bounces + SSDO (Apply on Render) |", "| Cycles 1 bounce |"):
+        assert section in table
+    assert (tmp_path / "pipeline_time.png").stat().st_size > 1000

@@ -179,6 +179,17 @@ def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path)
 
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
+def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, extension_zip, tmp_path):
+    result = run_scenario(python, "pass_file", extension_zip, tmp_path)
+    assert set(result["compression"]) == {"none"}
+    written = " ".join(result["channels"])
+    # Combined is there whatever the view layer says (Blender always writes it)
+    assert not any(word in written for word in ("Mist", "DiffInd", "Diffuse Indirect")), written
+    assert "Position" in written and "Norm" in written
+    assert result["mask_pixels"] > 0
+    assert result["user_passes_back"] is True
+
+
 def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here. The default world
     light (auto) takes the world out of Eevee's passes and brings it in screen space."""
