@@ -91,7 +91,7 @@ def render_production(scene, folder, samples, max_bounces) -> tuple:
     """A studio's own render: Cycles at `samples` with adaptive sampling and OpenImageDenoise on
     and Blender's default pixel filter, diffuse bounces only (specular is off in every benchmark
     scene), with the passes SSDO reads, as Apply on Render finds them. Returns (combined image,
-    RenderPasses, wall seconds)."""
+    RenderPasses, wall seconds of the render, seconds of reading the passes as the add-on does)."""
     cycles = scene.cycles
     cycles.samples = samples
     cycles.use_adaptive_sampling = True
@@ -101,16 +101,24 @@ def render_production(scene, folder, samples, max_bounces) -> tuple:
     cycles.glossy_bounces = cycles.transmission_bounces = cycles.volume_bounces = 0
     cycles.caustics_reflective = cycles.caustics_refractive = False
     layer = scene.view_layers[0]
-    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
-                 "use_pass_emit", "use_pass_z"):
-        setattr(layer, flag, True)
+    _enable_read_passes(layer)
     package = addon()
+    read_seconds = []
 
     def read(path):
-        return _passes(path)["combined"], package.ssdo_addon.passes.load_passes(path, view_layer=layer.name)
+        start = time.perf_counter()
+        passes = package.ssdo_addon.passes.load_passes(path, view_layer=layer.name)
+        read_seconds.append(time.perf_counter() - start)
+        return _passes(path)["combined"], passes
 
     (combined, passes), seconds = _render_to_exr(scene, folder, f"production_{max_bounces}", read=read)
-    return combined, passes, seconds
+    return combined, passes, seconds, read_seconds[0]
+
+
+def _enable_read_passes(layer, *extra):
+    """The passes the add-on reads (its own list), and any others a contender scores."""
+    for flag in addon().operators.pass_render.PASS_FLAGS + extra:
+        setattr(layer, flag, True)
 
 
 def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=False, seed=0,
@@ -137,9 +145,7 @@ def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=
         if obj.type == "LIGHT":
             obj.hide_render = not lamps
     layer = scene.view_layers[0]
-    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
-                 "use_pass_diffuse_indirect", "use_pass_emit"):
-        setattr(layer, flag, True)
+    _enable_read_passes(layer, "use_pass_diffuse_indirect")
     return _render_to_exr(scene, folder, tag)
 
 
@@ -150,8 +156,7 @@ def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, fl
     render.engine = addon().operators.compat.eevee_engine_id()
     scene.eevee.use_raytracing = raytracing
     layer = scene.view_layers[0]
-    for flag in ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct"):
-        setattr(layer, flag, True)
+    _enable_read_passes(layer)
     return _render_to_exr(scene, folder, tag)
 
 
@@ -198,12 +203,15 @@ def write_back_seconds(result, diffuse_color) -> float:
 
 
 def write_exr_seconds(path, passes, result, contents, camera) -> float:
-    """The multilayer EXR a run writes (panel EXR on, the `render` command, a farm task), timed."""
+    """The multilayer EXR a run writes (panel EXR on, the `render` command, a farm task) and its
+    PNG preview of SSDO Lit, timed."""
     package = addon()
     start = time.perf_counter()
     package.operators.writeback.write_exr(path, passes, result, contents, camera)
+    package.ssdo_addon.exr_io.write_preview(path + ".png", result.lit)
     seconds = time.perf_counter() - start
     os.unlink(path)
+    os.unlink(path + ".png")
     return seconds
 
 

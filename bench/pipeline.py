@@ -32,7 +32,7 @@ import numpy as np
 class PipelineConfig:
     ladder_scenes: tuple
     ladder_sizes: tuple          # (width, height), each a whole multiple of the reference's
-    pass_sample_counts: tuple    # tried at the top size; the default's count is the ladder's row
+    pass_variants: tuple         # (pass samples, pass light denoised) tried at the top size besides the default
     heavy_scene: str
     heavy_size: tuple
     heavy_samples: int
@@ -42,30 +42,33 @@ class PipelineConfig:
 
 FULL = PipelineConfig(ladder_scenes=("cornell_box", "outdoor_sky"),
                       ladder_sizes=((320, 240), (640, 480), (1280, 960), (1920, 1440)),
-                      pass_sample_counts=(1, 4), heavy_scene="city_block", heavy_size=(1920, 1080),
+                      pass_variants=((1, True), (4, True), (4, False), (16, False)), heavy_scene="city_block", heavy_size=(1920, 1080),
                       heavy_samples=128, heavy_reference_size=(480, 270), heavy_reference_samples=1024)
-SMOKE = PipelineConfig(ladder_scenes=("cornell_box",), ladder_sizes=((48, 36), (96, 72)), pass_sample_counts=(1,),
+SMOKE = PipelineConfig(ladder_scenes=("cornell_box",), ladder_sizes=((48, 36), (96, 72)), pass_variants=((1, True),),
                        heavy_scene="city_block", heavy_size=(96, 54), heavy_samples=4,
                        heavy_reference_size=(48, 27), heavy_reference_samples=16)
 
 
-def box_down(image, factor: int) -> np.ndarray:
-    """Mean over factor x factor blocks: a frame at a multiple of the reference's size, on its pixels."""
+def box_down(image, shape) -> np.ndarray:
+    """Mean over blocks: a frame at a whole multiple of the reference's size, on the reference's pixels."""
+    h, w = shape
+    factor = image.shape[0] // h
+    if image.shape[0] != factor * h or image.shape[1] != factor * w:
+        raise ValueError(f"a {image.shape[1]}x{image.shape[0]} frame is not a multiple of the {w}x{h} reference")
     if factor == 1:
         return image
-    h, w = image.shape[0] // factor, image.shape[1] // factor
-    return image[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
+    return image.reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
 
 
-def _score(ref, mask, image, factor):
+def _score(ref, mask, image):
     from .metrics import flip_error, relative_rmse
 
-    small = box_down(image, factor)
+    small = box_down(image, mask.shape)
     masked = lambda a: np.where(mask[..., None], a, 0.0)
     return relative_rmse(small, ref["final"], mask), flip_error(masked(small), masked(ref["final"]))
 
 
-def ssdo_pipeline(blender, scene, folder, pass_samples):
+def ssdo_pipeline(blender, scene, folder, pass_samples, denoise=True):
     """The add-on's pipeline on `scene` as the panel runs it, with its time split: (lit image,
     {pass render, pass read, kernel, write}). Write is the Blender images and the multilayer EXR."""
     from ssdo_blender.ssdo_addon import SSDOSettings
@@ -74,7 +77,7 @@ def ssdo_pipeline(blender, scene, folder, pass_samples):
     contents = PassContents.for_world_light(DEFAULT_WORLD_LIGHT, "CYCLES")
     camera, environment = blender.ssdo_inputs(scene)
     timing = {}
-    passes, seconds, _, pass_camera = blender.ssdo_pass_render(scene, folder, pass_samples,
+    passes, seconds, _, pass_camera = blender.ssdo_pass_render(scene, folder, pass_samples, denoise=denoise,
                                                                keep_world=contents.direct_has_world, timing=timing)
     start = time.perf_counter()
     lighting = light_passes(passes, pass_camera, SSDOSettings(), contents,
@@ -96,22 +99,22 @@ def ladder(blender, config, main_config, folder, log) -> list[dict]:
         ref = reference(blender, name, main_config, folder, log)
         mask = interior_mask(ref["normal"])
         for width, height in config.ladder_sizes:
-            factor = width // main_config.width
             scene = blender.open_scene(name, width, height)
-            counts = [main_config.gbuffer_samples]
+            variants = [(main_config.gbuffer_samples, True)]
             if (width, height) == config.ladder_sizes[-1]:
-                counts += list(config.pass_sample_counts)
-            for pass_samples in counts:
-                lit, split = ssdo_pipeline(blender, scene, folder, pass_samples)
-                rmse, flip = _score(ref, mask, lit, factor)
-                rows.append(dict(scene=name, size=(width, height), contender=f"SSDO default, {pass_samples} pass samples",
-                                 pass_samples=pass_samples, default=pass_samples == counts[0],
-                                 seconds=sum(split.values()), split=split, rmse=rmse, flip=flip))
-                log(f"pipeline: {name} {width}x{height} SSDO {pass_samples} pass samples: "
+                variants += list(config.pass_variants)
+            for index, (pass_samples, denoise) in enumerate(variants):
+                lit, split = ssdo_pipeline(blender, scene, folder, pass_samples, denoise)
+                rmse, flip = _score(ref, mask, lit)
+                label = f"SSDO default, {pass_samples} pass samples" + ("" if denoise else ", not denoised")
+                rows.append(dict(scene=name, size=(width, height), contender=label, pass_samples=pass_samples,
+                                 denoised=denoise, default=index == 0, seconds=sum(split.values()), split=split,
+                                 rmse=rmse, flip=flip))
+                log(f"pipeline: {name} {width}x{height} {label}: "
                     + ", ".join(f"{k} {v:.2f}" for k, v in split.items()) + f" s, error {rmse:.3f}")
             for samples, denoise in ((16, False), (4, True)):
                 passes, seconds = blender.render_cycles(scene, folder, samples, max_bounces=1, denoise=denoise, seed=7)
-                rmse, flip = _score(ref, mask, passes["combined"], factor)
+                rmse, flip = _score(ref, mask, passes["combined"])
                 label = f"Cycles 1 bounce{' + OIDN' if denoise else ''} {samples} spp"
                 rows.append(dict(scene=name, size=(width, height), contender=label, seconds=seconds, rmse=rmse, flip=flip))
                 log(f"pipeline: {name} {width}x{height} {label}: {seconds:.2f} s, error {rmse:.3f}")
@@ -131,13 +134,12 @@ def added_to_a_render(blender, config, folder, log) -> list[dict]:
                                     reference_samples=config.heavy_reference_samples)
     ref = reference(blender, config.heavy_scene, ref_config, folder, log)
     mask = interior_mask(ref["normal"])
-    factor = width // ref_config.width
     rows = []
     scene = blender.open_scene(config.heavy_scene, width, height)
     camera, _ = blender.ssdo_inputs(scene)
     for bounces in (0, 1):
-        combined, passes, seconds = blender.render_production(scene, folder, config.heavy_samples, bounces)
-        rmse, flip = _score(ref, mask, combined, factor)
+        combined, passes, seconds, read = blender.render_production(scene, folder, config.heavy_samples, bounces)
+        rmse, flip = _score(ref, mask, combined)
         rows.append(dict(contender=f"Cycles {bounces} bounce{'s' if bounces != 1 else ''}", seconds=seconds,
                          render=seconds, added=0.0, rmse=rmse, flip=flip))
         log(f"pipeline: {config.heavy_scene} {rows[-1]['contender']}: {seconds:.1f} s, error {rmse:.3f}")
@@ -148,21 +150,26 @@ def added_to_a_render(blender, config, folder, log) -> list[dict]:
             write = blender.write_back_seconds(lighting, passes.diffuse_color)
             write += blender.write_exr_seconds(os.path.join(folder, "ssdo_out.exr"), passes, lighting,
                                                NORMAL_RENDER, camera)
-            rmse, flip = _score(ref, mask, lighting.lit, factor)
-            rows.append(dict(contender="Cycles 0 bounces + SSDO (Apply on Render)", seconds=seconds + kernel + write,
-                             render=seconds, added=kernel + write, kernel=kernel, rmse=rmse, flip=flip))
-            log(f"pipeline: {config.heavy_scene} + SSDO: kernel {kernel:.2f} s, write {write:.2f} s, error {rmse:.3f}")
+            rmse, flip = _score(ref, mask, lighting.lit)
+            added = read + kernel + write
+            rows.append(dict(contender="Cycles 0 bounces + SSDO (Apply on Render)", seconds=seconds + added,
+                             render=seconds, added=added, read=read, kernel=kernel, write=write, rmse=rmse, flip=flip))
+            log(f"pipeline: {config.heavy_scene} + SSDO: read {read:.2f} s, kernel {kernel:.2f} s, write {write:.2f} s, "
+                f"error {rmse:.3f}")
     return rows
 
 
-def tables(data, config) -> list[str]:
-    """The three tables as Markdown lines."""
+def tables(data) -> list[str]:
+    """The three tables as Markdown lines, from what `run` measured."""
+    config = config_of(data)
+    ref_w, ref_h = data["reference_size"]
     lines = ["## Resolution ladder: where the time goes", "",
-             "The add-on's pipeline at its defaults (pass render at 16 samples with the world traced, kernel, "
-             "file I/O: reading the pass EXR back, writing the Blender images and the multilayer EXR) against "
-             "Cycles' whole render. Every frame is 4:3 and box-filtered down to the 320x240 reference's pixels to "
-             "be scored (no reference per size; edges average a little differently from the reference's point "
-             "samples, the same for every contender).", "",
+             f"The add-on's pipeline at its defaults (pass render at {data['pass_samples']} samples with the world "
+             "traced and its light denoised, kernel, file I/O: reading the pass EXR back (a second, warm read), "
+             "writing the Blender images, the multilayer EXR and its PNG) against Cycles' whole render. Every frame "
+             f"is 4:3 and box-filtered down to the {ref_w}x{ref_h} reference's pixels to be scored (no reference "
+             "per size). Filtering down averages each block's noise, which favours the noisy contenders (Cycles) "
+             "at the larger sizes, and edges average a little differently from the reference's point samples.", "",
              "| scene | size | contender | pass render (s) | kernel (s) | file I/O (s) | total (s) | rel. RMSE | FLIP |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in data["ladder"]:
@@ -178,20 +185,21 @@ def tables(data, config) -> list[str]:
                          f"{r['flip']:.3f} |")
     top = config.ladder_sizes[-1]
     lines += ["", f"## Pass samples at {top[0]}x{top[1]}", "",
-              "The pass render's samples go to the direct light (with shadows, denoised); the other passes need "
-              "one. Error of the final image on the reference's pixels:", "",
-              "| scene | pass samples | pass render (s) | total (s) | rel. RMSE | FLIP |", "| --- | --- | --- | --- | --- | --- |"]
+              "The pass render's samples go to the direct light (with shadows; denoised by OpenImageDenoise unless "
+              "said); the other passes need one. Error of the final image on the reference's pixels:", "",
+              "| scene | pass samples | pass light denoised | pass render (s) | total (s) | rel. RMSE | FLIP |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in sorted((r for r in data["ladder"] if "split" in r and tuple(r["size"]) == tuple(top)),
-                    key=lambda r: (r["scene"], r["pass_samples"])):
-        lines.append(f"| {r['scene']} | {r['pass_samples']} | {r['split']['pass render']:.2f} | {r['seconds']:.2f} | "
-                     f"{r['rmse']:.3f} | {r['flip']:.3f} |")
+                    key=lambda r: (r["scene"], r["pass_samples"], not r["denoised"])):
+        lines.append(f"| {r['scene']} | {r['pass_samples']} | {'yes' if r['denoised'] else 'no'} | "
+                     f"{r['split']['pass render']:.2f} | {r['seconds']:.2f} | {r['rmse']:.3f} | {r['flip']:.3f} |")
     w, h = config.heavy_size
     lines += ["", f"## Added to a real render: {config.heavy_scene}, {w}x{h}, {config.heavy_samples} samples", "",
               f"A studio's own render (adaptive sampling, OpenImageDenoise, default pixel filter) of "
               f"{config.heavy_scene}.blend, against a converged one-bounce reference at "
               f"{config.heavy_reference_size[0]}x{config.heavy_reference_size[1]} ({config.heavy_reference_samples} "
               "spp; frames box-filtered down to it). SSDO lights the 0-bounce render's own passes, as Apply on "
-              "Render does: what it adds is the kernel and its files.", "",
+              "Render does: what it adds is reading them, the kernel and its files.", "",
               "| contender | render (s) | added by SSDO (s) | total (s) | rel. RMSE | FLIP |", "| --- | --- | --- | --- | --- | --- |"]
     for r in data["heavy"]:
         lines.append(f"| {r['contender']} | {r['render']:.1f} | {r['added']:.2f} | {r['seconds']:.1f} | "
@@ -199,8 +207,9 @@ def tables(data, config) -> list[str]:
     return lines
 
 
-def plot(out: Path, data, config) -> None:
+def plot(out: Path, data) -> None:
     """pipeline_time.png: stacked seconds per size (SSDO) beside Cycles' totals, per ladder scene."""
+    config = config_of(data)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -231,8 +240,18 @@ def plot(out: Path, data, config) -> None:
 
 
 def run(blender, config, main_config, folder, log) -> dict:
-    return {"ladder": ladder(blender, config, main_config, folder, log),
+    """Everything measured, with the configuration it was measured at (the report reads it back)."""
+    from dataclasses import asdict
+
+    return {"config": asdict(config), "pass_samples": main_config.gbuffer_samples,
+            "reference_size": (main_config.width, main_config.height),
+            "ladder": ladder(blender, config, main_config, folder, log),
             "heavy": added_to_a_render(blender, config, folder, log)}
+
+
+def config_of(data) -> PipelineConfig:
+    return PipelineConfig(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+                             for k, v in data["config"].items()})
 
 
 def main(argv=None) -> int:
@@ -250,9 +269,9 @@ def main(argv=None) -> int:
     log = lambda message: print(f"bench: {message}", flush=True)
     with tempfile.TemporaryDirectory(prefix="ssdo_bench_") as folder:
         data = run(blender, config, main_config, folder, log)
-    (args.out / "pipeline.md").write_text("\n".join(["# Where the time goes", ""] + tables(data, config)) + "\n")
+    (args.out / "pipeline.md").write_text("\n".join(["# Where the time goes", ""] + tables(data)) + "\n")
     (args.out / "pipeline.json").write_text(json.dumps(data, indent=1))
-    plot(args.out, data, config)
+    plot(args.out, data)
     log(f"wrote {args.out / 'pipeline.md'}")
     from ssdo_addon.addon_loader import remove_blender_session_folder
 

@@ -592,7 +592,8 @@ def write_report(out: Path, rows, references, scaling_data, config, seconds):
         lines += ["", f"3840x2160, default settings: {scaling_data['memory_4k_n32']}."]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     (out / "results.json").write_text(json.dumps({"rows": [asdict(r) for r in rows], "reference_noise": references,
-                                                  "scaling": scaling_data, "seconds": seconds}, indent=1))
+                                                  "scaling": scaling_data, "seconds": seconds,
+                                                  "config": asdict(config)}, indent=1))
 
 
 def plot(out: Path, rows, config):
@@ -682,8 +683,7 @@ def main(argv=None) -> int:
     log("crawl: " + "; ".join(f"{r['size'][0]}x{r['size'][1]} ratio {r['ratio']:.2f}" for r in scaling_data["crawl"]))
     if pipeline_data is not None:
         (args.out / "pipeline.json").write_text(json.dumps(pipeline_data, indent=1))
-    publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data,
-            None if args.skip_pipeline else args.smoke)
+    publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data)
     log(f"wrote {args.out / 'results.md'}")
     from ssdo_addon.addon_loader import remove_blender_session_folder
 
@@ -691,18 +691,17 @@ def main(argv=None) -> int:
     return 0
 
 
-def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data=None, smoke=False) -> None:
+def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data=None) -> None:
     """results.md, results.json and the plots from the measured data (and bench.pipeline's, if any)."""
     write_report(out, rows, noise, scaling_data, config, seconds)
     plot(out, rows, config)
     if pipeline_data is not None:
         from . import pipeline
 
-        pipeline_config = pipeline.SMOKE if smoke else pipeline.FULL
         with open(out / "results.md", "a") as report:
-            report.write("\n" + "\n".join(pipeline.tables(pipeline_data, pipeline_config)) + "\n\n"
+            report.write("\n" + "\n".join(pipeline.tables(pipeline_data)) + "\n\n"
                          "![where the time goes](pipeline_time.png)\n")
-        pipeline.plot(out, pipeline_data, pipeline_config)
+        pipeline.plot(out, pipeline_data)
     for line in acceptance(rows) + comparisons(rows):
         print(line)
 
@@ -720,7 +719,10 @@ def report_only(out: Path, smoke: bool) -> int:
         seconds = float(found.group(1)) if found else math.nan
     pipeline_path = out / "pipeline.json"
     pipeline_data = json.loads(pipeline_path.read_text()) if pipeline_path.is_file() else None
-    config = SMOKE if smoke else FULL
-    config = Config(**{**asdict(config), "scenes": tuple(dict.fromkeys(r.scene for r in rows))})
-    publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data, smoke)
+    if "config" in data:    # as measured
+        config = Config(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+                           for k, v in data["config"].items()})
+    else:                   # a results.json from before it kept its configuration
+        config = Config(**{**asdict(SMOKE if smoke else FULL), "scenes": tuple(dict.fromkeys(r.scene for r in rows))})
+    publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data)
     return 0

@@ -70,8 +70,8 @@ def frame_to_frame(width: int, height: int, settings: SSDOSettings) -> float:
 def crawl(sizes=((320, 240), (640, 480))) -> list[dict]:
     rows = []
     for width, height in sizes:
-        default = frame_to_frame(width, height, SSDOSettings(radius=1.5))
-        converged = frame_to_frame(width, height, SSDOSettings(radius=1.5, **CONVERGED))
+        default = frame_to_frame(width, height, SSDOSettings())
+        converged = frame_to_frame(width, height, SSDOSettings(**CONVERGED))
         rows.append({"size": (width, height), "default": default, "converged": converged,
                      "ratio": default / converged})
     return rows

@@ -58,7 +58,8 @@ def temporary_nodes(guard, scene):
 def exr_file_output(guard, new, name: str, folder: str, prefix: str):
     """A File Output node writing a multilayer float EXR `<folder>/<prefix><frame>.exr`, no slots yet."""
     output = new("CompositorNodeOutputFile", name, (-300, 600))
-    compat.set_multilayer_exr(guard, output.format)
+    # written once and read once, straight away, on this machine: compressing it only costs time
+    compat.set_multilayer_exr(guard, output.format, codec="NONE")
     if hasattr(output, "base_path"):
         output.base_path = os.path.join(folder, prefix)
         output.layer_slots.clear()

@@ -32,7 +32,8 @@ UNREAD_PASS_FLAGS = ("use_pass_mist", "use_pass_diffuse_indirect", "use_pass_glo
                      "use_pass_glossy_indirect", "use_pass_glossy_color", "use_pass_transmission_direct",
                      "use_pass_transmission_indirect", "use_pass_transmission_color", "use_pass_ambient_occlusion",
                      "use_pass_shadow", "use_pass_uv", "use_pass_vector", "use_pass_object_index",
-                     "use_pass_material_index", "use_pass_environment")
+                     "use_pass_material_index", "use_pass_environment", "use_pass_cryptomatte_object",
+                     "use_pass_cryptomatte_material", "use_pass_cryptomatte_asset")
 NARROWEST_PIXEL_FILTER = 0.01
 # The pass file is written once and read once, on this machine, straight away: compressing it
 # only costs time (ZIP took a large part of the pass render's file time at 1280x960).

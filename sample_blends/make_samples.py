@@ -181,7 +181,7 @@ def build_city_block():
     facades = [textured_material(f"Facade {i}", a, b, 6.0) for i, (a, b) in enumerate((
         ((0.7, 0.62, 0.5), (0.8, 0.74, 0.62)), ((0.5, 0.28, 0.2), (0.62, 0.36, 0.26)),
         ((0.6, 0.6, 0.62), (0.75, 0.75, 0.78)), ((0.45, 0.5, 0.42), (0.58, 0.62, 0.52))))]
-    add_box("Ground", (0, 0, -0.05), (400, 400, 0.1), ground)
+    add_box("Ground", (0, 0, -0.05), (640, 640, 0.1), ground)     # under every building (grid +-288 m)
     bpy.ops.mesh.primitive_cube_add(size=1.0)
     block = bpy.context.active_object
     meshes = []

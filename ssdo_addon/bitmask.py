@@ -221,11 +221,13 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     # image would all read its border (background), so a radius wider than the screen would
     # find nothing at all instead of the surfaces the screen holds.
     radius_half = np.minimum(radius_px[None, :], reach)                       # (2N, T)
-    # The last pixel inside the frame on each half-slice, and whether the frame's border (not
-    # the radius) ended the march there: see the border sample after the steps.
+    # The last pixel inside the frame on each half-slice: the border sample after the steps.
     border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(ctx.max_col) - 1.002),
                               _reach(row0 - 1.001, step_row, float(ctx.max_row) - 1.002)).astype(np.float32)
-    past_border = (radius_px[None, :] >= border_reach) if CONTINUE_PAST_BORDER else None
+    # Only for the whole frame: a radius in scene units limits what is found, on screen or past it.
+    continue_past_border = CONTINUE_PAST_BORDER and ctx.radius <= 0
+    if continue_past_border:
+        outward = np.concatenate([world_dir, -world_dir], axis=1)            # (3, 2N, T): the halves' steps
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
     p_view = np.einsum("ct,ct->t", position, view)
     p_e = np.einsum("ct,cnt->nt", position, e2)
@@ -264,7 +266,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     if infinite:   # the back of every sample is the end of its half of the slice
         back = far_end
     fraction = np.empty(shape, np.float32)
-    for step in range(steps + (past_border is not None)):
+    for step in range(steps + continue_past_border):
         border = step == steps
         if border:
             np.copyto(distance, border_reach)
@@ -300,19 +302,13 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
                 target *= key_s
             target -= const[0]
         # front: the surface point; back: the same point `thickness` further from the camera
-        abs_xe = np.abs(xe, out=xe_abs)
-        _pseudo_angle(xv, xe, abs_xe, out=angle)
-        angle *= scale
-        angle += table_base
-        front = BOUNDARY.take(angle.astype(np.intp), mode="clip")
+        front = _sector(xv, xe, table_base, scale, angle, xe_abs)
         if border:
-            back = _continuation_boundary(ctx.g.normal_pad.take(pix, axis=1), view, e2, table_base, scale, front)
+            back = _continuation_boundary(sctx, ctx.g.position_pad.take(pix, axis=1), ctx.g.normal_pad.take(pix, axis=1),
+                                          outward, view, e2, table_base, scale, front, xv, xe)
         elif not infinite:
             np.subtract(xv, thickness, out=xv_back)
-            _pseudo_angle(xv_back, xe, abs_xe, out=angle)
-            angle *= scale
-            angle += table_base
-            back = BOUNDARY.take(angle.astype(np.intp), mode="clip")
+            back = _sector(xv_back, xe, table_base, scale, angle, xe_abs)
         lo = np.minimum(front, back).astype(np.intp)
         lo *= SECTORS + 1
         lo += np.maximum(front, back)
@@ -323,8 +319,6 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         np.multiply(key_s, sctx.plane_tolerance, out=tmp)
         tmp += plane_floor
         bits *= xn > tmp
-        if border:
-            bits *= past_border
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)
         occluded |= new
         if do_indirect:
@@ -345,30 +339,46 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         out.indirect[:, pixels] = indirect
 
 
-def _continuation_boundary(border_normal, view, e, table_base, scale, front):
+def _sector(xv, xe, table_base, scale, out, abs_out=None):
+    """The sector boundary (0..32) at the slice angle of (x . v, x . e): the table lookup every
+    sample's front and back go through (out, abs_out: float32 scratch arrays of their shape)."""
+    _pseudo_angle(xv, xe, np.abs(xe, out=abs_out), out=out)
+    out *= scale
+    out += table_base
+    return BOUNDARY.take(out.astype(np.intp), mode="clip")
+
+
+def _continuation_boundary(sctx, border_position, border_normal, outward, view, e, table_base, scale,
+                           front, front_v, front_e):
     """The sector where the surface seen at the frame's border, continued flat past the border,
     ends as seen from the receiver: its tangent plane meets the slice plane in a line, and the
-    receiver's rays between the border sample and that line's outward direction hit the plane
-    off screen (a wall running up out of the frame, a floor running under its bottom edge).
+    receiver's rays between the border sample and that line's far end hit the plane off screen
+    (a wall running up out of the frame, a floor running under its bottom edge).
 
-    The line's direction is n_border x (v x e); outward is along +e on the +d half and -e on the
-    -d half, the side the half's samples lie on. A sender plane that holds the slice gives no line
-    (and no continuation: the returned boundary is the front itself)."""
+    The line's direction is n_border x (v x e). Which way along it lies *past* the border is the
+    camera's question, not the receiver's: the way that turns the eye's ray to the border sample
+    the same way as stepping outward on the screen (`outward`, the half's world step). A border
+    surface facing away from the eye, a line along the eye's ray, or a sweep that would pass behind
+    the receiver (not one range of sectors) gives no continuation: the front itself is returned."""
     slice_normal = np.cross(view[:, None, :], e, axis=0)                       # (3, 2N, T)
     line = np.cross(border_normal, slice_normal, axis=0)
-    line_v = np.einsum("cnt,ct->nt", line, view)
-    line_e = np.einsum("cnt,cnt->nt", line, e)
-    outward = np.ones(line_e.shape[0], np.float32)
-    outward[line_e.shape[0] // 2:] = -1.0
-    flip = np.where(line_e * outward[:, None] < 0, np.float32(-1.0), np.float32(1.0))
-    line_v, line_e = line_v * flip, line_e * flip
+    if sctx.orthographic:
+        ray = np.broadcast_to(-sctx.ortho_view[:, None, None], line.shape)
+    else:
+        ray = border_position
+    turn = np.einsum("cnt,cnt->nt", np.cross(ray, line, axis=0), np.cross(ray, outward, axis=0))
+    facing = np.einsum("cnt,cnt->nt", border_normal, ray) < 0
+    sign = np.sign(turn).astype(np.float32)
+    line_v = np.einsum("cnt,ct->nt", line, view) * sign
+    line_e = np.einsum("cnt,cnt->nt", line, e) * sign
+    # the sweep from the border sample to the line's far end is under pi: one range of sectors
+    # unless it passes the direction straight away from the camera (behind the receiver)
+    sweep = np.abs(np.arctan2(line_e, line_v) - np.arctan2(front_e, front_v))
+    usable = facing & (sign != 0) & (sweep < np.pi) & np.isfinite(sweep)
     angle = np.empty(line_v.shape, np.float32)
-    _pseudo_angle(line_v.astype(np.float32), line_e.astype(np.float32), np.abs(line_e).astype(np.float32), out=angle)
-    angle *= scale
-    angle += table_base
-    degenerate = ~np.isfinite(angle)
-    boundary = BOUNDARY.take(np.where(degenerate, 0, angle).astype(np.intp), mode="clip")
-    return np.where(degenerate, front, boundary)
+    boundary = _sector(np.where(usable, line_v, 1.0).astype(np.float32),
+                       np.where(usable, line_e, 0.0).astype(np.float32), table_base, scale, angle)
+    return np.where(usable, boundary, front)
 
 
 def _reach(start, direction, limit):

@@ -4,7 +4,9 @@ The candidates are lit through the one recipe (recipe.light_passes) and scored w
 benchmark's metric (relative RMSE of the lit image over interior geometry pixels). The search
 is a radius x bounce grid, then (marching modes) a range of thicknesses at the best pair, then
 the bounce again at the best thickness: the benchmark found thickness the most scene-dependent
-setting (its best value differed by 2x between scenes).
+setting (its best value differed by 2x between scenes). For Bitmask the whole frame (radius 0)
+is one of the radii tried; from 0 the search keeps it (light has no range; a shorter reach
+fitted to one small frame would trade the bounce's physics for that frame's error).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from .errors import SSDOInputError
 from .metrics import interior_mask, relative_rmse
 from .recipe import light_passes
+from .settings import WHOLE_FRAME
 
 RADIUS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 BOUNCES = (0.5, 1.0, 1.5, 2.0, 3.0)
@@ -32,7 +35,8 @@ class Fit:
     tried: int
 
     def describe(self, start) -> str:
-        return (f"calibrated: radius {start.radius:.3g} -> {self.radius:.3g}, bounce {start.bounce:.3g} -> "
+        reach = lambda radius: f"{radius:.3g}" if radius != WHOLE_FRAME else "whole frame"
+        return (f"calibrated: radius {reach(start.radius)} -> {reach(self.radius)}, bounce {start.bounce:.3g} -> "
                 f"{self.bounce:.3g}, thickness {start.thickness:.3g} -> {self.thickness:.3g}; error "
                 f"{self.before:.3f} -> {self.after:.3f} (relative RMSE, {self.tried} tried)")
 
@@ -63,8 +67,10 @@ def fit(passes, camera, settings, contents, reference, environment=None) -> Fit:
 
     start = (settings.radius, settings.bounce, settings.thickness)
     before = best([start])[1]
-    (radius, bounce, thickness), after = best([start] + [(settings.radius * f, b, settings.thickness)
-                                                         for f in RADIUS_FACTORS for b in BOUNCES])
+    radii = [settings.radius * f for f in RADIUS_FACTORS]
+    if settings.mode == "bitmask":
+        radii.append(WHOLE_FRAME)
+    (radius, bounce, thickness), after = best([start] + [(r, b, settings.thickness) for r in radii for b in BOUNCES])
     if settings.mode != "classic" and settings.thickness > 0:
         (radius, bounce, thickness), after = best([(radius, bounce, thickness)] + [
             (radius, bounce, settings.thickness * f) for f in THICKNESS_FACTORS])

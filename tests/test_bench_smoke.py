@@ -26,7 +26,8 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
         assert contender in table
     assert "Reference noise" in table and "Kernel scaling" in table
     assert "The defaults against Classic at the same kernel time" in table
-    assert "## The default against no GI" in table and "| cornell_box | " in table.split("against no GI")[1]
+    no_gi = table.split("## The default against no GI")[1].split("\n## ")[0]
+    assert "| cornell_box | " in no_gi
     for section in ("Image quality at the defaults", "seed-to-seed Indirect", "## Trace resolution",
                     "| cornell_box | quarter |", "against Classic N=16", "Crawl: the noise when the camera moves"):
         assert section in table
@@ -41,3 +42,9 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
                     "| Cycles 0 bounces + SSDO (Apply on Render) |", "| Cycles 1 bounce |"):
         assert section in table
     assert (tmp_path / "pipeline_time.png").stat().st_size > 1000
+    # the report again from the data alone, rendering nothing
+    (tmp_path / "results.md").unlink()
+    again = subprocess.run([sys.executable, "-m", "bench", "--out", str(tmp_path), "--report-only"], cwd=ROOT,
+                           capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert (tmp_path / "results.md").read_text() == table

@@ -183,7 +183,8 @@ def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, exten
     result = run_scenario(python, "pass_file", extension_zip, tmp_path)
     assert set(result["compression"]) == {"none"}
     written = " ".join(result["channels"])
-    # Combined is there whatever the view layer says (Blender always writes it)
+    # Combined is there whatever the view layer says (Blender always writes it); nothing else unread
+    assert "Combined" in written
     assert not any(word in written for word in ("Mist", "DiffInd", "Diffuse Indirect")), written
     assert "Position" in written and "Norm" in written
     assert result["mask_pixels"] > 0

@@ -299,3 +299,29 @@ def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
     finally:
         bitmask.CONTINUE_PAST_BORDER = True
     assert cut.indirect[floor, 0].mean() < 0.45     # the wall above the frame, lost
+
+
+def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_camera_alike():
+    """A wall facing the camera on an infinite floor: the floor fills the lower half of every wall
+    point's hemisphere (exact AO 1/2 at any height). Past the frame's bottom edge the floor goes on
+    towards the camera, which is the camera's 'past', whichever side of it the receiver is: no
+    seam at camera height. (High on the wall, rays towards the camera meet the floor behind it,
+    which no frame shows: there AO stays above 1/2.)"""
+    import ssdo_addon.bitmask as bitmask
+    camera = look_at_camera((0, -5, 1), (0, 0, 1), 160, 120, fov_deg=60)
+    scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0), (1, 1, 1)), Box((-500, 0, 0), (500, 1, 500))])
+    wall = scene.mask & (scene.normal[..., 1] < -0.5) & (np.abs(scene.position[..., 0]) < 1.0)
+    z = scene.position[..., 2]
+    settings = SSDOSettings(samples=16, steps=32, resolution=1, smoothing=0)
+    band = lambda result, lo, hi: float(result.ao[wall & (z > lo) & (z < hi)].mean())
+    continued = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask, environment=SKY, settings=settings)
+    try:
+        bitmask.CONTINUE_PAST_BORDER = False
+        cut = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask, environment=SKY, settings=settings)
+    finally:
+        bitmask.CONTINUE_PAST_BORDER = True
+    assert band(continued, 0.1, 0.3) == pytest.approx(0.5, abs=0.02)
+    assert band(continued, 0.4, 0.7) == pytest.approx(0.5, abs=0.05)
+    assert abs(band(continued, 1.0, 1.2) - band(continued, 0.8, 1.0)) < 0.06    # was a 0.115 step
+    for lo, hi in ((0.1, 0.3), (0.4, 0.7), (0.8, 1.0), (1.0, 1.2), (1.5, 1.8)):
+        assert band(continued, lo, hi) < band(cut, lo, hi) - 0.04

@@ -92,3 +92,17 @@ def test_denoised_pass_light_divides_the_albedo_back_out_where_it_can():
     np.testing.assert_allclose(out.diffuse_direct[lit_albedo], 1.5, rtol=1e-6)
     np.testing.assert_array_equal(out.diffuse_direct[:2], raw[:2])          # the raw pass stays there
     np.testing.assert_allclose(out.radiance, out.diffuse_direct * passes.diffuse_color, rtol=1e-6)
+
+
+def test_calibrate_finds_the_whole_frame_and_the_bounce_a_reference_was_lit_with():
+    """Calibrate's search (core, no Blender) from a short radius, against an image lit over the
+    whole frame with bounce 2: the whole frame (radius 0) is among the radii tried, and found."""
+    from ssdo_addon.calibration import fit
+
+    camera, scene = wall_scene(48, 36, wall_color=(0.8, 0.4, 0.2))
+    passes = make_passes(scene, np.where(scene.mask[..., None], LAMP, 0).astype(np.float32))
+    start = SSDOSettings(samples=2, steps=12, radius=0.3)
+    reference = light_passes(passes, camera, start.with_(radius=0.0, bounce=2.0), NORMAL_RENDER).lit
+    fitted = fit(passes, camera, start, NORMAL_RENDER, reference)
+    assert (fitted.radius, fitted.bounce) == (0.0, 2.0)
+    assert fitted.after < 0.1 * fitted.before
