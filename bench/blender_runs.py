@@ -92,14 +92,8 @@ def render_production(scene, folder, samples, max_bounces) -> tuple:
     and Blender's default pixel filter, diffuse bounces only (specular is off in every benchmark
     scene), with the passes SSDO reads, as Apply on Render finds them. Returns (combined image,
     RenderPasses, wall seconds of the render, seconds of reading the passes as the add-on does)."""
-    cycles = scene.cycles
-    cycles.samples = samples
-    cycles.use_adaptive_sampling = True
+    cycles = _diffuse_bounces_only(scene, samples, max_bounces, adaptive=True)
     cycles.use_denoising = True
-    cycles.max_bounces = max_bounces
-    cycles.diffuse_bounces = max_bounces
-    cycles.glossy_bounces = cycles.transmission_bounces = cycles.volume_bounces = 0
-    cycles.caustics_reflective = cycles.caustics_refractive = False
     layer = scene.view_layers[0]
     _enable_read_passes(layer)
     package = addon()
@@ -115,6 +109,18 @@ def render_production(scene, folder, samples, max_bounces) -> tuple:
     return combined, passes, seconds, read_seconds[0]
 
 
+def _diffuse_bounces_only(scene, samples, max_bounces, adaptive):
+    """Cycles at `samples` with `max_bounces` diffuse bounces and nothing else (no glossy,
+    transmission, volume or caustics); returns scene.cycles for the caller's own settings."""
+    cycles = scene.cycles
+    cycles.samples = samples
+    cycles.use_adaptive_sampling = adaptive
+    cycles.max_bounces = cycles.diffuse_bounces = max_bounces
+    cycles.glossy_bounces = cycles.transmission_bounces = cycles.volume_bounces = 0
+    cycles.caustics_reflective = cycles.caustics_refractive = False
+    return cycles
+
+
 def _enable_read_passes(layer, *extra):
     """The passes the add-on reads (its own list), and any others a contender scores."""
     for flag in addon().operators.pass_render.PASS_FLAGS + extra:
@@ -124,17 +130,9 @@ def _enable_read_passes(layer, *extra):
 def render_cycles(scene, folder, samples, max_bounces=1, denoise=False, fast_gi=False, seed=0,
                   lamps=True, tag="render") -> tuple[dict, float]:
     """One Cycles render with the diffuse passes; returns (passes, wall seconds of the render)."""
-    cycles = scene.cycles
-    cycles.samples = samples
-    cycles.use_adaptive_sampling = False
+    cycles = _diffuse_bounces_only(scene, samples, max_bounces, adaptive=False)
     cycles.seed = seed
-    cycles.max_bounces = max_bounces
-    cycles.diffuse_bounces = max_bounces
-    cycles.glossy_bounces = 0
-    cycles.transmission_bounces = 0
-    cycles.volume_bounces = 0
     cycles.transparent_max_bounces = 8
-    cycles.caustics_reflective = cycles.caustics_refractive = False
     cycles.use_denoising = denoise
     cycles.filter_width = 0.01
     cycles.use_fast_gi = fast_gi
