@@ -51,8 +51,8 @@ GAMMA_BINS = 96
 STEP_EXPONENT = 1.0
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
-# A march that the frame's border ended (not the radius) takes the surface seen at the border to
-# continue past it, flat: see _continuation_boundary.
+# Reaching the whole frame (radius 0), each half-slice takes the surface seen at the frame's border
+# to continue past it, flat: see _continuation_boundary. (A switch for the benchmark's comparison.)
 CONTINUE_PAST_BORDER = True
 PLANE_TOLERANCE = np.float32(1e-5)
 _GAMMA_LIMIT = 0.5 * math.pi - 1e-3
