@@ -250,8 +250,9 @@ def run(blender, config, main_config, folder, log) -> dict:
 
 
 def config_of(data) -> PipelineConfig:
-    return PipelineConfig(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
-                             for k, v in data["config"].items()})
+    from .run import config_from_json
+
+    return config_from_json(PipelineConfig, data["config"])
 
 
 def main(argv=None) -> int:

@@ -706,6 +706,12 @@ def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data
         print(line)
 
 
+def config_from_json(kind, fields: dict):
+    """A frozen config dataclass back from JSON, whose tuples (and tuples of tuples) came back as lists."""
+    as_tuple = lambda v: tuple(as_tuple(x) for x in v) if isinstance(v, list) else v
+    return kind(**{k: as_tuple(v) for k, v in fields.items()})
+
+
 def report_only(out: Path, smoke: bool) -> int:
     """Rewrite results.md and the plots from DIR/results.json (and DIR/pipeline.json, which
     `python -m bench.pipeline --out DIR` writes): after editing a table, or to merge the two runs."""
@@ -720,8 +726,7 @@ def report_only(out: Path, smoke: bool) -> int:
     pipeline_path = out / "pipeline.json"
     pipeline_data = json.loads(pipeline_path.read_text()) if pipeline_path.is_file() else None
     if "config" in data:    # as measured
-        config = Config(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
-                           for k, v in data["config"].items()})
+        config = config_from_json(Config, data["config"])
     else:                   # a results.json from before it kept its configuration
         config = Config(**{**asdict(SMOKE if smoke else FULL), "scenes": tuple(dict.fromkeys(r.scene for r in rows))})
     publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data)

@@ -262,9 +262,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
     angle = np.empty(shape, np.float32)
     xe_abs = np.empty(shape, np.float32)
     xv_back = np.empty(shape, np.float32)
-    far_end = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
     if infinite:   # the back of every sample is the end of its half of the slice
-        back = far_end
+        back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
     fraction = np.empty(shape, np.float32)
     for step in range(steps + continue_past_border):
         border = step == steps
@@ -302,13 +301,14 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
                 target *= key_s
             target -= const[0]
         # front: the surface point; back: the same point `thickness` further from the camera
-        front = _sector(xv, xe, table_base, scale, angle, xe_abs)
+        abs_xe = np.abs(xe, out=xe_abs)          # front and back share it
+        front = _sector(xv, xe, abs_xe, table_base, scale, angle)
         if border:
             back = _continuation_boundary(sctx, ctx.g.position_pad.take(pix, axis=1), ctx.g.normal_pad.take(pix, axis=1),
                                           outward, view, e2, table_base, scale, front, xv, xe)
         elif not infinite:
             np.subtract(xv, thickness, out=xv_back)
-            back = _sector(xv_back, xe, table_base, scale, angle, xe_abs)
+            back = _sector(xv_back, xe, abs_xe, table_base, scale, angle)
         lo = np.minimum(front, back).astype(np.intp)
         lo *= SECTORS + 1
         lo += np.maximum(front, back)
@@ -339,10 +339,10 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
         out.indirect[:, pixels] = indirect
 
 
-def _sector(xv, xe, table_base, scale, out, abs_out=None):
+def _sector(xv, xe, abs_xe, table_base, scale, out):
     """The sector boundary (0..32) at the slice angle of (x . v, x . e): the table lookup every
-    sample's front and back go through (out, abs_out: float32 scratch arrays of their shape)."""
-    _pseudo_angle(xv, xe, np.abs(xe, out=abs_out), out=out)
+    sample's front and back go through (abs_xe = |x . e|; out: a float32 scratch array)."""
+    _pseudo_angle(xv, xe, abs_xe, out=out)
     out *= scale
     out += table_base
     return BOUNDARY.take(out.astype(np.intp), mode="clip")
@@ -376,8 +376,9 @@ def _continuation_boundary(sctx, border_position, border_normal, outward, view, 
     sweep = np.abs(np.arctan2(line_e, line_v) - np.arctan2(front_e, front_v))
     usable = facing & (sign != 0) & (sweep < np.pi) & np.isfinite(sweep)
     angle = np.empty(line_v.shape, np.float32)
-    boundary = _sector(np.where(usable, line_v, 1.0).astype(np.float32),
-                       np.where(usable, line_e, 0.0).astype(np.float32), table_base, scale, angle)
+    usable_e = np.where(usable, line_e, 0.0).astype(np.float32)
+    boundary = _sector(np.where(usable, line_v, 1.0).astype(np.float32), usable_e, np.abs(usable_e),
+                       table_base, scale, angle)
     return np.where(usable, boundary, front)
 
 
