@@ -43,6 +43,8 @@ BACKGROUND_DEPTH = 1e9
 OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"), ("SSDO Lit", "RGB"))
 # Header attribute (int 0/1) stating whether Diffuse Direct holds the world's light; see recipe.py.
 CONTENTS_ATTRIBUTE = "ssdoDiffuseDirectHasWorld"
+# Every header attribute this add-on writes starts so, and open_exr reads all of them back.
+SSDO_ATTRIBUTE_PREFIX = "ssdo"
 
 
 @contextlib.contextmanager
@@ -127,10 +129,13 @@ def open_exr(path) -> ExrChannels:
     path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
-    for attribute in ("worldToCamera", "worldToNDC", CONTENTS_ATTRIBUTE):
+    for attribute in ("worldToCamera", "worldToNDC"):
         value = first.getattribute(attribute)
         if value is not None:
             exr.attributes[attribute] = value
+    for attribute in first.extra_attribs:          # everything this add-on states about the frame
+        if attribute.name.startswith(SSDO_ATTRIBUTE_PREFIX):
+            exr.attributes[attribute.name] = first.getattribute(attribute.name)
     subimage = 0
     while image.seek_subimage(subimage, 0):
         for index, name in enumerate(image.spec().channelnames):
@@ -258,11 +263,13 @@ def _write_parts(path, specs, pixels) -> None:
 
 
 def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
-                 letters: dict | None = None, direct_has_world: bool | None = None) -> None:
+                 letters: dict | None = None, direct_has_world: bool | None = None,
+                 attributes: dict | None = None) -> None:
     """Write {layer name: (H, W, C) array} as one multilayer EXR part, float32, ZIP.
 
     letters: {layer name: channel letters, e.g. "XYZ"}; default RGB(A), or as OUTPUT_LAYERS.
     direct_has_world: stated in the header (CONTENTS_ATTRIBUTE) when the file holds Diffuse Direct.
+    attributes: more header attributes, {name: str, int or float}; names start with "ssdo".
     Channels are named `<layer_prefix>.<layer>.<channel>` as Blender names its passes, so
     Blender and compositors show each layer as a pass of the view layer.
     """
@@ -290,6 +297,10 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
             spec.attribute(key, oiio.TypeMatrix, value)
     if direct_has_world is not None:
         spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
+    for name, value in (attributes or {}).items():
+        if not name.startswith(SSDO_ATTRIBUTE_PREFIX):
+            raise ValueError(f"header attribute {name!r} must start with {SSDO_ATTRIBUTE_PREFIX!r}")
+        spec.attribute(name, value)
     _write(Path(path), spec, pixels)
 
 
