@@ -8,13 +8,31 @@ but the output arrays, so they scale. Jobs write disjoint parts of arrays made b
 result is bit-identical for any worker count.
 
 Where fork is unavailable (Windows) or unwise (a worker count of 1), jobs run in this process.
+
+Why fork, in a process that may have threads (Blender's): Python's multiprocessing guidance is that
+a child forked from a threaded process may deadlock on a lock another thread held at the fork, and
+that spawn or forkserver are the safe start methods. Those start a fresh interpreter, which shares
+no anonymous memory and would need every job's context pickled to it: the kernel's tiles read
+whole-frame arrays, so a fresh worker would copy the frame (and lose the measured scaling). The
+workers here touch only numpy on arrays that exist before the fork (no BLAS: the kernel calls
+einsum, whose loops start no threads, no I/O, no logging), so the locks that deadlock forked
+children are not taken. In case one is anyway, the parent never waits without a limit: a worker
+that finishes no job for STALL_SECONDS is killed and the run fails with a RuntimeError that says
+to set threads to 1, rather than hanging Blender's UI or a farm task. The arithmetic of a job does
+not depend on the process that runs it, so every worker count gives the same bits.
+
+Ctrl-C and SIGTERM: a worker dies of either at once and silently; the parent (which gets Ctrl-C too,
+as the terminal signals the whole process group) kills and reaps every worker still running and
+raises KeyboardInterrupt, so the caller prints the one line. Nothing outlives `run_jobs`.
 """
 
 from __future__ import annotations
 
 import mmap
 import os
+import signal
 import sys
+import time
 import traceback
 import warnings
 
@@ -35,8 +53,22 @@ def can_fork() -> bool:
     return hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
+# A worker that finishes no job for this long is taken for stuck (see the module docstring) and the
+# run fails with an error instead of hanging its caller, Blender's UI included. One job is a tile of
+# at most a few thousand pixels: well under a second even at 256 samples on these machines.
+STALL_SECONDS = 120.0
+_POLL_SECONDS = 0.02
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# A worker's exit status when it was interrupted before its Ctrl-C handler was reset.
+_EXIT_INTERRUPTED = 130
+
+
 def run_jobs(jobs, run, workers: int, progress=None) -> None:
-    """Call run(job) for every job, over `workers` processes; progress(fraction) in this one."""
+    """Call run(job) for every job, over `workers` processes; progress(fraction) in this one.
+
+    Raises what this process's share raised (KeyboardInterrupt on Ctrl-C or SIGTERM, after every
+    worker is gone), KeyboardInterrupt when a worker was stopped by either signal, and RuntimeError
+    when a worker failed (its traceback printed), died, or made no progress for STALL_SECONDS."""
     jobs = list(jobs)
     workers = max(1, min(workers, len(jobs)))
     if workers == 1 or not can_fork():
@@ -47,43 +79,109 @@ def run_jobs(jobs, run, workers: int, progress=None) -> None:
         return
 
     done_counts = shared_array((workers,), np.int64)
-    children = []
-    for worker in range(1, workers):
-        with warnings.catch_warnings():
-            # Python 3.12+ warns about fork in a threaded process (Blender has threads); the
-            # child runs numpy only and exits without returning into the caller's code.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            pid = os.fork()
-        if pid == 0:  # child: run its share, never return into the caller's code
-            status = 0
-            try:
-                for job in jobs[worker::workers]:
-                    run(job)
-                    done_counts[worker] += 1
-            except BaseException:
-                traceback.print_exc()
-                status = 1
-            finally:
-                os._exit(status)
-        children.append(pid)
-
-    error = None
+    children = {}
     try:
+        for worker in range(1, workers):
+            children[_fork_worker(jobs[worker::workers], run, done_counts, worker)] = worker
         for job in jobs[0::workers]:
             run(job)
             done_counts[0] += 1
             if progress:
                 progress(min(1.0, int(done_counts.sum()) / len(jobs)))
-    except BaseException as exc:
-        error = exc
-    failed = []
-    for pid in children:
-        _, status = os.waitpid(pid, 0)
-        if status != 0:
-            failed.append(pid)
-    if error is not None:
-        raise error
-    if failed:
-        raise RuntimeError(f"{len(failed)} SSDO worker process(es) failed; see the messages above")
+        _wait_for(children, done_counts, len(jobs), progress)
+    finally:
+        for pid in children:          # interrupted or failed: no worker outlives the call
+            _stop(pid)
     if progress:
         progress(1.0)
+
+
+def _fork_worker(jobs, run, done_counts, worker: int) -> int:
+    """Fork one worker for `jobs`; it counts each finished job in done_counts[worker]."""
+    # Ctrl-C and SIGTERM stay blocked across the fork, so that a worker never runs the caller's
+    # handler (which raises KeyboardInterrupt and would print a traceback from the worker).
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        with warnings.catch_warnings():
+            # Python 3.12+ warns about fork in a threaded process (Blender has threads); the
+            # child runs numpy only and exits without returning into the caller's code.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
+        if pid == 0:
+            _worker(jobs, run, done_counts, worker, blocked)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+    return pid
+
+
+def _worker(jobs, run, done_counts, worker: int, mask) -> None:
+    """The child: run its share and leave by os._exit, never returning into the caller's code.
+    Ctrl-C and SIGTERM end it at once and silently (the parent says what happened, once)."""
+    status = 0
+    try:
+        for signum in _STOP_SIGNALS:
+            signal.signal(signum, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        for job in jobs:
+            run(job)
+            done_counts[worker] += 1
+    except KeyboardInterrupt:
+        status = _EXIT_INTERRUPTED
+    except BaseException:
+        traceback.print_exc()
+        status = 1
+    finally:
+        os._exit(status)
+
+
+def _wait_for(children: dict, done_counts, total: int, progress) -> None:
+    """Reap every worker in `children` (pid -> worker index), removing each as it is reaped."""
+    last_counts, last_change = done_counts.copy(), time.monotonic()
+    failed, interrupted = [], False
+    while children:
+        for pid in list(children):
+            reaped, status = os.waitpid(pid, os.WNOHANG)
+            if reaped == 0:
+                continue
+            del children[pid]
+            if os.WIFSIGNALED(status) and os.WTERMSIG(status) in _STOP_SIGNALS \
+                    or os.WIFEXITED(status) and os.WEXITSTATUS(status) == _EXIT_INTERRUPTED:
+                interrupted = True
+            elif os.WIFSIGNALED(status):
+                failed.append(f"worker {pid} was killed by signal {os.WTERMSIG(status)}")
+            elif os.WEXITSTATUS(status) != 0:
+                failed.append(f"worker {pid} failed (see the messages above)")
+        if not children:
+            break
+        if not np.array_equal(done_counts, last_counts):
+            last_counts, last_change = done_counts.copy(), time.monotonic()
+            if progress:
+                progress(min(1.0, int(done_counts.sum()) / total))
+        elif time.monotonic() - last_change > STALL_SECONDS:
+            stuck = ", ".join(str(pid) for pid in children)
+            raise RuntimeError(f"SSDO worker process(es) {stuck} finished no job in {STALL_SECONDS:g} s and "
+                               "were stopped (a process forked from a threaded one can deadlock); "
+                               "set threads to 1 to light in this process")
+        time.sleep(_POLL_SECONDS)
+    if interrupted:
+        raise KeyboardInterrupt
+    if failed:
+        raise RuntimeError(f"SSDO worker process(es) failed: {'; '.join(failed)}")
+
+
+def _stop(pid: int) -> None:
+    """Kill a worker that is still running and reap it (it writes only shared memory)."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    while True:
+        try:
+            os.waitpid(pid, 0)
+            return
+        except InterruptedError:
+            continue
+        except ChildProcessError:
+            return
+        except KeyboardInterrupt:   # a second Ctrl-C while reaping: still reap, then stop
+            continue

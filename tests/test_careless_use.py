@@ -4,6 +4,7 @@ before any work, and leaves every input, every unrelated file and the temp direc
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -199,3 +200,61 @@ def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
     direct = exr.read("ViewLayer.SSDO Direct.R")
     exr.close()
     assert abs(float(direct.max()) - 0.5) < 0.05          # an open patch sees the linear sky, not 0.74
+
+
+def _session_processes(session_id: int) -> list[int]:
+    """Processes still alive in a session (a worker the interrupted command left behind)."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session_id and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.fixture
+def big_passes(tmp_path):
+    """A 640x480 frame that takes seconds at full resolution and 16 slices on two cores."""
+    camera, scene = wall_scene(640, 480, wall_color=(0.8, 0.2, 0.1))
+    albedo = np.where(scene.mask[..., None], np.float32([0.8, 0.3, 0.2]), 0).astype(np.float32)
+    direct = np.repeat(scene.mask[..., None].astype(np.float32), 3, axis=-1)
+    write_blender_4x(tmp_path / "in.exr", camera, {"Position": scene.position, "Normal": scene.normal,
+                                                   "Diffuse Color": albedo, "Diffuse Direct": direct})
+    return tmp_path / "in.exr"
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="workers are forked only where fork exists")
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
+@pytest.mark.parametrize("to", ["group", "parent"])
+def test_passes_interrupted_while_lighting_says_one_line_and_leaves_nothing(tmp_path, big_passes, signum, to):
+    """Ctrl-C reaches the whole process group (the forked workers too), a farm's kill the parent
+    alone: either way no worker prints a traceback or outlives the command."""
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    before = snapshot(tmp_path)
+    process = subprocess.Popen([sys.executable, "-m", "ssdo_addon", "passes", str(big_passes), "-o",
+                                str(tmp_path / "out.exr"), "--resolution", "full", "--samples", "16",
+                                "--threads", "3"], cwd=ROOT, env=dict(os.environ, TMPDIR=str(temp)),
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    while not any("lighting" in line for line in lines):     # the workers are running
+        line = process.stderr.readline()
+        assert line, f"passes ended before it was interrupted: {''.join(lines)}"
+        lines.append(line)
+    time.sleep(0.5)
+    (os.killpg if to == "group" else os.kill)(process.pid, signum)
+    try:
+        rest = process.communicate(timeout=60)[1]
+    except subprocess.TimeoutExpired:
+        process.kill()
+        pytest.fail("passes still running 60 s after it was interrupted")
+    err = "".join(lines) + rest
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert [line for line in err.splitlines() if "lighting" not in line] == \
+        ["ssdo: interrupted; no partial file was left"], err
+    assert _session_processes(process.pid) == []
+    assert snapshot(tmp_path) == before                # no output, no temporary file, nothing in TMPDIR

@@ -1,0 +1,79 @@
+"""Forked workers never hang their caller and never outlive a call (parallel.run_jobs)."""
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+from ssdo_addon import parallel
+
+pytestmark = pytest.mark.skipif(not parallel.can_fork(), reason="workers are forked only on Linux")
+
+
+def _children_of(pid: int) -> list[int]:
+    children = []
+    for stat in os.scandir("/proc"):
+        if stat.name.isdigit():
+            try:
+                with open(f"/proc/{stat.name}/stat") as handle:
+                    fields = handle.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                children.append(int(stat.name))
+    return children
+
+
+def test_a_stuck_worker_is_stopped_with_an_error_instead_of_a_hang(monkeypatch):
+    monkeypatch.setattr(parallel, "STALL_SECONDS", 1.0)
+    parent = os.getpid()
+
+    def run(job):
+        if os.getpid() != parent:
+            time.sleep(3600)          # a worker deadlocked (as a fork from a threaded process can)
+
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match="finished no job in 1 s.*threads to 1"):
+        parallel.run_jobs(range(8), run, workers=2)
+    assert time.monotonic() - start < 30
+    assert _children_of(parent) == []
+
+
+def test_a_failing_worker_is_an_error_and_the_others_are_reaped(capfd):
+    parent = os.getpid()
+
+    def run(job):
+        if os.getpid() != parent and job == 1:
+            raise ValueError("a bug in a job")
+
+    with pytest.raises(RuntimeError, match="failed"):
+        parallel.run_jobs(range(9), run, workers=3)
+    assert "ValueError: a bug in a job" in capfd.readouterr().err
+    assert _children_of(parent) == []
+
+
+def test_an_interrupt_in_this_process_stops_every_worker():
+    parent = os.getpid()
+
+    def run(job):
+        if os.getpid() != parent:
+            time.sleep(3600)
+        else:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        parallel.run_jobs(range(4), run, workers=2)
+    assert _children_of(parent) == []
+
+
+def test_every_job_runs_once_whatever_the_worker_count():
+    for workers in (1, 2, 3, 7):
+        counts = parallel.shared_array((10,), np.int64)
+
+        def run(job):
+            counts[job] += 1
+
+        progress = []
+        parallel.run_jobs(range(10), run, workers=workers, progress=progress.append)
+        assert counts.tolist() == [1] * 10 and progress[-1] == 1.0
