@@ -238,12 +238,13 @@ def run_passes(args) -> None:
     log = (lambda message: None) if args.quiet else (lambda message: print(f"ssdo: {message}", file=sys.stderr))
     settings = kernel_settings(args, DEFAULTS)
     source = paths.exr_input(args.input)
-    camera_file = paths.existing_file(args.camera, "camera file") if args.camera else None
+    camera_file = paths.camera_input(args.camera) if args.camera else None
     world_map = paths.existing_file(args.world_map, "world map") if args.world_map else None
     paths.check_outputs([source, camera_file, world_map], {
         "-o": (args.output, (".exr",), "the SSDO layers (a multilayer OpenEXR)"),
         "--preview": (args.preview, paths.PREVIEW_SUFFIXES, "the 8-bit sRGB preview")})
     fixed_camera = Camera.from_json(camera_file) if camera_file else None
+    given_map = EquirectEnvironment.from_file(world_map, log) if world_map else None   # checked, used or not
 
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
                  "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
@@ -262,11 +263,11 @@ def run_passes(args) -> None:
         if not (world_map or args.world_color):
             log("the input's Diffuse Direct holds no world light: lighting it with a white world "
                 "(1,1,1); give --world-color or --world-map for the scene's own")
-        environment = (EquirectEnvironment(exr_io.read_world_map(world_map, log)) if world_map
-                       else UniformEnvironment(args.world_color or (1.0, 1.0, 1.0)))
+        environment = given_map or UniformEnvironment(args.world_color or (1.0, 1.0, 1.0))
     elif args.world_color or world_map:
-        log("the input's Diffuse Direct already holds the world's light (a normal render), so the world "
-            "option is not used; add --direct-without-world if the render's world was black")
+        log(f"the input's Diffuse Direct already holds the world's light (a normal render), so "
+            f"{f'--world-map {world_map}' if world_map else '--world-color'} is not used; add "
+            "--direct-without-world if the render's world was black")
     for note in passes.notes:
         log(note)
 

@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .errors import SSDOInputError
+
+# An equirectangular map spans 360 x 180 degrees: 2:1, give or take a few pixels' rounding.
+MIN_EQUIRECT_ASPECT, MAX_EQUIRECT_ASPECT = 1.9, 2.1
 
 
 class UniformEnvironment:
@@ -47,6 +51,52 @@ class EquirectEnvironment:
             raise SSDOInputError(f"world map must be an (H, W, 3) image, got shape {image.shape}")
         image = np.nan_to_num(image[..., :3].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         self.image = np.maximum(image, 0.0)
+
+    @classmethod
+    def from_file(cls, path, log=None) -> "EquirectEnvironment":
+        """The map in an image file, checked before any work: one RGB image (a plain one, or one
+        layer of a multilayer EXR) about twice as wide as tall, every pixel readable. Integer
+        images are sRGB-decoded (exr_io.read_world_map). Anything else is an SSDOInputError."""
+        from . import exr_io
+
+        path = Path(path)
+        try:
+            exr = exr_io.open_exr(path)
+        except SSDOInputError as error:
+            if "as an image" not in str(error):
+                raise
+            raise SSDOInputError(f"world map {path} is not an image OpenImageIO can read; give an "
+                                 "equirectangular .exr or .hdr (or an 8-bit .png/.jpg)") from None
+        try:
+            width, height, channels = exr.width, exr.height, dict(exr.channels)
+        finally:
+            exr.close()
+        stems = {}
+        for name in channels:
+            stem, _, letter = name.rpartition(".")
+            stems.setdefault(stem, set()).add(letter)
+        rgb = [stem for stem, letters in stems.items() if {"R", "G", "B"} <= letters]
+        if len(rgb) != 1:
+            found = ", ".join(sorted(channels)[:8]) + (", ..." if len(channels) > 8 else "")
+            raise SSDOInputError(f"world map {path} {'has no R, G, B channels' if not rgb else 'holds several RGB layers'}"
+                                 f" (found {found}); a world map is one RGB image")
+        names = [f"{rgb[0]}.{c}" if rgb[0] else c for c in "RGB"]
+        if {channels[n][0] for n in names} != {0}:
+            raise SSDOInputError(f"world map {path}: its RGB layer is not in the file's first part; "
+                                 "save the map as a plain RGB image")
+        aspect = width / height
+        if not MIN_EQUIRECT_ASPECT <= aspect <= MAX_EQUIRECT_ASPECT:
+            raise SSDOInputError(f"world map {path} is {width}x{height} pixels; an equirectangular map is "
+                                 "twice as wide as it is tall (e.g. 2048x1024)")
+        with exr_io.quiet_library():
+            try:
+                data = exr_io.read_world_map(path, log)
+            except SSDOInputError as error:
+                if "cannot read" not in str(error):
+                    raise
+                raise SSDOInputError(f"world map {path} is damaged or truncated: its pixels cannot be "
+                                     "read") from None
+        return cls(data[..., [channels[n][1] for n in names]])
 
     @property
     def is_black(self) -> bool:

@@ -44,10 +44,43 @@ def exr_input(path, what: str = "input file") -> Path:
     return path
 
 
-def blend_input(path) -> Path:
-    path = existing_file(path, "scene file")
-    if not _first_bytes(path).startswith(BLEND_MAGICS):
-        raise SSDOInputError(f"scene file {path} is not a .blend file")
+def blend_input(path, what: str = "scene file") -> Path:
+    path = existing_file(path, what)
+    if not is_blend(path):
+        raise SSDOInputError(f"{what} {path} is not a .blend file")
+    return path
+
+
+def is_blend(path) -> bool:
+    return _first_bytes(Path(path)).startswith(BLEND_MAGICS)
+
+
+# A camera JSON is a few hundred bytes; anything this big is some other file.
+MAX_CAMERA_JSON_BYTES = 1 << 20
+
+
+def camera_input(path) -> Path:
+    """`--camera`: an existing camera JSON (UTF-8 text) or a .blend (whose camera is exported)."""
+    path = existing_file(path, "camera file")
+    head = _first_bytes(path)
+    if head.startswith(BLEND_MAGICS):
+        return path
+    hint = ("give a camera JSON {width, height, world_to_camera, world_to_ndc}, e.g. from "
+            "`python -m ssdo_addon camera SCENE.blend -o camera.json`, or the .blend itself")
+    if head.startswith(EXR_MAGIC):
+        raise SSDOInputError(f"camera file {path} is an OpenEXR image, not a camera JSON; {hint}")
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_CAMERA_JSON_BYTES + 1)
+    except OSError as error:
+        raise SSDOInputError(f"cannot read camera file {path}: {error.strerror or error}") from None
+    if len(data) > MAX_CAMERA_JSON_BYTES:
+        raise SSDOInputError(f"camera file {path} is over {MAX_CAMERA_JSON_BYTES >> 20} MiB, not a camera JSON; {hint}")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SSDOInputError(f"camera file {path} is not a text file (a binary file?), not a camera JSON; "
+                             f"{hint}") from None
     return path
 
 

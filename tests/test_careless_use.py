@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ssdo_addon import exr_io
 from ssdo_addon.cli import main
 from test_blender import PYTHONS, ROOT
 from test_cli import write_blender_4x
@@ -35,6 +36,11 @@ def workdir(tmp_path, monkeypatch):
     data = (tmp_path / "in.exr").read_bytes()
     (tmp_path / "truncated.exr").write_bytes(data[:len(data) // 2])
     write_blender_4x(tmp_path / "no_normal.exr", camera, {"Position": scene.position})
+    sky = np.random.default_rng(0).random((128, 256, 3), dtype=np.float32)   # noise: ZIP cannot shrink it
+    exr_io.write_layers(tmp_path / "sky.exr", {"Sky": sky}, layer_prefix="")
+    data = (tmp_path / "sky.exr").read_bytes()
+    (tmp_path / "sky_truncated.exr").write_bytes(data[:len(data) // 2])
+    exr_io.write_layers(tmp_path / "sky_square.exr", {"Sky": sky[:, :128]}, layer_prefix="")
     os.symlink(tmp_path / "in.exr", tmp_path / "link.exr")
     os.link(tmp_path / "in.exr", tmp_path / "hard.exr")
     temp = tmp_path / "temp"
@@ -77,6 +83,15 @@ PASSES_CASES = [
     (["in.exr", "-o", "out.exr", "--mode", "fast"], "invalid choice"),
     (["in.exr", "-o", "out.exr", "--resolution", "eighth"], "invalid choice"),
     (["in.exr", "-o", "out.exr", "--smoothing", "9"], "smoothing must be an integer from 0 to 5, got 9"),
+    (["in.exr", "-o", "out.exr", "--camera", "other.exr"], "camera file other.exr is an OpenEXR image"),
+    (["in.exr", "-o", "out.exr", "--camera", "picture.png"], "camera file picture.png is not a text file"),
+    # a world map is checked whether or not it is used (here the render's Diffuse Direct holds the world)
+    (["in.exr", "-o", "out.exr", "--world-map", "sky_truncated.exr"], "sky_truncated.exr is damaged or truncated"),
+    (["in.exr", "-o", "out.exr", "--world-map", "no_normal.exr"], "no_normal.exr has no R, G, B channels"),
+    (["in.exr", "-o", "out.exr", "--world-map", "in.exr"], "in.exr holds several RGB layers"),
+    (["in.exr", "-o", "out.exr", "--world-map", "camera_bad.json"], "camera_bad.json is not an image"),
+    (["in.exr", "-o", "out.exr", "--world-map", "sky_square.exr"], "is 128x128 pixels"),
+    (["in.exr", "-o", "out.exr", "--direct-without-world", "--world-map", "sky_truncated.exr"], "damaged"),
 ]
 
 
@@ -258,3 +273,9 @@ def test_passes_interrupted_while_lighting_says_one_line_and_leaves_nothing(tmp_
         ["ssdo: interrupted; no partial file was left"], err
     assert _session_processes(process.pid) == []
     assert snapshot(tmp_path) == before                # no output, no temporary file, nothing in TMPDIR
+
+
+def test_an_unused_world_map_is_checked_and_said_to_be_unused(workdir, capfd):
+    assert main(["passes", "in.exr", "-o", "out.exr", "--world-map", "sky.exr"]) == 0
+    err = capfd.readouterr().err
+    assert err.count("--world-map sky.exr is not used") == 1, err
