@@ -40,7 +40,8 @@ PASS_CHANNELS = {"position": "XYZ", "normal": "XYZ", "depth": "Z", "diffuse_colo
 # Blender marks background with Depth 1e10 (Cycles); anything this far is not geometry.
 BACKGROUND_DEPTH = 1e9
 
-OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"), ("SSDO Lit", "RGB"))
+OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "X"), ("SSDO Lit", "RGB"),
+                 ("SSDO Combined", "RGBA"))
 # Header attribute (int 0/1) stating whether Diffuse Direct holds the world's light; see recipe.py.
 CONTENTS_ATTRIBUTE = "ssdoDiffuseDirectHasWorld"
 # Every header attribute this add-on writes starts so, and open_exr reads all of them back.
@@ -304,12 +305,16 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     _write(Path(path), spec, pixels)
 
 
-def write_preview(path, image: np.ndarray) -> None:
-    """Linear (H, W, 3) light as an 8-bit sRGB PNG a person can look at (clipped at 1)."""
+def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
+    """Linear (H, W, 3 or 4) light as the 8-bit PNG (or JPEG, TIFF) Blender would save of it:
+    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept when it is not all 1."""
+    from .display import ViewSettings, to_display
+
     _require_oiio()
-    linear = np.clip(np.nan_to_num(np.asarray(image, np.float32)), 0.0, 1.0)
-    srgb = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
-    pixels = np.ascontiguousarray((srgb * 255.0 + 0.5).astype(np.uint8))
+    shown = to_display(image, view or ViewSettings(), log=log)
+    if shown.shape[2] == 4 and (shown[..., 3] >= 1.0).all():
+        shown = shown[..., :3]
+    pixels = np.ascontiguousarray((shown * 255.0 + 0.5).astype(np.uint8))
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     _write(Path(path), spec, pixels)
 

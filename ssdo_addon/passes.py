@@ -27,6 +27,18 @@ class RenderPasses:
     emission: np.ndarray | None = None
     depth: np.ndarray | None = None
     direct_has_world: bool | None = None   # as the file states it (recipe.CONTENTS_ATTRIBUTE), else None
+    combined: np.ndarray | None = None     # (H, W, 4) the render's whole frame, when the file has it
+    diffuse_indirect: np.ndarray | None = None   # the render's own diffuse bounce, when it has one
+    attributes: dict | None = None          # the header's ssdo* statements (exr_io.open_exr)
+
+    def frame_source(self, world_in_image: bool):
+        """The render these passes came from as a frame.FrameSource, or None without Combined."""
+        from .frame import FrameSource
+
+        if self.combined is None or self.diffuse_color is None:
+            return None
+        return FrameSource(image=self.combined, diffuse_color=self.diffuse_color,
+                           diffuse_indirect=self.diffuse_indirect, world_in_image=world_in_image)
 
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
@@ -46,11 +58,17 @@ def geometry_mask(normal, depth=None):
     return mask
 
 
-def load_passes(path, view_layer: str | None = None, overrides: dict | None = None) -> RenderPasses:
+FRAME_KINDS = ("combined", "diffuse_indirect")
+
+
+def load_passes(path, view_layer: str | None = None, overrides: dict | None = None,
+                frame: bool = True) -> RenderPasses:
     """Read Position, Normal, Diffuse Color/Direct, Emission and Depth of one view layer.
 
     overrides: {kind: pass name} for files whose passes are named differently, kinds as in
     exr_io.PASS_ALIASES ('position', 'normal', 'diffuse_color', 'diffuse_direct', 'emission').
+    frame: also read Combined and Diffuse Indirect, the render's whole frame and its own bounce
+    (False for a pass render whose frame is not the one kept).
     """
     overrides = overrides or {}
     exr = exr_io.open_exr(path)
@@ -63,8 +81,9 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         else:
             raise SSDOInputError(f"{path}: no view layer {view_layer!r} with a Position pass "
                                  f"(found: {', '.join(layers) or 'none'})")
-        found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind))
-                 for kind in ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission")}
+        kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission") + \
+            (FRAME_KINDS if frame else ())
+        found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind)) for kind in kinds}
         for kind in ("position", "normal"):
             if found[kind] is None:
                 raise SSDOInputError(
@@ -74,6 +93,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         read = {kind: exr_io.read_pass(exr, names) if names else None for kind, names in found.items()}
         camera = exr_io.camera_from_attributes(exr)
         stated = exr.attributes.get(exr_io.CONTENTS_ATTRIBUTE)
+        attributes = dict(exr.attributes)
     finally:
         exr.close()
 
@@ -88,7 +108,15 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         mask=geometry_mask(read["normal"], depth), diffuse_color=read["diffuse_color"],
                         radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
                         emission=read["emission"], depth=depth,
-                        direct_has_world=None if stated is None else bool(stated))
+                        direct_has_world=None if stated is None else bool(stated),
+                        combined=_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
+                        attributes=attributes)
+
+
+def _rgba(image):
+    if image is None or image.shape[2] == 4:
+        return image
+    return np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)
 
 
 # Below this albedo the diffuse light cannot be divided back out of a denoised radiance.

@@ -14,17 +14,21 @@ Every light is counted once. The statement that decides how is `PassContents.dir
 
 The lit image, the `SSDO Lit` layer, is the same sum either way:
     Diffuse Direct x Diffuse Color + Emission + (SSDO Direct + SSDO Indirect) x Diffuse Color.
+
+The finished frame, `SSDO Combined`, is the render's whole image with its diffuse bounce SSDO's
+(frame.py); `finish` makes it from the render that holds the frame, on every path.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .api import compute_ssdo
 from .environment import UniformEnvironment
 from .errors import SSDOInputError
+from .frame import FrameSource, finished_frame, world_background
 from .settings import resolution_name
 
 WORLD_LIGHTS = ("traced", "screen")
@@ -72,7 +76,8 @@ class Lighting:
     """The layers of one frame, (H, W, 3) / (H, W) float32, row 0 at the top, always finite.
 
     direct, indirect: light before albedo (Blender's light-pass convention); ao: visibility;
-    lit: the finished diffuse image (`SSDO Lit`); world_light: "traced" or "screen".
+    lit: the finished diffuse image (`SSDO Lit`); world_light: "traced" or "screen";
+    combined: (H, W, 4) the finished frame (`SSDO Combined`, see finish), frame_note which it was.
     """
 
     direct: np.ndarray
@@ -81,19 +86,26 @@ class Lighting:
     lit: np.ndarray
     world_light: str
     stats: dict = field(default_factory=dict)
+    combined: np.ndarray | None = None
+    frame_note: str = ""
 
     def layers(self) -> dict:
         """The layers as the EXRs name them."""
-        return {"SSDO Direct": self.direct, "SSDO Indirect": self.indirect, "SSDO AO": self.ao,
-                "SSDO Lit": self.lit}
+        layers = {"SSDO Direct": self.direct, "SSDO Indirect": self.indirect, "SSDO AO": self.ao,
+                  "SSDO Lit": self.lit}
+        if self.combined is not None:
+            layers["SSDO Combined"] = self.combined
+        return layers
 
 
 def light_passes(passes, camera, settings, contents: PassContents, environment=None,
-                 progress=None) -> Lighting:
+                 progress=None, frame="passes") -> Lighting:
     """Light `passes` (a passes.RenderPasses) seen by `camera` with `settings` (SSDOSettings).
 
     environment: the world light (UniformEnvironment, EquirectEnvironment or an RGB triple);
     read only when the passes hold no world light (contents.direct_has_world False).
+    frame: what the finished frame is made from: "passes" (their own Combined, if they have one),
+    a frame.FrameSource, or None for no finished frame (a caller that crops and finishes later).
     """
     if contents.direct_has_world:
         world, albedo = BLACK, None           # the world is in Diffuse Direct and in the senders
@@ -102,12 +114,29 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
             raise SSDOInputError("the passes hold no world light, so SSDO needs the world's: "
                                  "give a world colour or map")
         world, albedo = environment, passes.diffuse_color
+    if frame == "passes":
+        frame = passes.frame_source(world_in_image=contents.direct_has_world) or "diffuse"
     result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
                           environment=world, settings=settings, albedo=albedo, progress=progress)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)
-    return Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao, lit=lit,
-                    world_light=contents.world_light, stats=stats)
+    lighting = Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao, lit=lit,
+                        world_light=contents.world_light, stats=stats)
+    if frame is not None:
+        lighting = finish(lighting, frame if isinstance(frame, FrameSource) else None, passes.mask, camera,
+                          world)
+    return lighting
+
+
+def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, environment=None) -> Lighting:
+    """`lighting` with its finished frame made from `source`, the render that holds the frame
+    (frame.finished_frame; None: the diffuse image). The world's radiance for the background is
+    `environment`, used only when the source was rendered without the world."""
+    background = None
+    if source is not None and not source.world_in_image and not source.film_transparent:
+        background = world_background(camera, environment)
+    made = finished_frame(source, lighting, geometry, background)
+    return replace(lighting, combined=made.rgba, frame_note=made.note)
 
 
 def trace_note(stats: dict) -> str:

@@ -47,7 +47,7 @@ def test_traced_world_light_still_bounces_and_occludes():
     lighting = light_passes(make_passes(scene, direct), camera, SETTINGS, NORMAL_RENDER)
     assert lighting.ao[scene.mask].min() < 0.9              # the wall still occludes the floor
     assert lighting.indirect.max() > 0                      # and its light (sky included) bounces
-    assert set(lighting.layers()) == {"SSDO Direct", "SSDO Indirect", "SSDO AO", "SSDO Lit"}
+    assert set(lighting.layers()) == {"SSDO Direct", "SSDO Indirect", "SSDO AO", "SSDO Lit", "SSDO Combined"}
     for layer in lighting.layers().values():
         assert layer.dtype == np.float32 and np.isfinite(layer).all()
 

@@ -1,0 +1,122 @@
+"""Linear light to the 8-bit image a person sees, as Blender shows it: the scene's view transform.
+
+Blender saves a PNG through the scene's colour management (`scene.view_settings` and
+`display_settings`): exposure (a scale by 2^exposure in scene-linear light), the look, the view
+transform (Standard, AgX, Filmic, ...) for the display device, then gamma. `ViewSettings` holds
+those choices; EXRs this add-on writes carry them in their header (`ssdoView*` attributes), so the
+command line's PNG of a frame is the one Blender would save.
+
+The transform itself is OpenColorIO's, through OpenImageIO, with Blender's own configuration
+(shipped inside the bpy package, found without importing bpy, or named by $OCIO). Without that
+configuration only "Standard" (plain sRGB) can be made, and the caller is told so.
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib.util
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SSDOInputError
+
+LINEAR_SPACE = "Linear Rec.709"
+ATTRIBUTES = {"display_device": "ssdoViewDisplay", "view_transform": "ssdoViewTransform", "look": "ssdoViewLook",
+              "exposure": "ssdoViewExposure", "gamma": "ssdoViewGamma"}
+
+
+@dataclass(frozen=True)
+class ViewSettings:
+    """A scene's colour management, in Blender's own names ("None" is Blender's no-look)."""
+
+    display_device: str = "sRGB"
+    view_transform: str = "Standard"
+    look: str = "None"
+    exposure: float = 0.0
+    gamma: float = 1.0
+
+    @property
+    def is_plain_srgb(self) -> bool:
+        return (self.display_device, self.view_transform, self.look, self.exposure, self.gamma) == \
+            ("sRGB", "Standard", "None", 0.0, 1.0)
+
+    def attributes(self) -> dict:
+        return {name: getattr(self, field) for field, name in ATTRIBUTES.items()}
+
+    @classmethod
+    def from_attributes(cls, attributes: dict) -> "ViewSettings | None":
+        """The settings an EXR's header states, or None when it states none."""
+        if ATTRIBUTES["view_transform"] not in attributes:
+            return None
+        given = {field: attributes[name] for field, name in ATTRIBUTES.items() if name in attributes}
+        for field in ("exposure", "gamma"):
+            if field in given:
+                given[field] = float(given[field])
+        return cls(**given)
+
+
+def blender_config() -> str | None:
+    """Blender's OpenColorIO configuration: $OCIO, else the one inside the installed bpy package."""
+    named = os.environ.get("OCIO")
+    if named and os.path.isfile(named):
+        return named
+    try:
+        spec = importlib.util.find_spec("bpy")
+    except (ImportError, ValueError):
+        spec = None
+    for folder in (spec.submodule_search_locations or []) if spec is not None else []:
+        found = sorted(glob.glob(os.path.join(folder, "*", "datafiles", "colormanagement", "config.ocio")))
+        if found:
+            return found[-1]
+    return None
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    linear = np.clip(linear, 0.0, 1.0)
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
+
+
+def to_display(rgba: np.ndarray, view: ViewSettings, config: str | None = None, log=None) -> np.ndarray:
+    """(H, W, 3 or 4) linear Rec.709 -> (H, W, same) display values in [0, 1], alpha kept.
+
+    Without Blender's configuration, non-Standard settings fall back to plain sRGB (exposure and
+    gamma still applied) and `log` is told once."""
+    rgba = np.nan_to_num(np.asarray(rgba, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+    rgb = rgba[..., :3] * np.float32(2.0 ** view.exposure)
+    config = config or blender_config()
+    if view.view_transform == "Standard" and view.look == "None" and view.display_device == "sRGB":
+        display = srgb_encode(rgb)
+    elif config is None:
+        if log is not None:
+            log(f"Blender's colour configuration was not found (install bpy, or set $OCIO to its config.ocio): "
+                f"the PNG is plain sRGB, not {view.view_transform!r}")
+        display = srgb_encode(rgb)
+    else:
+        display = _ocio_display(rgb, view, config)
+    if view.gamma != 1.0:
+        display = np.power(np.clip(display, 0.0, 1.0), 1.0 / view.gamma)
+    out = np.concatenate([np.clip(display, 0.0, 1.0), np.clip(rgba[..., 3:], 0.0, 1.0)], axis=-1)
+    return out.astype(np.float32)
+
+
+def _ocio_display(rgb: np.ndarray, view: ViewSettings, config: str) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    spec = oiio.ImageSpec(rgb.shape[1], rgb.shape[0], 3, "float")
+    source = oiio.ImageBuf(spec)
+    source.set_pixels(oiio.ROI(), np.ascontiguousarray(rgb, np.float32))
+    if view.look not in ("None", ""):
+        # the look on its own, scene-linear to scene-linear (OpenColorIO runs it in its process
+        # space): OpenImageIO 3.0's ociodisplay applied `looks` wrongly (23/255 off AgX - Punchy)
+        source = oiio.ImageBufAlgo.ociolook(source, view.look, LINEAR_SPACE, LINEAR_SPACE, unpremult=False,
+                                            colorconfig=config)
+        if source.has_error:
+            raise SSDOInputError(f"cannot apply the look {view.look!r}: {source.geterror().strip()}")
+    result = oiio.ImageBufAlgo.ociodisplay(source, view.display_device, view.view_transform,
+                                           fromspace=LINEAR_SPACE, unpremult=False, colorconfig=config)
+    if result.has_error:
+        raise SSDOInputError(f"cannot apply the view transform {view.view_transform!r} on display "
+                             f"{view.display_device!r}: {result.geterror().strip()}")
+    return np.asarray(result.get_pixels(oiio.FLOAT), np.float32).reshape(rgb.shape)

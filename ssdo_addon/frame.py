@@ -1,0 +1,130 @@
+"""The finished frame (`SSDO Combined`): a render's whole image with its diffuse bounce SSDO's.
+
+What a user keeps is the render as Blender shows it (background, glossy, transmission, emission,
+volume, film transparency, the render's own pixel filter) with one change: the diffuse light that
+bounced off other surfaces is SSDO's, in place of the render's own, never on top of it. In
+Blender's pass algebra, with every term from the one render that made `image`:
+
+    finished = image - Diffuse Indirect x Diffuse Color + SSDO light x Diffuse Color
+
+A render with 0 diffuse bounces has no Diffuse Indirect, so SSDO's bounce is added; one with 4 has
+its own swapped out. "SSDO light" is SSDO Indirect, plus SSDO Direct when the image was rendered
+without the world's light (the add-on's black-world pass render): the world then enters once, as
+SSDO's screen-space world light, and its background is put back from the world itself.
+
+The SSDO layers are traced on exact, unfiltered geometry; the frame's albedo comes filtered from
+the render that made the image. Light before albedo is smooth across a silhouette, so the layers
+are spread one pixel into the background around geometry (a filtered edge pixel whose centre
+missed the surface still holds part of it) and multiplied by that filtered albedo: the finished
+frame's edges are as smooth as the render's pixel filter made them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
+BOUNCE_REPLACED = "the render's diffuse bounce replaced by SSDO's"
+DIFFUSE_ONLY = "the diffuse image only (the input has no Combined pass)"
+
+
+@dataclass
+class FrameSource:
+    """One render's whole frame and the passes that take its diffuse bounce apart.
+
+    image: (H, W, 4) Combined, linear RGBA; diffuse_color: (H, W, 3) of the same render;
+    diffuse_indirect: (H, W, 3), or None for a render without a diffuse bounce (or an engine
+    without the pass); world_in_image: False when the world was swapped for black in the render
+    (then SSDO Direct holds the world's diffuse light and `background` its radiance per pixel).
+    """
+
+    image: np.ndarray
+    diffuse_color: np.ndarray
+    diffuse_indirect: np.ndarray | None = None
+    world_in_image: bool = True
+    film_transparent: bool = False
+
+
+@dataclass
+class FinishedFrame:
+    rgba: np.ndarray      # (H, W, 4) float32, linear, finite
+    note: str             # which it was: BOUNCE_ADDED, BOUNCE_REPLACED or DIFFUSE_ONLY
+
+
+def spread_into_edges(light: np.ndarray, geometry: np.ndarray) -> np.ndarray:
+    """`light` (H, W, C) with each non-geometry pixel given the mean of its geometry neighbours
+    (3x3); pixels with none stay as they are (zero: nothing was lit there)."""
+    geometry = np.asarray(geometry, bool)
+    if geometry.all() or not geometry.any():
+        return light
+    height, width = geometry.shape
+    weights = np.pad(geometry.astype(np.float32), 1)
+    values = np.pad(np.where(geometry[..., None], light, 0).astype(np.float32), ((1, 1), (1, 1), (0, 0)))
+    total = np.zeros(light.shape, np.float32)
+    count = np.zeros((height, width), np.float32)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            total += values[dy:dy + height, dx:dx + width]
+            count += weights[dy:dy + height, dx:dx + width]
+    fill = ~geometry & (count > 0)
+    out = np.array(light, np.float32, copy=True)
+    out[fill] = total[fill] / count[fill][:, None]
+    return out
+
+
+def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, background=None) -> FinishedFrame:
+    """The finished frame from `source` and SSDO's `lighting` (a recipe.Lighting of the same frame).
+
+    geometry: (H, W) bool, the pixels SSDO lit. background: (H, W, 3) world radiance along each
+    pixel's view ray, used only when the source was rendered without the world (and the film is
+    not transparent). Without a source (an input with no Combined pass), the diffuse image
+    `SSDO Lit` with the geometry as alpha.
+    """
+    if source is None:
+        rgba = np.concatenate([lighting.lit, np.asarray(geometry, np.float32)[..., None]], axis=-1)
+        return FinishedFrame(_finite(rgba), DIFFUSE_ONLY)
+    image = np.asarray(source.image, np.float32)
+    if image.shape[2] == 3:
+        image = np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)
+    albedo = np.asarray(source.diffuse_color, np.float32)[..., :3]
+    light = lighting.indirect if source.world_in_image else lighting.indirect + lighting.direct
+    light = spread_into_edges(np.asarray(light, np.float32), geometry)
+    rgb = image[..., :3] + light * albedo
+    alpha = image[..., 3:4]
+    note = BOUNCE_ADDED
+    if source.diffuse_indirect is not None and np.any(source.diffuse_indirect != 0):
+        rgb = rgb - np.asarray(source.diffuse_indirect, np.float32)[..., :3] * albedo
+        note = BOUNCE_REPLACED
+    if not source.world_in_image and not source.film_transparent and background is not None:
+        # the render's world was black: what it would have shown is the world's own radiance,
+        # behind whatever part of each pixel the geometry does not cover
+        rgb = rgb + (1.0 - alpha) * np.asarray(background, np.float32)[..., :3]
+        alpha = np.ones_like(alpha)
+    rgba = np.concatenate([np.maximum(rgb, 0.0), alpha], axis=-1)
+    return FinishedFrame(_finite(rgba), note)
+
+
+def world_background(camera, environment) -> np.ndarray:
+    """(H, W, 3) radiance of `environment` (UniformEnvironment or EquirectEnvironment) along each
+    pixel's view ray: the background a render with that world shows."""
+    from .environment import UniformEnvironment, direction_to_equirect_uv
+    from .synthetic import camera_rays
+
+    shape = (camera.height, camera.width, 3)
+    if environment is None:
+        return np.zeros(shape, np.float32)
+    if not hasattr(environment, "image"):       # a colour, or a UniformEnvironment
+        environment = environment if isinstance(environment, UniformEnvironment) else UniformEnvironment(environment)
+        return np.broadcast_to(environment.color.astype(np.float32), shape).copy()
+    _, direction = camera_rays(camera)
+    u, v = direction_to_equirect_uv(direction[..., 0], direction[..., 1], direction[..., 2])
+    image = environment.image
+    rows = np.clip(((1.0 - v) * image.shape[0]).astype(np.int64), 0, image.shape[0] - 1)
+    cols = np.clip((u * image.shape[1]).astype(np.int64), 0, image.shape[1] - 1)
+    return image[rows, cols, :3].astype(np.float32)
+
+
+def _finite(rgba: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.nan_to_num(rgba, nan=0.0, posinf=0.0, neginf=0.0), np.float32)

@@ -1,0 +1,161 @@
+"""The finished frame (`SSDO Combined`): the render's whole image with its diffuse bounce SSDO's,
+never on top of the render's own; background, alpha and everything not diffuse kept; the world's
+light once in either world mode. And its PNG, through the scene's view transform."""
+
+import numpy as np
+import pytest
+
+from ssdo_addon import SSDOSettings, UniformEnvironment
+from ssdo_addon.display import ViewSettings, blender_config, srgb_encode, to_display
+from ssdo_addon.frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, finished_frame,
+                              spread_into_edges, world_background)
+from ssdo_addon.passes import RenderPasses, sender_radiance
+from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
+
+from conftest import wall_scene
+
+ALBEDO = np.float32([0.6, 0.5, 0.4])
+LAMP = np.float32([1.0, 0.9, 0.8])
+SKY = np.float32([0.3, 0.4, 0.6])
+GLOSSY = np.float32([0.05, 0.1, 0.2])       # light that is not diffuse: kept as it is
+SETTINGS = SSDOSettings(samples=2)
+
+
+def wall_frame(render_bounce, world_in_image=True):
+    """The wall scene as a render would give it: the diffuse direct light, a glossy sheen, the
+    sky behind, and (render_bounce) a diffuse bounce of the render's own."""
+    camera, scene = wall_scene(64, 48, wall_color=(0.8, 0.2, 0.1))
+    geometry = scene.mask[..., None]
+    albedo = np.where(geometry, ALBEDO, 0).astype(np.float32)
+    direct = np.where(geometry, LAMP + (SKY if world_in_image else 0), 0).astype(np.float32)
+    passes = RenderPasses(layer="ViewLayer", position=scene.position, normal=scene.normal, mask=scene.mask,
+                          diffuse_color=albedo, radiance=sender_radiance(direct, albedo), camera=None, notes=[],
+                          diffuse_direct=direct)
+    own_bounce = np.where(geometry, np.float32(render_bounce), 0).astype(np.float32) * np.ones(3, np.float32)
+    background = SKY if world_in_image else np.zeros(3, np.float32)
+    rgb = np.where(geometry, (direct + own_bounce) * albedo + GLOSSY, background).astype(np.float32)
+    image = np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=-1)
+    source = FrameSource(image=image, diffuse_color=albedo,
+                         diffuse_indirect=own_bounce if render_bounce else None, world_in_image=world_in_image)
+    return camera, scene, passes, source
+
+
+def test_a_render_with_its_own_bounce_gets_it_replaced_not_added():
+    camera, scene, passes, source = wall_frame(render_bounce=0.4)
+    lighting = light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=source)
+    assert lighting.frame_note == BOUNCE_REPLACED
+    expected = source.image[..., :3] + (lighting.indirect - source.diffuse_indirect) * source.diffuse_color
+    inside = scene.mask
+    np.testing.assert_allclose(lighting.combined[..., :3][inside], expected[inside], rtol=1e-5, atol=1e-6)
+    assert lighting.combined[..., :3][inside].mean() < source.image[..., :3][inside].mean()   # one bounce < 0.4 here
+
+
+def test_a_render_without_a_bounce_gets_ssdos_added_and_keeps_what_is_not_diffuse():
+    camera, scene, passes, source = wall_frame(render_bounce=0.0)
+    lighting = light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=source)
+    assert lighting.frame_note == BOUNCE_ADDED
+    inside = scene.mask
+    added = (lighting.combined[..., :3] - source.image[..., :3])[inside]
+    np.testing.assert_allclose(added, (lighting.indirect * source.diffuse_color)[inside], rtol=1e-5, atol=1e-6)
+    assert added.max() > 0.01                                 # the wall's bounce is in it
+    # the sky behind is the render's own background, untouched (edges aside)
+    far = ~spread_into_edges(scene.mask[..., None].astype(np.float32), scene.mask)[..., 0].astype(bool)
+    np.testing.assert_array_equal(lighting.combined[far], source.image[far])
+
+
+def test_a_black_world_render_gets_the_world_once_and_its_sky_back():
+    """Screen-space world light: the render had no world, SSDO Direct brings it (at most the
+    sky, once), and the background is the world's own radiance."""
+    camera, scene, passes, source = wall_frame(0.0, world_in_image=False)
+    screen = light_passes(passes, camera, SETTINGS, BLACK_WORLD_RENDER, UniformEnvironment(SKY), frame=source)
+    far = ~spread_into_edges(scene.mask[..., None].astype(np.float32), scene.mask)[..., 0].astype(bool)
+    np.testing.assert_allclose(screen.combined[far][:, :3], np.broadcast_to(SKY, (far.sum(), 3)), rtol=1e-6)
+    inside = scene.mask
+    added = (screen.combined[..., :3] - source.image[..., :3])[inside]
+    np.testing.assert_allclose(added, ((screen.direct + screen.indirect) * source.diffuse_color)[inside],
+                               rtol=1e-5, atol=1e-6)
+    floor = inside & (scene.normal[..., 2] > 0.9)
+    assert (screen.direct[floor] <= SKY * 1.001).all()        # the world once, never twice
+    assert screen.direct[floor].mean(axis=0)[2] > 0.5 * SKY[2]   # and it is there
+
+
+def test_film_transparency_is_kept():
+    camera, scene, passes, source = wall_frame(0.0, world_in_image=False)
+    source.image[..., 3] = scene.mask.astype(np.float32)
+    source.film_transparent = True
+    lighting = light_passes(passes, camera, SETTINGS, BLACK_WORLD_RENDER, UniformEnvironment(SKY), frame=source)
+    np.testing.assert_array_equal(lighting.combined[..., 3], scene.mask.astype(np.float32))
+
+
+def test_edge_pixels_the_kernel_missed_take_their_neighbours_light():
+    geometry = np.zeros((5, 5), bool)
+    geometry[:, :2] = True
+    light = np.where(geometry[..., None], np.float32([1.0, 2.0, 3.0]), 0).astype(np.float32)
+    spread = spread_into_edges(light, geometry)
+    np.testing.assert_allclose(spread[:, 2], np.broadcast_to([1.0, 2.0, 3.0], (5, 3)))   # the edge column
+    assert not spread[:, 3:].any()                                                       # and no further
+
+
+def test_without_a_combined_pass_the_finished_frame_is_the_diffuse_image():
+    camera, scene, passes, _ = wall_frame(0.0)
+    lighting = light_passes(passes, camera, SETTINGS, NORMAL_RENDER)
+    assert lighting.frame_note == DIFFUSE_ONLY
+    np.testing.assert_array_equal(lighting.combined[..., :3], lighting.lit)
+    np.testing.assert_array_equal(lighting.combined[..., 3], scene.mask.astype(np.float32))
+
+
+def test_the_finished_frame_is_finite_whatever_the_render_holds():
+    camera, scene, passes, source = wall_frame(0.4)
+    source.image[0, 0, 0], source.image[1, 1, 1], source.diffuse_indirect[2, 2, 2] = np.nan, np.inf, -np.inf
+    lighting = light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=source)
+    assert np.isfinite(lighting.combined).all() and lighting.combined.min() >= 0
+
+
+def test_world_background_looks_the_map_up_along_each_view_ray():
+    from ssdo_addon.environment import EquirectEnvironment
+
+    from ssdo_addon.synthetic import look_at_camera
+
+    camera = look_at_camera((0.0, 0.0, 1.0), (5.0, 0.0, 1.0), 32, 24)      # level: the horizon mid-frame
+    sky = np.zeros((16, 32, 3), np.float32)
+    sky[:8] = [0.2, 0.4, 0.8]                                  # upper hemisphere blue, lower black
+    background = world_background(camera, EquirectEnvironment(sky))
+    assert background.shape == (24, 32, 3)
+    np.testing.assert_allclose(background[0], np.broadcast_to([0.2, 0.4, 0.8], (32, 3)))   # above
+    assert not background[-1].any()                                                      # below
+    uniform = world_background(camera, UniformEnvironment(SKY))
+    np.testing.assert_array_equal(uniform, np.broadcast_to(SKY, uniform.shape))
+
+
+def test_finish_after_a_crop_uses_the_frames_own_source():
+    camera, scene, passes, source = wall_frame(0.0)
+    unfinished = light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=None)
+    assert unfinished.combined is None
+    finished = finish(unfinished, source, scene.mask, camera)
+    np.testing.assert_array_equal(finished.combined,
+                                  light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=source).combined)
+
+
+# -- the PNG: the scene's view transform --------------------------------------------------------
+
+def test_standard_view_is_plain_srgb_with_exposure_and_gamma():
+    linear = np.linspace(0, 2, 30, dtype=np.float32).reshape(5, 2, 3)
+    np.testing.assert_allclose(to_display(linear, ViewSettings())[..., :3], srgb_encode(linear), atol=1e-6)
+    brighter = to_display(linear, ViewSettings(exposure=1.0, gamma=2.0))[..., :3]
+    np.testing.assert_allclose(brighter, np.power(srgb_encode(2 * linear), 0.5), atol=1e-6)
+
+
+def test_view_settings_travel_in_the_header():
+    view = ViewSettings("sRGB", "AgX", "AgX - Punchy", 0.5, 1.1)
+    assert ViewSettings.from_attributes(view.attributes()) == view
+    assert ViewSettings.from_attributes({}) is None
+
+
+@pytest.mark.skipif(blender_config() is None, reason="no Blender colour configuration (pip install bpy)")
+def test_agx_is_not_plain_srgb():
+    """AgX compresses highlights: a linear 4.0 is below white and mid grey lands near 0.46
+    (Blender's own value for 0.18 through AgX on sRGB)."""
+    linear = np.float32([[[0.18, 0.18, 0.18], [4.0, 4.0, 4.0]]])
+    shown = to_display(linear, ViewSettings(view_transform="AgX"))
+    assert abs(shown[0, 0, 0] - 0.461) < 0.01
+    assert shown[0, 1, 0] < 0.99
