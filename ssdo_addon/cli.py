@@ -16,6 +16,7 @@ from pathlib import Path
 
 from . import __version__, exr_io, paths
 from .camera import Camera
+from .display import ViewSettings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
@@ -274,16 +275,20 @@ def run_passes(args) -> None:
     start = time.perf_counter()
     lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet))
     seconds = time.perf_counter() - start
+    view = ViewSettings.from_attributes(passes.attributes or {})
     exr_io.write_layers(args.output, lighting.layers(), camera=camera, layer_prefix=passes.layer,
-                        direct_has_world=contents.direct_has_world)
+                        direct_has_world=contents.direct_has_world,
+                        attributes=view.attributes() if view is not None else None)
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
         f"{unit}{'s' if settings.samples != 1 else ''}, {world[lighting.world_light]}, "
         f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+    log(f"finished frame (SSDO Combined): {lighting.frame_note}")
     if args.preview:
-        exr_io.write_preview(args.preview, lighting.lit)
-        log(f"wrote preview {args.preview}")
+        # the finished frame as Blender would save it: the view transform the input states, else Standard
+        exr_io.write_preview(args.preview, lighting.combined, view, log=log)
+        log(f"wrote preview {args.preview} ({(view or ViewSettings()).view_transform} view)")
 
 
 def run_render(args) -> int:

@@ -71,7 +71,7 @@ def test_round_trip_writes_the_four_layers_and_the_camera(tmp_path, passes, writ
     channels, written_camera = read_output(target)
     assert sorted(channels) == sorted(
         [f"ViewLayer.SSDO {layer}.{c}" for layer in ("Direct", "Indirect", "Lit") for c in "RGB"]
-        + ["ViewLayer.SSDO AO.X"])
+        + ["ViewLayer.SSDO AO.X"] + [f"ViewLayer.SSDO Combined.{c}" for c in "RGBA"])
     assert channels["ViewLayer.SSDO Direct.B"].max() > 0.5   # the world's light, told it is not in the passes
     for data in channels.values():
         assert np.all(np.isfinite(data))
