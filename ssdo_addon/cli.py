@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__, exr_io, paths
+from . import __version__, exr_io, paths, provenance
 from .camera import Camera
 from .display import ViewSettings
 from .environment import EquirectEnvironment, UniformEnvironment
@@ -101,8 +101,10 @@ def _all_actions(parser):
 
 
 def _kernel_options(command, defaults):
-    """The kernel's settings, shared by both commands; `defaults` None: the scene's panel decides."""
-    default = (lambda name: getattr(DEFAULTS, name)) if defaults else (lambda name: None)
+    """The kernel's settings, shared by both commands; `defaults` False: the scene's panel decides.
+    None when not given, either way: `passes` starts from what its input's header states, else
+    from the defaults that --help shows."""
+    default = lambda name: None
     said = (lambda name: f" (default {getattr(DEFAULTS, name):g})") if defaults else (lambda name: "")
     command.add_argument("--mode", choices=MODES, default=default("mode"),
                          help="classic: the paper's estimator; marched: march each direction to the radius and "
@@ -151,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    _kernel_options(passes, defaults=True)
+    _kernel_options(passes, defaults=True)   # an EXR written by this add-on states its own (ssdoSettings)
     passes.add_argument("--threads", type=INT, default=0, help="worker processes, 0 = one per core (default)")
     passes.add_argument("--direct-without-world", action="store_true",
                         help="the input's Diffuse Direct holds no world light (a render with a black world, "
@@ -161,7 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "file states otherwise (EXRs written by this add-on do)")
     world = passes.add_mutually_exclusive_group()
     world.add_argument("--world-color", type=_color, metavar="R,G,B",
-                       help="uniform world radiance, linear, with --direct-without-world (default 1,1,1)")
+                       help="uniform world radiance, linear, with --direct-without-world; an EXR written by "
+                            "this add-on states the world it was lit with, and is lit with it again when "
+                            "neither is given (1,1,1 is a white sky)")
     world.add_argument("--world-map", type=Path, metavar="EQUIRECT.exr",
                        help="equirectangular world radiance map in Blender's orientation, with "
                             "--direct-without-world (8-bit images are taken as sRGB and made linear)")
@@ -250,6 +254,10 @@ def run_passes(args) -> None:
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
                  "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
     passes = load_passes(source, args.view_layer, {k: v for k, v in overrides.items() if v})
+    stated = provenance.read(source, passes.attributes)            # what the file was lit with, if it says
+    settings = kernel_settings(args, stated.base_settings(DEFAULTS))
+    if stated.settings is not None:
+        log(f"kernel settings as {source}'s header states them, with the options given")
     camera = fixed_camera or passes.camera
     if camera is None:
         raise SSDOInputError(f"{source} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
@@ -261,10 +269,15 @@ def run_passes(args) -> None:
         contents = NORMAL_RENDER
     environment = None
     if not contents.direct_has_world:
-        if not (world_map or args.world_color):
-            log("the input's Diffuse Direct holds no world light: lighting it with a white world "
-                "(1,1,1); give --world-color or --world-map for the scene's own")
-        environment = given_map or UniformEnvironment(args.world_color or (1.0, 1.0, 1.0))
+        environment = given_map or (UniformEnvironment(args.world_color) if args.world_color else None)
+        if environment is None:
+            environment = stated.environment(log)
+            if environment is None:
+                raise SSDOInputError(
+                    f"{source}'s Diffuse Direct holds no world light and nothing says what the world was: "
+                    "give --world-color R,G,B or --world-map EQUIRECT.exr (--world-color 1,1,1 is the white "
+                    "sky earlier versions assumed)")
+            log(f"lighting with the world {source}'s header states ({stated.world})")
     elif args.world_color or world_map:
         log(f"the input's Diffuse Direct already holds the world's light (a normal render), so "
             f"{f'--world-map {world_map}' if world_map else '--world-color'} is not used; add "
@@ -272,13 +285,14 @@ def run_passes(args) -> None:
     for note in passes.notes:
         log(note)
 
+    lit_with = provenance.header(environment, settings)   # so that this output can be lit again as it was
     start = time.perf_counter()
     lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet))
     seconds = time.perf_counter() - start
     view = ViewSettings.from_attributes(passes.attributes or {})
     exr_io.write_layers(args.output, lighting.layers(), camera=camera, layer_prefix=passes.layer,
                         direct_has_world=contents.direct_has_world,
-                        attributes=view.attributes() if view is not None else None)
+                        attributes={**(view.attributes() if view is not None else {}), **lit_with})
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "

@@ -51,6 +51,7 @@ class EquirectEnvironment:
             raise SSDOInputError(f"world map must be an (H, W, 3) image, got shape {image.shape}")
         image = np.nan_to_num(image[..., :3].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         self.image = np.maximum(image, 0.0)
+        self.source = None   # (absolute path, sha256) of the file it was read from (from_file)
 
     @classmethod
     def from_file(cls, path, log=None) -> "EquirectEnvironment":
@@ -96,7 +97,11 @@ class EquirectEnvironment:
                     raise
                 raise SSDOInputError(f"world map {path} is damaged or truncated: its pixels cannot be "
                                      "read") from None
-        return cls(data[..., [channels[n][1] for n in names]])
+        environment = cls(data[..., [channels[n][1] for n in names]])
+        from .provenance import file_digest
+
+        environment.source = (path.resolve(), file_digest(path))
+        return environment
 
     @property
     def is_black(self) -> bool:
