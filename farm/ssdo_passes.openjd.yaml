@@ -42,7 +42,27 @@ parameterDefinitions:
   - name: Python
     type: STRING
     default: python3
-    description: A Python with numpy and openimageio.
+    description: A Python with numpy and openimageio; checked on each worker before its first frame.
+jobEnvironments:
+  - name: CheckPython
+    description: >
+      Once per worker, before its first frame: the Python parameter must name a Python that has
+      numpy and openimageio; if not, one line says what to install and how, and no frame runs.
+    script:
+      actions:
+        onEnter:
+          command: bash
+          args: ["{{Env.File.Check}}"]
+      embeddedFiles:
+        - name: Check
+          type: TEXT
+          data: |
+            cd "{{Param.AddonDir}}" 2>/dev/null || { echo "ssdo: error: AddonDir {{Param.AddonDir}} is not a folder"; exit 2; }
+            if ! command -v "{{Param.Python}}" >/dev/null; then
+              echo "ssdo: error: Python {{Param.Python}} is not on this worker; set the Python parameter to a Python with numpy and openimageio (e.g. the project's .venv/bin/python)"
+              exit 2
+            fi
+            exec "{{Param.Python}}" ssdo_addon/requirements.py numpy OpenImageIO 2>&1
 steps:
   - name: Light
     parameterSpace:

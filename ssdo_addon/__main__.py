@@ -1,5 +1,11 @@
+"""`python -m ssdo_addon`: the command line (cli.py), once this Python is known to have what it needs."""
+
 import sys
 
-from .cli import main
+from .requirements import exit_if_missing
+
+exit_if_missing()            # numpy and OpenImageIO, in one line, before cli.py imports them
+
+from .cli import main  # noqa: E402
 
 sys.exit(main())

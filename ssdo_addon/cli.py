@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__, exr_io, paths, provenance
+from . import __version__, exr_io, paths, provenance, requirements
 from .camera import Camera
 from .display import ViewSettings
 from .environment import EquirectEnvironment, UniformEnvironment
@@ -305,6 +305,13 @@ def run_passes(args) -> None:
         log(f"wrote preview {args.preview} ({(view or ViewSettings()).view_transform} view)")
 
 
+def require_bpy(what: str) -> None:
+    """An SSDOInputError naming this Python and the pip command when it has no bpy."""
+    absent = requirements.missing(("bpy",))
+    if absent:
+        raise SSDOInputError(requirements.message(absent, what))
+
+
 def run_render(args) -> int:
     """Check everything the user typed, then hand the job to the add-on's batch entry point
     (loaded from beside this package; only it imports bpy). Returns the exit code."""
@@ -315,6 +322,7 @@ def run_render(args) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise SSDOInputError(f"--out {args.out} is a file; name a folder (it is made if missing)")
     paths.writable_folder(args.out, f"--out {args.out}")
+    require_bpy("the render command")
     import importlib
 
     from .addon_loader import PACKAGE, load_addon

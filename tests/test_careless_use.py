@@ -279,3 +279,43 @@ def test_an_unused_world_map_is_checked_and_said_to_be_unused(workdir, capfd):
     assert main(["passes", "in.exr", "-o", "out.exr", "--world-map", "sky.exr"]) == 0
     err = capfd.readouterr().err
     assert err.count("--world-map sky.exr is not used") == 1, err
+
+
+def test_render_in_a_python_without_bpy_names_the_python_and_the_pip_command(tmp_path):
+    """bpy made unimportable (sys.modules['bpy'] = None is how Python marks a module as absent)."""
+    script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.cli import main; "
+              "sys.exit(main(sys.argv[1:]))")
+    completed = subprocess.run([sys.executable, "-c", script, "render", "sample_blends/cornell_box.blend", "--out",
+                                str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    lines = completed.stderr.strip().splitlines()
+    assert completed.returncode == 2 and len(lines) == 1, completed.stderr
+    assert lines[0].startswith(f"ssdo: error: {sys.executable} (Python ") and "has no bpy" in lines[0]
+    assert f"{sys.executable} -m pip install bpy" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def _bare_python(folder: Path) -> Path:
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True, timeout=120)
+    return folder / "bin" / "python"
+
+
+def test_the_requirements_check_runs_where_numpy_is_missing(tmp_path):
+    python = _bare_python(tmp_path / "venv")
+    completed = subprocess.run([str(python), "ssdo_addon/requirements.py", "numpy", "OpenImageIO"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=60)
+    assert completed.returncode == 2 and "Traceback" not in completed.stderr
+    assert completed.stderr.strip().splitlines() == [
+        f"ssdo: error: {python} (Python {'.'.join(map(str, sys.version_info[:3]))}) has no numpy, OpenImageIO, "
+        f"which SSDO for Blender needs; install with `{python} -m pip install numpy openimageio`, or run a Python "
+        "that has them (the project's .venv/bin/python)"]
+
+
+@pytest.mark.xfail(strict=True, reason="needs ssdo_addon/__init__.py to call requirements.exit_if_run_as_command "
+                                       "when its imports fail (the package is imported before __main__ runs)")
+def test_python_m_ssdo_addon_without_numpy_says_so_in_one_line(tmp_path):
+    python = _bare_python(tmp_path / "venv")
+    completed = subprocess.run([str(python), "-m", "ssdo_addon", "passes", "in.exr", "-o", "out.exr"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=60)
+    lines = completed.stderr.strip().splitlines()
+    assert completed.returncode == 2 and len(lines) == 1, completed.stderr
+    assert lines[0].startswith(f"ssdo: error: {python} (Python ") and "-m pip install numpy openimageio" in lines[0]

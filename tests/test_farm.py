@@ -81,3 +81,38 @@ def test_passes_template_lights_the_bundled_pass_exr(tmp_path):
     lit = layers(out / "cornell_passes_ssdo.exr")
     assert "ViewLayer.SSDO Lit.R" in lit and lit["ViewLayer.SSDO Lit.R"].max() > 0
     assert "ssdo: frame 1: wrote" in log
+
+
+@pytest.fixture(scope="module")
+def bare_python(tmp_path_factory):
+    """A Python with nothing installed: a farm worker's `python3` without the packages."""
+    folder = tmp_path_factory.mktemp("bare") / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True, timeout=120)
+    python = folder / "bin" / "python"
+    assert subprocess.run([str(python), "-c", "import numpy"], capture_output=True).returncode != 0
+    return python
+
+
+@pytest.mark.parametrize("template, needs", [(RENDER_TEMPLATE, "numpy, OpenImageIO, bpy"),
+                                             (PASSES_TEMPLATE, "numpy, OpenImageIO")], ids=lambda p: getattr(p, "name", p))
+def test_a_python_without_the_packages_stops_the_job_before_its_first_frame(tmp_path, bare_python, template, needs):
+    out = tmp_path / "out"
+    first = ["-p", f"SceneFile={ROOT / 'sample_blends' / 'cornell_box.blend'}"] if template == RENDER_TEMPLATE else \
+        ["-p", f"InputPattern={ROOT / 'sample_blends' / 'cornell_passes.exr'}"]
+    code, log = openjd("run", template, *first, "-p", "Frames=1", "-p", f"OutputDir={out}", "-p", f"AddonDir={ROOT}",
+                       "-p", f"Python={bare_python}")
+    assert code != 0 and "Chunks run: 0" in log, log[-3000:]
+    errors = [line.split("\t")[-1] for line in log.splitlines() if "ssdo: error:" in line]
+    assert len(errors) == 1, log[-3000:]
+    assert f"{bare_python} (Python " in errors[0] and f"has no {needs}" in errors[0], errors[0]
+    assert f"{bare_python} -m pip install numpy openimageio" in errors[0]
+    assert "Traceback" not in log and "ModuleNotFoundError" not in log
+    assert not out.exists()
+
+
+def test_a_python_that_is_not_there_is_named(tmp_path):
+    code, log = openjd("run", PASSES_TEMPLATE, "-p", f"InputPattern={ROOT / 'sample_blends' / 'cornell_passes.exr'}",
+                       "-p", "Frames=1", "-p", f"OutputDir={tmp_path / 'out'}", "-p", f"AddonDir={ROOT}",
+                       "-p", "Python=/nowhere/python3")
+    assert code != 0 and "Chunks run: 0" in log
+    assert "ssdo: error: Python /nowhere/python3 is not on this worker" in log
