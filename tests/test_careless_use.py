@@ -319,3 +319,16 @@ def test_python_m_ssdo_addon_without_numpy_says_so_in_one_line(tmp_path):
     lines = completed.stderr.strip().splitlines()
     assert completed.returncode == 2 and len(lines) == 1, completed.stderr
     assert lines[0].startswith(f"ssdo: error: {python} (Python ") and "-m pip install numpy openimageio" in lines[0]
+
+
+@pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+@pytest.mark.xfail(strict=True, reason="needs operators/batch.py to call frame_range.check_in_scene once the scene is open")
+def test_render_refuses_a_million_frames_of_a_short_scene_before_the_first_frame(tmp_path):
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    code, out, err = _render(PYTHONS[0], ["sample_blends/cornell_box.blend", "--out", str(tmp_path / "out"),
+                                          "--frames", "1-1000000"], temp, timeout=30)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err[-2000:]
+    assert lines[0].startswith("ssdo: error: --frames asks for 1000000 frames") and "outside scene" in lines[0]
+    assert not (tmp_path / "out").exists() and list(temp.iterdir()) == []
