@@ -6,6 +6,7 @@ A user error prints one line `ssdo: error: ...` and exits with code 2; nothing i
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -203,6 +204,17 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--skip-existing", action="store_true",
                         help="leave frames whose EXR and PNG are both in DIR alone (a farm's re-run)")
     render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
+
+    camera = commands.add_parser(
+        "camera", help="write a .blend's render camera as the JSON that passes --camera reads",
+        description="Open SCENE.blend with Blender's Python module (pip install bpy) and write its active "
+                    "camera at the render resolution, as {width, height, world_to_camera, world_to_ndc} "
+                    "JSON: what `passes --camera` needs for EXRs Blender wrote itself (they carry no camera). "
+                    "The .blend is never written.")
+    camera.add_argument("blend", type=Path, help="the .blend file whose camera to write")
+    camera.add_argument("-o", "--output", type=Path, required=True, help="the .json to write (atomically)")
+    camera.add_argument("--frame", type=INT, help="the frame whose camera to write (default: the scene's current)")
+    camera.add_argument("-v", "--verbose", action="store_true", help="show Blender's own output too")
     return parser
 
 
@@ -248,7 +260,12 @@ def run_passes(args) -> None:
     paths.check_outputs([source, camera_file, world_map], {
         "-o": (args.output, (".exr",), "the SSDO layers (a multilayer OpenEXR)"),
         "--preview": (args.preview, paths.PREVIEW_SUFFIXES, "the 8-bit sRGB preview")})
-    fixed_camera = Camera.from_json(camera_file) if camera_file else None
+    fixed_camera = None
+    if camera_file and paths.is_blend(camera_file):
+        fixed_camera = Camera.from_dict(blend_camera(camera_file), source=f"camera of {camera_file}")
+        log(f"camera from {camera_file} (its scene's current frame)")
+    elif camera_file:
+        fixed_camera = Camera.from_json(camera_file)
     given_map = EquirectEnvironment.from_file(world_map, log) if world_map else None   # checked, used or not
 
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
@@ -312,6 +329,33 @@ def require_bpy(what: str) -> None:
         raise SSDOInputError(requirements.message(absent, what))
 
 
+def blend_camera(blend: Path, frame=None, verbose=False) -> dict:
+    """The render camera of a .blend as Camera.to_dict() and where it came from (needs bpy)."""
+    require_bpy(f"reading the camera of {blend}")
+    import importlib
+
+    from .addon_loader import PACKAGE, load_addon
+
+    load_addon()
+    export = importlib.import_module(f"{PACKAGE}.operators.camera_export")
+    try:
+        return export.camera_data(str(blend.resolve()), frame, verbose=verbose)
+    except export.SSDOInputError as error:      # the add-on's own copy of the engine's class
+        raise SSDOInputError(str(error)) from None
+
+
+def run_camera(args) -> None:
+    """`camera SCENE.blend -o camera.json`: checked first, then Blender opens the scene."""
+    blend = paths.blend_input(args.blend)
+    paths.check_outputs([blend], {"-o": (args.output, (".json",), "the camera (JSON)")})
+    data = blend_camera(blend, args.frame, verbose=args.verbose)
+    Camera.from_dict(data, source=f"camera of {blend}")       # what passes --camera will accept
+    paths.write_text_atomically(args.output, "{\n" + ",\n".join(f"  {json.dumps(key)}: {json.dumps(value)}"
+                                                           for key, value in data.items()) + "\n}\n")
+    print(f"ssdo: wrote {args.output} (scene '{data['scene']}', camera '{data['camera']}', frame {data['frame']}, "
+          f"{data['width']}x{data['height']})", file=sys.stderr)
+
+
 def run_render(args) -> int:
     """Check everything the user typed, then hand the job to the add-on's batch entry point
     (loaded from beside this package; only it imports bpy). Returns the exit code."""
@@ -353,11 +397,18 @@ def main(argv=None) -> int:
         args = parser.parse_args(_attach_negative_values(argv, parser))
         signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (for
         # `render`, until the add-on's batch entry point installs its own, which Cycles cannot swallow)
-        if args.command == "passes":
+        if args.command == "passes" and not (args.camera and paths.is_blend_path(args.camera)):
             run_passes(args)
             return 0
-        rendering = True
-        code = run_render(args)
+        rendering = True                        # Blender's module starts: leave by the exit below
+        if args.command == "passes":
+            run_passes(args)
+            code = 0
+        elif args.command == "camera":
+            run_camera(args)
+            code = 0
+        else:
+            code = run_render(args)
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
         code = EXIT_INPUT_ERROR

@@ -55,6 +55,33 @@ def is_blend(path) -> bool:
     return _first_bytes(Path(path)).startswith(BLEND_MAGICS)
 
 
+def is_blend_path(path) -> bool:
+    """True for a readable .blend; False for anything else, missing files too (checked later)."""
+    try:
+        return Path(path).is_file() and is_blend(path)
+    except SSDOInputError:
+        return False
+
+
+def write_text_atomically(path, text: str) -> None:
+    """Write `text` to a temporary file beside `path`, then rename: never a half-written file."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SSDOInputError(f"cannot create output folder {path.parent}: {error.strerror or error}") from None
+    temporary = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        temporary.write_text(text)
+        os.replace(temporary, path)
+    except OSError as error:
+        temporary.unlink(missing_ok=True)
+        raise SSDOInputError(f"cannot write {path}: {error.strerror or error}") from None
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
 # A camera JSON is a few hundred bytes; anything this big is some other file.
 MAX_CAMERA_JSON_BYTES = 1 << 20
 

@@ -332,3 +332,15 @@ def test_render_refuses_a_million_frames_of_a_short_scene_before_the_first_frame
     assert code == 2 and len(lines) == 1, err[-2000:]
     assert lines[0].startswith("ssdo: error: --frames asks for 1000000 frames") and "outside scene" in lines[0]
     assert not (tmp_path / "out").exists() and list(temp.iterdir()) == []
+
+
+def test_passes_with_a_blend_camera_in_a_python_without_bpy_is_one_line(tmp_path):
+    script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.cli import main; "
+              "sys.exit(main(sys.argv[1:]))")
+    completed = subprocess.run([sys.executable, "-c", script, "passes", "sample_blends/cornell_passes.exr", "-o",
+                                str(tmp_path / "out.exr"), "--camera", "sample_blends/cornell_box.blend"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=120)
+    lines = completed.stderr.strip().splitlines()
+    assert completed.returncode == 2 and len(lines) == 1, completed.stderr
+    assert "has no bpy" in lines[0] and "cornell_box.blend" in lines[0] and "-m pip install bpy" in lines[0]
+    assert not (tmp_path / "out.exr").exists()

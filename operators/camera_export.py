@@ -1,0 +1,31 @@
+"""`python -m ssdo_addon camera SCENE.blend -o camera.json [--frame N]` and `passes --camera SCENE.blend`:
+the render camera of a .blend as the JSON that `passes --camera` reads (camera.Camera.from_dict).
+
+Blender's own multilayer EXRs carry no worldToCamera/worldToNDC, so `passes` cannot light them
+alone; the scene they were rendered from knows the camera. The .blend is opened, never saved.
+"""
+
+import contextlib
+import sys
+
+import bpy
+
+from ..ssdo_addon import SSDOInputError, exr_io  # noqa: F401 (SSDOInputError: for callers)
+from . import scene_inputs
+
+
+def camera_data(blend_path, frame=None, verbose=False) -> dict:
+    """The active camera of the .blend's scene at `frame` (None: the scene's current frame), as
+    Camera.to_dict() (at the precision EXRs store it) plus where it came from. Blender's own lines
+    (`Read blend: ...`) are kept off the terminal unless `verbose`."""
+    sys.stdout.flush()
+    with contextlib.nullcontext() if verbose else exr_io.silenced(1):
+        bpy.ops.wm.open_mainfile(filepath=str(blend_path), load_ui=False)
+    scene = bpy.context.scene
+    if frame is not None:
+        scene.frame_set(frame)
+    camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
+    data = camera.to_dict()
+    data.update(type=scene.camera.data.type, scene=scene.name, camera=scene.camera.name,
+                frame=scene.frame_current)
+    return data
