@@ -93,6 +93,13 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         name="Denoise Pass Light", description="Denoise the Cycles pass render's direct light (lamps and a traced "
                                                "sky) with OpenImageDenoise, so few samples give clean shadows",
         default=True)
+    filtered_frame: BoolProperty(
+        name="Filtered Frame", description="Render the frame's own image once more as the scene sets it (its pixel "
+                                           "filter, glossy, transmission, film), without a diffuse bounce, for the "
+                                           "finished frame (SSDO Combined): smooth edges and everything not diffuse. "
+                                           "Off, the finished frame comes from the pass render: aliased edges, no "
+                                           "glossy or transmission bounces",
+        default=True)
     guard_band: FloatProperty(
         name="Guard Band", description="Render the passes with a border of this share of the frame on every "
                                        "side, so that occluders and senders just outside the frame count; the "

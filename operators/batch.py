@@ -3,7 +3,8 @@
 The command line checks what the user typed before Blender starts, then calls `main`, which
 opens the scene, renders and lights each frame, and always cleans up after itself: the cached
 passes, Blender's own temporary folder, and the scene file is never saved. Each frame gets
-DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, camera) and a PNG of SSDO Lit.
+DIR/<scene>_<frame>.exr (passes, SSDO layers, the finished frame SSDO Combined, camera) and a PNG
+of the finished frame through the scene's view transform.
 """
 
 import os
@@ -58,8 +59,7 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
             scene.frame_set(frame)
             run = SSDORun(scene, bpy.context.view_layer, output_path=path,
                           report=lambda level, message: console.raise_if_interrupted())   # between stages
-            lighting = run.run()
-            exr_io.write_preview(preview, lighting.lit)
+            run.run()              # writes the EXR, then the finished frame's PNG beside it
         except SSDOInputError as error:
             log(f"ssdo: error: frame {frame}: {error}")
             failed.append(frame)

@@ -55,6 +55,31 @@ def set_multilayer_exr(guard, image_settings, codec: str = "ZIP") -> None:
     image_settings.exr_codec = codec
 
 
+def set_png(guard, image_settings) -> None:
+    """8-bit RGBA PNG, undone by `guard` (format first, as set_multilayer_exr)."""
+    names = [n for n in ("media_type", "file_format", "color_mode", "color_depth") if hasattr(image_settings, n)]
+    old = {name: getattr(image_settings, name) for name in names}
+
+    def undo():
+        for name in names:
+            try:
+                setattr(image_settings, name, old[name])
+            except (TypeError, ValueError):
+                pass
+
+    guard.on_restore(undo)
+    if "media_type" in names:
+        image_settings.media_type = "IMAGE"
+    image_settings.file_format = "PNG"
+    image_settings.color_mode = "RGBA"
+    image_settings.color_depth = "8"
+
+
+def compositor_tree_or_none(scene):
+    """The scene's compositor node tree, or None (nothing made)."""
+    return scene.compositing_node_group if has_node_group_compositor(scene) else scene.node_tree
+
+
 def compositor_tree(scene):
     """The scene's compositor node tree, created if the scene has none."""
     if has_node_group_compositor(scene):

@@ -18,7 +18,9 @@ CAPTURE_LAYERS_NODE = "SSDO Capture Layers"
 FILE_PREFIX = "ssdo_capture_"
 # Render Layers socket names: 5.x first, then 4.x.
 PASS_SOCKETS = (("Position", "Position"), ("Normal", "Normal"), ("Diffuse Color", "DiffCol"),
-                ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"))
+                ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"), ("Diffuse Indirect", "DiffInd"))
+# The render's whole frame, for the finished frame: the Image socket, written as Combined.
+FRAME_SOCKET = ("Image", "Combined")
 
 
 def temporary_nodes(guard, scene):
@@ -92,9 +94,10 @@ def install(guard, scene, view_layer, folder: str) -> None:
     layers.layer = view_layer.name
     output = exr_file_output(guard, new, CAPTURE_NODE, folder, FILE_PREFIX)
     for names in PASS_SOCKETS:
-        socket = next((layers.outputs[n] for n in names if n in layers.outputs), None)
+        socket = next((layers.outputs[n] for n in names if n in layers.outputs and layers.outputs[n].enabled), None)
         if socket is not None:
             add_slot(output, socket)
+    add_slot(output, layers.outputs[FRAME_SOCKET[0]], FRAME_SOCKET[1])
 
 
 def captured_file(folder: str, frame: int) -> str:

@@ -1,16 +1,20 @@
 """Automatic mode and cache invalidation, through Blender's application handlers.
 
 With "Apply on Render" on, every F12 or animation render (also `blender -b file.blend -a`) gets
-SSDO per frame: the needed passes are switched on for the render and captured to a temporary
-EXR per frame (frame_capture.py), everything is switched back when the render ends, and after
-each frame the passes are lit and written as `<output>/ssdo_####.exr` (passes, SSDO layers,
-`SSDO Lit`, camera) plus a PNG of `SSDO Lit`, and the SSDO images are updated.
+SSDO per frame: the needed passes are switched on for the render and captured, with the render's
+own image, to a temporary EXR per frame (frame_capture.py), everything is switched back when the
+render ends, and after each frame the passes are lit and written as `<output>/ssdo_####.exr`
+(passes, SSDO layers, the finished frame `SSDO Combined`, camera) and a PNG of the finished frame
+in the scene's view transform, numbered as Blender numbers frames; the SSDO images are updated.
 
-The user's render keeps its world, so its Diffuse Direct holds the world's light, traced: the
-recipe adds the bounce only (world light counted once) and no world bake is needed, so nothing
-renders from inside a render handler. The compositor runs for a frame before `render_post`, so
-the SSDO group is bypassed during the job: the composite holds the render as it is, and each
-frame's SSDO lighting is in that frame's files.
+The finished frame is the render's own image with its diffuse bounce swapped for SSDO's. The
+render keeps its world, so its Diffuse Direct holds the world's light, traced: the recipe adds
+the bounce only (world light counted once) and no world bake is needed, so nothing renders from
+inside a render handler. The compositor runs for a frame before `render_post`, so the SSDO group
+is bypassed during the job (the render's own output files hold the render as it is); when the job
+ends in the UI, the group is wired back and the compositor runs again on the last frame, so the
+Render Result shows that frame finished. An output that cannot be written stops the job before
+its first frame (in `blender -b`, with exit code 2).
 """
 
 import os
@@ -20,14 +24,18 @@ import tempfile
 import bpy
 from bpy.app.handlers import persistent
 
-from ..ssdo_addon import SSDOInputError, exr_io
+from dataclasses import replace
+
+from ..ssdo_addon import SSDOInputError
 from ..ssdo_addon.passes import load_passes
 from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
-from . import frame_capture, pass_render, pipeline, scene_inputs, writeback
+from . import compat, frame_capture, pass_render, pipeline, scene_inputs, writeback
 from .scene_state import SettingsGuard
 
 _captures: dict = {}   # scene -> (guard, folder, view layer name) while its render runs
+_failed: dict = {}     # scene -> frames that could not be lit, while its render runs
 _IGNORED_PREFIX = "SSDO"
+EXIT_INPUT_ERROR = 2
 
 
 def _active(scene) -> bool:
@@ -54,11 +62,16 @@ def on_depsgraph_update(scene, depsgraph):
 def on_render_init(scene, *_):
     if not _active(scene):
         return
+    try:
+        writeback.check_writable(writeback.frame_output_path(scene.ssdo.output_path, scene.frame_start, True))
+    except SSDOInputError as error:
+        _stop_job(scene, f"Apply on Render cannot write its frames: {error}")
+        return
     guard = SettingsGuard()
     layer = next((l for l in scene.view_layers if l.use), scene.view_layers[0])
     folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
     try:
-        pass_render.enable_passes(guard, layer)
+        pass_render.enable_passes(guard, layer, frame=True)
         frame_capture.install(guard, scene, layer, folder)
         writeback.bypass_group(guard, scene)
     except Exception:
@@ -66,6 +79,22 @@ def on_render_init(scene, *_):
         shutil.rmtree(folder, ignore_errors=True)
         raise
     _captures[scene.name_full] = (guard, folder, layer.name)
+    _failed[scene.name_full] = []
+
+
+def _stop_job(scene, message: str) -> None:
+    """A job that cannot deliver its frames fails visibly: in `blender -b` the process ends with
+    exit code 2 before any frame renders (an exception in a handler is printed and ignored);
+    in the UI the message goes to the panel's last report and the console."""
+    print(f"SSDO: error: {message}", flush=True)
+    scene.ssdo.last_report = f"error: {message}"
+    if bpy.app.background:
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        shutil.rmtree(bpy.app.tempdir, ignore_errors=True)
+        os._exit(EXIT_INPUT_ERROR)
 
 
 @persistent
@@ -77,16 +106,35 @@ def on_render_post(scene, *_):
     try:
         _light_frame(scene, frame_capture.captured_file(folder, scene.frame_current), layer_name)
     except SSDOInputError as error:
-        print(f"SSDO: frame {scene.frame_current}: {error}", flush=True)
+        print(f"SSDO: error: frame {scene.frame_current}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(scene.frame_current)
 
 
 @persistent
 def on_render_done(scene, *_):
     capture = _captures.pop(scene.name_full, None)
+    failed = _failed.pop(scene.name_full, [])
     if capture is not None:
         guard, folder, _ = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
+        if not bpy.app.background:
+            bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
+    if failed:
+        _stop_job(scene, f"Apply on Render could not light frame(s) {', '.join(map(str, failed))}")
+
+
+def _recomposite(scene_name: str):
+    """Run the compositor again on the Render Result, now that the SSDO images hold the last
+    frame's layers (as Blender does when a node changes after a render)."""
+    scene = bpy.data.scenes.get(scene_name)
+    tree = compat.compositor_tree_or_none(scene) if scene is not None else None
+    if tree is not None:
+        node = tree.nodes.get(writeback.NODE_PREFIX + "Group")
+        if node is not None:
+            node.mute = node.mute        # tags the tree: the compositor re-executes in the UI
+        tree.update_tag()
+    return None
 
 
 def _light_frame(scene, passes_path, layer_name):
@@ -96,12 +144,14 @@ def _light_frame(scene, passes_path, layer_name):
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     camera = scene_inputs.camera_from_scene(scene, depsgraph)
-    lighting = light_passes(passes, camera, settings.kernel_settings(), NORMAL_RENDER)
-    path = writeback.frame_output_path(settings.output_path, frame)
+    source = passes.frame_source(world_in_image=True)
+    if source is not None:
+        source = replace(source, film_transparent=scene.render.film_transparent)
+    lighting = light_passes(passes, camera, settings.kernel_settings(), NORMAL_RENDER, frame=source)
+    path = writeback.frame_output_path(settings.output_path, frame, number_always=True)
     passes.layer = layer_name
-    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False)
-    exr_io.write_preview(os.path.splitext(path)[0] + ".png", lighting.lit)
-    print(f"SSDO: frame {frame}: wrote {path}", flush=True)
+    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source)
+    print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
 
 
 _HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),

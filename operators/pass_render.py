@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 
 import bpy
+import numpy as np
 
 from ..ssdo_addon import exr_io
 from ..ssdo_addon.passes import load_passes, with_denoised_direct
@@ -40,10 +41,14 @@ NARROWEST_PIXEL_FILTER = 0.01
 PASS_FILE_CODEC = "NONE"
 
 
-def enable_passes(guard: SettingsGuard, view_layer) -> None:
+# On the user's own render (Apply on Render) also its diffuse bounce, which SSDO's replaces.
+FRAME_PASS_FLAGS = ("use_pass_diffuse_indirect",)
+
+
+def enable_passes(guard: SettingsGuard, view_layer, frame: bool = False) -> None:
     """Turn on the passes SSDO reads (the user's others stay as they are: this is also used on
-    the user's own render, for Apply on Render)."""
-    for flag in PASS_FLAGS:
+    the user's own render, for Apply on Render, with `frame`: its diffuse bounce too)."""
+    for flag in PASS_FLAGS + (FRAME_PASS_FLAGS if frame else ()):
         if hasattr(view_layer, flag):
             guard.set(view_layer, flag, True)
 
@@ -54,6 +59,97 @@ def only_read_passes(guard: SettingsGuard, view_layer) -> None:
     for flag in UNREAD_PASS_FLAGS:
         if getattr(view_layer, flag, False):
             guard.set(view_layer, flag, False)
+
+
+def _engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
+    """The pass engine at `samples`, with no sequencer, motion blur or border."""
+    render = scene.render
+    guard.set(render, "engine", compat.engine_id(engine_choice))
+    if engine_choice == "CYCLES":
+        guard.set(scene.cycles, "samples", samples)
+        if hasattr(scene.cycles, "use_adaptive_sampling"):
+            guard.set(scene.cycles, "use_adaptive_sampling", False)
+    else:
+        guard.set(scene.eevee, "taa_render_samples", samples)
+    guard.set(render, "use_sequencer", False)
+    guard.set(render, "use_motion_blur", False)
+    guard.set(render, "use_border", False)
+    guard.set(render, "use_single_layer", False)
+
+
+def _only_layer(guard, scene, view_layer) -> None:
+    for layer in scene.view_layers:
+        guard.set(layer, "use", layer == view_layer)
+
+
+def _render_to(scene, view_layer, path: str) -> None:
+    if os.path.exists(path):
+        os.unlink(path)
+    with console.engine_output():
+        bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
+    if not os.path.isfile(path):
+        raise RuntimeError(f"the render did not write {path}")
+
+
+def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str, keep_world: bool = True):
+    """The frame's own image for the finished frame: the scene as the user set it (its pixel filter,
+    world, glossy, transmission and volume bounces, film) with no diffuse bounce, since SSDO's takes
+    its place; Cycles denoises it (the user's denoiser settings). Returns a frame.FrameSource.
+
+    keep_world False renders it with the pass render's black world and a transparent film, so
+    the finished frame can put the world's own light in once (SSDO Direct) and its background
+    behind each pixel's coverage."""
+    guard = SettingsGuard()
+    black_world = None if keep_world else compat.new_black_world("SSDO Black World")
+    film_transparent = scene.render.film_transparent
+    try:
+        render = scene.render
+        _engine_settings(guard, scene, engine_choice, samples)
+        if engine_choice == "CYCLES":
+            guard.set(scene.cycles, "diffuse_bounces", 0)
+            guard.set(scene.cycles, "use_denoising", True)
+        if black_world is not None:
+            guard.set(scene, "world", black_world)
+            guard.set(render, "film_transparent", True)
+        guard.set(render, "use_compositing", False)
+        _only_layer(guard, scene, view_layer)
+        for flag in PASS_FLAGS + UNREAD_PASS_FLAGS:
+            if getattr(view_layer, flag, False):
+                guard.set(view_layer, flag, False)
+        guard.set(view_layer, "use_pass_diffuse_color", True)
+        compat.set_multilayer_exr(guard, render.image_settings, codec=PASS_FILE_CODEC)
+        guard.set(render, "use_file_extension", True)
+        guard.set(render, "filepath", path)
+        _render_to(scene, view_layer, path)
+        frame = load_passes_frame(path, view_layer.name)
+        os.unlink(path)
+    finally:
+        problems = guard.restore()
+        if black_world is not None:
+            bpy.data.worlds.remove(black_world)
+        if problems:
+            raise RuntimeError("could not restore scene settings: " + "; ".join(problems))
+    from ..ssdo_addon.frame import FrameSource
+
+    return FrameSource(image=frame["combined"], diffuse_color=frame["diffuse_color"], diffuse_indirect=None,
+                       world_in_image=keep_world, film_transparent=film_transparent)
+
+
+def load_passes_frame(path: str, layer: str) -> dict:
+    """Combined (RGBA) and Diffuse Color of one view layer of a frame render's EXR."""
+    exr = exr_io.open_exr(path)
+    try:
+        found = {kind: exr_io.find_pass(exr, layer, kind) for kind in ("combined", "diffuse_color")}
+        missing = [kind for kind, names in found.items() if names is None]
+        if missing:
+            raise RuntimeError(f"the frame render wrote no {', '.join(missing)} pass to {path}")
+        out = {kind: exr_io.read_pass(exr, names) for kind, names in found.items()}
+    finally:
+        exr.close()
+    if out["combined"].shape[2] == 3:
+        out["combined"] = np.concatenate([out["combined"], np.ones(out["combined"].shape[:2] + (1,), np.float32)],
+                                         axis=-1)
+    return out
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
@@ -69,28 +165,19 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
     black_world = None if keep_world else compat.new_black_world("SSDO Black World")
     try:
         render = scene.render
-        guard.set(render, "engine", compat.engine_id(engine_choice))
+        _engine_settings(guard, scene, engine_choice, samples)
         if engine_choice == "CYCLES":
             cycles = scene.cycles
-            guard.set(cycles, "samples", samples)
             guard.set(cycles, "use_denoising", False)
             guard.set(cycles, "max_bounces", 0)
             guard.set(cycles, "filter_width", NARROWEST_PIXEL_FILTER)
-            if hasattr(cycles, "use_adaptive_sampling"):
-                guard.set(cycles, "use_adaptive_sampling", False)
         else:
-            eevee = scene.eevee
-            guard.set(eevee, "taa_render_samples", samples)
             guard.set(render, "filter_size", NARROWEST_PIXEL_FILTER)
         if black_world is not None:
             guard.set(scene, "world", black_world)
+            guard.set(render, "film_transparent", True)    # its Combined's alpha: where the world shows
         guard.set(render, "use_compositing", False)
-        guard.set(render, "use_sequencer", False)
-        guard.set(render, "use_motion_blur", False)
-        guard.set(render, "use_border", False)
-        guard.set(render, "use_single_layer", False)
-        for layer in scene.view_layers:
-            guard.set(layer, "use", layer == view_layer)
+        _only_layer(guard, scene, view_layer)
         only_read_passes(guard, view_layer)
         compat.set_multilayer_exr(guard, render.image_settings, codec=PASS_FILE_CODEC)
         guard.set(render, "use_file_extension", True)
@@ -102,12 +189,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             pass_denoise.install(guard, scene, view_layer, os.path.dirname(path))
         bpy.context.view_layer.update()      # the camera matrix comes from the evaluated camera
         camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
-        if os.path.exists(path):
-            os.unlink(path)
-        with console.engine_output():
-            bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
-        if not os.path.isfile(path):
-            raise RuntimeError(f"the pass render did not write {path}")
+        _render_to(scene, view_layer, path)
         passes = load_passes(path, view_layer=view_layer.name)
         if denoised:
             denoised_path = pass_denoise.written(os.path.dirname(path))

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..ssdo_addon import SSDOInputError
-from ..ssdo_addon.recipe import PassContents, light_passes, trace_note
+from ..ssdo_addon.recipe import PassContents, finish, light_passes, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
 
 
@@ -29,6 +29,7 @@ class CachedPasses:
     camera: object         # the camera they were rendered with
     border: tuple = (0, 0)
     frame_camera: object = None   # the frame's own camera (written to EXRs)
+    frame: object = None          # frame.FrameSource: the image the finished frame is made from
 
 
 @dataclass
@@ -66,7 +67,8 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     """What the cached passes depend on. A traced world is in the passes, so its key is too."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
-            settings.gbuffer_samples, settings.denoise_passes, round(settings.guard_band, 6), camera.width, camera.height,
+            settings.gbuffer_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
+            round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -92,6 +94,7 @@ class SSDORun:
         self.result = None
         self.passes = None
         self.written = None
+        self.frame = None
 
     @property
     def key(self) -> str:
@@ -114,6 +117,9 @@ class SSDORun:
             if self.rerun_only and not fresh:
                 raise SSDOInputError("the scene changed since the last SSDO render (or there was none): "
                                      "use Render SSDO")
+            output = self._output_path()
+            if output:
+                writeback.check_writable(output)      # before any render: never fail after the work
             self.timings["check"] = time.perf_counter() - start
 
             yield self.STAGES[1]
@@ -135,7 +141,12 @@ class SSDORun:
                     guard_band=settings.guard_band, keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
-                cached = CachedPasses(fingerprint, passes, render_camera, border, camera)
+                frame = None
+                if settings.filtered_frame:
+                    frame = pass_render.render_frame(self.scene, self.view_layer, settings.gbuffer_engine,
+                                                     settings.gbuffer_samples, path.replace(".exr", "_frame.exr"),
+                                                     keep_world=contents.direct_has_world)
+                cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
                 STATE.cache[self.key] = cached
                 STATE.dirty.discard(self.key)
                 self.timings["render"] = time.perf_counter() - start
@@ -148,18 +159,29 @@ class SSDORun:
             if not passes.mask.any():
                 raise SSDOInputError("nothing is visible from the camera: every pixel is background")
             lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
-                                    progress=self.progress)
-            self.result = cropped_result(lighting, cached.border)
-            self.notes.append(trace_note(lighting.stats))
+                                    progress=self.progress, frame=None)
             passes = cropped_passes(passes, cached.border)
+            frame = cached.frame
+            if frame is None:       # the pass render's own image: aliased edges, no glossy bounce
+                frame = passes.frame_source(world_in_image=contents.direct_has_world)
+                if frame is not None:
+                    frame = replace(frame, film_transparent=self.scene.render.film_transparent)
+            self.result = finish(cropped_result(lighting, cached.border), frame, passes.mask,
+                                 cached.frame_camera or cached.camera, environment)
+            self.notes.append(trace_note(lighting.stats))
+            self.notes.append(f"frame: {self.result.frame_note}")
+            self.frame = frame
             self.passes = passes
             self.timings["kernel"] = time.perf_counter() - start
 
             yield self.STAGES[4]
             start = time.perf_counter()
-            path = self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
-                                        if settings.output_exr else None)
-            writeback.publish(self.scene, passes, self.result, contents, cached.frame_camera or cached.camera, path)
+            path = self._output_path()
+            enabled = writeback.publish(self.scene, passes, self.result, contents,
+                                        cached.frame_camera or cached.camera, path, frame=self.frame,
+                                        view_layer=self.view_layer)
+            if enabled:
+                self.notes.append(f"switched on the {' and '.join(enabled)} passes for the compositor")
             self.written = path
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()
@@ -167,6 +189,11 @@ class SSDORun:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             bpy.context.view_layer.update()
             STATE.running = False
+
+    def _output_path(self):
+        settings = self.scene.ssdo
+        return self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
+                                    if settings.output_exr else None)
 
     def run(self):
         for stage in self.stages():
@@ -191,6 +218,7 @@ def cropped_result(result, border):
 def cropped_passes(passes, border):
     if not any(border):
         return passes
-    fields = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth")
+    fields = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
+              "combined", "diffuse_indirect")
     return replace(passes, **{name: overscan.crop(getattr(passes, name), border) for name in fields
                               if getattr(passes, name) is not None})

@@ -8,13 +8,22 @@ import bpy
 import numpy as np
 
 from ..ssdo_addon import exr_io
+from ..ssdo_addon.display import ViewSettings
+from ..ssdo_addon.passes import FRAME_ALBEDO, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE
 from . import compat
+from .scene_state import SettingsGuard
 
 IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",
-               "diffuse_color": "SSDO Diffuse Color"}
+               "combined": "SSDO Combined", "diffuse_color": "SSDO Diffuse Color"}
 GROUP_NAME = "SSDO"
-GROUP_INPUTS = ("Image", "Diffuse Color", "SSDO Direct", "SSDO Indirect")
+# The group takes the render it composites apart: its Image, Diffuse Color and Diffuse Indirect
+# come from that render (its Render Layers node), SSDO Indirect from the last SSDO run.
+GROUP_INPUTS = ("Image", "Diffuse Color", "Diffuse Indirect", "SSDO Indirect")
+GROUP_VERSION = 2         # 1 added SSDO's light on top of the render's own bounce
 NODE_PREFIX = "SSDO "
+# Render Layers sockets of the passes the group reads: 5.x names first, then 4.x.
+RENDER_SOCKETS = {"Diffuse Color": ("Diffuse Color", "DiffCol"), "Diffuse Indirect": ("Diffuse Indirect", "DiffInd")}
+GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect")
 
 
 def set_image(name: str, pixels: np.ndarray, colorspace: str):
@@ -25,6 +34,8 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
     height, width = pixels.shape[:2]
     rgba = np.ones((height, width, 4), np.float32)
     rgba[..., :3] = pixels[..., :3] if pixels.shape[2] >= 3 else pixels[..., :1]
+    if pixels.shape[2] == 4:
+        rgba[..., 3] = pixels[..., 3]
     image = bpy.data.images.get(name)
     if image is not None and (not image.is_float or image.source != "GENERATED"):
         bpy.data.images.remove(image)
@@ -45,32 +56,40 @@ def write_images(result, diffuse_color) -> dict:
               "indirect": set_image(IMAGE_NAMES["indirect"], result.indirect, compat.LINEAR_COLORSPACE),
               "ao": set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE),
               "lit": set_image(IMAGE_NAMES["lit"], result.lit, compat.LINEAR_COLORSPACE)}
+    if result.combined is not None:
+        images["combined"] = set_image(IMAGE_NAMES["combined"], result.combined, compat.LINEAR_COLORSPACE)
     if diffuse_color is not None:
         images["diffuse_color"] = set_image(IMAGE_NAMES["diffuse_color"], diffuse_color, compat.LINEAR_COLORSPACE)
     return images
 
 
 def ssdo_group():
-    """The SSDO node group: Image + (SSDO Direct + SSDO Indirect) x Diffuse Color, built once."""
+    """The SSDO node group, built once: Image + (SSDO Indirect - Diffuse Indirect) x Diffuse Color,
+    the render's own diffuse bounce swapped for SSDO's (with none, SSDO's is added). The render's
+    world is in its Image, so SSDO Direct never enters here."""
     group = bpy.data.node_groups.get(GROUP_NAME)
-    if group is not None and group.bl_idname == "CompositorNodeTree":
+    if group is not None and group.bl_idname == "CompositorNodeTree" and group.get("ssdo_version") == GROUP_VERSION:
         return group
+    if group is not None:
+        group.name = GROUP_NAME + " (old)"   # an earlier version's, which added the bounce on top
     group = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
+    group["ssdo_version"] = GROUP_VERSION
     compat.ensure_group_sockets(group, GROUP_INPUTS, ("Image",))
     group_in = group.nodes.new("NodeGroupInput")
     group_in.location = (-600, 0)
     group_out = group.nodes.new("NodeGroupOutput")
     group_out.location = (400, 0)
-    add, add_a, add_b, add_out = compat.new_mix(group, "ADD")
-    add.location, add.label = (-300, -100), "SSDO Direct + Indirect"
+    swap, swap_a, swap_b, swap_out = compat.new_mix(group, "SUBTRACT")
+    swap.location, swap.label = (-300, -100), "SSDO Indirect - Diffuse Indirect"
     mul, mul_a, mul_b, mul_out = compat.new_mix(group, "MULTIPLY")
     mul.location, mul.label = (-100, -100), "x Diffuse Color"
     total, total_a, total_b, total_out = compat.new_mix(group, "ADD")
     total.location, total.label = (150, 0), "+ Render"
     links = group.links
-    links.new(group_in.outputs["SSDO Direct"], add_a)
-    links.new(group_in.outputs["SSDO Indirect"], add_b)
-    links.new(add_out, mul_a)
+    links.new(group_in.outputs["SSDO Indirect"], swap_a)
+    links.new(group_in.outputs["Diffuse Indirect"], swap_b)
+    swap_b.default_value = (0.0, 0.0, 0.0, 1.0)        # unlinked (Eevee has no such pass): nothing to swap
+    links.new(swap_out, mul_a)
     links.new(group_in.outputs["Diffuse Color"], mul_b)
     links.new(group_in.outputs["Image"], total_a)
     links.new(mul_out, total_b)
@@ -88,37 +107,53 @@ def _node(tree, name, node_type, location):
     return node
 
 
-def setup_compositor(scene, images: dict):
+def _render_layers(tree, view_layer):
+    """The compositor's Render Layers node of `view_layer` (added if it has none)."""
+    node = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers" and n.layer == view_layer.name
+                 and not n.name.startswith(NODE_PREFIX + "Capture")), None)
+    if node is None:
+        node = tree.nodes.new("CompositorNodeRLayers")
+        node.layer = view_layer.name
+        node.location = (-200, 0)
+    return node
+
+
+def setup_compositor(scene, images: dict, view_layer=None):
     """Insert the SSDO group before the compositor's output; idempotent, deletes no user node.
 
     Whatever fed the output before feeds the group's Image input, so the user's own chain keeps
-    working; with no chain, the Render Layers image does.
+    working; with no chain, the Render Layers image does. Diffuse Color and Diffuse Indirect come
+    from the render itself: those passes are switched on for the view layer (and stay on: every
+    later render needs them). Returns the names of the passes it switched on.
     """
+    view_layer = view_layer or scene.view_layers[0]
+    enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
+    for flag in enabled:
+        setattr(view_layer, flag, True)
     tree = compat.compositor_tree(scene)
     target = compat.output_input_socket(scene, tree)
     group_node = _node(tree, NODE_PREFIX + "Group", "CompositorNodeGroup", (350, 0))
-    group_node.node_tree = ssdo_group()
-    for key, socket_name, y in (("diffuse_color", "Diffuse Color", -250), ("direct", "SSDO Direct", -400),
-                                ("indirect", "SSDO Indirect", -550)):
-        if key not in images:
-            continue
-        image_node = _node(tree, NODE_PREFIX + socket_name, "CompositorNodeImage", (100, y))
-        image_node.image = images[key]
-        if not group_node.inputs[socket_name].is_linked:
-            tree.links.new(image_node.outputs["Image"], group_node.inputs[socket_name])
+    if group_node.node_tree is not ssdo_group():
+        group_node.node_tree = ssdo_group()
+    render_layers = _render_layers(tree, view_layer)
+    for socket_name, names in RENDER_SOCKETS.items():
+        socket = next((render_layers.outputs[n] for n in names if n in render_layers.outputs), None)
+        if socket is not None and not group_node.inputs[socket_name].is_linked:
+            tree.links.new(socket, group_node.inputs[socket_name])
+    if "indirect" in images:
+        image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
+        image_node.image = images["indirect"]
+        if not group_node.inputs["SSDO Indirect"].is_linked:
+            tree.links.new(image_node.outputs["Image"], group_node.inputs["SSDO Indirect"])
 
     previous = target.links[0].from_socket if target.is_linked else None
     if previous is None or previous.node != group_node:
         if previous is None:
-            render_layers = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"), None)
-            if render_layers is None:
-                render_layers = tree.nodes.new("CompositorNodeRLayers")
-                render_layers.location = (-200, 0)
             previous = render_layers.outputs["Image"]
         if not group_node.inputs["Image"].is_linked:
             tree.links.new(previous, group_node.inputs["Image"])
         tree.links.new(group_node.outputs["Image"], target)
-    return group_node
+    return [flag[len("use_pass_"):].replace("_", " ") for flag in enabled]
 
 
 def bypass_group(guard, scene) -> None:
@@ -143,37 +178,77 @@ def bypass_group(guard, scene) -> None:
     guard.on_restore(relink)
 
 
-def frame_output_path(path: str, frame: int) -> str:
+def frame_output_path(path: str, frame: int, number_always: bool = False) -> str:
     """Blender-style output path: '//' is the .blend folder, '#'s become the frame number,
-    a folder gets ssdo_####.exr."""
+    a folder gets ssdo_####.exr. number_always (an animation's frames): a path without '#' gets
+    the frame number appended, as Blender numbers its own frames (shot.exr -> shot0007.exr)."""
     path = bpy.path.abspath(path)
     if path.endswith(("/", "\\")) or os.path.isdir(path):
         path = os.path.join(path, "ssdo_####.exr")
+    if path.lower().endswith(".exr"):
+        path = path[:-4]
+    if "#" not in os.path.basename(path) and number_always:
+        path += "####"
     if "#" in path:
         start = path.rindex("#")
         while start > 0 and path[start - 1] == "#":
             start -= 1
         width = len(path[start:]) - len(path[start:].lstrip("#"))
         path = path[:start] + str(frame).zfill(width) + path[start + width:]
-    if not path.lower().endswith(".exr"):
-        path += ".exr"
-    return path
+    return path + ".exr"
 
 
-def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True) -> None:
+def view_settings(scene) -> ViewSettings:
+    """The scene's colour management, as the core names it."""
+    view = scene.view_settings
+    return ViewSettings(display_device=scene.display_settings.display_device, view_transform=view.view_transform,
+                        look=view.look, exposure=float(view.exposure), gamma=float(view.gamma))
+
+
+def save_png(scene, image, path: str) -> None:
+    """`image` saved as Blender saves a render: an 8-bit PNG through the scene's view transform,
+    look, exposure and gamma (Image.save_render), written atomically; the scene's output format
+    is switched for the call and back."""
+    temporary = os.path.join(os.path.dirname(path) or ".", f".{os.path.basename(path)}.tmp-{os.getpid()}.png")
+    guard = SettingsGuard()
+    try:
+        compat.set_png(guard, scene.render.image_settings)
+        image.save_render(temporary, scene=scene)
+        os.replace(temporary, path)
+    finally:
+        guard.restore()
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True, frame=None,
+            view_layer=None) -> list:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
-    for it and `compositor`) and, given a path, the multilayer EXR."""
+    for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
+    beside it. Returns the passes switched on for the compositor (to tell the user)."""
     images = write_images(result, passes.diffuse_color)
+    enabled = []
     if compositor and scene.ssdo.output_compositor:
-        setup_compositor(scene, images)
+        enabled = setup_compositor(scene, images, view_layer)
     if exr_path:
-        write_exr(exr_path, passes, result, contents, camera)
+        check_writable(exr_path)
+        write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene))
+        if "combined" in images:
+            save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+    return enabled
 
 
-def write_exr(path: str, passes, result, contents, camera) -> None:
+def check_writable(path: str) -> None:
+    """An SSDOInputError naming the folder when `path` cannot be written (before any work)."""
+    exr_io.check_output_folder(path)
+
+
+def write_exr(path: str, passes, result, contents, camera, frame=None, view=None) -> None:
     """Passes + SSDO layers + camera + what Diffuse Direct holds: `python -m ssdo_addon passes`
     re-runs on it and gets the same layers (without a guard band, whose border is cropped off, and
-    given the world's colour for a screen-space world light, which the file does not hold)."""
+    given the world's colour for a screen-space world light, which the file does not hold).
+    frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
+    as Frame Diffuse Color when it is not the passes'); view: the scene's view settings."""
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}
     if passes.diffuse_color is not None:
@@ -185,6 +260,16 @@ def write_exr(path: str, passes, result, contents, camera) -> None:
     if passes.depth is not None:
         layers["Depth"] = passes.depth[..., None]
         letters["Depth"] = "Z"
+    if frame is not None:
+        layers["Combined"] = frame.image
+        if frame.diffuse_color is not passes.diffuse_color:
+            layers[FRAME_ALBEDO] = frame.diffuse_color
+        if frame.diffuse_indirect is not None:
+            layers["Diffuse Indirect"] = frame.diffuse_indirect
     layers.update(result.layers())
+    attributes = dict(view.attributes()) if view is not None else {}
+    if frame is not None:
+        attributes[FRAME_WORLD_ATTRIBUTE] = int(frame.world_in_image)
+        attributes[FRAME_FILM_ATTRIBUTE] = int(frame.film_transparent)
     exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters,
-                        direct_has_world=contents.direct_has_world)
+                        direct_has_world=contents.direct_has_world, attributes=attributes)

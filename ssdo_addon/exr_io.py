@@ -233,6 +233,18 @@ def _write(path: Path, spec, pixels: np.ndarray) -> None:
     _write_parts(path, [spec], [pixels])
 
 
+def check_output_folder(path) -> None:
+    """The folder of output `path` exists (made if missing) and can be written, or an
+    SSDOInputError naming it: checked before any work, so a run never fails after it."""
+    folder = Path(path).parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SSDOInputError(f"cannot create output folder {folder}: {error.strerror or error}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SSDOInputError(f"cannot write to output folder {folder}: permission denied")
+
+
 def _write_parts(path, specs, pixels) -> None:
     """Write one or more parts to a temporary file beside `path`, then rename: an interrupted
     or failed write never leaves a truncated output, and never touches an existing one."""

@@ -31,14 +31,20 @@ class RenderPasses:
     diffuse_indirect: np.ndarray | None = None   # the render's own diffuse bounce, when it has one
     attributes: dict | None = None          # the header's ssdo* statements (exr_io.open_exr)
 
+    frame_diffuse_color: np.ndarray | None = None   # FRAME_ALBEDO, when the file has it
+
     def frame_source(self, world_in_image: bool):
-        """The render these passes came from as a frame.FrameSource, or None without Combined."""
+        """The render these passes came from as a frame.FrameSource, or None without Combined.
+        What the file states about its frame (FRAME_*_ATTRIBUTE) overrides `world_in_image`."""
         from .frame import FrameSource
 
-        if self.combined is None or self.diffuse_color is None:
+        albedo = self.frame_diffuse_color if self.frame_diffuse_color is not None else self.diffuse_color
+        if self.combined is None or albedo is None:
             return None
-        return FrameSource(image=self.combined, diffuse_color=self.diffuse_color,
-                           diffuse_indirect=self.diffuse_indirect, world_in_image=world_in_image)
+        stated = self.attributes or {}
+        return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
+                           world_in_image=bool(stated.get(FRAME_WORLD_ATTRIBUTE, world_in_image)),
+                           film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)))
 
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
@@ -59,6 +65,11 @@ def geometry_mask(normal, depth=None):
 
 
 FRAME_KINDS = ("combined", "diffuse_indirect")
+# In EXRs this add-on writes: the finished frame's own albedo when it came from a filtered frame
+# render (not the passes' Diffuse Color), and what that frame's image held.
+FRAME_ALBEDO = "Frame Diffuse Color"
+FRAME_WORLD_ATTRIBUTE = "ssdoFrameHasWorld"
+FRAME_FILM_ATTRIBUTE = "ssdoFrameFilmTransparent"
 
 
 def load_passes(path, view_layer: str | None = None, overrides: dict | None = None,
@@ -91,6 +102,9 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                     f"{kind.title()} pass in View Layer Properties > Passes > Data, or name it with "
                     f"--{kind}-pass")
         read = {kind: exr_io.read_pass(exr, names) if names else None for kind, names in found.items()}
+        albedo_names = exr_io.find_pass(exr, layer, "diffuse_color", FRAME_ALBEDO) \
+            if frame and any(n.startswith(f"{layer}.{FRAME_ALBEDO}.") for n in exr.channels) else None
+        frame_albedo = exr_io.read_pass(exr, albedo_names) if albedo_names else None
         camera = exr_io.camera_from_attributes(exr)
         stated = exr.attributes.get(exr_io.CONTENTS_ATTRIBUTE)
         attributes = dict(exr.attributes)
@@ -110,7 +124,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         emission=read["emission"], depth=depth,
                         direct_has_world=None if stated is None else bool(stated),
                         combined=_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
-                        attributes=attributes)
+                        attributes=attributes, frame_diffuse_color=frame_albedo)
 
 
 def _rgba(image):

@@ -36,17 +36,24 @@ def open_sample(name, width=64, height=48):
     return scene
 
 
+# Switched on for good when the compositor group is wired in: it reads them from every render.
+COMPOSITOR_PASSES = ("use_pass_diffuse_color", "use_pass_diffuse_indirect")
+
+
 def snapshot(scene):
     """Everything the pipeline touches temporarily; must be identical before and after."""
     render, cycles = scene.render, scene.cycles
-    layers = {layer.name: {flag: getattr(layer, flag) for flag in dir(layer) if flag.startswith("use_pass")}
-              | {"use": layer.use} for layer in scene.view_layers}
+    kept = COMPOSITOR_PASSES if getattr(getattr(scene, "ssdo", None), "output_compositor", False) else ()
+    layers = {layer.name: {flag: getattr(layer, flag) for flag in dir(layer) if flag.startswith("use_pass")
+                           and flag not in kept} | {"use": layer.use} for layer in scene.view_layers}
     return {"engine": render.engine, "samples": cycles.samples, "filter": round(cycles.filter_width, 6),
             "bounces": cycles.max_bounces, "denoise": cycles.use_denoising, "filepath": render.filepath,
             "format": render.image_settings.file_format, "depth": render.image_settings.color_depth,
             "codec": getattr(render.image_settings, "exr_codec", None),
             "compositing": render.use_compositing, "sequencer": render.use_sequencer,
             "border": render.use_border, "motion_blur": render.use_motion_blur,
+            "film_transparent": render.film_transparent, "diffuse_bounces": cycles.diffuse_bounces,
+            "view": (scene.view_settings.view_transform, scene.view_settings.look),
             "world": scene.world.name if scene.world else None, "worlds": len(bpy.data.worlds),
             "scenes": len(bpy.data.scenes), "layers": layers, "eevee_samples": scene.eevee.taa_render_samples,
             "resolution": (render.resolution_x, render.resolution_y, render.resolution_percentage),
@@ -274,7 +281,7 @@ def scenario_static_frames():
         layers.append({n: exr.read(n).tobytes() for n in exr.channels if "SSDO" in n})
         exr.close()
     result["frames"] = [Path(p).name for p in written]
-    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 10
+    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 14   # 3 + 3 + 1 + 3 + RGBA
 
 
 def scenario_pass_file():
@@ -473,7 +480,7 @@ def scenario_lighting_statement():
     result["traced_vs_screen"] = relative_rmse(lit["SCREEN"], lit["TRACED"])
     wrong = WORKDIR / "wrong.exr"
     main(["passes", str(WORKDIR / "TRACED.exr"), "-o", str(wrong), "-q", "--direct-without-world",
-          "--samples", str(scene.ssdo.samples)])
+          "--world-color", "1,1,1", "--samples", str(scene.ssdo.samples)])
     result["told_wrong_vs_traced"] = relative_rmse(read_layers(wrong)["SSDO Lit"], lit["TRACED"])
 
 
