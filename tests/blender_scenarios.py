@@ -333,7 +333,7 @@ def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO A
         out = {}
         for name in names:
             channels = sorted((n for n in exr.channels if n.startswith(f"{layer}.{name}.")),
-                              key=lambda n: "RGBXYZ".find(n[-1]))
+                              key=lambda n: "RGBAXYZ".find(n[-1]))
             if channels:
                 out[name] = exr_io.read_pass(exr, channels)
         return out
@@ -482,6 +482,167 @@ def scenario_lighting_statement():
     main(["passes", str(WORKDIR / "TRACED.exr"), "-o", str(wrong), "-q", "--direct-without-world",
           "--world-color", "1,1,1", "--samples", str(scene.ssdo.samples)])
     result["told_wrong_vs_traced"] = relative_rmse(read_layers(wrong)["SSDO Lit"], lit["TRACED"])
+
+
+def render_image(scene, path, compositing=True):
+    """The scene's own F12 as linear RGBA (a float EXR of the composite, or of the render)."""
+    render = scene.render
+    render.use_compositing = compositing
+    render.image_settings.file_format = "OPEN_EXR"
+    render.image_settings.color_depth = "32"
+    render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    import OpenImageIO as oiio
+    return np.asarray(oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT), np.float32)
+
+
+def scenario_compositor_replaces():
+    """F12 after Render SSDO: the group swaps the render's own diffuse bounce for SSDO's. On a
+    4-bounce room the composite is about as bright as the render (not 1.18x), SSDO's bounce is in
+    it, and it is nearer the render than the 0-bounce render is; with 0 bounces SSDO's is added."""
+    install()
+    scene = open_sample("cornell_box", 64, 48)
+    scene.cycles.samples = 64
+    scene.cycles.diffuse_bounces = scene.cycles.max_bounces = 4
+    result["run"] = run_operator("render")
+    result["report"] = scene.ssdo.last_report
+    rendered = render_image(scene, WORKDIR / "render.exr", compositing=False)
+    composite = render_image(scene, WORKDIR / "composite.exr")
+    scene.cycles.diffuse_bounces = 0
+    no_bounce = render_image(scene, WORKDIR / "no_bounce.exr", compositing=False)
+    no_bounce_composite = render_image(scene, WORKDIR / "no_bounce_composite.exr")
+    rgb = lambda image: image[..., :3]
+    result["brightness"] = float(rgb(composite).mean() / rgb(rendered).mean())
+    result["changed"] = float(np.abs(rgb(composite) - rgb(rendered)).mean())
+    result["error_composite"] = relative_rmse(rgb(composite), rgb(rendered))
+    result["error_no_bounce"] = relative_rmse(rgb(no_bounce), rgb(rendered))
+    indirect = image_pixels("SSDO Indirect").reshape(48, 64, 4)[::-1, :, :3]
+    albedo = image_pixels("SSDO Diffuse Color").reshape(48, 64, 4)[::-1, :, :3]
+    added = rgb(no_bounce_composite) - rgb(no_bounce)
+    result["added_vs_bounce"] = relative_rmse(added, indirect * albedo)
+    result["added_mean"] = float(added.mean())
+
+
+def scenario_frame_png():
+    """The finished frame's PNG is Blender's own PNG of it under the scene's view transform, from
+    the add-on (Image.save_render) and from the command line (OpenColorIO with Blender's config)."""
+    install()
+    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    import OpenImageIO as oiio
+    scene = open_sample("outdoor_sky", 64, 48)
+    scene.ssdo.output_exr = True
+    cases = {"agx": ("AgX", "None", 0.0, 1.0), "standard_look": ("Standard", "Medium High Contrast", 0.7, 1.0)}
+    for name, (view, look, exposure, gamma) in cases.items():
+        scene.view_settings.view_transform = view
+        scene.view_settings.look = look
+        scene.view_settings.exposure, scene.view_settings.gamma = exposure, gamma
+        scene.ssdo.output_path = str(WORKDIR / f"{name}.exr")
+        entry = {"run": run_operator("render")}
+        layers = read_layers(WORKDIR / f"{name}.exr", names=("SSDO Combined",))
+        # Blender's own PNG of the EXR's finished frame: an image of those pixels, saved as a render
+        combined = layers["SSDO Combined"]
+        image = bpy.data.images.new(f"check {name}", 64, 48, alpha=True, float_buffer=True)
+        image.pixels.foreach_set(np.ascontiguousarray(combined[::-1]).ravel())
+        scene.render.image_settings.file_format = "PNG"
+        scene.render.image_settings.color_mode = "RGBA"
+        image.save_render(str(WORKDIR / f"{name}_blender.png"), scene=scene)
+        read = lambda path: np.asarray(oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT), np.float32)[..., :3] * 255
+        blender_png = read(WORKDIR / f"{name}_blender.png")
+        entry["addon_vs_blender"] = float(np.abs(read(WORKDIR / f"{name}.png") - blender_png).mean())
+        entry["cli_code"] = main(["passes", str(WORKDIR / f"{name}.exr"), "-o", str(WORKDIR / f"{name}_cli.exr"),
+                                  "-q", "--preview", str(WORKDIR / f"{name}_cli.png")])
+        entry["cli_vs_blender"] = float(np.abs(read(WORKDIR / f"{name}_cli.png") - blender_png).mean())
+        plain = np.clip(combined[..., :3], 0, 1)
+        plain = np.where(plain <= 0.0031308, 12.92 * plain, 1.055 * plain ** (1 / 2.4) - 0.055) * 255
+        entry["plain_srgb_vs_blender"] = float(np.abs(plain - blender_png).mean())
+        result[name] = entry
+
+
+def scenario_frame_background():
+    """The finished frame keeps the render's background (the sky) in both world modes, and its
+    silhouettes are as smooth as the render's: scored on the silhouette band against a converged
+    render, next to Cycles' own 16-sample frame."""
+    install()
+    scene = open_sample("object_on_ground", 64, 48)
+    scene.cycles.samples = 512
+    scene.cycles.diffuse_bounces = scene.cycles.max_bounces = 4
+    reference = render_image(scene, WORKDIR / "reference.exr", compositing=False)
+    scene.cycles.samples = 16
+    own = render_image(scene, WORKDIR / "own.exr", compositing=False)
+    scene.ssdo.output_compositor = False
+    for choice in ("TRACED", "SCREEN"):
+        scene.ssdo.world_light = choice
+        entry = {"run": run_operator("render")}
+        entry["note"] = scene.ssdo.last_report
+        np.save(WORKDIR / f"combined_{choice}.npy", image_pixels("SSDO Combined").reshape(48, 64, 4)[::-1])
+        result[choice] = entry
+    # geometry from the pass render: the albedo image is zero on the sky
+    albedo = image_pixels("SSDO Diffuse Color").reshape(48, 64, 4)[::-1, :, :3]
+    geometry = albedo.max(axis=-1) > 0
+    grown = geometry.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            grown |= np.roll(np.roll(geometry, dy, 0), dx, 1)
+    shrunk = geometry.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            shrunk &= np.roll(np.roll(geometry, dy, 0), dx, 1)
+    band = grown & ~shrunk
+    band[[0, -1], :] = band[:, [0, -1]] = False
+    far_sky = ~grown
+    rgb = lambda image: image[..., :3]
+    for choice in ("TRACED", "SCREEN"):
+        combined = np.load(WORKDIR / f"combined_{choice}.npy")
+        result[choice]["background"] = float(np.abs(rgb(combined)[far_sky] - rgb(own)[far_sky]).max())
+        result[choice]["band"] = relative_rmse(rgb(combined)[band], rgb(reference)[band])
+        result[choice]["interior"] = relative_rmse(rgb(combined)[shrunk], rgb(reference)[shrunk])
+    result["own_band"] = relative_rmse(rgb(own)[band], rgb(reference)[band])
+    result["band_pixels"] = int(band.sum())
+    # the same frame from the pass render alone (no filtered frame render): aliased edges
+    scene.ssdo.world_light = "TRACED"
+    scene.ssdo.filtered_frame = False
+    run_operator("render")
+    aliased = image_pixels("SSDO Combined").reshape(48, 64, 4)[::-1]
+    result["aliased_band"] = relative_rmse(rgb(aliased)[band], rgb(reference)[band])
+
+
+def scenario_apply_on_render_frames():
+    """Apply on Render over 3 frames with an output path without '#': three numbered finished
+    frames (EXR and PNG), each holding SSDO, and the group wired back after the job."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.filepath = str(WORKDIR / "render_")
+    scene.render.image_settings.file_format = "PNG"
+    run_operator("render")                                   # the SSDO group in the compositor
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "shot.exr")
+    bpy.ops.render.render(animation=True)
+    result["files"] = sorted(p.name for p in WORKDIR.iterdir() if p.name.startswith("shot"))
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    exr = exr_io.open_exr(WORKDIR / "shot0002.exr")
+    result["has_combined"] = "ViewLayer.SSDO Combined.A" in exr.channels or any("SSDO Combined" in n for n in exr.channels)
+    exr.close()
+    layers = read_layers(WORKDIR / "shot0002.exr", names=("SSDO Combined", "SSDO Indirect"))
+    result["indirect_max"] = float(layers["SSDO Indirect"].max())
+    result["group"] = compositor(scene)
+
+
+def scenario_apply_on_render_unwritable():
+    """Apply on Render to a folder it cannot write: the job stops before its first frame, with
+    exit code 2 and one line, and writes nothing."""
+    install()
+    scene = open_sample("object_on_ground", 32, 24)
+    blocker = WORKDIR / "a_file"
+    blocker.write_text("")
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(blocker / "frames") + "/"
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.render.filepath = str(WORKDIR / "render_")
+    print("RESULT " + json.dumps(result), flush=True)      # what follows ends the process
+    bpy.ops.render.render(animation=True)
+    print("RENDERED ANYWAY", flush=True)
 
 
 globals()[f"scenario_{SCENARIO}"]()

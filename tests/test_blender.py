@@ -217,3 +217,56 @@ def test_command_line_render_writes_frames_and_previews(python, tmp_path):
                              cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
     assert "Fra:" not in completed.stdout + completed.stderr             # Blender's own lines need --verbose
+
+
+def test_the_composite_swaps_the_renders_bounce_for_ssdos(python, extension_zip, tmp_path):
+    """F12 after Render SSDO on a 4-bounce room: never brighter than the render (the old group
+    added SSDO's bounce on top: 1.18x), SSDO's bounce is in it, and it is nearer the render than
+    the 0-bounce render is; with 0 bounces, the composite is the render plus SSDO's bounce."""
+    result = run_scenario(python, "compositor_replaces", extension_zip, tmp_path)
+    assert result["run"] == "ok" and "switched on the diffuse color and diffuse indirect" in result["report"]
+    assert result["brightness"] <= 1.03, result
+    assert result["changed"] > 1e-3, result                                  # not the render unchanged
+    assert result["error_composite"] <= 0.7 * result["error_no_bounce"], result
+    # the same bounce, times that render's filtered albedo rather than the pass render's exact one
+    assert result["added_mean"] > 0 and result["added_vs_bounce"] < 0.15, result
+
+
+def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python, extension_zip, tmp_path):
+    result = run_scenario(python, "frame_png", extension_zip, tmp_path)
+    for name in ("agx", "standard_look"):
+        case = result[name]
+        assert case["run"] == "ok" and case["cli_code"] == 0, case
+        assert case["addon_vs_blender"] <= 2.0 and case["cli_vs_blender"] <= 2.0, case   # of 255, on average
+        assert case["plain_srgb_vs_blender"] > 10.0, case       # and the view transform is not plain sRGB
+
+
+def test_the_finished_frame_keeps_the_background_and_smooth_edges(python, extension_zip, tmp_path):
+    """Measured at 64x48 on the object on the ground (bpy 4.5): band 0.028 traced, 0.044 screen
+    space, 0.122 from the pass render alone, Cycles' own 16 samples 0.015; interior 0.050 (SSDO's
+    one bounce against the reference's four: the band's error is mostly that, not aliasing)."""
+    result = run_scenario(python, "frame_background", extension_zip, tmp_path)
+    for choice in ("TRACED", "SCREEN"):
+        entry = result[choice]
+        assert entry["run"] == "ok", entry
+        assert entry["background"] < 0.05, entry               # the render's own sky, in either world mode
+        assert entry["band"] < 0.5 * result["aliased_band"], result     # the filtered frame smooths the edges
+        assert entry["band"] < 4.0 * result["own_band"], result
+    assert result["band_pixels"] > 50
+
+
+def test_apply_on_render_numbers_each_finished_frame(python, extension_zip, tmp_path):
+    result = run_scenario(python, "apply_on_render_frames", extension_zip, tmp_path)
+    assert result["files"] == [f"shot{f:04d}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
+    assert result["has_combined"] and result["indirect_max"] > 0
+    assert result["group"]["wired"]                            # wired back after the job
+
+
+def test_apply_on_render_that_cannot_write_stops_the_job(python, extension_zip, tmp_path):
+    completed = subprocess.run([python, str(SCENARIOS), "apply_on_render_unwritable", str(extension_zip),
+                                str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert completed.returncode == 2, completed.stdout[-2000:] + completed.stderr[-2000:]
+    lines = [l for l in completed.stdout.splitlines() if l.startswith("SSDO: error:")]
+    assert len(lines) == 1 and "cannot write" in lines[0], completed.stdout[-2000:]
+    assert "RENDERED ANYWAY" not in completed.stdout and "Traceback" not in completed.stdout + completed.stderr
+    assert not any(p.name.startswith("render_") for p in tmp_path.iterdir())
