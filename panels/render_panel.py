@@ -44,6 +44,7 @@ class SSDO_PT_render(bpy.types.Panel):
         column.prop(settings, "gbuffer_engine")
         column.prop(settings, "gbuffer_samples")
         column.prop(settings, "denoise_passes")
+        column.prop(settings, "filtered_frame")
         column.prop(settings, "guard_band")
 
         if settings.apply_on_render:
