@@ -19,7 +19,7 @@ import numpy as np
 from ..ssdo_addon import calibration, exr_io
 from ..ssdo_addon.recipe import PassContents
 from . import compat, console, pass_render, pipeline, scene_inputs
-from .render import report_failure
+from .render import camera_poll, report_failure
 from .scene_state import SettingsGuard
 
 CALIBRATION_WIDTH = 96
@@ -71,8 +71,8 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     scene_inputs.check_camera(scene)
     contents = PassContents.for_world_light(settings.world_light.lower(), "CYCLES")   # its passes are Cycles'
     guard = SettingsGuard()
-    pipeline.STATE.running = True      # its small renders are not the user's: Apply on Render stays out
-    with tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
+    # its small renders are not the user's: Apply on Render stays out
+    with pipeline.running(), tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
             passes, _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.gbuffer_samples,
@@ -83,7 +83,6 @@ def calibrate(scene, view_layer) -> calibration.Fit:
             environment = None if contents.direct_has_world else scene_inputs.world_light(scene)[0]
         finally:
             guard.restore()
-            pipeline.STATE.running = False
     start = settings.kernel_settings()
     fitted = calibration.fit(passes, camera, start, contents, reference, environment)
     settings.radius, settings.bounce, settings.thickness = fitted.radius, fitted.bounce, fitted.thickness
@@ -97,6 +96,10 @@ class SSDO_OT_calibrate(bpy.types.Operator):
     bl_idname = "ssdo.calibrate"
     bl_label = "Calibrate"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return camera_poll(cls, context)
 
     def execute(self, context):
         try:

@@ -154,7 +154,13 @@ def _light_frame(scene, passes_path, layer_name):
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
 
 
-_HANDLERS = (("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),
+@persistent
+def on_load(*_):
+    """File > Open and Revert: another file's (or the saved file's) passes must never come back."""
+    pipeline.clear_cache()
+
+
+_HANDLERS = (("load_post", on_load), ("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),
              ("render_post", on_render_post), ("render_complete", on_render_done),
              ("render_cancel", on_render_done))
 

@@ -9,6 +9,7 @@ camera, resolution, view layer or pass settings invalidates them.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tempfile
@@ -59,14 +60,30 @@ def clear_cache() -> None:
     STATE.folder = None
 
 
+@contextlib.contextmanager
+def running():
+    """While the add-on renders for itself (its handlers then stay out), whatever happens."""
+    STATE.running = True
+    try:
+        yield
+    finally:
+        STATE.running = False
+
+
+def has_cached(scene) -> bool:
+    return scene.name_full in STATE.cache
+
+
 def mark_dirty(scene_key: str) -> None:
     STATE.dirty.add(scene_key)
 
 
 def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
-    """What the cached passes depend on. A traced world is in the passes, so its key is too."""
+    """What the cached passes depend on: the file (another file's scene may share the name; the
+    cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
+    traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
-    return (scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
+    return (bpy.data.filepath, scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
             settings.gbuffer_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
@@ -105,7 +122,10 @@ class SSDORun:
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
         contents = PassContents.for_world_light(settings.world_light.lower(), settings.gbuffer_engine)
-        STATE.running = True
+        with running():
+            yield from self._stages(settings, kernel_settings, contents)
+
+    def _stages(self, settings, kernel_settings, contents):
         try:
             yield self.STAGES[0]
             start = time.perf_counter()
@@ -188,7 +208,6 @@ class SSDORun:
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             bpy.context.view_layer.update()
-            STATE.running = False
 
     def _output_path(self):
         settings = self.scene.ssdo

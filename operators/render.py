@@ -10,7 +10,7 @@ import traceback
 import bpy
 
 from ..ssdo_addon import SSDOInputError
-from .pipeline import SSDORun
+from .pipeline import SSDORun, has_cached
 
 TIMER_SECONDS = 0.05
 
@@ -21,6 +21,15 @@ def report_failure(operator, error) -> None:
     else:
         traceback.print_exc()
         operator.report({"ERROR"}, f"SSDO failed ({type(error).__name__}: {error}); see the console")
+
+
+def camera_poll(cls, context) -> bool:
+    """Greyed out, with the reason in the tooltip, when the scene has no camera to render from."""
+    scene = context.scene
+    if scene is None or scene.camera is None:
+        cls.poll_message_set("The scene has no active camera: add one or pick it in Scene Properties")
+        return False
+    return True
 
 
 class _PipelineOperator:
@@ -107,6 +116,10 @@ class SSDO_OT_render(_PipelineOperator, bpy.types.Operator):
     bl_idname = "ssdo.render"
     bl_label = "Render SSDO"
 
+    @classmethod
+    def poll(cls, context):
+        return camera_poll(cls, context)
+
 
 class SSDO_OT_update(_PipelineOperator, bpy.types.Operator):
     """Re-run only the SSDO kernel on the cached passes (after changing samples, radius, bounce...)"""
@@ -114,3 +127,12 @@ class SSDO_OT_update(_PipelineOperator, bpy.types.Operator):
     bl_idname = "ssdo.update"
     bl_label = "Re-run Kernel"
     rerun_only = True
+
+    @classmethod
+    def poll(cls, context):
+        if not camera_poll(cls, context):
+            return False
+        if not has_cached(context.scene):
+            cls.poll_message_set("Nothing to re-run yet: use Render SSDO first")
+            return False
+        return True

@@ -645,6 +645,29 @@ def scenario_apply_on_render_unwritable():
     print("RENDERED ANYWAY", flush=True)
 
 
+def scenario_two_files():
+    """Another file whose scene has the same name, camera and world, with one object hidden: its
+    Render SSDO renders its own passes (the cache is keyed by the file and cleared on open)."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scene = open_sample("cornell_box")
+    bpy.data.objects["Tall Block"].hide_render = True
+    bpy.ops.wm.save_as_mainfile(filepath=str(WORKDIR / "copy.blend"), copy=True)
+    bpy.data.objects["Tall Block"].hide_render = False
+    result["first"] = run_operator("render")
+    ao_first = image_pixels("SSDO AO")
+    renders = pipeline.STATE.renders
+    bpy.ops.wm.open_mainfile(filepath=str(WORKDIR / "copy.blend"))
+    result["cache_after_open"] = len(pipeline.STATE.cache)
+    result["second"] = run_operator("render")
+    result["report"] = bpy.context.scene.ssdo.last_report
+    result["renders"] = pipeline.STATE.renders - renders
+    result["ao_changed"] = float(np.abs(image_pixels("SSDO AO") - ao_first).max())
+    result["rerun_without_cache"] = None
+    pipeline.clear_cache()
+    result["rerun_without_cache"] = run_operator("update")
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

@@ -270,3 +270,12 @@ def test_apply_on_render_that_cannot_write_stops_the_job(python, extension_zip, 
     assert len(lines) == 1 and "cannot write" in lines[0], completed.stdout[-2000:]
     assert "RENDERED ANYWAY" not in completed.stdout and "Traceback" not in completed.stdout + completed.stderr
     assert not any(p.name.startswith("render_") for p in tmp_path.iterdir())
+
+
+def test_another_files_passes_never_come_back(python, extension_zip, tmp_path):
+    result = run_scenario(python, "two_files", extension_zip, tmp_path)
+    assert result["first"] == "ok" and result["second"] == "ok"
+    assert result["cache_after_open"] == 0                        # File > Open cleared it
+    assert result["renders"] == 1 and "passes: cached" not in result["report"]
+    assert result["ao_changed"] > 0.05                             # the hidden block's shadow is gone
+    assert "Render SSDO first" in result["rerun_without_cache"]  # Re-run Kernel is greyed out, with why
