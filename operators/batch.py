@@ -14,7 +14,7 @@ import time
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError, exr_io
+from ..ssdo_addon import SSDOInputError, frame_range
 from . import console, pipeline, scene_inputs
 from .pipeline import SSDORun
 
@@ -46,6 +46,7 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
             setattr(scene.ssdo, name, value)
     scene.ssdo.kernel_settings()  # the scene's own settings too, before any render
     scene_inputs.check_camera(scene)
+    frame_range.check_in_scene(frames, scene.frame_start, scene.frame_end, scene.name, warn=log)
     os.makedirs(out_dir, exist_ok=True)
     written, failed = [], []
     for frame in frames or [scene.frame_current]:

@@ -26,7 +26,7 @@ from bpy.app.handlers import persistent
 
 from dataclasses import replace
 
-from ..ssdo_addon import SSDOInputError
+from ..ssdo_addon import SSDOInputError, provenance
 from ..ssdo_addon.passes import load_passes
 from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
 from . import compat, frame_capture, pass_render, pipeline, scene_inputs, writeback
@@ -147,10 +147,12 @@ def _light_frame(scene, passes_path, layer_name):
     source = passes.frame_source(world_in_image=True)
     if source is not None:
         source = replace(source, film_transparent=scene.render.film_transparent)
-    lighting = light_passes(passes, camera, settings.kernel_settings(), NORMAL_RENDER, frame=source)
+    kernel_settings = settings.kernel_settings()
+    lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source)
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True)
     passes.layer = layer_name
-    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source)
+    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source,
+                      lit_with=provenance.header(None, kernel_settings))
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError
+from ..ssdo_addon import SSDOInputError, provenance
 from ..ssdo_addon.recipe import PassContents, finish, light_passes, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
 
@@ -199,7 +199,8 @@ class SSDORun:
             path = self._output_path()
             enabled = writeback.publish(self.scene, passes, self.result, contents,
                                         cached.frame_camera or cached.camera, path, frame=self.frame,
-                                        view_layer=self.view_layer)
+                                        view_layer=self.view_layer,
+                                        lit_with=provenance.header(environment, kernel_settings))
             if enabled:
                 self.notes.append(f"switched on the {' and '.join(enabled)} passes for the compositor")
             self.written = path

@@ -222,7 +222,7 @@ def save_png(scene, image, path: str) -> None:
 
 
 def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True, frame=None,
-            view_layer=None) -> list:
+            view_layer=None, lit_with=None) -> list:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
     beside it. Returns the passes switched on for the compositor (to tell the user)."""
@@ -232,7 +232,8 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
         enabled = setup_compositor(scene, images, view_layer)
     if exr_path:
         check_writable(exr_path)
-        write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene))
+        write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene),
+                  lit_with=lit_with)
         if "combined" in images:
             save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
     return enabled
@@ -243,12 +244,13 @@ def check_writable(path: str) -> None:
     exr_io.check_output_folder(path)
 
 
-def write_exr(path: str, passes, result, contents, camera, frame=None, view=None) -> None:
+def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None) -> None:
     """Passes + SSDO layers + camera + what Diffuse Direct holds: `python -m ssdo_addon passes`
     re-runs on it and gets the same layers (without a guard band, whose border is cropped off, and
     given the world's colour for a screen-space world light, which the file does not hold).
     frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
-    as Frame Diffuse Color when it is not the passes'); view: the scene's view settings."""
+    as Frame Diffuse Color when it is not the passes'); view: the scene's view settings;
+    lit_with: provenance.header(...) of the world and settings it was lit with."""
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}
     if passes.diffuse_color is not None:
@@ -268,6 +270,7 @@ def write_exr(path: str, passes, result, contents, camera, frame=None, view=None
             layers["Diffuse Indirect"] = frame.diffuse_indirect
     layers.update(result.layers())
     attributes = dict(view.attributes()) if view is not None else {}
+    attributes.update(lit_with or {})
     if frame is not None:
         attributes[FRAME_WORLD_ATTRIBUTE] = int(frame.world_in_image)
         attributes[FRAME_FILM_ATTRIBUTE] = int(frame.film_transparent)

@@ -322,7 +322,6 @@ def test_python_m_ssdo_addon_without_numpy_says_so_in_one_line(tmp_path):
 
 
 @pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
-@pytest.mark.xfail(strict=True, reason="needs operators/batch.py to call frame_range.check_in_scene once the scene is open")
 def test_render_refuses_a_million_frames_of_a_short_scene_before_the_first_frame(tmp_path):
     temp = tmp_path / "temp"
     temp.mkdir()
