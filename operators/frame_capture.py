@@ -16,6 +16,7 @@ from . import compat
 CAPTURE_NODE = "SSDO Capture"
 CAPTURE_LAYERS_NODE = "SSDO Capture Layers"
 FILE_PREFIX = "ssdo_capture_"
+_FREE_SLOT = "ssdo_free_first_slot"   # custom property: the 4.x node's first slot is not used yet
 # Render Layers socket names: 5.x first, then 4.x.
 PASS_SOCKETS = (("Position", "Position"), ("Normal", "Normal"), ("Diffuse Color", "DiffCol"),
                 ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"), ("Diffuse Indirect", "DiffInd"))
@@ -64,7 +65,9 @@ def exr_file_output(guard, new, name: str, folder: str, prefix: str):
     compat.set_multilayer_exr(guard, output.format, codec="NONE")
     if hasattr(output, "base_path"):
         output.base_path = os.path.join(folder, prefix)
-        output.layer_slots.clear()
+        # 4.5 leaks a removed input slot (one block, "Not freed memory blocks: 1" at exit, also
+        # in plain bpy with no add-on): keep the node's own first slot for the first pass
+        output[_FREE_SLOT] = 1
     else:
         output.directory = folder + os.sep
         output.file_name = prefix
@@ -76,7 +79,11 @@ def add_slot(node, socket, name=None):
     """A multilayer file slot for `socket` (named `name`, default the socket's); returns the node's
     new input, already linked."""
     name = name or socket.name
-    if hasattr(node, "layer_slots"):           # 4.x
+    if hasattr(node, "layer_slots") and node.get(_FREE_SLOT):   # 4.x: the node's own first slot
+        del node[_FREE_SLOT]
+        node.layer_slots[0].name = name
+        target = node.inputs[0]
+    elif hasattr(node, "layer_slots"):           # 4.x
         node.layer_slots.new(name)
         target = node.inputs[-1]
     else:

@@ -5,11 +5,17 @@
                           environment=(0.8, 0.9, 1.0), settings=SSDOSettings(samples=16))
 """
 
-from .api import SSDOResult, compute_ssdo
-from .camera import Camera
-from .environment import EquirectEnvironment, UniformEnvironment
-from .errors import SSDOInputError
-from .settings import SSDOSettings
+try:
+    from .api import SSDOResult, compute_ssdo
+    from .camera import Camera
+    from .environment import EquirectEnvironment, UniformEnvironment
+    from .errors import SSDOInputError
+    from .settings import SSDOSettings
+except ModuleNotFoundError as error:   # `python -m ssdo_addon` in a Python without numpy: one line
+    from .requirements import exit_if_run_as_command
+
+    exit_if_run_as_command(error)
+    raise
 
 __all__ = ["Camera", "EquirectEnvironment", "SSDOInputError", "SSDOResult", "SSDOSettings",
            "UniformEnvironment", "compute_ssdo"]

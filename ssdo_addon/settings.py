@@ -133,6 +133,10 @@ def check_pass_settings(samples=None, guard_band=None) -> None:
         raise SSDOInputError(f"guard band must be a percentage from 0 to {MAX_GUARD_BAND:g}, got {guard_band!r}")
 
 
+# More frames than this in one request is no render job (a million at one a second is 12 days).
+MAX_FRAMES = 1_000_000
+
+
 def parse_frames(text) -> list[int] | None:
     """'7', '1-10', '1,3,5-7', '1-100:5' (OpenJD's range syntax) -> frame numbers; None or '' -> None
     (the scene's current frame). Frames may be negative ('-5--1'), as Blender allows."""
@@ -154,6 +158,8 @@ def parse_frames(text) -> list[int] | None:
             raise SSDOInputError(f"frames {part.strip()!r} ends before it starts (in {text!r})")
         if step < 1:
             raise SSDOInputError(f"frames {part.strip()!r}: the step must be at least 1 (in {text!r})")
+        if (last - first) // step + 1 + len(frames) > MAX_FRAMES:
+            raise SSDOInputError(f"frames {text!r} asks for more than {MAX_FRAMES:,} frames")
         frames.extend(range(first, last + 1, step))
     return list(dict.fromkeys(frames))
 

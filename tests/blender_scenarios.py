@@ -668,9 +668,26 @@ def scenario_two_files():
     result["rerun_without_cache"] = run_operator("update")
 
 
+def scenario_clean_exit():
+    """Render SSDO with Denoise Pass Light, Apply on Render and Calibrate, then a normal exit:
+    Blender's leak check must find nothing (4.5 leaked a File Output slot the add-on removed)."""
+    install()
+    scene = open_sample("cornell_box", 32, 24)
+    scene.ssdo.denoise_passes = True
+    result["render"] = run_operator("render")
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
+    scene.frame_start = scene.frame_end = 1
+    scene.render.filepath = str(WORKDIR / "render_")
+    bpy.ops.render.render(animation=True)
+    scene.ssdo.apply_on_render = False
+    result["calibrate"] = run_operator("calibrate")
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()
-import shutil  # noqa: E402
-shutil.rmtree(bpy.app.tempdir, ignore_errors=True)   # Blender's session folder: its exit handlers are skipped
-os._exit(0)  # bpy's own exit handlers can hang (a delayed-close thread); all is written by now
+if SCENARIO != "clean_exit":       # that one exits as a user's script does, leak check and all
+    import shutil  # noqa: E402
+    shutil.rmtree(bpy.app.tempdir, ignore_errors=True)   # Blender's session folder: its exit handlers are skipped
+    os._exit(0)  # bpy's own exit handlers can hang (a delayed-close thread); all is written by now

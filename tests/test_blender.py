@@ -279,3 +279,12 @@ def test_another_files_passes_never_come_back(python, extension_zip, tmp_path):
     assert result["renders"] == 1 and "passes: cached" not in result["report"]
     assert result["ao_changed"] > 0.05                             # the hidden block's shadow is gone
     assert "Render SSDO first" in result["rerun_without_cache"]  # Re-run Kernel is greyed out, with why
+
+
+def test_no_memory_leak_line_at_exit(python, extension_zip, tmp_path):
+    """Blender 4.5 leaks a File Output input slot that is removed (`layer_slots.clear()`, also in
+    plain bpy without the add-on): the add-on keeps the node's own first slot instead."""
+    completed = subprocess.run([python, str(SCENARIOS), "clean_exit", str(extension_zip), str(tmp_path)],
+                               cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert '"render": "ok"' in completed.stdout and '"calibrate": "ok"' in completed.stdout, completed.stdout[-2000:]
+    assert "Not freed memory" not in completed.stdout + completed.stderr

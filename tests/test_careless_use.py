@@ -310,8 +310,6 @@ def test_the_requirements_check_runs_where_numpy_is_missing(tmp_path):
         "that has them (the project's .venv/bin/python)"]
 
 
-@pytest.mark.xfail(strict=True, reason="needs ssdo_addon/__init__.py to call requirements.exit_if_run_as_command "
-                                       "when its imports fail (the package is imported before __main__ runs)")
 def test_python_m_ssdo_addon_without_numpy_says_so_in_one_line(tmp_path):
     python = _bare_python(tmp_path / "venv")
     completed = subprocess.run([str(python), "-m", "ssdo_addon", "passes", "in.exr", "-o", "out.exr"], cwd=ROOT,
