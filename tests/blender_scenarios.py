@@ -202,14 +202,16 @@ def scenario_failure():
 
 
 def scenario_errors():
-    install()
+    addon = install()
     scene = open_sample("cornell_box")
     blocker = WORKDIR / "a_file"
     blocker.write_text("")
     scene.ssdo.output_exr = True
     scene.ssdo.output_path = str(blocker / "out.exr")          # a folder that cannot exist
     before = snapshot(scene)
+    renders = addon.operators.pipeline.STATE.renders
     result["unwritable"] = run_operator("render")
+    result["unwritable_renders"] = addon.operators.pipeline.STATE.renders - renders   # none: checked first
     result["unwritable_restored"] = snapshot(scene) == before
     scene.ssdo.output_exr = False
     camera = scene.camera

@@ -106,6 +106,7 @@ def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_pa
     assert "panoramic" in result["panoramic"]
     assert "nothing is visible" in result["nothing_visible"]
     assert "cannot create output folder" in result["unwritable"] and result["unwritable_restored"]
+    assert result["unwritable_renders"] == 0                         # refused before any render
     assert "Traceback" not in result["unwritable"]
 
 
