@@ -33,7 +33,7 @@ from .settings import resolution_name
 
 WORLD_LIGHTS = ("traced", "screen")
 # What a user chooses: one of WORLD_LIGHTS, or "auto", which picks by the engine that renders the
-# passes (the benchmark, README "World light"): Cycles traces the world's light with exact shadows
+# passes (the benchmark, docs/how-it-works.md "World light"): Cycles traces the world's light with exact shadows
 # and wins on every scene once its sky shadows are denoised; Eevee's Diffuse Light holds the world
 # probe's light with no traced sky shadows, which measured worse than Eevee's own image outdoors,
 # where SSDO's screen-space world light beat both.

@@ -33,7 +33,7 @@ MAX_GUARD_BAND = 50.0
 
 @dataclass(frozen=True)
 class SSDOSettings:
-    """What the SSDO kernel is asked to compute. The defaults are the benchmark's choice (README).
+    """What the SSDO kernel is asked to compute. The defaults are the benchmark's choice (docs/benchmark.md).
 
     samples: hemisphere directions N per pixel (1..256).
     radius: r_max, the longest sample step, in scene units (1e-6..1e6); 0 (the default), the
