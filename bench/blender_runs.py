@@ -166,7 +166,7 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, de
     Given a dict as `timing`, sets timing["read"] to the seconds one more read of the pass file
     takes (the part of the pass render that is file I/O on this side)."""
     package = addon()
-    scene.ssdo.gbuffer_samples = samples
+    scene.ssdo.pass_samples = samples
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
     passes, border, camera = package.operators.pass_render.render_passes(

@@ -32,29 +32,79 @@ parameterDefinitions:
     default: 5
     minValue: 1
     description: How many frames one task renders in one Blender start.
+  # BEGIN declared settings (farm/declared_settings.py)
   - name: Mode
     type: STRING
     default: ""
-    allowedValues: ["", bitmask, marched, classic]
-    description: Estimator; empty keeps the scene's SSDO panel setting.
+    allowedValues: ["", "classic", "marched", "bitmask"]
+    description: "Which estimator lights the image; empty keeps the scene setting."
+  - name: Samples
+    type: STRING
+    default: ""
+    description: "Directions per pixel; in Bitmask mode, slices (each two opposite directions). More is smoother and slower; empty keeps the scene setting."
   - name: Radius
     type: STRING
     default: ""
-    description: Sample radius in scene units (0, the whole frame, needs bitmask); empty keeps the scene's setting.
+    description: "How far from the receiving point occluders and bounce senders are looked for, in scene units. 0: the whole frame (Bitmask only); empty keeps the scene setting."
   - name: Bounce
     type: STRING
     default: ""
-    description: Indirect bounce strength (0 = off); empty keeps the scene's setting.
-  - name: WorldLight
+    description: "Strength of the indirect bounce, 1 being physical; 0 turns it off (and skips its work); empty keeps the scene setting."
+  - name: Steps
     type: STRING
     default: ""
-    allowedValues: ["", auto, traced, screen]
-    description: "World light: traced by the engine, in screen space, or auto (traced with Cycles passes, screen space with Eevee's); empty keeps the scene's setting."
+    description: "March steps per direction (Marched and Bitmask); the cost grows with them; empty keeps the scene setting."
+  - name: Thickness
+    type: STRING
+    default: ""
+    description: "How deep each visible surface is assumed to be; light passes behind thinner objects. 0: infinitely thick; empty keeps the scene setting."
   - name: Resolution
     type: STRING
     default: ""
-    allowedValues: ["", auto, full, half, quarter]
-    description: "How finely SSDO traces the light (auto: the coarsest grid with at least 120 rows); empty keeps the scene's setting."
+    allowedValues: ["", "auto", "full", "half", "quarter"]
+    description: "Trace the light on a coarser grid and bring it back along the image's edges; empty keeps the scene setting."
+  - name: Denoise
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "Geometry-aware blur over the interleaved sample pattern, then the edge-aware smoothing; off gives the raw per-pixel estimate; empty keeps the scene setting."
+  - name: Smoothing
+    type: STRING
+    default: ""
+    description: "Levels of the edge-aware a-trous filter after the pattern blur; each doubles its reach. 0 keeps the paper's blur alone; empty keeps the scene setting."
+  - name: Seed
+    type: STRING
+    default: ""
+    description: "Sample pattern seed; the same seed gives the same image; empty keeps the scene setting."
+  - name: WorldLight
+    type: STRING
+    default: ""
+    allowedValues: ["", "auto", "traced", "screen"]
+    description: "Where the world's own light on the scene comes from; empty keeps the scene setting."
+  - name: PassEngine
+    type: STRING
+    default: ""
+    allowedValues: ["", "cycles", "eevee"]
+    description: "The engine that renders the passes SSDO reads; empty keeps the scene setting."
+  - name: PassSamples
+    type: STRING
+    default: ""
+    description: "Render samples of the pass render's direct light (the geometry itself needs one); more gives a cleaner bounce; empty keeps the scene setting."
+  - name: DenoisePasses
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "Denoise the Cycles pass render's direct light (lamps and a traced sky) with OpenImageDenoise, so few samples give clean shadows; empty keeps the scene setting."
+  - name: FilteredFrame
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "Render the frame's own image once more as the scene sets it (its pixel filter, glossy, transmission, film), without a diffuse bounce, for the finished frame: smooth edges and everything not diffuse. Off, the finished frame comes from the pass render: aliased edges, no glossy bounce; empty keeps the scene setting."
+  - name: GuardBand
+    type: STRING
+    default: ""
+    description: "Render the passes with a border of this share of the frame on every side, so occluders and senders just outside the frame count; the layers are cropped back to the frame; empty keeps the scene setting."
+  # END declared settings
   - name: Overwrite
     type: STRING
     default: "false"
@@ -111,10 +161,26 @@ steps:
             set -u
             cd "{{Param.AddonDir}}" || { echo "ssdo: error: AddonDir {{Param.AddonDir}} is not a folder"; exit 2; }
             args=(render "{{Param.SceneFile}}" --out "{{Param.OutputDir}}" --frames "{{Task.Param.Frame}}")
+            # BEGIN declared settings (farm/declared_settings.py)
             [ -n "{{Param.Mode}}" ] && args+=(--mode "{{Param.Mode}}")
+            [ -n "{{Param.Samples}}" ] && args+=(--samples "{{Param.Samples}}")
             [ -n "{{Param.Radius}}" ] && args+=(--radius "{{Param.Radius}}")
             [ -n "{{Param.Bounce}}" ] && args+=(--bounce "{{Param.Bounce}}")
-            [ -n "{{Param.WorldLight}}" ] && args+=(--world-light "{{Param.WorldLight}}")
+            [ -n "{{Param.Steps}}" ] && args+=(--steps "{{Param.Steps}}")
+            [ -n "{{Param.Thickness}}" ] && args+=(--thickness "{{Param.Thickness}}")
             [ -n "{{Param.Resolution}}" ] && args+=(--resolution "{{Param.Resolution}}")
+            [ "{{Param.Denoise}}" = "true" ] && args+=(--denoise)
+            [ "{{Param.Denoise}}" = "false" ] && args+=(--no-denoise)
+            [ -n "{{Param.Smoothing}}" ] && args+=(--smoothing "{{Param.Smoothing}}")
+            [ -n "{{Param.Seed}}" ] && args+=(--seed "{{Param.Seed}}")
+            [ -n "{{Param.WorldLight}}" ] && args+=(--world-light "{{Param.WorldLight}}")
+            [ -n "{{Param.PassEngine}}" ] && args+=(--pass-engine "{{Param.PassEngine}}")
+            [ -n "{{Param.PassSamples}}" ] && args+=(--pass-samples "{{Param.PassSamples}}")
+            [ "{{Param.DenoisePasses}}" = "true" ] && args+=(--denoise-passes)
+            [ "{{Param.DenoisePasses}}" = "false" ] && args+=(--no-denoise-passes)
+            [ "{{Param.FilteredFrame}}" = "true" ] && args+=(--filtered-frame)
+            [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
+            [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
+            # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" -m ssdo_addon "${args[@]}" 2>&1

@@ -15,6 +15,7 @@ import time
 import bpy
 
 from ..ssdo_addon import SSDOInputError, frame_range
+from ..properties import set_from_command
 from . import console, pipeline, scene_inputs
 from .pipeline import SSDORun
 
@@ -43,7 +44,7 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
     scene = bpy.context.scene
     for name, value in (overrides or {}).items():
         if value is not None:
-            setattr(scene.ssdo, name, value)
+            set_from_command(scene.ssdo, name, value)
     scene.ssdo.kernel_settings()  # the scene's own settings too, before any render
     scene_inputs.check_camera(scene)
     frame_range.check_in_scene(frames, scene.frame_start, scene.frame_end, scene.name, warn=log)

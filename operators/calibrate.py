@@ -75,7 +75,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     with pipeline.running(), tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
-            passes, _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.gbuffer_samples,
+            passes, _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.pass_samples,
                                                           os.path.join(folder, "passes.exr"),
                                                           keep_world=contents.direct_has_world,
                                                           denoise=settings.denoise_passes)

@@ -83,8 +83,8 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
     traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
-    return (bpy.data.filepath, scene.name_full, scene.frame_current, view_layer.name, settings.gbuffer_engine,
-            settings.gbuffer_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
+    return (bpy.data.filepath, scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
+            settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
@@ -121,7 +121,7 @@ class SSDORun:
         """Do the work, one stage per step; always leaves the scene as it was."""
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
-        contents = PassContents.for_world_light(settings.world_light.lower(), settings.gbuffer_engine)
+        contents = PassContents.for_world_light(settings.world_light.lower(), settings.pass_engine)
         with running():
             yield from self._stages(settings, kernel_settings, contents)
 
@@ -157,14 +157,14 @@ class SSDORun:
                 start = time.perf_counter()
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 passes, border, render_camera = pass_render.render_passes(
-                    self.scene, self.view_layer, settings.gbuffer_engine, settings.gbuffer_samples, path,
+                    self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
                     guard_band=settings.guard_band, keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
                 frame = None
                 if settings.filtered_frame:
-                    frame = pass_render.render_frame(self.scene, self.view_layer, settings.gbuffer_engine,
-                                                     settings.gbuffer_samples, path.replace(".exr", "_frame.exr"),
+                    frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
+                                                     settings.pass_samples, path.replace(".exr", "_frame.exr"),
                                                      keep_world=contents.direct_has_world)
                 cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
                 STATE.cache[self.key] = cached

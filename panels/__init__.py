@@ -1,10 +1,10 @@
-"""The UI: one panel in Properties > Render."""
+"""The UI: the SSDO panel in Properties > Render and its sub-panels."""
 
 import bpy
 
-from .render_panel import SSDO_PT_render
+from .render_panel import SECTION_PANELS, SSDO_PT_last_run, SSDO_PT_render
 
-classes = (SSDO_PT_render,)
+classes = (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run,)
 
 
 def register():

@@ -18,6 +18,8 @@ from pathlib import Path
 from . import __version__, exr_io, paths, provenance, requirements
 from .camera import Camera
 from .display import ViewSettings
+from .options import OPTIONS
+from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
@@ -101,37 +103,30 @@ def _all_actions(parser):
                 yield from _all_actions(sub)
 
 
-def _kernel_options(command, defaults):
-    """The kernel's settings, shared by both commands; `defaults` False: the scene's panel decides.
-    None when not given, either way: `passes` starts from what its input's header states, else
-    from the defaults that --help shows."""
-    default = lambda name: None
-    said = (lambda name: f" (default {getattr(DEFAULTS, name):g})") if defaults else (lambda name: "")
-    command.add_argument("--mode", choices=MODES, default=default("mode"),
-                         help="classic: the paper's estimator; marched: march each direction to the radius and "
-                              "take the first surface as the sender; bitmask: march screen-space slices and "
-                              "integrate each slice in 32 sectors" + (f" (default {DEFAULTS.mode}, chosen by the "
-                                                                      "benchmark)" if defaults else ""))
-    command.add_argument("--samples", type=INT, default=default("samples"),
-                         help=f"directions per pixel (slices in bitmask mode), 1..{MAX_SAMPLES}{said('samples')}")
-    command.add_argument("--radius", type=FLOAT, default=default("radius"),
-                         help=f"r_max in scene units: how far occluders and senders are looked for; 0, the whole "
-                              f"frame (bitmask only){said('radius')}")
-    command.add_argument("--bounce", type=FLOAT, default=default("bounce"),
-                         help=f"indirect bounce strength, 0 = off{said('bounce')}")
-    command.add_argument("--steps", type=INT, default=default("steps"),
-                         help=f"march steps per direction in marched and bitmask modes{said('steps')}")
-    command.add_argument("--thickness", type=FLOAT, default=default("thickness"),
-                         help=f"assumed surface thickness in scene units; 0 = infinitely thick{said('thickness')}")
-    command.add_argument("--resolution", choices=tuple(RESOLUTION_NAMES), default=None,
-                         help="trace the light at full, half or quarter resolution and upsample it along edges; "
-                              "auto: the coarsest grid with at least 120 rows" + (" (default auto)" if defaults else ""))
-    command.add_argument("--smoothing", type=INT, default=default("smoothing"),
-                         help=f"levels of the edge-aware a-trous filter after the pattern blur, 0..{MAX_SMOOTHING}"
-                              f"{said('smoothing')}")
-    command.add_argument("--seed", type=INT, default=default("seed"), help=f"sample pattern seed{said('seed')}")
-    command.add_argument("--no-denoise", action="store_true", help="write the raw estimate, without the "
-                                                                     "geometry-aware blur")
+def _declared_options(command, surface: str, defaults: bool) -> None:
+    """The settings declared for `surface` ("passes" or "render") in options.py, one option each,
+    named as everywhere else. None when not given: `passes` starts from what its input's header
+    states, else from the defaults that --help shows (`defaults`); `render` from the scene's panel."""
+    for option in OPTIONS:
+        if surface not in option.surfaces:
+            continue
+        shown = f" (default {_spelled(option.default)})" if defaults and option.group == "kernel" else ""
+        extra = {"metavar": "PERCENT"} if option.unit == "PERCENTAGE" else {}
+        if option.kind == "bool":
+            command.add_argument(option.flag, action=argparse.BooleanOptionalAction, default=None,
+                                 help=f"{option.help}{shown}")
+        elif option.kind == "enum":
+            described = "; ".join(f"{value}: {help_}" for value, _, help_ in option.choices)
+            command.add_argument(option.flag, choices=option.values, default=None,
+                                 help=f"{option.help}. {described}{shown}")
+        else:
+            limits = f", {_spelled(option.minimum)}..{_spelled(option.maximum)}" if option.maximum is not None else ""
+            command.add_argument(option.flag, type=INT if option.kind == "int" else FLOAT, default=None,
+                                 help=f"{option.help}{limits}{shown}", **extra)
+
+
+def _spelled(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value).lower() if isinstance(value, bool) else str(value)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     passes.add_argument("--camera", type=Path,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
-    _kernel_options(passes, defaults=True)   # an EXR written by this add-on states its own (ssdoSettings)
+    _declared_options(passes, "passes", defaults=True)   # an EXR written by this add-on states its own (ssdoSettings)
     passes.add_argument("--threads", type=INT, default=0, help="worker processes, 0 = one per core (default)")
     passes.add_argument("--direct-without-world", action="store_true",
                         help="the input's Diffuse Direct holds no world light (a render with a black world, "
@@ -193,14 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", type=Path, required=True, help="output folder (made if missing)")
     render.add_argument("--frames", help="frames to render: 5, 1-10, 1-100:5 (every 5th) or 1,3,5-7 "
                                          "(default: the scene's current frame)")
-    _kernel_options(render, defaults=False)
-    render.add_argument("--world-light", choices=WORLD_LIGHT_CHOICES,
-                        help="traced: the pass render keeps the world and the engine traces its light; "
-                             "screen: a black-world pass render, SSDO brings the world in screen space; "
-                             "auto: traced with Cycles passes, screen space with Eevee's")
-    render.add_argument("--pass-samples", type=INT, help="render samples of the pass render")
-    render.add_argument("--guard-band", type=FLOAT, metavar="PERCENT",
-                        help="render the passes with this border (percent of the frame) and crop back")
+    _declared_options(render, "render", defaults=False)
     render.add_argument("--skip-existing", action="store_true",
                         help="leave frames whose EXR and PNG are both in DIR alone (a farm's re-run)")
     render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
@@ -240,15 +228,11 @@ class _Progress:
 
 def kernel_settings(args, base: SSDOSettings) -> SSDOSettings:
     """`base` with the options the user gave, validated (the message names what was typed)."""
-    given = {name: getattr(args, name) for name in ("samples", "radius", "bounce", "seed", "mode", "steps",
-                                                    "thickness", "smoothing") if getattr(args, name) is not None}
-    if args.resolution is not None:
-        given["resolution"] = RESOLUTION_NAMES[args.resolution]
-    if args.no_denoise:
-        given["denoise"] = False
+    settings = declared_kernel_settings({option.name: getattr(args, option.name) for option in OPTIONS
+                                         if option.group == "kernel"}, base)
     if getattr(args, "threads", None) is not None:
-        given["threads"] = args.threads
-    return base.with_(**given)
+        settings = settings.with_(threads=args.threads)
+    return settings
 
 
 def run_passes(args) -> None:
@@ -373,13 +357,9 @@ def run_render(args) -> int:
 
     load_addon()
     batch = importlib.import_module(f"{PACKAGE}.operators.batch")
-    overrides = {"samples": args.samples, "radius": args.radius, "bounce": args.bounce, "seed": args.seed,
-                 "denoise": False if args.no_denoise else None, "mode": args.mode.upper() if args.mode else None,
-                 "steps": args.steps, "thickness": args.thickness, "guard_band": args.guard_band,
-                 "smoothing": args.smoothing, "resolution": args.resolution.upper() if args.resolution else None,
-                 "gbuffer_samples": args.pass_samples,
-                 "world_light": args.world_light.upper() if args.world_light else None}
-    overrides = {name: (value if value is None or isinstance(value, str) else type(value).__mro__[1](value))
+    # {setting name: value as typed}, None for "keep the scene's": the names are the properties' own
+    overrides = {option.name: getattr(args, option.name) for option in OPTIONS if "render" in option.surfaces}
+    overrides = {name: (value if value is None or isinstance(value, (str, bool)) else type(value).__mro__[1](value))
                  for name, value in overrides.items()}
     return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose,
                       skip_existing=args.skip_existing)

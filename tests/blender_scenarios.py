@@ -31,7 +31,7 @@ def open_sample(name, width=64, height=48):
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
-    scene.ssdo.gbuffer_samples = 4
+    scene.ssdo.pass_samples = 4
     scene.ssdo.samples = 8
     return scene
 
@@ -314,8 +314,8 @@ def scenario_eevee():
     """The passes rendered by Eevee (small: software GL is slow here)."""
     install()
     scene = open_sample("object_on_ground", 32, 24)
-    scene.ssdo.gbuffer_engine = "EEVEE"
-    scene.ssdo.gbuffer_samples = 1
+    scene.ssdo.pass_engine = "EEVEE"
+    scene.ssdo.pass_samples = 1
     before = snapshot(scene)
     result["run"] = run_operator("render")
     result["restored"] = snapshot(scene) == before
@@ -354,7 +354,7 @@ def set_world_strength(scene, strength):
 def match_pass_render(scene):
     """The user's own render set up as the add-on's pass render is, so both give the same passes."""
     cycles = scene.cycles
-    cycles.samples = scene.ssdo.gbuffer_samples
+    cycles.samples = scene.ssdo.pass_samples
     cycles.max_bounces = 0
     cycles.filter_width = 0.01
     cycles.use_denoising = False
@@ -460,7 +460,7 @@ def scenario_lighting_statement():
     install()
     from bl_ext.user_default.ssdo.ssdo_addon.cli import main
     scene = open_sample("object_on_ground", 48, 36)
-    scene.ssdo.gbuffer_samples = 64
+    scene.ssdo.pass_samples = 64
     scene.ssdo.output_exr = True
     lit = {}
     for choice in ("TRACED", "SCREEN"):
@@ -684,6 +684,21 @@ def scenario_clean_exit():
     bpy.ops.render.render(animation=True)
     scene.ssdo.apply_on_render = False
     result["calibrate"] = run_operator("calibrate")
+
+
+def scenario_declared_properties():
+    """scene.ssdo is made from the declarations: each panel setting's property, label and default."""
+    install()
+    from bl_ext.user_default.ssdo.ssdo_addon.options import OPTIONS
+    scene = bpy.context.scene
+    rna = scene.ssdo.bl_rna.properties
+    result["properties"] = {o.name: {"label": rna[o.name].name, "default": getattr(scene.ssdo, o.name)}
+                            for o in OPTIONS if "panel" in o.surfaces and o.name in rna}
+    result["declared"] = {o.name: {"label": o.label, "default": o.default.upper() if o.kind == "enum" else o.default}
+                          for o in OPTIONS if "panel" in o.surfaces}
+    result["threads_preference"] = "threads" in bpy.context.preferences.addons["bl_ext.user_default.ssdo"].preferences.bl_rna.properties
+    panels = [name for name in dir(bpy.types) if name.startswith("SSDO_PT_")]
+    result["panels"] = sorted(panels)
 
 
 globals()[f"scenario_{SCENARIO}"]()

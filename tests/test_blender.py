@@ -289,3 +289,14 @@ def test_no_memory_leak_line_at_exit(python, extension_zip, tmp_path):
                                cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert '"render": "ok"' in completed.stdout and '"calibrate": "ok"' in completed.stdout, completed.stdout[-2000:]
     assert "Not freed memory" not in completed.stdout + completed.stderr
+
+
+def test_the_panels_properties_are_made_from_the_declarations(python, extension_zip, tmp_path):
+    result = run_scenario(python, "declared_properties", extension_zip, tmp_path)
+    for name, declared in result["declared"].items():
+        made = result["properties"][name]
+        assert made["label"] == declared["label"], name
+        assert made["default"] == declared["default"] or abs(made["default"] - declared["default"]) < 1e-6, name
+    assert result["threads_preference"]
+    assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run"} \
+        <= set(result["panels"])

@@ -1,0 +1,67 @@
+"""One declaration per setting (ssdo_addon/options.py): every surface has every setting it should,
+under the one name, and nothing in the bpy-free core reaches up into the Blender side."""
+
+import dataclasses
+import shutil
+import subprocess
+import sys
+
+from ssdo_addon.cli import build_parser
+from ssdo_addon.options import KERNEL_DEFAULTS, OPTIONS, PANEL_SECTIONS
+from ssdo_addon.settings import SSDOSettings
+from test_blender import ROOT
+
+sys.path.insert(0, str(ROOT / "farm"))
+import declared_settings  # noqa: E402
+
+
+def _flags(command: str) -> set:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction").choices[command]
+    return {flag for action in sub._actions for flag in action.option_strings}
+
+
+def test_kernel_settings_are_the_settings_dataclass_with_its_defaults():
+    fields = {field.name for field in dataclasses.fields(SSDOSettings)}
+    for option in OPTIONS:
+        if option.group == "kernel":
+            assert option.name in fields, option.name
+            if option.name != "resolution":               # declared by name ("auto"), stored as 0
+                assert option.default == getattr(KERNEL_DEFAULTS, option.name), option.name
+
+
+def test_both_commands_have_every_setting_declared_for_them_under_its_own_name():
+    for command in ("passes", "render"):
+        flags = _flags(command)
+        for option in OPTIONS:
+            if command in option.surfaces:
+                assert option.flag in flags, (command, option.flag)
+                if option.kind == "bool":
+                    assert f"--no-{option.name.replace('_', '-')}" in flags, (command, option.name)
+    assert "--pass-engine" in _flags("render") and "--denoise-passes" in _flags("render")
+
+
+def test_the_farm_template_is_made_from_the_declarations():
+    text = declared_settings.TEMPLATE.read_text()
+    assert declared_settings.rewritten(text) == text, "run: python farm/declared_settings.py"
+    for option in declared_settings.farm_options():
+        assert f"- name: {option.farm_name}\n" in text, option.farm_name
+        assert f"args+=({option.flag}" in text, option.flag
+
+
+def test_every_panel_setting_is_in_exactly_one_sub_panel():
+    placed = [name for _, names in PANEL_SECTIONS for name in names]
+    assert sorted(placed) == sorted(option.name for option in OPTIONS if "panel" in option.surfaces)
+
+
+def test_the_core_imports_without_the_blender_side(tmp_path):
+    """Every module of ssdo_addon, copied away from operators/ and panels/, imports without bpy."""
+    shutil.copytree(ROOT / "ssdo_addon", tmp_path / "ssdo_addon", ignore=shutil.ignore_patterns("__pycache__"))
+    script = ("import pkgutil, importlib, sys, ssdo_addon\n"
+              "for m in pkgutil.iter_modules(ssdo_addon.__path__):\n"
+              "    if m.name != '__main__': importlib.import_module('ssdo_addon.' + m.name)\n"
+              "assert 'bpy' not in sys.modules, 'bpy imported'\n"
+              "assert not any(n.startswith(('operators', 'panels')) for n in sys.modules)\n"
+              "print('ok')")
+    completed = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True)
+    assert completed.stdout.strip() == "ok", completed.stderr[-3000:]
