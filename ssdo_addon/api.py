@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from .camera import Camera
 from .denoise import atrous, geometry_aware_blur
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
-from .gbuffer import prepare_gbuffer
+from .gbuffer import check_passes, prepare_gbuffer
 from .kernel import estimate, normalise
 from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
@@ -21,6 +22,11 @@ from .settings import SSDOSettings
 FIRST_PASS_STEP_DIVISOR = 4
 # Pixels the upsampler cannot fill are traced at full resolution with at least this many slices.
 UNRESOLVED_SLICES = 16
+# Work a frame does not need, as the summary line names it after "skipped:" (stats["skipped"]).
+SKIP_AO = "AO not asked"
+SKIP_NO_LIGHT = "tracing (no world light to add and no light to bounce)"
+SKIP_NO_GEOMETRY = "tracing (no geometry in the frame)"
+SKIP_REUSED = "lighting (passes, camera, settings and world as the previous frame's: its layers reused)"
 
 
 @dataclass
@@ -40,7 +46,7 @@ class SSDOResult:
 
 def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
                  environment=None, settings: SSDOSettings | None = None,
-                 progress=None, albedo=None) -> SSDOResult:
+                 progress=None, albedo=None, ao: bool = True, reuse: bool = False) -> SSDOResult:
     """Screen-space directional occlusion and one diffuse bounce from render passes.
 
     position, normal: (H, W, 3) world-space passes (Blender's Position and Normal).
@@ -54,18 +60,57 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         SSDO finds on them (Direct x albedo), so that a scene lit only by its sky still bounces;
         this costs a second estimator pass. Use it when `radiance` holds lamp light only.
 
+    ao: whether the AO layer is wanted. When not, it is neither filtered nor upsampled and is
+        returned as ones (float32, like the others), and a frame with no other light to find is
+        not traced at all.
+    reuse: for a sequence of frames (--frames, Apply on Render): a frame whose inputs are those
+        of the previous reuse call's, byte for byte, gets its layers back (bit-identical) instead
+        of being lit again (see _PreviousFrame). Off by default: one-off calls and benchmarks
+        keep no state.
+
     The light is traced on the grid `settings.resolution` asks for (resolution.py), denoised
     there (pattern blur, then `settings.smoothing` a-trous levels) and brought back to full size.
+    Work the frame does not need is skipped and named in stats["skipped"] (the SKIP_* strings).
     """
     settings = (settings or SSDOSettings()).validated()
     if not isinstance(camera, Camera):
         raise SSDOInputError("a camera is required (a Camera, e.g. from Camera.from_json)")
     environment = _as_environment(environment)
-    timings = {}
-
     start = time.perf_counter()
+    if reuse:
+        inputs = _FrameInputs(position, normal, radiance, mask, albedo, camera, settings, environment, ao)
+        reused = _PREVIOUS.recall(inputs)
+        if reused is not None:
+            reused.stats["seconds"] = {"reuse": time.perf_counter() - start}
+            if progress:
+                progress(1.0)
+            return reused
+    result = _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao,
+                      start)
+    if reuse:
+        _PREVIOUS.remember(inputs, result)
+    return result
+
+
+def forget_previous_frame() -> None:
+    """Drop the layers kept for a still (see compute_ssdo's reuse), e.g. when a scene is closed."""
+    _PREVIOUS.clear()
+
+
+def _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao, start):
+    timings = {}
+    skipped = [] if ao else [SKIP_AO]
+    check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
+    # Nothing but AO to find: no world light to add, and no sender holds light (the gbuffer keeps
+    # only finite positive radiance, so none > 0 here means none there: the traced run finds 0).
+    no_light = prepared_env.is_black and not world_bounce and not (
+        settings.bounce > 0 and radiance is not None and np.any(np.asarray(radiance) > 0))
+    untraced = SKIP_NO_LIGHT if no_light and not ao else \
+        SKIP_NO_GEOMETRY if mask is not None and not np.any(mask) else None
+    if untraced:
+        return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
     if world_bounce and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     workers = settings.worker_count
@@ -92,44 +137,81 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
 
     layers = raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
     del raw
+    # The rows that are filtered and upsampled: AO's (row 0) only when it is asked for.
+    first = 0 if ao else 1
     if settings.denoise and gbuffer.valid.any():
         start = time.perf_counter()
         normals = gbuffer.unpadded(gbuffer.normal_pad)
-        layers = geometry_aware_blur(layers, normals, gbuffer.depth, gbuffer.valid, settings.pattern_size, workers)
+        blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
+                                      settings.pattern_size, workers)
         if settings.smoothing:
-            layers = atrous(layers, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
-                            gbuffer.valid, settings.smoothing, workers)
+            blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
+                             gbuffer.valid, settings.smoothing, workers)
+        if first:
+            layers[first:] = blurred
+        else:
+            layers = blurred
         timings["denoise"] = time.perf_counter() - start
-    layers = normalise(layers)
+    layers = normalise(layers)[first:]
     full_resolution_pixels = 0
     if factor > 1:
         start = time.perf_counter()
-        layers, unresolved = upsample(layers, gbuffer, full, factor, workers)
+        layers, unresolved = upsample(layers, gbuffer, full, factor, workers, ao_row=bool(ao))
         full_resolution_pixels = int(unresolved.sum())
         if full_resolution_pixels:
             _trace_unresolved(layers, unresolved, full, camera, pattern, settings, prepared_env,
-                              albedo if world_bounce else None)
+                              albedo if world_bounce else None, first)
         timings["upsample"] = time.perf_counter() - start
     height, width = full.height, full.width
     geometry_pixels = int(full.valid.sum())
+    traced_pixels = int(gbuffer.valid.sum())
     del gbuffer, full  # the largest buffers; free them before the output copies
     non_finite = _repair_non_finite(layers)
 
-    stats = {
-        "pixels": width * height,
+    stats = _stats(width * height, geometry_pixels, settings, factor, radiance, world_bounce, prepared_env,
+                   skipped, timings, full_resolution_pixels=full_resolution_pixels, traced_pixels=traced_pixels,
+                   non_finite_repaired=non_finite)
+    direct, indirect = layers[1 - first:4 - first], layers[4 - first:7 - first]
+    return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(direct, 0, -1)),
+                      indirect=np.ascontiguousarray(np.moveaxis(indirect, 0, -1)),
+                      ao=np.ascontiguousarray(layers[0]) if ao else np.ones((height, width), np.float32),
+                      stats=stats)
+
+
+def _stats(pixels, geometry_pixels, settings, factor, radiance, world_bounce, prepared_env, skipped, timings,
+           **extra) -> dict:
+    """What was computed and skipped, and seconds per stage (SSDOResult.stats)."""
+    return {
+        "pixels": pixels,
         "geometry_pixels": geometry_pixels,
         "samples": settings.samples,
         "resolution": factor,
-        "full_resolution_pixels": full_resolution_pixels,
+        "full_resolution_pixels": 0,
+        "traced_pixels": 0,
         "indirect": settings.bounce > 0 and radiance is not None,
         "world_bounce": world_bounce,
         "environment": "black" if prepared_env.is_black else type(prepared_env).__name__,
-        "non_finite_repaired": non_finite,
+        "non_finite_repaired": 0,
+        "traced": True,
+        **extra,
+        "skipped": skipped,
         "seconds": timings,
     }
-    return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(layers[1:4], 0, -1)),
-                      indirect=np.ascontiguousarray(np.moveaxis(layers[4:7], 0, -1)),
-                      ao=np.ascontiguousarray(layers[0]), stats=stats)
+
+
+def _untraced(position, normal, radiance, mask, settings, skipped, start) -> SSDOResult:
+    """The layers of a frame with nothing to trace (passes checked), as the traced run gives
+    them: no Direct, no Indirect, AO 1 (open, or not asked)."""
+    height, width = np.shape(position)[:2]
+    # the mask's count (tracing would also drop pixels with invalid positions or normals)
+    geometry_pixels = int(np.count_nonzero(mask)) if mask is not None else \
+        int(np.count_nonzero(np.any(np.asarray(normal) != 0, axis=-1)))
+    stats = _stats(width * height, geometry_pixels, settings, trace_factor(settings.resolution, height), radiance,
+                   False, UniformEnvironment((0.0, 0.0, 0.0)), skipped, {"prepare": time.perf_counter() - start},
+                   traced=False)
+    return SSDOResult(direct=np.zeros((height, width, 3), np.float32),
+                      indirect=np.zeros((height, width, 3), np.float32),
+                      ao=np.ones((height, width), np.float32), stats=stats)
 
 
 def map_lookups(settings: SSDOSettings) -> int:
@@ -168,18 +250,19 @@ def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment,
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest)
 
 
-def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo):
+def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):
     """Trace at full resolution the pixels the upsampler could not fill (surfaces thinner than a
     traced block), in place. With albedo (screen-space world light), senders pass on the world
-    light the upsampled Direct found on them, as the traced grid's pre-pass did."""
+    light the upsampled Direct found on them, as the traced grid's pre-pass did.
+    layers: (7 - first, H, W), the layers from row `first` (1: AO left out)."""
     if albedo is not None and full.radiance_pad is not None:
-        full.unpadded(full.radiance_pad)[:] += layers[1:4] * albedo
+        full.unpadded(full.radiance_pad)[:] += layers[1 - first:4 - first] * albedo
     # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.
     settings = settings.with_(samples=max(settings.samples, UNRESOLVED_SLICES))
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
                            cosine_weighted=settings.mode == "marched")
     raw = estimate(full, camera, pattern, settings, environment, visit=unresolved)
-    traced = normalise(raw.planes)
+    traced = normalise(raw.planes)[first:]
     flat = np.flatnonzero(unresolved)
     layers.reshape(layers.shape[0], -1)[:, flat] = traced[:, flat]
 
@@ -214,3 +297,84 @@ def _as_environment(environment):
     if array.ndim == 3:
         return EquirectEnvironment(array)
     return UniformEnvironment(array)
+
+
+# The fingerprint reads one pixel in FINGERPRINT_ROWS x FINGERPRINT_COLS of every input image.
+FINGERPRINT_ROWS, FINGERPRINT_COLS = 7, 13
+_DIGEST_ROWS = 64
+
+
+class _FrameInputs:
+    """Everything compute_ssdo's layers depend on: the images, and a header of the rest (camera,
+    settings but the worker count, which changes no bit, the world's colour, the AO request)."""
+
+    def __init__(self, position, normal, radiance, mask, albedo, camera, settings, environment, ao):
+        self.images = [position, normal, radiance, mask, albedo,
+                       environment.image if isinstance(environment, EquirectEnvironment) else None]
+        world = environment.color.tobytes() if isinstance(environment, UniformEnvironment) else b"map"
+        self.header = b"|".join([
+            repr((camera.width, camera.height, replace(settings, threads=0), bool(ao))).encode(),
+            np.asarray(camera.world_to_camera, np.float64).tobytes(),
+            np.asarray(camera.world_to_ndc, np.float64).tobytes(), world])
+
+    def _described(self, hasher):
+        hasher.update(self.header)
+        for image in self.images:
+            hasher.update(b"none" if image is None else repr((np.shape(image), np.asarray(image).dtype.str)).encode())
+
+    def fingerprint(self) -> bytes:
+        """A cheap digest of a sparse grid of every image's pixels: frames that differ there differ."""
+        hasher = hashlib.sha1()
+        self._described(hasher)
+        for image in self.images:
+            if image is not None:
+                hasher.update(np.ascontiguousarray(np.asarray(image)[::FINGERPRINT_ROWS, ::FINGERPRINT_COLS]))
+        return hasher.digest()
+
+    def digest(self) -> bytes:
+        """SHA-256 of every byte of the inputs (row blocks, so no whole-frame copy is made)."""
+        hasher = hashlib.sha256()
+        self._described(hasher)
+        for image in self.images:
+            if image is not None:
+                image = np.asarray(image)
+                for top in range(0, image.shape[0], _DIGEST_ROWS):
+                    hasher.update(np.ascontiguousarray(image[top:top + _DIGEST_ROWS]))
+        return hasher.digest()
+
+
+class _PreviousFrame:
+    """The last frame lit in this process, so that a still (a static shot, --frames over one
+    frame) is lit once.
+
+    Every frame leaves its fingerprint (a sparse sample: about a millisecond at 1080p). Only a
+    frame whose fingerprint equals the previous one's is digested whole (SHA-256 of every input
+    byte, about 60 ms at 1080p) and keeps a copy of its layers; the next frame with that digest
+    gets copies of them. So a changing shot pays for the fingerprint alone, and a still is lit
+    twice (its first two frames), then reused."""
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self):
+        self.fingerprint, self.digest, self.result = None, None, None
+
+    def recall(self, inputs: _FrameInputs) -> SSDOResult | None:
+        self.candidate = inputs.fingerprint()
+        self.candidate_digest = None
+        if self.candidate != self.fingerprint:
+            return None
+        self.candidate_digest = inputs.digest()
+        if self.result is None or self.candidate_digest != self.digest:
+            return None
+        kept = self.result
+        stats = dict(kept.stats, skipped=kept.stats["skipped"] + [SKIP_REUSED], reused=True)
+        return SSDOResult(direct=kept.direct.copy(), indirect=kept.indirect.copy(), ao=kept.ao.copy(), stats=stats)
+
+    def remember(self, inputs: _FrameInputs, result: SSDOResult) -> None:
+        self.fingerprint, self.digest = self.candidate, self.candidate_digest
+        self.result = None if self.digest is None else SSDOResult(
+            direct=result.direct.copy(), indirect=result.indirect.copy(), ao=result.ao.copy(), stats=dict(result.stats))
+
+
+_PREVIOUS = _PreviousFrame()

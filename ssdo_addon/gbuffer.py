@@ -80,14 +80,9 @@ def _as_image(name: str, array, channels: int | None, shape=None) -> np.ndarray:
     return array
 
 
-def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
-                    workers: int = 1) -> GBuffer:
-    """Validate the passes against each other and the camera and build the kernel's buffers.
-
-    position, normal: (H, W, 3) world space, any float dtype (float16 is fine).
-    radiance: (H, W, 3) light leaving each pixel towards others (the sender radiance L_pixel).
-    mask: (H, W) true on geometry; pixels with NaN/inf/zero normals or positions are dropped too.
-    """
+def check_passes(position, normal, camera: Camera, radiance=None, mask=None):
+    """The passes as arrays of the shapes the kernel reads ((H, W, 3) x 3 and (H, W)), checked
+    against each other and the camera; SSDOInputError naming the pass otherwise. Copies nothing."""
     position = _as_image("position", position, 3)
     shape = position.shape[:2]
     normal = _as_image("normal", normal, 3, shape)
@@ -99,6 +94,19 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     if (camera.width, camera.height) != (width, height):
         raise SSDOInputError(
             f"the camera is for {camera.width}x{camera.height} pixels but the passes are {width}x{height}")
+    return position, normal, radiance, mask
+
+
+def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
+                    workers: int = 1) -> GBuffer:
+    """Validate the passes against each other and the camera and build the kernel's buffers.
+
+    position, normal: (H, W, 3) world space, any float dtype (float16 is fine).
+    radiance: (H, W, 3) light leaving each pixel towards others (the sender radiance L_pixel).
+    mask: (H, W) true on geometry; pixels with NaN/inf/zero normals or positions are dropped too.
+    """
+    position, normal, radiance, mask = check_passes(position, normal, camera, radiance, mask)
+    height, width = shape = position.shape[:2]
 
     padded = (height + 2) * (width + 2)
     make = (lambda shape, fill=0: shared_array(shape, fill=fill)) if workers > 1 else \

@@ -99,13 +99,16 @@ class Lighting:
 
 
 def light_passes(passes, camera, settings, contents: PassContents, environment=None,
-                 progress=None, frame="passes") -> Lighting:
+                 progress=None, frame="passes", ao: bool = True, reuse: bool = False) -> Lighting:
     """Light `passes` (a passes.RenderPasses) seen by `camera` with `settings` (SSDOSettings).
 
     environment: the world light (UniformEnvironment, EquirectEnvironment or an RGB triple);
     read only when the passes hold no world light (contents.direct_has_world False).
     frame: what the finished frame is made from: "passes" (their own Combined, if they have one),
     a frame.FrameSource, or None for no finished frame (a caller that crops and finishes later).
+    ao: whether the SSDO AO layer is wanted; when not, it is ones and not computed. reuse: a frame
+    whose passes equal the previous reuse call's gets its layers back (compute_ssdo's).
+    What was skipped is in stats["skipped"] (strings for the summary line's "skipped: ...").
     """
     if contents.direct_has_world:
         world, albedo = BLACK, None           # the world is in Diffuse Direct and in the senders
@@ -117,7 +120,8 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
     if frame == "passes":
         frame = passes.frame_source(world_in_image=contents.direct_has_world) or "diffuse"
     result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                          environment=world, settings=settings, albedo=albedo, progress=progress)
+                          environment=world, settings=settings, albedo=albedo, progress=progress, ao=ao,
+                          reuse=reuse)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)
     lighting = Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao, lit=lit,
@@ -141,10 +145,18 @@ def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, env
 
 def trace_note(stats: dict) -> str:
     """How the light was traced, for the panel's report and the command line's summary."""
+    if stats.get("traced") is False:
+        return "not traced"
     note = f"traced at {resolution_name(stats['resolution'])} resolution"
     if stats.get("full_resolution_pixels"):
         note += f" ({stats['full_resolution_pixels']} thin-surface pixels at full)"
     return note
+
+
+def skip_note(stats: dict) -> str:
+    """What the frame did not need, for the summary line: "skipped: AO not asked, ..." or ""."""
+    skipped = stats.get("skipped") or []
+    return f"skipped: {', '.join(skipped)}" if skipped else ""
 
 
 def lit_image(passes, direct, indirect) -> np.ndarray:

@@ -104,13 +104,14 @@ def _block_radiance(g: GBuffer, factor: int, height: int, width: int) -> np.ndar
     return np.where(total > 0, summed / np.maximum(total, 1), radiance[:, :, 0, :, 0]).astype(np.float32)
 
 
-def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, workers: int = 1):
+def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, workers: int = 1, ao_row: bool = True):
     """(C, H, W) layers at full resolution from (C, h, w) traced ones, and the (H, W) bool mask of
     geometry pixels with no alike traced neighbour (their values are 0: trace them).
 
     Full pixel (k i + a, k j + b) lies between traced pixels i, i + 1 (weights 1 - a/k, a/k) and
     j, j + 1: each of the k^2 classes (a, b) reads the traced arrays as plain shifted slices.
-    Background pixels keep AO 1 (row 0) and 0 elsewhere, as the kernel leaves them."""
+    Background pixels keep AO 1 (row 0, when ao_row: the layers start with AO) and 0 elsewhere,
+    as the kernel leaves them."""
     channels = layers.shape[0]
     height, width = full.height, full.width
     out = shared_array((channels, height, width)) if workers > 1 else np.zeros((channels, height, width), np.float32)
@@ -130,7 +131,8 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
         count_r, count_c = valid.shape
         if a == 0 and b == 0:   # the traced pixels themselves
             band = s_layers[:, lo:lo + count_r, :count_c].copy()
-            band[0][~valid] = 1.0
+            if ao_row:
+                band[0][~valid] = 1.0
             out[:, rows, cols] = band
             return
         p, n, z = f_pos[:, rows, cols], f_nrm[:, rows, cols], f_depth[rows, cols]
@@ -156,7 +158,8 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
                 acc += s_layers[(slice(None),) + q] * weight
         resolved = valid & (total >= MIN_WEIGHT)
         band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
-        band[0][~valid] = 1.0
+        if ao_row:
+            band[0][~valid] = 1.0
         out[:, rows, cols] = band
         unresolved[rows, cols] = valid & ~resolved
 
