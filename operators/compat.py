@@ -7,12 +7,27 @@
 - Eevee's engine id: `BLENDER_EEVEE_NEXT` in 4.2-4.5, `BLENDER_EEVEE` in 5.x.
 - New worlds: 4.x has no node tree and uses `world.color`; 5.x makes a 0.05-grey Background
   node tree and ignores `use_nodes = False`.
+- Render Layers sockets: 5.x names passes in full (`Diffuse Color`), 4.x short (`DiffCol`).
+- File Output nodes: 4.x `base_path` and `layer_slots` (removing a slot leaks in 4.5), 5.x
+  `directory`, `file_name` and `file_output_items`.
 """
+
+import os
 
 import bpy
 
 LINEAR_COLORSPACE = "Linear Rec.709"
 DATA_COLORSPACE = "Non-Color"
+# Render Layers output sockets of the passes the add-on reads: 5.x names first, then 4.x.
+PASS_SOCKETS = {"image": ("Image",), "position": ("Position",), "normal": ("Normal",),
+                "diffuse_color": ("Diffuse Color", "DiffCol"), "diffuse_direct": ("Diffuse Direct", "DiffDir"),
+                "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit")}
+
+
+def pass_socket(render_layers, kind: str, enabled_only: bool = False):
+    """The Render Layers node's output socket for a pass kind (PASS_SOCKETS), or None."""
+    return next((render_layers.outputs[name] for name in PASS_SOCKETS[kind] if name in render_layers.outputs
+                 and (render_layers.outputs[name].enabled or not enabled_only)), None)
 
 
 def has_node_group_compositor(scene) -> bool:
@@ -174,3 +189,38 @@ def set_colorspace(image, name: str) -> None:
         image.colorspace_settings.name = name
     except TypeError:  # a colour configuration without that space: keep Blender's default
         pass
+
+
+_FREE_SLOT = "ssdo_free_first_slot"   # custom property: the 4.x node's own first slot is not used yet
+
+
+def file_output_to(node, folder: str, prefix: str) -> None:
+    """A File Output node writing `<folder>/<prefix><frame>.<ext>`, with no slots of its own in use."""
+    if hasattr(node, "base_path"):
+        node.base_path = os.path.join(folder, prefix)
+        # 4.5 leaks a removed input slot (one block, "Not freed memory blocks: 1" at exit, also
+        # in plain bpy with no add-on): the node's own first slot is kept for the first pass
+        node[_FREE_SLOT] = 1
+    else:
+        node.directory = folder + os.sep
+        node.file_name = prefix
+        node.file_output_items.clear()
+
+
+def add_file_slot(node, socket, name=None):
+    """A multilayer file slot for `socket` (named `name`, default the socket's); returns the node's
+    new input, already linked."""
+    name = name or socket.name
+    if hasattr(node, "layer_slots") and node.get(_FREE_SLOT):   # 4.x: the node's own first slot
+        del node[_FREE_SLOT]
+        node.layer_slots[0].name = name
+        target = node.inputs[0]
+    elif hasattr(node, "layer_slots"):           # 4.x
+        node.layer_slots.new(name)
+        target = node.inputs[-1]
+    else:
+        kind = {"VECTOR": "VECTOR", "VALUE": "FLOAT"}.get(socket.type, "RGBA")
+        node.file_output_items.new(kind, name)   # 5.x
+        target = node.inputs[name]
+    node.id_data.links.new(socket, target)
+    return target

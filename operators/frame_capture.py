@@ -16,12 +16,10 @@ from . import compat
 CAPTURE_NODE = "SSDO Capture"
 CAPTURE_LAYERS_NODE = "SSDO Capture Layers"
 FILE_PREFIX = "ssdo_capture_"
-_FREE_SLOT = "ssdo_free_first_slot"   # custom property: the 4.x node's first slot is not used yet
-# Render Layers socket names: 5.x first, then 4.x.
-PASS_SOCKETS = (("Position", "Position"), ("Normal", "Normal"), ("Diffuse Color", "DiffCol"),
-                ("Diffuse Direct", "DiffDir"), ("Emission", "Emit"), ("Diffuse Indirect", "DiffInd"))
-# The render's whole frame, for the finished frame: the Image socket, written as Combined.
-FRAME_SOCKET = ("Image", "Combined")
+# The passes captured (compat.PASS_SOCKETS kinds), and the render's whole frame for the finished
+# frame: its Image socket, written as Combined.
+CAPTURED = ("position", "normal", "diffuse_color", "diffuse_direct", "emission", "diffuse_indirect")
+FRAME_SLOT = "Combined"
 
 
 def temporary_nodes(guard, scene):
@@ -63,35 +61,11 @@ def exr_file_output(guard, new, name: str, folder: str, prefix: str):
     output = new("CompositorNodeOutputFile", name, (-300, 600))
     # written once and read once, straight away, on this machine: compressing it only costs time
     compat.set_multilayer_exr(guard, output.format, codec="NONE")
-    if hasattr(output, "base_path"):
-        output.base_path = os.path.join(folder, prefix)
-        # 4.5 leaks a removed input slot (one block, "Not freed memory blocks: 1" at exit, also
-        # in plain bpy with no add-on): keep the node's own first slot for the first pass
-        output[_FREE_SLOT] = 1
-    else:
-        output.directory = folder + os.sep
-        output.file_name = prefix
-        output.file_output_items.clear()
+    compat.file_output_to(output, folder, prefix)
     return output
 
 
-def add_slot(node, socket, name=None):
-    """A multilayer file slot for `socket` (named `name`, default the socket's); returns the node's
-    new input, already linked."""
-    name = name or socket.name
-    if hasattr(node, "layer_slots") and node.get(_FREE_SLOT):   # 4.x: the node's own first slot
-        del node[_FREE_SLOT]
-        node.layer_slots[0].name = name
-        target = node.inputs[0]
-    elif hasattr(node, "layer_slots"):           # 4.x
-        node.layer_slots.new(name)
-        target = node.inputs[-1]
-    else:
-        kind = {"VECTOR": "VECTOR", "VALUE": "FLOAT"}.get(socket.type, "RGBA")
-        node.file_output_items.new(kind, name)   # 5.x
-        target = node.inputs[name]
-    node.id_data.links.new(socket, target)
-    return target
+add_slot = compat.add_file_slot
 
 
 def install(guard, scene, view_layer, folder: str) -> None:
@@ -100,11 +74,11 @@ def install(guard, scene, view_layer, folder: str) -> None:
     layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
     layers.layer = view_layer.name
     output = exr_file_output(guard, new, CAPTURE_NODE, folder, FILE_PREFIX)
-    for names in PASS_SOCKETS:
-        socket = next((layers.outputs[n] for n in names if n in layers.outputs and layers.outputs[n].enabled), None)
+    for kind in CAPTURED:
+        socket = compat.pass_socket(layers, kind, enabled_only=True)
         if socket is not None:
             add_slot(output, socket)
-    add_slot(output, layers.outputs[FRAME_SOCKET[0]], FRAME_SOCKET[1])
+    add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
 
 
 def captured_file(folder: str, frame: int) -> str:

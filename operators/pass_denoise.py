@@ -17,7 +17,6 @@ from . import compat, frame_capture
 
 PREFIX = "ssdo_denoised_"
 SLOT = "Denoised"
-_SOCKETS = {"direct": ("Diffuse Direct", "DiffDir"), "color": ("Diffuse Color", "DiffCol"), "normal": ("Normal",)}
 
 
 def install(guard, scene, view_layer, folder: str) -> None:
@@ -31,7 +30,8 @@ def install(guard, scene, view_layer, folder: str) -> None:
             guard.set(node, "mute", True)
     layers = new("CompositorNodeRLayers", "SSDO Denoise Layers", (-900, 900))
     layers.layer = view_layer.name
-    socket = {kind: next(layers.outputs[n] for n in names if n in layers.outputs) for kind, names in _SOCKETS.items()}
+    socket = {kind: compat.pass_socket(layers, pass_kind) for kind, pass_kind in
+              (("direct", "diffuse_direct"), ("color", "diffuse_color"), ("normal", "normal"))}
     multiply, a, b, product = compat.new_mix(tree, "MULTIPLY")
     new(multiply, "SSDO Denoise Diffuse Light", (-750, 900))
     tree.links.new(socket["direct"], a)

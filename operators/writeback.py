@@ -21,8 +21,8 @@ GROUP_NAME = "SSDO"
 GROUP_INPUTS = ("Image", "Diffuse Color", "Diffuse Indirect", "SSDO Indirect")
 GROUP_VERSION = 2         # 1 added SSDO's light on top of the render's own bounce
 NODE_PREFIX = "SSDO "
-# Render Layers sockets of the passes the group reads: 5.x names first, then 4.x.
-RENDER_SOCKETS = {"Diffuse Color": ("Diffuse Color", "DiffCol"), "Diffuse Indirect": ("Diffuse Indirect", "DiffInd")}
+# The group's inputs that come from the render it composites (compat.PASS_SOCKETS kinds).
+RENDER_INPUTS = {"Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect"}
 GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect")
 
 
@@ -136,8 +136,8 @@ def setup_compositor(scene, images: dict, view_layer=None):
     if group_node.node_tree is not ssdo_group():
         group_node.node_tree = ssdo_group()
     render_layers = _render_layers(tree, view_layer)
-    for socket_name, names in RENDER_SOCKETS.items():
-        socket = next((render_layers.outputs[n] for n in names if n in render_layers.outputs), None)
+    for socket_name, kind in RENDER_INPUTS.items():
+        socket = compat.pass_socket(render_layers, kind)
         if socket is not None and not group_node.inputs[socket_name].is_linked:
             tree.links.new(socket, group_node.inputs[socket_name])
     if "indirect" in images:
@@ -149,7 +149,7 @@ def setup_compositor(scene, images: dict, view_layer=None):
     previous = target.links[0].from_socket if target.is_linked else None
     if previous is None or previous.node != group_node:
         if previous is None:
-            previous = render_layers.outputs["Image"]
+            previous = compat.pass_socket(render_layers, "image")
         if not group_node.inputs["Image"].is_linked:
             tree.links.new(previous, group_node.inputs["Image"])
         tree.links.new(group_node.outputs["Image"], target)
@@ -162,7 +162,7 @@ def bypass_group(guard, scene) -> None:
     In an animation render the compositor runs for a frame before `render_post`, so the group
     would composite the previous frame's SSDO images; Apply on Render writes each frame's own
     lighting to its files instead, and the composite holds the render as it is."""
-    tree = scene.compositing_node_group if compat.has_node_group_compositor(scene) else scene.node_tree
+    tree = compat.compositor_tree_or_none(scene)
     group_node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
     if group_node is None or not group_node.inputs["Image"].is_linked:
         return
