@@ -2,14 +2,19 @@
 
 import bpy
 
+from . import presets
 from .render_panel import SECTION_PANELS, SSDO_PT_last_run, SSDO_PT_render
 
-classes = (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run,)
+classes = presets.classes + (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run,)
 
 
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
+    try:
+        presets.install_shipped_presets()
+    except OSError as error:      # a read-only profile: the menu still lists the user's own
+        print(f"SSDO: could not write the shipped presets: {error}")
 
 
 def unregister():

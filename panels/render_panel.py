@@ -5,6 +5,7 @@ setting (ssdo_addon/options.py), with Apply on Render as the panel's header togg
 import bpy
 
 from ..ssdo_addon.options import PANEL_SECTIONS
+from .presets import SSDO_PT_presets
 
 
 class _SSDOPanel:
@@ -20,6 +21,9 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
 
     def draw_header(self, context):
         self.layout.prop(context.scene.ssdo, "apply_on_render", text="")
+
+    def draw_header_preset(self, context):
+        SSDO_PT_presets.draw_panel_header(self.layout)
 
     def draw(self, context):
         layout = self.layout

@@ -148,3 +148,13 @@ PANEL_SECTIONS = (
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band")),
     ("Output", ("output_compositor", "output_exr")),
 )
+
+# Presets shipped with the add-on (the panel's preset menu; users add their own there too):
+# {name: {setting: value as the commands spell it}}. Settings left out keep their value.
+PRESETS = {
+    "Preview": {"samples": 2, "resolution": "quarter", "smoothing": 3, "pass_samples": 4,
+                "denoise_passes": False, "filtered_frame": False},
+    "Final": {"samples": 6, "resolution": "half", "smoothing": 2, "pass_samples": 64,
+              "denoise_passes": True, "filtered_frame": True},
+    "Eevee": {"pass_engine": "eevee", "world_light": "auto", "pass_samples": 16, "filtered_frame": True},
+}

@@ -699,6 +699,11 @@ def scenario_declared_properties():
     result["threads_preference"] = "threads" in bpy.context.preferences.addons["bl_ext.user_default.ssdo"].preferences.bl_rna.properties
     panels = [name for name in dir(bpy.types) if name.startswith("SSDO_PT_")]
     result["panels"] = sorted(panels)
+    # the shipped presets, through Blender's preset system
+    preset = next(p for folder in bpy.utils.preset_paths("ssdo") for p in Path(folder).glob("Preview.py"))
+    bpy.ops.script.execute_preset(filepath=str(preset), menu_idname="SSDO_MT_presets")
+    result["preview_preset"] = {"samples": scene.ssdo.samples, "resolution": scene.ssdo.resolution,
+                                "filtered_frame": scene.ssdo.filtered_frame}
 
 
 globals()[f"scenario_{SCENARIO}"]()

@@ -298,5 +298,6 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
         assert made["label"] == declared["label"], name
         assert made["default"] == declared["default"] or abs(made["default"] - declared["default"]) < 1e-6, name
     assert result["threads_preference"]
-    assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run"} \
-        <= set(result["panels"])
+    assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run",
+            "SSDO_PT_presets"} <= set(result["panels"])
+    assert result["preview_preset"] == {"samples": 2, "resolution": "QUARTER", "filtered_frame": False}

@@ -65,3 +65,16 @@ def test_the_core_imports_without_the_blender_side(tmp_path):
               "print('ok')")
     completed = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True)
     assert completed.stdout.strip() == "ok", completed.stderr[-3000:]
+
+
+def test_the_shipped_presets_set_declared_settings_to_valid_values():
+    from ssdo_addon.options import BY_NAME, PRESETS, kernel_settings
+    from ssdo_addon.settings import check_pass_settings
+
+    for name, values in PRESETS.items():
+        for setting, value in values.items():
+            option = BY_NAME[setting]
+            if option.kind == "enum":
+                assert value in option.values, (name, setting)
+        kernel_settings(values)                                   # raises on a bad kernel value
+        check_pass_settings(values.get("pass_samples"), values.get("guard_band"))
