@@ -161,6 +161,8 @@ class SSDORun:
                     guard_band=settings.guard_band, keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
+                self.timings["render"] = time.perf_counter() - start
+                start = time.perf_counter()
                 frame = None
                 if settings.filtered_frame:
                     frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
@@ -169,7 +171,8 @@ class SSDORun:
                 cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
                 STATE.cache[self.key] = cached
                 STATE.dirty.discard(self.key)
-                self.timings["render"] = time.perf_counter() - start
+                if frame is not None:
+                    self.timings["frame render"] = time.perf_counter() - start
             else:
                 self.notes.append("passes: cached")
 
