@@ -35,7 +35,8 @@ NORMAL_POWER = 8
 PLANE_TOLERANCE = 0.02
 # Below this total weight a pixel has no alike neighbour and is traced at full resolution.
 MIN_WEIGHT = 0.05
-_BAND_ROWS = 64
+# Full rows per upsampling job: a job's arrays (a quarter of them at quarter resolution) stay in cache.
+_BAND_ROWS = 32
 
 
 def trace_factor(resolution: int, height: int) -> int:
@@ -109,7 +110,9 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     geometry pixels with no alike traced neighbour (their values are 0: trace them).
 
     Full pixel (k i + a, k j + b) lies between traced pixels i, i + 1 (weights 1 - a/k, a/k) and
-    j, j + 1: each of the k^2 classes (a, b) reads the traced arrays as plain shifted slices.
+    j, j + 1 (1 - b/k, b/k). The full rows of one phase a read the traced rows as plain shifted
+    slices, and their whole rows at once (every b: the traced columns gathered per full column),
+    so that every array a job reads or writes is contiguous along rows.
     Background pixels keep AO 1 (row 0, when ao_row: the layers start with AO) and 0 elsewhere,
     as the kernel leaves them."""
     channels = layers.shape[0]
@@ -122,49 +125,66 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     s_pos = grow(small.unpadded(small.position_pad), 0.0)
     s_layers = grow(layers, 0.0)
     f_pos, f_nrm, f_depth = full.unpadded(full.position_pad), full.unpadded(full.normal_pad), full.scene_depth()
+    # Per full column: its left traced column j and the weight of j + dj at its phase b; per row
+    # phase a, the float32 weight w_row(a) x w_col(b) of each neighbour (di, dj).
+    phase_b = np.arange(width) % factor
+    left = np.arange(width) // factor
+    neighbour_cols = (left, left + 1)
+    fraction = np.arange(factor) / factor
+    row_weights, col_weights = (1 - fraction, fraction), (1 - fraction[phase_b], fraction[phase_b])
+    pair_weights = [[[(row_weights[di][a] * col_weights[dj]).astype(np.float32) for dj in (0, 1)]
+                     for di in (0, 1)] for a in range(factor)]
 
-    def job(spec):
-        a, b, lo, hi = spec
-        rows = slice(factor * lo + a, min(height, factor * hi + a), factor)
-        cols = slice(b, width, factor)
-        valid = full.valid[rows, cols]
-        count_r, count_c = valid.shape
-        if a == 0 and b == 0:   # the traced pixels themselves
-            band = s_layers[:, lo:lo + count_r, :count_c].copy()
+    def job(span):
+        lo, hi = span                        # traced rows lo..hi, and the full rows between them
+        # the neighbours' arrays for these rows, gathered once per full column (dj = 0, 1)
+        q_rows = slice(lo, min(hi + 1, s_valid.shape[0]))
+        gathered = [(s_nrm[:, q_rows].take(cols, axis=2), s_pos[:, q_rows].take(cols, axis=2),
+                     s_valid[q_rows].take(cols, axis=1), s_layers[:, q_rows].take(cols, axis=2))
+                    for cols in neighbour_cols]
+        for a in range(factor):
+            rows = slice(factor * lo + a, min(height, factor * hi + a), factor)
+            valid = full.valid[rows]
+            count_r = valid.shape[0]
+            if count_r == 0:
+                continue
+            p, n, z = f_pos[:, rows], f_nrm[:, rows], f_depth[rows]
+            # finite for any depth: a tiny one must not turn 0 x inf into NaN below
+            inv_tol = np.where(valid, 1.0 / np.maximum(PLANE_TOLERANCE * np.where(valid, z, 1), 1e-30), 0)
+            inv_tol = np.minimum(inv_tol, 1e30).astype(np.float32)
+            acc = np.zeros((channels, count_r, width), np.float32)
+            total = np.zeros((count_r, width), np.float32)
+            for di in (0, 1):
+                if row_weights[di][a] == 0:
+                    continue
+                q = slice(di, di + count_r)
+                for dj in (0, 1):
+                    g_nrm, g_pos, g_valid, g_layers = gathered[dj]
+                    q_n, q_p = g_nrm[:, q], g_pos[:, q]
+                    dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
+                    np.maximum(dot, 0, out=dot)
+                    for _ in range(NORMAL_POWER.bit_length() - 1):
+                        dot *= dot
+                    off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
+                    closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
+                    # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms
+                    pair = pair_weights[a][di][dj]
+                    weight = pair * dot
+                    weight *= closeness
+                    weight *= g_valid[q]
+                    total += weight
+                    acc += g_layers[:, q] * weight
+            resolved = valid & (total >= MIN_WEIGHT)
+            band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
+            lost = valid & ~resolved
+            if a == 0:   # the traced pixels themselves: their own values
+                band[:, :, ::factor] = s_layers[:, lo:lo + count_r, :band[:, :, ::factor].shape[2]]
+                lost[:, ::factor] = False
             if ao_row:
                 band[0][~valid] = 1.0
-            out[:, rows, cols] = band
-            return
-        p, n, z = f_pos[:, rows, cols], f_nrm[:, rows, cols], f_depth[rows, cols]
-        # finite for any depth: a tiny one must not turn 0 x inf into NaN below
-        inv_tol = np.where(valid, 1.0 / np.maximum(PLANE_TOLERANCE * np.where(valid, z, 1), 1e-30), 0)
-        inv_tol = np.minimum(inv_tol, 1e30).astype(np.float32)
-        acc = np.zeros((channels, count_r, count_c), np.float32)
-        total = np.zeros((count_r, count_c), np.float32)
-        for di, w_row in ((0, 1 - a / factor), (1, a / factor)):
-            for dj, w_col in ((0, 1 - b / factor), (1, b / factor)):
-                if w_row == 0 or w_col == 0:
-                    continue
-                q = (slice(lo + di, lo + di + count_r), slice(dj, dj + count_c))
-                q_n, q_p = s_nrm[(slice(None),) + q], s_pos[(slice(None),) + q]
-                dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
-                np.maximum(dot, 0, out=dot)
-                for _ in range(NORMAL_POWER.bit_length() - 1):
-                    dot *= dot
-                off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
-                closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
-                weight = (np.float32(w_row * w_col) * dot * closeness * s_valid[q]).astype(np.float32)
-                total += weight
-                acc += s_layers[(slice(None),) + q] * weight
-        resolved = valid & (total >= MIN_WEIGHT)
-        band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
-        if ao_row:
-            band[0][~valid] = 1.0
-        out[:, rows, cols] = band
-        unresolved[rows, cols] = valid & ~resolved
+            out[:, rows] = band
+            unresolved[rows] = lost
 
     band_rows = max(1, _BAND_ROWS // factor)
-    jobs = [(a, b, lo, min(small.height, lo + band_rows))
-            for a in range(factor) for b in range(factor) for lo in range(0, small.height, band_rows)]
-    run_jobs(jobs, job, workers)
+    run_jobs([(lo, min(small.height, lo + band_rows)) for lo in range(0, small.height, band_rows)], job, workers)
     return out, unresolved
