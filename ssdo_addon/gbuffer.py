@@ -128,12 +128,16 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
         rows = slice(top, min(height, top + _ROW_BLOCK))
         with np.errstate(invalid="ignore", over="ignore"):
             # float64 only for the subtraction that removes the camera's distance from the origin
-            p_rel = np.moveaxis((position[rows].astype(np.float64) - origin).astype(np.float32), -1, 0)
-            n = np.moveaxis(normal[rows].astype(np.float32), -1, 0)
+            # planar (3, rows, W) copies: the tests below then run on contiguous planes, not across
+            # the 3 interleaved channels (numpy's slowest reduction)
+            p_rel = np.ascontiguousarray(
+                np.moveaxis((position[rows].astype(np.float64) - origin).astype(np.float32), -1, 0))
+            n = np.ascontiguousarray(np.moveaxis(normal[rows], -1, 0), dtype=np.float32)
             n_len = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
             depth = p_rel[0] * depth_xyz[0] + p_rel[1] * depth_xyz[1] + p_rel[2] * depth_xyz[2] + depth_offset
-            ok = (np.isfinite(p_rel).all(axis=0) & np.isfinite(n_len) & (n_len > 1e-6)
-                  & (np.abs(p_rel).max(axis=0) < MAX_CAMERA_DISTANCE) & (depth > 0))
+            largest = np.maximum(np.maximum(np.abs(p_rel[0]), np.abs(p_rel[1])), np.abs(p_rel[2]))
+            ok = (np.isfinite(p_rel[0]) & np.isfinite(p_rel[1]) & np.isfinite(p_rel[2]) & np.isfinite(n_len)
+                  & (n_len > 1e-6) & (largest < MAX_CAMERA_DISTANCE) & (depth > 0))
             if mask is not None:
                 ok &= np.asarray(mask[rows], dtype=bool)
             valid[rows] = ok
@@ -141,7 +145,7 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
             normal_img[:, rows] = np.where(ok, n / np.where(ok, n_len, 1), 0)
             depth_img[rows] = np.where(ok, depth, np.inf)
             if radiance_img is not None:
-                r = np.moveaxis(radiance[rows].astype(np.float32), -1, 0)
+                r = np.ascontiguousarray(np.moveaxis(radiance[rows], -1, 0), dtype=np.float32)
                 radiance_img[:, rows] = np.where(ok & np.isfinite(r), np.maximum(r, 0), 0)
 
     run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
