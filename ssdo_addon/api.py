@@ -262,9 +262,8 @@ def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, envir
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
                            cosine_weighted=settings.mode == "marched")
     raw = estimate(full, camera, pattern, settings, environment, visit=unresolved)
-    traced = normalise(raw.planes)[first:]
-    flat = np.flatnonzero(unresolved)
-    layers.reshape(layers.shape[0], -1)[:, flat] = traced[:, flat]
+    traced = normalise(raw.planes)[first:]     # the unresolved pixels alone, in flat order
+    layers.reshape(layers.shape[0], -1)[:, np.flatnonzero(unresolved)] = traced
 
 
 def _albedo_planes(albedo, shape) -> np.ndarray:

@@ -161,12 +161,13 @@ class SliceContext:
             self.senders = senders
 
 
-def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out) -> None:
+def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out, slots=None) -> None:
     """AO, Direct and Indirect for one tile's pixels by visibility-bitmask slices.
 
     Both halves of a slice (+d and -d) are marched as rows of one array: they share the slice
     frame (v, e, gamma) and set disjoint bits (h > 0 and h < 0), so their masks are OR-ed at the end.
     """
+    slots = pixels if slots is None else slots      # the columns of `out` the tile writes
     g = ctx.g
     count = pixels.size
     rows, cols = np.divmod(pixels, g.width)
@@ -325,18 +326,18 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out)
             _add_senders(sctx, indirect, new, pix, position_rows, slice_weight2, count)
     # Weighted sums and their weight (see kernel.RawLayers): the layers are sums / weight.
     occluded = occluded[:n_slices] | occluded[n_slices:]
-    out.weight[0, pixels] = slice_weight.sum(axis=0)
+    out.weight[0, slots] = slice_weight.sum(axis=0)
     visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
     ao_sum = visible.sum(axis=0) * np.float32(1.0 / SECTORS)
-    out.ao[0, pixels] = ao_sum
+    out.ao[0, slots] = ao_sum
     env = ctx.environment
     if isinstance(env, OctahedralMap):
-        out.direct[:, pixels] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight)
+        out.direct[:, slots] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight)
     elif isinstance(env, UniformEnvironment) and not env.is_black:
-        out.direct[:, pixels] = env.color[:, None] * ao_sum[None, :]
+        out.direct[:, slots] = env.color[:, None] * ao_sum[None, :]
     if indirect is not None:
         indirect *= np.float32(ctx.settings.bounce / SECTORS)     # Bounce scales the light
-        out.indirect[:, pixels] = indirect
+        out.indirect[:, slots] = indirect
 
 
 def _sector(xv, xe, abs_xe, table_base, scale, out):

@@ -209,7 +209,9 @@ def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thi
     return candidates[occluded], sender[occluded], to_receiver[:, occluded], sender_nrm[:, occluded]
 
 
-def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers) -> None:
+def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers, slots=None) -> None:
+    """One tile's layers, written to columns `slots` of `out` (default: the pixels' own)."""
+    slots = pixels if slots is None else slots
     g = ctx.g
     count = pixels.size
     rows, cols = np.divmod(pixels, g.width)
@@ -243,13 +245,13 @@ def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawL
     cos_sum = ctx.cos_sum[set_index]
     ao = 1.0 - occluded_cos / cos_sum
     np.clip(ao, 0.0, 1.0, out=ao)
-    out.ao[0, pixels] = ao
+    out.ao[0, slots] = ao
     if ctx.use_map:
-        out.direct[:, pixels] = _map_direct(ctx, set_index, frame, hit) / cos_sum
+        out.direct[:, slots] = _map_direct(ctx, set_index, frame, hit) / cos_sum
     elif isinstance(ctx.environment, UniformEnvironment) and not ctx.environment.is_black:
-        out.direct[:, pixels] = ctx.environment.color[:, None] * ao[None, :]
+        out.direct[:, slots] = ctx.environment.color[:, None] * ao[None, :]
     if indirect is not None:
-        out.indirect[:, pixels] = indirect
+        out.indirect[:, slots] = indirect
 
 
 def _march(ctx: _TileContext, set_index: int, base, projected, position, frame):
@@ -350,29 +352,34 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
              environment, progress=None, visit=None) -> RawLayers:
     """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0).
 
-    visit: (H, W) bool, the geometry pixels to light (default all); others are left as background."""
-    pixels = gbuffer.width * gbuffer.height
+    visit: (H, W) bool, the geometry pixels to light (default all, in a (rows, H*W) output, the
+    others left as background); given, the output holds those pixels alone, (rows, count), in
+    flat order (a few thin-surface pixels need no full-frame layers)."""
     workers = settings.worker_count
     rows = 8 if settings.mode == "bitmask" else 7
-    out = RawLayers(shared_array((rows, pixels)) if workers > 1 else np.zeros((rows, pixels), np.float32))
+    visited = gbuffer.valid if visit is None else visit & gbuffer.valid
+    columns = gbuffer.width * gbuffer.height if visit is None else int(np.count_nonzero(visited))
+    out = RawLayers(shared_array((rows, columns)) if workers > 1 else np.zeros((rows, columns), np.float32))
     out.ao.fill(1.0)
-    visit = gbuffer.valid if visit is None else visit & gbuffer.valid
-    if not visit.any():
+    if not visited.any():
         return out
     ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
     # Bitmask slices vary per pixel (sampling.SlicePattern), so its tiles need not share a set.
-    tiles = _tiles(visit, 1 if settings.mode == "bitmask" else pattern.pattern_size, ctx.tile_pixels)
+    tiles = _tiles(visited, 1 if settings.mode == "bitmask" else pattern.pattern_size, ctx.tile_pixels)
+    order = None if visit is None else np.flatnonzero(visited)
     if settings.mode == "bitmask":
         sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, settings.seed))
-        light = lambda set_index, pixels: bitmask.light_tile(ctx, sctx, set_index, pixels, out)
+        light = lambda set_index, pixels, slots: bitmask.light_tile(ctx, sctx, set_index, pixels, out, slots)
     else:
-        light = lambda set_index, pixels: _light_tile(ctx, set_index, pixels, out)
+        light = lambda set_index, pixels, slots: _light_tile(ctx, set_index, pixels, out, slots)
 
     def run(tile):
+        set_index, pixels = tile
+        slots = None if order is None else np.searchsorted(order, pixels)
         # errstate is per thread: samples that project to infinity or behind the camera (and
         # Bitmask's NaN background) are expected.
         with np.errstate(all="ignore"):
-            light(*tile)
+            light(set_index, pixels, slots)
 
     run_jobs(tiles, run, workers, progress)
     return out
