@@ -124,6 +124,10 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     radiance_img = _unpadded(radiance_pad, height, width) if radiance_pad is not None else None
     depth_xyz, depth_offset = depth_row[:3].astype(np.float32), np.float32(depth_row[3])
 
+    # per row block: the largest |world coordinate| of its geometry pixels (see input_precision)
+    block_largest = shared_array((-(-height // _ROW_BLOCK),), np.float64) if workers > 1 else \
+        np.zeros(-(-height // _ROW_BLOCK))
+
     def convert(top):
         rows = slice(top, min(height, top + _ROW_BLOCK))
         with np.errstate(invalid="ignore", over="ignore"):
@@ -141,6 +145,10 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
             if mask is not None:
                 ok &= np.asarray(mask[rows], dtype=bool)
             valid[rows] = ok
+            if ok.any():
+                world = np.moveaxis(position[rows], -1, 0)
+                world_largest = np.maximum(np.maximum(np.abs(world[0]), np.abs(world[1])), np.abs(world[2]))
+                block_largest[top // _ROW_BLOCK] = float(world_largest[ok].max())
             position_img[:, rows] = np.where(ok, p_rel, 0)
             normal_img[:, rows] = np.where(ok, n / np.where(ok, n_len, 1), 0)
             depth_img[rows] = np.where(ok, depth, np.inf)
@@ -151,7 +159,8 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
     return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
                    normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad,
-                   position_precision=input_precision(position, valid), camera_scale=camera.scale)
+                   position_precision=_precision(position.dtype, float(block_largest.max())),
+                   camera_scale=camera.scale)
 
 
 def input_precision(position, valid) -> float:
@@ -160,12 +169,17 @@ def input_precision(position, valid) -> float:
     25 km from the origin are stored to about 1 mm, half floats to 1/2048 of the coordinate: no
     geometric test on the passes can be finer. (Known from the array's dtype: a half-float EXR
     read as float32 is not seen as such.)"""
-    if position.dtype.kind != "f":
-        return 0.5
     largest = 0.0
     for top in range(0, position.shape[0], _ROW_BLOCK):
         rows = slice(top, top + _ROW_BLOCK)
         block = np.abs(position[rows][valid[rows]])
         if block.size:
             largest = max(largest, float(block.max()))
-    return 0.5 * float(np.finfo(position.dtype).eps) * largest
+    return _precision(position.dtype, largest)
+
+
+def _precision(dtype, largest: float) -> float:
+    """input_precision from the largest |world coordinate| of the geometry pixels."""
+    if np.dtype(dtype).kind != "f":
+        return 0.5
+    return 0.5 * float(np.finfo(dtype).eps) * largest
