@@ -5,7 +5,9 @@
 
 Writes DIR/results.md (tables), DIR/error_vs_time_<scene>.png, DIR/pipeline_time.png and
 DIR/results.json, and prints where SSDO is ahead of Cycles at equal time and where it is behind.
-bench/pipeline.py's tables (production sizes, the heavy scene) come at the end.
+bench/pipeline.py's tables (production sizes, the heavy scene) come at the end, then
+bench/frame_quality.py's (the finished frame, SSDO Combined, scored on the whole frame, its
+silhouette band and its interior against a converged render; also DIR/frame_quality.md).
 
 Reference: Cycles with exactly one diffuse bounce (max bounces 1, glossy, transmission and
 specular off), rendered as two independent halves whose difference estimates its own noise.
@@ -642,9 +644,11 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="*", help="subset of the sample scenes")
     parser.add_argument("--skip-pipeline", action="store_true",
                         help="leave out bench.pipeline's tables (the resolution ladder, pass samples, the heavy scene)")
+    parser.add_argument("--skip-frame-quality", action="store_true",
+                        help="leave out bench.frame_quality's tables (the finished frame, edges included)")
     parser.add_argument("--report-only", action="store_true",
                         help="render nothing: rewrite results.md and the plots from DIR's results.json "
-                             "(and pipeline.json)")
+                             "(and pipeline.json, frame_quality.json)")
     args = parser.parse_args(argv)
     if args.report_only:
         return report_only(args.out, args.smoke)
@@ -676,6 +680,12 @@ def main(argv=None) -> int:
 
             pipeline_config = pipeline.SMOKE if args.smoke else pipeline.FULL
             pipeline_data = pipeline.run(blender, pipeline_config, config, folder, log)
+        frame_data = None
+        if not args.skip_frame_quality:
+            from . import frame_quality
+
+            frame_config = frame_quality.SMOKE if args.smoke else frame_quality.FULL
+            frame_data = frame_quality.write(args.out, frame_quality.run(blender, frame_config, folder, log))
     scaling_data = scaling(config, log)
     from . import temporal
 
@@ -683,7 +693,7 @@ def main(argv=None) -> int:
     log("crawl: " + "; ".join(f"{r['size'][0]}x{r['size'][1]} ratio {r['ratio']:.2f}" for r in scaling_data["crawl"]))
     if pipeline_data is not None:
         (args.out / "pipeline.json").write_text(json.dumps(pipeline_data, indent=1))
-    publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data)
+    publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data, frame_data)
     log(f"wrote {args.out / 'results.md'}")
     from ssdo_addon.addon_loader import remove_blender_session_folder
 
@@ -691,8 +701,9 @@ def main(argv=None) -> int:
     return 0
 
 
-def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data=None) -> None:
-    """results.md, results.json and the plots from the measured data (and bench.pipeline's, if any)."""
+def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data=None, frame_data=None) -> None:
+    """results.md, results.json and the plots from the measured data (and bench.pipeline's and
+    bench.frame_quality's, if any)."""
     write_report(out, rows, noise, scaling_data, config, seconds)
     plot(out, rows, config)
     if pipeline_data is not None:
@@ -702,6 +713,12 @@ def publish(out: Path, rows, noise, scaling_data, config, seconds, pipeline_data
             report.write("\n" + "\n".join(pipeline.tables(pipeline_data)) + "\n\n"
                          "![where the time goes](pipeline_time.png)\n")
         pipeline.plot(out, pipeline_data)
+    if frame_data is not None:
+        from . import frame_quality
+
+        with open(out / "results.md", "a") as report:
+            report.write("\n## The finished frame (SSDO Combined), edges included\n\n"
+                         + "\n".join(frame_quality.tables(frame_data)) + "\n")
     for line in acceptance(rows) + comparisons(rows):
         print(line)
 
@@ -725,9 +742,11 @@ def report_only(out: Path, smoke: bool) -> int:
         seconds = float(found.group(1)) if found else math.nan
     pipeline_path = out / "pipeline.json"
     pipeline_data = json.loads(pipeline_path.read_text()) if pipeline_path.is_file() else None
+    frame_path = out / "frame_quality.json"
+    frame_data = json.loads(frame_path.read_text()) if frame_path.is_file() else None
     if "config" in data:    # as measured
         config = config_from_json(Config, data["config"])
     else:                   # a results.json from before it kept its configuration
         config = Config(**{**asdict(SMOKE if smoke else FULL), "scenes": tuple(dict.fromkeys(r.scene for r in rows))})
-    publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data)
+    publish(out, rows, data["reference_noise"], data["scaling"], config, seconds, pipeline_data, frame_data)
     return 0
