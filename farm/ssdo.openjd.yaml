@@ -104,6 +104,11 @@ parameterDefinitions:
     type: STRING
     default: ""
     description: "Render the passes with a border of this share of the frame on every side, so occluders and senders just outside the frame count; the layers are cropped back to the frame; empty keeps the scene setting."
+  - name: AoLayer
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "Also compute and write SSDO AO, plain ambient occlusion from the same samples (for comparison or compositing; the finished frame does not need it); empty keeps the scene setting."
   # END declared settings
   - name: Overwrite
     type: STRING
@@ -181,6 +186,8 @@ steps:
             [ "{{Param.FilteredFrame}}" = "true" ] && args+=(--filtered-frame)
             [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
             [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
+            [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
+            [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
             # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" -m ssdo_addon "${args[@]}" 2>&1

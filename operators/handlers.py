@@ -148,7 +148,8 @@ def _light_frame(scene, passes_path, layer_name):
     if source is not None:
         source = replace(source, film_transparent=scene.render.film_transparent)
     kernel_settings = settings.kernel_settings()
-    lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source)
+    lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source, ao=settings.ao_layer,
+                            reuse=True)
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True)
     passes.layer = layer_name
     writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source,

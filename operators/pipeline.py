@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..ssdo_addon import SSDOInputError, provenance
-from ..ssdo_addon.recipe import PassContents, finish, light_passes, trace_note
+from ..ssdo_addon.recipe import PassContents, finish, light_passes, skip_note, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
 
 
@@ -182,7 +182,7 @@ class SSDORun:
             if not passes.mask.any():
                 raise SSDOInputError("nothing is visible from the camera: every pixel is background")
             lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
-                                    progress=self.progress, frame=None)
+                                    progress=self.progress, frame=None, ao=settings.ao_layer, reuse=True)
             passes = cropped_passes(passes, cached.border)
             frame = cached.frame
             if frame is None:       # the pass render's own image: aliased edges, no glossy bounce
@@ -192,6 +192,8 @@ class SSDORun:
             self.result = finish(cropped_result(lighting, cached.border), frame, passes.mask,
                                  cached.frame_camera or cached.camera, environment)
             self.notes.append(trace_note(lighting.stats))
+            if skip_note(lighting.stats):
+                self.notes.append(skip_note(lighting.stats))
             self.notes.append(f"frame: {self.result.frame_note}")
             self.frame = frame
             self.passes = passes
@@ -235,7 +237,7 @@ def cropped_result(result, border):
     if not any(border):
         return result
     return replace(result, **{name: overscan.crop(getattr(result, name), border)
-                              for name in ("direct", "indirect", "ao", "lit")})
+                              for name in ("direct", "indirect", "ao", "lit") if getattr(result, name) is not None})
 
 
 def cropped_passes(passes, border):

@@ -54,8 +54,9 @@ def write_images(result, diffuse_color) -> dict:
     """result: a recipe.Lighting."""
     images = {"direct": set_image(IMAGE_NAMES["direct"], result.direct, compat.LINEAR_COLORSPACE),
               "indirect": set_image(IMAGE_NAMES["indirect"], result.indirect, compat.LINEAR_COLORSPACE),
-              "ao": set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE),
               "lit": set_image(IMAGE_NAMES["lit"], result.lit, compat.LINEAR_COLORSPACE)}
+    if result.ao is not None:
+        images["ao"] = set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE)
     if result.combined is not None:
         images["combined"] = set_image(IMAGE_NAMES["combined"], result.combined, compat.LINEAR_COLORSPACE)
     if diffuse_color is not None:

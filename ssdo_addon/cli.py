@@ -23,7 +23,7 @@ from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import load_passes
-from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHT_CHOICES, light_passes, trace_note
+from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHT_CHOICES, light_passes, skip_note, trace_note
 from .settings import (MAX_SAMPLES, MAX_SMOOTHING, MODES, RESOLUTION_NAMES, SSDOSettings, check_pass_settings,
                        parse_frames)
 
@@ -288,7 +288,8 @@ def run_passes(args) -> None:
 
     lit_with = provenance.header(environment, settings)   # so that this output can be lit again as it was
     start = time.perf_counter()
-    lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet))
+    lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet),
+                            ao=bool(args.ao_layer))
     seconds = time.perf_counter() - start
     view = ViewSettings.from_attributes(passes.attributes or {})
     exr_io.write_layers(args.output, lighting.layers(), camera=camera, layer_prefix=passes.layer,
@@ -299,6 +300,8 @@ def run_passes(args) -> None:
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
         f"{unit}{'s' if settings.samples != 1 else ''}, {world[lighting.world_light]}, "
         f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+    if skip_note(lighting.stats):
+        log(skip_note(lighting.stats))
     log(f"finished frame (SSDO Combined): {lighting.frame_note}")
     if args.preview:
         # the finished frame as Blender would save it: the view transform the input states, else Standard

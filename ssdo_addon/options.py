@@ -120,6 +120,9 @@ OPTIONS = (
                                                      "on every side, so occluders and senders just outside the "
                                                      "frame count; the layers are cropped back to the frame",
            "passes", minimum=0.0, maximum=MAX_GUARD_BAND, soft_maximum=25.0, unit="PERCENTAGE", surfaces=RENDERING),
+    Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
+                                                  "the same samples (for comparison or compositing; the finished "
+                                                  "frame does not need it)", "output"),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR with the passes, the SSDO layers, the "
@@ -146,7 +149,7 @@ PANEL_SECTIONS = (
     ("Estimator", ("mode", "samples", "radius", "bounce", "steps", "thickness", "resolution", "denoise",
                    "smoothing", "seed")),
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band")),
-    ("Output", ("output_compositor", "output_exr")),
+    ("Output", ("output_compositor", "output_exr", "ao_layer")),
 )
 
 # Presets shipped with the add-on (the panel's preset menu; users add their own there too):

@@ -75,7 +75,8 @@ BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
 class Lighting:
     """The layers of one frame, (H, W, 3) / (H, W) float32, row 0 at the top, always finite.
 
-    direct, indirect: light before albedo (Blender's light-pass convention); ao: visibility;
+    direct, indirect: light before albedo (Blender's light-pass convention); ao: visibility (None
+    when it was not asked for);
     lit: the finished diffuse image (`SSDO Lit`); world_light: "traced" or "screen";
     combined: (H, W, 4) the finished frame (`SSDO Combined`, see finish), frame_note which it was.
     """
@@ -93,6 +94,8 @@ class Lighting:
         """The layers as the EXRs name them."""
         layers = {"SSDO Direct": self.direct, "SSDO Indirect": self.indirect, "SSDO AO": self.ao,
                   "SSDO Lit": self.lit}
+        if self.ao is None:             # not asked for: not computed, not written
+            del layers["SSDO AO"]
         if self.combined is not None:
             layers["SSDO Combined"] = self.combined
         return layers
@@ -124,7 +127,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
                           reuse=reuse)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)
-    lighting = Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao, lit=lit,
+    lighting = Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao if ao else None, lit=lit,
                         world_light=contents.world_light, stats=stats)
     if frame is not None:
         lighting = finish(lighting, frame if isinstance(frame, FrameSource) else None, passes.mask, camera,

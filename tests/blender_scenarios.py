@@ -33,6 +33,7 @@ def open_sample(name, width=64, height=48):
     scene.render.resolution_percentage = 100
     scene.ssdo.pass_samples = 4
     scene.ssdo.samples = 8
+    scene.ssdo.ao_layer = True          # the tests read it
     return scene
 
 
@@ -472,7 +473,7 @@ def scenario_lighting_statement():
         background = scene.world.node_tree.nodes["Background"].inputs
         world = [c * background["Strength"].default_value for c in background["Color"].default_value[:3]]
         extra = ["--world-color", ",".join(repr(c) for c in world)] if choice == "SCREEN" else []
-        code = main(["passes", str(WORKDIR / f"{choice}.exr"), "-o", str(relit), "-q", "--samples",
+        code = main(["passes", str(WORKDIR / f"{choice}.exr"), "-o", str(relit), "-q", "--ao-layer", "--samples",
                      str(scene.ssdo.samples)] + extra)
         again = read_layers(relit)
         result[f"{choice}_code"] = code
@@ -699,6 +700,15 @@ def scenario_declared_properties():
     result["threads_preference"] = "threads" in bpy.context.preferences.addons["bl_ext.user_default.ssdo"].preferences.bl_rna.properties
     panels = [name for name in dir(bpy.types) if name.startswith("SSDO_PT_")]
     result["panels"] = sorted(panels)
+    # by default the AO layer is not asked for: not computed, not made, and the report says so
+    bpy.ops.wm.open_mainfile(filepath=str(SAMPLES / "cornell_box.blend"))
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    for image in [i for i in bpy.data.images if i.name == "SSDO AO"]:
+        bpy.data.images.remove(image)
+    result["default_run"] = run_operator("render")
+    result["default_report"] = scene.ssdo.last_report
+    result["default_ao_image"] = "SSDO AO" in bpy.data.images
     # the shipped presets, through Blender's preset system
     preset = next(p for folder in bpy.utils.preset_paths("ssdo") for p in Path(folder).glob("Preview.py"))
     bpy.ops.script.execute_preset(filepath=str(preset), menu_idname="SSDO_MT_presets")

@@ -300,4 +300,6 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
     assert result["threads_preference"]
     assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run",
             "SSDO_PT_presets"} <= set(result["panels"])
+    assert result["default_run"] == "ok" and not result["default_ao_image"]
+    assert "skipped: AO not asked" in result["default_report"], result["default_report"]
     assert result["preview_preset"] == {"samples": 2, "resolution": "QUARTER", "filtered_frame": False}

@@ -76,9 +76,11 @@ def test_blenders_own_exr_is_lit_with_the_camera_of_its_scene(rendered, tmp_path
     assert err.strip().splitlines() == [f"ssdo: wrote {camera} (scene 'Cornell Box', camera 'Camera', frame 1, 32x24)"]
     assert (Camera.from_json(camera).width, Camera.from_json(camera).height) == (32, 24)
     assert json.loads(camera.read_text())["type"] == "PERSP"
-    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "lit.exr", "--camera", camera, temp=temp)
+    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "lit.exr", "--camera", camera, "--ao-layer",
+                     temp=temp)
     assert code == 0, err[-2000:]
-    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "direct.exr", "--camera", blend, temp=temp)
+    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "direct.exr", "--camera", blend, "--ao-layer",
+                     temp=temp)
     assert code == 0, err[-2000:]
     assert "Traceback" not in err and "Read blend" not in err
     lit, direct = layers(tmp_path / "lit.exr"), layers(tmp_path / "direct.exr")

@@ -65,7 +65,7 @@ def test_round_trip_writes_the_four_layers_and_the_camera(tmp_path, passes, writ
     source, target, preview = tmp_path / "in.exr", tmp_path / "out.exr", tmp_path / "preview.png"
     writer(source, camera, layers)
     before = source.read_bytes()
-    assert main(["passes", str(source), "-o", str(target), "--samples", "8", "--radius", "0.7",
+    assert main(["passes", str(source), "-o", str(target), "--samples", "8", "--radius", "0.7", "--ao-layer",
                  "--preview", str(preview), "--direct-without-world", "--world-color", "0.5,0.6,0.7"]) == 0
     assert source.read_bytes() == before
     channels, written_camera = read_output(target)

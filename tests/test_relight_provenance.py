@@ -13,7 +13,7 @@ from ssdo_addon.environment import EquirectEnvironment, UniformEnvironment
 
 from test_cli import LETTERS, passes, read_output, write_blender_4x  # noqa: F401 (passes: a fixture)
 
-SSDO_LAYERS = ("SSDO Direct", "SSDO Indirect", "SSDO AO", "SSDO Lit")
+SSDO_LAYERS = ("SSDO Direct", "SSDO Indirect", "SSDO Lit")       # AO is not asked for
 # Not the defaults, so that a re-light that fell back to them would differ.
 SETTINGS = ["--mode", "marched", "--samples", "8", "--radius", "0.7", "--steps", "12", "--seed", "3"]
 
@@ -59,7 +59,7 @@ def test_a_screen_space_exr_is_lit_again_with_its_own_world_and_settings(tmp_pat
     as_the_addon_writes_it(frame, camera, layers, lit)
     assert main(["passes", str(frame), "-o", str(again), "-q"]) == 0        # no world, no settings given
     first, second = ssdo_layers(lit), ssdo_layers(again)
-    assert first.keys() == second.keys() and len(first) == 10
+    assert first.keys() == second.keys() and len(first) == 9    # Direct, Indirect, Lit: RGB each
     for name in first:
         np.testing.assert_array_equal(first[name], second[name], err_msg=name)
 
