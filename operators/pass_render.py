@@ -67,8 +67,6 @@ def _engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
     guard.set(render, "engine", compat.engine_id(engine_choice))
     if engine_choice == "CYCLES":
         guard.set(scene.cycles, "samples", samples)
-        if hasattr(scene.cycles, "use_adaptive_sampling"):
-            guard.set(scene.cycles, "use_adaptive_sampling", False)
     else:
         guard.set(scene.eevee, "taa_render_samples", samples)
     guard.set(render, "use_sequencer", False)
@@ -171,6 +169,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             guard.set(cycles, "use_denoising", False)
             guard.set(cycles, "max_bounces", 0)
             guard.set(cycles, "filter_width", NARROWEST_PIXEL_FILTER)
+            if hasattr(cycles, "use_adaptive_sampling"):     # every pixel its samples: even noise
+                guard.set(cycles, "use_adaptive_sampling", False)
         else:
             guard.set(render, "filter_size", NARROWEST_PIXEL_FILTER)
         if black_world is not None:
