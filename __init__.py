@@ -1,19 +1,23 @@
 """SSDO for Blender: the extension's entry point.
 
 Only wiring lives here: properties first, then operators and handlers, then panels; unregister
-runs in the opposite order. The lighting maths is in ssdo_addon/, which never imports bpy.
+runs in the opposite order. The lighting maths is in ssdo_addon/, which never imports bpy. The
+modules are imported when Blender registers the add-on, not when the package is imported, so
+`python -m ssdo_blender render ...` checks what the user typed before Blender's module starts.
 """
 
-from . import operators, panels, properties
 
-_MODULES = (properties, operators, panels)
+def _modules():
+    from . import operators, panels, properties
+
+    return (properties, operators, panels)
 
 
 def register():
-    for module in _MODULES:
+    for module in _modules():
         module.register()
 
 
 def unregister():
-    for module in reversed(_MODULES):
+    for module in reversed(_modules()):
         module.unregister()

@@ -1,6 +1,6 @@
 """The Blender half of the benchmark: sample scenes, Cycles renders, the add-on's own pipeline.
 
-Imports bpy; loads the add-on from this source tree (as `python -m ssdo_addon render` does).
+Imports bpy; loads the add-on from this source tree (as `python -m ssdo_blender render` runs it).
 """
 
 from __future__ import annotations
@@ -20,12 +20,26 @@ SAMPLES = ROOT / "sample_blends"
 FAST_GI_DISTANCE = 16.0
 
 def addon():
-    """The add-on package, loaded from source and registered once (the render command's loader)."""
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-    from ssdo_addon.addon_loader import load_addon
+    """The add-on package (`ssdo_blender`, installed by `pip install -e .`, else imported from this
+    source tree under that name), registered once."""
+    try:
+        import ssdo_blender
+    except ImportError:
+        import importlib.util
 
-    return load_addon()
+        spec = importlib.util.spec_from_file_location("ssdo_blender", ROOT / "__init__.py",
+                                                      submodule_search_locations=[str(ROOT)])
+        ssdo_blender = importlib.util.module_from_spec(spec)
+        sys.modules["ssdo_blender"] = ssdo_blender
+        spec.loader.exec_module(ssdo_blender)
+    if not hasattr(bpy.types.Scene, "ssdo"):
+        ssdo_blender.register()
+    import ssdo_blender.operators.pipeline  # noqa: F401  (the modules callers reach through the package)
+    import ssdo_blender.operators.pass_render  # noqa: F401
+    import ssdo_blender.operators.writeback  # noqa: F401
+    import ssdo_blender.operators.scene_inputs  # noqa: F401
+    import ssdo_blender.operators.overscan  # noqa: F401
+    return ssdo_blender
 
 
 def open_scene(name: str, width: int, height: int):

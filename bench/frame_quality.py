@@ -529,7 +529,7 @@ def main(argv=None) -> int:
         data = run(blender, config, folder, log)
     write(args.out, data)
     log(f"wrote {args.out / 'frame_quality.md'}")
-    from ssdo_addon.addon_loader import remove_blender_session_folder
+    from ssdo_blender.operators.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     return 0

@@ -3,6 +3,8 @@
     python bench/kernel_time.py                       # 1920x1080, the default settings, 1 and all workers
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
+    python bench/kernel_time.py --compare             # one run, interleaved: the default against
+                                                      # Classic N=16, bounce 0 and AO not asked
 
 Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
 Diffuse Direct holds the world, as Blender's normal render: G-buffer preparation, estimator and
@@ -42,6 +44,51 @@ def time_kernel(width, height, settings) -> float:
     return time.perf_counter() - start
 
 
+def timed(passes, camera, settings, repeat, **keywords):
+    """(median seconds of `repeat` lightings, median seconds per stage) for one configuration."""
+    runs, stages = [], {}
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = light_passes(passes, camera, settings, NORMAL_RENDER, **keywords)
+        runs.append(time.perf_counter() - start)
+        for stage, seconds in result.stats["seconds"].items():
+            stages.setdefault(stage, []).append(seconds)
+    return statistics.median(runs), {stage: statistics.median(v) for stage, v in stages.items()}
+
+
+def split(total, stages) -> str:
+    """The stages' seconds, and the rest of the recipe (output copies, lit image, finished frame)."""
+    rest = total - sum(stages.values())
+    return ", ".join([f"{k} {v:.2f}" for k, v in stages.items()] + [f"finish {rest:.2f}"])
+
+
+def compare(passes, camera, repeat, workers):
+    """The issue's ratios, each configuration run in turn `repeat` times (interleaved, so that the
+    machine's load drifts alike over all of them), medians."""
+    default = SSDOSettings(threads=workers)
+    cases = {
+        "default": (default, {}),
+        "Classic N=16": (SSDOSettings(threads=workers, mode="classic", samples=16, radius=1.0, resolution=1,
+                                      smoothing=0), {}),
+        "bounce 0, AO not asked": (default.with_(bounce=0.0), {"ao": False}),
+        "bounce 0, AO asked": (default.with_(bounce=0.0), {}),
+        "AO not asked": (default, {"ao": False}),
+    }
+    runs = {name: [] for name in cases}
+    stages = {name: {} for name in cases}
+    for _ in range(repeat):
+        for name, (settings, keywords) in cases.items():
+            total, stage = timed(passes, camera, settings, 1, **keywords)
+            runs[name].append(total)
+            for k, v in stage.items():
+                stages[name].setdefault(k, []).append(v)
+    base = statistics.median(runs["default"])
+    for name in cases:
+        total = statistics.median(runs[name])
+        stage = {k: statistics.median(v) for k, v in stages[name].items()}
+        print(f"  {name:24s} {total:6.2f} s  {total / base:5.2f}x the default  ({split(total, stage)})")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--width", type=int, default=1920)
@@ -54,6 +101,11 @@ def main(argv=None):
     parser.add_argument("--resolution", type=int, default=None,
                         help="trace resolution divisor (0 auto, 1, 2, 4); default: the settings' (classic: 1)")
     parser.add_argument("--smoothing", type=int, default=None, help="a-trous levels (default: the settings'; classic: 0)")
+    parser.add_argument("--workers", type=int, nargs="*", default=None,
+                        help="worker counts to time (default: 1 and all cores)")
+    parser.add_argument("--compare", action="store_true",
+                        help="time, interleaved in one run, the default (bounce 1, AO asked) against Classic "
+                             "N=16, the default with bounce 0 and no AO, and the default with no AO")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
@@ -72,17 +124,15 @@ def main(argv=None):
     del scene
     print(f"{args.width}x{args.height}, N={args.samples}, {args.mode} mode"
           f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
-    for workers in ([] if args.memory else sorted({1, os.cpu_count() or 1})):
+    if args.compare:
+        compare(passes, camera, args.repeat, args.workers[0] if args.workers else 0)
+        return
+    for workers in ([] if args.memory else args.workers or sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
             settings = SSDOSettings(samples=args.samples, threads=workers, denoise=denoise,
                                     mode=args.mode, steps=args.steps, **extra)
-            runs = []
-            for _ in range(args.repeat):
-                start = time.perf_counter()
-                result = light_passes(passes, camera, settings, NORMAL_RENDER)
-                runs.append(time.perf_counter() - start)
-            stages = ", ".join(f"{k} {v:.2f}" for k, v in result.stats["seconds"].items())
-            print(f"  workers={workers} denoise={str(denoise):5s}  median {statistics.median(runs):.2f} s  ({stages})")
+            total, stages = timed(passes, camera, settings, args.repeat)
+            print(f"  workers={workers} denoise={str(denoise):5s}  median {total:.2f} s  ({split(total, stages)})")
     if args.memory:
         if os.path.exists("/proc/self/clear_refs"):
             with open("/proc/self/clear_refs", "w") as refs:

@@ -274,7 +274,7 @@ def main(argv=None) -> int:
     (args.out / "pipeline.json").write_text(json.dumps(data, indent=1))
     plot(args.out, data)
     log(f"wrote {args.out / 'pipeline.md'}")
-    from ssdo_addon.addon_loader import remove_blender_session_folder
+    from ssdo_blender.operators.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     return 0

@@ -695,7 +695,7 @@ def main(argv=None) -> int:
         (args.out / "pipeline.json").write_text(json.dumps(pipeline_data, indent=1))
     publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data, frame_data)
     log(f"wrote {args.out / 'results.md'}")
-    from ssdo_addon.addon_loader import remove_blender_session_folder
+    from ssdo_blender.operators.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     return 0

@@ -168,7 +168,7 @@ def main(argv=None) -> int:
             print(lines[-1], flush=True)
     print("\n".join(lines))
     sys.stdout.flush()
-    from ssdo_addon.addon_loader import remove_blender_session_folder
+    from ssdo_blender.operators.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     os._exit(0)   # PyPI bpy can hang in its exit handlers

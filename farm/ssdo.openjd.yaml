@@ -190,4 +190,4 @@ steps:
             [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
             # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
-            exec "{{Param.Python}}" -m ssdo_addon "${args[@]}" 2>&1
+            exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1

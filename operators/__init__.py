@@ -1,21 +1,31 @@
-"""The Blender side: operators and handlers, thin layers over ssdo_addon/."""
+"""The Blender side: operators and handlers, thin layers over ssdo_addon/.
 
-import bpy
+Imported lazily (register), so that `python -m ssdo_blender render ...` (command.py) checks what
+the user typed before Blender's module starts."""
 
-from . import handlers
-from .calibrate import SSDO_OT_calibrate
-from .render import SSDO_OT_render, SSDO_OT_update
 
-classes = (SSDO_OT_render, SSDO_OT_update, SSDO_OT_calibrate)
+def _classes():
+    from .calibrate import SSDO_OT_calibrate
+    from .render import SSDO_OT_render, SSDO_OT_update
+
+    return (SSDO_OT_render, SSDO_OT_update, SSDO_OT_calibrate)
 
 
 def register():
-    for cls in classes:
+    import bpy
+
+    from . import handlers
+
+    for cls in _classes():
         bpy.utils.register_class(cls)
     handlers.register()
 
 
 def unregister():
+    import bpy
+
+    from . import handlers
+
     handlers.unregister()
-    for cls in reversed(classes):
+    for cls in reversed(_classes()):
         bpy.utils.unregister_class(cls)

@@ -1,4 +1,4 @@
-"""`python -m ssdo_addon render SCENE.blend --out DIR`: the pipeline over frames, headless.
+"""`python -m ssdo_blender render SCENE.blend --out DIR`: the pipeline over frames, headless.
 
 The command line checks what the user typed before Blender starts, then calls `main`, which
 opens the scene, renders and lights each frame, and always cleans up after itself: the cached

@@ -1,4 +1,4 @@
-"""`python -m ssdo_addon camera SCENE.blend -o camera.json [--frame N]` and `passes --camera SCENE.blend`:
+"""`python -m ssdo_blender camera SCENE.blend -o camera.json [--frame N]` and `passes --camera SCENE.blend`:
 the render camera of a .blend as the JSON that `passes --camera` reads (camera.Camera.from_dict).
 
 Blender's own multilayer EXRs carry no worldToCamera/worldToNDC, so `passes` cannot light them

@@ -36,3 +36,15 @@ def engine_output():
         yield
         sys.stdout.flush()
     raise_if_interrupted()
+
+
+def remove_blender_session_folder() -> None:
+    """Blender makes a blender_* folder in the temp directory when bpy is imported and removes it
+    in exit handlers that headless scripts skip or never reach (they can hang); remove it here."""
+    import os
+    import shutil
+
+    bpy = sys.modules.get("bpy")
+    folder = getattr(getattr(bpy, "app", None), "tempdir", "") if bpy is not None else ""
+    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
+        shutil.rmtree(folder, ignore_errors=True)

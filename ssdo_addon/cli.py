@@ -175,34 +175,6 @@ def build_parser() -> argparse.ArgumentParser:
                                  f"(a pass name, or Layer.Pass)")
     passes.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on stderr")
 
-    render = commands.add_parser(
-        "render", help="render a .blend's passes with Blender (the bpy module) and light them",
-        description="Open SCENE.blend with Blender's Python module (pip install bpy), render the passes SSDO "
-                    "needs for each frame, and write DIR/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, "
-                    "camera) and DIR/<scene>_<frame>.png (SSDO Lit), each atomically. Existing frames there are "
-                    "replaced (see --skip-existing). A frame that fails on its input is reported and the "
-                    "others still run; the exit code is then 2. "
-                    "Settings not given come from the scene's SSDO panel. Every option is checked before "
-                    "Blender starts; the .blend is never written.")
-    render.add_argument("blend", type=Path, help="the .blend file to render")
-    render.add_argument("--out", type=Path, required=True, help="output folder (made if missing)")
-    render.add_argument("--frames", help="frames to render: 5, 1-10, 1-100:5 (every 5th) or 1,3,5-7 "
-                                         "(default: the scene's current frame)")
-    _declared_options(render, "render", defaults=False)
-    render.add_argument("--skip-existing", action="store_true",
-                        help="leave frames whose EXR and PNG are both in DIR alone (a farm's re-run)")
-    render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
-
-    camera = commands.add_parser(
-        "camera", help="write a .blend's render camera as the JSON that passes --camera reads",
-        description="Open SCENE.blend with Blender's Python module (pip install bpy) and write its active "
-                    "camera at the render resolution, as {width, height, world_to_camera, world_to_ndc} "
-                    "JSON: what `passes --camera` needs for EXRs Blender wrote itself (they carry no camera). "
-                    "The .blend is never written.")
-    camera.add_argument("blend", type=Path, help="the .blend file whose camera to write")
-    camera.add_argument("-o", "--output", type=Path, required=True, help="the .json to write (atomically)")
-    camera.add_argument("--frame", type=INT, help="the frame whose camera to write (default: the scene's current)")
-    camera.add_argument("-v", "--verbose", action="store_true", help="show Blender's own output too")
     return parser
 
 
@@ -246,8 +218,8 @@ def run_passes(args) -> None:
         "--preview": (args.preview, paths.PREVIEW_SUFFIXES, "the 8-bit sRGB preview")})
     fixed_camera = None
     if camera_file and paths.is_blend(camera_file):
-        fixed_camera = Camera.from_dict(blend_camera(camera_file), source=f"camera of {camera_file}")
-        log(f"camera from {camera_file} (its scene's current frame)")
+        raise SSDOInputError(f"--camera {camera_file} is a .blend: its camera needs Blender; write it first with "
+                             f"python -m ssdo_blender camera {camera_file} -o camera.json, then --camera camera.json")
     elif camera_file:
         fixed_camera = Camera.from_json(camera_file)
     given_map = EquirectEnvironment.from_file(world_map, log) if world_map else None   # checked, used or not
@@ -316,102 +288,28 @@ def require_bpy(what: str) -> None:
         raise SSDOInputError(requirements.message(absent, what))
 
 
-def blend_camera(blend: Path, frame=None, verbose=False) -> dict:
-    """The render camera of a .blend as Camera.to_dict() and where it came from (needs bpy)."""
-    require_bpy(f"reading the camera of {blend}")
-    import importlib
-
-    from .addon_loader import PACKAGE, load_addon
-
-    load_addon()
-    export = importlib.import_module(f"{PACKAGE}.operators.camera_export")
-    try:
-        return export.camera_data(str(blend.resolve()), frame, verbose=verbose)
-    except export.SSDOInputError as error:      # the add-on's own copy of the engine's class
-        raise SSDOInputError(str(error)) from None
-
-
-def run_camera(args) -> None:
-    """`camera SCENE.blend -o camera.json`: checked first, then Blender opens the scene."""
-    blend = paths.blend_input(args.blend)
-    paths.check_outputs([blend], {"-o": (args.output, (".json",), "the camera (JSON)")})
-    data = blend_camera(blend, args.frame, verbose=args.verbose)
-    Camera.from_dict(data, source=f"camera of {blend}")       # what passes --camera will accept
-    paths.write_text_atomically(args.output, "{\n" + ",\n".join(f"  {json.dumps(key)}: {json.dumps(value)}"
-                                                           for key, value in data.items()) + "\n}\n")
-    print(f"ssdo: wrote {args.output} (scene '{data['scene']}', camera '{data['camera']}', frame {data['frame']}, "
-          f"{data['width']}x{data['height']})", file=sys.stderr)
-
-
-def run_render(args) -> int:
-    """Check everything the user typed, then hand the job to the add-on's batch entry point
-    (loaded from beside this package; only it imports bpy). Returns the exit code."""
-    kernel_settings(args, DEFAULTS)                       # the overrides alone, before any Blender work
-    check_pass_settings(args.pass_samples, args.guard_band)
-    frames = parse_frames(args.frames)
-    blend = paths.blend_input(args.blend)
-    if args.out.exists() and not args.out.is_dir():
-        raise SSDOInputError(f"--out {args.out} is a file; name a folder (it is made if missing)")
-    paths.writable_folder(args.out, f"--out {args.out}")
-    require_bpy("the render command")
-    import importlib
-
-    from .addon_loader import PACKAGE, load_addon
-
-    load_addon()
-    batch = importlib.import_module(f"{PACKAGE}.operators.batch")
-    # {setting name: value as typed}, None for "keep the scene's": the names are the properties' own
-    overrides = {option.name: getattr(args, option.name) for option in OPTIONS if "render" in option.surfaces}
-    overrides = {name: (value if value is None or isinstance(value, (str, bool)) else type(value).__mro__[1](value))
-                 for name, value in overrides.items()}
-    return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose,
-                      skip_existing=args.skip_existing)
-
-
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+BLENDER_COMMANDS = ("render", "camera")
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    rendering = False
     try:
+        if argv and argv[0] in BLENDER_COMMANDS:
+            raise SSDOInputError(f"`{argv[0]}` needs Blender's Python module and runs with the add-on: "
+                                 f"python -m ssdo_blender {argv[0]} ... (after pip install -e . in this folder), "
+                                 f"or python ADDON_FOLDER {argv[0]} ...")
         args = parser.parse_args(_attach_negative_values(argv, parser))
-        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (for
-        # `render`, until the add-on's batch entry point installs its own, which Cycles cannot swallow)
-        if args.command == "passes" and not (args.camera and paths.is_blend_path(args.camera)):
-            run_passes(args)
-            return 0
-        rendering = True                        # Blender's module starts: leave by the exit below
-        if args.command == "passes":
-            run_passes(args)
-            code = 0
-        elif args.command == "camera":
-            run_camera(args)
-            code = 0
-        else:
-            code = run_render(args)
+        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C
+        run_passes(args)
+        return 0
     except SSDOInputError as error:
         print(f"ssdo: error: {error}", file=sys.stderr)
-        code = EXIT_INPUT_ERROR
+        return EXIT_INPUT_ERROR
     except KeyboardInterrupt:
         print("ssdo: interrupted; no partial file was left", file=sys.stderr)
-        code = EXIT_INTERRUPTED
-    except Exception:
-        if not rendering:
-            raise
-        import traceback
-        traceback.print_exc()   # a bug in this project; still never hang a farm task
-        code = 1
-    if rendering:
-        # bpy can hang in its own exit handlers (a delayed-close thread): once `render` has
-        # started, leave without them, on every path, removing what they would have removed.
-        from .addon_loader import remove_blender_session_folder
-
-        remove_blender_session_folder()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    return code
-
+        return EXIT_INTERRUPTED

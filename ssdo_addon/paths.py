@@ -93,7 +93,7 @@ def camera_input(path) -> Path:
     if head.startswith(BLEND_MAGICS):
         return path
     hint = ("give a camera JSON {width, height, world_to_camera, world_to_ndc}, e.g. from "
-            "`python -m ssdo_addon camera SCENE.blend -o camera.json`, or the .blend itself")
+            "`python -m ssdo_blender camera SCENE.blend -o camera.json`, or the .blend itself")
     if head.startswith(EXR_MAGIC):
         raise SSDOInputError(f"camera file {path} is an OpenEXR image, not a camera JSON; {hint}")
     try:

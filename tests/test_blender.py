@@ -203,18 +203,18 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
 
 
 def test_command_line_render_writes_frames_and_previews(python, tmp_path):
-    """`python -m ssdo_addon render` from the source tree, as the README runs it; it leaves
+    """`python -m ssdo_blender render` from the source tree, as the README runs it; it leaves
     nothing behind in the temp directory (its passes, Blender's session folder)."""
     out, temp = tmp_path / "out", tmp_path / "temp"
     temp.mkdir()
-    completed = subprocess.run([python, "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+    completed = subprocess.run([python, "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
                                 "--out", str(out), "--frames", "1", "--samples", "4"],
                                cwd=ROOT, capture_output=True, text=True, timeout=600,
                                env=dict(os.environ, TMPDIR=str(temp)))
     assert completed.returncode == 0, completed.stderr[-3000:]
     assert sorted(p.name for p in out.iterdir()) == ["Cornell_Box_0001.exr", "Cornell_Box_0001.png"]
     assert list(temp.iterdir()) == []
-    missing = subprocess.run([python, "-m", "ssdo_addon", "render", "nowhere.blend", "--out", str(tmp_path)],
+    missing = subprocess.run([python, "-m", "ssdo_blender", "render", "nowhere.blend", "--out", str(tmp_path)],
                              cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
     assert "Fra:" not in completed.stdout + completed.stderr             # Blender's own lines need --verbose

@@ -1,5 +1,5 @@
-"""Blender's own EXRs carry no camera: `python -m ssdo_addon camera SCENE.blend` writes the one
-`passes --camera` reads, and `passes --camera SCENE.blend` reads it from the scene itself. In real
+"""Blender's own EXRs carry no camera: `python -m ssdo_blender camera SCENE.blend` writes the one
+`passes --camera` reads (a .blend given to `passes` itself gets one line pointing there). In real
 bpy, for every Blender Python (SSDO_BLENDER_PYTHONS)."""
 
 import json
@@ -41,7 +41,8 @@ os._exit(0)
 
 
 def ssdo(python, *arguments, temp):
-    completed = subprocess.run([python, "-m", "ssdo_addon", *map(str, arguments)], cwd=ROOT, capture_output=True,
+    module = "ssdo_blender" if arguments[0] == "camera" else "ssdo_addon"
+    completed = subprocess.run([python, "-m", module, *map(str, arguments)], cwd=ROOT, capture_output=True,
                                text=True, timeout=300, env=dict(os.environ, TMPDIR=str(temp)))
     return completed.returncode, completed.stderr
 
@@ -79,12 +80,13 @@ def test_blenders_own_exr_is_lit_with_the_camera_of_its_scene(rendered, tmp_path
     code, err = ssdo(python, "passes", passes, "-o", tmp_path / "lit.exr", "--camera", camera, "--ao-layer",
                      temp=temp)
     assert code == 0, err[-2000:]
-    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "direct.exr", "--camera", blend, "--ao-layer",
-                     temp=temp)
-    assert code == 0, err[-2000:]
+    # a .blend given to the bpy-free passes: one line pointing at the camera command
+    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "direct.exr", "--camera", blend, temp=temp)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "python -m ssdo_blender camera" in lines[0], err
+    assert not (tmp_path / "direct.exr").exists()
     assert "Traceback" not in err and "Read blend" not in err
-    lit, direct = layers(tmp_path / "lit.exr"), layers(tmp_path / "direct.exr")
-    assert lit.keys() == direct.keys() and all(np.array_equal(lit[k], direct[k]) for k in lit)
+    lit = layers(tmp_path / "lit.exr")
     assert lit["ViewLayer.SSDO AO.X"].min() < 0.9
     assert blend.read_bytes() == blend_before and list(temp.iterdir()) == []
 

@@ -110,7 +110,7 @@ def test_passes_refuses_careless_input_with_one_line(workdir, capfd, arguments, 
 def _render(python, arguments, env_tmp, timeout=120):
     """Run `render` in a fresh Python; fails if it is still alive 60 s after printing its error."""
     env = dict(os.environ, TMPDIR=str(env_tmp))
-    process = subprocess.Popen([python, "-m", "ssdo_addon", "render"] + arguments, cwd=ROOT, env=env,
+    process = subprocess.Popen([python, "-m", "ssdo_blender", "render"] + arguments, cwd=ROOT, env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     start = time.monotonic()
     try:
@@ -179,7 +179,7 @@ def test_render_refuses_careless_input_exits_and_leaves_no_litter(tmp_path, no_c
 def test_render_interrupted_mid_frame_exits_130_and_leaves_no_litter(tmp_path, signum):
     temp = tmp_path / "temp"
     temp.mkdir()
-    process = subprocess.Popen([PYTHONS[0], "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+    process = subprocess.Popen([PYTHONS[0], "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
                                 "--out", str(tmp_path / "out"), "--frames", "1-3"], cwd=ROOT,
                                env=dict(os.environ, TMPDIR=str(temp)), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
@@ -283,7 +283,7 @@ def test_an_unused_world_map_is_checked_and_said_to_be_unused(workdir, capfd):
 
 def test_render_in_a_python_without_bpy_names_the_python_and_the_pip_command(tmp_path):
     """bpy made unimportable (sys.modules['bpy'] = None is how Python marks a module as absent)."""
-    script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.cli import main; "
+    script = ("import sys; sys.modules['bpy'] = None; from ssdo_blender.operators.command import main; "
               "sys.exit(main(sys.argv[1:]))")
     completed = subprocess.run([sys.executable, "-c", script, "render", "sample_blends/cornell_box.blend", "--out",
                                 str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -331,7 +331,8 @@ def test_render_refuses_a_million_frames_of_a_short_scene_before_the_first_frame
     assert not (tmp_path / "out").exists() and list(temp.iterdir()) == []
 
 
-def test_passes_with_a_blend_camera_in_a_python_without_bpy_is_one_line(tmp_path):
+def test_passes_with_a_blend_camera_points_at_the_camera_command(tmp_path):
+    """The bpy-free passes never opens a .blend: one line saying how to get its camera."""
     script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.cli import main; "
               "sys.exit(main(sys.argv[1:]))")
     completed = subprocess.run([sys.executable, "-c", script, "passes", "sample_blends/cornell_passes.exr", "-o",
@@ -339,5 +340,5 @@ def test_passes_with_a_blend_camera_in_a_python_without_bpy_is_one_line(tmp_path
                                capture_output=True, text=True, timeout=120)
     lines = completed.stderr.strip().splitlines()
     assert completed.returncode == 2 and len(lines) == 1, completed.stderr
-    assert "has no bpy" in lines[0] and "cornell_box.blend" in lines[0] and "-m pip install bpy" in lines[0]
+    assert "python -m ssdo_blender camera sample_blends/cornell_box.blend -o camera.json" in lines[0], lines[0]
     assert not (tmp_path / "out.exr").exists()

@@ -74,3 +74,12 @@ def test_denoise_switch_gives_the_raw_estimate(scene):
     assert abs(raw.ao[geometry].mean() - smooth.ao[geometry].mean()) < 0.01
     roughness = lambda ao: np.abs(np.diff(ao, axis=1))[geometry[:, 1:] & geometry[:, :-1]].mean()
     assert roughness(smooth.ao) < 0.5 * roughness(raw.ao)
+
+
+@pytest.mark.parametrize("resolution", [2, 4])
+def test_worker_count_does_not_change_a_bit_when_traced_coarser(resolution):
+    # the upsampler's bands and the thin-surface pixels traced at full resolution, on 1 and 2 workers
+    room = room_scene(192, 144)
+    one, two = (light(room, threads=threads, resolution=resolution) for threads in (1, 2))
+    assert one.stats["resolution"] == resolution
+    assert layer_bytes(one) == layer_bytes(two)

@@ -52,7 +52,7 @@ def test_render_template_renders_chunks_skips_complete_frames_and_fails_clearly(
     for frame in (1, 2, 3):
         assert f"ssdo: frame {frame}: wrote" in log and " s (check " in log   # per-frame timings
     # The same frames from the command line give the same layers, bit for bit.
-    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon", "render", "sample_blends/cornell_box.blend",
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
                                 "--out", str(direct), "--frames", "1-3"], cwd=ROOT, capture_output=True, text=True,
                                timeout=900)
     assert completed.returncode == 0, completed.stderr[-2000:]

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from ssdo_addon.cli import build_parser
+from ssdo_blender.operators.command import build_parser as build_blender_parser
 from ssdo_addon.options import KERNEL_DEFAULTS, OPTIONS, PANEL_SECTIONS
 from ssdo_addon.settings import SSDOSettings
 from test_blender import ROOT
@@ -16,7 +17,7 @@ import declared_settings  # noqa: E402
 
 
 def _flags(command: str) -> set:
-    parser = build_parser()
+    parser = build_parser() if command == "passes" else build_blender_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction").choices[command]
     return {flag for action in sub._actions for flag in action.option_strings}
 
@@ -78,3 +79,12 @@ def test_the_shipped_presets_set_declared_settings_to_valid_values():
                 assert value in option.values, (name, setting)
         kernel_settings(values)                                   # raises on a bad kernel value
         check_pass_settings(values.get("pass_samples"), values.get("guard_band"))
+
+
+def test_the_core_points_render_and_camera_to_the_blender_side(capsys):
+    from ssdo_addon.cli import main
+
+    for command in ("render", "camera"):
+        assert main([command, "scene.blend"]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and f"python -m ssdo_blender {command}" in lines[0], lines
