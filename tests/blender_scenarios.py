@@ -183,8 +183,24 @@ def scenario_cache():
     result["update_after_edit"] = run_operator("update")
     result["render_after_edit"] = run_operator("render")
     result["renders"] = pipeline.STATE.renders - renders
+    # hiding, re-materialising and re-lighting are edits too
+    edits = {"hide": lambda: setattr(bpy.data.objects["Tall Block"], "hide_render", True),
+             "material": lambda: _first_principled(bpy.data.materials[0]).inputs["Base Color"]
+             .__setattr__("default_value", (0.1, 0.9, 0.1, 1.0)),
+             "light": lambda: setattr(next(l for l in bpy.data.lights), "energy",
+                                      next(l for l in bpy.data.lights).energy * 2)}
+    result["edits"] = {}
+    for name, edit in edits.items():
+        run_operator("render")
+        edit()
+        bpy.context.view_layer.update()
+        result["edits"][name] = run_operator("update")
     scene.frame_set(scene.frame_current + 1)
     result["update_after_frame_change"] = run_operator("update")
+
+
+def _first_principled(material):
+    return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
 
 
 def scenario_failure():
@@ -479,6 +495,9 @@ def scenario_lighting_statement():
         result[f"{choice}_code"] = code
         result[f"{choice}_bit_identical"] = all(np.array_equal(written[n], again[n]) for n in
                                                 ("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO"))
+        combined = read_layers(WORKDIR / f"{choice}.exr", names=("SSDO Combined",))["SSDO Combined"]
+        result[f"{choice}_combined_max_difference"] = float(np.abs(
+            read_layers(relit, names=("SSDO Combined",))["SSDO Combined"] - combined).max())
         lit[choice] = written["SSDO Lit"]
     result["traced_vs_screen"] = relative_rmse(lit["SCREEN"], lit["TRACED"])
     wrong = WORKDIR / "wrong.exr"

@@ -92,6 +92,8 @@ def test_scene_edits_invalidate_the_cache_and_kernel_changes_do_not(python, exte
     assert "changed since the last SSDO render" in result["update_after_edit"]
     assert result["render_after_edit"] == "ok" and result["renders"] == 1
     assert "changed since the last SSDO render" in result["update_after_frame_change"]
+    for name, outcome in result["edits"].items():                   # hide, re-material, re-light
+        assert "changed since the last SSDO render" in outcome, (name, outcome)
 
 
 def test_a_failure_mid_run_restores_every_setting(python, extension_zip, tmp_path):
@@ -149,6 +151,8 @@ def test_passes_told_what_it_got_lights_both_pass_renders_alike(python, extensio
     result = run_scenario(python, "lighting_statement", extension_zip, tmp_path)
     assert result["TRACED_code"] == result["SCREEN_code"] == 0
     assert result["TRACED_bit_identical"] and result["SCREEN_bit_identical"]   # Render SSDO == passes
+    # and the finished frame, background and all, from what the file carries
+    assert result["TRACED_combined_max_difference"] == 0.0 and result["SCREEN_combined_max_difference"] == 0.0, result
     assert result["traced_vs_screen"] < 0.1, result                   # the same image, two world lights
     assert result["told_wrong_vs_traced"] > 2 * result["traced_vs_screen"], result   # the world twice
 
