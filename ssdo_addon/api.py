@@ -22,6 +22,10 @@ from .settings import SSDOSettings
 FIRST_PASS_STEP_DIVISOR = 4
 # Pixels the upsampler cannot fill are traced at full resolution with at least this many slices.
 UNRESOLVED_SLICES = 16
+# The filter runs in one process on a traced grid smaller than this: forking workers for its 4
+# passes costs more than they save there. Measured with 2 workers (interleaved, medians): 1920x1080
+# (a 480x270 grid) filtered in 0.165 s on 2, 0.087 s on 1; 3840x2160 (960x540) 0.26 s on 2, 0.36 on 1.
+PARALLEL_FILTER_PIXELS = 1 << 18
 # Work a frame does not need, as the summary line names it after "skipped:" (stats["skipped"]).
 SKIP_AO = "AO not asked"
 SKIP_NO_LIGHT = "tracing (no world light to add and no light to bounce)"
@@ -141,12 +145,13 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     first = 0 if ao else 1
     if settings.denoise and gbuffer.valid.any():
         start = time.perf_counter()
+        filter_workers = workers if gbuffer.width * gbuffer.height >= PARALLEL_FILTER_PIXELS else 1
         normals = gbuffer.unpadded(gbuffer.normal_pad)
         blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
-                                      settings.pattern_size, workers)
+                                      settings.pattern_size, filter_workers)
         if settings.smoothing:
             blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
-                             gbuffer.valid, settings.smoothing, workers)
+                             gbuffer.valid, settings.smoothing, filter_workers)
         if first:
             layers[first:] = blurred
         else:
