@@ -109,7 +109,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
     read only when the passes hold no world light (contents.direct_has_world False).
     frame: what the finished frame is made from: "passes" (their own Combined, if they have one),
     a frame.FrameSource, or None for no finished frame (a caller that crops and finishes later).
-    ao: whether the SSDO AO layer is wanted; when not, it is ones and not computed. reuse: a frame
+    ao: whether the SSDO AO layer is wanted; when not, it is not computed and Lighting.ao is None. reuse: a frame
     whose passes equal the previous reuse call's gets its layers back (compute_ssdo's).
     What was skipped is in stats["skipped"] (strings for the summary line's "skipped: ...").
     """

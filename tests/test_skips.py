@@ -45,9 +45,18 @@ def test_ao_not_asked_changes_no_other_layer(room, contents, resolution):
     full = light_passes(passes, camera, settings, contents, environment=SKY)
     lean = light_passes(passes, camera, settings, contents, environment=SKY, ao=False)
     assert produced(lean) == produced(full)
-    assert lean.ao.dtype == np.float32 and lean.ao.shape == full.ao.shape and np.all(lean.ao == 1)
+    assert lean.ao is None and "SSDO AO" not in lean.layers()       # not computed, not written
     assert lean.stats["skipped"] == [api.SKIP_AO] and full.stats["skipped"] == []
     assert skip_note(lean.stats) == "skipped: AO not asked" and skip_note(full.stats) == ""
+
+
+def test_the_kernel_without_ao_returns_float32_ones_for_it(room):
+    camera, passes = room
+    args = dict(radiance=passes.radiance, mask=passes.mask, settings=SSDOSettings(resolution=2, threads=1))
+    full = compute_ssdo(passes.position, passes.normal, camera, **args)
+    lean = compute_ssdo(passes.position, passes.normal, camera, ao=False, **args)
+    assert lean.ao.dtype == np.float32 and lean.ao.shape == full.ao.shape and np.all(lean.ao == 1)
+    assert lean.direct.tobytes() == full.direct.tobytes() and lean.indirect.tobytes() == full.indirect.tobytes()
 
 
 def test_bounce_0_on_a_traced_world_without_ao_is_not_traced(room, monkeypatch):
