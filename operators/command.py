@@ -75,8 +75,10 @@ def _registered():
     import bpy
 
     from .. import register
+    from ..panels import presets
 
     if not hasattr(bpy.types.Scene, "ssdo"):
+        presets.INSTALL_SHIPPED = False      # a command never writes into the user's Blender profile
         register()
 
 

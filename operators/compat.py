@@ -122,6 +122,15 @@ def ensure_group_sockets(tree, inputs, outputs) -> None:
         _interface_socket(tree, name, "OUTPUT")
 
 
+def existing_output_socket(scene, tree):
+    """The socket whose input is the compositor's result, or None when the tree has no output."""
+    if has_node_group_compositor(scene):
+        output = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
+        return next((s for s in output.inputs if s.type == "RGBA"), None) if output is not None else None
+    composite = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
+    return composite.inputs["Image"] if composite is not None else None
+
+
 def output_input_socket(scene, tree):
     """The socket whose input is the compositor's result (created if missing)."""
     if has_node_group_compositor(scene):

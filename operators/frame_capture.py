@@ -70,15 +70,37 @@ add_slot = compat.add_file_slot
 
 def install(guard, scene, view_layer, folder: str) -> None:
     """Add the capture nodes to the compositor; `guard` removes them afterwards."""
+    compositing = scene.render.use_compositing
     tree, new = temporary_nodes(guard, scene)
     layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
     layers.layer = view_layer.name
+    if not compositing:
+        _plain_output(guard, scene, tree, layers)
     output = exr_file_output(guard, new, CAPTURE_NODE, folder, FILE_PREFIX)
     for kind in CAPTURED:
         socket = compat.pass_socket(layers, kind, enabled_only=True)
         if socket is not None:
             add_slot(output, socket)
     add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
+
+
+def _plain_output(guard, scene, tree, layers) -> None:
+    """Compositing was off: the capture turns it on, so for the job the output is fed straight from
+    the render's image, and the user's own (disabled) nodes do not reach their output files."""
+    target = compat.existing_output_socket(scene, tree)
+    if target is None:
+        return
+    previous = target.links[0].from_socket if target.is_linked else None
+    tree.links.new(compat.pass_socket(layers, "image"), target)
+
+    def relink():
+        if previous is not None:
+            tree.links.new(previous, target)
+        else:
+            for link in list(target.links):
+                tree.links.remove(link)
+
+    guard.on_restore(relink)
 
 
 def captured_file(folder: str, frame: int) -> str:

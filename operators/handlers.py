@@ -108,6 +108,12 @@ def on_render_post(scene, *_):
     except SSDOInputError as error:
         print(f"SSDO: error: frame {scene.frame_current}: {error}", flush=True)
         _failed.setdefault(scene.name_full, []).append(scene.frame_current)
+    except Exception as error:       # a full disk, a stuck worker, a bug: the job still fails visibly
+        import traceback
+
+        traceback.print_exc()
+        print(f"SSDO: error: frame {scene.frame_current}: {type(error).__name__}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(scene.frame_current)
 
 
 @persistent
@@ -118,7 +124,11 @@ def on_render_done(scene, *_):
         guard, folder, _ = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
-        if not bpy.app.background:
+        if not bpy.app.background and scene.ssdo.output_compositor and not failed:
+            # the group in place (a scene where Render SSDO never ran has none), then composite again
+            images = {key: bpy.data.images[name] for key, name in writeback.IMAGE_NAMES.items()
+                      if name in bpy.data.images}
+            writeback.setup_compositor(scene, images)
             bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:
         _stop_job(scene, f"Apply on Render could not light frame(s) {', '.join(map(str, failed))}")
@@ -157,10 +167,23 @@ def _light_frame(scene, passes_path, layer_name):
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
 
 
+# Settings renamed since files were saved with them: old name -> new (same type, same enum order).
+RENAMED_SETTINGS = {"gbuffer_samples": "pass_samples", "gbuffer_engine": "pass_engine"}
+
+
 @persistent
 def on_load(*_):
-    """File > Open and Revert: another file's (or the saved file's) passes must never come back."""
+    """File > Open and Revert: another file's (or the saved file's) passes must never come back;
+    settings saved under their old names are carried over."""
     pipeline.clear_cache()
+    for scene in bpy.data.scenes:
+        stored = scene.get("ssdo")
+        if stored is None:
+            continue
+        for old, new in RENAMED_SETTINGS.items():
+            if old in stored and new not in stored:
+                stored[new] = stored[old]
+                del stored[old]
 
 
 _HANDLERS = (("load_post", on_load), ("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),

@@ -94,11 +94,13 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
     world, glossy, transmission and volume bounces, film) with no diffuse bounce, since SSDO's takes
     its place; Cycles denoises it (the user's denoiser settings). Returns a frame.FrameSource.
 
-    keep_world False renders it with the pass render's black world and a transparent film, so
-    the finished frame can put the world's own light in once (SSDO Direct) and its background
-    behind each pixel's coverage."""
+    keep_world False (a screen-space world light): the world's light must not reach diffuse
+    surfaces, SSDO Direct brings it. Cycles hides the world from diffuse rays alone (the background,
+    glossy and transmission still see it); Eevee renders with the pass render's black world and a
+    transparent film, and the finished frame puts the world's radiance behind each pixel's coverage."""
     guard = SettingsGuard()
-    black_world = None if keep_world else compat.new_black_world("SSDO Black World")
+    hide_from_diffuse = not keep_world and engine_choice == "CYCLES" and scene.world is not None
+    black_world = None if keep_world or hide_from_diffuse else compat.new_black_world("SSDO Black World")
     film_transparent = scene.render.film_transparent
     try:
         render = scene.render
@@ -106,6 +108,8 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
         if engine_choice == "CYCLES":
             guard.set(scene.cycles, "diffuse_bounces", 0)
             guard.set(scene.cycles, "use_denoising", True)
+        if hide_from_diffuse:
+            guard.set(scene.world.cycles_visibility, "diffuse", False)
         if black_world is not None:
             guard.set(scene, "world", black_world)
             guard.set(render, "film_transparent", True)
@@ -130,7 +134,8 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
     from ..ssdo_addon.frame import FrameSource
 
     return FrameSource(image=frame["combined"], diffuse_color=frame["diffuse_color"], diffuse_indirect=None,
-                       world_in_image=keep_world, film_transparent=film_transparent)
+                       world_in_image=keep_world, film_transparent=film_transparent,
+                       background_in_image=keep_world or hide_from_diffuse)
 
 
 def load_passes_frame(path: str, layer: str) -> dict:

@@ -83,10 +83,34 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
     traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
-    return (bpy.data.filepath, scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
+    return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(settings.guard_band, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
+
+
+# Render settings that change no pixel of the passes or the frame render.
+_UNRENDERED = {"filepath", "frame_path", "use_lock_interface", "use_persistent_data", "threads_mode", "threads",
+               "use_save_buffers", "preview_pixel_size", "display_mode"}
+
+
+def render_settings_key(scene) -> str:
+    """A digest of the scene's render, Cycles and Eevee settings: glossy bounces, the pixel filter,
+    clamping, the denoiser... all reach the frame render (and some the pass render), and a scene's
+    settings are not seen by the depsgraph handler."""
+    import hashlib
+
+    digest = hashlib.sha1()
+    for owner in (scene.render, getattr(scene, "cycles", None), getattr(scene, "eevee", None)):
+        if owner is None:
+            continue
+        for prop in owner.bl_rna.properties:
+            if prop.identifier in _UNRENDERED or prop.type in ("POINTER", "COLLECTION") or prop.identifier == "rna_type":
+                continue
+            value = getattr(owner, prop.identifier, None)
+            digest.update(repr((prop.identifier, tuple(value) if hasattr(value, "__len__") and not isinstance(value, str)
+                                else value)).encode())
+    return digest.hexdigest()
 
 
 def _console(message: str) -> None:

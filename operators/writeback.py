@@ -9,12 +9,15 @@ import numpy as np
 
 from ..ssdo_addon import exr_io
 from ..ssdo_addon.display import ViewSettings
-from ..ssdo_addon.passes import FRAME_ALBEDO, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE
+from ..ssdo_addon.frame import bounce_light
+from ..ssdo_addon.passes import (FRAME_ALBEDO, FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE,
+                                 FRAME_WORLD_ATTRIBUTE)
 from . import compat
 from .scene_state import SettingsGuard
 
 IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",
-               "combined": "SSDO Combined", "diffuse_color": "SSDO Diffuse Color"}
+               "combined": "SSDO Combined", "diffuse_color": "SSDO Diffuse Color",
+               "bounce": "SSDO Bounce"}   # what the compositor's group adds (frame.bounce_light)
 GROUP_NAME = "SSDO"
 # The group takes the render it composites apart: its Image, Diffuse Color and Diffuse Indirect
 # come from that render (its Render Layers node), SSDO Indirect from the last SSDO run.
@@ -50,8 +53,8 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
     return image
 
 
-def write_images(result, diffuse_color) -> dict:
-    """result: a recipe.Lighting."""
+def write_images(result, diffuse_color, geometry=None) -> dict:
+    """result: a recipe.Lighting; geometry: the pixels it lit, for the group's edge-spread bounce."""
     images = {"direct": set_image(IMAGE_NAMES["direct"], result.direct, compat.LINEAR_COLORSPACE),
               "indirect": set_image(IMAGE_NAMES["indirect"], result.indirect, compat.LINEAR_COLORSPACE),
               "lit": set_image(IMAGE_NAMES["lit"], result.lit, compat.LINEAR_COLORSPACE)}
@@ -59,6 +62,9 @@ def write_images(result, diffuse_color) -> dict:
         images["ao"] = set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE)
     if result.combined is not None:
         images["combined"] = set_image(IMAGE_NAMES["combined"], result.combined, compat.LINEAR_COLORSPACE)
+    if geometry is not None:
+        images["bounce"] = set_image(IMAGE_NAMES["bounce"], bounce_light(result, geometry),
+                                     compat.LINEAR_COLORSPACE)
     if diffuse_color is not None:
         images["diffuse_color"] = set_image(IMAGE_NAMES["diffuse_color"], diffuse_color, compat.LINEAR_COLORSPACE)
     return images
@@ -141,20 +147,38 @@ def setup_compositor(scene, images: dict, view_layer=None):
         socket = compat.pass_socket(render_layers, kind)
         if socket is not None and not group_node.inputs[socket_name].is_linked:
             tree.links.new(socket, group_node.inputs[socket_name])
-    if "indirect" in images:
+    bounce = images.get("bounce", images.get("indirect"))
+    if bounce is not None:
         image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
-        image_node.image = images["indirect"]
+        image_node.image = bounce
         if not group_node.inputs["SSDO Indirect"].is_linked:
             tree.links.new(image_node.outputs["Image"], group_node.inputs["SSDO Indirect"])
 
     previous = target.links[0].from_socket if target.is_linked else None
+    if previous is not None and _upstream(group_node, previous.node):
+        return _enabled_names(enabled)   # wired already, perhaps with the user's nodes after it: keep them
     if previous is None or previous.node != group_node:
         if previous is None:
             previous = compat.pass_socket(render_layers, "image")
         if not group_node.inputs["Image"].is_linked:
             tree.links.new(previous, group_node.inputs["Image"])
         tree.links.new(group_node.outputs["Image"], target)
-    return [flag[len("use_pass_"):].replace("_", " ") for flag in enabled]
+    return _enabled_names(enabled)
+
+
+def _enabled_names(flags) -> list:
+    return [flag[len("use_pass_"):].replace("_", " ") for flag in flags]
+
+
+def _upstream(node, start, seen=None) -> bool:
+    """Whether `node` feeds `start` through any chain of links (or is it)."""
+    seen = seen if seen is not None else set()
+    if start == node:
+        return True
+    if start.name in seen:
+        return False
+    seen.add(start.name)
+    return any(_upstream(node, link.from_node, seen) for socket in start.inputs for link in socket.links)
 
 
 def bypass_group(guard, scene) -> None:
@@ -227,7 +251,7 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
     beside it. Returns the passes switched on for the compositor (to tell the user)."""
-    images = write_images(result, passes.diffuse_color)
+    images = write_images(result, passes.diffuse_color, passes.mask)
     enabled = []
     if compositor and scene.ssdo.output_compositor:
         enabled = setup_compositor(scene, images, view_layer)
@@ -275,5 +299,6 @@ def write_exr(path: str, passes, result, contents, camera, frame=None, view=None
     if frame is not None:
         attributes[FRAME_WORLD_ATTRIBUTE] = int(frame.world_in_image)
         attributes[FRAME_FILM_ATTRIBUTE] = int(frame.film_transparent)
+        attributes[FRAME_BACKGROUND_ATTRIBUTE] = int(frame.shows_world)
     exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters,
                         direct_has_world=contents.direct_has_world, attributes=attributes)

@@ -11,6 +11,8 @@ classes = presets.classes + (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_r
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
+    if not presets.INSTALL_SHIPPED:
+        return                    # the render command, a farm: nothing to show, the user's profile untouched
     try:
         presets.install_shipped_presets()
     except OSError as error:      # a read-only profile: the menu still lists the user's own

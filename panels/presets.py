@@ -11,6 +11,7 @@ from bl_ui.utils import PresetPanel
 from ..ssdo_addon.options import OPTIONS, PRESETS
 
 PRESET_SUBDIR = "ssdo"
+INSTALL_SHIPPED = True      # the command line turns it off (operators/command.py)
 
 
 class SSDO_MT_presets(bpy.types.Menu):

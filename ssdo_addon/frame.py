@@ -36,8 +36,10 @@ class FrameSource:
 
     image: (H, W, 4) Combined, linear RGBA; diffuse_color: (H, W, 3) of the same render;
     diffuse_indirect: (H, W, 3), or None for a render without a diffuse bounce (or an engine
-    without the pass); world_in_image: False when the world was swapped for black in the render
-    (then SSDO Direct holds the world's diffuse light and `background` its radiance per pixel).
+    without the pass); world_in_image: whether the world's light on diffuse surfaces is in the
+    image (False: SSDO Direct brings it); background_in_image: whether the world itself is seen in
+    it, as background and in glossy and transmission (Cycles can hide the world from diffuse rays
+    alone; a black-world render shows neither, and `background` puts its radiance back per pixel).
     """
 
     image: np.ndarray
@@ -45,6 +47,11 @@ class FrameSource:
     diffuse_indirect: np.ndarray | None = None
     world_in_image: bool = True
     film_transparent: bool = False
+    background_in_image: bool | None = None      # None: as world_in_image
+
+    @property
+    def shows_world(self) -> bool:
+        return self.world_in_image if self.background_in_image is None else self.background_in_image
 
 
 @dataclass
@@ -74,6 +81,15 @@ def spread_into_edges(light: np.ndarray, geometry: np.ndarray) -> np.ndarray:
     return out
 
 
+def bounce_light(lighting, geometry: np.ndarray, world_in_image: bool = True) -> np.ndarray:
+    """The light before albedo that the finished frame adds in place of the render's own bounce:
+    SSDO Indirect (and SSDO Direct when the image lacks the world's diffuse light), spread one
+    pixel into the background around geometry for the render's filtered edge pixels. The
+    compositor's group adds this same light (writeback's `SSDO Bounce` image)."""
+    light = lighting.indirect if world_in_image else lighting.indirect + lighting.direct
+    return spread_into_edges(np.asarray(light, np.float32), geometry)
+
+
 def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, background=None) -> FinishedFrame:
     """The finished frame from `source` and SSDO's `lighting` (a recipe.Lighting of the same frame).
 
@@ -89,15 +105,13 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     if image.shape[2] == 3:
         image = np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)
     albedo = np.asarray(source.diffuse_color, np.float32)[..., :3]
-    light = lighting.indirect if source.world_in_image else lighting.indirect + lighting.direct
-    light = spread_into_edges(np.asarray(light, np.float32), geometry)
-    rgb = image[..., :3] + light * albedo
+    rgb = image[..., :3] + bounce_light(lighting, geometry, source.world_in_image) * albedo
     alpha = image[..., 3:4]
     note = BOUNCE_ADDED
     if source.diffuse_indirect is not None and np.any(source.diffuse_indirect != 0):
         rgb = rgb - np.asarray(source.diffuse_indirect, np.float32)[..., :3] * albedo
         note = BOUNCE_REPLACED
-    if not source.world_in_image and not source.film_transparent and background is not None:
+    if not source.shows_world and not source.film_transparent and background is not None:
         # the render's world was black: what it would have shown is the world's own radiance,
         # behind whatever part of each pixel the geometry does not cover
         rgb = rgb + (1.0 - alpha) * np.asarray(background, np.float32)[..., :3]
@@ -120,10 +134,17 @@ def world_background(camera, environment) -> np.ndarray:
         return np.broadcast_to(environment.color.astype(np.float32), shape).copy()
     _, direction = camera_rays(camera)
     u, v = direction_to_equirect_uv(direction[..., 0], direction[..., 1], direction[..., 2])
-    image = environment.image
-    rows = np.clip(((1.0 - v) * image.shape[0]).astype(np.int64), 0, image.shape[0] - 1)
-    cols = np.clip((u * image.shape[1]).astype(np.int64), 0, image.shape[1] - 1)
-    return image[rows, cols, :3].astype(np.float32)
+    image = environment.image[..., :3].astype(np.float32)
+    height, width = image.shape[:2]
+    # bilinear between texel centres: a 128x64 bake seen through a 50 mm lens would show its texels
+    y = np.clip((1.0 - v) * height - 0.5, 0.0, height - 1.0)
+    x = u * width - 0.5
+    y0, x0 = np.floor(y).astype(np.int64), np.floor(x).astype(np.int64)
+    fy, fx = (y - y0)[..., None].astype(np.float32), (x - x0)[..., None].astype(np.float32)
+    y1, x0, x1 = np.minimum(y0 + 1, height - 1), np.mod(x0, width), np.mod(x0 + 1, width)   # u wraps round
+    top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
+    bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
+    return (top * (1 - fy) + bottom * fy).astype(np.float32)
 
 
 def _finite(rgba: np.ndarray) -> np.ndarray:

@@ -44,7 +44,9 @@ class RenderPasses:
         stated = self.attributes or {}
         return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
                            world_in_image=bool(stated.get(FRAME_WORLD_ATTRIBUTE, world_in_image)),
-                           film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)))
+                           film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)),
+                           background_in_image=(bool(stated[FRAME_BACKGROUND_ATTRIBUTE])
+                                                if FRAME_BACKGROUND_ATTRIBUTE in stated else None))
 
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
@@ -70,6 +72,7 @@ FRAME_KINDS = ("combined", "diffuse_indirect")
 FRAME_ALBEDO = "Frame Diffuse Color"
 FRAME_WORLD_ATTRIBUTE = "ssdoFrameHasWorld"
 FRAME_FILM_ATTRIBUTE = "ssdoFrameFilmTransparent"
+FRAME_BACKGROUND_ATTRIBUTE = "ssdoFrameShowsWorld"
 
 
 def load_passes(path, view_layer: str | None = None, overrides: dict | None = None,

@@ -140,7 +140,7 @@ def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, env
     (frame.finished_frame; None: the diffuse image). The world's radiance for the background is
     `environment`, used only when the source was rendered without the world."""
     background = None
-    if source is not None and not source.world_in_image and not source.film_transparent:
+    if source is not None and not source.shows_world and not source.film_transparent:
         background = world_background(camera, environment)
     made = finished_frame(source, lighting, geometry, background)
     return replace(lighting, combined=made.rgba, frame_note=made.note)

@@ -188,7 +188,9 @@ def scenario_cache():
              "material": lambda: _first_principled(bpy.data.materials[0]).inputs["Base Color"]
              .__setattr__("default_value", (0.1, 0.9, 0.1, 1.0)),
              "light": lambda: setattr(next(l for l in bpy.data.lights), "energy",
-                                      next(l for l in bpy.data.lights).energy * 2)}
+                                      next(l for l in bpy.data.lights).energy * 2),
+             "glossy bounces": lambda: setattr(scene.cycles, "glossy_bounces", scene.cycles.glossy_bounces + 1),
+             "pixel filter": lambda: setattr(scene.cycles, "filter_width", 2.5)}
     result["edits"] = {}
     for name, edit in edits.items():
         run_operator("render")

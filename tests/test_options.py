@@ -62,7 +62,8 @@ def test_the_core_imports_without_the_blender_side(tmp_path):
               "for m in pkgutil.iter_modules(ssdo_addon.__path__):\n"
               "    if m.name != '__main__': importlib.import_module('ssdo_addon.' + m.name)\n"
               "assert 'bpy' not in sys.modules, 'bpy imported'\n"
-              "assert not any(n.startswith(('operators', 'panels')) for n in sys.modules)\n"
+              "assert not any(n.startswith(('operators', 'panels', 'ssdo_blender', 'bl_ext', 'properties'))\n"
+              "               for n in sys.modules), 'the Blender side imported'\n"
               "print('ok')")
     completed = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True)
     assert completed.stdout.strip() == "ok", completed.stderr[-3000:]
