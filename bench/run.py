@@ -24,7 +24,6 @@ import os
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -146,19 +145,6 @@ def _score(ref, mask, final, indirect=None, direct=None):
                 rmse_direct=relative_rmse(direct, ref["world_direct"], mask) if direct is not None else math.nan)
 
 
-@contextmanager
-def _border_not_continued():
-    """The Bitmask estimator without its continuation past the frame's border (a module switch,
-    read by the forked workers too), for the row that shows what the continuation brings."""
-    from ssdo_blender.ssdo_addon import bitmask
-
-    bitmask.CONTINUE_PAST_BORDER = False
-    try:
-        yield
-    finally:
-        bitmask.CONTINUE_PAST_BORDER = True
-
-
 def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     """Every SSDO contender, lit through the add-on's one recipe from the add-on's own pass render:
     the default world light (traced: the world kept in the pass render), and the other choice."""
@@ -229,8 +215,7 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     lit("SSDO default, pattern blur only (smoothing 0)", "SSDO smoothing", defaults.with_(smoothing=0),
         seed_pair=True)
     lit("SSDO default, radius 4 (a fixed range)", "SSDO reach", defaults.with_(radius=4.0))
-    with _border_not_continued():
-        lit("SSDO default, the frame's border not continued", "SSDO reach", defaults)
+    lit("SSDO default, the frame's border not continued", "SSDO reach", defaults.with_(continue_past_border=False))
     other = next(w for w in ("traced", "screen") if w != default_world)
     lit(f"SSDO default, world {other}", "SSDO world light", defaults, world_light=other)
     for pass_samples in config.world_pass_samples:

@@ -156,7 +156,8 @@ def _light_frame(scene, passes_path, layer_name):
     camera = scene_inputs.camera_from_scene(scene, depsgraph)
     source = passes.frame_source(world_in_image=True)
     if source is not None:
-        source = replace(source, film_transparent=scene.render.film_transparent)
+        source = replace(source, film_transparent=scene.render.film_transparent,
+                         own_light_inseparable=scene.render.engine != "CYCLES")
     kernel_settings = settings.kernel_settings()
     lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source, ao=settings.ao_layer,
                             reuse=True)

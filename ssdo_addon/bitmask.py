@@ -51,9 +51,6 @@ GAMMA_BINS = 96
 STEP_EXPONENT = 1.0
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
-# Reaching the whole frame (radius 0), each half-slice takes the surface seen at the frame's border
-# to continue past it, flat: see _continuation_boundary. (A switch for the benchmark's comparison.)
-CONTINUE_PAST_BORDER = True
 PLANE_TOLERANCE = np.float32(1e-5)
 _GAMMA_LIMIT = 0.5 * math.pi - 1e-3
 _TINY = np.float32(1e-30)
@@ -226,7 +223,8 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
     border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(ctx.max_col) - 1.002),
                               _reach(row0 - 1.001, step_row, float(ctx.max_row) - 1.002)).astype(np.float32)
     # Only for the whole frame: a radius in scene units limits what is found, on screen or past it.
-    continue_past_border = CONTINUE_PAST_BORDER and ctx.radius <= 0
+    # reaching the whole frame, the surface seen at the border continues past it: _continuation_boundary
+    continue_past_border = ctx.settings.continue_past_border and ctx.radius <= 0
     if continue_past_border:
         outward = np.concatenate([world_dir, -world_dir], axis=1)            # (3, 2N, T): the halves' steps
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction

@@ -28,6 +28,9 @@ import numpy as np
 BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
 BOUNCE_REPLACED = "the render's diffuse bounce replaced by SSDO's"
 DIFFUSE_ONLY = "the diffuse image only (the input has no Combined pass)"
+RENDER_KEPT = ("the render's image as rendered: its own light cannot be taken apart (Eevee writes no "
+               "Diffuse Indirect and keeps its world probe's light in Diffuse Light), and SSDO's bounce "
+               "added to it measured worse than Eevee's own frame outdoors")
 
 
 @dataclass
@@ -48,6 +51,9 @@ class FrameSource:
     world_in_image: bool = True
     film_transparent: bool = False
     background_in_image: bool | None = None      # None: as world_in_image
+    # The engine's own indirect light is in the image and cannot be taken out (Eevee: no Diffuse
+    # Indirect pass, its world probe's light unshadowed in Diffuse Light): the frame is kept as is.
+    own_light_inseparable: bool = False
 
     @property
     def shows_world(self) -> bool:
@@ -104,19 +110,24 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     image = np.asarray(source.image, np.float32)
     if image.shape[2] == 3:
         image = np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)
-    albedo = np.asarray(source.diffuse_color, np.float32)[..., :3]
-    rgb = image[..., :3] + bounce_light(lighting, geometry, source.world_in_image) * albedo
-    alpha = image[..., 3:4]
-    note = BOUNCE_ADDED
-    if source.diffuse_indirect is not None and np.any(source.diffuse_indirect != 0):
-        rgb = rgb - np.asarray(source.diffuse_indirect, np.float32)[..., :3] * albedo
-        note = BOUNCE_REPLACED
-    if not source.shows_world and not source.film_transparent and background is not None:
-        # the render's world was black: what it would have shown is the world's own radiance,
-        # behind whatever part of each pixel the geometry does not cover
-        rgb = rgb + (1.0 - alpha) * np.asarray(background, np.float32)[..., :3]
-        alpha = np.ones_like(alpha)
-    rgba = np.concatenate([np.maximum(rgb, 0.0), alpha], axis=-1)
+    if source.own_light_inseparable:
+        # bench/eevee_frames.py: Eevee's image + SSDO's bounce 0.118 against Eevee's own 0.070
+        # outdoors (1.52 against 1.22 in the street canyon): never deliver a frame worse than it
+        return FinishedFrame(_finite(image), RENDER_KEPT)
+    with np.errstate(invalid="ignore", over="ignore"):     # a render's inf/NaN: made 0 below
+        albedo = np.asarray(source.diffuse_color, np.float32)[..., :3]
+        rgb = image[..., :3] + bounce_light(lighting, geometry, source.world_in_image) * albedo
+        alpha = image[..., 3:4]
+        note = BOUNCE_ADDED
+        if source.diffuse_indirect is not None and np.any(source.diffuse_indirect != 0):
+            rgb = rgb - np.asarray(source.diffuse_indirect, np.float32)[..., :3] * albedo
+            note = BOUNCE_REPLACED
+        if not source.shows_world and not source.film_transparent and background is not None:
+            # the render's world was black: what it would have shown is the world's own radiance,
+            # behind whatever part of each pixel the geometry does not cover
+            rgb = rgb + (1.0 - alpha) * np.asarray(background, np.float32)[..., :3]
+            alpha = np.ones_like(alpha)
+        rgba = np.concatenate([np.maximum(rgb, 0.0), alpha], axis=-1)
     return FinishedFrame(_finite(rgba), note)
 
 

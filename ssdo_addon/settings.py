@@ -60,6 +60,9 @@ class SSDOSettings:
         from 480 rows up).
     smoothing: levels of the edge-aware a-trous filter after the pattern blur (denoise.py),
         each doubling its footprint; 0 leaves the paper's blur alone. Only with denoise.
+    continue_past_border: reaching the whole frame (radius 0), Bitmask takes the surface seen at
+        the frame's border to continue past it, flat (bitmask.py); False only to measure what
+        that brings (the benchmark, the analytic tests).
     """
 
     # 3 slices: at 2 the flat-shaded torus of the benchmark's object scene kept 4.1% seed-to-seed
@@ -76,6 +79,7 @@ class SSDOSettings:
     thickness: float = 0.6
     resolution: int = 0
     smoothing: int = 3
+    continue_past_border: bool = True
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
@@ -107,6 +111,8 @@ class SSDOSettings:
         if isinstance(self.smoothing, bool) or not isinstance(self.smoothing, int) \
                 or not 0 <= self.smoothing <= MAX_SMOOTHING:
             raise SSDOInputError(f"smoothing must be an integer from 0 to {MAX_SMOOTHING}, got {self.smoothing!r}")
+        if not isinstance(self.continue_past_border, bool):
+            raise SSDOInputError(f"continue_past_border must be True or False, got {self.continue_past_border!r}")
         if not isinstance(self.threads, int) or self.threads < 0:
             raise SSDOInputError(f"threads must be 0 (all cores) or a positive integer, got {self.threads!r}")
         return self

@@ -12,7 +12,7 @@ from ssdo_addon.frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, Frame
 from ssdo_addon.passes import RenderPasses, sender_radiance
 from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
 
-from conftest import wall_scene
+from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
 
 ALBEDO = np.float32([0.6, 0.5, 0.4])
 LAMP = np.float32([1.0, 0.9, 0.8])
@@ -21,10 +21,17 @@ GLOSSY = np.float32([0.05, 0.1, 0.2])       # light that is not diffuse: kept as
 SETTINGS = SSDOSettings(samples=2)
 
 
+def block_on_ground():
+    """A red block on a square of ground, seen from above its edge: sky around and behind it."""
+    camera = look_at_camera((0.0, -6.0, 2.5), (0.0, 0.0, 0.6), 64, 48, fov_deg=45.0)
+    scene = render_boxes(camera, [Box((-2, -2, -1), (2, 2, 0)), Box((-0.6, -0.6, 0), (0.6, 0.6, 1.4), (0.8, 0.2, 0.1))])
+    return camera, scene
+
+
 def wall_frame(render_bounce, world_in_image=True):
-    """The wall scene as a render would give it: the diffuse direct light, a glossy sheen, the
-    sky behind, and (render_bounce) a diffuse bounce of the render's own."""
-    camera, scene = wall_scene(64, 48, wall_color=(0.8, 0.2, 0.1))
+    """The block on the ground as a render would give it: the diffuse direct light, a glossy sheen,
+    the sky behind, and (render_bounce) a diffuse bounce of the render's own."""
+    camera, scene = block_on_ground()
     geometry = scene.mask[..., None]
     albedo = np.where(geometry, ALBEDO, 0).astype(np.float32)
     direct = np.where(geometry, LAMP + (SKY if world_in_image else 0), 0).astype(np.float32)
@@ -34,7 +41,9 @@ def wall_frame(render_bounce, world_in_image=True):
     own_bounce = np.where(geometry, np.float32(render_bounce), 0).astype(np.float32) * np.ones(3, np.float32)
     background = SKY if world_in_image else np.zeros(3, np.float32)
     rgb = np.where(geometry, (direct + own_bounce) * albedo + GLOSSY, background).astype(np.float32)
-    image = np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], axis=-1)
+    # the add-on's black-world frame render has a transparent film: its alpha is the coverage
+    alpha = np.ones(rgb.shape[:2], np.float32) if world_in_image else scene.mask.astype(np.float32)
+    image = np.concatenate([rgb, alpha[..., None]], axis=-1)
     source = FrameSource(image=image, diffuse_color=albedo,
                          diffuse_indirect=own_bounce if render_bounce else None, world_in_image=world_in_image)
     return camera, scene, passes, source
@@ -85,6 +94,11 @@ def test_film_transparency_is_kept():
     source.film_transparent = True
     lighting = light_passes(passes, camera, SETTINGS, BLACK_WORLD_RENDER, UniformEnvironment(SKY), frame=source)
     np.testing.assert_array_equal(lighting.combined[..., 3], scene.mask.astype(np.float32))
+
+
+def test_the_scene_has_sky_to_test_with():
+    _, scene = block_on_ground()
+    assert 0.2 < scene.mask.mean() < 0.8             # the tests above see background as well as geometry
 
 
 def test_edge_pixels_the_kernel_missed_take_their_neighbours_light():
@@ -159,3 +173,16 @@ def test_agx_is_not_plain_srgb():
     shown = to_display(linear, ViewSettings(view_transform="AgX"))
     assert abs(shown[0, 0, 0] - 0.461) < 0.01
     assert shown[0, 1, 0] < 0.99
+
+
+def test_a_render_whose_own_light_cannot_be_taken_apart_is_kept_as_rendered():
+    """Eevee with Apply on Render: no Diffuse Indirect to swap, its world probe's light in Diffuse
+    Light; SSDO's bounce on top measured worse than Eevee's own frame, so the frame stays Eevee's."""
+    from ssdo_addon.frame import RENDER_KEPT
+
+    camera, scene, passes, source = wall_frame(render_bounce=0.0)
+    source.own_light_inseparable = True
+    lighting = light_passes(passes, camera, SETTINGS, NORMAL_RENDER, frame=source)
+    assert lighting.frame_note == RENDER_KEPT
+    np.testing.assert_array_equal(lighting.combined, source.image)
+    assert lighting.indirect.max() > 0                     # the layers are still there to composite

@@ -282,7 +282,6 @@ def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
     floor point's hemisphere, so its bounce there is exactly half the wall's radiance (view factor
     1/2 for any distance). The frame shows only the wall's lower part; what the border shows is
     taken to continue past it, and a march the border stopped does not lose the rest."""
-    import ssdo_addon.bitmask as bitmask
     camera = look_at_camera((0, -2, 1), (0, 3, 0.6), 160, 120, fov_deg=60)
     scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0)), Box((-500, 3, 0), (500, 4, 500), (1, 1, 1))])
     floor = scene.mask & (scene.normal[..., 2] > 0.5)
@@ -293,11 +292,8 @@ def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
     continued = run()
     assert continued.indirect[floor, 0].mean() == pytest.approx(0.5, abs=0.04)
     assert continued.ao[floor].mean() == pytest.approx(0.5, abs=0.04)
-    try:
-        bitmask.CONTINUE_PAST_BORDER = False
-        cut = run()
-    finally:
-        bitmask.CONTINUE_PAST_BORDER = True
+    settings = settings.with_(continue_past_border=False)
+    cut = run()
     assert cut.indirect[floor, 0].mean() < 0.45     # the wall above the frame, lost
 
 
@@ -307,7 +303,6 @@ def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_came
     towards the camera, which is the camera's 'past', whichever side of it the receiver is: no
     seam at camera height. (High on the wall, rays towards the camera meet the floor behind it,
     which no frame shows: there AO stays above 1/2.)"""
-    import ssdo_addon.bitmask as bitmask
     camera = look_at_camera((0, -5, 1), (0, 0, 1), 160, 120, fov_deg=60)
     scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0), (1, 1, 1)), Box((-500, 0, 0), (500, 1, 500))])
     wall = scene.mask & (scene.normal[..., 1] < -0.5) & (np.abs(scene.position[..., 0]) < 1.0)
@@ -315,11 +310,8 @@ def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_came
     settings = SSDOSettings(samples=16, steps=32, resolution=1, smoothing=0)
     band = lambda result, lo, hi: float(result.ao[wall & (z > lo) & (z < hi)].mean())
     continued = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask, environment=SKY, settings=settings)
-    try:
-        bitmask.CONTINUE_PAST_BORDER = False
-        cut = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask, environment=SKY, settings=settings)
-    finally:
-        bitmask.CONTINUE_PAST_BORDER = True
+    cut = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask, environment=SKY,
+                       settings=settings.with_(continue_past_border=False))
     assert band(continued, 0.1, 0.3) == pytest.approx(0.5, abs=0.02)
     assert band(continued, 0.4, 0.7) == pytest.approx(0.5, abs=0.05)
     assert abs(band(continued, 1.0, 1.2) - band(continued, 0.8, 1.0)) < 0.06    # was a 0.115 step
