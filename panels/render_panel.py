@@ -35,6 +35,9 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
             box = layout.box()
             box.label(text="Apply on Render: each frame's finished frame goes to", icon="INFO")
             box.label(text="the output path, numbered; the render's own files stay as rendered")
+            if context.scene.render.engine != "CYCLES":
+                box.label(text="Eevee: its frames are kept as rendered (SSDO's bounce on Eevee's", icon="ERROR")
+                box.label(text="world light measured worse); use Render SSDO for finished frames")
 
 
 def _section_panel(title: str, names: tuple):
