@@ -96,11 +96,17 @@ def run_render(args) -> int:
     from . import batch
 
     # {setting name: value as typed}, None for "keep the scene's": the names are the properties' own
-    overrides = {option.name: getattr(args, option.name) for option in OPTIONS if "render" in option.surfaces}
-    overrides = {name: (value if value is None or isinstance(value, (str, bool)) else type(value).__mro__[1](value))
-                 for name, value in overrides.items()}
+    overrides = {option.name: _plain(getattr(args, option.name)) for option in OPTIONS if "render" in option.surfaces}
     return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose,
                       skip_existing=args.skip_existing)
+
+
+def _plain(value):
+    """A number as typed (cli's INT/FLOAT keep the text for messages) as the plain int or float
+    that a Blender property takes; strings, booleans and None as they are."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return value
+    return float(value) if isinstance(value, float) else int(value)
 
 
 def run_camera(args) -> None:

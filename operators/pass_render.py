@@ -90,9 +90,10 @@ def _render_to(scene, view_layer, path: str) -> None:
 
 
 def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str, keep_world: bool = True):
-    """The frame's own image for the finished frame: the scene as the user set it (its pixel filter,
-    world, glossy, transmission and volume bounces, film) with no diffuse bounce, since SSDO's takes
-    its place; Cycles denoises it (the user's denoiser settings). Returns a frame.FrameSource.
+    """The frame's own image for the finished frame: the scene's pixel filter, world, glossy,
+    transmission and volume bounces and film, with no diffuse bounce (SSDO's takes its place), the
+    pass engine at the pass samples, motion blur off, and Cycles' denoiser on (its settings the
+    scene's). Returns a frame.FrameSource.
 
     keep_world False (a screen-space world light): the world's light must not reach diffuse
     surfaces, SSDO Direct brings it. Cycles hides the world from diffuse rays alone (the background,

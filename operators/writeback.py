@@ -270,9 +270,9 @@ def check_writable(path: str) -> None:
 
 
 def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None) -> None:
-    """Passes + SSDO layers + camera + what Diffuse Direct holds: `python -m ssdo_addon passes`
-    re-runs on it and gets the same layers (without a guard band, whose border is cropped off, and
-    given the world's colour for a screen-space world light, which the file does not hold).
+    """Passes + SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`:
+    the world and the settings): `python -m ssdo_addon passes` re-runs on it with no options and
+    gets the same layers and finished frame (without a guard band, whose border is cropped off).
     frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
     as Frame Diffuse Color when it is not the passes'); view: the scene's view settings;
     lit_with: provenance.header(...) of the world and settings it was lit with."""

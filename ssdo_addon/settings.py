@@ -119,7 +119,11 @@ class SSDOSettings:
 
     @property
     def worker_count(self) -> int:
-        return self.threads or max(1, os.cpu_count() or 1)
+        """threads, or 0: the cores this process may run on (a container's or a farm slot's share)."""
+        if self.threads:
+            return self.threads
+        available = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        return max(1, len(available) if available else (os.cpu_count() or 1))
 
     @property
     def sender_area(self) -> float:
