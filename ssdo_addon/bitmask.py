@@ -35,11 +35,16 @@ seen at grazing angles, which measured 7% more error in the benchmark's Cornell 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .environment import OctahedralMap, UniformEnvironment
 from .parallel import shared_array
+
+if TYPE_CHECKING:
+    from .kernel import FrameContext
 
 SECTORS = 32
 # Table resolution: pseudo-angle a in [-2, 2] (see _pseudo_angle) and gamma in [-pi/2, pi/2].
@@ -121,64 +126,90 @@ def _pseudo_angle(xv, xe, abs_xe, out):
     return np.copysign(out, xe, out=out)
 
 
-class SliceContext:
-    """What every tile shares: camera geometry for slices and the per-set slice pattern."""
+@dataclass(frozen=True, eq=False)
+class BitmaskContext:
+    """What every Bitmask tile shares: the frame (kernel.FrameContext), the camera geometry of the
+    slices and the per-pixel slice pattern.
 
-    def __init__(self, ctx, camera, slices):
-        rows = ctx.rows.astype(np.float64)
+    Scene units: camera-relative world coordinates (x . v, x . e, the radius and the thickness, as
+    the settings give them); camera units: the depth key, and the plane tolerance relative to it."""
+
+    frame: "FrameContext"
+    slices: object                   # sampling.SlicePattern
+    steps: int
+    radius_scene: float              # 0: the whole frame
+    thickness_scene: float           # 0: infinitely thick
+    bounce: float
+    continue_past_border: bool       # the settings' switch, and only when reaching the whole frame
+    screen_x: np.ndarray             # (3,) float64: the world move of one column (times w)
+    screen_y: np.ndarray             # (3,) float64: the world move of one row (times w)
+    pixels_per_unit: float           # pixels per scene unit at key 1
+    ortho_view: np.ndarray           # (3,) float32 view vector of an orthographic camera
+    plane_tolerance_camera: np.float32
+    key: np.ndarray                  # (padded pixels,) float32 depth key, NaN on background
+    inverse: np.ndarray              # (3, 3) float64: (c w, r w, w) -> p_rel (x w)
+    offset: np.ndarray               # (3,) float64: p_rel = inverse @ q - offset
+    senders: np.ndarray | None       # (padded pixels, 8) float32: [normal, normal . position, radiance, 0]
+
+    @classmethod
+    def build(cls, frame, camera, settings, slices, workers: int) -> "BitmaskContext":
+        rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
-        self.screen_x, self.screen_y = inverse[:, 0], inverse[:, 1]   # world moves of one col / row (x w)
-        self.pixels_per_unit = 2.0 / (np.linalg.norm(self.screen_x) + np.linalg.norm(self.screen_y))
-        self.orthographic = camera.is_orthographic
+        screen_x, screen_y = inverse[:, 0], inverse[:, 1]
         _, depth_row = camera.relative_transforms()
         forward = depth_row[:3] / np.linalg.norm(depth_row[:3])
-        self.ortho_view = (-forward).astype(np.float32)
-        self.slices = slices
-        self.steps = ctx.settings.steps
-        # xv is in scene units (camera-relative world coordinates), as the setting is
-        self.thickness = float(ctx.settings.thickness)
-        # the tangent-plane tolerance is relative to the depth in scene units; keys are camera units
-        self.plane_tolerance = np.float32(PLANE_TOLERANCE / ctx.camera_scale)
-        # A sample's position is rebuilt from its pixel centre and its depth key (the key of
-        # _projection_rows), so a step gathers one float. NaN marks background: every test on
-        # a background sample is then false.
-        self.key = np.where(np.isfinite(ctx.key_pad), ctx.key_pad, np.nan).astype(np.float32)
-        self.inverse = inverse                                        # (c w, r w, w) -> p_rel (x w)
-        self.offset = inverse @ rows[:, 3]                            # p_rel = inverse @ q - offset
-        # What a sender contributes, one row per padded pixel so that a hit gathers one row:
-        # [normal, normal . position (its plane), radiance, 0].
-        self.senders = None
-        if ctx.do_indirect:
-            g = ctx.g
-            make = (lambda shape: shared_array(shape)) if ctx.workers > 1 else (lambda shape: np.zeros(shape, np.float32))
-            senders = make((g.position_pad.shape[1], 8))
-            senders[:, 0:3] = g.normal_pad.T
-            senders[:, 3] = np.einsum("cp,cp->p", g.normal_pad, g.position_pad)
-            senders[:, 4:7] = g.radiance_pad.T
-            self.senders = senders
+        radius_scene = float(settings.radius)
+        return cls(
+            frame=frame, slices=slices, steps=settings.steps, radius_scene=radius_scene,
+            thickness_scene=float(settings.thickness), bounce=settings.bounce,
+            # Only for the whole frame: a radius in scene units limits what is found, on screen or past it.
+            continue_past_border=settings.continue_past_border and radius_scene <= 0,
+            screen_x=screen_x, screen_y=screen_y,
+            pixels_per_unit=2.0 / (np.linalg.norm(screen_x) + np.linalg.norm(screen_y)),
+            ortho_view=(-forward).astype(np.float32),
+            # the tangent-plane tolerance is relative to the depth in scene units; keys are camera units
+            plane_tolerance_camera=np.float32(PLANE_TOLERANCE / frame.camera_scale),
+            # A sample's position is rebuilt from its pixel centre and its depth key (the key of
+            # kernel._projection_rows), so a step gathers one float. NaN marks background: every
+            # test on a background sample is then false.
+            key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
+            inverse=inverse, offset=inverse @ rows[:, 3],
+            senders=_sender_rows(frame.g, workers) if frame.do_indirect else None)
 
 
-def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out, slots=None) -> None:
+def _sender_rows(g, workers: int) -> np.ndarray:
+    """What a sender contributes, one row per padded pixel so that a hit gathers one row:
+    [normal, normal . position (its plane), radiance, 0]; shared with forked workers."""
+    shape = (g.position_pad.shape[1], 8)
+    senders = shared_array(shape) if workers > 1 else np.zeros(shape, np.float32)
+    senders[:, 0:3] = g.normal_pad.T
+    senders[:, 3] = np.einsum("cp,cp->p", g.normal_pad, g.position_pad)
+    senders[:, 4:7] = g.radiance_pad.T
+    return senders
+
+
+def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slots=None) -> None:
     """AO, Direct and Indirect for one tile's pixels by visibility-bitmask slices.
 
     Both halves of a slice (+d and -d) are marched as rows of one array: they share the slice
     frame (v, e, gamma) and set disjoint bits (h > 0 and h < 0), so their masks are OR-ed at the end.
     """
     slots = pixels if slots is None else slots      # the columns of `out` the tile writes
-    g = ctx.g
+    fc = ctx.frame
+    g = fc.g
     count = pixels.size
     rows, cols = np.divmod(pixels, g.width)
-    padded = (rows + 1) * ctx.padded_width + cols + 1
+    padded = (rows + 1) * fc.padded_width + cols + 1
     position = g.position_pad.take(padded, axis=1)                 # (3, T) camera-relative
     normal = g.normal_pad.take(padded, axis=1)
-    if sctx.orthographic:
-        view = np.ascontiguousarray(np.broadcast_to(sctx.ortho_view[:, None], (3, count)))
+    if ctx.frame.orthographic:
+        view = np.ascontiguousarray(np.broadcast_to(ctx.ortho_view[:, None], (3, count)))
         key = np.ones(count, np.float32)
     else:
         view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
-        key = np.einsum("c,ct->t", ctx.rows[2, :3], position) + ctx.rows[2, 3]
-    if ctx.radius > 0:
-        radius_px = (ctx.radius * sctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
+        key = np.einsum("c,ct->t", fc.rows[2, :3], position) + fc.rows[2, 3]
+    if ctx.radius_scene > 0:
+        radius_px = (ctx.radius_scene * ctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
     else:    # the whole frame: the march is clamped to the frame's border below
         radius_px = np.full(count, np.inf, np.float32)
     # Steps are at least one pixel long, so that none reads the pixel itself; a radius under a
@@ -187,10 +218,10 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
     radius_px *= resolvable
     min_step = resolvable.astype(np.float32)
 
-    angles, jitter = sctx.slices.at(cols, rows)                  # (N, T) each, per pixel
+    angles, jitter = ctx.slices.at(cols, rows)                  # (N, T) each, per pixel
     n_slices = angles.shape[0]
     d_col, d_row = np.cos(angles), np.sin(angles)
-    world_dir = (d_col[None] * sctx.screen_x[:, None, None] + d_row[None] * sctx.screen_y[:, None, None])
+    world_dir = (d_col[None] * ctx.screen_x[:, None, None] + d_row[None] * ctx.screen_y[:, None, None])
     world_dir = world_dir.astype(np.float32)                       # (3, N, T)
     # e: unit vector in the slice plane, perpendicular to v, pointing along +d.
     along = np.einsum("cnt,ct->nt", world_dir, view)
@@ -213,45 +244,44 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
     row0 = (rows + 1.5).astype(np.float32)
     # How far each half-slice can step before it leaves the padded image (its border pixels are
     # background): stepping is clamped there instead of clamping every coordinate.
-    reach = np.minimum(_reach(col0, step_col, float(ctx.max_col) + 0.999),
-                       _reach(row0, step_row, float(ctx.max_row) + 0.999)).astype(np.float32)
+    reach = np.minimum(_reach(col0, step_col, float(fc.max_col) + 0.999),
+                       _reach(row0, step_row, float(fc.max_row) + 0.999)).astype(np.float32)
     # The radius in pixels is clamped to the reach before the steps are spaced: steps past the
     # image would all read its border (background), so a radius wider than the screen would
     # find nothing at all instead of the surfaces the screen holds.
     radius_half = np.minimum(radius_px[None, :], reach)                       # (2N, T)
     # The last pixel inside the frame on each half-slice: the border sample after the steps.
-    border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(ctx.max_col) - 1.002),
-                              _reach(row0 - 1.001, step_row, float(ctx.max_row) - 1.002)).astype(np.float32)
-    # Only for the whole frame: a radius in scene units limits what is found, on screen or past it.
+    border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(fc.max_col) - 1.002),
+                              _reach(row0 - 1.001, step_row, float(fc.max_row) - 1.002)).astype(np.float32)
     # reaching the whole frame, the surface seen at the border continues past it: _continuation_boundary
-    continue_past_border = ctx.settings.continue_past_border and ctx.radius <= 0
+    continue_past_border = ctx.continue_past_border
     if continue_past_border:
         outward = np.concatenate([world_dir, -world_dir], axis=1)            # (3, 2N, T): the halves' steps
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
     p_view = np.einsum("ct,ct->t", position, view)
     p_e = np.einsum("ct,cnt->nt", position, e2)
     p_n = np.einsum("ct,ct->t", position, normal)
-    lin_v = _linear_coefficients(sctx, view, p_view)
-    lin_e = _linear_coefficients(sctx, e2, p_e)
-    lin_n = _linear_coefficients(sctx, normal, p_n)
+    lin_v = _linear_coefficients(ctx, view, p_view)
+    lin_e = _linear_coefficients(ctx, e2, p_e)
+    lin_n = _linear_coefficients(ctx, normal, p_n)
     jitter = both(jitter.astype(np.float32))                       # (2N, T)
 
     shape = (2 * n_slices, count)
     slice_weight2 = both(slice_weight)
     position_rows = np.ascontiguousarray(position.T)                  # (T, 3) for the senders' plane test
     occluded = np.zeros(shape, np.uint32)
-    do_indirect = ctx.do_indirect
+    do_indirect = fc.do_indirect
     indirect = np.zeros((3, count), np.float32) if do_indirect else None
-    infinite = sctx.thickness <= 0
-    thickness = np.float32(sctx.thickness)
-    steps = sctx.steps
+    infinite = ctx.thickness_scene <= 0
+    thickness = np.float32(ctx.thickness_scene)
+    steps = ctx.steps
     # The plane test cannot be finer than the input positions themselves (float32 far from the
     # origin, half floats passed in as such): their rounding, in scene units, is a floor under it.
-    plane_floor = np.float32(ctx.g.plane_floor)
+    plane_floor = np.float32(fc.g.plane_floor)
     distance = np.empty(shape, np.float32)
     pix = np.empty(shape, np.intp)
     pix_col = np.empty(shape, np.intp)
-    padded_width = ctx.padded_width
+    padded_width = fc.padded_width
     col = np.empty(shape, np.float32)
     row = np.empty(shape, np.float32)
     xv = np.empty(shape, np.float32)
@@ -287,14 +317,14 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
         pix *= padded_width
         np.copyto(pix_col, colf, casting="unsafe")
         pix += pix_col
-        key_s = sctx.key.take(pix)
+        key_s = ctx.key.take(pix)
         # x . axis for x = s - p, s rebuilt from (pixel centre, key): linear in the centre's
         # (col, row), times the key for a perspective camera, plus the key for an orthographic one.
         for target, (l0, l1, l2, const) in ((xv, lin_v), (xe, lin_e), (xn, lin_n)):
             np.multiply(colf, l0, out=target)
             target += np.multiply(rowf, l1, out=tmp)
             target += l2
-            if sctx.orthographic:
+            if ctx.frame.orthographic:
                 target += np.multiply(key_s, const[1], out=tmp)
             else:
                 target *= key_s
@@ -303,7 +333,7 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
         abs_xe = np.abs(xe, out=xe_abs)          # front and back share it
         front = _sector(xv, xe, abs_xe, table_base, scale, angle)
         if border:
-            back = _continuation_boundary(sctx, ctx.g.position_pad.take(pix, axis=1), ctx.g.normal_pad.take(pix, axis=1),
+            back = _continuation_boundary(ctx, fc.g.position_pad.take(pix, axis=1), fc.g.normal_pad.take(pix, axis=1),
                                           outward, view, e2, table_base, scale, front, xv, xe)
         elif not infinite:
             np.subtract(xv, thickness, out=xv_back)
@@ -315,26 +345,26 @@ def light_tile(ctx, sctx: SliceContext, set_index: int, pixels: np.ndarray, out,
         # Nothing at or below the tangent plane occludes (the slice coordinates drop the part of
         # the sample off the slice plane, which could lift a coplanar neighbour above it; the
         # tolerance covers float32 rounding in the rebuilt position, relative to its depth).
-        np.multiply(key_s, sctx.plane_tolerance, out=tmp)
+        np.multiply(key_s, ctx.plane_tolerance_camera, out=tmp)
         tmp += plane_floor
         bits *= xn > tmp
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)
         occluded |= new
         if do_indirect:
-            _add_senders(sctx, indirect, new, pix, position_rows, slice_weight2, count)
+            _add_senders(ctx, indirect, new, pix, position_rows, slice_weight2, count)
     # Weighted sums and their weight (see kernel.RawLayers): the layers are sums / weight.
     occluded = occluded[:n_slices] | occluded[n_slices:]
     out.weight[0, slots] = slice_weight.sum(axis=0)
     visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
     ao_sum = visible.sum(axis=0) * np.float32(1.0 / SECTORS)
     out.ao[0, slots] = ao_sum
-    env = ctx.environment
+    env = fc.environment
     if isinstance(env, OctahedralMap):
         out.direct[:, slots] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight)
     elif isinstance(env, UniformEnvironment) and not env.is_black:
         out.direct[:, slots] = env.color[:, None] * ao_sum[None, :]
     if indirect is not None:
-        indirect *= np.float32(ctx.settings.bounce / SECTORS)     # Bounce scales the light
+        indirect *= np.float32(ctx.bounce / SECTORS)     # Bounce scales the light
         out.indirect[:, slots] = indirect
 
 
@@ -347,7 +377,7 @@ def _sector(xv, xe, abs_xe, table_base, scale, out):
     return BOUNDARY.take(out.astype(np.intp), mode="clip")
 
 
-def _continuation_boundary(sctx, border_position, border_normal, outward, view, e, table_base, scale,
+def _continuation_boundary(ctx, border_position, border_normal, outward, view, e, table_base, scale,
                            front, front_v, front_e):
     """The sector where the surface seen at the frame's border, continued flat past the border,
     ends as seen from the receiver: its tangent plane meets the slice plane in a line, and the
@@ -361,8 +391,8 @@ def _continuation_boundary(sctx, border_position, border_normal, outward, view, 
     the receiver (not one range of sectors) gives no continuation: the front itself is returned."""
     slice_normal = np.cross(view[:, None, :], e, axis=0)                       # (3, 2N, T)
     line = np.cross(border_normal, slice_normal, axis=0)
-    if sctx.orthographic:
-        ray = np.broadcast_to(-sctx.ortho_view[:, None, None], line.shape)
+    if ctx.frame.orthographic:
+        ray = np.broadcast_to(-ctx.ortho_view[:, None, None], line.shape)
     else:
         ray = border_position
     turn = np.einsum("cnt,cnt->nt", np.cross(ray, line, axis=0), np.cross(ray, outward, axis=0))
@@ -388,31 +418,31 @@ def _reach(start, direction, limit):
     return np.maximum(t, 0)
 
 
-def _linear_coefficients(sctx, axis, p_axis):
+def _linear_coefficients(ctx, axis, p_axis):
     """(l0, l1, l2, (const, key factor)) with x . axis = (l0 col + l1 row + l2) key - const
     (perspective) or l0 col + l1 row + l2 + key factor x key - const (orthographic), where
     (col, row) is the floor of the padded pixel coordinate.
 
     p_rel = inverse @ (q - m) with q = (c w, r w, w) (or (c, r, depth) for an orthographic
     camera) and c = col + 0.5 at the centre of padded pixel col (the rows include the padding)."""
-    inverse = sctx.inverse.astype(np.float32)
+    inverse = ctx.inverse.astype(np.float32)
     coeff = np.einsum("ci,c...->i...", inverse, axis)                      # inverse^T axis: (3, ...)
-    offset_dot = np.einsum("c,c...->...", sctx.offset.astype(np.float32), axis)
+    offset_dot = np.einsum("c,c...->...", ctx.offset.astype(np.float32), axis)
     l0, l1, l2 = coeff[0], coeff[1], coeff[2]
-    if sctx.orthographic:
+    if ctx.frame.orthographic:
         base = 0.5 * (l0 + l1)
         return l0, l1, base, (p_axis + offset_dot, l2)
     return l0, l1, l2 + 0.5 * (l0 + l1), (p_axis + offset_dot, None)
 
 
-def _add_senders(sctx, indirect, new, pix, position_rows, slice_weight, count):
+def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
     """Light from the samples that claimed sectors: L_sender x new bits x slice weight, for
     senders facing the receiver (receiver above the sender's plane)."""
     hits = np.flatnonzero(new)
     if not hits.size:
         return
     pixel_of = hits % count
-    rows = sctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
+    rows = ctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
     receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
     weight = popcount(new.ravel().take(hits))

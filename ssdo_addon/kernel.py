@@ -35,6 +35,8 @@ run on forked workers (parallel.py) and write disjoint pixels, so the result doe
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from .camera import Camera
@@ -104,64 +106,116 @@ def tangent_frame(n: np.ndarray):
     return t.astype(np.float32, copy=False), bt.astype(np.float32, copy=False)
 
 
-class _TileContext:
-    """Everything a tile needs that is the same for all tiles."""
+@dataclass(frozen=True, eq=False)
+class FrameContext:
+    """What every estimator's tiles share: the padded G-buffer, how camera-relative points project
+    into it, the depth key of the surface seen through each pixel, and the world light.
 
-    def __init__(self, gbuffer: GBuffer, camera: Camera, pattern: SamplePattern,
-                 settings: SSDOSettings, environment):
-        self.g = gbuffer
-        self.rows = _projection_rows(camera)
-        self.orthographic = camera.is_orthographic
-        self.padded_width = camera.width + 2
-        self.max_col = np.float32(camera.width + 1)
-        self.max_row = np.float32(camera.height + 1)
-        # The key (see _projection_rows) of the surface seen through each pixel; +inf off geometry.
-        key = np.einsum("c,cp->p", self.rows[2, :3], gbuffer.position_pad) + self.rows[2, 3]
-        self.key_pad = np.where(np.isfinite(gbuffer.depth_pad), key, np.inf).astype(np.float32)
-        self.pattern = pattern
-        radius = float(settings.radius)
-        # Per set: the local offsets lambda * (x, y, z) as (N, 3), and cos(theta) as (N,).
-        self.offsets = (np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1)
-                        * (radius * pattern.step)[..., None]).astype(np.float32)
-        self.cosines = pattern.local_z.astype(np.float32)
-        self.cos_sum = pattern.cos_sum().astype(np.float32)
-        # relative to the radius, and never finer than the input positions are stored
-        self.plane_eps = np.float32(PLANE_EPSILON * radius + gbuffer.plane_floor)
-        self.do_indirect = settings.bounce > 0 and gbuffer.radiance_pad is not None \
-            and bool(np.any(gbuffer.radiance_pad))
-        area = settings.sender_area
-        self.area_over_pi = np.float32(area / math.pi)
-        self.d_min_sq = np.float32(area / math.pi)
-        self.environment = environment
-        self.use_map = isinstance(environment, OctahedralMap)
-        # Marched mode (see _march): unit directions, per-sample jitter, cosine-weighted weights.
-        self.radius = radius
-        self.march_steps = settings.steps if settings.mode == "marched" else 0
-        self.workers = settings.worker_count
-        self.directions = np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1).astype(np.float32)
-        self.jitter = pattern.step.astype(np.float32)
-        # thickness is in scene units; the depth key is in camera units (they differ by the
-        # camera's own scale, if any)
-        self.camera_scale = camera.scale
-        self.thickness = float(settings.thickness) * self.camera_scale
-        self.settings = settings
-        self.bounce_over_n = np.float32(settings.bounce / pattern.samples)
+    Camera units: the key (see _projection_rows) and anything compared with it; scene units: the
+    settings and the camera-relative positions of the G-buffer. They differ by `camera_scale`."""
+
+    g: GBuffer
+    rows: np.ndarray                 # (3, 4) float32, _projection_rows
+    orthographic: bool
+    padded_width: int
+    max_col: np.float32              # the padded buffer's last column and row
+    max_row: np.float32
+    key_pad: np.ndarray              # (padded pixels,) float32 key of the surface seen; +inf off geometry
+    camera_scale: float              # camera units per scene unit (Camera.scale)
+    environment: object              # the prepared world light
+    do_indirect: bool                # bounce asked for and some sender holds light
+
+    @classmethod
+    def build(cls, gbuffer: GBuffer, camera: Camera, settings: SSDOSettings, environment) -> "FrameContext":
+        rows = _projection_rows(camera)
+        key = np.einsum("c,cp->p", rows[2, :3], gbuffer.position_pad) + rows[2, 3]
+        return cls(g=gbuffer, rows=rows, orthographic=camera.is_orthographic, padded_width=camera.width + 2,
+                   max_col=np.float32(camera.width + 1), max_row=np.float32(camera.height + 1),
+                   key_pad=np.where(np.isfinite(gbuffer.depth_pad), key, np.inf).astype(np.float32),
+                   camera_scale=camera.scale, environment=environment,
+                   do_indirect=settings.bounce > 0 and gbuffer.radiance_pad is not None
+                   and bool(np.any(gbuffer.radiance_pad)))
+
+
+@dataclass(frozen=True, eq=False)
+class PointContext:
+    """The point estimators' sample sets (Classic and Marched): per set, the local offsets
+    lambda * (x, y, z) as (N, 3) in scene units, and each sample's visibility weight cos(theta)
+    (all ones when the cosine is in the sampling density) with their sum."""
+
+    frame: FrameContext
+    offsets_scene: np.ndarray        # (sets, N, 3) float32
+    cosines: np.ndarray              # (sets, N) float32
+    cos_sum: np.ndarray              # (sets,) float32
+    plane_eps_scene: np.float32      # how far below an occluder's tangent plane a sample must lie
+
+    @staticmethod
+    def _sample_sets(frame: FrameContext, pattern: SamplePattern, settings: SSDOSettings) -> dict:
+        radius_scene = float(settings.radius)
+        cosines = pattern.local_z.astype(np.float32)
+        cos_sum = pattern.cos_sum().astype(np.float32)
         if pattern.cosine_weighted:  # the cosine is in the density: every sample weighs the same
-            self.cosines = np.ones_like(self.cosines)
-            self.cos_sum = np.full_like(self.cos_sum, pattern.samples)
-        # the bitmask estimator marches both halves of each slice in one array
-        lanes = pattern.samples * (2 if settings.mode == "bitmask" else 1)
-        self.tile_pixels = max(16, TILE_ELEMENTS // lanes)
+            cosines = np.ones_like(cosines)
+            cos_sum = np.full_like(cos_sum, pattern.samples)
+        return dict(frame=frame, cosines=cosines, cos_sum=cos_sum,
+                    offsets_scene=(np.stack([pattern.local_x, pattern.local_y, pattern.local_z], axis=-1)
+                                   * (radius_scene * pattern.step)[..., None]).astype(np.float32),
+                    # relative to the radius, and never finer than the input positions are stored
+                    plane_eps_scene=np.float32(PLANE_EPSILON * radius_scene + frame.g.plane_floor))
 
 
-def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thickness=0.0):
+@dataclass(frozen=True, eq=False)
+class ClassicContext(PointContext):
+    """Classic mode: one point per direction, patch senders of area A_s (see the module doc)."""
+
+    # A_s / pi, which is also d_min^2: the sender disk's radius squared bounds the form factor
+    sender_area_over_pi: np.float32
+
+    @classmethod
+    def build(cls, frame: FrameContext, pattern: SamplePattern, settings: SSDOSettings) -> "ClassicContext":
+        return cls(**cls._sample_sets(frame, pattern, settings),
+                   sender_area_over_pi=np.float32(settings.sender_area / math.pi))
+
+
+@dataclass(frozen=True, eq=False)
+class MarchedContext(PointContext):
+    """Marched mode (see _march): unit directions, per-sample jitter, a slab `thickness_camera` deep."""
+
+    directions: np.ndarray           # (sets, N, 3) float32, unit, local frame
+    jitter: np.ndarray               # (sets, N) float32 in (0, 1]
+    steps: int
+    radius_scene: float
+    thickness_camera: float          # the setting's scene units times the camera's scale; 0: infinite
+    bounce_over_n: np.float32
+
+    @classmethod
+    def build(cls, frame: FrameContext, pattern: SamplePattern, settings: SSDOSettings) -> "MarchedContext":
+        return cls(**cls._sample_sets(frame, pattern, settings),
+                   directions=np.stack([pattern.local_x, pattern.local_y, pattern.local_z],
+                                       axis=-1).astype(np.float32),
+                   jitter=pattern.step.astype(np.float32), steps=settings.steps,
+                   radius_scene=float(settings.radius),
+                   # the thickness is in scene units; the depth key it is added to in camera units
+                   thickness_camera=float(settings.thickness) * frame.camera_scale,
+                   bounce_over_n=np.float32(settings.bounce / pattern.samples))
+
+
+def _tile_pixels(pattern: SamplePattern, settings: SSDOSettings) -> int:
+    """Pixels per tile, so that a tile's (lanes, T) arrays hold about TILE_ELEMENTS elements
+    (the bitmask estimator marches both halves of each slice in one array)."""
+    lanes = pattern.samples * (2 if settings.mode == "bitmask" else 1)
+    return max(16, TILE_ELEMENTS // lanes)
+
+
+def _occluders(ctx: PointContext, offsets, base, projected, position, frame, thickness_camera=0.0):
     """Samples P + offset_i (local frame) that lie behind the visible surface and below its tangent
     plane (and, with a thickness, no deeper behind it than that).
 
     Returns (flat (sample, pixel) indices of the hits, their sender pixels in the padded buffer,
     receiver - sender vectors (3, K), sender normals (3, K)).
     """
-    g = ctx.g
+    fc = ctx.frame
+    g = fc.g
     samples, count = offsets.shape[0], base.shape[1]
     # sample[r, i, t] = base[r, t] + sum_k offsets[i, k] * projected[k, r, t]
     sample = np.empty((3, samples, count), np.float32)
@@ -172,21 +226,21 @@ def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thi
         sample += tmp
     sample += base[:, None, :]
     col, row, key = sample
-    if not ctx.orthographic:
+    if not fc.orthographic:
         inv_w = np.divide(1.0, key, out=tmp[0])
         col *= inv_w
         row *= inv_w
-    np.fmin(np.fmax(col, 0, out=col), ctx.max_col, out=col)
-    np.fmin(np.fmax(row, 0, out=row), ctx.max_row, out=row)
+    np.fmin(np.fmax(col, 0, out=col), fc.max_col, out=col)
+    np.fmin(np.fmax(row, 0, out=row), fc.max_row, out=row)
     pix = row.astype(np.intp)
-    pix *= ctx.padded_width
+    pix *= fc.padded_width
     pix += col.astype(np.intp)
-    seen = ctx.key_pad.take(pix, out=tmp[1])
+    seen = fc.key_pad.take(pix, out=tmp[1])
     behind = key > seen
-    if not ctx.orthographic:
+    if not fc.orthographic:
         behind &= key > 0
-    if thickness > 0:
-        seen += thickness
+    if thickness_camera > 0:
+        seen += thickness_camera
         behind &= key <= seen
     candidates = np.flatnonzero(behind)                         # flat (sample i, pixel t)
     if not candidates.size:
@@ -205,38 +259,41 @@ def _occluders(ctx: _TileContext, offsets, base, projected, position, frame, thi
     for k in range(3):
         s_minus_sender += cand_frame[k] * cand_offsets[:, k]
     below = np.einsum("ij,ij->j", s_minus_sender, sender_nrm)
-    occluded = below < -ctx.plane_eps
+    occluded = below < -ctx.plane_eps_scene
     return candidates[occluded], sender[occluded], to_receiver[:, occluded], sender_nrm[:, occluded]
 
 
-def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawLayers, slots=None) -> None:
-    """One tile's layers, written to columns `slots` of `out` (default: the pixels' own)."""
+def _light_tile(ctx: PointContext, set_index: int, pixels: np.ndarray, out: RawLayers, slots=None) -> None:
+    """One tile's layers by Classic or Marched (ctx's type), written to columns `slots` of `out`
+    (default: the pixels' own)."""
     slots = pixels if slots is None else slots
-    g = ctx.g
+    fc = ctx.frame
+    g = fc.g
+    marched = isinstance(ctx, MarchedContext)
     count = pixels.size
     rows, cols = np.divmod(pixels, g.width)
-    padded = (rows + 1) * ctx.padded_width + cols + 1
+    padded = (rows + 1) * fc.padded_width + cols + 1
     position = g.position_pad.take(padded, axis=1)              # (3, T)
     normal = g.normal_pad.take(padded, axis=1)                  # (3, T)
     tangent, bitangent = tangent_frame(normal)
     frame = np.stack([tangent, bitangent, normal])              # (3 axes, 3 xyz, T)
-    m3, m_t = ctx.rows[:, :3], ctx.rows[:, 3]
+    m3, m_t = fc.rows[:, :3], fc.rows[:, 3]
     # projected[k] = what local axis k adds to (col*w, row*w, key) per unit offset; base = P's.
     projected = np.einsum("rc,kct->krt", m3, frame).astype(np.float32)   # (3, 3 rows, T)
     # einsum, not @: BLAS would start threads of its own inside forked workers.
     base = (np.einsum("rc,ct->rt", m3, position) + m_t[:, None]).astype(np.float32)   # (3 rows, T)
     weights = ctx.cosines[set_index]                            # per-sample visibility weight
 
-    indirect = np.zeros((3, count), np.float32) if ctx.do_indirect else None
-    if ctx.march_steps:
+    indirect = np.zeros((3, count), np.float32) if fc.do_indirect else None
+    if marched:
         hit, sender, to_receiver, sender_nrm = _march(ctx, set_index, base, projected, position, frame)
     else:
-        hit, sender, to_receiver, sender_nrm = _occluders(ctx, ctx.offsets[set_index], base, projected,
+        hit, sender, to_receiver, sender_nrm = _occluders(ctx, ctx.offsets_scene[set_index], base, projected,
                                                           position, frame)
     sample_of, hit_pixel = np.divmod(hit, count)
     occluded_cos = np.bincount(hit_pixel, weights=weights.take(sample_of), minlength=count).astype(np.float32)
     if indirect is not None and hit.size:
-        if ctx.march_steps:
+        if marched:
             _add_marched_bounce(ctx, indirect, hit_pixel, sample_of, sender, sender_nrm, frame, set_index, count)
         else:
             _add_bounce(ctx, indirect, hit_pixel, sender, -to_receiver, normal.take(hit_pixel, axis=1),
@@ -246,15 +303,16 @@ def _light_tile(ctx: _TileContext, set_index: int, pixels: np.ndarray, out: RawL
     ao = 1.0 - occluded_cos / cos_sum
     np.clip(ao, 0.0, 1.0, out=ao)
     out.ao[0, slots] = ao
-    if ctx.use_map:
+    env = fc.environment
+    if isinstance(env, OctahedralMap):
         out.direct[:, slots] = _map_direct(ctx, set_index, frame, hit) / cos_sum
-    elif isinstance(ctx.environment, UniformEnvironment) and not ctx.environment.is_black:
-        out.direct[:, slots] = ctx.environment.color[:, None] * ao[None, :]
+    elif isinstance(env, UniformEnvironment) and not env.is_black:
+        out.direct[:, slots] = env.color[:, None] * ao[None, :]
     if indirect is not None:
         out.indirect[:, slots] = indirect
 
 
-def _march(ctx: _TileContext, set_index: int, base, projected, position, frame):
+def _march(ctx: MarchedContext, set_index: int, base, projected, position, frame):
     """First hit along each direction, stepping out to r_max (Marched mode).
 
     Step k of S tests the point at distance r_max * (k + u_i) / S, u_i the sample's stratified
@@ -267,10 +325,10 @@ def _march(ctx: _TileContext, set_index: int, base, projected, position, frame):
     samples = directions.shape[0]
     resolved = np.zeros(samples * count, bool)
     parts = []
-    for step in range(ctx.march_steps):
-        distance = (ctx.radius * (step + jitter) / ctx.march_steps).astype(np.float32)
+    for step in range(ctx.steps):
+        distance = (ctx.radius_scene * (step + jitter) / ctx.steps).astype(np.float32)
         hit, sender, to_receiver, sender_nrm = _occluders(ctx, directions * distance[:, None], base, projected,
-                                                          position, frame, ctx.thickness)
+                                                          position, frame, ctx.thickness_camera)
         new = ~resolved[hit]
         hit, sender, to_receiver, sender_nrm = hit[new], sender[new], to_receiver[:, new], sender_nrm[:, new]
         resolved[hit] = True
@@ -282,7 +340,7 @@ def _march(ctx: _TileContext, set_index: int, base, projected, position, frame):
             np.concatenate([p[3] for p in parts], axis=1)[:, order])
 
 
-def _add_marched_bounce(ctx, indirect, hit_pixel, sample_of, sender, sender_nrm, frame, set_index, count):
+def _add_marched_bounce(ctx: MarchedContext, indirect, hit_pixel, sample_of, sender, sender_nrm, frame, set_index, count):
     """Cosine-weighted estimator: Indirect = (1/N) sum over hits of L_pixel(sender), for senders
     that face back along the ray (n_s . w_i < 0); the cosine is in the sampling density."""
     directions = ctx.directions[set_index].take(sample_of, axis=0)        # (K, 3) local
@@ -290,25 +348,25 @@ def _add_marched_bounce(ctx, indirect, hit_pixel, sample_of, sender, sender_nrm,
     world = local_frame[0] * directions[:, 0] + local_frame[1] * directions[:, 1] + local_frame[2] * directions[:, 2]
     facing = np.einsum("ij,ij->j", world, sender_nrm) < 0
     weight = np.where(facing, ctx.bounce_over_n, np.float32(0)).astype(np.float32)
-    radiance = ctx.g.radiance_pad.take(sender, axis=1)
+    radiance = ctx.frame.g.radiance_pad.take(sender, axis=1)
     radiance *= weight
     for c in range(3):
         indirect[c] += np.bincount(hit_pixel, weights=radiance[c], minlength=count).astype(np.float32)
 
 
-def _map_direct(ctx: _TileContext, set_index: int, frame: np.ndarray, hit: np.ndarray) -> np.ndarray:
+def _map_direct(ctx: PointContext, set_index: int, frame: np.ndarray, hit: np.ndarray) -> np.ndarray:
     """sum_i L_in(w_i) V_i cos(theta_i) for an environment map, (3, T)."""
-    offsets = ctx.offsets[set_index]                            # (N, 3); direction up to length
+    offsets = ctx.offsets_scene[set_index]                      # (N, 3); direction up to length
     directions = np.einsum("ik,kct->cit", offsets, frame)       # (3, N, T)
     count = frame.shape[2]
-    radiance = ctx.environment.lookup(*(d.ravel() for d in directions))   # (3, N*T)
+    radiance = ctx.frame.environment.lookup(*(d.ravel() for d in directions))   # (3, N*T)
     weight = np.repeat(ctx.cosines[set_index], count)
     weight[hit] = 0
     radiance *= weight
     return radiance.reshape(3, -1, count).sum(axis=1)
 
 
-def _add_bounce(ctx: _TileContext, indirect, hit_pixel, sender, to_sender, receiver_nrm,
+def _add_bounce(ctx: ClassicContext, indirect, hit_pixel, sender, to_sender, receiver_nrm,
                 sender_nrm, count):
     """Patch-light transfer from the occluders' pixels to their receivers (see module doc):
     L x (A_s / pi) cos(theta_r) cos(theta_s) / max(d, d_min)^2, with the cosines formed from
@@ -325,11 +383,11 @@ def _add_bounce(ctx: _TileContext, indirect, hit_pixel, sender, to_sender, recei
     np.maximum(cos_r, 0, out=cos_r)
     np.minimum(cos_s, 0, out=cos_s)
     weight = np.multiply(cos_r, cos_s, out=cos_r)               # in [-1, 0]
-    denominator = np.maximum(dist_sq, ctx.d_min_sq)
+    denominator = np.maximum(dist_sq, ctx.sender_area_over_pi)   # d_min^2 = A_s / pi
     np.maximum(denominator, _TINY, out=denominator)
-    np.divide(-ctx.area_over_pi, denominator, out=denominator)  # A_s / pi / d^2, at most about 1
+    np.divide(-ctx.sender_area_over_pi, denominator, out=denominator)  # A_s / pi / d^2, at most about 1
     weight *= denominator
-    radiance = ctx.g.radiance_pad.take(sender, axis=1)
+    radiance = ctx.frame.g.radiance_pad.take(sender, axis=1)
     radiance *= weight
     for c in range(3):
         indirect[c] += np.bincount(hit_pixel, weights=radiance[c], minlength=count).astype(np.float32)
@@ -363,14 +421,16 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     out.ao.fill(1.0)
     if not visited.any():
         return out
-    ctx = _TileContext(gbuffer, camera, pattern, settings, environment)
+    frame = FrameContext.build(gbuffer, camera, settings, environment)
     # Bitmask slices vary per pixel (sampling.SlicePattern), so its tiles need not share a set.
-    tiles = _tiles(visited, 1 if settings.mode == "bitmask" else pattern.pattern_size, ctx.tile_pixels)
+    tiles = _tiles(visited, 1 if settings.mode == "bitmask" else pattern.pattern_size, _tile_pixels(pattern, settings))
     order = None if visit is None else np.flatnonzero(visited)
     if settings.mode == "bitmask":
-        sctx = bitmask.SliceContext(ctx, camera, make_slices(settings.samples, settings.seed))
-        light = lambda set_index, pixels, slots: bitmask.light_tile(ctx, sctx, set_index, pixels, out, slots)
+        bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
+                                            workers)
+        light = lambda set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots)
     else:
+        ctx = (MarchedContext if settings.mode == "marched" else ClassicContext).build(frame, pattern, settings)
         light = lambda set_index, pixels, slots: _light_tile(ctx, set_index, pixels, out, slots)
 
     def run(tile):
