@@ -195,176 +195,300 @@ def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slo
     frame (v, e, gamma) and set disjoint bits (h > 0 and h < 0), so their masks are OR-ed at the end.
     """
     slots = pixels if slots is None else slots      # the columns of `out` the tile writes
+    receivers = _receivers(ctx, pixels)
+    slices = _slice_frames(ctx, receivers)
+    march = _half_slices(ctx, receivers, slices)
+    occluded, indirect = _march_half_slices(ctx, receivers, march)
+    _write_layers(ctx, out, slots, receivers, slices, occluded[:slices.count] | occluded[slices.count:], indirect)
+
+
+@dataclass(frozen=True, eq=False)
+class _Receivers:
+    """The tile's pixels as receivers: (T,) image coordinates, (3, T) camera-relative position,
+    normal and unit view vector v (towards the eye), and their depth keys (camera units)."""
+
+    cols: np.ndarray
+    rows: np.ndarray
+    position: np.ndarray
+    normal: np.ndarray
+    view: np.ndarray
+    key: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return self.cols.size
+
+
+def _receivers(ctx: BitmaskContext, pixels: np.ndarray) -> _Receivers:
+    """Gather the receivers from the padded G-buffer; an orthographic camera has one view vector
+    and a key of 1 (its pixel footprint does not shrink with depth)."""
     fc = ctx.frame
-    g = fc.g
     count = pixels.size
-    rows, cols = np.divmod(pixels, g.width)
+    rows, cols = np.divmod(pixels, fc.g.width)
     padded = (rows + 1) * fc.padded_width + cols + 1
-    position = g.position_pad.take(padded, axis=1)                 # (3, T) camera-relative
-    normal = g.normal_pad.take(padded, axis=1)
-    if ctx.frame.orthographic:
+    position = fc.g.position_pad.take(padded, axis=1)                 # (3, T) camera-relative
+    normal = fc.g.normal_pad.take(padded, axis=1)
+    if fc.orthographic:
         view = np.ascontiguousarray(np.broadcast_to(ctx.ortho_view[:, None], (3, count)))
         key = np.ones(count, np.float32)
     else:
         view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
         key = np.einsum("c,ct->t", fc.rows[2, :3], position) + fc.rows[2, 3]
-    if ctx.radius_scene > 0:
-        radius_px = (ctx.radius_scene * ctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
-    else:    # the whole frame: the march is clamped to the frame's border below
-        radius_px = np.full(count, np.inf, np.float32)
-    # Steps are at least one pixel long, so that none reads the pixel itself; a radius under a
-    # pixel cannot be resolved at all: its steps stay on the pixel, which never occludes itself.
-    resolvable = radius_px >= 1
-    radius_px *= resolvable
-    min_step = resolvable.astype(np.float32)
+    return _Receivers(cols=cols, rows=rows, position=position, normal=normal, view=view, key=key)
 
-    angles, jitter = ctx.slices.at(cols, rows)                  # (N, T) each, per pixel
-    n_slices = angles.shape[0]
+
+@dataclass(frozen=True, eq=False)
+class _SliceFrames:
+    """Each receiver's slices, (N, T) per slice: the screen direction d = (d_col, d_row), its world
+    move (3, N, T), the unit e in the slice plane perpendicular to v along +d (3, N, T), the
+    normal's table row gamma_bin, the slice weight |n_p| x (inner integral) and the step jitter."""
+
+    d_col: np.ndarray
+    d_row: np.ndarray
+    world_dir: np.ndarray
+    e: np.ndarray
+    gamma_bin: np.ndarray
+    weight: np.ndarray
+    jitter: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return self.d_col.shape[0]
+
+
+def _slice_frames(ctx: BitmaskContext, r: _Receivers) -> _SliceFrames:
+    """The slice plane of each (pixel, slice direction) and the normal's angle gamma in it: the
+    sector tables are indexed by gamma, and the slice's weight normalises the estimate (module doc)."""
+    angles, jitter = ctx.slices.at(r.cols, r.rows)                  # (N, T) each, per pixel
     d_col, d_row = np.cos(angles), np.sin(angles)
     world_dir = (d_col[None] * ctx.screen_x[:, None, None] + d_row[None] * ctx.screen_y[:, None, None])
     world_dir = world_dir.astype(np.float32)                       # (3, N, T)
     # e: unit vector in the slice plane, perpendicular to v, pointing along +d.
-    along = np.einsum("cnt,ct->nt", world_dir, view)
-    e = world_dir - along[None] * view[:, None, :]                # (3, N, T)
+    along = np.einsum("cnt,ct->nt", world_dir, r.view)
+    e = world_dir - along[None] * r.view[:, None, :]               # (3, N, T)
     e /= np.maximum(np.sqrt(np.einsum("cnt,cnt->nt", e, e)), _TINY)
-    n_view = np.einsum("ct,ct->t", normal, view)                  # n . v
-    n_e = np.einsum("ct,cnt->nt", normal, e)                      # n . e
+    n_view = np.einsum("ct,ct->t", r.normal, r.view)              # n . v
+    n_e = np.einsum("ct,cnt->nt", r.normal, e)                    # n . e
     gamma = np.clip(np.arctan2(n_e, n_view[None, :]), -_GAMMA_LIMIT, _GAMMA_LIMIT)
     gamma_bin = np.rint((gamma + _GAMMA_LIMIT) * ((GAMMA_BINS - 1) / (2 * _GAMMA_LIMIT))).astype(np.intp)
-    slice_weight = (np.sqrt(n_e * n_e + n_view[None, :] ** 2) * SLICE_INTEGRAL.take(gamma_bin)).astype(np.float32)
+    weight = (np.sqrt(n_e * n_e + n_view[None, :] ** 2) * SLICE_INTEGRAL.take(gamma_bin)).astype(np.float32)
+    return _SliceFrames(d_col=d_col, d_row=d_row, world_dir=world_dir, e=e, gamma_bin=gamma_bin, weight=weight,
+                        jitter=jitter)
 
-    # Rows 0..N-1 march +d, rows N..2N-1 march -d.
-    both = lambda a: np.concatenate([a, a], axis=-2)
-    e2 = both(e)                                                  # (3, 2N, T)
-    table_base = both((gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5))
-    scale = np.float32(ANGLE_BINS / 4)
-    step_col = np.concatenate([d_col, -d_col]).astype(np.float32)   # (2N, T): +d, then -d
-    step_row = np.concatenate([d_row, -d_row]).astype(np.float32)
-    col0 = (cols + 1.5).astype(np.float32)
-    row0 = (rows + 1.5).astype(np.float32)
-    # How far each half-slice can step before it leaves the padded image (its border pixels are
-    # background): stepping is clamped there instead of clamping every coordinate.
+
+def _radius_in_pixels(ctx: BitmaskContext, key: np.ndarray):
+    """(radius in pixels, shortest step) per receiver, (T,) float32 each.
+
+    Steps are at least one pixel long, so that none reads the pixel itself; a radius under a
+    pixel cannot be resolved at all: its steps stay on the pixel, which never occludes itself.
+    The whole frame (radius 0) is an infinite radius, clamped to the frame's border later."""
+    if ctx.radius_scene > 0:
+        radius_px = (ctx.radius_scene * ctx.pixels_per_unit / np.maximum(key, _TINY)).astype(np.float32)
+    else:
+        radius_px = np.full(key.size, np.inf, np.float32)
+    resolvable = radius_px >= 1
+    radius_px *= resolvable
+    return radius_px, resolvable.astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class _HalfSlices:
+    """The march of a tile's half-slices, (2N, T) rows: 0..N-1 march +d, N..2N-1 march -d.
+
+    step_col/row: the screen step; col0/row0: the receiver's padded pixel centre; radius_half:
+    how far (pixels) the steps spread, reach: how far they may go, border_reach: the last pixel
+    inside the frame; table_base: the row of the sector table (gamma); lin_v, lin_e, lin_n:
+    x . v, x . e, x . n of a sample as linear functions of its pixel and key (_linear_coefficients);
+    outward: the halves' world steps, only when the march continues past the border."""
+
+    e: np.ndarray                    # (3, 2N, T)
+    table_base: np.ndarray
+    step_col: np.ndarray
+    step_row: np.ndarray
+    col0: np.ndarray                 # (T,)
+    row0: np.ndarray
+    reach: np.ndarray
+    radius_half: np.ndarray
+    border_reach: np.ndarray
+    min_step: np.ndarray             # (T,)
+    jitter: np.ndarray
+    weight: np.ndarray
+    lin_v: tuple
+    lin_e: tuple
+    lin_n: tuple
+    outward: np.ndarray | None
+
+
+def _both(a):
+    """a for both halves of each slice: (..., N, T) -> (..., 2N, T)."""
+    return np.concatenate([a, a], axis=-2)
+
+
+def _half_slices(ctx: BitmaskContext, r: _Receivers, s: _SliceFrames) -> _HalfSlices:
+    """Everything the march's steps read, set up once per tile.
+
+    How far each half-slice can step before it leaves the padded image (its border pixels are
+    background) is its reach: stepping is clamped there instead of clamping every coordinate. The
+    radius in pixels is clamped to the reach before the steps are spaced: steps past the image
+    would all read its border (background), so a radius wider than the screen would find nothing
+    at all instead of the surfaces the screen holds."""
+    fc = ctx.frame
+    e2 = _both(s.e)
+    step_col = np.concatenate([s.d_col, -s.d_col]).astype(np.float32)   # (2N, T): +d, then -d
+    step_row = np.concatenate([s.d_row, -s.d_row]).astype(np.float32)
+    col0 = (r.cols + 1.5).astype(np.float32)
+    row0 = (r.rows + 1.5).astype(np.float32)
     reach = np.minimum(_reach(col0, step_col, float(fc.max_col) + 0.999),
                        _reach(row0, step_row, float(fc.max_row) + 0.999)).astype(np.float32)
-    # The radius in pixels is clamped to the reach before the steps are spaced: steps past the
-    # image would all read its border (background), so a radius wider than the screen would
-    # find nothing at all instead of the surfaces the screen holds.
-    radius_half = np.minimum(radius_px[None, :], reach)                       # (2N, T)
-    # The last pixel inside the frame on each half-slice: the border sample after the steps.
+    radius_px, min_step = _radius_in_pixels(ctx, r.key)
     border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(fc.max_col) - 1.002),
                               _reach(row0 - 1.001, step_row, float(fc.max_row) - 1.002)).astype(np.float32)
-    # reaching the whole frame, the surface seen at the border continues past it: _continuation_boundary
-    continue_past_border = ctx.continue_past_border
-    if continue_past_border:
-        outward = np.concatenate([world_dir, -world_dir], axis=1)            # (3, 2N, T): the halves' steps
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
-    p_view = np.einsum("ct,ct->t", position, view)
-    p_e = np.einsum("ct,cnt->nt", position, e2)
-    p_n = np.einsum("ct,ct->t", position, normal)
-    lin_v = _linear_coefficients(ctx, view, p_view)
-    lin_e = _linear_coefficients(ctx, e2, p_e)
-    lin_n = _linear_coefficients(ctx, normal, p_n)
-    jitter = both(jitter.astype(np.float32))                       # (2N, T)
+    p_view = np.einsum("ct,ct->t", r.position, r.view)
+    p_e = np.einsum("ct,cnt->nt", r.position, e2)
+    p_n = np.einsum("ct,ct->t", r.position, r.normal)
+    return _HalfSlices(
+        e=e2, table_base=_both((s.gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5)),
+        step_col=step_col, step_row=step_row, col0=col0, row0=row0, reach=reach,
+        radius_half=np.minimum(radius_px[None, :], reach), border_reach=border_reach, min_step=min_step,
+        jitter=_both(s.jitter.astype(np.float32)), weight=_both(s.weight),
+        lin_v=_linear_coefficients(ctx, r.view, p_view), lin_e=_linear_coefficients(ctx, e2, p_e),
+        lin_n=_linear_coefficients(ctx, r.normal, p_n),
+        # reaching the whole frame, the surface seen at the border continues past it: _continuation_boundary
+        outward=np.concatenate([s.world_dir, -s.world_dir], axis=1) if ctx.continue_past_border else None)
 
-    shape = (2 * n_slices, count)
-    slice_weight2 = both(slice_weight)
-    position_rows = np.ascontiguousarray(position.T)                  # (T, 3) for the senders' plane test
+
+class _StepBuffers:
+    """Scratch arrays for one step of the march, (2N, T) each, reused by every step."""
+
+    def __init__(self, shape):
+        for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back"):
+            setattr(self, name, np.empty(shape, np.float32))
+        self.pix = np.empty(shape, np.intp)
+        self.pix_col = np.empty(shape, np.intp)
+
+
+def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
+    """March every half-slice from near to far, claiming sectors: (occluded bits (2N, T) uint32,
+    gathered Indirect (3, T) or None). A sector's sender is the nearest sample that covers it.
+
+    With the continuation past the border, one more step after the last reads the last pixel
+    inside the frame and continues its surface flat past the border."""
+    shape = m.step_col.shape
+    buffers = _StepBuffers(shape)
     occluded = np.zeros(shape, np.uint32)
-    do_indirect = fc.do_indirect
-    indirect = np.zeros((3, count), np.float32) if do_indirect else None
-    infinite = ctx.thickness_scene <= 0
-    thickness = np.float32(ctx.thickness_scene)
-    steps = ctx.steps
+    indirect = np.zeros((3, r.count), np.float32) if ctx.frame.do_indirect else None
+    position_rows = np.ascontiguousarray(r.position.T)                # (T, 3) for the senders' plane test
+    infinite_back = None
+    if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
+        n_slices = shape[0] // 2
+        infinite_back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, r.count), np.uint8)
+    for step in range(ctx.steps + ctx.continue_past_border):
+        border = step == ctx.steps
+        _step_distance(ctx, m, step, border, buffers)
+        pix, key_s = _gather_sample(ctx, m, buffers)
+        bits = _covered_sectors(ctx, r, m, buffers, pix, key_s, border, infinite_back)
+        new = np.bitwise_and(bits, np.invert(occluded), out=bits)    # sectors no nearer sample had
+        occluded |= new
+        if indirect is not None:
+            _add_senders(ctx, indirect, new, pix, position_rows, m.weight, r.count)
+    return occluded, indirect
+
+
+def _step_distance(ctx: BitmaskContext, m: _HalfSlices, step: int, border: bool, b: _StepBuffers) -> None:
+    """b.distance: how far (pixels) step `step` lies along each half-slice. Step t covers
+    ((t + u) / steps) ** STEP_EXPONENT of the radius, u the slice's jitter, at least one pixel and
+    no further than the reach; the border step reads the last pixel inside the frame."""
+    if border:
+        np.copyto(b.distance, m.border_reach)
+        return
+    np.add(m.jitter, np.float32(step), out=b.fraction)
+    b.fraction *= np.float32(1.0 / ctx.steps)
+    if STEP_EXPONENT != 1.0:
+        np.power(b.fraction, np.float32(STEP_EXPONENT), out=b.fraction)
+    np.maximum(np.multiply(b.fraction, m.radius_half, out=b.distance), m.min_step, out=b.distance)
+    np.minimum(b.distance, m.reach, out=b.distance)
+
+
+def _gather_sample(ctx: BitmaskContext, m: _HalfSlices, b: _StepBuffers):
+    """(padded pixel index, depth key) of each step's sample, with b.xv, b.xe, b.xn set to its
+    x . v, x . e, x . n (x = sample - receiver, scene units).
+
+    x . axis for x = s - p, s rebuilt from (pixel centre, key): linear in the centre's (col, row),
+    times the key for a perspective camera, plus the key for an orthographic one."""
+    np.multiply(m.step_col, b.distance, out=b.col)
+    b.col += m.col0
+    np.multiply(m.step_row, b.distance, out=b.row)
+    b.row += m.row0
+    colf = np.floor(b.col, out=b.col)
+    rowf = np.floor(b.row, out=b.row)
+    # The gathered pixel's index in integers: a float32 index is exact only below 2^24
+    # padded pixels (an 8K frame has more).
+    np.copyto(b.pix, rowf, casting="unsafe")
+    b.pix *= ctx.frame.padded_width
+    np.copyto(b.pix_col, colf, casting="unsafe")
+    b.pix += b.pix_col
+    key_s = ctx.key.take(b.pix)
+    for target, (l0, l1, l2, const) in ((b.xv, m.lin_v), (b.xe, m.lin_e), (b.xn, m.lin_n)):
+        np.multiply(colf, l0, out=target)
+        target += np.multiply(rowf, l1, out=b.tmp)
+        target += l2
+        if ctx.frame.orthographic:
+            target += np.multiply(key_s, const[1], out=b.tmp)
+        else:
+            target *= key_s
+        target -= const[0]
+    return b.pix, key_s
+
+
+def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _StepBuffers, pix, key_s,
+                     border: bool, infinite_back):
+    """The sectors (uint32 bits, (2N, T)) each sample covers: from its front (the surface point)
+    to its back (the same point `thickness_scene` further from the camera, the end of the
+    half-slice when infinitely thick, or the border surface's continuation).
+
+    Nothing at or below the tangent plane occludes (the slice coordinates drop the part of the
+    sample off the slice plane, which could lift a coplanar neighbour above it; the tolerance
+    covers float32 rounding in the rebuilt position, relative to its depth)."""
+    fc = ctx.frame
+    scale = np.float32(ANGLE_BINS / 4)
+    abs_xe = np.abs(b.xe, out=b.xe_abs)          # front and back share it
+    front = _sector(b.xv, b.xe, abs_xe, m.table_base, scale, b.angle)
+    if border:
+        back = _continuation_boundary(ctx, fc.g.position_pad.take(pix, axis=1), fc.g.normal_pad.take(pix, axis=1),
+                                      m.outward, r.view, m.e, m.table_base, scale, front, b.xv, b.xe)
+    elif infinite_back is not None:
+        back = infinite_back
+    else:
+        np.subtract(b.xv, np.float32(ctx.thickness_scene), out=b.xv_back)
+        back = _sector(b.xv_back, b.xe, abs_xe, m.table_base, scale, b.angle)
+    lo = np.minimum(front, back).astype(np.intp)
+    lo *= SECTORS + 1
+    lo += np.maximum(front, back)
+    bits = MASKS.take(lo)
     # The plane test cannot be finer than the input positions themselves (float32 far from the
     # origin, half floats passed in as such): their rounding, in scene units, is a floor under it.
-    plane_floor = np.float32(fc.g.plane_floor)
-    distance = np.empty(shape, np.float32)
-    pix = np.empty(shape, np.intp)
-    pix_col = np.empty(shape, np.intp)
-    padded_width = fc.padded_width
-    col = np.empty(shape, np.float32)
-    row = np.empty(shape, np.float32)
-    xv = np.empty(shape, np.float32)
-    xe = np.empty(shape, np.float32)
-    xn = np.empty(shape, np.float32)
-    tmp = np.empty(shape, np.float32)
-    angle = np.empty(shape, np.float32)
-    xe_abs = np.empty(shape, np.float32)
-    xv_back = np.empty(shape, np.float32)
-    if infinite:   # the back of every sample is the end of its half of the slice
-        back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, count), np.uint8)
-    fraction = np.empty(shape, np.float32)
-    for step in range(steps + continue_past_border):
-        border = step == steps
-        if border:
-            np.copyto(distance, border_reach)
-        else:
-            np.add(jitter, np.float32(step), out=fraction)
-            fraction *= np.float32(1.0 / steps)
-            if STEP_EXPONENT != 1.0:
-                np.power(fraction, np.float32(STEP_EXPONENT), out=fraction)
-            np.maximum(np.multiply(fraction, radius_half, out=distance), min_step, out=distance)
-            np.minimum(distance, reach, out=distance)
-        np.multiply(step_col, distance, out=col)
-        col += col0
-        np.multiply(step_row, distance, out=row)
-        row += row0
-        colf = np.floor(col, out=col)
-        rowf = np.floor(row, out=row)
-        # The gathered pixel's index in integers: a float32 index is exact only below 2^24
-        # padded pixels (an 8K frame has more).
-        np.copyto(pix, rowf, casting="unsafe")
-        pix *= padded_width
-        np.copyto(pix_col, colf, casting="unsafe")
-        pix += pix_col
-        key_s = ctx.key.take(pix)
-        # x . axis for x = s - p, s rebuilt from (pixel centre, key): linear in the centre's
-        # (col, row), times the key for a perspective camera, plus the key for an orthographic one.
-        for target, (l0, l1, l2, const) in ((xv, lin_v), (xe, lin_e), (xn, lin_n)):
-            np.multiply(colf, l0, out=target)
-            target += np.multiply(rowf, l1, out=tmp)
-            target += l2
-            if ctx.frame.orthographic:
-                target += np.multiply(key_s, const[1], out=tmp)
-            else:
-                target *= key_s
-            target -= const[0]
-        # front: the surface point; back: the same point `thickness` further from the camera
-        abs_xe = np.abs(xe, out=xe_abs)          # front and back share it
-        front = _sector(xv, xe, abs_xe, table_base, scale, angle)
-        if border:
-            back = _continuation_boundary(ctx, fc.g.position_pad.take(pix, axis=1), fc.g.normal_pad.take(pix, axis=1),
-                                          outward, view, e2, table_base, scale, front, xv, xe)
-        elif not infinite:
-            np.subtract(xv, thickness, out=xv_back)
-            back = _sector(xv_back, xe, abs_xe, table_base, scale, angle)
-        lo = np.minimum(front, back).astype(np.intp)
-        lo *= SECTORS + 1
-        lo += np.maximum(front, back)
-        bits = MASKS.take(lo)
-        # Nothing at or below the tangent plane occludes (the slice coordinates drop the part of
-        # the sample off the slice plane, which could lift a coplanar neighbour above it; the
-        # tolerance covers float32 rounding in the rebuilt position, relative to its depth).
-        np.multiply(key_s, ctx.plane_tolerance_camera, out=tmp)
-        tmp += plane_floor
-        bits *= xn > tmp
-        new = np.bitwise_and(bits, np.invert(occluded), out=bits)
-        occluded |= new
-        if do_indirect:
-            _add_senders(ctx, indirect, new, pix, position_rows, slice_weight2, count)
-    # Weighted sums and their weight (see kernel.RawLayers): the layers are sums / weight.
-    occluded = occluded[:n_slices] | occluded[n_slices:]
-    out.weight[0, slots] = slice_weight.sum(axis=0)
-    visible = (np.float32(SECTORS) - popcount(occluded)) * slice_weight
+    np.multiply(key_s, ctx.plane_tolerance_camera, out=b.tmp)
+    b.tmp += np.float32(fc.g.plane_floor)
+    bits *= b.xn > b.tmp
+    return bits
+
+
+def _write_layers(ctx: BitmaskContext, out, slots, r: _Receivers, s: _SliceFrames, occluded, indirect) -> None:
+    """Weighted sums and their weight (see kernel.RawLayers): the layers are sums / weight, divided
+    after the denoiser's blur. AO and a uniform world count the unset bits; a world map is looked
+    up per group of sectors (_map_direct); Bounce scales the gathered light."""
+    out.weight[0, slots] = s.weight.sum(axis=0)
+    visible = (np.float32(SECTORS) - popcount(occluded)) * s.weight
     ao_sum = visible.sum(axis=0) * np.float32(1.0 / SECTORS)
     out.ao[0, slots] = ao_sum
-    env = fc.environment
+    env = ctx.frame.environment
     if isinstance(env, OctahedralMap):
-        out.direct[:, slots] = _map_direct(env, occluded, gamma_bin, view, e, slice_weight)
+        out.direct[:, slots] = _map_direct(env, occluded, s.gamma_bin, r.view, s.e, s.weight)
     elif isinstance(env, UniformEnvironment) and not env.is_black:
         out.direct[:, slots] = env.color[:, None] * ao_sum[None, :]
     if indirect is not None:
-        indirect *= np.float32(ctx.bounce / SECTORS)     # Bounce scales the light
+        indirect *= np.float32(ctx.bounce / SECTORS)
         out.indirect[:, slots] = indirect
 
 
