@@ -101,20 +101,67 @@ def forget_previous_frame() -> None:
     _PREVIOUS.clear()
 
 
+@dataclass(eq=False)
+class _Prepared:
+    """A frame made ready to trace: the full-resolution G-buffer and the grid that is traced
+    (the same one at full resolution), the world light, and whether senders pass it on."""
+
+    full: object                     # gbuffer.GBuffer at the passes' resolution
+    traced: object                   # gbuffer.GBuffer of the traced grid
+    traced_camera: Camera
+    factor: int                      # traced grid: one pixel in factor x factor
+    pattern: object                  # sampling.SamplePattern
+    environment: object              # the prepared world light
+    world_bounce: bool               # senders pass on the world light SSDO finds (albedo given)
+    albedo: np.ndarray | None        # (3, H, W) full resolution, only with world_bounce
+    radiance: np.ndarray | None      # the senders' radiance as the stats see it
+
+
 def _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao, start):
+    """Prepare, trace, denoise, upsample, stats: one frame's layers (compute_ssdo's work)."""
     timings = {}
     skipped = [] if ao else [SKIP_AO]
     check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
-    # Nothing but AO to find: no world light to add, and no sender holds light (the gbuffer keeps
-    # only finite positive radiance, so none > 0 here means none there: the traced run finds 0).
-    no_light = prepared_env.is_black and not world_bounce and not (
-        settings.bounce > 0 and radiance is not None and np.any(np.asarray(radiance) > 0))
-    untraced = SKIP_NO_LIGHT if no_light and not ao else \
-        SKIP_NO_GEOMETRY if mask is not None and not np.any(mask) else None
+    untraced = _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao)
     if untraced:
         return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
+    frame = _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo)
+    timings["prepare"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    layers = _trace(frame, settings, progress)
+    timings["estimate"] = time.perf_counter() - start
+    # The rows that are filtered and upsampled: AO's (row 0) only when it is asked for.
+    first = 0 if ao else 1
+    if settings.denoise and frame.traced.valid.any():
+        start = time.perf_counter()
+        layers = _denoise(layers, frame.traced, settings, first)
+        timings["denoise"] = time.perf_counter() - start
+    layers = normalise(layers)[first:]
+    full_resolution_pixels = 0
+    if frame.factor > 1:
+        start = time.perf_counter()
+        layers, full_resolution_pixels = _upsample(layers, frame, camera, settings, first)
+        timings["upsample"] = time.perf_counter() - start
+    return _finished(layers, frame, settings, skipped, timings, full_resolution_pixels, first)
+
+
+def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -> str | None:
+    """The SKIP_* reason a frame needs no tracing at all, or None.
+
+    Nothing but AO to find: no world light to add, and no sender holds light (the gbuffer keeps
+    only finite positive radiance, so none > 0 here means none there: the traced run finds 0)."""
+    no_light = prepared_env.is_black and not world_bounce and not (
+        settings.bounce > 0 and radiance is not None and np.any(np.asarray(radiance) > 0))
+    return SKIP_NO_LIGHT if no_light and not ao else \
+        SKIP_NO_GEOMETRY if mask is not None and not np.any(mask) else None
+
+
+def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo) -> _Prepared:
+    """The G-buffer at full resolution and on the traced grid, and the sample pattern. With a world
+    bounce and no radiance, the senders start black (the pre-pass adds the world light to them)."""
     if world_bounce and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     workers = settings.worker_count
@@ -123,63 +170,72 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
         albedo = _albedo_planes(albedo, (full.height, full.width))
     factor = trace_factor(settings.resolution, full.height)
     if factor > 1:
-        gbuffer, traced_camera = downsample(full, factor, workers), low_resolution_camera(camera, factor)
+        traced, traced_camera = downsample(full, factor, workers), low_resolution_camera(camera, factor)
     else:
-        gbuffer, traced_camera = full, camera
+        traced, traced_camera = full, camera
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,
                            cosine_weighted=settings.mode == "marched")
-    timings["prepare"] = time.perf_counter() - start
+    return _Prepared(full=full, traced=traced, traced_camera=traced_camera, factor=factor, pattern=pattern,
+                     environment=prepared_env, world_bounce=world_bounce,
+                     albedo=albedo if world_bounce else None, radiance=radiance)
 
-    start = time.perf_counter()
-    if world_bounce:
-        small_albedo = albedo[:, ::factor, ::factor] if factor > 1 else albedo
-        raw = _estimate_with_world_bounce(gbuffer, traced_camera, pattern, settings, prepared_env,
+
+def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
+    """The estimator's raw planes on the traced grid, (rows, h, w) (kernel.RawLayers); with a
+    world bounce, the two-pass estimate whose senders pass on the world light."""
+    gbuffer = frame.traced
+    if frame.world_bounce:
+        small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
+        raw = _estimate_with_world_bounce(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
                                           small_albedo, progress)
     else:
-        raw = estimate(gbuffer, traced_camera, pattern, settings, prepared_env, progress=progress)
-    timings["estimate"] = time.perf_counter() - start
+        raw = estimate(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, progress=progress)
+    return raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
 
-    layers = raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
-    del raw
-    # The rows that are filtered and upsampled: AO's (row 0) only when it is asked for.
-    first = 0 if ao else 1
-    if settings.denoise and gbuffer.valid.any():
-        start = time.perf_counter()
-        filter_workers = workers if gbuffer.width * gbuffer.height >= PARALLEL_FILTER_PIXELS else 1
-        normals = gbuffer.unpadded(gbuffer.normal_pad)
-        blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
-                                      settings.pattern_size, filter_workers)
-        if settings.smoothing:
-            blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
-                             gbuffer.valid, settings.smoothing, filter_workers)
-        if first:
-            layers[first:] = blurred
-        else:
-            layers = blurred
-        timings["denoise"] = time.perf_counter() - start
-    layers = normalise(layers)[first:]
-    full_resolution_pixels = 0
-    if factor > 1:
-        start = time.perf_counter()
-        layers, unresolved = upsample(layers, gbuffer, full, factor, workers, ao_row=bool(ao))
-        full_resolution_pixels = int(unresolved.sum())
-        if full_resolution_pixels:
-            _trace_unresolved(layers, unresolved, full, camera, pattern, settings, prepared_env,
-                              albedo if world_bounce else None, first)
-        timings["upsample"] = time.perf_counter() - start
-    height, width = full.height, full.width
-    geometry_pixels = int(full.valid.sum())
-    traced_pixels = int(gbuffer.valid.sum())
-    del gbuffer, full  # the largest buffers; free them before the output copies
+
+def _denoise(layers, gbuffer, settings, first: int) -> np.ndarray:
+    """The pattern blur, then `settings.smoothing` a-trous levels, over rows `first` on (AO's row 0
+    left as traced when it is not asked for); in one process on a small grid (PARALLEL_FILTER_PIXELS)."""
+    workers = settings.worker_count
+    filter_workers = workers if gbuffer.width * gbuffer.height >= PARALLEL_FILTER_PIXELS else 1
+    normals = gbuffer.unpadded(gbuffer.normal_pad)
+    blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
+                                  settings.pattern_size, filter_workers)
+    if settings.smoothing:
+        blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
+                         gbuffer.valid, settings.smoothing, filter_workers)
+    if first:
+        layers[first:] = blurred
+        return layers
+    return blurred
+
+
+def _upsample(layers, frame: _Prepared, camera, settings, first: int):
+    """(full-resolution layers, how many pixels were traced at full resolution): the traced grid's
+    layers brought back to full size, and the pixels the upsampler cannot fill traced there."""
+    layers, unresolved = upsample(layers, frame.traced, frame.full, frame.factor, settings.worker_count,
+                                  ao_row=not first)
+    full_resolution_pixels = int(unresolved.sum())
+    if full_resolution_pixels:
+        _trace_unresolved(layers, unresolved, frame.full, camera, frame.pattern, settings, frame.environment,
+                          frame.albedo, first)
+    return layers, full_resolution_pixels
+
+
+def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolution_pixels, first) -> SSDOResult:
+    """The result: layers (7 - first, H, W) made finite and split into (H, W, 3) / (H, W), with stats."""
+    height, width = frame.full.height, frame.full.width
+    geometry_pixels = int(frame.full.valid.sum())
+    traced_pixels = int(frame.traced.valid.sum())
+    frame.full = frame.traced = None  # the largest buffers; free them before the output copies
     non_finite = _repair_non_finite(layers)
-
-    stats = _stats(width * height, geometry_pixels, settings, factor, radiance, world_bounce, prepared_env,
-                   skipped, timings, full_resolution_pixels=full_resolution_pixels, traced_pixels=traced_pixels,
-                   non_finite_repaired=non_finite)
+    stats = _stats(width * height, geometry_pixels, settings, frame.factor, frame.radiance, frame.world_bounce,
+                   frame.environment, skipped, timings, full_resolution_pixels=full_resolution_pixels,
+                   traced_pixels=traced_pixels, non_finite_repaired=non_finite)
     direct, indirect = layers[1 - first:4 - first], layers[4 - first:7 - first]
     return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(direct, 0, -1)),
                       indirect=np.ascontiguousarray(np.moveaxis(indirect, 0, -1)),
-                      ao=np.ascontiguousarray(layers[0]) if ao else np.ones((height, width), np.float32),
+                      ao=np.ascontiguousarray(layers[0]) if not first else np.ones((height, width), np.float32),
                       stats=stats)
 
 
