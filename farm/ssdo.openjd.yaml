@@ -109,6 +109,11 @@ parameterDefinitions:
     default: ""
     allowedValues: ["", "true", "false"]
     description: "Also compute and write SSDO AO, plain ambient occlusion from the same samples (for comparison or compositing; the finished frame does not need it); empty keeps the scene setting."
+  - name: ExrPasses
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so `python -m ssdo_addon passes` can light it again; larger and slower to write; empty keeps the scene setting."
   # END declared settings
   - name: Overwrite
     type: STRING
@@ -188,6 +193,8 @@ steps:
             [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
             [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
             [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
+            [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)
+            [ "{{Param.ExrPasses}}" = "false" ] && args+=(--no-exr-passes)
             # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1

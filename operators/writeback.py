@@ -10,8 +10,8 @@ import numpy as np
 from ..ssdo_addon import exr_io
 from ..ssdo_addon.display import ViewSettings
 from ..ssdo_addon.frame import bounce_light
-from ..ssdo_addon.passes import (FRAME_ALBEDO, FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE,
-                                 FRAME_WORLD_ATTRIBUTE)
+from ..ssdo_addon.passes import (FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE,
+                                 exr_layers)
 from . import compat
 from .scene_state import SettingsGuard
 
@@ -258,7 +258,7 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     if exr_path:
         check_writable(exr_path)
         write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene),
-                  lit_with=lit_with)
+                  lit_with=lit_with, with_passes=scene.ssdo.exr_passes)
         if "combined" in images:
             save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
     return enabled
@@ -269,30 +269,16 @@ def check_writable(path: str) -> None:
     exr_io.check_output_folder(path)
 
 
-def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None) -> None:
-    """Passes + SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`:
-    the world and the settings): `python -m ssdo_addon passes` re-runs on it with no options and
-    gets the same layers and finished frame (without a guard band, whose border is cropped off).
+def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None,
+              with_passes: bool = True) -> None:
+    """SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`: the
+    world and the settings), and with_passes the passes too: `python -m ssdo_addon passes` then
+    re-runs on it with no options and gets the same layers and finished frame (without a guard
+    band, whose border is cropped off).
     frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
     as Frame Diffuse Color when it is not the passes'); view: the scene's view settings;
     lit_with: provenance.header(...) of the world and settings it was lit with."""
-    layers = {"Position": passes.position, "Normal": passes.normal}
-    letters = {"Position": "XYZ", "Normal": "XYZ"}
-    if passes.diffuse_color is not None:
-        layers["Diffuse Color"] = passes.diffuse_color
-    if passes.diffuse_direct is not None:
-        layers["Diffuse Direct"] = passes.diffuse_direct
-    if passes.emission is not None:
-        layers["Emission"] = passes.emission
-    if passes.depth is not None:
-        layers["Depth"] = passes.depth[..., None]
-        letters["Depth"] = "Z"
-    if frame is not None:
-        layers["Combined"] = frame.image
-        if frame.diffuse_color is not passes.diffuse_color:
-            layers[FRAME_ALBEDO] = frame.diffuse_color
-        if frame.diffuse_indirect is not None:
-            layers["Diffuse Indirect"] = frame.diffuse_indirect
+    layers, letters = exr_layers(passes, frame) if with_passes else ({}, {})
     layers.update(result.layers())
     attributes = dict(view.attributes()) if view is not None else {}
     attributes.update(lit_with or {})

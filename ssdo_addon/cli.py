@@ -22,7 +22,7 @@ from .options import OPTIONS
 from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
-from .passes import load_passes
+from .passes import exr_layers, load_passes
 from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHT_CHOICES, light_passes, skip_note, trace_note
 from .settings import (MAX_SAMPLES, MAX_SMOOTHING, MODES, RESOLUTION_NAMES, SSDOSettings, check_pass_settings,
                        parse_frames)
@@ -264,8 +264,10 @@ def run_passes(args) -> None:
                             ao=bool(args.ao_layer))
     seconds = time.perf_counter() - start
     view = ViewSettings.from_attributes(passes.attributes or {})
-    exr_io.write_layers(args.output, lighting.layers(), camera=camera, layer_prefix=passes.layer,
-                        direct_has_world=contents.direct_has_world,
+    carried, letters = exr_layers(passes, passes.frame_source(contents.direct_has_world)) if args.exr_passes \
+        else ({}, {})           # the input's passes too, when asked: then this output can be lit again
+    exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera, layer_prefix=passes.layer,
+                        letters=letters, direct_has_world=contents.direct_has_world,
                         attributes={**(view.attributes() if view is not None else {}), **lit_with})
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}

@@ -299,11 +299,20 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
         prefix = f"{layer_prefix}.{layer}" if layer_prefix else layer
         for index, letter in enumerate(channel_letters):
             names.append(f"{prefix}.{letter}")
-            planes.append(data[..., index])
+            plane = data[..., index]
+            if _is_light(names[-1], layer_prefix):
+                # rounded to half here (nearest, ties to even), so that every OpenImageIO stores the
+                # same bits: 3.2 rounds a file of half channels alone differently from a mixed one
+                plane = plane.astype(np.float16).astype(np.float32)
+            planes.append(plane)
     pixels = np.ascontiguousarray(np.stack(planes, axis=-1), np.float32)
     height, width = pixels.shape[:2]
     spec = oiio.ImageSpec(width, height, pixels.shape[2], "float")
     spec.channelnames = tuple(names)
+    # Light is kept in half floats, as Blender's own half EXRs (relative precision 2^-11, far finer
+    # than any of its estimates, and half the file to write); positions and depths stay float32.
+    spec.channelformats = tuple(oiio.TypeDesc("half") if _is_light(name, layer_prefix) else oiio.TypeDesc("float")
+                                for name in names)
     spec.attribute("compression", "zip")
     if camera is not None:
         for key, value in camera.exr_attributes().items():
@@ -315,6 +324,12 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
             raise ValueError(f"header attribute {name!r} must start with {SSDO_ATTRIBUTE_PREFIX!r}")
         spec.attribute(name, value)
     _write(Path(path), spec, pixels)
+
+
+def _is_light(channel: str, layer_prefix: str) -> bool:
+    """The SSDO layers hold light (and visibility) in half floats; passes keep their precision."""
+    stem = channel[len(layer_prefix) + 1:] if layer_prefix and channel.startswith(layer_prefix + ".") else channel
+    return stem.startswith("SSDO ")
 
 
 def write_preview(path, image: np.ndarray, view=None, log=None) -> None:

@@ -123,6 +123,9 @@ OPTIONS = (
     Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
                                                   "the same samples (for comparison or compositing; the finished "
                                                   "frame does not need it)", "output"),
+    Option("exr_passes", "bool", False, "EXR Passes",
+           "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so "
+           "`python -m ssdo_addon passes` can light it again; larger and slower to write", "output"),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR with the passes, the SSDO layers, the "
@@ -149,7 +152,7 @@ PANEL_SECTIONS = (
     ("Estimator", ("mode", "samples", "radius", "bounce", "steps", "thickness", "resolution", "denoise",
                    "smoothing", "seed")),
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band")),
-    ("Output", ("output_compositor", "output_exr", "ao_layer")),
+    ("Output", ("output_compositor", "output_exr", "exr_passes", "ao_layer")),
 )
 
 # Presets shipped with the add-on (the panel's preset menu; users add their own there too):

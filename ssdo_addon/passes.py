@@ -155,3 +155,25 @@ def with_denoised_direct(passes: RenderPasses, denoised_light) -> RenderPasses:
 
     return replace(passes, diffuse_direct=direct,
                    radiance=sender_radiance(direct, passes.diffuse_color, passes.emission))
+
+
+def exr_layers(passes: RenderPasses, frame=None) -> tuple[dict, dict]:
+    """The passes as an EXR carries them for a re-light ({layer: array}, {layer: channel letters}):
+    what load_passes reads back, and `frame` (a frame.FrameSource) as Combined, Diffuse Indirect and,
+    when its albedo is not the passes', FRAME_ALBEDO."""
+    layers = {"Position": passes.position, "Normal": passes.normal}
+    letters = {"Position": "XYZ", "Normal": "XYZ"}
+    for name, data in (("Diffuse Color", passes.diffuse_color), ("Diffuse Direct", passes.diffuse_direct),
+                       ("Emission", passes.emission)):
+        if data is not None:
+            layers[name] = data
+    if passes.depth is not None:
+        layers["Depth"] = passes.depth[..., None]
+        letters["Depth"] = "Z"
+    if frame is not None:
+        layers["Combined"] = frame.image
+        if frame.diffuse_color is not passes.diffuse_color:
+            layers[FRAME_ALBEDO] = frame.diffuse_color
+        if frame.diffuse_indirect is not None:
+            layers["Diffuse Indirect"] = frame.diffuse_indirect
+    return layers, letters

@@ -34,6 +34,7 @@ def open_sample(name, width=64, height=48):
     scene.ssdo.pass_samples = 4
     scene.ssdo.samples = 8
     scene.ssdo.ao_layer = True          # the tests read it
+    scene.ssdo.exr_passes = True        # and re-light the EXRs
     return scene
 
 
@@ -265,6 +266,7 @@ def scenario_animation():
     install()
     scene = open_sample("object_on_ground", 48, 36)
     scene.ssdo.apply_on_render = True
+    scene.ssdo.exr_passes = False        # the default: the layers and the finished frame, no passes
     scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
     scene.frame_start, scene.frame_end = 1, 2
     scene.cycles.samples = 2

@@ -124,7 +124,8 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert result["frames"] == ["ssdo_0001.exr", "ssdo_0001.png", "ssdo_0002.exr", "ssdo_0002.png"]
     assert result["restored"] and result["leftover_capture_nodes"] == []
     assert {"ViewLayer.SSDO Direct.R", "ViewLayer.SSDO Indirect.R", "ViewLayer.SSDO AO.X",
-            "ViewLayer.SSDO Lit.R", "ViewLayer.Position.X"} <= set(result["channels"])
+            "ViewLayer.SSDO Lit.R", "ViewLayer.SSDO Combined.A"} <= set(result["channels"])
+    assert not any(".Position." in n for n in result["channels"])     # passes only when asked
     assert result["has_camera"]
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 

@@ -203,4 +203,4 @@ def test_resolution_and_smoothing_reach_the_kernel_and_are_reported(tmp_path, pa
         assert f"traced at {name} resolution" in capsys.readouterr().err
         loaded = load_passes(source)
         expected = light_passes(loaded, loaded.camera, SSDOSettings(resolution=factor, smoothing=1), NORMAL_RENDER)
-        np.testing.assert_array_equal(read_output(target)[0]["ViewLayer.SSDO Indirect.R"], expected.indirect[..., 0])
+        np.testing.assert_array_equal(read_output(target)[0]["ViewLayer.SSDO Indirect.R"], expected.indirect[..., 0].astype(np.float16).astype(np.float32))   # layers are half floats

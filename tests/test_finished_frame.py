@@ -186,3 +186,23 @@ def test_a_render_whose_own_light_cannot_be_taken_apart_is_kept_as_rendered():
     assert lighting.frame_note == RENDER_KEPT
     np.testing.assert_array_equal(lighting.combined, source.image)
     assert lighting.indirect.max() > 0                     # the layers are still there to composite
+
+
+def test_the_layers_are_stored_in_half_floats_within_a_thousandth(tmp_path):
+    """Half the file to write; the finished frame moves by under 1e-3 of itself, positions keep float."""
+    from ssdo_addon import exr_io
+
+    rng = np.random.default_rng(3)
+    combined = (rng.random((24, 32, 4)) * 50).astype(np.float32)
+    position = (rng.random((24, 32, 3)) * 1000).astype(np.float32)
+    exr_io.write_layers(tmp_path / "f.exr", {"SSDO Combined": combined, "Position": position},
+                        letters={"Position": "XYZ"})
+    exr = exr_io.open_exr(tmp_path / "f.exr")
+    try:
+        stored = exr_io.read_pass(exr, [f"ViewLayer.SSDO Combined.{c}" for c in "RGBA"])
+        kept = exr_io.read_pass(exr, [f"ViewLayer.Position.{c}" for c in "XYZ"])
+    finally:
+        exr.close()
+    np.testing.assert_allclose(stored, combined, rtol=1e-3)
+    assert not np.array_equal(stored, combined)                 # half, not float
+    np.testing.assert_array_equal(kept, position)              # float32, bit for bit
