@@ -90,16 +90,21 @@ class ExrChannels:
 
     def read(self, name: str) -> np.ndarray:
         subimage, index = self.channels[name]
+        return self.read_range(subimage, index, 1, name)[..., 0]
+
+    def read_range(self, subimage: int, first: int, count: int, what: str | None = None) -> np.ndarray:
+        """Channels first..first+count-1 of one part as (H, W, count) float32, in the display window."""
         spec = self._input.spec(subimage, 0)
         with quiet_library():
-            data = self._input.read_image(subimage, 0, index, index + 1, "float")
+            data = self._input.read_image(subimage, 0, first, first + count, "float")
         if data is None:
-            raise SSDOInputError(f"{self.path} is damaged or truncated: cannot read channel {name} "
+            what = what or spec.channelnames[first]
+            raise SSDOInputError(f"{self.path} is damaged or truncated: cannot read channel {what} "
                                  f"({self._input.geterror().strip() or 'no detail'})")
-        data = np.asarray(data, np.float32).reshape(spec.height, spec.width)
+        data = np.asarray(data, np.float32).reshape(spec.height, spec.width, count)
         if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, self.width, self.height):
             return data
-        full = np.zeros((self.height, self.width), np.float32)   # data window inside display window
+        full = np.zeros((self.height, self.width, count), np.float32)   # data window inside display window
         x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
         xs, ys = slice(max(0, x0), min(self.width, x0 + spec.width)), slice(max(0, y0), min(self.height, y0 + spec.height))
         full[ys, xs] = data[ys.start - y0:ys.stop - y0, xs.start - x0:xs.stop - x0]
@@ -185,6 +190,12 @@ def find_pass(exr: ExrChannels, layer: str, kind: str, override: str | None = No
 
 
 def read_pass(exr: ExrChannels, names) -> np.ndarray:
+    """(H, W, len(names)) float32. A pass whose channels lie side by side in one part (as Blender
+    writes them) is read in one call: each call decodes the part's compressed lines again."""
+    where = [exr.channels[n] for n in names]
+    subimage, first = where[0]
+    if all(s == subimage for s, _ in where) and [i for _, i in where] == list(range(first, first + len(names))):
+        return exr.read_range(subimage, first, len(names))
     return np.stack([exr.read(n) for n in names], axis=-1)
 
 
@@ -287,7 +298,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     Blender and compositors show each layer as a pass of the view layer.
     """
     _require_oiio()
-    names, planes = [], []
+    blocks, names = [], []
     for layer, data in layers.items():
         data = np.asarray(data, np.float32)
         if data.ndim == 2:
@@ -297,22 +308,25 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
         if len(channel_letters) != data.shape[2]:
             raise ValueError(f"layer {layer} has {data.shape[2]} channels, letters {channel_letters!r}")
         prefix = f"{layer_prefix}.{layer}" if layer_prefix else layer
-        for index, letter in enumerate(channel_letters):
-            names.append(f"{prefix}.{letter}")
-            plane = data[..., index]
-            if _is_light(names[-1], layer_prefix):
-                # rounded to half here (nearest, ties to even), so that every OpenImageIO stores the
-                # same bits: 3.2 rounds a file of half channels alone differently from a mixed one
-                plane = plane.astype(np.float16).astype(np.float32)
-            planes.append(plane)
-    pixels = np.ascontiguousarray(np.stack(planes, axis=-1), np.float32)
-    height, width = pixels.shape[:2]
-    spec = oiio.ImageSpec(width, height, pixels.shape[2], "float")
-    spec.channelnames = tuple(names)
+        blocks.append((data, _is_light(f"{prefix}.", layer_prefix)))
+        names += [f"{prefix}.{letter}" for letter in channel_letters]
+    height, width = blocks[0][0].shape[:2]
     # Light is kept in half floats, as Blender's own half EXRs (relative precision 2^-11, far finer
     # than any of its estimates, and half the file to write); positions and depths stay float32.
-    spec.channelformats = tuple(oiio.TypeDesc("half") if _is_light(name, layer_prefix) else oiio.TypeDesc("float")
-                                for name in names)
+    # It is rounded to half here (nearest, ties to even), so every OpenImageIO stores the same bits
+    # (3.2 rounds a file of half channels alone differently from a mixed one), and each layer is
+    # copied into the interleaved pixels as one block.
+    all_light = all(light for _, light in blocks)
+    pixels = np.empty((height, width, len(names)), np.float16 if all_light else np.float32)
+    start = 0
+    for data, light in blocks:
+        pixels[..., start:start + data.shape[2]] = data.astype(np.float16) if light else data
+        start += data.shape[2]
+    spec = oiio.ImageSpec(width, height, len(names), "half" if all_light else "float")
+    spec.channelnames = tuple(names)
+    if not all_light:
+        spec.channelformats = tuple(oiio.TypeDesc("half") if light else oiio.TypeDesc("float")
+                                    for data, light in blocks for _ in range(data.shape[2]))
     spec.attribute("compression", "zip")
     if camera is not None:
         for key, value in camera.exr_attributes().items():
