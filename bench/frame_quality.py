@@ -37,7 +37,6 @@ Diffuse Indirect x that render's Diffuse Color) in place of SSDO's: the error le
 from __future__ import annotations
 
 import argparse
-import contextlib
 import hashlib
 import json
 import math
@@ -168,27 +167,6 @@ def cycles_frame(blender, name, config, folder, diffuse_bounces=None) -> tuple:
     return passes["combined"], seconds
 
 
-@contextlib.contextmanager
-def _frame_render_timed(package, record: dict):
-    """pass_render.render_frame timed (and its FrameSource kept) while Render SSDO runs: the
-    filtered frame render's seconds where the pipeline's own timings do not hold them apart."""
-    module = package.operators.pass_render
-    original = module.render_frame
-
-    def timed(*args, **kwargs):
-        start = time.perf_counter()
-        frame = original(*args, **kwargs)
-        record["seconds"] = time.perf_counter() - start
-        record["frame"] = frame
-        return frame
-
-    module.render_frame = timed
-    try:
-        yield
-    finally:
-        module.render_frame = original
-
-
 def _image_rgba(name, height, width) -> np.ndarray:
     import bpy
 
@@ -208,18 +186,13 @@ def ssdo_frame(blender, name, config, filtered: bool) -> dict:
     if forget is not None:        # a still's layers are kept for the next run: each contender lit cold
         forget()
     scene.ssdo.filtered_frame = filtered
-    record = {}
-    with _frame_render_timed(package, record):
-        run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
-        run.run()
+    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    run.run()
     combined = _image_rgba("SSDO Combined", config.height, config.width)
     albedo = _image_rgba("SSDO Diffuse Color", config.height, config.width)[..., :3]
     timings = dict(run.timings)
-    if "frame render" in timings:      # the pipeline times the filtered frame render apart
-        frame_seconds, pass_seconds = timings["frame render"], timings.get("render", 0.0)
-    else:                              # (before it did: the render stage holds both)
-        frame_seconds = record.get("seconds", 0.0)
-        pass_seconds = timings.get("render", 0.0) - frame_seconds
+    # the pipeline times the filtered frame render apart from the pass render
+    frame_seconds, pass_seconds = timings.get("frame render", 0.0), timings.get("render", 0.0)
     split = {"pass render": pass_seconds, "filtered frame render": frame_seconds,
              "kernel + finish": timings.get("kernel", 0.0), "write": timings.get("write", 0.0),
              "check + world": timings.get("check", 0.0) + timings.get("world", 0.0)}

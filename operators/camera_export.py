@@ -10,7 +10,7 @@ import sys
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError, exr_io  # noqa: F401 (SSDOInputError: for callers)
+from ..ssdo_addon import exr_io
 from . import scene_inputs
 
 

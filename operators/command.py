@@ -21,7 +21,7 @@ from pathlib import Path
 from ..ssdo_addon import paths, requirements
 from ..ssdo_addon.camera import Camera
 from ..ssdo_addon.cli import (DEFAULTS, EXIT_INPUT_ERROR, EXIT_INTERRUPTED, INT, _attach_negative_values,
-                              _declared_options, _Parser, kernel_settings)
+                              _declared_options, _Parser, command_parser, kernel_settings)
 from ..ssdo_addon.errors import SSDOInputError
 from ..ssdo_addon.options import OPTIONS
 from ..ssdo_addon.settings import check_pass_settings, parse_frames
@@ -30,9 +30,8 @@ EXIT_FAILED = 1
 
 
 def build_parser() -> _Parser:
-    parser = _Parser(prog="python -m ssdo_blender",
-                     description="SSDO for Blender's commands that need Blender's Python module (pip install bpy).")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser, commands = command_parser(
+        "python -m ssdo_blender", "SSDO for Blender's commands that need Blender's Python module (pip install bpy).")
     render = commands.add_parser(
         "render", help="render a .blend's passes with Blender (the bpy module) and light them",
         description="Open SCENE.blend with Blender's Python module, render the passes SSDO needs for each frame, "

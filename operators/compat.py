@@ -43,16 +43,11 @@ def engine_id(choice: str) -> str:
     return "CYCLES" if choice == "CYCLES" else eevee_engine_id()
 
 
-_IMAGE_SETTINGS_ORDER = ("media_type", "file_format", "color_depth", "exr_codec")
-
-
-def set_multilayer_exr(guard, image_settings, codec: str = "ZIP") -> None:
-    """Float multilayer EXR (ZIP-compressed unless told otherwise), undone by `guard`.
-
-    Restored as one unit, format before depth: a PNG's depth 8 cannot be set while the format
-    is still EXR, so restoring attribute by attribute in reverse would leave the wrong depth.
-    """
-    names = [n for n in _IMAGE_SETTINGS_ORDER if hasattr(image_settings, n)]
+def _set_image_format(guard, image_settings, values: dict) -> None:
+    """Set image-format settings in the order given (media type, format, then what the format
+    offers), undone by `guard` as one unit in that same order: a PNG's depth 8 cannot be set
+    while the format is still EXR, so restoring attribute by attribute in reverse would fail."""
+    names = [name for name in values if hasattr(image_settings, name)]
     old = {name: getattr(image_settings, name) for name in names}
 
     def undo():
@@ -63,31 +58,20 @@ def set_multilayer_exr(guard, image_settings, codec: str = "ZIP") -> None:
                 pass
 
     guard.on_restore(undo)
-    if "media_type" in names:
-        image_settings.media_type = "MULTI_LAYER_IMAGE"
-    image_settings.file_format = "OPEN_EXR_MULTILAYER"
-    image_settings.color_depth = "32"
-    image_settings.exr_codec = codec
+    for name in names:
+        setattr(image_settings, name, values[name])
+
+
+def set_multilayer_exr(guard, image_settings, codec: str = "ZIP") -> None:
+    """Float multilayer EXR (ZIP-compressed unless told otherwise), undone by `guard`."""
+    _set_image_format(guard, image_settings, {"media_type": "MULTI_LAYER_IMAGE", "file_format": "OPEN_EXR_MULTILAYER",
+                                              "color_depth": "32", "exr_codec": codec})
 
 
 def set_png(guard, image_settings) -> None:
-    """8-bit RGBA PNG, undone by `guard` (format first, as set_multilayer_exr)."""
-    names = [n for n in ("media_type", "file_format", "color_mode", "color_depth") if hasattr(image_settings, n)]
-    old = {name: getattr(image_settings, name) for name in names}
-
-    def undo():
-        for name in names:
-            try:
-                setattr(image_settings, name, old[name])
-            except (TypeError, ValueError):
-                pass
-
-    guard.on_restore(undo)
-    if "media_type" in names:
-        image_settings.media_type = "IMAGE"
-    image_settings.file_format = "PNG"
-    image_settings.color_mode = "RGBA"
-    image_settings.color_depth = "8"
+    """8-bit RGBA PNG, undone by `guard`."""
+    _set_image_format(guard, image_settings, {"media_type": "IMAGE", "file_format": "PNG", "color_mode": "RGBA",
+                                              "color_depth": "8"})
 
 
 def compositor_tree_or_none(scene):

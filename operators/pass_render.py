@@ -18,10 +18,9 @@ from __future__ import annotations
 import os
 
 import bpy
-import numpy as np
 
 from ..ssdo_addon import exr_io
-from ..ssdo_addon.passes import load_passes, with_denoised_direct
+from ..ssdo_addon.passes import as_rgba, load_passes, with_denoised_direct
 from . import compat, console, overscan, pass_denoise, scene_inputs
 from .scene_state import SettingsGuard
 
@@ -80,6 +79,20 @@ def _only_layer(guard, scene, view_layer) -> None:
         guard.set(layer, "use", layer == view_layer)
 
 
+def _swap_in_black_world(guard, scene) -> None:
+    """The scene's world swapped for one that gives no light; `guard` puts the world back, then
+    removes the black one (registered first, so it runs last)."""
+    world = compat.new_black_world("SSDO Black World")
+    guard.on_restore(lambda: bpy.data.worlds.remove(world))
+    guard.set(scene, "world", world)
+
+
+def _restore(guard) -> None:
+    problems = guard.restore()
+    if problems:
+        raise RuntimeError("could not restore scene settings: " + "; ".join(problems))
+
+
 def _render_to(scene, view_layer, path: str) -> None:
     if os.path.exists(path):
         os.unlink(path)
@@ -101,7 +114,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
     transparent film, and the finished frame puts the world's radiance behind each pixel's coverage."""
     guard = SettingsGuard()
     hide_from_diffuse = not keep_world and engine_choice == "CYCLES" and scene.world is not None
-    black_world = None if keep_world or hide_from_diffuse else compat.new_black_world("SSDO Black World")
+    black_world = not (keep_world or hide_from_diffuse)
     film_transparent = scene.render.film_transparent
     try:
         render = scene.render
@@ -111,8 +124,8 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
             guard.set(scene.cycles, "use_denoising", True)
         if hide_from_diffuse:
             guard.set(scene.world.cycles_visibility, "diffuse", False)
-        if black_world is not None:
-            guard.set(scene, "world", black_world)
+        if black_world:
+            _swap_in_black_world(guard, scene)
             guard.set(render, "film_transparent", True)
         guard.set(render, "use_compositing", False)
         _only_layer(guard, scene, view_layer)
@@ -127,11 +140,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
         frame = load_passes_frame(path, view_layer.name)
         os.unlink(path)
     finally:
-        problems = guard.restore()
-        if black_world is not None:
-            bpy.data.worlds.remove(black_world)
-        if problems:
-            raise RuntimeError("could not restore scene settings: " + "; ".join(problems))
+        _restore(guard)
     from ..ssdo_addon.frame import FrameSource
 
     return FrameSource(image=frame["combined"], diffuse_color=frame["diffuse_color"], diffuse_indirect=None,
@@ -150,9 +159,7 @@ def load_passes_frame(path: str, layer: str) -> dict:
         out = {kind: exr_io.read_pass(exr, names) for kind, names in found.items()}
     finally:
         exr.close()
-    if out["combined"].shape[2] == 3:
-        out["combined"] = np.concatenate([out["combined"], np.ones(out["combined"].shape[:2] + (1,), np.float32)],
-                                         axis=-1)
+    out["combined"] = as_rgba(out["combined"])
     return out
 
 
@@ -166,7 +173,6 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
     pixels, the camera the passes were rendered with), the camera read while the border is in place.
     """
     guard = SettingsGuard()
-    black_world = None if keep_world else compat.new_black_world("SSDO Black World")
     try:
         render = scene.render
         _engine_settings(guard, scene, engine_choice, samples)
@@ -179,8 +185,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
                 guard.set(cycles, "use_adaptive_sampling", False)
         else:
             guard.set(render, "filter_size", NARROWEST_PIXEL_FILTER)
-        if black_world is not None:
-            guard.set(scene, "world", black_world)
+        if not keep_world:
+            _swap_in_black_world(guard, scene)
             guard.set(render, "film_transparent", True)    # its Combined's alpha: where the world shows
         guard.set(render, "use_compositing", False)
         _only_layer(guard, scene, view_layer)
@@ -210,9 +216,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             passes = with_denoised_direct(passes, light)
         return passes, border, camera
     finally:
-        problems = guard.restore()
-        pass_denoise.clear(os.path.dirname(path))
-        if black_world is not None:
-            bpy.data.worlds.remove(black_world)
-        if problems:
-            raise RuntimeError("could not restore scene settings: " + "; ".join(problems))
+        try:
+            _restore(guard)
+        finally:
+            pass_denoise.clear(os.path.dirname(path))

@@ -6,16 +6,14 @@ A user error prints one line `ssdo: error: ...` and exits with code 2; nothing i
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import re
 import signal
 import sys
 import time
 from pathlib import Path
 
-from . import __version__, exr_io, paths, provenance, requirements
+from . import __version__, exr_io, paths, provenance
 from .camera import Camera
 from .display import ViewSettings
 from .options import OPTIONS
@@ -23,9 +21,8 @@ from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .passes import exr_layers, load_passes
-from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, WORLD_LIGHT_CHOICES, light_passes, skip_note, trace_note
-from .settings import (MAX_SAMPLES, MAX_SMOOTHING, MODES, RESOLUTION_NAMES, SSDOSettings, check_pass_settings,
-                       parse_frames)
+from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
+from .settings import SSDOSettings
 
 DEFAULTS = SSDOSettings()
 
@@ -129,12 +126,16 @@ def _spelled(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value).lower() if isinstance(value, bool) else str(value)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="python -m ssdo_addon",
-        description="Screen-Space Directional Occlusion (Ritschel et al. 2009) for Blender renders.")
+def command_parser(prog: str, description: str):
+    """(parser, its subcommands) with one-line errors: the core's and the Blender side's commands."""
+    parser = _Parser(prog=prog, description=description)
     parser.add_argument("--version", action="version", version=f"ssdo {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    return parser, parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser, commands = command_parser(
+        "python -m ssdo_addon", "Screen-Space Directional Occlusion (Ritschel et al. 2009) for Blender renders.")
 
     passes = commands.add_parser(
         "passes", help="light the passes of a Blender multilayer EXR",
@@ -281,13 +282,6 @@ def run_passes(args) -> None:
         # the finished frame as Blender would save it: the view transform the input states, else Standard
         exr_io.write_preview(args.preview, lighting.combined, view, log=log)
         log(f"wrote preview {args.preview} ({(view or ViewSettings()).view_transform} view)")
-
-
-def require_bpy(what: str) -> None:
-    """An SSDOInputError naming this Python and the pip command when it has no bpy."""
-    absent = requirements.missing(("bpy",))
-    if absent:
-        raise SSDOInputError(requirements.message(absent, what))
 
 
 def _interrupt(signum, frame):

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .passes import as_rgba
+
 BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
 BOUNCE_REPLACED = "the render's diffuse bounce replaced by SSDO's"
 DIFFUSE_ONLY = "the diffuse image only (the input has no Combined pass)"
@@ -107,9 +109,7 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     if source is None:
         rgba = np.concatenate([lighting.lit, np.asarray(geometry, np.float32)[..., None]], axis=-1)
         return FinishedFrame(_finite(rgba), DIFFUSE_ONLY)
-    image = np.asarray(source.image, np.float32)
-    if image.shape[2] == 3:
-        image = np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)
+    image = as_rgba(np.asarray(source.image, np.float32))
     if source.own_light_inseparable:
         # bench/eevee_frames.py: Eevee's image + SSDO's bounce 0.118 against Eevee's own 0.070
         # outdoors (1.52 against 1.22 in the street canyon): never deliver a frame worse than it

@@ -126,11 +126,12 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         radiance=radiance, camera=camera, notes=notes, diffuse_direct=read["diffuse_direct"],
                         emission=read["emission"], depth=depth,
                         direct_has_world=None if stated is None else bool(stated),
-                        combined=_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
+                        combined=as_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
                         attributes=attributes, frame_diffuse_color=frame_albedo)
 
 
-def _rgba(image):
+def as_rgba(image):
+    """(H, W, 3) with an opaque alpha added; RGBA and None as they are."""
     if image is None or image.shape[2] == 4:
         return image
     return np.concatenate([image, np.ones(image.shape[:2] + (1,), np.float32)], axis=-1)

@@ -55,14 +55,6 @@ def is_blend(path) -> bool:
     return _first_bytes(Path(path)).startswith(BLEND_MAGICS)
 
 
-def is_blend_path(path) -> bool:
-    """True for a readable .blend; False for anything else, missing files too (checked later)."""
-    try:
-        return Path(path).is_file() and is_blend(path)
-    except SSDOInputError:
-        return False
-
-
 def write_text_atomically(path, text: str) -> None:
     """Write `text` to a temporary file beside `path`, then rename: never a half-written file."""
     path = Path(path)

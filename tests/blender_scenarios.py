@@ -290,9 +290,9 @@ def scenario_animation():
 def scenario_static_frames():
     """A static camera on a static scene gives bit-identical SSDO frames (no flicker): the
     sample pattern is fixed in screen space and the pass render's noise does not move."""
-    addon = install()
+    install()
     scene_path = WORKDIR / "static.blend"
-    scene = open_sample("object_on_ground", 48, 36)
+    open_sample("object_on_ground", 48, 36)
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
     import importlib
     batch = importlib.import_module("bl_ext.user_default.ssdo.operators.batch")
@@ -676,7 +676,7 @@ def scenario_two_files():
     Render SSDO renders its own passes (the cache is keyed by the file and cleared on open)."""
     addon = install()
     pipeline = addon.operators.pipeline
-    scene = open_sample("cornell_box")
+    open_sample("cornell_box")
     bpy.data.objects["Tall Block"].hide_render = True
     bpy.ops.wm.save_as_mainfile(filepath=str(WORKDIR / "copy.blend"), copy=True)
     bpy.data.objects["Tall Block"].hide_render = False

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ssdo_addon import exr_io
 from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
 
 FLOOR = Box((-10, -10, -1), (10, 10, 0))
@@ -36,3 +37,12 @@ def cosine_weighted_wall_visibility(distance, radius, steps=400):
     blocked = np.where(wx < 0, np.clip(1.0 - distance / (radius * np.maximum(-wx, 1e-12)), 0.0, 1.0), 0.0)
     d_omega = (np.pi / 2 / steps) * (2 * np.pi / (2 * steps)) * np.sin(t)
     return 1.0 - float(np.sum(np.cos(t) * blocked * d_omega) / np.pi)
+
+
+def ssdo_layers(path) -> dict:
+    """{channel name: (H, W) array} of every SSDO layer channel of an EXR."""
+    exr = exr_io.open_exr(path)
+    try:
+        return {name: exr.read(name) for name in exr.channels if ".SSDO " in name}
+    finally:
+        exr.close()

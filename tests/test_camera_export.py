@@ -7,10 +7,10 @@ import os
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from ssdo_addon import Camera, exr_io
+from ssdo_addon import Camera
+from conftest import ssdo_layers
 from test_blender import PYTHONS, ROOT
 
 pytestmark = pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
@@ -47,12 +47,7 @@ def ssdo(python, *arguments, temp):
     return completed.returncode, completed.stderr
 
 
-def layers(path):
-    exr = exr_io.open_exr(path)
-    try:
-        return {name: exr.read(name) for name in exr.channels if ".SSDO " in name}
-    finally:
-        exr.close()
+layers = ssdo_layers
 
 
 @pytest.fixture(params=PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")

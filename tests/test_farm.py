@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssdo_addon import exr_io
+from conftest import ssdo_layers
 from test_blender import PYTHONS, ROOT
 
 OPENJD = shutil.which("openjd") or str(Path(sys.executable).parent / "openjd")
@@ -24,12 +24,7 @@ def openjd(*arguments, timeout=900):
     return completed.returncode, completed.stdout + completed.stderr
 
 
-def layers(path):
-    exr = exr_io.open_exr(path)
-    try:
-        return {name: exr.read(name) for name in exr.channels if ".SSDO " in name}
-    finally:
-        exr.close()
+layers = ssdo_layers
 
 
 @pytest.mark.parametrize("template", [RENDER_TEMPLATE, PASSES_TEMPLATE], ids=lambda p: p.name)

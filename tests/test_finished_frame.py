@@ -7,8 +7,8 @@ import pytest
 
 from ssdo_addon import SSDOSettings, UniformEnvironment
 from ssdo_addon.display import ViewSettings, blender_config, srgb_encode, to_display
-from ssdo_addon.frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, finished_frame,
-                              spread_into_edges, world_background)
+from ssdo_addon.frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, spread_into_edges,
+                              world_background)
 from ssdo_addon.passes import RenderPasses, sender_radiance
 from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
 
