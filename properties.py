@@ -43,7 +43,7 @@ def set_from_command(settings, name: str, value) -> None:
 class SSDOSceneSettings(bpy.types.PropertyGroup):
     """Settings of SSDO for this scene."""
 
-    __annotations__ = {option.name: _property(option) for option in OPTIONS}
+    __annotations__ = {option.name: _property(option) for option in OPTIONS if "panel" in option.surfaces}
     __annotations__.update(
         apply_on_render=BoolProperty(
             name="Apply on Render",
@@ -63,7 +63,7 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
     def kernel_settings(self):
         """The kernel's settings, validated; the worker count from the add-on preferences."""
         settings = kernel_settings({option.name: command_value(self, option) for option in OPTIONS
-                                    if option.group == "kernel"})
+                                    if option.group == "kernel" and "panel" in option.surfaces})
         return settings.with_(threads=machine_threads())
 
 
@@ -72,10 +72,7 @@ class SSDOPreferences(bpy.types.AddonPreferences):
 
     bl_idname = __package__
 
-    threads: IntProperty(
-        name="Threads", description="Worker processes for the kernel; 0: one per CPU core of this machine. "
-                                    "The image is the same for any number",
-        default=0, min=0, max=1024)
+    __annotations__ = {option.name: _property(option) for option in OPTIONS if "preferences" in option.surfaces}
 
     def draw(self, context):
         self.layout.prop(self, "threads")

@@ -151,7 +151,6 @@ def build_parser() -> argparse.ArgumentParser:
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
     _declared_options(passes, "passes", defaults=True)   # an EXR written by this add-on states its own (ssdoSettings)
-    passes.add_argument("--threads", type=INT, default=0, help="worker processes, 0 = one per core (default)")
     passes.add_argument("--direct-without-world", action="store_true",
                         help="the input's Diffuse Direct holds no world light (a render with a black world, "
                              "like the add-on's screen-space pass render): SSDO then adds the world's light "
@@ -201,11 +200,8 @@ class _Progress:
 
 def kernel_settings(args, base: SSDOSettings) -> SSDOSettings:
     """`base` with the options the user gave, validated (the message names what was typed)."""
-    settings = declared_kernel_settings({option.name: getattr(args, option.name) for option in OPTIONS
-                                         if option.group == "kernel"}, base)
-    if getattr(args, "threads", None) is not None:
-        settings = settings.with_(threads=args.threads)
-    return settings
+    return declared_kernel_settings({option.name: getattr(args, option.name, None) for option in OPTIONS
+                                     if option.group == "kernel"}, base)
 
 
 def run_passes(args) -> None:

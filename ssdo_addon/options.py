@@ -4,92 +4,20 @@ The panel's PropertyGroup (properties.py), the panel's rows (panels/), the optio
 and `render` (cli.py) and the farm template's parameters (farm/ssdo.openjd.yaml, checked by
 tests/test_options.py) are made from this table, so a setting has one name everywhere:
 `pass_samples` is the property, `--pass-samples` the option, `PassSamples` the farm parameter,
-"Pass Samples" the label. Kernel settings take their defaults and limits from settings.py, which
-validates them.
+"Pass Samples" the label. The kernel's settings are the SSDOSettings fields themselves
+(settings.py): adding one is one field there, and it shows on every surface its declaration names
+(the Estimator sub-panel lists every kernel setting the panel shows, in field order).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
+from .declaration import EVERYWHERE, PANEL, RENDERING, Option  # noqa: F401 (Option: the type of OPTIONS)
 from .recipe import DEFAULT_WORLD_LIGHT
-from .settings import (MAX_BOUNCE, MAX_GUARD_BAND, MAX_PASS_SAMPLES, MAX_RADIUS, MAX_SAMPLES, MAX_SMOOTHING,
-                       MAX_STEPS, RESOLUTION_NAMES, SSDOSettings, resolution_name)
+from .settings import MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
 KERNEL_DEFAULTS = SSDOSettings()
-# Where a setting shows: the panel, `passes` (light an EXR), `render` (render and light a .blend),
-# the farm template. The pass render's settings mean nothing to `passes`.
-EVERYWHERE = frozenset({"panel", "passes", "render", "farm"})
-RENDERING = frozenset({"panel", "render", "farm"})
-PANEL = frozenset({"panel"})
 
-
-@dataclass(frozen=True)
-class Option:
-    name: str
-    kind: str                 # "int", "float", "bool" or "enum"
-    default: object
-    label: str
-    help: str
-    group: str                # "kernel": an SSDOSettings field; "passes": the pass render; "output"
-    minimum: float | None = None
-    maximum: float | None = None
-    soft_maximum: float | None = None
-    unit: str | None = None   # "LENGTH" (scene units) or "PERCENTAGE"
-    choices: tuple = ()       # enum: (value, label, help) with the value as the commands spell it
-    surfaces: frozenset = EVERYWHERE
-
-    @property
-    def flag(self) -> str:
-        return "--" + self.name.replace("_", "-")
-
-    @property
-    def farm_name(self) -> str:
-        return "".join(word.title() for word in self.name.split("_"))
-
-    @property
-    def values(self) -> tuple:
-        return tuple(value for value, _, _ in self.choices)
-
-
-def _kernel(name, kind, label, help, **extra) -> Option:
-    return Option(name, kind, getattr(KERNEL_DEFAULTS, name), label, help, "kernel", **extra)
-
-
-OPTIONS = (
-    _kernel("mode", "enum", "Mode", "Which estimator lights the image", choices=(
-        ("classic", "Classic", "The paper's estimator: one point per direction within the radius, occluders as "
-                               "small patch lights"),
-        ("marched", "Marched", "March each direction out to the radius and take the first surface it meets as "
-                               "the sender: distant walls bounce light, free air is not sky"),
-        ("bitmask", "Bitmask", "March screen-space slices and integrate each slice's hemisphere in 32 sectors "
-                               "(visibility bitmask): every surface sample shadows and lights a range of "
-                               "directions"))),
-    _kernel("samples", "int", "Samples", "Directions per pixel; in Bitmask mode, slices (each two opposite "
-                                         "directions). More is smoother and slower",
-            minimum=1, maximum=MAX_SAMPLES, soft_maximum=64),
-    _kernel("radius", "float", "Radius", "How far from the receiving point occluders and bounce senders are "
-                                         "looked for, in scene units. 0: the whole frame (Bitmask only)",
-            minimum=0.0, maximum=MAX_RADIUS, soft_maximum=20.0, unit="LENGTH"),
-    _kernel("bounce", "float", "Bounce", "Strength of the indirect bounce, 1 being physical; 0 turns it off "
-                                         "(and skips its work)", minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0),
-    _kernel("steps", "int", "Steps", "March steps per direction (Marched and Bitmask); the cost grows with them",
-            minimum=1, maximum=MAX_STEPS),
-    _kernel("thickness", "float", "Thickness", "How deep each visible surface is assumed to be; light passes "
-                                               "behind thinner objects. 0: infinitely thick",
-            minimum=0.0, soft_maximum=10.0, unit="LENGTH"),
-    Option("resolution", "enum", resolution_name(KERNEL_DEFAULTS.resolution), "Resolution",
-           "Trace the light on a coarser grid and bring it back along the image's edges", "kernel", choices=(
-               ("auto", "Auto", "The coarsest of the grids below with at least 120 rows"),
-               ("full", "Full", "Trace every pixel"),
-               ("half", "Half", "Trace one pixel in 2x2"),
-               ("quarter", "Quarter", "Trace one pixel in 4x4"))),
-    _kernel("denoise", "bool", "Denoise", "Geometry-aware blur over the interleaved sample pattern, then the "
-                                          "edge-aware smoothing; off gives the raw per-pixel estimate"),
-    _kernel("smoothing", "int", "Smoothing", "Levels of the edge-aware a-trous filter after the pattern blur; "
-                                             "each doubles its reach. 0 keeps the paper's blur alone",
-            minimum=0, maximum=MAX_SMOOTHING),
-    _kernel("seed", "int", "Seed", "Sample pattern seed; the same seed gives the same image", minimum=0),
+OPTIONS = declared_options() + (
     Option("world_light", "enum", DEFAULT_WORLD_LIGHT, "World Light",
            "Where the world's own light on the scene comes from", "passes", choices=(
                ("auto", "Auto", "Traced with Cycles passes, Screen Space with Eevee's (Eevee's world light has "
@@ -143,14 +71,13 @@ def kernel_settings(values: dict, base: SSDOSettings | None = None) -> SSDOSetti
         option = BY_NAME[name]
         if option.group != "kernel" or value is None:
             continue
-        given[name] = RESOLUTION_NAMES[value] if name == "resolution" else value
+        given[name] = option.stored[value] if option.stored else value
     return (base or KERNEL_DEFAULTS).with_(**given)
 
 # The panel's sub-panels and their rows, in order (panels/render_panel.py draws them; every
 # panel setting is in exactly one, tests/test_options.py checks).
 PANEL_SECTIONS = (
-    ("Estimator", ("mode", "samples", "radius", "bounce", "steps", "thickness", "resolution", "denoise",
-                   "smoothing", "seed")),
+    ("Estimator", tuple(option.name for option in declared_options() if "panel" in option.surfaces)),
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band")),
     ("Output", ("output_compositor", "output_exr", "exr_passes", "ao_layer")),
 )

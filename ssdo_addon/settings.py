@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
+from .declaration import NOWHERE, field_option, setting
 from .errors import SSDOInputError
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
@@ -16,8 +17,6 @@ MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
 WHOLE_FRAME = 0.0
 MAX_BOUNCE = 1e3
 MAX_STEPS = 64
-MODES = ("classic", "marched", "bitmask")
-RESOLUTION_SETTINGS = (0, 1, 2, 4)
 # The names the CLI and the panel give them.
 RESOLUTION_NAMES = {"auto": 0, "full": 1, "half": 2, "quarter": 4}
 
@@ -33,88 +32,81 @@ MAX_GUARD_BAND = 50.0
 
 @dataclass(frozen=True)
 class SSDOSettings:
-    """What the SSDO kernel is asked to compute. The defaults are the benchmark's choice (docs/benchmark.md).
+    """What the SSDO kernel is asked to compute, each field declared once with its label, help and
+    limits (declaration.setting): the panel, both commands and the farm template are made from
+    them (options.py), and `validated` checks them. The defaults are the benchmark's choice
+    (docs/benchmark.md); the estimators themselves are described in docs/how-it-works.md.
 
-    samples: hemisphere directions N per pixel (1..256).
-    radius: r_max, the longest sample step, in scene units (1e-6..1e6); 0 (the default), the
-        whole frame: Bitmask slices march to the frame's border (Classic and Marched need a radius).
-    bounce: strength of the indirect bounce: a factor on the sender area A_s = pi r_max^2 / N
-        (Classic) or on the gathered light (Marched, Bitmask), 1 being physical there;
-        0 switches the indirect term off (and skips its work).
-    seed: seeds the sample pattern; the same seed gives bit-identical output.
-    denoise: geometry-aware blur over the interleaved pattern, as in the paper; off gives
-        the raw per-pixel estimate.
-    pattern_size: side of the interleaved-sampling tile: pattern_size^2 direction sets.
-    threads: worker processes; 0 means one per CPU core.
-    mode: "classic", the paper's estimator (one point per direction, patch senders of area A_s);
-        "marched": each direction is marched in `steps` steps out to r_max and its first hit is
-        the sender, whose light arrives with the cosine-weighted estimator (no A_s heuristic); or
-        "bitmask": `samples` screen-space slices, each marched both ways in `steps` steps, each
-        sample shadowing and lighting a range of 32 equal-weight sectors (see bitmask.py).
-    steps: march steps per direction (marched and bitmask modes); cost is linear in steps.
-    thickness: how deep (scene units along the view) a surface is assumed to be; samples further
-        behind it pass behind the object. 0 means infinitely thick, as in the paper.
-    resolution: trace one pixel in resolution x resolution (1 full, 2 half, 4 quarter) and
-        bring the layers back with a depth- and normal-aware upsampler (resolution.py); 0, auto,
-        traces the coarsest of those grids with at least 120 rows (half at 320x240, quarter
-        from 480 rows up).
-    smoothing: levels of the edge-aware a-trous filter after the pattern blur (denoise.py),
-        each doubling its footprint; 0 leaves the paper's blur alone. Only with denoise.
-    continue_past_border: reaching the whole frame (radius 0), Bitmask takes the surface seen at
-        the frame's border to continue past it, flat (bitmask.py); False only to measure what
-        that brings (the benchmark, the analytic tests).
+    radius: r_max in scene units; 0 (the default), the whole frame: Bitmask slices march to the
+        frame's border (Classic and Marched need a radius).
+    bounce: a factor on the sender area A_s = pi r_max^2 / N (Classic) or on the gathered light
+        (Marched, Bitmask), 1 being physical there; 0 switches the indirect term off (and skips its work).
+    thickness: scene units along the view; 0 means infinitely thick, as in the paper.
+    resolution: stored as the trace factor (1 full, 2 half, 4 quarter; 0 auto, the coarsest of
+        those grids with at least 120 rows), named as RESOLUTION_NAMES spells it.
     """
 
+    mode: str = setting("bitmask", "enum", "Mode", "Which estimator lights the image", choices=(
+        ("classic", "Classic", "The paper's estimator: one point per direction within the radius, occluders as "
+                               "small patch lights"),
+        ("marched", "Marched", "March each direction out to the radius and take the first surface it meets as "
+                               "the sender: distant walls bounce light, free air is not sky"),
+        ("bitmask", "Bitmask", "March screen-space slices and integrate each slice's hemisphere in 32 sectors "
+                               "(visibility bitmask): every surface sample shadows and lights a range of "
+                               "directions")))
     # 3 slices: at 2 the flat-shaded torus of the benchmark's object scene kept 4.1% seed-to-seed
     # noise in SSDO Indirect (the normal-guided filter averages little on facets), at 3, 2.4%.
-    samples: int = 3
-    radius: float = WHOLE_FRAME
-    bounce: float = 1.0
-    seed: int = 0
-    denoise: bool = True
-    pattern_size: int = 4
-    threads: int = 0
-    mode: str = "bitmask"
-    steps: int = 36
-    thickness: float = 0.6
-    resolution: int = 0
-    smoothing: int = 3
-    continue_past_border: bool = True
+    samples: int = setting(3, "int", "Samples", "Directions per pixel; in Bitmask mode, slices (each two "
+                                                "opposite directions). More is smoother and slower",
+                           minimum=MIN_SAMPLES, maximum=MAX_SAMPLES, soft_maximum=64)
+    radius: float = setting(WHOLE_FRAME, "float", "Radius", "How far from the receiving point occluders and "
+                                                            "bounce senders are looked for, in scene units. 0: the "
+                                                            "whole frame (Bitmask only)",
+                            minimum=0.0, maximum=MAX_RADIUS, soft_maximum=20.0, unit="LENGTH")
+    bounce: float = setting(1.0, "float", "Bounce", "Strength of the indirect bounce, 1 being physical; 0 turns "
+                                                    "it off (and skips its work)",
+                            minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0)
+    steps: int = setting(36, "int", "Steps", "March steps per direction (Marched and Bitmask); the cost grows "
+                                             "with them", minimum=1, maximum=MAX_STEPS)
+    thickness: float = setting(0.6, "float", "Thickness", "How deep each visible surface is assumed to be; "
+                                                          "light passes behind thinner objects. 0: infinitely "
+                                                          "thick", minimum=0.0, soft_maximum=10.0, unit="LENGTH")
+    resolution: int = setting(0, "enum", "Resolution", "Trace the light on a coarser grid and bring it back "
+                                                       "along the image's edges", stored=RESOLUTION_NAMES, choices=(
+        ("auto", "Auto", "The coarsest of the grids below with at least 120 rows"),
+        ("full", "Full", "Trace every pixel"),
+        ("half", "Half", "Trace one pixel in 2x2"),
+        ("quarter", "Quarter", "Trace one pixel in 4x4")))
+    denoise: bool = setting(True, "bool", "Denoise", "Geometry-aware blur over the interleaved sample pattern, "
+                                                     "then the edge-aware smoothing; off gives the raw per-pixel "
+                                                     "estimate")
+    smoothing: int = setting(3, "int", "Smoothing", "Levels of the edge-aware a-trous filter after the pattern "
+                                                    "blur; each doubles its reach. 0 keeps the paper's blur alone",
+                             minimum=0, maximum=MAX_SMOOTHING)
+    seed: int = setting(0, "int", "Seed", "Sample pattern seed; the same seed gives the same image", minimum=0)
+    pattern_size: int = setting(4, "int", "Pattern Size", "Side of the interleaved-sampling tile: "
+                                                          "pattern_size^2 direction sets", minimum=1, maximum=8,
+                                surfaces=NOWHERE)
+    threads: int = setting(0, "int", "Threads", "Worker processes for the kernel; 0: one per CPU core of this "
+                                                "machine. The image is the same for any number",
+                           minimum=0, maximum=1024, surfaces=frozenset({"passes", "preferences"}))
+    # Reaching the whole frame (radius 0), Bitmask takes the surface seen at the frame's border to
+    # continue past it, flat (bitmask.py); False only to measure what that brings.
+    continue_past_border: bool = setting(True, "bool", "Continue Past Border", "Take the surface at the "
+                                                                                "frame's border to continue "
+                                                                                "past it, flat",
+                                         surfaces=NOWHERE)
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
-        if isinstance(self.samples, bool) or not isinstance(self.samples, int) \
-                or not MIN_SAMPLES <= self.samples <= MAX_SAMPLES:
-            raise SSDOInputError(
-                f"samples must be an integer from {MIN_SAMPLES} to {MAX_SAMPLES}, got {self.samples!r}")
-        if not _is_real(self.radius) or not (self.radius == WHOLE_FRAME or MIN_RADIUS <= self.radius <= MAX_RADIUS):
+        for declared in fields(self):
+            field_option(declared).check(getattr(self, declared.name))
+        if 0.0 < self.radius < MIN_RADIUS:
             raise SSDOInputError(f"radius must be 0 (the whole frame) or between {MIN_RADIUS:g} and "
                                  f"{MAX_RADIUS:g} scene units, got {self.radius!r}")
-        if not _is_real(self.bounce) or not 0.0 <= self.bounce <= MAX_BOUNCE:
-            raise SSDOInputError(f"bounce must be a number from 0 to {MAX_BOUNCE:g}, got {self.bounce!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise SSDOInputError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if not isinstance(self.pattern_size, int) or not 1 <= self.pattern_size <= 8:
-            raise SSDOInputError(f"pattern_size must be an integer from 1 to 8, got {self.pattern_size!r}")
-        if self.mode not in MODES:
-            raise SSDOInputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.radius == WHOLE_FRAME and self.mode != "bitmask":
             raise SSDOInputError(f"radius 0 (the whole frame) needs mode bitmask; mode {self.mode} places its "
                                  f"samples within a radius: give one in scene units (for example 4)")
-        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or not 1 <= self.steps <= MAX_STEPS:
-            raise SSDOInputError(f"steps must be an integer from 1 to {MAX_STEPS}, got {self.steps!r}")
-        if not _is_real(self.thickness) or self.thickness < 0:
-            raise SSDOInputError(f"thickness must be 0 (infinite) or a positive number, got {self.thickness!r}")
-        if isinstance(self.resolution, bool) or self.resolution not in RESOLUTION_SETTINGS:
-            raise SSDOInputError(f"resolution must be one of {', '.join(map(str, RESOLUTION_SETTINGS))} "
-                                 f"(0 auto, 1 full, 2 half, 4 quarter), got {self.resolution!r}")
-        if isinstance(self.smoothing, bool) or not isinstance(self.smoothing, int) \
-                or not 0 <= self.smoothing <= MAX_SMOOTHING:
-            raise SSDOInputError(f"smoothing must be an integer from 0 to {MAX_SMOOTHING}, got {self.smoothing!r}")
-        if not isinstance(self.continue_past_border, bool):
-            raise SSDOInputError(f"continue_past_border must be True or False, got {self.continue_past_border!r}")
-        if not isinstance(self.threads, int) or self.threads < 0:
-            raise SSDOInputError(f"threads must be 0 (all cores) or a positive integer, got {self.threads!r}")
         return self
 
     @property
@@ -132,6 +124,14 @@ class SSDOSettings:
 
     def with_(self, **changes) -> "SSDOSettings":
         return replace(self, **changes).validated()
+
+
+def declared_options() -> tuple:
+    """The Option of every SSDOSettings field, in declaration order."""
+    return tuple(field_option(declared) for declared in fields(SSDOSettings))
+
+
+MODES = next(option for option in declared_options() if option.name == "mode").values
 
 
 def check_pass_settings(samples=None, guard_band=None) -> None:

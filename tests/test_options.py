@@ -89,3 +89,28 @@ def test_the_core_points_render_and_camera_to_the_blender_side(capsys):
         assert main([command, "scene.blend"]) == 2
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and f"python -m ssdo_blender {command}" in lines[0], lines
+
+
+def test_a_kernel_setting_is_one_field_that_reaches_every_surface_it_names():
+    """SSDOSettings' fields are the kernel's declarations: each one's Option is made from the field
+    (name and default), validated by it, and on every surface it names (the panel's Estimator)."""
+    from ssdo_addon.declaration import field_option
+    from ssdo_addon.errors import SSDOInputError
+    import pytest
+
+    estimator = dict(PANEL_SECTIONS)["Estimator"]
+    farm = {option.name for option in declared_settings.farm_options()}
+    flags = {command: _flags(command) for command in ("passes", "render")}
+    for field in dataclasses.fields(SSDOSettings):
+        option = field_option(field)
+        assert option is not None and option in OPTIONS, field.name
+        assert ("panel" in option.surfaces) == (field.name in estimator), field.name
+        assert ("farm" in option.surfaces) == (field.name in farm), field.name
+        for command in ("passes", "render"):
+            assert (command in option.surfaces) == (option.flag in flags[command]), (command, field.name)
+    with pytest.raises(SSDOInputError, match="^steps must be an integer from 1 to 64, got 65$"):
+        KERNEL_DEFAULTS.with_(steps=65)
+    with pytest.raises(SSDOInputError, match="^denoise must be True or False, got 1$"):
+        KERNEL_DEFAULTS.with_(denoise=1)
+    with pytest.raises(SSDOInputError, match="^resolution must be one of auto, full, half, quarter, got 3$"):
+        KERNEL_DEFAULTS.with_(resolution=3)
