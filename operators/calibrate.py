@@ -58,8 +58,8 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
     exr = exr_io.open_exr(path)
     try:
         layer = exr_io.view_layers(exr)[0]
-        read = {kind: exr_io.read_pass(exr, exr_io.find_pass(exr, layer, kind))
-                for kind in ("diffuse_color", "diffuse_direct", "diffuse_indirect", "emission")}
+        read = exr_io.read_passes(exr, {kind: exr_io.find_pass(exr, layer, kind) for kind in
+                                        ("diffuse_color", "diffuse_direct", "diffuse_indirect", "emission")})
     finally:
         exr.close()
     return (read["diffuse_direct"] + read["diffuse_indirect"]) * read["diffuse_color"] + read["emission"]

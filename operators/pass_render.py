@@ -156,7 +156,7 @@ def load_passes_frame(path: str, layer: str) -> dict:
         missing = [kind for kind, names in found.items() if names is None]
         if missing:
             raise RuntimeError(f"the frame render wrote no {', '.join(missing)} pass to {path}")
-        out = {kind: exr_io.read_pass(exr, names) for kind, names in found.items()}
+        out = exr_io.read_passes(exr, found)
     finally:
         exr.close()
     out["combined"] = as_rgba(out["combined"])

@@ -190,13 +190,71 @@ def find_pass(exr: ExrChannels, layer: str, kind: str, override: str | None = No
 
 
 def read_pass(exr: ExrChannels, names) -> np.ndarray:
-    """(H, W, len(names)) float32. A pass whose channels lie side by side in one part (as Blender
-    writes them) is read in one call: each call decodes the part's compressed lines again."""
-    where = [exr.channels[n] for n in names]
-    subimage, first = where[0]
-    if all(s == subimage for s, _ in where) and [i for _, i in where] == list(range(first, first + len(names))):
-        return exr.read_range(subimage, first, len(names))
-    return np.stack([exr.read(n) for n in names], axis=-1)
+    """(H, W, len(names)) float32."""
+    return read_passes(exr, {"pass": names})["pass"]
+
+
+# Rows per read in read_passes: a multiple of every scanline EXR's block (1, 16 or 32 lines), so
+# each compressed block is decoded once, and few enough that only this band of the file's other
+# channels is ever held (at 8K, 256 rows of 40 float channels are 300 MB).
+_READ_ROWS = 256
+
+
+def read_passes(exr: ExrChannels, wanted: dict) -> dict:
+    """{key: (H, W, len(names)) float32} for {key: channel names}. Each part is read once, in
+    bands of rows over the span of channels wanted from it: every read decodes the compressed
+    lines of all the part's channels, so one read per pass would decode the file once per pass.
+    A part that is mostly wanted channels is read whole and its passes are views into it."""
+    out = {}
+    by_part = {}      # subimage -> [(first channel, count, key, first slot, name)], runs of side-by-side channels
+    for key, names in wanted.items():
+        for slot, name in enumerate(names):
+            subimage, index = exr.channels[name]
+            runs = by_part.setdefault(subimage, [])
+            if runs and runs[-1][2] == key and runs[-1][0] + runs[-1][1] == index:
+                first, count, _, start, run_name = runs[-1]
+                runs[-1] = (first, count + 1, key, start, run_name)
+            else:
+                runs.append((index, 1, key, slot, name))
+    for subimage, targets in sorted(by_part.items()):
+        first = min(index for index, *_ in targets)
+        last = max(index + count for index, count, *_ in targets)
+        spec = exr._input.spec(subimage, 0)
+        if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, exr.width, exr.height) \
+                and last - first <= 2 * sum(count for _, count, *_ in targets):
+            # the part is mostly what is wanted: one read, and the passes are views of it (no copy)
+            with quiet_library():
+                data = exr._input.read_image(subimage, 0, first, last, "float")
+            if data is None:
+                raise SSDOInputError(f"{exr.path} is damaged or truncated: cannot read channel {targets[0][4]} "
+                                     f"({exr._input.geterror().strip() or 'no detail'})")
+            data = np.asarray(data, np.float32).reshape(exr.height, exr.width, last - first)
+            for index, count, key, slot, _ in targets:
+                if count == len(wanted[key]):
+                    out[key] = data[..., index - first:index - first + count]
+                else:
+                    out.setdefault(key, np.zeros((exr.height, exr.width, len(wanted[key])), np.float32))
+                    out[key][..., slot:slot + count] = data[..., index - first:index - first + count]
+            continue
+        x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+        xs = slice(max(0, x0), min(exr.width, x0 + spec.width))
+        for row in range(spec.y, spec.y + spec.height, _READ_ROWS):
+            rows = min(_READ_ROWS, spec.y + spec.height - row)
+            top = row - spec.full_y
+            if top + rows <= 0 or top >= exr.height:
+                continue
+            with quiet_library():
+                data = exr._input.read_scanlines(subimage, 0, row, row + rows, 0, first, last, "float")
+            if data is None:
+                raise SSDOInputError(f"{exr.path} is damaged or truncated: cannot read channel {targets[0][4]} "
+                                     f"({exr._input.geterror().strip() or 'no detail'})")
+            data = np.asarray(data, np.float32).reshape(rows, spec.width, last - first)
+            ys = slice(max(0, top), min(exr.height, top + rows))
+            band = data[ys.start - top:ys.stop - top, xs.start - x0:xs.stop - x0]
+            for index, count, key, slot, _ in targets:
+                out.setdefault(key, np.zeros((exr.height, exr.width, len(wanted[key])), np.float32))
+                out[key][ys, xs, slot:slot + count] = band[..., index - first:index - first + count]
+    return out
 
 
 def read_image(path) -> np.ndarray:
@@ -357,6 +415,9 @@ def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
         shown = shown[..., :3]
     pixels = np.ascontiguousarray((shown * 255.0 + 0.5).astype(np.uint8))
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
+    # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
+    # 2-3x as long at 1080p for files a few percent smaller
+    spec.attribute("png:compressionLevel", 1)
     _write(Path(path), spec, pixels)
 
 

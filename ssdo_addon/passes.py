@@ -104,10 +104,11 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                     f"{path}: no {kind.title()} pass in view layer {layer or '(none)'}; enable the "
                     f"{kind.title()} pass in View Layer Properties > Passes > Data, or name it with "
                     f"--{kind}-pass")
-        read = {kind: exr_io.read_pass(exr, names) if names else None for kind, names in found.items()}
         albedo_names = exr_io.find_pass(exr, layer, "diffuse_color", FRAME_ALBEDO) \
             if frame and any(n.startswith(f"{layer}.{FRAME_ALBEDO}.") for n in exr.channels) else None
-        frame_albedo = exr_io.read_pass(exr, albedo_names) if albedo_names else None
+        read = dict.fromkeys(found) | exr_io.read_passes(
+            exr, {kind: names for kind, names in {**found, "frame_albedo": albedo_names}.items() if names})
+        frame_albedo = read.pop("frame_albedo", None)
         camera = exr_io.camera_from_attributes(exr)
         stated = exr.attributes.get(exr_io.CONTENTS_ATTRIBUTE)
         attributes = dict(exr.attributes)
