@@ -8,6 +8,7 @@
 try:
     from .api import SSDOResult, compute_ssdo
     from .camera import Camera
+    from .context import ContextView, widened_camera
     from .environment import EquirectEnvironment, UniformEnvironment
     from .errors import SSDOInputError
     from .settings import SSDOSettings
@@ -17,6 +18,6 @@ except ModuleNotFoundError as error:   # `python -m ssdo_addon` in a Python with
     exit_if_run_as_command(error)
     raise
 
-__all__ = ["Camera", "EquirectEnvironment", "SSDOInputError", "SSDOResult", "SSDOSettings",
-           "UniformEnvironment", "compute_ssdo"]
+__all__ = ["Camera", "ContextView", "EquirectEnvironment", "SSDOInputError", "SSDOResult", "SSDOSettings",
+           "UniformEnvironment", "compute_ssdo", "widened_camera"]
 __version__ = "0.1.0"

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .camera import Camera
+from .context import ContextView, border_of, extended_grid, frame_region
 from .denoise import atrous, geometry_aware_blur
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
@@ -50,7 +51,8 @@ class SSDOResult:
 
 def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
                  environment=None, settings: SSDOSettings | None = None,
-                 progress=None, albedo=None, ao: bool = True, reuse: bool = False) -> SSDOResult:
+                 progress=None, albedo=None, ao: bool = True, reuse: bool = False,
+                 context: ContextView | None = None) -> SSDOResult:
     """Screen-space directional occlusion and one diffuse bounce from render passes.
 
     position, normal: (H, W, 3) world-space passes (Blender's Position and Normal).
@@ -67,6 +69,10 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     ao: whether the AO layer is wanted. When not, it is neither filtered nor upsampled and is
         returned as ones (float32, like the others), and a frame with no other light to find is
         not traced at all.
+    context: a context.ContextView, the frame's surroundings seen from the same camera centre
+        (Bitmask mode): the slices march on into it past the frame's border, so occluders and
+        senders the frame does not show count. Its camera must be the traced grid's widened
+        (context.widened_camera of trace_camera(camera, settings)).
     reuse: for a sequence of frames (--frames, Apply on Render): a frame whose inputs are those
         of the previous reuse call's, byte for byte, gets its layers back (bit-identical) instead
         of being lit again (see _PreviousFrame). Off by default: one-off calls and benchmarks
@@ -81,6 +87,9 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         raise SSDOInputError("a camera is required (a Camera, e.g. from Camera.from_json)")
     environment = _as_environment(environment)
     start = time.perf_counter()
+    if context is not None and settings.mode != "bitmask":
+        raise SSDOInputError(f"a context view needs mode bitmask (mode {settings.mode} samples within a radius)")
+    reuse = reuse and context is None          # a context view is no part of a still's fingerprint
     if reuse:
         inputs = _FrameInputs(position, normal, radiance, mask, albedo, camera, settings, environment, ao)
         reused = _PREVIOUS.recall(inputs)
@@ -90,7 +99,7 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
                 progress(1.0)
             return reused
     result = _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao,
-                      start)
+                      start, context)
     if reuse:
         _PREVIOUS.remember(inputs, result)
     return result
@@ -115,9 +124,29 @@ class _Prepared:
     world_bounce: bool               # senders pass on the world light SSDO finds (albedo given)
     albedo: np.ndarray | None        # (3, H, W) full resolution, only with world_bounce
     radiance: np.ndarray | None      # the senders' radiance as the stats see it
+    context: object = None           # _Context, when a context view is given
 
 
-def _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao, start):
+@dataclass(eq=False)
+class _Context:
+    """The traced grid inside its context view: the grid that is marched, its camera, the border
+    (cells per side) and the frame's cells in it; albedo (3, H', W') with a world bounce."""
+
+    grid: object
+    camera: Camera
+    border: tuple
+    region: np.ndarray
+    albedo: np.ndarray | None
+
+
+def trace_camera(camera: Camera, settings: SSDOSettings) -> Camera:
+    """The camera of the grid `settings` trace a frame seen by `camera` on (what a context view widens)."""
+    factor = trace_factor(settings.validated().resolution, camera.height)
+    return low_resolution_camera(camera, factor) if factor > 1 else camera
+
+
+def _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao, start,
+             context=None):
     """Prepare, trace, denoise, upsample, stats: one frame's layers (compute_ssdo's work)."""
     timings = {}
     skipped = [] if ao else [SKIP_AO]
@@ -128,6 +157,8 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     if untraced:
         return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
     frame = _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo)
+    if context is not None:
+        frame.context = _prepare_context(context, frame, settings)
     timings["prepare"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -180,9 +211,52 @@ def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, w
                      albedo=albedo if world_bounce else None, radiance=radiance)
 
 
+def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
+    """The context view's G-buffer with the traced grid pasted in (context.extended_grid)."""
+    border = border_of(view.camera, frame.traced_camera)
+    radiance = view.radiance
+    if radiance is None and frame.traced.radiance_pad is not None:
+        radiance = np.zeros(np.shape(view.position)[:2] + (3,), np.float32)
+    grid = prepare_gbuffer(view.position, view.normal, view.camera, radiance=radiance, mask=view.mask,
+                           workers=settings.worker_count)
+    if frame.traced.radiance_pad is None:
+        grid.radiance_pad = None
+    grid = extended_grid(frame.traced, grid, border)
+    albedo = None
+    if frame.world_bounce:
+        albedo = _albedo_planes(view.albedo if view.albedo is not None else
+                                np.zeros(np.shape(view.position)[:2] + (3,), np.float32), (grid.height, grid.width))
+        bx, by = border
+        small = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
+        albedo[:, by:by + frame.traced.height, bx:bx + frame.traced.width] = small
+    return _Context(grid=grid, camera=view.camera, border=border, region=frame_region(border, frame.traced, grid),
+                    albedo=albedo)
+
+
+def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
+    """The traced grid's raw planes, marched on into the context view (receivers: the frame's cells)."""
+    ctx, traced = frame.context, frame.traced
+    bx, by = ctx.border
+    region = (bx, by, traced.width, traced.height)
+    visit = ctx.region & ctx.grid.valid
+    if frame.world_bounce:
+        raw = _estimate_with_world_bounce(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment,
+                                          ctx.albedo, progress, visit=visit, region=region)
+    else:
+        raw = estimate(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, progress=progress,
+                       visit=visit, region=region)
+    planes = np.zeros((raw.planes.shape[0], traced.height * traced.width), np.float32)
+    planes[0] = 1.0                                                   # AO of the cells not lit: open
+    rows, cols = np.divmod(np.flatnonzero(visit), ctx.grid.width)
+    planes[:, (rows - by) * traced.width + (cols - bx)] = raw.planes
+    return planes.reshape(planes.shape[0], traced.height, traced.width)
+
+
 def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
     """The estimator's raw planes on the traced grid, (rows, h, w) (kernel.RawLayers); with a
     world bounce, the two-pass estimate whose senders pass on the world light."""
+    if frame.context is not None:
+        return _trace_in_context(frame, settings, progress)
     gbuffer = frame.traced
     if frame.world_bounce:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
@@ -227,11 +301,13 @@ def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolut
     height, width = frame.full.height, frame.full.width
     geometry_pixels = int(frame.full.valid.sum())
     traced_pixels = int(frame.traced.valid.sum())
-    frame.full = frame.traced = None  # the largest buffers; free them before the output copies
+    context = frame.context
+    frame.full = frame.traced = frame.context = None  # the largest buffers; free them before the output copies
     non_finite = _repair_non_finite(layers)
     stats = _stats(width * height, geometry_pixels, settings, frame.factor, frame.radiance, frame.world_bounce,
                    frame.environment, skipped, timings, full_resolution_pixels=full_resolution_pixels,
-                   traced_pixels=traced_pixels, non_finite_repaired=non_finite)
+                   traced_pixels=traced_pixels, non_finite_repaired=non_finite,
+                   context_border=context.border if context is not None else None)
     direct, indirect = layers[1 - first:4 - first], layers[4 - first:7 - first]
     return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(direct, 0, -1)),
                       indirect=np.ascontiguousarray(np.moveaxis(indirect, 0, -1)),
@@ -289,7 +365,8 @@ def map_lookups(settings: SSDOSettings) -> int:
     return settings.samples * ENV_GROUPS * sets
 
 
-def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment, albedo, progress):
+def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment, albedo, progress,
+                                visit=None, region=None):
     """Two estimator passes: the world light on every pixel first, then everything, with senders
     passing on lamp + world light.
 
@@ -302,13 +379,13 @@ def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment,
         first_settings = first_settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
     first_share = 0.2 if settings.mode != "classic" else 0.5
     head = (lambda f: progress(first_share * f)) if progress else None
-    first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head)
+    first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head, region=region)
     senders = gbuffer.unpadded(gbuffer.radiance_pad)
     world_light = normalise(first.planes)[1:4]
     senders += world_light.reshape(3, gbuffer.height, gbuffer.width) * albedo
     del first
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
-    return estimate(gbuffer, camera, pattern, settings, environment, progress=rest)
+    return estimate(gbuffer, camera, pattern, settings, environment, progress=rest, visit=visit, region=region)
 
 
 def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):

@@ -54,6 +54,9 @@ GAMMA_BINS = 96
 # best on the benchmark (exponent 1.0: Cornell box 0.157, 1.5: 0.159, 2.0: 0.163 at 32 steps):
 # the light lost between steps far out matters more than detail near the pixel.
 STEP_EXPONENT = 1.0
+# Steps past the frame's border into a context view, as a share of the steps within it: the
+# context's cells are as coarse as the traced grid's, and what lies there is far.
+CONTEXT_STEP_SHARE = 1.0 / 3.0
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -150,9 +153,13 @@ class BitmaskContext:
     inverse: np.ndarray              # (3, 3) float64: (c w, r w, w) -> p_rel (x w)
     offset: np.ndarray               # (3,) float64: p_rel = inverse @ q - offset
     senders: np.ndarray | None       # (padded pixels, 8) float32: [normal, normal . position, radiance, 0]
+    # With a context view (context.py): the frame's cells in the padded grid (first column, first
+    # row, columns, rows), where the march's own steps stay; context_steps more go on past them.
+    region: tuple | None = None
+    context_steps: int = 0
 
     @classmethod
-    def build(cls, frame, camera, settings, slices, workers: int) -> "BitmaskContext":
+    def build(cls, frame, camera, settings, slices, workers: int, region=None) -> "BitmaskContext":
         rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
         screen_x, screen_y = inverse[:, 0], inverse[:, 1]
@@ -174,7 +181,8 @@ class BitmaskContext:
             # test on a background sample is then false.
             key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
             inverse=inverse, offset=inverse @ rows[:, 3],
-            senders=_sender_rows(frame.g, workers) if frame.do_indirect else None)
+            senders=_sender_rows(frame.g, workers) if frame.do_indirect else None,
+            region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0)
 
 
 def _sender_rows(g, workers: int) -> np.ndarray:
@@ -259,7 +267,9 @@ class _SliceFrames:
 def _slice_frames(ctx: BitmaskContext, r: _Receivers) -> _SliceFrames:
     """The slice plane of each (pixel, slice direction) and the normal's angle gamma in it: the
     sector tables are indexed by gamma, and the slice's weight normalises the estimate (module doc)."""
-    angles, jitter = ctx.slices.at(r.cols, r.rows)                  # (N, T) each, per pixel
+    # per frame pixel: a context view around the frame shifts the grid, not the pattern
+    origin_col, origin_row = (ctx.region[0], ctx.region[1]) if ctx.region else (0, 0)
+    angles, jitter = ctx.slices.at(r.cols - origin_col, r.rows - origin_row)   # (N, T) each, per pixel
     d_col, d_row = np.cos(angles), np.sin(angles)
     world_dir = (d_col[None] * ctx.screen_x[:, None, None] + d_row[None] * ctx.screen_y[:, None, None])
     world_dir = world_dir.astype(np.float32)                       # (3, N, T)
@@ -311,6 +321,8 @@ class _HalfSlices:
     radius_half: np.ndarray
     border_reach: np.ndarray
     min_step: np.ndarray             # (T,)
+    context_start: np.ndarray | None   # with a context view: where its steps start (the frame's edge)
+    context_span: np.ndarray | None    # and how far on they spread
     jitter: np.ndarray
     weight: np.ndarray
     lin_v: tuple
@@ -341,6 +353,17 @@ def _half_slices(ctx: BitmaskContext, r: _Receivers, s: _SliceFrames) -> _HalfSl
     reach = np.minimum(_reach(col0, step_col, float(fc.max_col) + 0.999),
                        _reach(row0, step_row, float(fc.max_row) + 0.999)).astype(np.float32)
     radius_px, min_step = _radius_in_pixels(ctx, r.key)
+    radius_half = np.minimum(radius_px[None, :], reach)
+    context_start = context_span = None
+    if ctx.region is not None:
+        # the frame's own steps spread to the frame's edge (its padding ring, as without context),
+        # the context's from there to the context's edge
+        first_col, first_row, cols, rows = ctx.region
+        frame_reach = np.minimum(_reach(col0 - first_col, step_col, cols + 1.999),
+                                 _reach(row0 - first_row, step_row, rows + 1.999)).astype(np.float32)
+        context_start = np.minimum(radius_px[None, :], frame_reach)
+        context_span = np.maximum(radius_half - context_start, 0)
+        radius_half = context_start
     border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(fc.max_col) - 1.002),
                               _reach(row0 - 1.001, step_row, float(fc.max_row) - 1.002)).astype(np.float32)
     # p . v, p . e, p . n, so that x . axis = s . axis - p . axis needs no per-step subtraction
@@ -350,7 +373,8 @@ def _half_slices(ctx: BitmaskContext, r: _Receivers, s: _SliceFrames) -> _HalfSl
     return _HalfSlices(
         e=e2, table_base=_both((s.gamma_bin * (ANGLE_BINS + 1) + ANGLE_BINS // 2).astype(np.float32) + np.float32(0.5)),
         step_col=step_col, step_row=step_row, col0=col0, row0=row0, reach=reach,
-        radius_half=np.minimum(radius_px[None, :], reach), border_reach=border_reach, min_step=min_step,
+        radius_half=radius_half, border_reach=border_reach, min_step=min_step,
+        context_start=context_start, context_span=context_span,
         jitter=_both(s.jitter.astype(np.float32)), weight=_both(s.weight),
         lin_v=_linear_coefficients(ctx, r.view, p_view), lin_e=_linear_coefficients(ctx, e2, p_e),
         lin_n=_linear_coefficients(ctx, r.normal, p_n),
@@ -383,8 +407,8 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
     if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
         n_slices = shape[0] // 2
         infinite_back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, r.count), np.uint8)
-    for step in range(ctx.steps + ctx.continue_past_border):
-        border = step == ctx.steps
+    for step in range(ctx.steps + ctx.context_steps + ctx.continue_past_border):
+        border = step == ctx.steps + ctx.context_steps
         _step_distance(ctx, m, step, border, buffers)
         pix, key_s = _gather_sample(ctx, m, buffers)
         bits = _covered_sectors(ctx, r, m, buffers, pix, key_s, border, infinite_back)
@@ -401,6 +425,14 @@ def _step_distance(ctx: BitmaskContext, m: _HalfSlices, step: int, border: bool,
     no further than the reach; the border step reads the last pixel inside the frame."""
     if border:
         np.copyto(b.distance, m.border_reach)
+        return
+    if step >= ctx.steps:            # into the context view: from the frame's edge to the context's
+        np.add(m.jitter, np.float32(step - ctx.steps), out=b.fraction)
+        b.fraction *= np.float32(1.0 / ctx.context_steps)
+        np.multiply(b.fraction, m.context_span, out=b.distance)
+        b.distance += m.context_start
+        np.maximum(b.distance, m.min_step, out=b.distance)
+        np.minimum(b.distance, m.reach, out=b.distance)
         return
     np.add(m.jitter, np.float32(step), out=b.fraction)
     b.fraction *= np.float32(1.0 / ctx.steps)

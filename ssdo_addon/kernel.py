@@ -407,12 +407,13 @@ def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
 
 
 def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings: SSDOSettings,
-             environment, progress=None, visit=None) -> RawLayers:
+             environment, progress=None, visit=None, region=None) -> RawLayers:
     """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0).
 
     visit: (H, W) bool, the geometry pixels to light (default all, in a (rows, H*W) output, the
     others left as background); given, the output holds those pixels alone, (rows, count), in
-    flat order (a few thin-surface pixels need no full-frame layers)."""
+    flat order (a few thin-surface pixels need no full-frame layers).
+    region: Bitmask with a context view (context.py): the frame's cells in this grid."""
     workers = settings.worker_count
     rows = 8 if settings.mode == "bitmask" else 7
     visited = gbuffer.valid if visit is None else visit & gbuffer.valid
@@ -427,7 +428,7 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     order = None if visit is None else np.flatnonzero(visited)
     if settings.mode == "bitmask":
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
-                                            workers)
+                                            workers, region=region)
         light = lambda set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots)
     else:
         ctx = (MarchedContext if settings.mode == "marched" else ClassicContext).build(frame, pattern, settings)

@@ -1,0 +1,86 @@
+"""Light from beyond the frame: a context view around the frame (ssdo_addon/context.py)."""
+
+import numpy as np
+import pytest
+
+from ssdo_addon import SSDOSettings, compute_ssdo
+from ssdo_addon.api import trace_camera
+from ssdo_addon.context import ContextView, widened_camera
+from ssdo_addon.errors import SSDOInputError
+from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+
+# A street seen from 3 m straight above, and a lit wall beside it that the frame never shows:
+# 1.2 m high, 3 m long, 2 m to the left of the frame's centre line.
+WALL = Box((-2.2, -1.5, 0.0), (-2.0, 1.5, 1.2), (1.0, 1.0, 1.0))
+STREET = Box((-50, -50, -1), (50, 50, 0))
+
+
+def _street(settings, border=(160, 120)):
+    camera = look_at_camera((0, 0, 3), (0, 0, 0), 160, 120, fov_deg=50, up=(0, 1, 0))
+    frame = render_boxes(camera, [STREET, WALL])
+    traced = trace_camera(camera, settings)
+    wide = widened_camera(traced, *border)
+    around = render_boxes(wide, [STREET, WALL])
+    context = ContextView(position=around.position, normal=around.normal, radiance=around.radiance,
+                          mask=around.mask, camera=wide)
+    return camera, frame, context
+
+
+def _view_factor_to_wall(point, cells=300) -> float:
+    """Horizontal floor point to the wall's face at x = -2 (midpoint quadrature of
+    cos1 cos2 / (pi r^2) over the face)."""
+    y = np.linspace(-1.5, 1.5, cells + 1)
+    z = np.linspace(0.0, 1.2, cells + 1)
+    yc, zc = np.meshgrid(0.5 * (y[1:] + y[:-1]), 0.5 * (z[1:] + z[:-1]))
+    dx, dy, dz = -2.0 - point[0], yc - point[1], zc - point[2]
+    r2 = dx * dx + dy * dy + dz * dz
+    cos_floor, cos_wall = dz / np.sqrt(r2), -dx / np.sqrt(r2)
+    return float((cos_floor * cos_wall / (np.pi * r2)).sum() * (3.0 / cells) * (1.2 / cells))
+
+
+def test_a_wall_off_screen_lights_the_street_with_its_view_factor_through_the_context_view():
+    settings = SSDOSettings(samples=16, steps=32, resolution=1, smoothing=0)
+    camera, frame, context = _street(settings)
+    assert not np.any(frame.object_id == 1)                           # the frame never shows the wall
+    run = lambda view: compute_ssdo(frame.position, frame.normal, camera, radiance=frame.radiance,
+                                    mask=frame.mask, settings=settings, context=view)
+    x, y = frame.position[..., 0], frame.position[..., 1]
+    band = frame.mask & (np.abs(x + 1.15) < 0.05) & (np.abs(y) < 0.3)
+    expected = np.mean([_view_factor_to_wall((px, py, 0.0)) for px, py in zip(x[band], y[band])])
+    assert 0.1 < expected < 0.3
+    lit = run(context)
+    assert lit.indirect[band, 0].mean() == pytest.approx(expected, rel=0.10)
+    assert run(None).indirect[band, 0].mean() == 0.0
+
+
+def test_where_the_frame_holds_its_senders_the_context_changes_nothing_but_adds():
+    """The wall inside the frame: the context view (the open street round it) darkens nothing."""
+    settings = SSDOSettings(samples=8, steps=24, resolution=1, smoothing=0)
+    camera = look_at_camera((0, 0, 5), (0, 0, 0), 160, 120, fov_deg=60, up=(0, 1, 0))
+    boxes = [STREET, Box((-1.2, -1.5, 0.0), (-1.0, 1.5, 1.2), (1.0, 0.5, 0.2))]
+    frame = render_boxes(camera, boxes)
+    wide = widened_camera(camera, 40, 30)
+    around = render_boxes(wide, boxes)
+    context = ContextView(position=around.position, normal=around.normal, radiance=around.radiance,
+                          mask=around.mask, camera=wide)
+    run = lambda view: compute_ssdo(frame.position, frame.normal, camera, radiance=frame.radiance,
+                                    mask=frame.mask, environment=(0.3, 0.6, 0.9), settings=settings, context=view)
+    alone, widened = run(None), run(context)
+    near = frame.mask & (frame.object_id == 0) & (np.abs(frame.position[..., 0] + 0.6) < 0.2) \
+        & (np.abs(frame.position[..., 1]) < 0.5)
+    assert widened.indirect[near].mean() == pytest.approx(alone.indirect[near].mean(), rel=0.05)
+    assert widened.direct[near].mean() == pytest.approx(alone.direct[near].mean(), rel=0.05)
+    assert np.isfinite(widened.direct).all() and np.isfinite(widened.indirect).all()
+
+
+def test_a_context_view_that_is_not_the_frame_widened_is_refused_in_one_line():
+    settings = SSDOSettings(samples=4, steps=8, resolution=1)
+    camera, frame, context = _street(settings, border=(10, 10))
+    shifted = look_at_camera((0.1, 0, 3), (0.1, 0, 0), 180, 140, fov_deg=55, up=(0, 1, 0))
+    for wrong, message in ((ContextView(context.position[:-1], context.normal[:-1], context.camera), "pass"),
+                           (ContextView(context.position, context.normal, shifted), "widened")):
+        with pytest.raises(SSDOInputError, match=message):
+            compute_ssdo(frame.position, frame.normal, camera, mask=frame.mask, settings=settings, context=wrong)
+    with pytest.raises(SSDOInputError, match="bitmask"):
+        compute_ssdo(frame.position, frame.normal, camera, mask=frame.mask, context=context,
+                     settings=settings.with_(mode="classic", radius=1.0))
