@@ -50,7 +50,7 @@ import numpy as np
 
 CACHE = Path(__file__).resolve().parent / "cache"
 VERSION = 1
-SCENES = ("cornell_box", "outdoor_sky", "object_on_ground", "street_canyon")
+SCENES = ("cornell_box", "outdoor_sky", "object_on_ground", "street_canyon", "street_eye_level", "window_interior")
 REGIONS = ("whole", "band", "interior")
 REGION_TITLES = {"whole": "whole frame (every pixel)", "band": "silhouette band", "interior": "interior"}
 

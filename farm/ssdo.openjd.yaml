@@ -104,6 +104,10 @@ parameterDefinitions:
     type: STRING
     default: ""
     description: "Render the passes with a border of this share of the frame on every side, so occluders and senders just outside the frame count; the layers are cropped back to the frame; empty keeps the scene setting."
+  - name: ContextView
+    type: STRING
+    default: ""
+    description: "Also render a coarse view around the frame from the same camera, this share of the frame wider on every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground and occluders beyond the frame light and shadow it (Bitmask). 0: off; empty keeps the scene setting."
   - name: AoLayer
     type: STRING
     default: ""
@@ -191,6 +195,7 @@ steps:
             [ "{{Param.FilteredFrame}}" = "true" ] && args+=(--filtered-frame)
             [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
             [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
+            [ -n "{{Param.ContextView}}" ] && args+=(--context-view "{{Param.ContextView}}")
             [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
             [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
             [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)

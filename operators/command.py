@@ -23,8 +23,8 @@ from ..ssdo_addon.camera import Camera
 from ..ssdo_addon.cli import (DEFAULTS, EXIT_INPUT_ERROR, EXIT_INTERRUPTED, INT, _attach_negative_values,
                               _declared_options, _Parser, command_parser, kernel_settings)
 from ..ssdo_addon.errors import SSDOInputError
-from ..ssdo_addon.options import OPTIONS
-from ..ssdo_addon.settings import check_pass_settings, parse_frames
+from ..ssdo_addon.options import OPTIONS, check_values
+from ..ssdo_addon.settings import parse_frames
 
 EXIT_FAILED = 1
 
@@ -84,7 +84,8 @@ def _registered():
 def run_render(args) -> int:
     """Check everything the user typed, then render and light the frames (batch.main)."""
     kernel_settings(args, DEFAULTS)                       # the overrides alone, before any Blender work
-    check_pass_settings(args.pass_samples, args.guard_band)
+    check_values({option.name: getattr(args, option.name) for option in OPTIONS
+                  if "render" in option.surfaces and option.group != "kernel"})
     frames = parse_frames(args.frames)
     blend = paths.blend_input(args.blend)
     if args.out.exists() and not args.out.is_dir():

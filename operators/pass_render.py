@@ -164,10 +164,12 @@ def load_passes_frame(path: str, layer: str) -> dict:
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
-                  keep_world: bool = True, denoise: bool = True):
+                  keep_world: bool = True, denoise: bool = True, context_view=None):
     """Render `scene` from its camera into a multilayer EXR at `path` and read it.
 
-    guard_band: border in percent of the frame (see overscan.py). keep_world: False swaps the
+    guard_band: border in percent of the frame (see overscan.py). context_view: (trace factor,
+    cells per side): render the context view around the traced grid instead of the frame
+    (overscan.apply_context). keep_world: False swaps the
     world for a black one, so that Diffuse Direct holds the lamps' light alone. denoise: Cycles'
     Diffuse Direct denoised by OpenImageDenoise (pass_denoise.py). Returns (RenderPasses, border
     pixels, the camera the passes were rendered with), the camera read while the border is in place.
@@ -195,7 +197,11 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         guard.set(render, "use_file_extension", True)
         guard.set(render, "filepath", path)  # a still gets no frame number: written as given
         width, height = scene_inputs.render_size(scene)
-        border = overscan.apply(guard, scene, width, height, guard_band)
+        if context_view is not None:
+            overscan.apply_context(guard, scene, width, height, *context_view)
+            border = (0, 0)
+        else:
+            border = overscan.apply(guard, scene, width, height, guard_band)
         denoised = denoise and engine_choice == "CYCLES"
         if denoised:
             pass_denoise.install(guard, scene, view_layer, os.path.dirname(path))

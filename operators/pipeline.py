@@ -18,9 +18,15 @@ from dataclasses import dataclass, field, replace
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError, provenance
+from ..ssdo_addon import ContextView, SSDOInputError, provenance
+from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, finish, light_passes, skip_note, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
+
+
+# The context view renders with this many times fewer samples than the pass render: its cells
+# are the traced grid's, each the size of many frame pixels, and its light is far and second-order.
+CONTEXT_SAMPLE_DIVISOR = 4
 
 
 @dataclass
@@ -31,6 +37,8 @@ class CachedPasses:
     border: tuple = (0, 0)
     frame_camera: object = None   # the frame's own camera (written to EXRs)
     frame: object = None          # frame.FrameSource: the image the finished frame is made from
+    context: object = None        # ssdo_addon.ContextView around the frame, for `context_key`
+    context_key: tuple = ()
 
 
 @dataclass
@@ -85,7 +93,7 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(settings.guard_band, 6), camera.width, camera.height,
+            round(settings.guard_band if settings.context_view <= 0 else 0.0, 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -182,7 +190,8 @@ class SSDORun:
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 passes, border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
-                    guard_band=settings.guard_band, keep_world=contents.direct_has_world,
+                    guard_band=0.0 if settings.context_view > 0 else settings.guard_band,
+                    keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
                 self.timings["render"] = time.perf_counter() - start
@@ -200,13 +209,16 @@ class SSDORun:
             else:
                 self.notes.append("passes: cached")
 
+            context = self._context_view(settings, kernel_settings, contents, cached)
+
             yield self.STAGES[3]
             start = time.perf_counter()
             passes = cached.passes
             if not passes.mask.any():
                 raise SSDOInputError("nothing is visible from the camera: every pixel is background")
             lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
-                                    progress=self.progress, frame=None, ao=settings.ao_layer, reuse=True)
+                                    progress=self.progress, frame=None, ao=settings.ao_layer, reuse=True,
+                                    context=context)
             passes = cropped_passes(passes, cached.border)
             frame = cached.frame
             if frame is None:       # the pass render's own image: aliased edges, no glossy bounce
@@ -238,6 +250,39 @@ class SSDORun:
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             bpy.context.view_layer.update()
+
+    def _context_view(self, settings, kernel_settings, contents, cached):
+        """The context view around the frame (rendered, or kept from the last run when the frame's
+        passes and the traced grid are the same), or None when off or not possible here."""
+        if settings.context_view <= 0:
+            return None
+        camera = self.scene.camera.data
+        why_not = "it needs mode Bitmask" if kernel_settings.mode != "bitmask" else \
+            "a panoramic camera has no wider view" if camera.type == "PANO" else \
+            "it needs square pixels" if self.scene.render.pixel_aspect_x != self.scene.render.pixel_aspect_y else None
+        if why_not:
+            self.notes.append(f"context view: off ({why_not})")
+            return None
+        if settings.guard_band > 0:
+            self.notes.append("guard band: not rendered, the context view covers it")
+        width, height = cached.camera.width, cached.camera.height
+        factor = trace_factor(kernel_settings.resolution, height)
+        cells = overscan.context_cells(-(-width // factor), -(-height // factor), settings.context_view)
+        key = (cached.fingerprint, factor, cells)
+        if cached.context_key == key:
+            return cached.context
+        start = time.perf_counter()
+        path = os.path.join(STATE.temp_folder(), f"context_{abs(hash(self.key))}.exr")
+        samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
+        passes, _, context_camera = pass_render.render_passes(
+            self.scene, self.view_layer, settings.pass_engine, samples, path, keep_world=contents.direct_has_world,
+            denoise=settings.denoise_passes, context_view=(factor, cells))
+        cached.context = ContextView(position=passes.position, normal=passes.normal, camera=context_camera,
+                                     radiance=passes.radiance, mask=passes.mask, albedo=passes.diffuse_color)
+        cached.context_key = key
+        self.timings["context render"] = time.perf_counter() - start
+        self.notes.append(f"context view: {context_camera.width}x{context_camera.height}, {samples} samples")
+        return cached.context
 
     def _output_path(self):
         settings = self.scene.ssdo

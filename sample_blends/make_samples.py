@@ -11,6 +11,10 @@ Scenes are built from primitives so they rebuild identically on every Blender ve
 - street_canyon.blend: a street between rows of tall buildings with balconies, lit only by a
   bright sky; the buildings' upper floors are out of frame, so most of what shadows the street
   from the sky is off screen (the case screen-space world light cannot see).
+- street_eye_level.blend: a street between two rows of buildings under sun and sky, seen at eye
+  height: the sunlit facades that light the street run behind the camera and above the frame.
+- window_interior.blend: a room lit by the sun through a window onto its floor and by the sky; the
+  rest of the room is lit by that patch's bounce (the camera sees part of the patch).
 - city_block.blend: the benchmark's heavy scene (bench/pipeline.py): 2,300 textured buildings
   (instances of one mesh) around a plaza with a statue of about a million triangles (a Suzanne
   subdivided five times, kept as a modifier so the file stays small), sun and sky, 1920x1080.
@@ -156,6 +160,59 @@ def build_street_canyon():
     return scene
 
 
+def add_sun(scene, energy, rotation_deg, angle_deg=1.0):
+    sun_data = bpy.data.lights.new("Sun", "SUN")
+    sun_data.energy = energy
+    sun_data.angle = math.radians(angle_deg)
+    sun = bpy.data.objects.new("Sun", sun_data)
+    sun.rotation_euler = tuple(math.radians(a) for a in rotation_deg)
+    scene.collection.objects.link(sun)
+    return sun
+
+
+def build_street_eye_level():
+    scene = reset_scene("Street Eye Level")
+    asphalt = material("Asphalt", (0.28, 0.28, 0.3))
+    facades = (material("Sandstone", (0.72, 0.62, 0.48)), material("Render", (0.78, 0.76, 0.72)),
+               material("Brick", (0.55, 0.3, 0.22)))
+    add_box("Ground", (0, 20, -0.05), (200, 200, 0.1), asphalt)
+    for side in (-1, 1):
+        for i in range(12):
+            height = 10.0 + 4.0 * ((i * 5 + (side > 0) * 2) % 4)
+            width = 8.0
+            y = -50.0 + 9.0 * i
+            add_box(f"Building {side:+d} {i}", (side * (7.0 + width / 2), y, height / 2), (width, 8.6, height),
+                    facades[(i + (side > 0)) % len(facades)])
+    # the sun from the right, low: the left row's facades are sunlit, the right row's in shade
+    add_sun(scene, 4.0, (58, 0, 70))
+    set_world_color(scene, (0.5, 0.65, 0.95), strength=0.8)
+    add_camera(scene, (2.0, -12.0, 1.6), (-1.5, 20.0, 4.0), lens=30.0)
+    return scene
+
+
+def build_window_interior():
+    scene = reset_scene("Window Interior")
+    wall, wood = material("Wall", (0.75, 0.74, 0.7)), material("Wood", (0.5, 0.34, 0.2))
+    outside = material("Lawn", (0.25, 0.35, 0.15))
+    add_box("Lawn", (0, 0, -0.06), (60, 60, 0.1), outside)
+    add_box("Floor", (0, 0, -0.05), (6.2, 5.2, 0.1), wood)
+    add_box("Ceiling", (0, 0, 3.05), (6.2, 5.2, 0.1), wall)
+    add_box("Wall West", (-3.05, 0, 1.5), (0.1, 5.2, 3.0), wall)
+    add_box("Wall North", (0, 2.55, 1.5), (6.2, 0.1, 3.0), wall)
+    add_box("Wall South", (0, -2.55, 1.5), (6.2, 0.1, 3.0), wall)
+    # the east wall round a window 2 m wide, from 0.8 m to 2.2 m
+    add_box("Wall East Below", (3.05, 0, 0.4), (0.1, 5.2, 0.8), wall)
+    add_box("Wall East Above", (3.05, 0, 2.6), (0.1, 5.2, 0.8), wall)
+    add_box("Wall East Left", (3.05, -1.8, 1.5), (0.1, 1.6, 1.4), wall)
+    add_box("Wall East Right", (3.05, 1.8, 1.5), (0.1, 1.6, 1.4), wall)
+    add_box("Table", (-0.8, 0.6, 0.4), (1.4, 0.8, 0.8), wood)
+    # the sun through the window onto the floor: the room is lit by that patch's bounce
+    add_sun(scene, 5.0, (50, 0, 95))
+    set_world_color(scene, (0.5, 0.65, 0.95), strength=0.6)
+    add_camera(scene, (-2.6, -2.1, 1.4), (1.0, 0.6, 0.7), lens=22.0)
+    return scene
+
+
 def textured_material(name, color_a, color_b, scale):
     """A diffuse material whose colour is a procedural noise between two colours (the texture
     reaches Diffuse Color like an image texture would, with no file beside the .blend)."""
@@ -261,7 +318,8 @@ def render_pass_exr(scene, path: Path):
 def main():
     builders = {"cornell_box": build_cornell_box, "outdoor_sky": build_outdoor_sky,
                 "object_on_ground": build_object_on_ground, "street_canyon": build_street_canyon,
-                "city_block": build_city_block}
+                "city_block": build_city_block, "street_eye_level": build_street_eye_level,
+                "window_interior": build_window_interior}
     wanted = [name for name in sys.argv[1:] if name in builders] or list(builders)
     for name, build in ((n, builders[n]) for n in wanted):
         scene = build()

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from .declaration import EVERYWHERE, PANEL, RENDERING, Option  # noqa: F401 (Option: the type of OPTIONS)
 from .recipe import DEFAULT_WORLD_LIGHT
-from .settings import MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
+from .settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
 KERNEL_DEFAULTS = SSDOSettings()
 
@@ -48,6 +48,12 @@ OPTIONS = declared_options() + (
                                                      "on every side, so occluders and senders just outside the "
                                                      "frame count; the layers are cropped back to the frame",
            "passes", minimum=0.0, maximum=MAX_GUARD_BAND, soft_maximum=25.0, unit="PERCENTAGE", surfaces=RENDERING),
+    Option("context_view", "float", 0.0, "Context View",
+           "Also render a coarse view around the frame from the same camera, this share of the frame wider on "
+           "every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground "
+           "and occluders beyond the frame light and shadow it (Bitmask). 0: off",
+           "passes", minimum=0.0, maximum=MAX_CONTEXT_VIEW, soft_maximum=100.0, unit="PERCENTAGE",
+           surfaces=RENDERING),
     Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
                                                   "the same samples (for comparison or compositing; the finished "
                                                   "frame does not need it)", "output"),
@@ -64,6 +70,14 @@ OPTIONS = declared_options() + (
 BY_NAME = {option.name: option for option in OPTIONS}
 
 
+def check_values(values: dict) -> None:
+    """Each given value (as the commands spell it; None: not given) checked against its declaration."""
+    for name, value in values.items():
+        option = BY_NAME[name]
+        if value is not None:
+            option.check(option.stored[value] if option.stored else value)
+
+
 def kernel_settings(values: dict, base: SSDOSettings | None = None) -> SSDOSettings:
     """SSDOSettings from {option name: value as the commands spell it} (missing: `base`'s), validated."""
     given = {}
@@ -78,7 +92,8 @@ def kernel_settings(values: dict, base: SSDOSettings | None = None) -> SSDOSetti
 # panel setting is in exactly one, tests/test_options.py checks).
 PANEL_SECTIONS = (
     ("Estimator", tuple(option.name for option in declared_options() if "panel" in option.surfaces)),
-    ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band")),
+    ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band",
+                "context_view")),
     ("Output", ("output_compositor", "output_exr", "exr_passes", "ao_layer")),
 )
 

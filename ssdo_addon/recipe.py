@@ -102,7 +102,7 @@ class Lighting:
 
 
 def light_passes(passes, camera, settings, contents: PassContents, environment=None,
-                 progress=None, frame="passes", ao: bool = True, reuse: bool = False) -> Lighting:
+                 progress=None, frame="passes", ao: bool = True, reuse: bool = False, context=None) -> Lighting:
     """Light `passes` (a passes.RenderPasses) seen by `camera` with `settings` (SSDOSettings).
 
     environment: the world light (UniformEnvironment, EquirectEnvironment or an RGB triple);
@@ -110,7 +110,8 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
     frame: what the finished frame is made from: "passes" (their own Combined, if they have one),
     a frame.FrameSource, or None for no finished frame (a caller that crops and finishes later).
     ao: whether the SSDO AO layer is wanted; when not, it is not computed and Lighting.ao is None. reuse: a frame
-    whose passes equal the previous reuse call's gets its layers back (compute_ssdo's).
+    whose passes equal the previous reuse call's gets its layers back (compute_ssdo's). context: a
+    context.ContextView around the frame, rendered with the same recipe (compute_ssdo's).
     What was skipped is in stats["skipped"] (strings for the summary line's "skipped: ...").
     """
     if contents.direct_has_world:
@@ -124,7 +125,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
         frame = passes.frame_source(world_in_image=contents.direct_has_world) or "diffuse"
     result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
                           environment=world, settings=settings, albedo=albedo, progress=progress, ao=ao,
-                          reuse=reuse)
+                          reuse=reuse, context=context)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)
     lighting = Lighting(direct=result.direct, indirect=result.indirect, ao=result.ao if ao else None, lit=lit,

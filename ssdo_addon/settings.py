@@ -28,6 +28,7 @@ MAX_SMOOTHING = 5
 # The pass render's settings (the panel's Passes, `render --pass-samples/--guard-band`).
 MAX_PASS_SAMPLES = 4096
 MAX_GUARD_BAND = 50.0
+MAX_CONTEXT_VIEW = 200.0
 
 
 @dataclass(frozen=True)
@@ -132,15 +133,6 @@ def declared_options() -> tuple:
 
 
 MODES = next(option for option in declared_options() if option.name == "mode").values
-
-
-def check_pass_settings(samples=None, guard_band=None) -> None:
-    """The pass render's settings, checked as the panel's limits state them; None = not given."""
-    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
-                                or not 1 <= samples <= MAX_PASS_SAMPLES):
-        raise SSDOInputError(f"pass samples must be an integer from 1 to {MAX_PASS_SAMPLES}, got {samples!r}")
-    if guard_band is not None and (not _is_real(guard_band) or not 0.0 <= guard_band <= MAX_GUARD_BAND):
-        raise SSDOInputError(f"guard band must be a percentage from 0 to {MAX_GUARD_BAND:g}, got {guard_band!r}")
 
 
 # More frames than this in one request is no render job (a million at one a second is 12 days).

@@ -739,6 +739,34 @@ def scenario_declared_properties():
                                 "filtered_frame": scene.ssdo.filtered_frame}
 
 
+def scenario_context_view():
+    """Context View renders a coarse, wider view around the frame from the same camera (shifted,
+    at full and half trace resolution, with blocks cut by the frame's edge), lined up with the
+    traced grid to the pixel (the kernel refuses one that is not), kept while only kernel settings
+    change, and lighting the street with the facades the frame does not show."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scene = open_sample("street_canyon", 65, 49)
+    scene.camera.data.shift_x, scene.camera.data.shift_y = 0.05, -0.03
+    before = snapshot(scene)
+    result["plain"] = run_operator("render")
+    result["plain_indirect"] = image_stats("SSDO Indirect")["mean"]
+    renders = pipeline.STATE.renders
+    scene.ssdo.context_view = 50.0
+    result["context"] = run_operator("render")
+    result["restored"] = snapshot(scene) == before
+    result["context_indirect"] = image_stats("SSDO Indirect")["mean"]
+    result["context_report"] = scene.ssdo.last_report
+    result["pass_renders_for_the_context"] = pipeline.STATE.renders - renders
+    scene.ssdo.seed = 3                             # a kernel setting: the context view is kept
+    result["update"] = run_operator("update")
+    result["update_report"] = scene.ssdo.last_report
+    scene.ssdo.resolution = "HALF"                  # another traced grid: a new context view
+    result["half"] = run_operator("render")
+    result["half_report"] = scene.ssdo.last_report
+    result["half_indirect"] = image_stats("SSDO Indirect")
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

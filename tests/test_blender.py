@@ -169,6 +169,20 @@ def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_
     assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
 
 
+def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
+    result = run_scenario(python, "context_view", extension_zip, tmp_path)
+    assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
+    assert result["restored"]
+    assert "context view: 129x97" in result["context_report"], result["context_report"]  # 65x49 + 32, 24 a side
+    assert "context render" in result["context_report"]
+    assert result["pass_renders_for_the_context"] == 0          # the frame's passes were kept
+    assert "context render" not in result["update_report"]     # and the context view too
+    assert "context view: 65x49" in result["half_report"], result["half_report"]       # 33x25 + 16, 12
+    assert result["half_indirect"]["finite"]
+    # the street and the facades' feet get light from the upper floors the frame does not show
+    assert result["context_indirect"][0] > 1.05 * result["plain_indirect"][0], result
+
+
 def test_calibrate_fits_radius_bounce_and_thickness_and_lowers_the_error(python, extension_zip, tmp_path):
     result = run_scenario(python, "calibrate", extension_zip, tmp_path)
     assert result["run"] == "ok" and result["restored"]

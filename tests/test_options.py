@@ -71,7 +71,7 @@ def test_the_core_imports_without_the_blender_side(tmp_path):
 
 def test_the_shipped_presets_set_declared_settings_to_valid_values():
     from ssdo_addon.options import BY_NAME, PRESETS, kernel_settings
-    from ssdo_addon.settings import check_pass_settings
+    from ssdo_addon.options import check_values
 
     for name, values in PRESETS.items():
         for setting, value in values.items():
@@ -79,7 +79,7 @@ def test_the_shipped_presets_set_declared_settings_to_valid_values():
             if option.kind == "enum":
                 assert value in option.values, (name, setting)
         kernel_settings(values)                                   # raises on a bad kernel value
-        check_pass_settings(values.get("pass_samples"), values.get("guard_band"))
+        check_values(values)
 
 
 def test_the_core_points_render_and_camera_to_the_blender_side(capsys):

@@ -1,0 +1,127 @@
+"""What the context view brings (issue 23): Render SSDO's finished frame with Context View 0, 25,
+50 and 100 % (and 0 and 50 % without the continuation past the border), against the converged whole frame of bench.frame_quality (its cached references).
+
+    python -m bench.context_view --out DIR                 # the sample scenes at 320x240
+    python -m bench.context_view --out DIR --scenes street_canyon --shares 0 50
+
+Per scene and share: relative RMSE of the finished frame (whole frame and interior), the no-GI
+frame's for scale (Cycles, 0 diffuse bounces), and the pipeline's time split: the pass render,
+the context render and the kernel. Writes DIR/context_view.md and .json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import frame_quality as fq
+
+SHARES = (0.0, 25.0, 50.0, 100.0)
+
+
+def ssdo_run(blender, name, config, share: float, continued: bool = True) -> dict:
+    """Render SSDO with Context View `share`; `continued` False: without the continuation past the
+    border (a kernel switch no panel shows, set here through the scene's settings)."""
+    scene = fq.open_scene(blender, name, config.width, config.height)
+    package = blender.addon()
+    package.operators.pipeline.clear_cache()
+    package.ssdo_addon.api.forget_previous_frame()
+    scene.ssdo.context_view = share
+    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    group = type(scene.ssdo)
+    declared = group.kernel_settings
+    if not continued:
+        group.kernel_settings = lambda self: declared(self).with_(continue_past_border=False)
+    try:
+        run.run()
+    finally:
+        group.kernel_settings = declared
+    combined = fq._image_rgba("SSDO Combined", config.height, config.width)[..., :3]
+    timings = dict(run.timings)
+    return dict(rgb=combined, mask=np.asarray(run.passes.mask, bool), timings=timings,
+                report=scene.ssdo.last_report)
+
+
+def measure(blender, name, config, folder, shares, uncontinued, log) -> dict:
+    ref = fq.reference(blender, name, config, folder, log)
+    no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
+    runs = {(share, True): ssdo_run(blender, name, config, share) for share in shares}
+    if uncontinued:
+        runs.update({(share, False): ssdo_run(blender, name, config, share, False) for share in uncontinued})
+    masks = fq.regions(runs[(shares[0], True)]["mask"])
+    rows = [dict(contender="Cycles, 0 diffuse bounces (no GI)", seconds=no_gi_seconds,
+                 **fq.scores(no_gi[..., :3], ref["final"], masks))]
+    for (share, continued), run in runs.items():
+        t = run["timings"]
+        label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border")
+        rows.append(dict(contender=label, share=share, continued=continued,
+                         render=t.get("render", 0.0), frame_render=t.get("frame render", 0.0),
+                         context_render=t.get("context render", 0.0), kernel=t.get("kernel", 0.0),
+                         **fq.scores(run["rgb"], ref["final"], masks)))
+        log(f"{name}: {label}: whole {rows[-1]['rmse_whole']:.4f}, interior "
+            f"{rows[-1]['rmse_interior']:.4f}, context render {rows[-1]['context_render']:.2f} s, "
+            f"kernel {rows[-1]['kernel']:.2f} s")
+    return dict(scene=name, rows=rows)
+
+
+def tables(data) -> list[str]:
+    lines = ["# Context view: light from beyond the frame", "",
+             f"`python -m bench.context_view --out DIR` ({data['size'][0]}x{data['size'][1]}, Blender "
+             f"{data['blender']}): relative RMSE of the finished frame against bench.frame_quality's "
+             "converged whole frame; times in seconds (pass render, the filtered frame render, the context "
+             "render, kernel).", "",
+             "| scene | contender | whole | interior | of no GI (whole) | pass render | frame render | context render | kernel |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for scene in data["scenes"]:
+        no_gi = scene["rows"][0]["rmse_whole"]
+        for row in scene["rows"]:
+            times = [row.get(k) for k in ("render", "frame_render", "context_render", "kernel")]
+            cells = " | ".join("" if t is None else f"{t:.2f}" for t in times)
+            lines.append(f"| {scene['scene']} | {row['contender']} | {row['rmse_whole']:.4f} | "
+                         f"{row['rmse_interior']:.4f} | {row['rmse_whole'] / no_gi:.2f} | {cells} |")
+    return lines
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--scenes", nargs="*", default=list(fq.SCENES))
+    parser.add_argument("--shares", nargs="*", type=float, default=list(SHARES))
+    parser.add_argument("--uncontinued", nargs="*", type=float, default=[0.0, 50.0],
+                        help="shares also run without the continuation past the border")
+    parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
+    args = parser.parse_args(argv)
+    config = fq.FrameConfig(**{**fq.asdict(fq.FULL), "width": args.size[0], "height": args.size[1],
+                               "scenes": tuple(args.scenes)})
+    log = lambda message: print(f"bench: {message}", flush=True)
+    from . import blender_runs as blender
+    import bpy
+
+    with tempfile.TemporaryDirectory(prefix="ssdo_context_") as folder:
+        fq.warm_up(blender, args.scenes[0], folder)
+        scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued), log) for name in args.scenes]
+    data = dict(size=list(args.size), blender=bpy.app.version_string, scenes=scenes)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "context_view.json").write_text(json.dumps(data, indent=1, default=float))
+    (args.out / "context_view.md").write_text("\n".join(tables(data)) + "\n")
+    log(f"wrote {args.out / 'context_view.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    import traceback
+
+    try:
+        code = main()
+    except BaseException:
+        traceback.print_exc()
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
