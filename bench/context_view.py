@@ -24,7 +24,7 @@ from . import frame_quality as fq
 SHARES = (0.0, 25.0, 50.0, 100.0)
 
 
-def ssdo_run(blender, name, config, share: float, continued: bool = True) -> dict:
+def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1) -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
     border (a kernel switch no panel shows, set here through the scene's settings)."""
     scene = fq.open_scene(blender, name, config.width, config.height)
@@ -32,6 +32,7 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True) -> dic
     package.operators.pipeline.clear_cache()
     package.ssdo_addon.api.forget_previous_frame()
     scene.ssdo.context_view = share
+    scene.ssdo.diffuse_bounces = bounces
     run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
     group = type(scene.ssdo)
     declared = group.kernel_settings
@@ -47,18 +48,19 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True) -> dic
                 report=scene.ssdo.last_report)
 
 
-def measure(blender, name, config, folder, shares, uncontinued, log) -> dict:
+def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log) -> dict:
     ref = fq.reference(blender, name, config, folder, log)
     no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
-    runs = {(share, True): ssdo_run(blender, name, config, share) for share in shares}
-    if uncontinued:
-        runs.update({(share, False): ssdo_run(blender, name, config, share, False) for share in uncontinued})
-    masks = fq.regions(runs[(shares[0], True)]["mask"])
+    runs = {(share, True, bounces): ssdo_run(blender, name, config, share, True, bounces)
+            for bounces in bounce_counts for share in shares}
+    runs.update({(share, False, 1): ssdo_run(blender, name, config, share, False) for share in uncontinued})
+    masks = fq.regions(runs[(shares[0], True, bounce_counts[0])]["mask"])
     rows = [dict(contender="Cycles, 0 diffuse bounces (no GI)", seconds=no_gi_seconds,
                  **fq.scores(no_gi[..., :3], ref["final"], masks))]
-    for (share, continued), run in runs.items():
+    for (share, continued, bounces), run in runs.items():
         t = run["timings"]
-        label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border")
+        label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border") \
+            + (f", {bounces} bounces" if bounces != 1 else "")
         rows.append(dict(contender=label, share=share, continued=continued,
                          render=t.get("render", 0.0), frame_render=t.get("frame render", 0.0),
                          context_render=t.get("context render", 0.0), kernel=t.get("kernel", 0.0),
@@ -94,6 +96,7 @@ def main(argv=None) -> int:
     parser.add_argument("--shares", nargs="*", type=float, default=list(SHARES))
     parser.add_argument("--uncontinued", nargs="*", type=float, default=[0.0, 50.0],
                         help="shares also run without the continuation past the border")
+    parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
     args = parser.parse_args(argv)
     config = fq.FrameConfig(**{**fq.asdict(fq.FULL), "width": args.size[0], "height": args.size[1],
@@ -104,7 +107,8 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="ssdo_context_") as folder:
         fq.warm_up(blender, args.scenes[0], folder)
-        scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued), log) for name in args.scenes]
+        scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued),
+                          tuple(args.bounces), log) for name in args.scenes]
     data = dict(size=list(args.size), blender=bpy.app.version_string, scenes=scenes)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "context_view.json").write_text(json.dumps(data, indent=1, default=float))

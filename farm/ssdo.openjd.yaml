@@ -50,6 +50,10 @@ parameterDefinitions:
     type: STRING
     default: ""
     description: "Strength of the indirect bounce, 1 being physical; 0 turns it off (and skips its work); empty keeps the scene setting."
+  - name: DiffuseBounces
+    type: STRING
+    default: ""
+    description: "How many times light bounces between the surfaces the frame (and the context view) shows; each one past the first is one more march at a quarter of the steps. Needs the Diffuse Color pass; empty keeps the scene setting."
   - name: Steps
     type: STRING
     default: ""
@@ -180,6 +184,7 @@ steps:
             [ -n "{{Param.Samples}}" ] && args+=(--samples "{{Param.Samples}}")
             [ -n "{{Param.Radius}}" ] && args+=(--radius "{{Param.Radius}}")
             [ -n "{{Param.Bounce}}" ] && args+=(--bounce "{{Param.Bounce}}")
+            [ -n "{{Param.DiffuseBounces}}" ] && args+=(--diffuse-bounces "{{Param.DiffuseBounces}}")
             [ -n "{{Param.Steps}}" ] && args+=(--steps "{{Param.Steps}}")
             [ -n "{{Param.Thickness}}" ] && args+=(--thickness "{{Param.Thickness}}")
             [ -n "{{Param.Resolution}}" ] && args+=(--resolution "{{Param.Resolution}}")

@@ -19,7 +19,7 @@ from .resolution import downsample, low_resolution_camera, trace_factor, upsampl
 from .sampling import make_pattern
 from .settings import SSDOSettings
 
-# The world-bounce pre-pass marches this many times fewer steps (see _estimate_with_world_bounce).
+# The pre-passes march this many times fewer steps (see _estimate_with_pre_passes).
 FIRST_PASS_STEP_DIVISOR = 4
 # Pixels the upsampler cannot fill are traced at full resolution with at least this many slices.
 UNRESOLVED_SLICES = 16
@@ -122,8 +122,9 @@ class _Prepared:
     pattern: object                  # sampling.SamplePattern
     environment: object              # the prepared world light
     world_bounce: bool               # senders pass on the world light SSDO finds (albedo given)
-    albedo: np.ndarray | None        # (3, H, W) full resolution, only with world_bounce
+    albedo: np.ndarray | None        # (3, H, W) full resolution, with a world bounce or more bounces
     radiance: np.ndarray | None      # the senders' radiance as the stats see it
+    more_bounces: int = 0            # bounces past the first (settings.diffuse_bounces - 1, albedo given)
     context: object = None           # _Context, when a context view is given
 
 
@@ -156,7 +157,9 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     untraced = _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao)
     if untraced:
         return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
-    frame = _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo)
+    more_bounces = settings.diffuse_bounces - 1 if albedo is not None and settings.bounce > 0 else 0
+    frame = _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo,
+                     more_bounces)
     if context is not None:
         frame.context = _prepare_context(context, frame, settings)
     timings["prepare"] = time.perf_counter() - start
@@ -190,14 +193,16 @@ def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -
         SKIP_NO_GEOMETRY if mask is not None and not np.any(mask) else None
 
 
-def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo) -> _Prepared:
+def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo,
+             more_bounces=0) -> _Prepared:
     """The G-buffer at full resolution and on the traced grid, and the sample pattern. With a world
     bounce and no radiance, the senders start black (the pre-pass adds the world light to them)."""
     if world_bounce and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     workers = settings.worker_count
     full = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask, workers=workers)
-    if world_bounce:
+    keep_albedo = world_bounce or more_bounces > 0
+    if keep_albedo:
         albedo = _albedo_planes(albedo, (full.height, full.width))
     factor = trace_factor(settings.resolution, full.height)
     if factor > 1:
@@ -208,7 +213,7 @@ def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, w
                            cosine_weighted=settings.mode == "marched")
     return _Prepared(full=full, traced=traced, traced_camera=traced_camera, factor=factor, pattern=pattern,
                      environment=prepared_env, world_bounce=world_bounce,
-                     albedo=albedo if world_bounce else None, radiance=radiance)
+                     albedo=albedo if keep_albedo else None, radiance=radiance, more_bounces=more_bounces)
 
 
 def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
@@ -223,7 +228,7 @@ def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
         grid.radiance_pad = None
     grid = extended_grid(frame.traced, grid, border)
     albedo = None
-    if frame.world_bounce:
+    if frame.albedo is not None:
         albedo = _albedo_planes(view.albedo if view.albedo is not None else
                                 np.zeros(np.shape(view.position)[:2] + (3,), np.float32), (grid.height, grid.width))
         bx, by = border
@@ -239,9 +244,10 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     bx, by = ctx.border
     region = (bx, by, traced.width, traced.height)
     visit = ctx.region & ctx.grid.valid
-    if frame.world_bounce:
-        raw = _estimate_with_world_bounce(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment,
-                                          ctx.albedo, progress, visit=visit, region=region)
+    if frame.albedo is not None:
+        raw = _estimate_with_pre_passes(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment,
+                                        ctx.albedo, progress, frame.world_bounce, frame.more_bounces,
+                                        visit=visit, region=region)
     else:
         raw = estimate(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, progress=progress,
                        visit=visit, region=region)
@@ -258,10 +264,10 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
     if frame.context is not None:
         return _trace_in_context(frame, settings, progress)
     gbuffer = frame.traced
-    if frame.world_bounce:
+    if frame.albedo is not None:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
-        raw = _estimate_with_world_bounce(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
-                                          small_albedo, progress)
+        raw = _estimate_with_pre_passes(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
+                                        small_albedo, progress, frame.world_bounce, frame.more_bounces)
     else:
         raw = estimate(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, progress=progress)
     return raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
@@ -365,25 +371,36 @@ def map_lookups(settings: SSDOSettings) -> int:
     return settings.samples * ENV_GROUPS * sets
 
 
-def _estimate_with_world_bounce(gbuffer, camera, pattern, settings, environment, albedo, progress,
-                                visit=None, region=None):
-    """Two estimator passes: the world light on every pixel first, then everything, with senders
-    passing on lamp + world light.
+def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, albedo, progress,
+                              world_bounce: bool, more_bounces: int, visit=None, region=None):
+    """Estimator passes whose light the senders pass on, then the full pass.
 
-    The first pass only feeds the bounce (a second-order term), so the marching modes run it with
-    a quarter of the steps; the output's Direct and AO come from the full second pass.
+    With a world bounce, the first finds the world light on every pixel, so that senders pass on
+    lamp + world light. With more bounces (settings.diffuse_bounces > 1), each pass also gathers
+    the bounce, and the senders' radiance becomes their own light plus what the last pass found
+    on them (its Direct and Indirect, times the albedo): bounce k + 1 is gathered from bounce k.
+
+    These passes only feed the bounce (a second-order term), so the marching modes run them with
+    a quarter of the steps; the output's Direct and AO come from the full last pass.
     Measured on the benchmark's sky-lit scenes (Bitmask, 32 steps, 320x240): 15-25% less kernel
     time for a final error 0.0646 -> 0.0662 (outdoor) and 0.0232 -> 0.0234 (object)."""
-    first_settings = settings.with_(bounce=0.0)
+    bounced = more_bounces > 0
+    passes = max(int(world_bounce), more_bounces)
+    first_settings = settings.with_(bounce=settings.bounce if bounced else 0.0)
     if settings.mode != "classic":
         first_settings = first_settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
-    first_share = 0.2 if settings.mode != "classic" else 0.5
-    head = (lambda f: progress(first_share * f)) if progress else None
-    first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head, region=region)
+    first_share = (0.2 if settings.mode != "classic" else 0.5) * passes / (passes + 0.25 * (passes - 1))
     senders = gbuffer.unpadded(gbuffer.radiance_pad)
-    world_light = normalise(first.planes)[1:4]
-    senders += world_light.reshape(3, gbuffer.height, gbuffer.width) * albedo
-    del first
+    own = senders.copy() if passes > 1 else None
+    for index in range(passes):
+        head = (lambda f, i=index: progress(first_share * (i + f) / passes)) if progress else None
+        first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head, region=region)
+        found = normalise(first.planes)
+        light = found[1:4] + found[4:7] if bounced else found[1:4]
+        del first, found
+        if own is not None:
+            senders[:] = own
+        senders += light.reshape(3, gbuffer.height, gbuffer.width) * albedo
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest, visit=visit, region=region)
 
@@ -394,7 +411,10 @@ def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, envir
     light the upsampled Direct found on them, as the traced grid's pre-pass did.
     layers: (7 - first, H, W), the layers from row `first` (1: AO left out)."""
     if albedo is not None and full.radiance_pad is not None:
-        full.unpadded(full.radiance_pad)[:] += layers[1 - first:4 - first] * albedo
+        found = layers[1 - first:4 - first]
+        if settings.diffuse_bounces > 1:                  # and bounce k + 1 from bounce k, likewise
+            found = found + layers[4 - first:7 - first]
+        full.unpadded(full.radiance_pad)[:] += found * albedo
     # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.
     settings = settings.with_(samples=max(settings.samples, UNRESOLVED_SLICES))
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,

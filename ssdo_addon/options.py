@@ -103,6 +103,6 @@ PRESETS = {
     "Preview": {"samples": 2, "resolution": "quarter", "smoothing": 3, "pass_samples": 4,
                 "denoise_passes": False, "filtered_frame": False},
     "Final": {"samples": 6, "resolution": "half", "smoothing": 2, "pass_samples": 64,
-              "denoise_passes": True, "filtered_frame": True},
+              "denoise_passes": True, "filtered_frame": True, "diffuse_bounces": 2, "context_view": 25.0},
     "Eevee": {"pass_engine": "eevee", "world_light": "auto", "pass_samples": 16, "filtered_frame": True},
 }

@@ -115,16 +115,16 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
     What was skipped is in stats["skipped"] (strings for the summary line's "skipped: ...").
     """
     if contents.direct_has_world:
-        world, albedo = BLACK, None           # the world is in Diffuse Direct and in the senders
+        world = BLACK                         # the world is in Diffuse Direct and in the senders
     else:
         if environment is None:
             raise SSDOInputError("the passes hold no world light, so SSDO needs the world's: "
                                  "give a world colour or map")
-        world, albedo = environment, passes.diffuse_color
+        world = environment
     if frame == "passes":
         frame = passes.frame_source(world_in_image=contents.direct_has_world) or "diffuse"
     result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                          environment=world, settings=settings, albedo=albedo, progress=progress, ao=ao,
+                          environment=world, settings=settings, albedo=passes.diffuse_color, progress=progress, ao=ao,
                           reuse=reuse, context=context)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)

@@ -17,6 +17,7 @@ MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
 WHOLE_FRAME = 0.0
 MAX_BOUNCE = 1e3
 MAX_STEPS = 64
+MAX_DIFFUSE_BOUNCES = 4
 # The names the CLI and the panel give them.
 RESOLUTION_NAMES = {"auto": 0, "full": 1, "half": 2, "quarter": 4}
 
@@ -67,6 +68,11 @@ class SSDOSettings:
     bounce: float = setting(1.0, "float", "Bounce", "Strength of the indirect bounce, 1 being physical; 0 turns "
                                                     "it off (and skips its work)",
                             minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0)
+    diffuse_bounces: int = setting(1, "int", "Diffuse Bounces",
+                                   "How many times light bounces between the surfaces the frame (and the "
+                                   "context view) shows; each one past the first is one more march at a "
+                                   "quarter of the steps. Needs the Diffuse Color pass",
+                                   minimum=1, maximum=MAX_DIFFUSE_BOUNCES)
     steps: int = setting(36, "int", "Steps", "March steps per direction (Marched and Bitmask); the cost grows "
                                              "with them", minimum=1, maximum=MAX_STEPS)
     thickness: float = setting(0.6, "float", "Thickness", "How deep each visible surface is assumed to be; "

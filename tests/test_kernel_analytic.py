@@ -317,3 +317,26 @@ def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_came
     assert abs(band(continued, 1.0, 1.2) - band(continued, 0.8, 1.0)) < 0.06    # was a 0.115 step
     for lo, hi in ((0.1, 0.3), (0.4, 0.7), (0.8, 1.0), (1.0, 1.2), (1.5, 1.8)):
         assert band(continued, lo, hi) < band(cut, lo, hi) - 0.04
+
+
+def test_a_second_diffuse_bounce_lights_the_wall_with_the_floor_it_lit():
+    """A lit wall (radiance 1) on an unlit floor, both of albedo a. One bounce: the floor gets half
+    the wall's radiance (view factor 1/2), the wall nothing. Two: the floor now sends a / 2 and
+    fills half of each wall point's hemisphere, so the wall gets a / 4; the floor's light is
+    unchanged (the wall sent nothing more in the first pass)."""
+    camera = look_at_camera((0, -5, 1), (0, 0, 1), 160, 120, fov_deg=60)    # the floor runs under the frame
+    scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0)), Box((-500, 0, 0), (500, 1, 500), (1, 1, 1))])
+    albedo = np.where(scene.mask[..., None], np.float32(0.8), np.float32(0)) * np.ones(3, np.float32)
+    floor = scene.mask & (scene.normal[..., 2] > 0.5)
+    floor[:, :16] = floor[:, -16:] = False
+    wall = scene.mask & (scene.normal[..., 1] < -0.5) & (np.abs(scene.position[..., 0]) < 1.0) \
+        & (scene.position[..., 2] > 0.1) & (scene.position[..., 2] < 0.7)
+    settings = SSDOSettings(samples=16, steps=32, resolution=1, smoothing=0)
+    run = lambda bounces: compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance,
+                                       mask=scene.mask, albedo=albedo, environment=(0, 0, 0),
+                                       settings=settings.with_(diffuse_bounces=bounces))
+    one, two = run(1), run(2)
+    assert one.indirect[wall, 0].mean() == 0.0
+    assert two.indirect[wall, 0].mean() == pytest.approx(0.8 / 4, abs=0.03)
+    assert two.indirect[floor, 0].mean() == pytest.approx(one.indirect[floor, 0].mean(), rel=0.02)
+    assert one.indirect[floor, 0].mean() == pytest.approx(0.5, abs=0.04)
