@@ -159,7 +159,10 @@ class BitmaskContext:
     context_steps: int = 0
 
     @classmethod
-    def build(cls, frame, camera, settings, slices, workers: int, region=None) -> "BitmaskContext":
+    def build(cls, frame, camera, settings, slices, workers: int, region=None,
+              few_receivers: bool = False) -> "BitmaskContext":
+        """few_receivers: a handful of pixels (the thin surfaces traced at full resolution): their
+        senders are read from the G-buffer where they are hit, not from a table of every pixel."""
         rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
         screen_x, screen_y = inverse[:, 0], inverse[:, 1]
@@ -181,7 +184,7 @@ class BitmaskContext:
             # test on a background sample is then false.
             key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
             inverse=inverse, offset=inverse @ rows[:, 3],
-            senders=_sender_rows(frame.g, workers) if frame.do_indirect else None,
+            senders=_sender_rows(frame.g, workers) if frame.do_indirect and not few_receivers else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0)
 
 
@@ -194,6 +197,16 @@ def _sender_rows(g, workers: int) -> np.ndarray:
     senders[:, 3] = np.einsum("cp,cp->p", g.normal_pad, g.position_pad)
     senders[:, 4:7] = g.radiance_pad.T
     return senders
+
+
+def _sender_rows_at(g, pixels: np.ndarray) -> np.ndarray:
+    """_sender_rows for the padded pixels given alone, (K, 8), the same numbers."""
+    normal, position = g.normal_pad.take(pixels, axis=1), g.position_pad.take(pixels, axis=1)
+    rows = np.zeros((pixels.size, 8), np.float32)
+    rows[:, 0:3] = normal.T
+    rows[:, 3] = np.einsum("cp,cp->p", normal, position)
+    rows[:, 4:7] = g.radiance_pad.take(pixels, axis=1).T
+    return rows
 
 
 def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slots=None) -> None:
@@ -598,7 +611,10 @@ def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
     if not hits.size:
         return
     pixel_of = hits % count
-    rows = ctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
+    if ctx.senders is None:                                             # few receivers: gather per hit
+        rows = _sender_rows_at(ctx.frame.g, pix.ravel().take(hits))
+    else:
+        rows = ctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
     receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
     weight = popcount(new.ravel().take(hits))

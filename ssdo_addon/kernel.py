@@ -428,7 +428,8 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     order = None if visit is None else np.flatnonzero(visited)
     if settings.mode == "bitmask":
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
-                                            workers, region=region)
+                                            workers, region=region,
+                                            few_receivers=visit is not None and columns * 64 < visited.size)
         light = lambda set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots)
     else:
         ctx = (MarchedContext if settings.mode == "marched" else ClassicContext).build(frame, pattern, settings)

@@ -78,17 +78,25 @@ def downsample(g: GBuffer, factor: int, workers: int = 1) -> GBuffer:
     small.unpadded(small.normal_pad)[:] = g.unpadded(g.normal_pad)[pick]
     small.unpadded(small.depth_pad[None])[:] = g.unpadded(g.depth_pad[None])[pick]
     if g.radiance_pad is not None:
-        small.unpadded(small.radiance_pad)[:] = _block_radiance(g, factor, height, width)
+        target = small.unpadded(small.radiance_pad)
+
+        def job(span):
+            target[:, span[0]:span[1]] = _block_radiance(g, factor, span, width)
+
+        rows = max(1, _BAND_ROWS // factor)
+        run_jobs([(lo, min(height, lo + rows)) for lo in range(0, height, rows)], job, workers)
     return small
 
 
-def _block_radiance(g: GBuffer, factor: int, height: int, width: int) -> np.ndarray:
-    """(3, h, w) mean radiance of each block's pixels that lie on the traced pixel's surface."""
-    full_h, full_w = g.height, g.width
-    pad_h, pad_w = height * factor - full_h, width * factor - full_w
+def _block_radiance(g: GBuffer, factor: int, span: tuple, width: int) -> np.ndarray:
+    """(3, rows, w) mean radiance of each block's pixels that lie on the traced pixel's surface,
+    for the traced rows span[0]..span[1] - 1."""
+    top, bottom = span[0] * factor, min(g.height, span[1] * factor)
+    height = span[1] - span[0]
+    pad_h, pad_w = height * factor - (bottom - top), width * factor - g.width
 
     def blocks(planes, fill):
-        planes = np.pad(planes, ((0, 0), (0, pad_h), (0, pad_w)), constant_values=fill)
+        planes = np.pad(planes[:, top:bottom], ((0, 0), (0, pad_h), (0, pad_w)), constant_values=fill)
         return planes.reshape(planes.shape[0], height, factor, width, factor)
 
     radiance = blocks(g.unpadded(g.radiance_pad), 0.0)
