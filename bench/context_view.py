@@ -24,6 +24,9 @@ from . import frame_quality as fq
 SHARES = (0.0, 25.0, 50.0, 100.0)
 
 
+ENGINE = "CYCLES"     # --engine eevee: Eevee renders the passes (World Light Auto: screen space)
+
+
 def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1) -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
     border (a kernel switch no panel shows, set here through the scene's settings)."""
@@ -33,6 +36,7 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     package.ssdo_addon.api.forget_previous_frame()
     scene.ssdo.context_view = share
     scene.ssdo.diffuse_bounces = bounces
+    scene.ssdo.pass_engine = ENGINE
     run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
     group = type(scene.ssdo)
     declared = group.kernel_settings
@@ -74,7 +78,7 @@ def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, l
 def tables(data) -> list[str]:
     lines = ["# Context view: light from beyond the frame", "",
              f"`python -m bench.context_view --out DIR` ({data['size'][0]}x{data['size'][1]}, Blender "
-             f"{data['blender']}): relative RMSE of the finished frame against bench.frame_quality's "
+             f"{data['blender']}, pass engine {data.get('engine', 'CYCLES').title()}): relative RMSE of the finished frame against bench.frame_quality's "
              "converged whole frame; times in seconds (pass render, the filtered frame render, the context "
              "render, kernel).", "",
              "| scene | contender | whole | interior | of no GI (whole) | pass render | frame render | context render | kernel |",
@@ -109,7 +113,7 @@ def main(argv=None) -> int:
         fq.warm_up(blender, args.scenes[0], folder)
         scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued),
                           tuple(args.bounces), log) for name in args.scenes]
-    data = dict(size=list(args.size), blender=bpy.app.version_string, scenes=scenes)
+    data = dict(size=list(args.size), blender=bpy.app.version_string, engine=ENGINE, scenes=scenes)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "context_view.json").write_text(json.dumps(data, indent=1, default=float))
     (args.out / "context_view.md").write_text("\n".join(tables(data)) + "\n")

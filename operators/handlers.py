@@ -60,6 +60,7 @@ def on_depsgraph_update(scene, depsgraph):
 
 @persistent
 def on_render_init(scene, *_):
+    writeback.follow_engine(scene)          # every render: Eevee's frame passes the group unchanged
     if not _active(scene):
         return
     try:

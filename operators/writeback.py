@@ -156,6 +156,7 @@ def setup_compositor(scene, images: dict, view_layer=None):
 
     previous = target.links[0].from_socket if target.is_linked else None
     if previous is not None and _upstream(group_node, previous.node):
+        follow_engine(scene)
         return _enabled_names(enabled)   # wired already, perhaps with the user's nodes after it: keep them
     if previous is None or previous.node != group_node:
         if previous is None:
@@ -163,7 +164,20 @@ def setup_compositor(scene, images: dict, view_layer=None):
         if not group_node.inputs["Image"].is_linked:
             tree.links.new(previous, group_node.inputs["Image"])
         tree.links.new(group_node.outputs["Image"], target)
+    follow_engine(scene)
     return _enabled_names(enabled)
+
+
+def follow_engine(scene) -> None:
+    """Mute the SSDO group for an Eevee render, so its frame passes through as rendered: Eevee's
+    image already holds its own indirect light and it writes no Diffuse Indirect to swap out
+    (bench/eevee_frames.py: Eevee's image + SSDO's bounce 0.118 against Eevee's own 0.070
+    outdoors), as Apply on Render keeps Eevee's frames. A Cycles render gets the swap."""
+    tree = compat.compositor_tree_or_none(scene)
+    node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
+    eevee = scene.render.engine.startswith("BLENDER_EEVEE")
+    if node is not None and node.mute != eevee:
+        node.mute = eevee
 
 
 def _enabled_names(flags) -> list:

@@ -767,6 +767,28 @@ def scenario_context_view():
     result["half_indirect"] = image_stats("SSDO Indirect")
 
 
+def scenario_eevee_composite():
+    """The SSDO group is muted for an Eevee render (its frame passes through as rendered) and swaps
+    the bounce again for a Cycles one: set when the group is wired and at every render's start."""
+    addon = install()
+    scene = open_sample("cornell_box", 32, 24)
+    run_operator("render")
+    node = compat_group(scene)
+    result["cycles_muted"] = node.mute
+    scene.render.engine = addon.operators.compat.engine_id("EEVEE")
+    addon.operators.handlers.on_render_init(scene)
+    result["eevee_muted"] = node.mute
+    run_operator("render")                              # wired again for an Eevee scene: still muted
+    result["eevee_muted_after_render_ssdo"] = compat_group(scene).mute
+    scene.render.engine = "CYCLES"
+    addon.operators.handlers.on_render_init(scene)
+    result["cycles_again_muted"] = node.mute
+
+
+def compat_group(scene):
+    return compositor_tree_of(scene).nodes["SSDO Group"]
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

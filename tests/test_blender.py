@@ -169,6 +169,12 @@ def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_
     assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
 
 
+def test_an_eevee_render_passes_the_ssdo_group_unchanged(python, extension_zip, tmp_path):
+    result = run_scenario(python, "eevee_composite", extension_zip, tmp_path)
+    assert result["cycles_muted"] is False and result["cycles_again_muted"] is False, result
+    assert result["eevee_muted"] is True and result["eevee_muted_after_render_ssdo"] is True, result
+
+
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
     result = run_scenario(python, "context_view", extension_zip, tmp_path)
     assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
