@@ -196,7 +196,8 @@ def file_output_to(node, folder: str, prefix: str) -> None:
         node[_FREE_SLOT] = 1
     else:
         node.directory = folder + os.sep
-        node.file_name = prefix
+        # 5.x numbers a still render's file only where the name says so (4.x always appends it)
+        node.file_name = prefix + "####"
         node.file_output_items.clear()
 
 

@@ -20,6 +20,8 @@ FILE_PREFIX = "ssdo_capture_"
 # frame: its Image socket, written as Combined.
 CAPTURED = ("position", "normal", "diffuse_color", "diffuse_direct", "emission", "diffuse_indirect")
 FRAME_SLOT = "Combined"
+# The render's Diffuse Indirect x Diffuse Color, denoised, when the render is (see _denoised_indirect).
+DENOISED_INDIRECT_SLOT = "Denoised Indirect Light"
 
 
 def temporary_nodes(guard, scene):
@@ -82,6 +84,30 @@ def install(guard, scene, view_layer, folder: str) -> None:
         if socket is not None:
             add_slot(output, socket)
     add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
+    if scene.render.engine == "CYCLES" and scene.cycles.use_denoising:
+        _denoised_indirect(tree, new, layers, output)
+
+
+def _denoised_indirect(tree, new, layers, output) -> None:
+    """The render's own bounce, denoised as its image was: the finished frame subtracts it from
+    the denoised image, and Cycles denoises Combined alone, so the raw Diffuse Indirect's noise
+    would stay in the frame. Diffuse Indirect x Diffuse Color through OpenImageDenoise with the
+    render's albedo and normal (prefiltered: they carry the render's own pixel filter and samples);
+    the core divides the albedo back out (passes.with_denoised_indirect)."""
+    socket = {kind: compat.pass_socket(layers, kind, enabled_only=True)
+              for kind in ("diffuse_indirect", "diffuse_color", "normal")}
+    if any(value is None for value in socket.values()):
+        return
+    multiply, a, b, product = compat.new_mix(tree, "MULTIPLY")
+    new(multiply, "SSDO Capture Indirect Light", (-750, 300))
+    tree.links.new(socket["diffuse_indirect"], a)
+    tree.links.new(socket["diffuse_color"], b)
+    denoise = new("CompositorNodeDenoise", "SSDO Capture Denoise", (-600, 300))
+    compat.set_denoise_options(denoise, "ACCURATE", "BALANCED")
+    tree.links.new(product, denoise.inputs["Image"])
+    tree.links.new(socket["diffuse_color"], denoise.inputs["Albedo"])
+    tree.links.new(socket["normal"], denoise.inputs["Normal"])
+    add_slot(output, denoise.outputs["Image"], DENOISED_INDIRECT_SLOT)
 
 
 def _plain_output(guard, scene, tree, layers) -> None:

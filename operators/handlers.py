@@ -26,8 +26,8 @@ from bpy.app.handlers import persistent
 
 from dataclasses import replace
 
-from ..ssdo_addon import SSDOInputError, provenance
-from ..ssdo_addon.passes import load_passes
+from ..ssdo_addon import SSDOInputError, exr_io, provenance
+from ..ssdo_addon.passes import load_passes, with_denoised_indirect
 from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
 from . import compat, frame_capture, pass_render, pipeline, scene_inputs, writeback
 from .scene_state import SettingsGuard
@@ -148,10 +148,23 @@ def _recomposite(scene_name: str):
     return None
 
 
+def _denoised_indirect_light(path):
+    """The captured render's denoised Diffuse Indirect x Diffuse Color, if it was denoised."""
+    exr = exr_io.open_exr(path)
+    try:
+        names = [f"{frame_capture.DENOISED_INDIRECT_SLOT}.{c}" for c in "RGB"]
+        return exr_io.read_passes(exr, {"light": names})["light"] if all(n in exr.channels for n in names) else None
+    finally:
+        exr.close()
+
+
 def _light_frame(scene, passes_path, layer_name):
     settings = scene.ssdo
     frame = scene.frame_current
     passes = load_passes(passes_path)
+    denoised = _denoised_indirect_light(passes_path)
+    if denoised is not None:
+        passes = with_denoised_indirect(passes, denoised)
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     camera = scene_inputs.camera_from_scene(scene, depsgraph)

@@ -142,6 +142,21 @@ def as_rgba(image):
 MIN_DENOISE_ALBEDO = 1e-3
 
 
+def with_denoised_indirect(passes: RenderPasses, denoised_light) -> RenderPasses:
+    """The passes with the render's own Diffuse Indirect replaced by a denoised Diffuse Indirect x
+    Diffuse Color (`denoised_light`) divided by the albedo (the raw pass where it is too dark)."""
+    if passes.diffuse_indirect is None or passes.diffuse_color is None:
+        return passes
+    light = np.asarray(denoised_light, np.float32)[..., :3]
+    albedo = passes.diffuse_color
+    usable = albedo > MIN_DENOISE_ALBEDO
+    raw = np.asarray(passes.diffuse_indirect, np.float32)[..., :3]
+    indirect = np.where(usable, np.maximum(light, 0) / np.where(usable, albedo, 1), raw).astype(np.float32)
+    from dataclasses import replace
+
+    return replace(passes, diffuse_indirect=indirect)
+
+
 def with_denoised_direct(passes: RenderPasses, denoised_light) -> RenderPasses:
     """The passes with Diffuse Direct replaced by a denoised Diffuse Direct x Diffuse Color
     (`denoised_light`, (H, W, 3+)) divided by the albedo; where the albedo is too dark to divide by,

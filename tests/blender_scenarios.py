@@ -767,6 +767,34 @@ def scenario_context_view():
     result["half_indirect"] = image_stats("SSDO Indirect")
 
 
+def scenario_denoised_indirect():
+    """Apply on Render on a denoised 4-bounce Cycles render: the finished frame subtracts the
+    render's Diffuse Indirect denoised as its image was, so the frame is about as smooth as the
+    image; subtracting the raw pass (the capture without its Denoise node) left its noise in."""
+    addon = install()
+    capture = addon.operators.frame_capture
+    rough = {}
+    for label in ("raw", "denoised"):
+        scene = open_sample("cornell_box", 96, 72)
+        scene.cycles.samples = 8
+        scene.cycles.use_denoising = True
+        scene.ssdo.apply_on_render = True
+        scene.ssdo.output_path = str(WORKDIR / f"{label}.exr")
+        kept = capture._denoised_indirect
+        if label == "raw":
+            capture._denoised_indirect = lambda *args: None
+        try:
+            bpy.ops.render.render()
+        finally:
+            capture._denoised_indirect = kept
+        layers = read_layers(WORKDIR / f"{label}0001.exr", names=("SSDO Combined", "Combined"))
+        for name, image in layers.items():
+            lum = image[..., :3].mean(axis=-1)[18:54, 30:66]          # the back wall and the blocks
+            lap = np.abs(4 * lum[1:-1, 1:-1] - lum[:-2, 1:-1] - lum[2:, 1:-1] - lum[1:-1, :-2] - lum[1:-1, 2:])
+            rough[f"{label} {name}"] = float(lap.mean() / max(lum.mean(), 1e-6))
+    result["roughness"] = rough
+
+
 def scenario_eevee_composite():
     """The SSDO group is muted for an Eevee render (its frame passes through as rendered) and swaps
     the bounce again for a Cycles one: set when the group is wired and at every render's start."""

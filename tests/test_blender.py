@@ -169,6 +169,12 @@ def test_guard_band_renders_wider_and_crops_back_to_the_frame(python, extension_
     assert result["albedo_difference"] < 1e-3          # cropped back onto exactly the same pixels
 
 
+def test_apply_on_render_subtracts_the_renders_bounce_denoised_as_its_image(python, extension_zip, tmp_path):
+    rough = run_scenario(python, "denoised_indirect", extension_zip, tmp_path)["roughness"]
+    assert rough["denoised SSDO Combined"] < 0.7 * rough["raw SSDO Combined"], rough
+    assert rough["denoised SSDO Combined"] < 1.5 * rough["denoised Combined"], rough
+
+
 def test_an_eevee_render_passes_the_ssdo_group_unchanged(python, extension_zip, tmp_path):
     result = run_scenario(python, "eevee_composite", extension_zip, tmp_path)
     assert result["cycles_muted"] is False and result["cycles_again_muted"] is False, result
