@@ -385,7 +385,7 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
     Measured on the benchmark's sky-lit scenes (Bitmask, 32 steps, 320x240): 15-25% less kernel
     time for a final error 0.0646 -> 0.0662 (outdoor) and 0.0232 -> 0.0234 (object)."""
     bounced = more_bounces > 0
-    passes = max(int(world_bounce), more_bounces)
+    passes = int(world_bounce) + more_bounces     # the world's light needs its own first pass
     first_settings = settings.with_(bounce=settings.bounce if bounced else 0.0)
     if settings.mode != "classic":
         first_settings = first_settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))

@@ -340,3 +340,21 @@ def test_a_second_diffuse_bounce_lights_the_wall_with_the_floor_it_lit():
     assert two.indirect[wall, 0].mean() == pytest.approx(0.8 / 4, abs=0.03)
     assert two.indirect[floor, 0].mean() == pytest.approx(one.indirect[floor, 0].mean(), rel=0.02)
     assert one.indirect[floor, 0].mean() == pytest.approx(0.5, abs=0.04)
+
+
+def test_a_second_bounce_carries_the_sky_light_twice_in_screen_space():
+    """Sky-lit wall and floor of albedo 0.8, no lamps: the second bounce adds the sky light the
+    floor bounced onto the wall and back, in proportion to the albedo (a black albedo adds none)."""
+    camera = look_at_camera((0, -5, 1), (0, 0, 1), 160, 120, fov_deg=60)
+    scene = render_boxes(camera, [Box((-500, -500, -1), (500, 500, 0)), Box((-500, 0, 0), (500, 1, 500))])
+    floor = scene.mask & (scene.normal[..., 2] > 0.5) & (np.abs(scene.position[..., 0]) < 1.0) \
+        & (scene.position[..., 1] > -1.0)
+    settings = SSDOSettings(samples=16, steps=32, resolution=1, smoothing=0)
+    run = lambda albedo, bounces: compute_ssdo(
+        scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask, environment=(1, 1, 1),
+        albedo=np.full(scene.position.shape, albedo, np.float32), settings=settings.with_(diffuse_bounces=bounces))
+    one, two = run(0.8, 1), run(0.8, 2)
+    assert one.indirect[floor].mean() > 0.1
+    assert two.indirect[floor].mean() > 1.1 * one.indirect[floor].mean()
+    np.testing.assert_array_equal(two.direct, one.direct)
+    assert run(0.0, 2).indirect[floor].mean() == 0.0
