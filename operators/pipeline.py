@@ -241,7 +241,9 @@ class SSDORun:
             enabled = writeback.publish(self.scene, passes, self.result, contents,
                                         cached.frame_camera or cached.camera, path, frame=self.frame,
                                         view_layer=self.view_layer,
-                                        lit_with=provenance.header(environment, kernel_settings))
+                                        lit_with={**provenance.header(environment, kernel_settings),
+                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE: float(settings.context_view)}
+                                                     if context is not None else {})})
             if enabled:
                 self.notes.append(f"switched on the {' and '.join(enabled)} passes for the compositor")
             self.written = path

@@ -229,6 +229,9 @@ def run_passes(args) -> None:
     settings = kernel_settings(args, stated.base_settings(DEFAULTS))
     if stated.settings is not None:
         log(f"kernel settings as {source}'s header states them, with the options given")
+    if passes.attributes and passes.attributes.get(provenance.CONTEXT_VIEW_ATTRIBUTE):
+        log(f"{source} was lit with a {passes.attributes[provenance.CONTEXT_VIEW_ATTRIBUTE]} % context view "
+            "around the frame, which this file does not hold: the light from beyond the frame is left out")
     camera = fixed_camera or passes.camera
     if camera is None:
         raise SSDOInputError(f"{source} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")

@@ -34,6 +34,9 @@ from .errors import SSDOInputError
 from .settings import SSDOSettings
 
 WORLD_COLOR_ATTRIBUTE = "ssdoWorldColor"
+# A frame lit with a context view around it (Render SSDO's Context View, in percent): `passes`
+# has only the frame and cannot repeat that light, and says so.
+CONTEXT_VIEW_ATTRIBUTE = "ssdoContextView"
 WORLD_MAP_ATTRIBUTE = "ssdoWorldMap"
 WORLD_IMAGE_ATTRIBUTE = "ssdoWorldImage"
 SETTINGS_ATTRIBUTE = "ssdoSettings"

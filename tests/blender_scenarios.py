@@ -753,7 +753,12 @@ def scenario_context_view():
     result["plain_indirect"] = image_stats("SSDO Indirect")["mean"]
     renders = pipeline.STATE.renders
     scene.ssdo.context_view = 50.0
+    scene.ssdo.output_exr, scene.ssdo.output_path = True, str(WORKDIR / "context.exr")
     result["context"] = run_operator("render")
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    exr = exr_io.open_exr(WORKDIR / "context.exr")
+    result["context_attribute"] = exr.attributes.get("ssdoContextView")
+    exr.close()
     result["restored"] = snapshot(scene) == before
     result["context_indirect"] = image_stats("SSDO Indirect")["mean"]
     result["context_report"] = scene.ssdo.last_report

@@ -128,3 +128,14 @@ def test_no_world_anywhere_is_an_error_that_names_the_white_sky(tmp_path, passes
     lines = capfd.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ssdo: error:") and "--world-color 1,1,1" in lines[0], lines
     assert not (tmp_path / "out.exr").exists()
+
+
+def test_a_frame_lit_with_a_context_view_says_that_passes_cannot_repeat_it(tmp_path, passes, capfd):
+    camera, layers = passes
+    source, lit = tmp_path / "in.exr", tmp_path / "lit.exr"
+    exr_io.write_layers(source, layers, camera=camera, letters=LETTERS, direct_has_world=True,
+                        attributes={provenance.CONTEXT_VIEW_ATTRIBUTE: 25.0})
+    capfd.readouterr()
+    assert main(["passes", str(source), "-o", str(lit)]) == 0
+    lines = [line for line in capfd.readouterr().err.splitlines() if "context view" in line]
+    assert len(lines) == 1 and "25.0 % context view" in lines[0] and "left out" in lines[0], lines
