@@ -84,7 +84,8 @@ def install(guard, scene, view_layer, folder: str) -> None:
         if socket is not None:
             add_slot(output, socket)
     add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
-    if scene.render.engine == "CYCLES" and scene.cycles.use_denoising:
+    layer_denoised = getattr(getattr(view_layer, "cycles", None), "use_denoising", True)
+    if scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised:
         _denoised_indirect(tree, new, layers, output)
 
 

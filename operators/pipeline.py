@@ -19,6 +19,8 @@ from dataclasses import dataclass, field, replace
 import bpy
 
 from ..ssdo_addon import ContextView, SSDOInputError, provenance
+from ..ssdo_addon.api import trace_camera
+from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, finish, light_passes, skip_note, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
@@ -86,6 +88,20 @@ def mark_dirty(scene_key: str) -> None:
     STATE.dirty.add(scene_key)
 
 
+def context_refused(scene, kernel_settings) -> str | None:
+    """Why no context view can be rendered for `scene` with these kernel settings, or None."""
+    camera = scene.camera.data if scene.camera is not None else None
+    return "it needs mode Bitmask" if kernel_settings.mode != "bitmask" else \
+        "a panoramic camera has no wider view" if camera is not None and camera.type == "PANO" else \
+        "it needs square pixels" if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y else None
+
+
+def guard_band_rendered(scene, settings, kernel_settings) -> float:
+    """The guard band the pass render gets: none where a context view will cover it."""
+    covered = settings.context_view > 0 and context_refused(scene, kernel_settings) is None
+    return 0.0 if covered else settings.guard_band
+
+
 def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     """What the cached passes depend on: the file (another file's scene may share the name; the
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
@@ -93,7 +109,7 @@ def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(settings.guard_band if settings.context_view <= 0 else 0.0, 6), camera.width, camera.height,
+            round(guard_band_rendered(scene, settings, settings.kernel_settings()), 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -190,7 +206,7 @@ class SSDORun:
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 passes, border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
-                    guard_band=0.0 if settings.context_view > 0 else settings.guard_band,
+                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
                     keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
@@ -258,10 +274,7 @@ class SSDORun:
         passes and the traced grid are the same), or None when off or not possible here."""
         if settings.context_view <= 0:
             return None
-        camera = self.scene.camera.data
-        why_not = "it needs mode Bitmask" if kernel_settings.mode != "bitmask" else \
-            "a panoramic camera has no wider view" if camera.type == "PANO" else \
-            "it needs square pixels" if self.scene.render.pixel_aspect_x != self.scene.render.pixel_aspect_y else None
+        why_not = context_refused(self.scene, kernel_settings)
         if why_not:
             self.notes.append(f"context view: off ({why_not})")
             return None
@@ -273,16 +286,27 @@ class SSDORun:
         key = (cached.fingerprint, factor, cells)
         if cached.context_key == key:
             return cached.context
+        if self.rerun_only:
+            raise SSDOInputError("the context view must be rendered again (its Resolution or share changed): "
+                                 "use Render SSDO")
         start = time.perf_counter()
         path = os.path.join(STATE.temp_folder(), f"context_{abs(hash(self.key))}.exr")
         samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
         passes, _, context_camera = pass_render.render_passes(
             self.scene, self.view_layer, settings.pass_engine, samples, path, keep_world=contents.direct_has_world,
             denoise=settings.denoise_passes, context_view=(factor, cells))
+        self.timings["context render"] = time.perf_counter() - start
+        try:
+            border_of(context_camera, trace_camera(cached.camera, kernel_settings))
+        except SSDOInputError:
+            # the render drew another camera than the one set up: an animated or driven lens or
+            # shift wins over the settings guard, or a lens under Blender's 1 mm
+            self.notes.append("context view: off (the camera rendered is not the frame's widened: "
+                              "an animated or driven lens or shift?)")
+            return None
         cached.context = ContextView(position=passes.position, normal=passes.normal, camera=context_camera,
                                      radiance=passes.radiance, mask=passes.mask, albedo=passes.diffuse_color)
         cached.context_key = key
-        self.timings["context render"] = time.perf_counter() - start
         self.notes.append(f"context view: {context_camera.width}x{context_camera.height}, {samples} samples")
         return cached.context
 

@@ -168,6 +168,9 @@ def setup_compositor(scene, images: dict, view_layer=None):
     return _enabled_names(enabled)
 
 
+_MUTED_FOR_EEVEE = "ssdo_muted_for_eevee"
+
+
 def follow_engine(scene) -> None:
     """Mute the SSDO group for an Eevee render, so its frame passes through as rendered: Eevee's
     image already holds its own indirect light and it writes no Diffuse Indirect to swap out
@@ -175,9 +178,15 @@ def follow_engine(scene) -> None:
     outdoors), as Apply on Render keeps Eevee's frames. A Cycles render gets the swap."""
     tree = compat.compositor_tree_or_none(scene)
     node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
+    if node is None:
+        return
     eevee = scene.render.engine.startswith("BLENDER_EEVEE")
-    if node is not None and node.mute != eevee:
-        node.mute = eevee
+    if eevee and not node.mute:
+        node.mute = True
+        node[_MUTED_FOR_EEVEE] = True
+    elif not eevee and node.get(_MUTED_FOR_EEVEE):    # only a mute of ours is undone, never the user's
+        node.mute = False
+        del node[_MUTED_FOR_EEVEE]
 
 
 def _enabled_names(flags) -> list:

@@ -157,7 +157,9 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     untraced = _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao)
     if untraced:
         return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
-    more_bounces = settings.diffuse_bounces - 1 if albedo is not None and settings.bounce > 0 else 0
+    # more bounces need light to bounce: the senders' own, or the world's found on them
+    more_bounces = settings.diffuse_bounces - 1 if albedo is not None and settings.bounce > 0 and (
+        world_bounce or radiance is not None) else 0
     frame = _prepare(position, normal, camera, radiance, mask, settings, prepared_env, world_bounce, albedo,
                      more_bounces)
     if context is not None:
@@ -197,7 +199,7 @@ def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, w
              more_bounces=0) -> _Prepared:
     """The G-buffer at full resolution and on the traced grid, and the sample pattern. With a world
     bounce and no radiance, the senders start black (the pre-pass adds the world light to them)."""
-    if world_bounce and radiance is None:
+    if (world_bounce or more_bounces) and radiance is None:
         radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
     workers = settings.worker_count
     full = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask, workers=workers)
@@ -384,17 +386,21 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
     a quarter of the steps; the output's Direct and AO come from the full last pass.
     Measured on the benchmark's sky-lit scenes (Bitmask, 32 steps, 320x240): 15-25% less kernel
     time for a final error 0.0646 -> 0.0662 (outdoor) and 0.0232 -> 0.0234 (object)."""
-    bounced = more_bounces > 0
     passes = int(world_bounce) + more_bounces     # the world's light needs its own first pass
-    first_settings = settings.with_(bounce=settings.bounce if bounced else 0.0)
+    world_settings = settings.with_(bounce=0.0)
     if settings.mode != "classic":
-        first_settings = first_settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
+        world_settings = world_settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
+    bounce_settings = world_settings.with_(bounce=settings.bounce)
     first_share = (0.2 if settings.mode != "classic" else 0.5) * passes / (passes + 0.25 * (passes - 1))
     senders = gbuffer.unpadded(gbuffer.radiance_pad)
     own = senders.copy() if passes > 1 else None
     for index in range(passes):
+        # the world's own pass finds its light alone: a bounce gathered there too would give the
+        # lamps' light one bounce more than asked
+        bounced = index >= int(world_bounce)
         head = (lambda f, i=index: progress(first_share * (i + f) / passes)) if progress else None
-        first = estimate(gbuffer, camera, pattern, first_settings, environment, progress=head, region=region)
+        first = estimate(gbuffer, camera, pattern, bounce_settings if bounced else world_settings, environment,
+                         progress=head, region=region)
         found = normalise(first.planes)
         light = found[1:4] + found[4:7] if bounced else found[1:4]
         del first, found
@@ -412,7 +418,9 @@ def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, envir
     layers: (7 - first, H, W), the layers from row `first` (1: AO left out)."""
     if albedo is not None and full.radiance_pad is not None:
         found = layers[1 - first:4 - first]
-        if settings.diffuse_bounces > 1:                  # and bounce k + 1 from bounce k, likewise
+        # and their bounce: all of the traced grid's (the last bounce's own input is not kept), so
+        # these few pixels get one bounce more than asked, the smallest of them
+        if settings.diffuse_bounces > 1:
             found = found + layers[4 - first:7 - first]
         full.unpadded(full.radiance_pad)[:] += found * albedo
     # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.

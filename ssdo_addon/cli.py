@@ -272,11 +272,14 @@ def run_passes(args) -> None:
     with ThreadPoolExecutor(1) as writer:
         preview = writer.submit(exr_io.write_preview, args.preview, lighting.combined, view, log) \
             if args.preview else None
-        exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera, layer_prefix=passes.layer,
-                            letters=letters, direct_has_world=contents.direct_has_world,
-                            attributes={**(view.attributes() if view is not None else {}), **lit_with})
-        if preview is not None:
-            preview.result()
+        try:
+            exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
+                                layer_prefix=passes.layer, letters=letters,
+                                direct_has_world=contents.direct_has_world,
+                                attributes={**(view.attributes() if view is not None else {}), **lit_with})
+        finally:
+            if preview is not None:
+                preview.result()          # its own error, if it has one, is not lost behind the EXR's
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "

@@ -63,7 +63,10 @@ class Option:
         elif self.kind == "enum":
             allowed = tuple(self.stored.values()) if self.stored else self.values
             if isinstance(value, bool) or value not in allowed:
-                raise SSDOInputError(f"{what} must be one of {', '.join(map(str, self.values))}, got {value!r}")
+                spelled = ", ".join(map(str, self.values))
+                if self.stored:             # stored as another value than the commands spell it
+                    spelled = ", ".join(f"{stored!r} ({name})" for name, stored in self.stored.items())
+                raise SSDOInputError(f"{what} must be one of {spelled}, got {value!r}")
         else:
             is_int = isinstance(value, int) and not isinstance(value, bool)
             is_number = is_int or (isinstance(value, float) and math.isfinite(value))

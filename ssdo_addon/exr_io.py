@@ -220,8 +220,9 @@ def read_passes(exr: ExrChannels, wanted: dict) -> dict:
         first = min(index for index, *_ in targets)
         last = max(index + count for index, count, *_ in targets)
         spec = exr._input.spec(subimage, 0)
-        if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, exr.width, exr.height) \
-                and last - first <= 2 * sum(count for _, count, *_ in targets):
+        whole_frame = (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, exr.width, exr.height)
+        # a tiled part has no scanlines to read in bands: read whole
+        if whole_frame and (spec.tile_width > 0 or last - first <= 2 * sum(count for _, count, *_ in targets)):
             # the part is mostly what is wanted: one read, and the passes are views of it (no copy)
             with quiet_library():
                 data = exr._input.read_image(subimage, 0, first, last, "float")

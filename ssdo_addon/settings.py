@@ -106,6 +106,9 @@ class SSDOSettings:
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""
+        if _is_real(self.radius) and self.radius < 0:
+            raise SSDOInputError(f"radius must be 0 (the whole frame) or between {MIN_RADIUS:g} and "
+                                 f"{MAX_RADIUS:g} scene units, got {self.radius!r}")
         for declared in fields(self):
             field_option(declared).check(getattr(self, declared.name))
         if 0.0 < self.radius < MIN_RADIUS:

@@ -816,6 +816,9 @@ def scenario_eevee_composite():
     scene.render.engine = "CYCLES"
     addon.operators.handlers.on_render_init(scene)
     result["cycles_again_muted"] = node.mute
+    node.mute = True                                    # the user's own mute (an A/B comparison) stays
+    addon.operators.handlers.on_render_init(scene)
+    result["users_mute_kept"] = node.mute
 
 
 def compat_group(scene):

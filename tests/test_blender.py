@@ -179,6 +179,7 @@ def test_an_eevee_render_passes_the_ssdo_group_unchanged(python, extension_zip, 
     result = run_scenario(python, "eevee_composite", extension_zip, tmp_path)
     assert result["cycles_muted"] is False and result["cycles_again_muted"] is False, result
     assert result["eevee_muted"] is True and result["eevee_muted_after_render_ssdo"] is True, result
+    assert result["users_mute_kept"] is True
 
 
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):

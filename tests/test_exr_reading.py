@@ -57,3 +57,21 @@ def test_a_data_window_inside_the_display_window_is_placed_and_the_rest_is_zero(
         exr.close()
     assert normal.shape == (320, 40, 3)
     assert np.all(normal[7:307, 5:25] == 0.5) and normal.sum() == 0.5 * 300 * 20 * 3
+
+
+def test_a_tiled_part_with_many_other_channels_is_read_too(tmp_path):
+    rng = np.random.default_rng(9)
+    names = ["L.Normal.X", "L.Normal.Y", "L.Normal.Z"] + [f"L.Other{i}.V" for i in range(20)] + ["L.Depth.Z"]
+    pixels = rng.random((70, 50, len(names)), np.float32)
+    spec = oiio.ImageSpec(50, 70, len(names), "float")
+    spec.channelnames = tuple(names)
+    spec.tile_width = spec.tile_height = 32
+    out = oiio.ImageOutput.create(str(tmp_path / "tiled.exr"))
+    assert out.open(str(tmp_path / "tiled.exr"), spec) and out.write_image(pixels)
+    out.close()
+    exr = exr_io.open_exr(tmp_path / "tiled.exr")
+    try:
+        read = exr_io.read_passes(exr, {"normal": names[:3], "depth": names[-1:]})
+    finally:
+        exr.close()
+    assert np.array_equal(read["normal"], pixels[..., :3]) and np.array_equal(read["depth"], pixels[..., -1:])

@@ -112,5 +112,6 @@ def test_a_kernel_setting_is_one_field_that_reaches_every_surface_it_names():
         KERNEL_DEFAULTS.with_(steps=65)
     with pytest.raises(SSDOInputError, match="^denoise must be True or False, got 1$"):
         KERNEL_DEFAULTS.with_(denoise=1)
-    with pytest.raises(SSDOInputError, match="^resolution must be one of auto, full, half, quarter, got 3$"):
+    with pytest.raises(SSDOInputError, match=r"^resolution must be one of 0 \(auto\), 1 \(full\), 2 \(half\), "
+                                             r"4 \(quarter\), got 3$"):
         KERNEL_DEFAULTS.with_(resolution=3)
