@@ -102,7 +102,10 @@ def main(argv=None) -> int:
                         help="shares also run without the continuation past the border")
     parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
+    parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="the pass engine")
     args = parser.parse_args(argv)
+    global ENGINE
+    ENGINE = args.engine.upper()
     config = fq.FrameConfig(**{**fq.asdict(fq.FULL), "width": args.size[0], "height": args.size[1],
                                "scenes": tuple(args.scenes)})
     log = lambda message: print(f"bench: {message}", flush=True)
