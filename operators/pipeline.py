@@ -259,7 +259,8 @@ class SSDORun:
                                         view_layer=self.view_layer,
                                         lit_with={**provenance.header(environment, kernel_settings),
                                                   **({provenance.CONTEXT_VIEW_ATTRIBUTE: float(settings.context_view)}
-                                                     if context is not None else {})})
+                                                     if context is not None else {})},
+                                        context=context)
             if enabled:
                 self.notes.append(f"switched on the {' and '.join(enabled)} passes for the compositor")
             self.written = path

@@ -154,7 +154,10 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
-    untraced = _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao)
+    if radiance is None and context is not None and context.radiance is not None:
+        radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)   # the context's senders still send
+    senders = radiance if context is None or context.radiance is None else (radiance, context.radiance)
+    untraced = _untraced_reason(senders, mask, settings, prepared_env, world_bounce, ao)
     if untraced:
         return _untraced(position, normal, radiance, mask, settings, skipped + [untraced], start)
     # more bounces need light to bounce: the senders' own, or the world's found on them
@@ -188,9 +191,11 @@ def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -
     """The SKIP_* reason a frame needs no tracing at all, or None.
 
     Nothing but AO to find: no world light to add, and no sender holds light (the gbuffer keeps
-    only finite positive radiance, so none > 0 here means none there: the traced run finds 0)."""
-    no_light = prepared_env.is_black and not world_bounce and not (
-        settings.bounce > 0 and radiance is not None and np.any(np.asarray(radiance) > 0))
+    only finite positive radiance, so none > 0 here means none there: the traced run finds 0).
+    radiance: the frame's senders, or (the frame's, the context view's)."""
+    lit = lambda r: r is not None and bool(np.any(np.asarray(r) > 0))
+    any_lit = any(lit(r) for r in radiance) if isinstance(radiance, tuple) else lit(radiance)
+    no_light = prepared_env.is_black and not world_bounce and not (settings.bounce > 0 and any_lit)
     return SKIP_NO_LIGHT if no_light and not ao else \
         SKIP_NO_GEOMETRY if mask is not None and not np.any(mask) else None
 

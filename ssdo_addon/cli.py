@@ -21,7 +21,9 @@ from .options import OPTIONS
 from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
-from .passes import exr_layers, load_passes
+from .api import trace_camera
+from .context import border_of
+from .passes import context_layers, exr_layers, load_context, load_passes
 from .recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
 from .settings import SSDOSettings
 
@@ -205,6 +207,26 @@ def kernel_settings(args, base: SSDOSettings) -> SSDOSettings:
                                      if option.group == "kernel"}, base)
 
 
+def _context_view(source, passes, camera_file, settings, camera, log):
+    """The context view `source` holds (an EXR Render SSDO wrote with EXR Passes), if it can light
+    this frame with these settings; else None, and a line saying what is left out."""
+    stated = (passes.attributes or {}).get(provenance.CONTEXT_VIEW_ATTRIBUTE)
+    if not stated:
+        return None
+    context = load_context(source) if camera_file is None else None
+    if context is not None and camera is not None and settings.mode == "bitmask":
+        try:
+            border_of(context.camera, trace_camera(camera, settings))
+            log(f"lit with the {stated} % context view {source} holds")
+            return context
+        except SSDOInputError:
+            pass
+    log(f"{source} was lit with a {stated} % context view around the frame, which "
+        f"{'this file does not hold' if context is None else 'these settings cannot use (its grid is another Resolution)'}"
+        ": the light from beyond the frame is left out")
+    return None
+
+
 def run_passes(args) -> None:
     log = (lambda message: None) if args.quiet else (lambda message: print(f"ssdo: {message}", file=sys.stderr))
     settings = kernel_settings(args, DEFAULTS)
@@ -229,9 +251,7 @@ def run_passes(args) -> None:
     settings = kernel_settings(args, stated.base_settings(DEFAULTS))
     if stated.settings is not None:
         log(f"kernel settings as {source}'s header states them, with the options given")
-    if passes.attributes and passes.attributes.get(provenance.CONTEXT_VIEW_ATTRIBUTE):
-        log(f"{source} was lit with a {passes.attributes[provenance.CONTEXT_VIEW_ATTRIBUTE]} % context view "
-            "around the frame, which this file does not hold: the light from beyond the frame is left out")
+    context = _context_view(source, passes, camera_file, settings, fixed_camera or passes.camera, log)
     camera = fixed_camera or passes.camera
     if camera is None:
         raise SSDOInputError(f"{source} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
@@ -262,7 +282,7 @@ def run_passes(args) -> None:
     lit_with = provenance.header(environment, settings)   # so that this output can be lit again as it was
     start = time.perf_counter()
     lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet),
-                            ao=bool(args.ao_layer))
+                            ao=bool(args.ao_layer), context=context)
     seconds = time.perf_counter() - start
     view = ViewSettings.from_attributes(passes.attributes or {})
     carried, letters = exr_layers(passes, passes.frame_source(contents.direct_has_world)) if args.exr_passes \
@@ -276,7 +296,10 @@ def run_passes(args) -> None:
             exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
                                 layer_prefix=passes.layer, letters=letters,
                                 direct_has_world=contents.direct_has_world,
-                                attributes={**(view.attributes() if view is not None else {}), **lit_with})
+                                attributes={**(view.attributes() if view is not None else {}), **lit_with,
+                                            **({provenance.CONTEXT_VIEW_ATTRIBUTE: passes.attributes[
+                                                provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
+                                context=context_layers(context) if args.exr_passes and context is not None else None)
         finally:
             if preview is not None:
                 preview.result()          # its own error, if it has one, is not lost behind the EXR's

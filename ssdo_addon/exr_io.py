@@ -46,6 +46,9 @@ OUTPUT_LAYERS = (("SSDO Direct", "RGB"), ("SSDO Indirect", "RGB"), ("SSDO AO", "
 CONTENTS_ATTRIBUTE = "ssdoDiffuseDirectHasWorld"
 # Every header attribute this add-on writes starts so, and open_exr reads all of them back.
 SSDO_ATTRIBUTE_PREFIX = "ssdo"
+# The part of an EXR this add-on writes that holds the context view around the frame (Render
+# SSDO's Context View, with EXR Passes), so that `passes` of it lights it with the same context.
+CONTEXT_LAYER = "SSDO Context"
 
 
 @contextlib.contextmanager
@@ -159,11 +162,11 @@ def _split(name: str):
 
 
 def view_layers(exr: ExrChannels) -> list[str]:
-    """View layers that have a Position pass, in file order."""
+    """View layers that have a Position pass, in file order (a context view's part is none)."""
     layers = []
     for name in exr.channels:
         layer, pass_name, _ = _split(name)
-        if pass_name == "Position" and layer not in layers:
+        if pass_name == "Position" and layer not in layers and layer != CONTEXT_LAYER:
             layers.append(layer)
     return layers
 
@@ -288,6 +291,18 @@ def read_world_map(path, log=None) -> np.ndarray:
     return data.astype(np.float32)
 
 
+def context_camera(exr: ExrChannels) -> Camera | None:
+    """The camera in the header of the part holding the context view's layers, if there is one."""
+    where = exr.channels.get(f"{CONTEXT_LAYER}.Position.X")
+    if where is None:
+        return None
+    spec = exr._input.spec(where[0], 0)
+    matrices = [spec.getattribute(name) for name in ("worldToCamera", "worldToNDC")]
+    if any(m is None for m in matrices):
+        return None
+    return Camera.from_exr_attributes(*matrices, spec.width, spec.height)        # its data window
+
+
 def camera_from_attributes(exr: ExrChannels) -> Camera | None:
     if "worldToCamera" in exr.attributes and "worldToNDC" in exr.attributes:
         return Camera.from_exr_attributes(exr.attributes["worldToCamera"], exr.attributes["worldToNDC"],
@@ -347,8 +362,11 @@ def _write_parts(path, specs, pixels) -> None:
 
 def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
                  letters: dict | None = None, direct_has_world: bool | None = None,
-                 attributes: dict | None = None) -> None:
+                 attributes: dict | None = None, context: tuple | None = None) -> None:
     """Write {layer name: (H, W, C) array} as one multilayer EXR part, float32, ZIP.
+
+    context: (layers, camera, letters) of a context view, written as a second part whose layers
+    are named CONTEXT_LAYER.<layer> and whose header holds its own camera (read_context).
 
     letters: {layer name: channel letters, e.g. "XYZ"}; default RGB(A), or as OUTPUT_LAYERS.
     direct_has_world: stated in the header (CONTENTS_ATTRIBUTE) when the file holds Diffuse Direct.
@@ -357,6 +375,28 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     Blender and compositors show each layer as a pass of the view layer.
     """
     _require_oiio()
+    spec, pixels = _part(layers, layer_prefix, letters, camera)
+    if direct_has_world is not None:
+        spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
+    for name, value in (attributes or {}).items():
+        if not name.startswith(SSDO_ATTRIBUTE_PREFIX):
+            raise ValueError(f"header attribute {name!r} must start with {SSDO_ATTRIBUTE_PREFIX!r}")
+        spec.attribute(name, value)
+    if context is None:
+        _write(Path(path), spec, pixels)
+        return
+    context_spec, context_pixels = _part(context[0], CONTEXT_LAYER, context[2], context[1])
+    # every part of a multi-part EXR shares the display window: the context's pixels are its
+    # data window, from the display window's corner
+    context_spec.full_x, context_spec.full_y = spec.full_x, spec.full_y
+    context_spec.full_width, context_spec.full_height = spec.full_width, spec.full_height
+    spec.attribute("oiio:subimagename", layer_prefix or "frame")
+    context_spec.attribute("oiio:subimagename", CONTEXT_LAYER)
+    _write_parts(Path(path), [spec, context_spec], [pixels, context_pixels])
+
+
+def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera | None):
+    """(ImageSpec, pixels) of one multilayer part (write_layers)."""
     blocks, names = [], []
     for layer, data in layers.items():
         data = np.asarray(data, np.float32)
@@ -390,13 +430,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     if camera is not None:
         for key, value in camera.exr_attributes().items():
             spec.attribute(key, oiio.TypeMatrix, value)
-    if direct_has_world is not None:
-        spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
-    for name, value in (attributes or {}).items():
-        if not name.startswith(SSDO_ATTRIBUTE_PREFIX):
-            raise ValueError(f"header attribute {name!r} must start with {SSDO_ATTRIBUTE_PREFIX!r}")
-        spec.attribute(name, value)
-    _write(Path(path), spec, pixels)
+    return spec, pixels
 
 
 def _is_light(channel: str, layer_prefix: str) -> bool:

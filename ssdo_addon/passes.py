@@ -142,6 +142,46 @@ def as_rgba(image):
 MIN_DENOISE_ALBEDO = 1e-3
 
 
+# The context view's layers in an EXR (exr_io.CONTEXT_LAYER part): what compute_ssdo takes, as is.
+CONTEXT_LETTERS = {"Position": "XYZ", "Normal": "XYZ", "Albedo": "RGB", "Radiance": "RGB", "Mask": "X"}
+
+
+def context_layers(context) -> tuple:
+    """(layers, camera, letters) of a context.ContextView, for exr_io.write_layers(context=...)."""
+    height, width = np.shape(context.position)[:2]
+    layers = {"Position": context.position, "Normal": context.normal,
+              "Albedo": context.albedo if context.albedo is not None else np.zeros((height, width, 3), np.float32),
+              "Radiance": context.radiance if context.radiance is not None else np.zeros((height, width, 3), np.float32),
+              "Mask": (np.asarray(context.mask, np.float32) if context.mask is not None
+                       else np.ones((height, width), np.float32))}
+    return layers, context.camera, CONTEXT_LETTERS
+
+
+def load_context(path):
+    """The context view an EXR written by this add-on holds (context_layers), or None."""
+    from .context import ContextView
+
+    exr = exr_io.open_exr(path)
+    try:
+        camera = exr_io.context_camera(exr)
+        if camera is None:
+            return None
+        read = {}
+        for layer, letters in CONTEXT_LETTERS.items():
+            where = [exr.channels.get(f"{exr_io.CONTEXT_LAYER}.{layer}.{c}") for c in letters]
+            if any(w is None for w in where):
+                return None
+            subimage, first = where[0]
+            data = exr._input.read_image(subimage, 0, first, first + len(letters), "float")
+            if data is None:
+                raise SSDOInputError(f"{path} is damaged or truncated: cannot read its context view")
+            read[layer] = np.asarray(data, np.float32).reshape(camera.height, camera.width, len(letters))
+    finally:
+        exr.close()
+    return ContextView(position=read["Position"], normal=read["Normal"], camera=camera, albedo=read["Albedo"],
+                       radiance=read["Radiance"], mask=read["Mask"][..., 0] > 0.5)
+
+
 def with_denoised_indirect(passes: RenderPasses, denoised_light) -> RenderPasses:
     """The passes with the render's own Diffuse Indirect replaced by a denoised Diffuse Indirect x
     Diffuse Color (`denoised_light`) divided by the albedo (the raw pass where it is too dark)."""

@@ -759,6 +759,12 @@ def scenario_context_view():
     exr = exr_io.open_exr(WORKDIR / "context.exr")
     result["context_attribute"] = exr.attributes.get("ssdoContextView")
     exr.close()
+    # `passes` of that EXR (EXR Passes on: it holds the context view too) lights it to the same bits
+    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    result["relit"] = main(["passes", str(WORKDIR / "context.exr"), "-o", str(WORKDIR / "again.exr"), "-q"])
+    first, again = (read_layers(WORKDIR / name, names=("SSDO Indirect", "SSDO Combined"))
+                    for name in ("context.exr", "again.exr"))
+    result["relit_identical"] = {name: bool(np.array_equal(first[name], again[name])) for name in first}
     result["restored"] = snapshot(scene) == before
     result["context_indirect"] = image_stats("SSDO Indirect")["mean"]
     result["context_report"] = scene.ssdo.last_report

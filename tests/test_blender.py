@@ -188,7 +188,8 @@ def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(pyth
     assert result["restored"]
     assert "context view: 129x97" in result["context_report"], result["context_report"]  # 65x49 + 32, 24 a side
     assert "context render" in result["context_report"]
-    assert result["context_attribute"] == 50.0          # the EXR says what `passes` cannot repeat
+    assert result["context_attribute"] == 50.0          # the EXR says it was lit with a context view
+    assert result["relit"] == 0 and result["relit_identical"] == {"SSDO Indirect": True, "SSDO Combined": True}
     assert result["pass_renders_for_the_context"] == 0          # the frame's passes were kept
     assert "context render" not in result["update_report"]     # and the context view too
     assert "context view: 65x49" in result["half_report"], result["half_report"]       # 33x25 + 16, 12

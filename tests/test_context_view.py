@@ -84,3 +84,44 @@ def test_a_context_view_that_is_not_the_frame_widened_is_refused_in_one_line():
     with pytest.raises(SSDOInputError, match="bitmask"):
         compute_ssdo(frame.position, frame.normal, camera, mask=frame.mask, context=context,
                      settings=settings.with_(mode="classic", radius=1.0))
+
+
+def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_path, capfd):
+    """What Render SSDO writes with EXR Passes: the frame's passes and, as a part of its own, the
+    context view; `passes` of that file lights it with the context, to the same bits."""
+    from ssdo_addon import exr_io, provenance
+    from ssdo_addon.cli import main
+    from ssdo_addon.passes import context_layers
+    from ssdo_addon.recipe import NORMAL_RENDER, light_passes
+
+    settings = SSDOSettings()
+    camera = look_at_camera((0, 0, 3), (0, 0, 0), 160, 120, fov_deg=50, up=(0, 1, 0)).as_stored()
+    frame = render_boxes(camera, [STREET, WALL])
+    wide = widened_camera(trace_camera(camera, settings), 160, 120).as_stored()
+    around = render_boxes(wide, [STREET, WALL])
+    context = ContextView(position=around.position, normal=around.normal, radiance=around.radiance,
+                          mask=around.mask, camera=wide, albedo=np.full(around.position.shape, 0.5, np.float32))
+    albedo = np.full(frame.position.shape, 0.5, np.float32)
+    source = tmp_path / "frame.exr"
+    exr_io.write_layers(source, {"Position": frame.position, "Normal": frame.normal, "Diffuse Color": albedo,
+                                 "Diffuse Direct": frame.radiance / 0.5,
+                                 "Depth": np.where(frame.mask, 3.0, 1e10).astype(np.float32)[..., None]},
+                        camera=camera, letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"},
+                        direct_has_world=True, attributes={provenance.CONTEXT_VIEW_ATTRIBUTE: 25.0},
+                        context=context_layers(context))
+    from ssdo_addon.passes import load_context, load_passes
+
+    passes = load_passes(source)
+    expected = light_passes(passes, camera, settings, NORMAL_RENDER, context=load_context(source))
+    alone = light_passes(passes, camera, settings, NORMAL_RENDER)
+    capfd.readouterr()
+    assert main(["passes", str(source), "-o", str(tmp_path / "again.exr")]) == 0
+    assert "lit with the 25.0 % context view" in capfd.readouterr().err
+    exr = exr_io.open_exr(tmp_path / "again.exr")
+    try:
+        indirect = exr_io.read_pass(exr, [f"ViewLayer.SSDO Indirect.{c}" for c in "RGB"])
+    finally:
+        exr.close()
+    np.testing.assert_array_equal(indirect, expected.indirect.astype(np.float16).astype(np.float32))
+    assert expected.indirect.mean() > 1.5 * alone.indirect.mean()          # the wall the frame never shows
+    assert exr_io.view_layers(exr_io.open_exr(source)) == ["ViewLayer"]     # the context is no view layer
