@@ -374,7 +374,12 @@ def _half_slices(ctx: BitmaskContext, r: _Receivers, s: _SliceFrames) -> _HalfSl
         first_col, first_row, cols, rows = ctx.region
         frame_reach = np.minimum(_reach(col0 - first_col, step_col, cols + 1.999),
                                  _reach(row0 - first_row, step_row, rows + 1.999)).astype(np.float32)
-        context_start = np.minimum(radius_px[None, :], frame_reach)
+        # a context cell itself (a receiver of the pre-passes, whose light it sends on) spreads its
+        # own steps over its whole reach, as a frame without context would: its context steps then
+        # re-read the reach's end, and find nothing more
+        inside = ((r.cols >= first_col) & (r.cols < first_col + cols)
+                  & (r.rows >= first_row) & (r.rows < first_row + rows))[None, :]
+        context_start = np.where(inside, np.minimum(radius_px[None, :], frame_reach), radius_half)
         context_span = np.maximum(radius_half - context_start, 0)
         radius_half = context_start
     border_reach = np.minimum(_reach(col0 - 1.001, step_col, float(fc.max_col) - 1.002),
