@@ -232,3 +232,22 @@ def mean_world_color(environment) -> np.ndarray:
     if color is not None:
         return np.asarray(color, np.float32)
     return np.asarray(environment.planes.mean(axis=1), np.float32)
+
+
+def run_as_script(main) -> None:
+    """A Blender benchmark's `__main__`: run main(), print what failed, remove Blender's session
+    folder (its exit handlers are skipped), and leave by os._exit: bpy 4.5 can hang in its exit
+    handlers (as bench/__main__.py)."""
+    import traceback
+
+    try:
+        code = main()
+    except BaseException:
+        traceback.print_exc()
+        code = 1
+    from ssdo_blender.operators.console import remove_blender_session_folder
+
+    remove_blender_session_folder()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code or 0)

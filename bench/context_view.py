@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import tempfile
 from pathlib import Path
 
@@ -125,14 +124,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    import sys
-    import traceback
+    from . import blender_runs
 
-    try:
-        code = main()
-    except BaseException:
-        traceback.print_exc()
-        code = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    blender_runs.run_as_script(main)

@@ -100,12 +100,10 @@ def main(argv=None) -> int:
     (args.out / "eevee_frames.md").write_text("\n".join(lines) + "\n")
     (args.out / "eevee_frames.json").write_text(json.dumps(frame_quality._jsonable(results), indent=1))
     print("\n".join(lines))
-    from ssdo_blender.operators.console import remove_blender_session_folder
-
-    remove_blender_session_folder()
-    sys.stdout.flush()
-    os._exit(0)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    from . import blender_runs
+
+    blender_runs.run_as_script(main)

@@ -40,7 +40,6 @@ import argparse
 import hashlib
 import json
 import math
-import os
 import tempfile
 import time
 from dataclasses import asdict, dataclass
@@ -502,21 +501,10 @@ def main(argv=None) -> int:
         data = run(blender, config, folder, log)
     write(args.out, data)
     log(f"wrote {args.out / 'frame_quality.md'}")
-    from ssdo_blender.operators.console import remove_blender_session_folder
-
-    remove_blender_session_folder()
     return 0
 
 
 if __name__ == "__main__":
-    import sys
-    import traceback
+    from . import blender_runs
 
-    try:
-        code = main()
-    except BaseException:
-        traceback.print_exc()
-        code = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)   # as bench/__main__.py: bpy 4.5 can hang in its exit handlers
+    blender_runs.run_as_script(main)

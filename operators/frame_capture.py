@@ -99,16 +99,25 @@ def _denoised_indirect(tree, new, layers, output) -> None:
               for kind in ("diffuse_indirect", "diffuse_color", "normal")}
     if any(value is None for value in socket.values()):
         return
+    denoised = denoised_light(tree, new, "SSDO Capture Denoise", (-600, 300), socket["diffuse_indirect"],
+                              socket["diffuse_color"], socket["normal"], prefilter="ACCURATE")
+    add_slot(output, denoised, DENOISED_INDIRECT_SLOT)
+
+
+def denoised_light(tree, new, name: str, location, light, albedo, normal, prefilter: str):
+    """The output socket of OpenImageDenoise on light x albedo (a diffuse pass times its Diffuse
+    Color), with that albedo and `normal` as its guides; nodes added through `new` (removed with
+    the render's guard). The caller divides the albedo back out."""
     multiply, a, b, product = compat.new_mix(tree, "MULTIPLY")
-    new(multiply, "SSDO Capture Indirect Light", (-750, 300))
-    tree.links.new(socket["diffuse_indirect"], a)
-    tree.links.new(socket["diffuse_color"], b)
-    denoise = new("CompositorNodeDenoise", "SSDO Capture Denoise", (-600, 300))
-    compat.set_denoise_options(denoise, "ACCURATE", "BALANCED")
+    new(multiply, f"{name} Diffuse Light", (location[0] - 150, location[1]))
+    tree.links.new(light, a)
+    tree.links.new(albedo, b)
+    denoise = new("CompositorNodeDenoise", name, location)
+    compat.set_denoise_options(denoise, prefilter, "BALANCED")
     tree.links.new(product, denoise.inputs["Image"])
-    tree.links.new(socket["diffuse_color"], denoise.inputs["Albedo"])
-    tree.links.new(socket["normal"], denoise.inputs["Normal"])
-    add_slot(output, denoise.outputs["Image"], DENOISED_INDIRECT_SLOT)
+    tree.links.new(albedo, denoise.inputs["Albedo"])
+    tree.links.new(normal, denoise.inputs["Normal"])
+    return denoise.outputs["Image"]
 
 
 def _plain_output(guard, scene, tree, layers) -> None:

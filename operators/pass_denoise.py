@@ -32,18 +32,11 @@ def install(guard, scene, view_layer, folder: str) -> None:
     layers.layer = view_layer.name
     socket = {kind: compat.pass_socket(layers, pass_kind) for kind, pass_kind in
               (("direct", "diffuse_direct"), ("color", "diffuse_color"), ("normal", "normal"))}
-    multiply, a, b, product = compat.new_mix(tree, "MULTIPLY")
-    new(multiply, "SSDO Denoise Diffuse Light", (-750, 900))
-    tree.links.new(socket["direct"], a)
-    tree.links.new(socket["color"], b)
-    denoise = new("CompositorNodeDenoise", "SSDO Denoise", (-600, 900))
     # The pass render's albedo and normal are sampled at pixel centres: noise-free, nothing to prefilter.
-    compat.set_denoise_options(denoise, "NONE", "BALANCED")
-    tree.links.new(product, denoise.inputs["Image"])
-    tree.links.new(socket["color"], denoise.inputs["Albedo"])
-    tree.links.new(socket["normal"], denoise.inputs["Normal"])
+    denoised = frame_capture.denoised_light(tree, new, "SSDO Denoise", (-600, 900), socket["direct"],
+                                            socket["color"], socket["normal"], prefilter="NONE")
     output = frame_capture.exr_file_output(guard, new, "SSDO Denoise Output", folder, PREFIX)
-    frame_capture.add_slot(output, denoise.outputs["Image"], SLOT)
+    frame_capture.add_slot(output, denoised, SLOT)
 
 
 def clear(folder: str) -> None:

@@ -102,14 +102,14 @@ def guard_band_rendered(scene, settings, kernel_settings) -> float:
     return 0.0 if covered else settings.guard_band
 
 
-def _fingerprint(scene, view_layer, settings, camera, contents) -> tuple:
+def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents) -> tuple:
     """What the cached passes depend on: the file (another file's scene may share the name; the
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
     traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(guard_band_rendered(scene, settings, settings.kernel_settings()), 6), camera.width, camera.height,
+            round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -179,7 +179,7 @@ class SSDORun:
             start = time.perf_counter()
             depsgraph = bpy.context.evaluated_depsgraph_get()
             camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
-            fingerprint = _fingerprint(self.scene, self.view_layer, settings, camera, contents)
+            fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
             cached = STATE.cache.get(self.key)
             fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
             if self.rerun_only and not fresh:

@@ -193,19 +193,19 @@ def _sender_rows(g, workers: int) -> np.ndarray:
     [normal, normal . position (its plane), radiance, 0]; shared with forked workers."""
     shape = (g.position_pad.shape[1], 8)
     senders = shared_array(shape) if workers > 1 else np.zeros(shape, np.float32)
-    senders[:, 0:3] = g.normal_pad.T
-    senders[:, 3] = np.einsum("cp,cp->p", g.normal_pad, g.position_pad)
-    senders[:, 4:7] = g.radiance_pad.T
-    return senders
+    return _fill_sender_rows(senders, g.normal_pad, g.position_pad, g.radiance_pad)
 
 
 def _sender_rows_at(g, pixels: np.ndarray) -> np.ndarray:
     """_sender_rows for the padded pixels given alone, (K, 8), the same numbers."""
-    normal, position = g.normal_pad.take(pixels, axis=1), g.position_pad.take(pixels, axis=1)
-    rows = np.zeros((pixels.size, 8), np.float32)
+    return _fill_sender_rows(np.zeros((pixels.size, 8), np.float32), g.normal_pad.take(pixels, axis=1),
+                             g.position_pad.take(pixels, axis=1), g.radiance_pad.take(pixels, axis=1))
+
+
+def _fill_sender_rows(rows, normal, position, radiance) -> np.ndarray:
     rows[:, 0:3] = normal.T
     rows[:, 3] = np.einsum("cp,cp->p", normal, position)
-    rows[:, 4:7] = g.radiance_pad.take(pixels, axis=1).T
+    rows[:, 4:7] = radiance.T
     return rows
 
 

@@ -48,12 +48,6 @@ class Option:
     def values(self) -> tuple:
         return tuple(value for value, _, _ in self.choices)
 
-    def spelled(self, stored_value):
-        """The commands' spelling of a stored value ('auto' for resolution 0)."""
-        if self.stored is None:
-            return stored_value
-        return next(name for name, value in self.stored.items() if value == stored_value)
-
     def check(self, value) -> None:
         """Raise SSDOInputError naming this setting unless `value` (stored form) is one it takes."""
         what = self.name.replace("_", " ")

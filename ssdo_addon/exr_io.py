@@ -224,31 +224,20 @@ def read_passes(exr: ExrChannels, wanted: dict) -> dict:
         last = max(index + count for index, count, *_ in targets)
         spec = exr._input.spec(subimage, 0)
         whole_frame = (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, exr.width, exr.height)
-        # a tiled part has no scanlines to read in bands: read whole
-        if whole_frame and (spec.tile_width > 0 or last - first <= 2 * sum(count for _, count, *_ in targets)):
-            # the part is mostly what is wanted: one read, and the passes are views of it (no copy)
-            with quiet_library():
-                data = exr._input.read_image(subimage, 0, first, last, "float")
-            if data is None:
-                raise SSDOInputError(f"{exr.path} is damaged or truncated: cannot read channel {targets[0][4]} "
-                                     f"({exr._input.geterror().strip() or 'no detail'})")
-            data = np.asarray(data, np.float32).reshape(exr.height, exr.width, last - first)
-            for index, count, key, slot, _ in targets:
-                if count == len(wanted[key]):
-                    out[key] = data[..., index - first:index - first + count]
-                else:
-                    out.setdefault(key, np.zeros((exr.height, exr.width, len(wanted[key])), np.float32))
-                    out[key][..., slot:slot + count] = data[..., index - first:index - first + count]
-            continue
-        x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+        # mostly what is wanted: one read, and the passes are views of it (no copy); a tiled part
+        # has no scanlines to read in bands: whole too
+        whole = whole_frame and (spec.tile_width > 0 or last - first <= 2 * sum(count for _, count, *_ in targets))
+        bands = [(spec.y, spec.height)] if whole else \
+            [(row, min(_READ_ROWS, spec.y + spec.height - row)) for row in range(spec.y, spec.y + spec.height, _READ_ROWS)]
+        x0 = spec.x - spec.full_x
         xs = slice(max(0, x0), min(exr.width, x0 + spec.width))
-        for row in range(spec.y, spec.y + spec.height, _READ_ROWS):
-            rows = min(_READ_ROWS, spec.y + spec.height - row)
+        for row, rows in bands:
             top = row - spec.full_y
             if top + rows <= 0 or top >= exr.height:
                 continue
             with quiet_library():
-                data = exr._input.read_scanlines(subimage, 0, row, row + rows, 0, first, last, "float")
+                data = exr._input.read_image(subimage, 0, first, last, "float") if whole else \
+                    exr._input.read_scanlines(subimage, 0, row, row + rows, 0, first, last, "float")
             if data is None:
                 raise SSDOInputError(f"{exr.path} is damaged or truncated: cannot read channel {targets[0][4]} "
                                      f"({exr._input.geterror().strip() or 'no detail'})")
@@ -256,6 +245,9 @@ def read_passes(exr: ExrChannels, wanted: dict) -> dict:
             ys = slice(max(0, top), min(exr.height, top + rows))
             band = data[ys.start - top:ys.stop - top, xs.start - x0:xs.stop - x0]
             for index, count, key, slot, _ in targets:
+                if whole and count == len(wanted[key]):
+                    out[key] = band[..., index - first:index - first + count]
+                    continue
                 out.setdefault(key, np.zeros((exr.height, exr.width, len(wanted[key])), np.float32))
                 out[key][ys, xs, slot:slot + count] = band[..., index - first:index - first + count]
     return out

@@ -11,7 +11,7 @@ tests/test_options.py) are made from this table, so a setting has one name every
 
 from __future__ import annotations
 
-from .declaration import EVERYWHERE, PANEL, RENDERING, Option  # noqa: F401 (Option: the type of OPTIONS)
+from .declaration import PANEL, RENDERING, Option
 from .recipe import DEFAULT_WORLD_LIGHT
 from .settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
