@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SSDOInputError
+from .parallel import over_row_bands
 
 LINEAR_SPACE = "Linear Rec.709"
 ATTRIBUTES = {"display_device": "ssdoViewDisplay", "view_transform": "ssdoViewTransform", "look": "ssdoViewLook",
@@ -75,30 +76,45 @@ def blender_config() -> str | None:
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
     linear = np.clip(linear, 0.0, 1.0)
-    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * np.power(linear, 1 / 2.4) - 0.055)
+    encoded = np.power(linear, 1 / 2.4)
+    encoded *= 1.055
+    encoded -= 0.055
+    np.copyto(encoded, 12.92 * linear, where=linear <= 0.0031308)
+    return encoded
 
 
 def to_display(rgba: np.ndarray, view: ViewSettings, config: str | None = None, log=None) -> np.ndarray:
     """(H, W, 3 or 4) linear Rec.709 -> (H, W, same) display values in [0, 1], alpha kept.
 
     Without Blender's configuration, non-Standard settings fall back to plain sRGB (exposure and
-    gamma still applied) and `log` is told once."""
-    rgba = np.nan_to_num(np.asarray(rgba, np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-    rgb = rgba[..., :3] * np.float32(2.0 ** view.exposure)
+    gamma still applied) and `log` is told once. Plain sRGB is computed in bands of rows on
+    threads (a whole-frame numpy map: parallel.over_row_bands); OpenColorIO runs on its own threads."""
+    rgba = np.asarray(rgba, np.float32)
     config = config or blender_config()
-    if view.view_transform == "Standard" and view.look == "None" and view.display_device == "sRGB":
-        display = srgb_encode(rgb)
-    elif config is None:
+    plain = view.view_transform == "Standard" and view.look == "None" and view.display_device == "sRGB"
+    if not plain and config is None:
         if log is not None:
             log(f"Blender's colour configuration was not found (install bpy, or set $OCIO to its config.ocio): "
                 f"the PNG is plain sRGB, not {view.view_transform!r}")
-        display = srgb_encode(rgb)
-    else:
-        display = _ocio_display(rgb, view, config)
-    if view.gamma != 1.0:
-        display = np.power(np.clip(display, 0.0, 1.0), 1.0 / view.gamma)
-    out = np.concatenate([np.clip(display, 0.0, 1.0), np.clip(rgba[..., 3:], 0.0, 1.0)], axis=-1)
-    return out.astype(np.float32)
+        plain = True
+    out = np.empty(rgba.shape, np.float32)
+    shown = None if plain else _ocio_display(_exposed(rgba, view), view, config)
+
+    def finish(rows):
+        display = srgb_encode(_exposed(rgba[rows], view)) if plain else shown[rows]
+        if view.gamma != 1.0:
+            display = np.power(np.clip(display, 0.0, 1.0), 1.0 / view.gamma)
+        np.clip(display, 0.0, 1.0, out=out[rows, :, :3])
+        np.clip(np.nan_to_num(rgba[rows, :, 3:], nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0, out=out[rows, :, 3:])
+    over_row_bands(rgba.shape[0], finish)
+    return out
+
+
+def _exposed(rgba: np.ndarray, view: ViewSettings) -> np.ndarray:
+    """The colour scaled by 2^exposure, non-finite values black."""
+    rgb = np.nan_to_num(rgba[..., :3], nan=0.0, posinf=0.0, neginf=0.0)
+    rgb *= np.float32(2.0 ** view.exposure)
+    return rgb
 
 
 def _ocio_display(rgb: np.ndarray, view: ViewSettings, config: str) -> np.ndarray:

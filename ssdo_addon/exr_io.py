@@ -17,6 +17,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
+from .parallel import over_row_bands
 
 try:
     import OpenImageIO as oiio
@@ -405,14 +406,20 @@ def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera 
     # Light is kept in half floats, as Blender's own half EXRs (relative precision 2^-11, far finer
     # than any of its estimates, and half the file to write); positions and depths stay float32.
     # It is rounded to half here (nearest, ties to even), so every OpenImageIO stores the same bits
-    # (3.2 rounds a file of half channels alone differently from a mixed one), and each layer is
-    # copied into the interleaved pixels as one block.
+    # (3.2 rounds a file of half channels alone differently from a mixed one). Each layer is cast
+    # straight into the interleaved pixels, in bands of rows on threads (0.3 s -> 0.09 s at 1080p).
     all_light = all(light for _, light in blocks)
     pixels = np.empty((height, width, len(names)), np.float16 if all_light else np.float32)
-    start = 0
-    for data, light in blocks:
-        pixels[..., start:start + data.shape[2]] = data.astype(np.float16) if light else data
-        start += data.shape[2]
+    starts = np.cumsum([0] + [data.shape[2] for data, _ in blocks])
+
+    def interleave(rows):
+        for (data, light), start in zip(blocks, starts):
+            target = pixels[rows, :, start:start + data.shape[2]]
+            if light and not all_light:            # a half channel in a float32 block: round it to half
+                target[...] = data[rows].astype(np.float16)
+            else:
+                target[...] = data[rows]            # the cast to half, when it is one, rounds the same
+    over_row_bands(height, interleave)
     spec = oiio.ImageSpec(width, height, len(names), "half" if all_light else "float")
     spec.channelnames = tuple(names)
     if not all_light:
@@ -440,7 +447,13 @@ def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
     shown = to_display(image, view or ViewSettings(), log=log)
     if shown.shape[2] == 4 and (shown[..., 3] >= 1.0).all():
         shown = shown[..., :3]
-    pixels = np.ascontiguousarray((shown * 255.0 + 0.5).astype(np.uint8))
+    pixels = np.empty(shown.shape, np.uint8)
+
+    def quantised(rows):
+        band = shown[rows] * np.float32(255.0)
+        band += np.float32(0.5)
+        pixels[rows] = band                      # the cast truncates, as astype(np.uint8) does
+    over_row_bands(shown.shape[0], quantised)
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
     # 2-3x as long at 1080p for files a few percent smaller

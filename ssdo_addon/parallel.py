@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import select
 import signal
 import sys
 import time
@@ -53,18 +54,47 @@ def can_fork() -> bool:
     return hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
+# Threads for whole-frame array work (casts, copies, per-pixel maps of the file I/O and previews):
+# one numpy call over a band of a few hundred rows runs long enough, with the GIL released, for
+# threads to pay, unlike the kernel's short calls (module doc). The result is the same elementwise.
+BAND_THREADS = min(4, os.cpu_count() or 1)
+
+
+def over_row_bands(height: int, work, threads: int = BAND_THREADS) -> None:
+    """work(rows) for slices of rows covering range(height), on up to `threads` threads."""
+    threads = max(1, min(threads, height // 64))
+    bands = [slice(height * i // threads, height * (i + 1) // threads) for i in range(threads)]
+    if threads == 1:
+        work(bands[0])
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(threads) as pool:
+        for done in [pool.submit(work, rows) for rows in bands]:
+            done.result()
+
+
 # A worker that finishes no job for this long is taken for stuck (see the module docstring) and the
 # run fails with an error instead of hanging its caller, Blender's UI included. One job is a tile of
 # at most a few thousand pixels: well under a second even at 256 samples on these machines.
 STALL_SECONDS = 120.0
-_POLL_SECONDS = 0.02
+# How often a waiting parent looks for a worker that died without a word (its exit wakes it anyway
+# once the last worker is gone).
+_REAP_SECONDS = 0.5
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # A worker's exit status when it was interrupted before its Ctrl-C handler was reset.
 _EXIT_INTERRUPTED = 130
+# Jobs are claimed in at most this many groups: each claim is 4 bytes read from a pipe filled
+# before the fork, and a pipe holds 64 KB.
+_MAX_CLAIMS = 4096
 
 
 def run_jobs(jobs, run, workers: int, progress=None) -> None:
     """Call run(job) for every job, over `workers` processes; progress(fraction) in this one.
+
+    Every process claims the next group of jobs when it is free, so none waits for another's fixed
+    share (tiles differ in cost: a split fixed in advance left the parent 0.04-0.18 s idle per stage
+    at 1080p); a finished group wakes the parent through a pipe, so the last one costs no polling.
 
     Raises what this process's share raised (KeyboardInterrupt on Ctrl-C or SIGTERM, after every
     worker is gone), KeyboardInterrupt when a worker was stopped by either signal, and RuntimeError
@@ -78,26 +108,54 @@ def run_jobs(jobs, run, workers: int, progress=None) -> None:
                 progress(done / len(jobs))
         return
 
+    per_claim = -(-len(jobs) // _MAX_CLAIMS)
+    groups = [jobs[first:first + per_claim] for first in range(0, len(jobs), per_claim)]
     done_counts = shared_array((workers,), np.int64)
+    claims = _claims_pipe(len(groups))
+    wake_read, wake_write = os.pipe()
     children = {}
     try:
         for worker in range(1, workers):
-            children[_fork_worker(jobs[worker::workers], run, done_counts, worker)] = worker
-        for job in jobs[0::workers]:
-            run(job)
-            done_counts[0] += 1
+            children[_fork_worker(groups, claims, wake_write, run, done_counts, worker)] = worker
+        os.close(wake_write)
+        wake_write = None
+        for group in _claimed(groups, claims):
+            for job in group:
+                run(job)
+                done_counts[0] += 1
             if progress:
                 progress(min(1.0, int(done_counts.sum()) / len(jobs)))
-        _wait_for(children, done_counts, len(jobs), progress)
+        _wait_for(children, done_counts, len(jobs), progress, wake_read)
     finally:
         for pid in children:          # interrupted or failed: no worker outlives the call
             _stop(pid)
+        for fd in (claims, wake_read, wake_write):
+            if fd is not None:
+                os.close(fd)
     if progress:
         progress(1.0)
 
 
-def _fork_worker(jobs, run, done_counts, worker: int) -> int:
-    """Fork one worker for `jobs`; it counts each finished job in done_counts[worker]."""
+def _claims_pipe(count: int) -> int:
+    """The read end of a pipe holding the group numbers 0..count-1, its write end closed: a read
+    of 4 bytes claims the next group (a pipe read that small is never split), an empty read says
+    none is left."""
+    read, write = os.pipe()
+    try:
+        os.write(write, np.arange(count, dtype="<u4").tobytes())
+    finally:
+        os.close(write)
+    return read
+
+
+def _claimed(groups, claims: int):
+    while len(claim := os.read(claims, 4)) == 4:
+        yield groups[int.from_bytes(claim, "little")]
+
+
+def _fork_worker(groups, claims, wake, run, done_counts, worker: int) -> int:
+    """Fork one worker claiming groups of jobs; it counts each finished job in done_counts[worker]
+    and writes a byte to `wake` after each group."""
     # Ctrl-C and SIGTERM stay blocked across the fork, so that a worker never runs the caller's
     # handler (which raises KeyboardInterrupt and would print a traceback from the worker).
     blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
@@ -108,23 +166,26 @@ def _fork_worker(jobs, run, done_counts, worker: int) -> int:
             warnings.simplefilter("ignore", DeprecationWarning)
             pid = os.fork()
         if pid == 0:
-            _worker(jobs, run, done_counts, worker, blocked)
+            _worker(groups, claims, wake, run, done_counts, worker, blocked)
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     return pid
 
 
-def _worker(jobs, run, done_counts, worker: int, mask) -> None:
-    """The child: run its share and leave by os._exit, never returning into the caller's code.
-    Ctrl-C and SIGTERM end it at once and silently (the parent says what happened, once)."""
+def _worker(groups, claims, wake, run, done_counts, worker: int, mask) -> None:
+    """The child: run the groups it claims and leave by os._exit, never returning into the
+    caller's code. Ctrl-C and SIGTERM end it at once and silently (the parent says what happened,
+    once)."""
     status = 0
     try:
         for signum in _STOP_SIGNALS:
             signal.signal(signum, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-        for job in jobs:
-            run(job)
-            done_counts[worker] += 1
+        for group in _claimed(groups, claims):
+            for job in group:
+                run(job)
+                done_counts[worker] += 1
+            os.write(wake, b".")
     except KeyboardInterrupt:
         status = _EXIT_INTERRUPTED
     except BaseException:
@@ -134,13 +195,14 @@ def _worker(jobs, run, done_counts, worker: int, mask) -> None:
         os._exit(status)
 
 
-def _wait_for(children: dict, done_counts, total: int, progress) -> None:
-    """Reap every worker in `children` (pid -> worker index), removing each as it is reaped."""
+def _wait_for(children: dict, done_counts, total: int, progress, wake: int) -> None:
+    """Reap every worker in `children` (pid -> worker index), removing each as it is reaped. A
+    byte on `wake` is a finished group; an empty read, every worker gone."""
     last_counts, last_change = done_counts.copy(), time.monotonic()
-    failed, interrupted = [], False
+    failed, interrupted, open_ = [], False, True
     while children:
         for pid in list(children):
-            reaped, status = os.waitpid(pid, os.WNOHANG)
+            reaped, status = os.waitpid(pid, 0 if not open_ else os.WNOHANG)
             if reaped == 0:
                 continue
             del children[pid]
@@ -162,7 +224,8 @@ def _wait_for(children: dict, done_counts, total: int, progress) -> None:
             raise RuntimeError(f"SSDO worker process(es) {stuck} finished no job in {STALL_SECONDS:g} s and "
                                "were stopped (a process forked from a threaded one can deadlock); "
                                "set threads to 1 to light in this process")
-        time.sleep(_POLL_SECONDS)
+        if open_ and select.select([wake], [], [], _REAP_SECONDS)[0]:
+            open_ = bool(os.read(wake, 4096))     # empty: every worker has closed it, by exiting
     if interrupted:
         raise KeyboardInterrupt
     if failed:

@@ -32,6 +32,7 @@ def test_a_stuck_worker_is_stopped_with_an_error_instead_of_a_hang(monkeypatch):
     def run(job):
         if os.getpid() != parent:
             time.sleep(3600)          # a worker deadlocked (as a fork from a threaded process can)
+        time.sleep(0.05)              # jobs are claimed as processes come free: leave the worker some
 
     start = time.monotonic()
     with pytest.raises(RuntimeError, match="finished no job in 1 s.*threads to 1"):
@@ -44,8 +45,9 @@ def test_a_failing_worker_is_an_error_and_the_others_are_reaped(capfd):
     parent = os.getpid()
 
     def run(job):
-        if os.getpid() != parent and job == 1:
+        if os.getpid() != parent:
             raise ValueError("a bug in a job")
+        time.sleep(0.05)
 
     with pytest.raises(RuntimeError, match="failed"):
         parallel.run_jobs(range(9), run, workers=3)
@@ -77,3 +79,25 @@ def test_every_job_runs_once_whatever_the_worker_count():
         progress = []
         parallel.run_jobs(range(10), run, workers=workers, progress=progress.append)
         assert counts.tolist() == [1] * 10 and progress[-1] == 1.0
+
+
+def test_jobs_are_shared_by_claims_and_more_jobs_than_claims_all_run():
+    """Each process takes the next group when it is free: a slow worker leaves the rest to the
+    others; with more jobs than the claims pipe holds, jobs are claimed in groups."""
+    parent = os.getpid()
+    counts = parallel.shared_array((2,), np.int64)
+
+    def run(job):
+        counts[int(os.getpid() != parent)] += 1
+        if os.getpid() != parent:
+            time.sleep(0.2)
+
+    parallel.run_jobs(range(40), run, workers=2)
+    assert counts.sum() == 40 and counts[1] <= 3, counts.tolist()   # a fixed half would be 20
+    many = parallel.shared_array((3 * parallel._MAX_CLAIMS + 5,), np.int64)
+
+    def tick(job):
+        many[job] += 1
+
+    parallel.run_jobs(range(many.size), tick, workers=3)
+    assert many.min() == many.max() == 1
