@@ -16,6 +16,15 @@ cosine-weighted solid angle*, one bit each, so
 and sectors that no sample covers see the world. Steps go from near to far, so a sector's
 sender is the nearest surface in it.
 
+A sender whose visible side faces away from the receiver (the receiver behind its tangent plane)
+is seen from behind: the receiver looks at a side the camera does not show (the back of a block,
+the floor behind it). What that side sends is not in the passes; the smaller of what its visible
+side sends and what the receiver itself sends is taken (per channel): an object lit like its
+surroundings counts fully, and a sunlit front whose back faces a shadowed receiver stays dark.
+Counting such sides as black lost a quarter of the bounce in a box of uniformly lit walls
+(0.76 of the ray-traced bounce, 0.86 with this), and on every benchmark scene this measured
+better than black or the visible side alone (bench/results/context_view.md, "hidden sides").
+
 Measure. With v as the pole, a direction is (slice angle phi in [0, pi), signed angle h from v
 in the slice), d omega = |sin h| dh dphi, and
 
@@ -230,6 +239,7 @@ class _Receivers:
 
     cols: np.ndarray
     rows: np.ndarray
+    padded: np.ndarray               # (T,) the receivers' padded pixels
     position: np.ndarray
     normal: np.ndarray
     view: np.ndarray
@@ -255,7 +265,7 @@ def _receivers(ctx: BitmaskContext, pixels: np.ndarray) -> _Receivers:
     else:
         view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
         key = np.einsum("c,ct->t", fc.rows[2, :3], position) + fc.rows[2, 3]
-    return _Receivers(cols=cols, rows=rows, position=position, normal=normal, view=view, key=key)
+    return _Receivers(cols=cols, rows=rows, padded=padded, position=position, normal=normal, view=view, key=key)
 
 
 @dataclass(frozen=True, eq=False)
@@ -421,6 +431,9 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
     occluded = np.zeros(shape, np.uint32)
     indirect = np.zeros((3, r.count), np.float32) if ctx.frame.do_indirect else None
     position_rows = np.ascontiguousarray(r.position.T)                # (T, 3) for the senders' plane test
+    # (T, 3): what each receiver sends, the bound on a sender's hidden side (module doc)
+    receiver_radiance = np.ascontiguousarray(ctx.frame.g.radiance_pad.take(r.padded, axis=1).T) \
+        if indirect is not None else None
     infinite_back = None
     if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
         n_slices = shape[0] // 2
@@ -433,7 +446,7 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)    # sectors no nearer sample had
         occluded |= new
         if indirect is not None:
-            _add_senders(ctx, indirect, new, pix, position_rows, m.weight, r.count)
+            _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, m.weight, r.count)
     return occluded, indirect
 
 
@@ -609,9 +622,10 @@ def _linear_coefficients(ctx, axis, p_axis):
     return l0, l1, l2 + 0.5 * (l0 + l1), (p_axis + offset_dot, None)
 
 
-def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
-    """Light from the samples that claimed sectors: L_sender x new bits x slice weight, for
-    senders facing the receiver (receiver above the sender's plane)."""
+def _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, slice_weight, count):
+    """Light from the samples that claimed sectors: L_sender x new bits x slice weight, where
+    L_sender is what a sender facing the receiver (receiver above its plane) sends, and for one
+    seen from behind the smaller of that and the receiver's own radiance (module doc)."""
     hits = np.flatnonzero(new)
     if not hits.size:
         return
@@ -622,11 +636,14 @@ def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
         rows = ctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
     receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
+    sent = rows[:, 4:7]
+    if not facing.all():
+        behind = ~facing
+        sent[behind] = np.minimum(sent[behind], receiver_radiance.take(pixel_of[behind], axis=0))
     weight = popcount(new.ravel().take(hits))
     weight *= slice_weight.ravel().take(hits)
-    weight *= facing
     for c in range(3):
-        indirect[c] += np.bincount(pixel_of, weights=rows[:, 4 + c] * weight, minlength=count).astype(np.float32)
+        indirect[c] += np.bincount(pixel_of, weights=sent[:, c] * weight, minlength=count).astype(np.float32)
 
 
 def _map_direct(env, occluded, gamma_bin, view, e, slice_weight):

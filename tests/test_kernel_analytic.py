@@ -277,6 +277,44 @@ def test_ratio_layers_are_divided_by_their_weight_after_the_blur():
     assert normalise(blurred)[1, 0] == pytest.approx(3.6 / 3.2)
 
 
+def _open_box(wall_light, block_light):
+    """A Cornell-like box open towards the camera, every wall sending `wall_light`, and a block
+    on its floor in front of the back wall sending `block_light`."""
+    camera = look_at_camera((0, -3.9, 1.0), (0, 0, 1.0), 160, 120, fov_deg=54.4)
+    w, light = 1.05, (wall_light,) * 3
+    boxes = [Box((-w - 0.1, -w, -0.1), (w + 0.1, w, 0.0), light), Box((-w - 0.1, -w, 2.0), (w + 0.1, w, 2.1), light),
+             Box((-w - 0.1, w, 0.0), (w + 0.1, w + 0.1, 2.0), light), Box((-w - 0.1, -w, 0.0), (-w, w, 2.0), light),
+             Box((w, -w, 0.0), (w + 0.1, w, 2.0), light), Box((-0.5, 0.0, 0.0), (0.5, 0.5, 1.2), (block_light,) * 3)]
+    scene = render_boxes(camera, boxes)
+    result = compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance, mask=scene.mask,
+                          settings=SSDOSettings(mode="bitmask", denoise=False))
+    return scene, result
+
+
+def test_a_sender_seen_from_behind_still_sends_when_it_is_lit_like_its_receiver():
+    """Every surface of the box sends 1, so every sector a sample claims brings 1: the bounce is
+    exactly the occluded share (1 - AO), the backs of the block and the far sides of the walls'
+    edges included. Counted black, they cost the back wall up to a fifth of its bounce."""
+    scene, result = _open_box(1.0, 1.0)
+    np.testing.assert_allclose(result.indirect[scene.mask][:, 0], 1.0 - result.ao[scene.mask], atol=2e-4)
+    back = scene.mask & (scene.object_id == 2)
+    assert (1.0 - result.ao[back]).mean() > 0.6          # the back wall does see the box's inside
+
+
+def test_a_sender_seen_from_behind_sends_no_more_than_the_receiver_it_faces():
+    """A bright block before a dim back wall: the wall beside it sees the block's back and sides,
+    which the camera does not show, where the screen holds its front; that side is taken to send no
+    more than the wall itself, so below the block's top (whose lit side is out of the wall's sight
+    too) the wall gets at most what dim surfaces send."""
+    scene, result = _open_box(0.2, 1.0)
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    behind = scene.mask & (scene.object_id == 2) & (np.abs(x) > 0.55) & (np.abs(x) < 0.95) & (z < 1.1) & (z > 0.2)
+    assert behind.sum() > 20
+    occluded = 1.0 - result.ao[behind]
+    assert np.all(result.indirect[behind][:, 0] <= 0.2 * occluded + 1e-4)
+    assert result.indirect[behind][:, 0].mean() > 0.19 * occluded.mean()   # ... and all of that
+
+
 def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
     """A floor in front of a wall far taller and wider than the frame: the wall fills half of every
     floor point's hemisphere, so its bounce there is exactly half the wall's radiance (view factor
