@@ -15,6 +15,7 @@ from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .gbuffer import check_passes, prepare_gbuffer
 from .kernel import estimate, normalise
+from .parallel import over_row_bands
 from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
 from .settings import SSDOSettings
@@ -316,14 +317,18 @@ def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolut
     traced_pixels = int(frame.traced.valid.sum())
     context = frame.context
     frame.full = frame.traced = frame.context = None  # the largest buffers; free them before the output copies
-    non_finite = _repair_non_finite(layers)
+    non_finite = _repair_non_finite(layers)     # before the copies below: they spread no NaN
     stats = _stats(width * height, geometry_pixels, settings, frame.factor, frame.radiance, frame.world_bounce,
                    frame.environment, skipped, timings, full_resolution_pixels=full_resolution_pixels,
                    traced_pixels=traced_pixels, non_finite_repaired=non_finite,
                    context_border=context.border if context is not None else None)
-    direct, indirect = layers[1 - first:4 - first], layers[4 - first:7 - first]
-    return SSDOResult(direct=np.ascontiguousarray(np.moveaxis(direct, 0, -1)),
-                      indirect=np.ascontiguousarray(np.moveaxis(indirect, 0, -1)),
+    direct, indirect = (np.empty((height, width, 3), np.float32) for _ in range(2))
+
+    def interleave(rows):            # planar (3, H, W) to (H, W, 3), a band of rows per thread
+        direct[rows] = np.moveaxis(layers[1 - first:4 - first, rows], 0, -1)
+        indirect[rows] = np.moveaxis(layers[4 - first:7 - first, rows], 0, -1)
+    over_row_bands(height, interleave)
+    return SSDOResult(direct=direct, indirect=indirect,
                       ao=np.ascontiguousarray(layers[0]) if not first else np.ones((height, width), np.float32),
                       stats=stats)
 
@@ -446,16 +451,18 @@ def _albedo_planes(albedo, shape) -> np.ndarray:
 
 
 def _repair_non_finite(layers: np.ndarray) -> int:
-    """Count and zero NaN/inf, band by band. A bug if it ever finds any; it never reaches the user."""
-    count = 0
-    flat = layers.reshape(-1)
-    for start in range(0, flat.size, 1 << 20):
-        chunk = flat[start:start + (1 << 20)]
-        bad = ~np.isfinite(chunk)
+    """Count and zero NaN/inf, in bands of rows on threads. A bug if it ever finds any; it never
+    reaches the user."""
+    counts = []
+
+    def repair(rows):
+        band = layers[:, rows]
+        bad = ~np.isfinite(band)
         if bad.any():
-            count += int(bad.sum())
-            chunk[bad] = 0.0
-    return count
+            counts.append(int(bad.sum()))
+            band[bad] = 0.0
+    over_row_bands(layers.shape[1], repair)
+    return sum(counts)
 
 
 def _as_environment(environment):
