@@ -26,9 +26,11 @@ SHARES = (0.0, 25.0, 50.0, 100.0)
 ENGINE = "CYCLES"     # --engine eevee: Eevee renders the passes (World Light Auto: screen space)
 
 
-def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1) -> dict:
+def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1,
+             hidden_side: str = "bound") -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
-    border (a kernel switch no panel shows, set here through the scene's settings)."""
+    border (a kernel switch no panel shows, set here through the scene's settings); hidden_side:
+    what a sender seen from behind sends (bitmask.HIDDEN_SIDE, set for this run)."""
     scene = fq.open_scene(blender, name, config.width, config.height)
     package = blender.addon()
     package.operators.pipeline.clear_cache()
@@ -41,29 +43,34 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     declared = group.kernel_settings
     if not continued:
         group.kernel_settings = lambda self: declared(self).with_(continue_past_border=False)
+    bitmask = package.ssdo_addon.bitmask
+    kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, hidden_side
     try:
         run.run()
     finally:
         group.kernel_settings = declared
+        bitmask.HIDDEN_SIDE = kept
     combined = fq._image_rgba("SSDO Combined", config.height, config.width)[..., :3]
     timings = dict(run.timings)
     return dict(rgb=combined, mask=np.asarray(run.passes.mask, bool), timings=timings,
                 report=scene.ssdo.last_report)
 
 
-def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log) -> dict:
+def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log, hidden_sides=()) -> dict:
     ref = fq.reference(blender, name, config, folder, log)
     no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
-    runs = {(share, True, bounces): ssdo_run(blender, name, config, share, True, bounces)
+    runs = {(share, True, bounces, "bound"): ssdo_run(blender, name, config, share, True, bounces)
             for bounces in bounce_counts for share in shares}
-    runs.update({(share, False, 1): ssdo_run(blender, name, config, share, False) for share in uncontinued})
-    masks = fq.regions(runs[(shares[0], True, bounce_counts[0])]["mask"])
+    runs.update({(share, False, 1, "bound"): ssdo_run(blender, name, config, share, False) for share in uncontinued})
+    runs.update({(0.0, True, bounces, side): ssdo_run(blender, name, config, 0.0, True, bounces, side)
+                 for side in hidden_sides if side != "bound" for bounces in bounce_counts})
+    masks = fq.regions(runs[(shares[0], True, bounce_counts[0], "bound")]["mask"])
     rows = [dict(contender="Cycles, 0 diffuse bounces (no GI)", seconds=no_gi_seconds,
                  **fq.scores(no_gi[..., :3], ref["final"], masks))]
-    for (share, continued, bounces), run in runs.items():
+    for (share, continued, bounces, side), run in runs.items():
         t = run["timings"]
         label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border") \
-            + (f", {bounces} bounces" if bounces != 1 else "")
+            + (f", {bounces} bounces" if bounces != 1 else "") + (f", hidden sides {side}" if side != "bound" else "")
         rows.append(dict(contender=label, share=share, continued=continued,
                          render=t.get("render", 0.0), frame_render=t.get("frame render", 0.0),
                          context_render=t.get("context render", 0.0), kernel=t.get("kernel", 0.0),
@@ -101,6 +108,9 @@ def main(argv=None) -> int:
                         help="shares also run without the continuation past the border")
     parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
+    parser.add_argument("--hidden-sides", nargs="*", default=[], choices=("bound", "black", "visible"),
+                        help="also run context view 0 with senders seen from behind sending nothing (black) or "
+                             "their visible side's light (visible), against the default's bound")
     parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="the pass engine")
     args = parser.parse_args(argv)
     global ENGINE
@@ -114,7 +124,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="ssdo_context_") as folder:
         fq.warm_up(blender, args.scenes[0], folder)
         scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued),
-                          tuple(args.bounces), log) for name in args.scenes]
+                          tuple(args.bounces), log, tuple(args.hidden_sides)) for name in args.scenes]
     data = dict(size=list(args.size), blender=bpy.app.version_string, engine=ENGINE, scenes=scenes)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "context_view.json").write_text(json.dumps(data, indent=1, default=float))

@@ -66,6 +66,11 @@ STEP_EXPONENT = 1.0
 # Steps past the frame's border into a context view, as a share of the steps within it: the
 # context's cells are as coarse as the traced grid's, and what lies there is far.
 CONTEXT_STEP_SHARE = 1.0 / 3.0
+# What a sender seen from behind sends (module doc): "bound", the smaller of its visible side's
+# light and the receiver's; "black" and "visible" are the alternatives measured against it
+# (python -m bench.context_view --hidden-sides black visible bound).
+HIDDEN_SIDE = "bound"
+HIDDEN_SIDES = ("bound", "black", "visible")
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -637,9 +642,10 @@ def _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, slic
     receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
     sent = rows[:, 4:7]
-    if not facing.all():
+    if not facing.all() and HIDDEN_SIDE != "visible":
         behind = ~facing
-        sent[behind] = np.minimum(sent[behind], receiver_radiance.take(pixel_of[behind], axis=0))
+        sent[behind] = 0.0 if HIDDEN_SIDE == "black" else \
+            np.minimum(sent[behind], receiver_radiance.take(pixel_of[behind], axis=0))
     weight = popcount(new.ravel().take(hits))
     weight *= slice_weight.ravel().take(hits)
     for c in range(3):
