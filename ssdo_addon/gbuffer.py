@@ -14,7 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
-from .parallel import run_jobs, shared_array
+from .parallel import run_threaded, shared_array
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
 MAX_CAMERA_DISTANCE = 1e15
@@ -156,7 +156,7 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
                 r = np.ascontiguousarray(np.moveaxis(radiance[rows], -1, 0), dtype=np.float32)
                 radiance_img[:, rows] = np.where(ok & np.isfinite(r), np.maximum(r, 0), 0)
 
-    run_jobs(range(0, height, _ROW_BLOCK), convert, workers)
+    run_threaded(range(0, height, _ROW_BLOCK), convert, workers)
     return GBuffer(width=width, height=height, valid=valid, position_pad=position_pad,
                    normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad,
                    position_precision=_precision(position.dtype, float(block_largest.max())),

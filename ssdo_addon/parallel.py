@@ -1,9 +1,11 @@
 """Using both cores: forked workers writing into shared memory.
 
-Threads do not pay here. The kernel's numpy calls are short (tens of microseconds, to stay in
+Threads do not pay for the kernel. Its numpy calls are short (tens of microseconds, to stay in
 cache), and on these machines handing the GIL between two threads costs about as much as one
 call: measured, two threads ran the kernel no faster than one. Forked processes share nothing
-but the output arrays, so they scale. Jobs write disjoint parts of arrays made by
+but the output arrays, so they scale. The stages over bands of whole rows (the G-buffer, the
+traced grid's radiance, the upsampler, file casts and previews) make long calls and run on
+threads (run_threaded, over_row_bands): there a fork's few milliseconds cost more than they save. Jobs write disjoint parts of arrays made by
 `shared_array` before the fork; each job's arithmetic is the same wherever it runs, so the
 result is bit-identical for any worker count.
 
@@ -58,6 +60,24 @@ def can_fork() -> bool:
 # one numpy call over a band of a few hundred rows runs long enough, with the GIL released, for
 # threads to pay, unlike the kernel's short calls (module doc). The result is the same elementwise.
 BAND_THREADS = min(4, os.cpu_count() or 1)
+
+
+def run_threaded(jobs, run, workers: int) -> None:
+    """run(job) for every job on `workers` threads: for stages over bands of whole rows (the
+    G-buffer, the traced grid, the upsampler), whose numpy calls run long enough with the GIL
+    released that threads pay, without a fork's cost (a few ms each) or shared memory. Each job's
+    arithmetic is its own, so any thread count gives the same bits."""
+    jobs = list(jobs)
+    workers = max(1, min(workers, len(jobs)))
+    if workers == 1:
+        for job in jobs:
+            run(job)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(workers) as pool:
+        for done in [pool.submit(run, job) for job in jobs]:
+            done.result()
 
 
 def over_row_bands(height: int, work, threads: int = BAND_THREADS) -> None:

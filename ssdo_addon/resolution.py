@@ -22,7 +22,7 @@ import numpy as np
 
 from .camera import Camera
 from .gbuffer import GBuffer
-from .parallel import run_jobs, shared_array
+from .parallel import run_threaded, shared_array
 
 RESOLUTIONS = (1, 2, 4)
 # "Auto" traces the coarsest grid that keeps at least this many rows: the bounce is resolved to
@@ -84,7 +84,7 @@ def downsample(g: GBuffer, factor: int, workers: int = 1) -> GBuffer:
             target[:, span[0]:span[1]] = _block_radiance(g, factor, span, width)
 
         rows = max(1, _BAND_ROWS // factor)
-        run_jobs([(lo, min(height, lo + rows)) for lo in range(0, height, rows)], job, workers)
+        run_threaded([(lo, min(height, lo + rows)) for lo in range(0, height, rows)], job, workers)
     return small
 
 
@@ -194,5 +194,5 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
             unresolved[rows] = lost
 
     band_rows = max(1, _BAND_ROWS // factor)
-    run_jobs([(lo, min(small.height, lo + band_rows)) for lo in range(0, small.height, band_rows)], job, workers)
+    run_threaded([(lo, min(small.height, lo + band_rows)) for lo in range(0, small.height, band_rows)], job, workers)
     return out, unresolved
