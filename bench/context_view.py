@@ -27,7 +27,7 @@ ENGINE = "CYCLES"     # --engine eevee: Eevee renders the passes (World Light Au
 
 
 def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1,
-             hidden_side: str = "bound") -> dict:
+             hidden_side: str = "fitted") -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
     border (a kernel switch no panel shows, set here through the scene's settings); hidden_side:
     what a sender seen from behind sends (bitmask.HIDDEN_SIDE, set for this run)."""
@@ -59,18 +59,18 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
 def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log, hidden_sides=()) -> dict:
     ref = fq.reference(blender, name, config, folder, log)
     no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
-    runs = {(share, True, bounces, "bound"): ssdo_run(blender, name, config, share, True, bounces)
+    runs = {(share, True, bounces, "fitted"): ssdo_run(blender, name, config, share, True, bounces)
             for bounces in bounce_counts for share in shares}
-    runs.update({(share, False, 1, "bound"): ssdo_run(blender, name, config, share, False) for share in uncontinued})
+    runs.update({(share, False, 1, "fitted"): ssdo_run(blender, name, config, share, False) for share in uncontinued})
     runs.update({(0.0, True, bounces, side): ssdo_run(blender, name, config, 0.0, True, bounces, side)
-                 for side in hidden_sides if side != "bound" for bounces in bounce_counts})
-    masks = fq.regions(runs[(shares[0], True, bounce_counts[0], "bound")]["mask"])
+                 for side in hidden_sides if side != "fitted" for bounces in bounce_counts})
+    masks = fq.regions(runs[(shares[0], True, bounce_counts[0], "fitted")]["mask"])
     rows = [dict(contender="Cycles, 0 diffuse bounces (no GI)", seconds=no_gi_seconds,
                  **fq.scores(no_gi[..., :3], ref["final"], masks))]
     for (share, continued, bounces, side), run in runs.items():
         t = run["timings"]
         label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border") \
-            + (f", {bounces} bounces" if bounces != 1 else "") + (f", hidden sides {side}" if side != "bound" else "")
+            + (f", {bounces} bounces" if bounces != 1 else "") + (f", hidden sides {side}" if side != "fitted" else "")
         rows.append(dict(contender=label, share=share, continued=continued,
                          render=t.get("render", 0.0), frame_render=t.get("frame render", 0.0),
                          context_render=t.get("context render", 0.0), kernel=t.get("kernel", 0.0),
@@ -108,9 +108,9 @@ def main(argv=None) -> int:
                         help="shares also run without the continuation past the border")
     parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
-    parser.add_argument("--hidden-sides", nargs="*", default=[], choices=("bound", "black", "visible"),
+    parser.add_argument("--hidden-sides", nargs="*", default=[], choices=("fitted", "black", "visible"),
                         help="also run context view 0 with senders seen from behind sending nothing (black) or "
-                             "their visible side's light (visible), against the default's bound")
+                             "their visible side's light (visible), against the default's fit")
     parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="the pass engine")
     args = parser.parse_args(argv)
     global ENGINE

@@ -18,12 +18,14 @@ sender is the nearest surface in it.
 
 A sender whose visible side faces away from the receiver (the receiver behind its tangent plane)
 is seen from behind: the receiver looks at a side the camera does not show (the back of a block,
-the floor behind it). What that side sends is not in the passes; the smaller of what its visible
-side sends and what the receiver itself sends is taken (per channel): an object lit like its
-surroundings counts fully, and a sunlit front whose back faces a shadowed receiver stays dark.
-Counting such sides as black lost a quarter of the bounce in a box of uniformly lit walls
-(0.76 of the ray-traced bounce, 0.86 with this), and on every benchmark scene this measured
-better than black or the visible side alone (bench/results/context_view.md, "hidden sides").
+the floor behind it). What that side sends is not in the passes. It is estimated from how the
+frame's own light depends on orientation: a first-order fit of the senders' luminance, c0 + c . n
+(a linear spherical-harmonic irradiance, least squares over the frame), gives the hidden side,
+facing the receiver, the visible side's light times fit(towards the receiver) / fit(visible
+normal), at most 1. Under a sun behind the camera the backs stay dark; under a sky or in a room
+lit all round they send about what their fronts do. Counted black, a box of uniformly lit walls
+kept 0.76 of its ray-traced bounce (0.93 with the fit), and on the six benchmark scenes the fit
+was better than black at one and two bounces (bench/results/context_view.md, "hidden sides").
 
 Measure. With v as the pole, a direction is (slice angle phi in [0, pi), signed angle h from v
 in the slice), d omega = |sin h| dh dphi, and
@@ -66,11 +68,13 @@ STEP_EXPONENT = 1.0
 # Steps past the frame's border into a context view, as a share of the steps within it: the
 # context's cells are as coarse as the traced grid's, and what lies there is far.
 CONTEXT_STEP_SHARE = 1.0 / 3.0
-# What a sender seen from behind sends (module doc): "bound", the smaller of its visible side's
-# light and the receiver's; "black" and "visible" are the alternatives measured against it
-# (python -m bench.context_view --hidden-sides black visible bound).
-HIDDEN_SIDE = "bound"
-HIDDEN_SIDES = ("bound", "black", "visible")
+# What a sender seen from behind sends (module doc): "fitted", its visible side's light scaled by
+# the frame's fitted dependence on orientation; "black" (nothing) and "visible" (its visible side's
+# light) are the alternatives measured against it (python -m bench.context_view --hidden-sides).
+HIDDEN_SIDE = "fitted"
+HIDDEN_SIDES = ("fitted", "black", "visible")
+# Geometry pixels the orientation fit reads, at most (evenly strided beyond that).
+FIT_PIXELS = 1 << 16
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -171,6 +175,9 @@ class BitmaskContext:
     # row, columns, rows), where the march's own steps stay; context_steps more go on past them.
     region: tuple | None = None
     context_steps: int = 0
+    # What the frame's light does with orientation: luminance ~ c0 + c . n, fitted over the
+    # frame's senders (_lighting_fit), for the hidden sides of senders seen from behind.
+    lighting_fit: np.ndarray | None = None
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
@@ -199,7 +206,24 @@ class BitmaskContext:
             key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
             inverse=inverse, offset=inverse @ rows[:, 3],
             senders=_sender_rows(frame.g, workers) if frame.do_indirect and not few_receivers else None,
-            region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0)
+            region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
+            lighting_fit=_lighting_fit(frame.g) if frame.do_indirect else None)
+
+
+def _lighting_fit(g) -> np.ndarray:
+    """(4,) float64 least-squares fit of the senders' luminance as c0 + c . n over the frame's
+    geometry pixels (at most FIT_PIXELS, evenly strided): the first-order (linear spherical-
+    harmonic) dependence of the frame's light on orientation. Albedo varies from pixel to pixel
+    too; only the ratio of the fit at two normals is used (_add_senders)."""
+    pixels = np.flatnonzero(np.isfinite(g.depth_pad))
+    pixels = pixels[::max(1, -(-pixels.size // FIT_PIXELS))]
+    if pixels.size < 4:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
+    luminance = np.array([0.2126, 0.7152, 0.0722]) @ g.radiance_pad.take(pixels, axis=1).astype(np.float64)
+    basis = np.concatenate([np.ones((1, pixels.size)), normal])
+    gram = basis @ basis.T + 1e-9 * pixels.size * np.eye(4)
+    return np.linalg.solve(gram, basis @ luminance)
 
 
 def _sender_rows(g, workers: int) -> np.ndarray:
@@ -244,7 +268,6 @@ class _Receivers:
 
     cols: np.ndarray
     rows: np.ndarray
-    padded: np.ndarray               # (T,) the receivers' padded pixels
     position: np.ndarray
     normal: np.ndarray
     view: np.ndarray
@@ -270,7 +293,7 @@ def _receivers(ctx: BitmaskContext, pixels: np.ndarray) -> _Receivers:
     else:
         view = -position / np.maximum(np.sqrt(np.einsum("ct,ct->t", position, position)), _TINY)
         key = np.einsum("c,ct->t", fc.rows[2, :3], position) + fc.rows[2, 3]
-    return _Receivers(cols=cols, rows=rows, padded=padded, position=position, normal=normal, view=view, key=key)
+    return _Receivers(cols=cols, rows=rows, position=position, normal=normal, view=view, key=key)
 
 
 @dataclass(frozen=True, eq=False)
@@ -436,9 +459,6 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
     occluded = np.zeros(shape, np.uint32)
     indirect = np.zeros((3, r.count), np.float32) if ctx.frame.do_indirect else None
     position_rows = np.ascontiguousarray(r.position.T)                # (T, 3) for the senders' plane test
-    # (T, 3): what each receiver sends, the bound on a sender's hidden side (module doc)
-    receiver_radiance = np.ascontiguousarray(ctx.frame.g.radiance_pad.take(r.padded, axis=1).T) \
-        if indirect is not None else None
     infinite_back = None
     if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
         n_slices = shape[0] // 2
@@ -451,7 +471,7 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
         new = np.bitwise_and(bits, np.invert(occluded), out=bits)    # sectors no nearer sample had
         occluded |= new
         if indirect is not None:
-            _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, m.weight, r.count)
+            _add_senders(ctx, indirect, new, pix, position_rows, m.weight, r.count)
     return occluded, indirect
 
 
@@ -627,10 +647,10 @@ def _linear_coefficients(ctx, axis, p_axis):
     return l0, l1, l2 + 0.5 * (l0 + l1), (p_axis + offset_dot, None)
 
 
-def _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, slice_weight, count):
+def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
     """Light from the samples that claimed sectors: L_sender x new bits x slice weight, where
     L_sender is what a sender facing the receiver (receiver above its plane) sends, and for one
-    seen from behind the smaller of that and the receiver's own radiance (module doc)."""
+    seen from behind its hidden side's estimate (module doc, _hidden_side_factor)."""
     hits = np.flatnonzero(new)
     if not hits.size:
         return
@@ -643,13 +663,27 @@ def _add_senders(ctx, indirect, new, pix, position_rows, receiver_radiance, slic
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
     sent = rows[:, 4:7]
     if not facing.all() and HIDDEN_SIDE != "visible":
-        behind = ~facing
-        sent[behind] = 0.0 if HIDDEN_SIDE == "black" else \
-            np.minimum(sent[behind], receiver_radiance.take(pixel_of[behind], axis=0))
+        behind = np.flatnonzero(~facing)
+        if HIDDEN_SIDE == "black":
+            sent[behind] = 0.0
+        else:
+            sent[behind] *= _hidden_side_factor(ctx, rows[behind, 0:3], receiver[behind],
+                                                pix.ravel().take(hits.take(behind)))[:, None]
     weight = popcount(new.ravel().take(hits))
     weight *= slice_weight.ravel().take(hits)
     for c in range(3):
         indirect[c] += np.bincount(pixel_of, weights=sent[:, c] * weight, minlength=count).astype(np.float32)
+
+
+def _hidden_side_factor(ctx, visible_normal, receiver, sender_pixels) -> np.ndarray:
+    """(K,) float32: fit(towards the receiver) / fit(visible normal), clipped to [0, 1], for the
+    hidden sides of K senders seen from behind (module doc); `receiver` (K, 3) camera-relative."""
+    towards = receiver - ctx.frame.g.position_pad.take(sender_pixels, axis=1).T
+    towards /= np.maximum(np.sqrt(np.einsum("ki,ki->k", towards, towards)), _TINY)[:, None]
+    fit = ctx.lighting_fit.astype(np.float32)
+    seen = fit[0] + visible_normal @ fit[1:]
+    hidden = fit[0] + towards @ fit[1:]
+    return np.clip(hidden / np.maximum(seen, _TINY), 0.0, 1.0).astype(np.float32)
 
 
 def _map_direct(env, occluded, gamma_bin, view, e, slice_weight):

@@ -292,27 +292,55 @@ def _open_box(wall_light, block_light):
 
 
 def test_a_sender_seen_from_behind_still_sends_when_it_is_lit_like_its_receiver():
-    """Every surface of the box sends 1, so every sector a sample claims brings 1: the bounce is
-    exactly the occluded share (1 - AO), the backs of the block and the far sides of the walls'
-    edges included. Counted black, they cost the back wall up to a fifth of its bounce."""
+    """Every surface of the box sends 1 (no dependence on orientation to fit), so every sector a
+    sample claims brings 1: the bounce is exactly the occluded share (1 - AO), the backs of the
+    block and the far sides of the walls' edges included. Counted black, they cost the back wall
+    up to a fifth of its bounce."""
     scene, result = _open_box(1.0, 1.0)
     np.testing.assert_allclose(result.indirect[scene.mask][:, 0], 1.0 - result.ao[scene.mask], atol=2e-4)
     back = scene.mask & (scene.object_id == 2)
     assert (1.0 - result.ao[back]).mean() > 0.6          # the back wall does see the box's inside
 
 
-def test_a_sender_seen_from_behind_sends_no_more_than_the_receiver_it_faces():
-    """A bright block before a dim back wall: the wall beside it sees the block's back and sides,
-    which the camera does not show, where the screen holds its front; that side is taken to send no
-    more than the wall itself, so below the block's top (whose lit side is out of the wall's sight
-    too) the wall gets at most what dim surfaces send."""
-    scene, result = _open_box(0.2, 1.0)
+@pytest.mark.parametrize("towards_camera", [True, False])
+def test_a_sender_seen_from_behind_is_lit_as_the_frame_s_light_turns_with_orientation(towards_camera):
+    """Every surface sends 0.55 + 0.45 n . s (a light along s, the camera's side or the far
+    side), so the frame's fitted dependence on orientation is exact. The back wall beside the
+    block sees the block's hidden side, which faces it: lit from the camera's side, that side is
+    nearly dark (0.1 of the block's front); lit from behind, it would be brighter than the front,
+    and is counted as the front (never more). Black, the walls behind would get nothing from it."""
+    camera = look_at_camera((0, -3.9, 1.0), (0, 0, 1.0), 160, 120, fov_deg=54.4)
+    w = 1.05
+    boxes = [Box((-w - 0.1, -w, -0.1), (w + 0.1, w, 0.0)), Box((-w - 0.1, w, 0.0), (w + 0.1, w + 0.1, 2.0)),
+             Box((-0.5, 0.0, 0.0), (0.5, 0.5, 1.2))]
+    scene = render_boxes(camera, boxes)
+    s = np.array([0.0, -1.0, 0.0]) if towards_camera else np.array([0.0, 1.0, 0.0])
+    light = (0.55 + 0.45 * scene.normal @ s).astype(np.float32)
+    radiance = np.where(scene.mask[..., None], light[..., None] * np.ones(3, np.float32), 0).astype(np.float32)
+    only_block = np.where((scene.object_id == 2)[..., None], radiance, 0).astype(np.float32)
+
+    def block_light(side):
+        from ssdo_addon import bitmask
+        kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, side
+        try:
+            # the fit reads every sender; only the block's light reaches the receivers
+            full = compute_ssdo(scene.position, scene.normal, camera, radiance=radiance, mask=scene.mask,
+                                settings=SSDOSettings(mode="bitmask", denoise=False))
+            walls = compute_ssdo(scene.position, scene.normal, camera,
+                                 radiance=np.where((scene.object_id == 2)[..., None], 0, radiance).astype(np.float32),
+                                 mask=scene.mask, settings=SSDOSettings(mode="bitmask", denoise=False))
+        finally:
+            bitmask.HIDDEN_SIDE = kept
+        return full.indirect[..., 0] - walls.indirect[..., 0]
+
     x, y, z = np.moveaxis(scene.position, -1, 0)
-    behind = scene.mask & (scene.object_id == 2) & (np.abs(x) > 0.55) & (np.abs(x) < 0.95) & (z < 1.1) & (z > 0.2)
-    assert behind.sum() > 20
-    occluded = 1.0 - result.ao[behind]
-    assert np.all(result.indirect[behind][:, 0] <= 0.2 * occluded + 1e-4)
-    assert result.indirect[behind][:, 0].mean() > 0.19 * occluded.mean()   # ... and all of that
+    beside = scene.mask & (scene.object_id == 1) & (np.abs(x) > 0.55) & (np.abs(x) < 0.95) & (z < 1.1) & (z > 0.2)
+    assert beside.sum() > 20 and only_block.any()
+    fitted, visible, black = (block_light(side)[beside].mean() for side in ("fitted", "visible", "black"))
+    assert black < fitted and visible > 0
+    front, back = 0.55 + 0.45 * (-s[1]), 0.55 + 0.45 * s[1]     # the block's front faces -y
+    expected = min(back / front, 1.0)
+    assert abs(fitted / visible - expected) < 0.05, (fitted, visible, expected)
 
 
 def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
