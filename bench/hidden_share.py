@@ -7,7 +7,9 @@ benchmark sizes it, bench.frame_quality), cosine-weighted rays are cast against 
 triangles. A ray's hit is *seen* when the pass render shows that very point (the pixel it projects
 to holds a surface through it); otherwise it is *hidden*: behind the camera, past the frame's
 edges or behind what the frame shows. Printed per scene: the share of rays that hit hidden
-surfaces, the share that hit nothing, and SSDO's Indirect against what the seen surfaces alone
+surfaces (and of all rays, those hitting surfaces behind the camera's plane, and those in front
+of it but past the frame's edges: what a backward view and a wider one could add), the share that
+hit nothing, and SSDO's Indirect against what the seen surfaces alone
 send (the screen-space-limited bounce, the pass render's own sender radiance).
 """
 
@@ -90,6 +92,7 @@ def measure(blender, name, pixels: int, rays: int) -> dict:
     triangles = _triangles(scene)
     height, width = mask.shape
     seen_light, hidden, missed = np.zeros((pixels, 3)), 0.0, 0.0
+    behind, beside = 0.0, 0.0        # hidden hits behind the camera's plane; in front, past the frame's edges
     for _ in range(rays):
         direction = _cosine_rays(facing, rng)
         distance = _nearest_hit(point + facing * 1e-4, direction, triangles)
@@ -106,10 +109,12 @@ def measure(blender, name, pixels: int, rays: int) -> dict:
             & (np.linalg.norm(shown - location, axis=-1) < 0.2)
         seen_light += np.where(seen[:, None], radiance[row, col], 0.0)
         hidden += float((hit & ~seen).mean())
+        behind += float((hit & (clip[:, 3] <= 0)).mean())
+        beside += float((hit & (clip[:, 3] > 0) & ~in_frame).mean())
         missed += float((~hit).mean())
     seen_light /= rays
     indirect = np.asarray(run.result.indirect, np.float64).reshape(-1, 3)[picked]
-    return dict(scene=name, hidden=hidden / rays, missed=missed / rays,
+    return dict(scene=name, hidden=hidden / rays, missed=missed / rays, behind=behind / rays, beside=beside / rays,
                 ssdo_over_seen=float(indirect.mean() / max(seen_light.mean(), 1e-12)))
 
 
@@ -121,12 +126,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from . import blender_runs as blender
 
-    print("| scene | rays hitting hidden surfaces | rays hitting nothing | SSDO Indirect / seen senders' |")
-    print("|---|---|---|---|")
+    print("| scene | rays hitting hidden surfaces | of these, behind the camera | in front, past the frame's edges | "
+          "within the frame, behind what it shows | rays hitting nothing | SSDO Indirect / seen senders' |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory(prefix="ssdo_hidden_"):
         for name in args.scenes:
             row = measure(blender, name, args.pixels, args.rays)
-            print(f"| {name} | {row['hidden']:.3f} | {row['missed']:.3f} | {row['ssdo_over_seen']:.2f} |", flush=True)
+            occluded = row['hidden'] - row['behind'] - row['beside']
+            print(f"| {name} | {row['hidden']:.3f} | {row['behind']:.3f} | {row['beside']:.3f} | {occluded:.3f} | {row['missed']:.3f} | "
+                  f"{row['ssdo_over_seen']:.2f} |", flush=True)
     return 0
 
 
