@@ -58,10 +58,13 @@ def apply_on_render_frame(blender, name, config, folder) -> dict:
     return {"own": own, "finished": finished, "mask": passes.mask}
 
 
-def render_ssdo_frame(blender, name, config) -> np.ndarray:
+def render_ssdo_frame(blender, name, config, **settings) -> np.ndarray:
+    """Render SSDO on Eevee passes, the scene's SSDO settings with `settings` changed."""
     scene = open_scene(blender, name, config.width, config.height)
     _eevee(scene, blender)
     scene.ssdo.pass_engine = "EEVEE"
+    for setting, value in settings.items():
+        setattr(scene.ssdo, setting, value)
     package = blender.addon()
     package.operators.pipeline.clear_cache()
     run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
@@ -86,7 +89,10 @@ def main(argv=None) -> int:
             masks = regions(applied["mask"])
             rows = {"Eevee's own frame": applied["own"], "Apply on Render (Eevee's image + SSDO's bounce)":
                     applied["finished"], "Render SSDO, Eevee passes (world in screen space)":
-                    render_ssdo_frame(blender, name, FULL)}
+                    render_ssdo_frame(blender, name, FULL),
+                    "... with the Eevee preset's 25 % context view": render_ssdo_frame(blender, name, FULL, context_view=25.0),
+                    "... and 2 diffuse bounces": render_ssdo_frame(blender, name, FULL, context_view=25.0,
+                                                                   diffuse_bounces=2)}
             results[name] = {label: scores(image, ref, masks) for label, image in rows.items()}
             log(f"{name}: " + "; ".join(f"{label}: {r['rmse_whole']:.3f}" for label, r in results[name].items()))
     lines = ["# Eevee users' finished frames", "",
