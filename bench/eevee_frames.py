@@ -40,6 +40,7 @@ def apply_on_render_frame(blender, name, config, folder) -> dict:
     scene = open_scene(blender, name, config.width, config.height)
     _eevee(scene, blender)
     scene.ssdo.apply_on_render = True
+    scene.ssdo.exr_passes = True          # the frame's EXR then holds Eevee's own Combined beside SSDO's
     scene.ssdo.output_path = os.path.join(folder, f"{name}_apply_")
     scene.render.filepath = os.path.join(folder, f"{name}_own_")
     scene.render.image_settings.file_format = "PNG"
