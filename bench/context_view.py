@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ssdo_addon.bitmask import HIDDEN_SIDES
+
 from . import frame_quality as fq
 
 SHARES = (0.0, 25.0, 50.0, 100.0)
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
                         help="shares also run without the continuation past the border")
     parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
-    parser.add_argument("--hidden-sides", nargs="*", default=[], choices=("fitted", "black", "visible"),
+    parser.add_argument("--hidden-sides", nargs="*", default=[], choices=HIDDEN_SIDES,
                         help="also run context view 0 with senders seen from behind sending nothing (black) or "
                              "their visible side's light (visible), against the default's fit")
     parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="the pass engine")

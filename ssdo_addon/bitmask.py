@@ -211,19 +211,19 @@ class BitmaskContext:
 
 
 def _lighting_fit(g) -> np.ndarray:
-    """(4,) float64 least-squares fit of the senders' luminance as c0 + c . n over the frame's
+    """(4,) float32 least-squares fit (solved in float64) of the senders' luminance as c0 + c . n over the frame's
     geometry pixels (at most FIT_PIXELS, evenly strided): the first-order (linear spherical-
     harmonic) dependence of the frame's light on orientation. Albedo varies from pixel to pixel
     too; only the ratio of the fit at two normals is used (_add_senders)."""
     pixels = np.flatnonzero(np.isfinite(g.depth_pad))
     pixels = pixels[::max(1, -(-pixels.size // FIT_PIXELS))]
     if pixels.size < 4:
-        return np.array([1.0, 0.0, 0.0, 0.0])
+        return np.float32([1.0, 0.0, 0.0, 0.0])
     normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
     luminance = np.array([0.2126, 0.7152, 0.0722]) @ g.radiance_pad.take(pixels, axis=1).astype(np.float64)
     basis = np.concatenate([np.ones((1, pixels.size)), normal])
     gram = basis @ basis.T + 1e-9 * pixels.size * np.eye(4)
-    return np.linalg.solve(gram, basis @ luminance)
+    return np.linalg.solve(gram, basis @ luminance).astype(np.float32)
 
 
 def _sender_rows(g, workers: int) -> np.ndarray:
@@ -655,10 +655,11 @@ def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
     if not hits.size:
         return
     pixel_of = hits % count
+    sender_pixels = pix.ravel().take(hits)
     if ctx.senders is None:                                             # few receivers: gather per hit
-        rows = _sender_rows_at(ctx.frame.g, pix.ravel().take(hits))
+        rows = _sender_rows_at(ctx.frame.g, sender_pixels)
     else:
-        rows = ctx.senders.take(pix.ravel().take(hits), axis=0)          # (K, 8)
+        rows = ctx.senders.take(sender_pixels, axis=0)                  # (K, 8)
     receiver = position_rows.take(pixel_of, axis=0)                    # (K, 3)
     facing = np.einsum("ki,ki->k", rows[:, 0:3], receiver) > rows[:, 3]
     sent = rows[:, 4:7]
@@ -668,7 +669,7 @@ def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
             sent[behind] = 0.0
         else:
             sent[behind] *= _hidden_side_factor(ctx, rows[behind, 0:3], receiver[behind],
-                                                pix.ravel().take(hits.take(behind)))[:, None]
+                                                sender_pixels.take(behind))[:, None]
     weight = popcount(new.ravel().take(hits))
     weight *= slice_weight.ravel().take(hits)
     for c in range(3):
@@ -680,7 +681,7 @@ def _hidden_side_factor(ctx, visible_normal, receiver, sender_pixels) -> np.ndar
     hidden sides of K senders seen from behind (module doc); `receiver` (K, 3) camera-relative."""
     towards = receiver - ctx.frame.g.position_pad.take(sender_pixels, axis=1).T
     towards /= np.maximum(np.sqrt(np.einsum("ki,ki->k", towards, towards)), _TINY)[:, None]
-    fit = ctx.lighting_fit.astype(np.float32)
+    fit = ctx.lighting_fit
     seen = fit[0] + visible_normal @ fit[1:]
     hidden = fit[0] + towards @ fit[1:]
     return np.clip(hidden / np.maximum(seen, _TINY), 0.0, 1.0).astype(np.float32)

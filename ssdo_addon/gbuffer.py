@@ -14,7 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
-from .parallel import run_threaded, shared_array
+from .parallel import run_threaded
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
 MAX_CAMERA_DISTANCE = 1e15
@@ -109,13 +109,12 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     height, width = shape = position.shape[:2]
 
     padded = (height + 2) * (width + 2)
-    make = (lambda shape, fill=0: shared_array(shape, fill=fill)) if workers > 1 else \
-        (lambda shape, fill=0: np.full(shape, fill, np.float32))
-    position_pad = make((3, padded))
-    normal_pad = make((3, padded))
-    radiance_pad = make((3, padded)) if radiance is not None else None
-    depth_pad = make((padded,), fill=np.inf)
-    valid = shared_array(shape, bool) if workers > 1 else np.zeros(shape, bool)
+    # plain arrays: the row blocks are filled on threads (parallel.run_threaded)
+    position_pad = np.zeros((3, padded), np.float32)
+    normal_pad = np.zeros((3, padded), np.float32)
+    radiance_pad = np.zeros((3, padded), np.float32) if radiance is not None else None
+    depth_pad = np.full((padded,), np.inf, np.float32)
+    valid = np.zeros(shape, bool)
 
     origin = camera.origin_world
     _, depth_row = camera.relative_transforms()
@@ -125,8 +124,7 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     depth_xyz, depth_offset = depth_row[:3].astype(np.float32), np.float32(depth_row[3])
 
     # per row block: the largest |world coordinate| of its geometry pixels (see input_precision)
-    block_largest = shared_array((-(-height // _ROW_BLOCK),), np.float64) if workers > 1 else \
-        np.zeros(-(-height // _ROW_BLOCK))
+    block_largest = np.zeros(-(-height // _ROW_BLOCK))
 
     def convert(top):
         rows = slice(top, min(height, top + _ROW_BLOCK))

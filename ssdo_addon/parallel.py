@@ -3,11 +3,13 @@
 Threads do not pay for the kernel. Its numpy calls are short (tens of microseconds, to stay in
 cache), and on these machines handing the GIL between two threads costs about as much as one
 call: measured, two threads ran the kernel no faster than one. Forked processes share nothing
-but the output arrays, so they scale. The stages over bands of whole rows (the G-buffer, the
-traced grid's radiance, the upsampler, file casts and previews) make long calls and run on
-threads (run_threaded, over_row_bands): there a fork's few milliseconds cost more than they save. Jobs write disjoint parts of arrays made by
+but the output arrays, so they scale. Jobs write disjoint parts of arrays made by
 `shared_array` before the fork; each job's arithmetic is the same wherever it runs, so the
 result is bit-identical for any worker count.
+
+The stages over bands of whole rows (the G-buffer, the traced grid's radiance, the upsampler,
+file casts and previews) make long calls and run on threads (run_threaded, over_row_bands),
+writing plain arrays: there a fork's few milliseconds cost more than they save.
 
 Where fork is unavailable (Windows) or unwise (a worker count of 1), jobs run in this process.
 
@@ -83,15 +85,7 @@ def run_threaded(jobs, run, workers: int) -> None:
 def over_row_bands(height: int, work, threads: int = BAND_THREADS) -> None:
     """work(rows) for slices of rows covering range(height), on up to `threads` threads."""
     threads = max(1, min(threads, height // 64))
-    bands = [slice(height * i // threads, height * (i + 1) // threads) for i in range(threads)]
-    if threads == 1:
-        work(bands[0])
-        return
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(threads) as pool:
-        for done in [pool.submit(work, rows) for rows in bands]:
-            done.result()
+    run_threaded([slice(height * i // threads, height * (i + 1) // threads) for i in range(threads)], work, threads)
 
 
 # A worker that finishes no job for this long is taken for stuck (see the module docstring) and the

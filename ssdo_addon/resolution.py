@@ -22,7 +22,7 @@ import numpy as np
 
 from .camera import Camera
 from .gbuffer import GBuffer
-from .parallel import run_threaded, shared_array
+from .parallel import run_threaded
 
 RESOLUTIONS = (1, 2, 4)
 # "Auto" traces the coarsest grid that keeps at least this many rows: the bounce is resolved to
@@ -66,8 +66,7 @@ def downsample(g: GBuffer, factor: int, workers: int = 1) -> GBuffer:
     """The G-buffer of the traced pixels (every factor-th row and column, from the top-left)."""
     height, width = -(-g.height // factor), -(-g.width // factor)
     padded = (height + 2) * (width + 2)
-    make = (lambda shape, fill=0: shared_array(shape, fill=fill)) if workers > 1 else \
-        (lambda shape, fill=0: np.full(shape, fill, np.float32))
+    make = lambda shape, fill=0: np.full(shape, fill, np.float32)    # filled on threads: plain arrays
     small = GBuffer(width=width, height=height, valid=g.valid[::factor, ::factor].copy(),
                     position_pad=make((3, padded)), normal_pad=make((3, padded)),
                     radiance_pad=make((3, padded)) if g.radiance_pad is not None else None,
@@ -125,8 +124,8 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     as the kernel leaves them."""
     channels = layers.shape[0]
     height, width = full.height, full.width
-    out = shared_array((channels, height, width)) if workers > 1 else np.zeros((channels, height, width), np.float32)
-    unresolved = shared_array((height, width), bool) if workers > 1 else np.zeros((height, width), bool)
+    out = np.zeros((channels, height, width), np.float32)
+    unresolved = np.zeros((height, width), bool)
     grow = lambda a, fill: np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, 1), (0, 1)], constant_values=fill)
     s_valid = grow(small.valid, False)
     s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
