@@ -29,10 +29,11 @@ ENGINE = "CYCLES"     # --engine eevee: Eevee renders the passes (World Light Au
 
 
 def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1,
-             hidden_side: str = "fitted") -> dict:
+             hidden_side: str = "fitted", connected: bool = True) -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
-    border (a kernel switch no panel shows, set here through the scene's settings); hidden_side:
-    what a sender seen from behind sends (bitmask.HIDDEN_SIDE, set for this run)."""
+    border, `connected` False: each sample covering its own slab alone (kernel switches no panel
+    shows, set here through the scene's settings); hidden_side: what a sender seen from behind
+    sends (bitmask.HIDDEN_SIDE, set for this run)."""
     scene = fq.open_scene(blender, name, config.width, config.height)
     package = blender.addon()
     package.operators.pipeline.clear_cache()
@@ -43,8 +44,9 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
     group = type(scene.ssdo)
     declared = group.kernel_settings
-    if not continued:
-        group.kernel_settings = lambda self: declared(self).with_(continue_past_border=False)
+    if not continued or not connected:
+        group.kernel_settings = lambda self: declared(self).with_(continue_past_border=continued,
+                                                                  connect_surfaces=connected)
     bitmask = package.ssdo_addon.bitmask
     kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, hidden_side
     try:
@@ -58,7 +60,8 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
                 report=scene.ssdo.last_report)
 
 
-def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log, hidden_sides=()) -> dict:
+def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, log, hidden_sides=(),
+            unconnected=False) -> dict:
     ref = fq.reference(blender, name, config, folder, log)
     no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
     runs = {(share, True, bounces, "fitted"): ssdo_run(blender, name, config, share, True, bounces)
@@ -66,13 +69,18 @@ def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, l
     runs.update({(share, False, 1, "fitted"): ssdo_run(blender, name, config, share, False) for share in uncontinued})
     runs.update({(0.0, True, bounces, side): ssdo_run(blender, name, config, 0.0, True, bounces, side)
                  for side in hidden_sides if side != "fitted" for bounces in bounce_counts})
+    if unconnected:
+        runs.update({(0.0, True, bounces, "unconnected"): ssdo_run(blender, name, config, 0.0, True, bounces,
+                                                                   connected=False) for bounces in bounce_counts})
     masks = fq.regions(runs[(shares[0], True, bounce_counts[0], "fitted")]["mask"])
     rows = [dict(contender="Cycles, 0 diffuse bounces (no GI)", seconds=no_gi_seconds,
                  **fq.scores(no_gi[..., :3], ref["final"], masks))]
     for (share, continued, bounces, side), run in runs.items():
         t = run["timings"]
         label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border") \
-            + (f", {bounces} bounces" if bounces != 1 else "") + (f", hidden sides {side}" if side != "fitted" else "")
+            + (f", {bounces} bounces" if bounces != 1 else "") \
+            + (", surfaces not connected" if side == "unconnected" else
+               f", hidden sides {side}" if side != "fitted" else "")
         rows.append(dict(contender=label, share=share, continued=continued,
                          render=t.get("render", 0.0), frame_render=t.get("frame render", 0.0),
                          context_render=t.get("context render", 0.0), kernel=t.get("kernel", 0.0),
@@ -113,6 +121,9 @@ def main(argv=None) -> int:
     parser.add_argument("--hidden-sides", nargs="*", default=[], choices=HIDDEN_SIDES,
                         help="also run context view 0 with senders seen from behind sending nothing (black) or "
                              "their visible side's light (visible), against the default's fit")
+    parser.add_argument("--unconnected", action="store_true",
+                        help="also run context view 0 with each sample covering its own slab alone (consecutive "
+                             "samples on one surface not connected), against the default")
     parser.add_argument("--engine", choices=("cycles", "eevee"), default="cycles", help="the pass engine")
     args = parser.parse_args(argv)
     global ENGINE
@@ -126,7 +137,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="ssdo_context_") as folder:
         fq.warm_up(blender, args.scenes[0], folder)
         scenes = [measure(blender, name, config, folder, tuple(args.shares), tuple(args.uncontinued),
-                          tuple(args.bounces), log, tuple(args.hidden_sides)) for name in args.scenes]
+                          tuple(args.bounces), log, tuple(args.hidden_sides), args.unconnected)
+                  for name in args.scenes]
     data = dict(size=list(args.size), blender=bpy.app.version_string, engine=ENGINE, scenes=scenes)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "context_view.json").write_text(json.dumps(data, indent=1, default=float))

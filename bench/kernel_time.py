@@ -4,7 +4,8 @@
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
     python bench/kernel_time.py --compare             # one run, interleaved: the default against
-                                                      # Classic N=16, bounce 0 and AO not asked
+                                                      # Classic N=16, bounce 0, AO not asked and
+                                                      # surfaces not connected
 
 Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
 Diffuse Direct holds the world, as Blender's normal render: G-buffer preparation, estimator and
@@ -73,6 +74,7 @@ def compare(passes, camera, repeat, workers):
         "bounce 0, AO not asked": (default.with_(bounce=0.0), {"ao": False}),
         "bounce 0, AO asked": (default.with_(bounce=0.0), {}),
         "AO not asked": (default, {"ao": False}),
+        "surfaces not connected": (default.with_(connect_surfaces=False), {}),
     }
     runs = {name: [] for name in cases}
     stages = {name: {} for name in cases}

@@ -216,6 +216,8 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
         seed_pair=True)
     lit("SSDO default, radius 4 (a fixed range)", "SSDO reach", defaults.with_(radius=4.0))
     lit("SSDO default, the frame's border not continued", "SSDO reach", defaults.with_(continue_past_border=False))
+    lit("SSDO default, surfaces not connected (each sample's slab alone)", "SSDO surfaces",
+        defaults.with_(connect_surfaces=False))
     other = next(w for w in ("traced", "screen") if w != default_world)
     lit(f"SSDO default, world {other}", "SSDO world light", defaults, world_light=other)
     for pass_samples in config.world_pass_samples:

@@ -16,6 +16,10 @@ cosine-weighted solid angle*, one bit each, so
 and sectors that no sample covers see the world. Steps go from near to far, so a sector's
 sender is the nearest surface in it.
 
+Consecutive samples on one surface (one plane, or two planes meeting between them: _connect)
+also cover the sectors between them: a slab of fixed thickness leaves gaps where samples lie far
+apart in depth (a facade or a street seen at a grazing angle), and the sky leaked through them.
+
 A sender whose visible side faces away from the receiver (the receiver behind its tangent plane)
 is seen from behind: the receiver looks at a side the camera does not show (the back of a block,
 the floor behind it). What that side sends is not in the passes. It is estimated from how the
@@ -78,6 +82,12 @@ FIT_PIXELS = 1 << 16
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
+# Consecutive samples on one surface (one plane, or two that meet between them) cover the sectors
+# between them too (_connect; settings.connect_surfaces). The tolerance is relative to the change
+# of 1 / depth between the two samples; the floor relative to 1 / depth itself (float32 positions
+# rebuilt from depth keys).
+CONNECT_TOLERANCE = np.float32(0.05)
+CONNECT_FLOOR = np.float32(1e-4)
 _GAMMA_LIMIT = 0.5 * math.pi - 1e-3
 _TINY = np.float32(1e-30)
 
@@ -178,6 +188,11 @@ class BitmaskContext:
     # What the frame's light does with orientation: luminance ~ c0 + c . n, fitted over the
     # frame's senders (_lighting_fit), for the hidden sides of senders seen from behind.
     lighting_fit: np.ndarray | None = None
+    # Samples on one surface cover the sectors between them (_connect), with each pixel's tangent
+    # plane as d f / d col and d f / d row, f = 1 / key (key, orthographic): (2, padded pixels)
+    # float32 (_plane_slopes); None with few receivers: computed where their samples fall.
+    connect: bool = False
+    plane_slope: np.ndarray | None = None
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
@@ -207,7 +222,34 @@ class BitmaskContext:
             inverse=inverse, offset=inverse @ rows[:, 3],
             senders=_sender_rows(frame.g, workers) if frame.do_indirect and not few_receivers else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
-            lighting_fit=_lighting_fit(frame.g) if frame.do_indirect else None)
+            lighting_fit=_lighting_fit(frame.g) if frame.do_indirect else None,
+            connect=settings.connect_surfaces,
+            plane_slope=_plane_slopes(frame, inverse, inverse @ rows[:, 3])
+            if settings.connect_surfaces and not few_receivers else None)
+
+
+def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
+    """(2, K) float32: how f (1 / key; the key for an orthographic camera) changes per column and
+    per row on the tangent plane n . p = n . p_pixel of each padded pixel given (default: all).
+
+    With p = inverse @ q - offset and k = inverse^T n, the plane is k . q = n . p_pixel + n . offset
+    = D. Perspective, q = (c w, r w, w): 1 / w = (k0 c + k1 r + k2) / D, slopes k0 / D, k1 / D.
+    Orthographic, q = (c, r, key): key = (D - k0 c - k1 r) / k2, slopes -k0 / k2, -k1 / k2.
+    A plane through the eye (D = 0) or edge-on (k2 = 0) has none; they and background pixels are
+    NaN, never one surface."""
+    g = frame.g
+    take = (lambda a: a) if pixels is None else (lambda a: a.take(pixels, axis=-1))
+    normal = take(g.normal_pad)
+    k = inverse.T.astype(np.float32) @ normal                          # (3, K)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if frame.orthographic:
+            slopes = k[:2] / -k[2]
+        else:
+            plane = np.einsum("cp,cp->p", normal, take(g.position_pad)) + offset.astype(np.float32) @ normal
+            slopes = k[:2] / plane
+    slopes[:, ~np.isfinite(take(frame.key_pad))] = np.nan
+    slopes[~np.isfinite(slopes)] = np.nan            # NaN, not inf: inf x 0 would warn at every step
+    return slopes
 
 
 def _lighting_fit(g) -> np.ndarray:
@@ -442,10 +484,15 @@ class _StepBuffers:
     """Scratch arrays for one step of the march, (2N, T) each, reused by every step."""
 
     def __init__(self, shape):
-        for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back"):
+        for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back",
+                     "col1", "row1"):
             setattr(self, name, np.empty(shape, np.float32))
         self.pix = np.empty(shape, np.intp)
         self.pix_col = np.empty(shape, np.intp)
+        # the last sample (_connect): its front's sector and its pixel (before the first: padding,
+        # which is background)
+        self.front1 = np.zeros(shape, BOUNDARY.dtype)
+        self.pix1 = np.zeros(shape, np.intp)
 
 
 def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
@@ -550,9 +597,12 @@ def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _Ste
     else:
         np.subtract(b.xv, np.float32(ctx.thickness_scene), out=b.xv_back)
         back = _sector(b.xv_back, b.xe, abs_xe, m.table_base, scale, b.angle)
-    lo = np.minimum(front, back).astype(np.intp)
+    low, high = np.minimum(front, back), np.maximum(front, back)
+    if ctx.connect and not border:
+        _connect(ctx, b, pix, front, low, high)
+    lo = low.astype(np.intp)
     lo *= SECTORS + 1
-    lo += np.maximum(front, back)
+    lo += high
     bits = MASKS.take(lo)
     # The plane test cannot be finer than the input positions themselves (float32 far from the
     # origin, half floats passed in as such): their rounding, in scene units, is a floor under it.
@@ -560,6 +610,50 @@ def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _Ste
     b.tmp += np.float32(fc.g.plane_floor)
     bits *= b.xn > b.tmp
     return bits
+
+
+def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high) -> None:
+    """Widen [low, high] to the last sample's front where the surface runs on between the last
+    sample and this one: where a slab of fixed thickness leaves gaps (a facade or a floor seen at a
+    grazing angle, whose samples lie far apart in depth; the corner where a street meets a facade).
+    Then this step's sample becomes the last one.
+
+    On a plane, f = 1 / key (the key itself for an orthographic camera) is affine in the pixel's
+    (col, row), so each sample's tangent plane (ctx.plane_slope) gives f along the screen segment
+    between the two pixels. The difference of the two planes' f (this one's less the last one's)
+    is affine too: at the last pixel it is this plane's miss of the last f, at this pixel minus the
+    last plane's miss of this f. The planes meet on the segment (a crease: the two sides of a
+    corner) when the two ends differ in sign; it is one plane when both are ~0, so their product
+    may exceed 0 by (CONNECT_TOLERANCE x the change of f between the samples, and a float32
+    floor)^2. Only samples
+    whose range does not already reach the last front are tested. Background samples are NaN:
+    never one surface."""
+    gap = np.flatnonzero((b.front1 < low) | (b.front1 > high))
+    if gap.size:
+        here, last = pix.ravel().take(gap), b.pix1.ravel().take(gap)
+        f_here, f_last = ctx.key.take(here), ctx.key.take(last)
+        if not ctx.frame.orthographic:
+            f_here, f_last = np.reciprocal(f_here), np.reciprocal(f_last)
+        dcol = b.col1.ravel().take(gap) - b.col.ravel().take(gap)      # this pixel -> the last one
+        drow = b.row1.ravel().take(gap) - b.row.ravel().take(gap)
+        if ctx.plane_slope is not None:
+            slope_here, slope_last = ctx.plane_slope.take(here, axis=1), ctx.plane_slope.take(last, axis=1)
+        else:
+            slope_here = _plane_slopes(ctx.frame, ctx.inverse, ctx.offset, here)
+            slope_last = _plane_slopes(ctx.frame, ctx.inverse, ctx.offset, last)
+        df = f_here - f_last
+        miss_here = slope_here[0] * dcol + slope_here[1] * drow + df
+        miss_last = slope_last[0] * dcol + slope_last[1] * drow + df
+        tolerance = np.abs(df) * CONNECT_TOLERANCE + f_last * CONNECT_FLOOR
+        joined = gap[miss_here * miss_last <= tolerance * tolerance]
+        fronts = b.front1.ravel().take(joined)
+        low.ravel()[joined] = np.minimum(low.ravel().take(joined), fronts)
+        high.ravel()[joined] = np.maximum(high.ravel().take(joined), fronts)
+    # this sample becomes the last: buffers are swapped, not copied (the next step writes them anew)
+    b.front1 = front
+    b.pix1, b.pix = b.pix, b.pix1
+    b.col1, b.col = b.col, b.col1
+    b.row1, b.row = b.row, b.row1
 
 
 def _write_layers(ctx: BitmaskContext, out, slots, r: _Receivers, s: _SliceFrames, occluded, indirect) -> None:

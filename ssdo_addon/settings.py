@@ -103,6 +103,12 @@ class SSDOSettings:
                                                                                 "frame's border to continue "
                                                                                 "past it, flat",
                                          surfaces=NOWHERE)
+    # Bitmask takes consecutive samples on one surface (one plane, or two planes meeting between
+    # them) to cover the directions between them too (bitmask._connect); False only to measure it.
+    connect_surfaces: bool = setting(True, "bool", "Connect Surfaces", "Take consecutive samples on one "
+                                                                      "surface to cover the directions "
+                                                                      "between them",
+                                     surfaces=NOWHERE)
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""

@@ -39,6 +39,32 @@ def cosine_weighted_wall_visibility(distance, radius, steps=400):
     return 1.0 - float(np.sum(np.cos(t) * blocked * d_omega) / np.pi)
 
 
+def ray_cast_sky_share(points, normals, boxes, rays=4096, seed=0) -> np.ndarray:
+    """Exact visibility by ray casting: the share of each point's cosine-weighted rays that hit
+    none of the boxes (slab method), (K,) for K points and their normals."""
+    rng = np.random.default_rng(seed)
+    shares = []
+    for point, normal in zip(points, normals):
+        u1, u2 = rng.random(rays), rng.random(rays)
+        radius, phi = np.sqrt(u1), 2 * np.pi * u2
+        helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        tangent = np.cross(normal, helper)
+        tangent /= np.linalg.norm(tangent)
+        bitangent = np.cross(normal, tangent)
+        directions = (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
+                      + np.outer(np.sqrt(1 - u1), normal))
+        origin = point + 1e-6 * normal
+        hit = np.zeros(rays, bool)
+        for box in boxes:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1, t2 = (np.array(box.lo) - origin) / directions, (np.array(box.hi) - origin) / directions
+            near = np.nanmax(np.minimum(t1, t2), axis=1)
+            far = np.nanmin(np.maximum(t1, t2), axis=1)
+            hit |= far >= np.maximum(near, 1e-5)
+        shares.append(1.0 - hit.mean())
+    return np.array(shares)
+
+
 def ssdo_layers(path) -> dict:
     """{channel name: (H, W) array} of every SSDO layer channel of an EXR."""
     exr = exr_io.open_exr(path)

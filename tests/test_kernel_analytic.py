@@ -6,7 +6,7 @@ import pytest
 from ssdo_addon import Camera, SSDOSettings, compute_ssdo
 from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
 
-from conftest import cosine_weighted_wall_visibility, plane_scene, wall_scene
+from conftest import cosine_weighted_wall_visibility, plane_scene, ray_cast_sky_share, wall_scene
 
 SKY = (0.3, 0.6, 0.9)
 
@@ -183,14 +183,22 @@ def test_marching_bounce_from_a_lit_wall_is_its_radiance_times_its_view_factor(m
 
 @pytest.mark.parametrize("mode", MARCHING)
 def test_thickness_lets_light_pass_behind_a_thin_object(mode):
-    camera, scene = wall_scene(160, 120)
+    """A rail 5 cm thick floating 25 cm above the floor: rays from the floor pass under it. Taken
+    as infinitely thick, it is a wall down to the floor behind it (measured: ray cast 0.967,
+    thickness 0.05 0.990, infinite 0.908, for both marching modes)."""
+    camera = look_at_camera((3.0, -1.5, 2.5), (0.6, 0.0, 0.2), 160, 120, fov_deg=60.0)
+    rail = Box((-0.05, -10, 0.25), (0, 10, 0.3))
+    scene = render_boxes(camera, [Box((-10, -10, -1), (10, 10, 0)), rail])
     thick = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
                          settings=SSDOSettings(samples=16, radius=1.0, mode=mode, steps=8, thickness=0.0))
     thin = compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
                         settings=SSDOSettings(samples=16, radius=1.0, thickness=0.05, mode=mode, steps=8))
     x, _, z = np.moveaxis(scene.position, -1, 0)
     near = scene.mask & (z == 0) & (x < 0.3)
-    assert thin.ao[near].mean() > thick.ao[near].mean() + 0.02
+    some = np.flatnonzero(near)[::max(1, near.sum() // 60)]
+    exact = ray_cast_sky_share(scene.position.reshape(-1, 3)[some], scene.normal.reshape(-1, 3)[some], [rail]).mean()
+    assert thin.ao[near].mean() > thick.ao[near].mean() + 0.05
+    assert abs(thin.ao[near].mean() - exact) < abs(thick.ao[near].mean() - exact)
 
 
 @pytest.mark.parametrize("mode", MARCHING)
@@ -361,6 +369,32 @@ def test_a_wall_that_runs_out_of_the_frame_lights_the_floor_with_all_of_it():
     settings = settings.with_(continue_past_border=False)
     cut = run()
     assert cut.indirect[floor, 0].mean() < 0.45     # the wall above the frame, lost
+
+
+def test_a_street_seen_down_its_length_sees_the_sky_between_its_walls_only():
+    """A street between two long walls, seen from its end at eye height: the walls are seen at
+    grazing angles, so consecutive samples on them lie metres apart in depth and slabs of the
+    default thickness (0.6) leave most of the gaps between them open; the sky leaked through the
+    walls (AO 0.68 on the street where the ray-cast sky share is 0.44). Samples on one surface
+    cover the sectors between them (bitmask._connect): the street and the walls then see the sky
+    the ray casting sees."""
+    boxes = [Box((-50, -50, -1), (50, 100, 0)), Box((-3, 0, 0), (-1, 100, 2)), Box((1, 0, 0), (3, 100, 2))]
+    camera = look_at_camera((0, -1, 0.5), (0, 10, 0.8), 160, 120, fov_deg=60)
+    scene = render_boxes(camera, boxes)
+    x, y, z = np.moveaxis(scene.position, -1, 0)
+    deep = scene.mask & (y > 6) & (y < 14)
+    street = deep & (scene.normal[..., 2] > 0.5) & (np.abs(x) < 0.6)
+    wall = deep & (scene.normal[..., 0] > 0.5) & (z > 0.3) & (z < 1.5)
+    assert street.sum() > 50 and wall.sum() > 100
+    settings = SSDOSettings(samples=8, steps=32, resolution=1, smoothing=0)
+    run = lambda settings: compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                                        environment=(1, 1, 1), settings=settings)
+    connected, slabs = run(settings), run(settings.with_(connect_surfaces=False))
+    for region in (street, wall):
+        some = np.flatnonzero(region)[::max(1, region.sum() // 60)]
+        exact = ray_cast_sky_share(scene.position.reshape(-1, 3)[some], scene.normal.reshape(-1, 3)[some], boxes).mean()
+        assert connected.ao[region].mean() == pytest.approx(exact, abs=0.03), exact   # measured 0.441 / 0.436
+        assert slabs.ao[region].mean() > exact + 0.2                                  # 0.684 / 0.436
 
 
 def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_camera_alike():
