@@ -484,8 +484,7 @@ class _StepBuffers:
     """Scratch arrays for one step of the march, (2N, T) each, reused by every step."""
 
     def __init__(self, shape):
-        for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back",
-                     "col1", "row1"):
+        for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back"):
             setattr(self, name, np.empty(shape, np.float32))
         self.pix = np.empty(shape, np.intp)
         self.pix_col = np.empty(shape, np.intp)
@@ -493,6 +492,7 @@ class _StepBuffers:
         # which is background)
         self.front1 = np.zeros(shape, BOUNDARY.dtype)
         self.pix1 = np.zeros(shape, np.intp)
+        self.above = np.empty(shape, bool)
 
 
 def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
@@ -597,22 +597,23 @@ def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _Ste
     else:
         np.subtract(b.xv, np.float32(ctx.thickness_scene), out=b.xv_back)
         back = _sector(b.xv_back, b.xe, abs_xe, m.table_base, scale, b.angle)
-    low, high = np.minimum(front, back), np.maximum(front, back)
-    if ctx.connect and not border:
-        _connect(ctx, b, pix, front, low, high)
-    lo = low.astype(np.intp)
-    lo *= SECTORS + 1
-    lo += high
-    bits = MASKS.take(lo)
     # The plane test cannot be finer than the input positions themselves (float32 far from the
     # origin, half floats passed in as such): their rounding, in scene units, is a floor under it.
     np.multiply(key_s, ctx.plane_tolerance_camera, out=b.tmp)
     b.tmp += np.float32(fc.g.plane_floor)
-    bits *= b.xn > b.tmp
+    above = np.greater(b.xn, b.tmp, out=b.above)
+    low, high = np.minimum(front, back), np.maximum(front, back)
+    if ctx.connect and not border:
+        _connect(ctx, b, pix, front, low, high, above)
+    lo = low.astype(np.intp)
+    lo *= SECTORS + 1
+    lo += high
+    bits = MASKS.take(lo)
+    bits *= above
     return bits
 
 
-def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high) -> None:
+def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high, above) -> None:
     """Widen [low, high] to the last sample's front where the surface runs on between the last
     sample and this one: where a slab of fixed thickness leaves gaps (a facade or a floor seen at a
     grazing angle, whose samples lie far apart in depth; the corner where a street meets a facade).
@@ -626,16 +627,19 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high) -> Non
     corner) when the two ends differ in sign; it is one plane when both are ~0, so their product
     may exceed 0 by (CONNECT_TOLERANCE x the change of f between the samples, and a float32
     floor)^2. Only samples
-    whose range does not already reach the last front are tested. Background samples are NaN:
-    never one surface."""
-    gap = np.flatnonzero((b.front1 < low) | (b.front1 > high))
+    whose range does not already reach the last front, and that lie above the receiver's tangent
+    plane (`above`: the others cover nothing), are tested. Background samples are NaN: never one
+    surface."""
+    gap = np.flatnonzero(((b.front1 < low) | (b.front1 > high)) & above)
     if gap.size:
         here, last = pix.ravel().take(gap), b.pix1.ravel().take(gap)
         f_here, f_last = ctx.key.take(here), ctx.key.take(last)
         if not ctx.frame.orthographic:
             f_here, f_last = np.reciprocal(f_here), np.reciprocal(f_last)
-        dcol = b.col1.ravel().take(gap) - b.col.ravel().take(gap)      # this pixel -> the last one
-        drow = b.row1.ravel().take(gap) - b.row.ravel().take(gap)
+        row_here, col_here = np.divmod(here, ctx.frame.padded_width)
+        row_last, col_last = np.divmod(last, ctx.frame.padded_width)
+        dcol = (col_last - col_here).astype(np.float32)               # this pixel -> the last one
+        drow = (row_last - row_here).astype(np.float32)
         if ctx.plane_slope is not None:
             slope_here, slope_last = ctx.plane_slope.take(here, axis=1), ctx.plane_slope.take(last, axis=1)
         else:
@@ -652,8 +656,6 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high) -> Non
     # this sample becomes the last: buffers are swapped, not copied (the next step writes them anew)
     b.front1 = front
     b.pix1, b.pix = b.pix, b.pix1
-    b.col1, b.col = b.col, b.col1
-    b.row1, b.row = b.row, b.row1
 
 
 def _write_layers(ctx: BitmaskContext, out, slots, r: _Receivers, s: _SliceFrames, occluded, indirect) -> None:
