@@ -626,10 +626,9 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high, above)
     last plane's miss of this f. The planes meet on the segment (a crease: the two sides of a
     corner) when the two ends differ in sign; it is one plane when both are ~0, so their product
     may exceed 0 by (CONNECT_TOLERANCE x the change of f between the samples, and a float32
-    floor)^2. Only samples
-    whose range does not already reach the last front, and that lie above the receiver's tangent
-    plane (`above`: the others cover nothing), are tested. Background samples are NaN: never one
-    surface."""
+    floor)^2. Only samples whose range does not already reach the last front, and that lie above
+    the receiver's tangent plane (`above`: the others cover nothing), are tested. Background
+    samples are NaN: never one surface."""
     gap = np.flatnonzero(((b.front1 < low) | (b.front1 > high)) & above)
     if gap.size:
         here, last = pix.ravel().take(gap), b.pix1.ravel().take(gap)
