@@ -84,8 +84,8 @@ ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
 # Consecutive samples on one surface (one plane, or two that meet between them) cover the sectors
 # between them too (_connect; settings.connect_surfaces). The tolerance is relative to the change
-# of 1 / depth between the two samples; the floor relative to 1 / depth itself (float32 positions
-# rebuilt from depth keys).
+# of f (1 / depth; the depth for an orthographic camera) between the two samples; the floor
+# relative to f itself (float32 positions rebuilt from depth keys).
 CONNECT_TOLERANCE = np.float32(0.05)
 CONNECT_FLOOR = np.float32(1e-4)
 _GAMMA_LIMIT = 0.5 * math.pi - 1e-3
@@ -190,7 +190,8 @@ class BitmaskContext:
     lighting_fit: np.ndarray | None = None
     # Samples on one surface cover the sectors between them (_connect), with each pixel's tangent
     # plane as d f / d col and d f / d row, f = 1 / key (key, orthographic): (2, padded pixels)
-    # float32 (_plane_slopes); None with few receivers: computed where their samples fall.
+    # float32 (_plane_slopes); None when not connecting, and with few receivers (computed
+    # where their samples fall).
     connect: bool = False
     plane_slope: np.ndarray | None = None
 
@@ -240,12 +241,14 @@ def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
     g = frame.g
     take = (lambda a: a) if pixels is None else (lambda a: a.take(pixels, axis=-1))
     normal = take(g.normal_pad)
-    k = inverse.T.astype(np.float32) @ normal                          # (3, K)
+    # einsum, not @: BLAS would start threads of its own inside forked workers (kernel.py)
+    k = np.einsum("ci,cp->ip", inverse.astype(np.float32), normal)      # (3, K)
     with np.errstate(divide="ignore", invalid="ignore"):
         if frame.orthographic:
             slopes = k[:2] / -k[2]
         else:
-            plane = np.einsum("cp,cp->p", normal, take(g.position_pad)) + offset.astype(np.float32) @ normal
+            plane = np.einsum("cp,cp->p", normal, take(g.position_pad)) \
+                + np.einsum("c,cp->p", offset.astype(np.float32), normal)
             slopes = k[:2] / plane
     slopes[:, ~np.isfinite(take(frame.key_pad))] = np.nan
     slopes[~np.isfinite(slopes)] = np.nan            # NaN, not inf: inf x 0 would warn at every step
@@ -481,7 +484,8 @@ def _half_slices(ctx: BitmaskContext, r: _Receivers, s: _SliceFrames) -> _HalfSl
 
 
 class _StepBuffers:
-    """Scratch arrays for one step of the march, (2N, T) each, reused by every step."""
+    """Scratch arrays for one step of the march, (2N, T) each, reused by every step; and the last
+    step's sample (its pixel and front), which _connect carries into the next."""
 
     def __init__(self, shape):
         for name in ("distance", "fraction", "col", "row", "xv", "xe", "xn", "tmp", "angle", "xe_abs", "xv_back"):
@@ -604,7 +608,7 @@ def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _Ste
     above = np.greater(b.xn, b.tmp, out=b.above)
     low, high = np.minimum(front, back), np.maximum(front, back)
     if ctx.connect and not border:
-        _connect(ctx, b, pix, front, low, high, above)
+        _connect(ctx, b, pix, key_s, front, low, high, above)
     lo = low.astype(np.intp)
     lo *= SECTORS + 1
     lo += high
@@ -613,7 +617,7 @@ def _covered_sectors(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, b: _Ste
     return bits
 
 
-def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high, above) -> None:
+def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, key_s, front, low, high, above) -> None:
     """Widen [low, high] to the last sample's front where the surface runs on between the last
     sample and this one: where a slab of fixed thickness leaves gaps (a facade or a floor seen at a
     grazing angle, whose samples lie far apart in depth; the corner where a street meets a facade).
@@ -626,15 +630,23 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high, above)
     last plane's miss of this f. The planes meet on the segment (a crease: the two sides of a
     corner) when the two ends differ in sign; it is one plane when both are ~0, so their product
     may exceed 0 by (CONNECT_TOLERANCE x the change of f between the samples, and a float32
-    floor)^2. Only samples whose range does not already reach the last front, and that lie above
-    the receiver's tangent plane (`above`: the others cover nothing), are tested. Background
-    samples are NaN: never one surface."""
+    floor, and the input positions' own rounding)^2, all relative to f. Only samples whose range
+    does not already reach the last front, and that lie above the receiver's tangent plane
+    (`above`: the others cover nothing), are tested. Background samples are NaN: never one
+    surface.
+
+    What the two samples do not show stays a guess: a floor sample before a rail floating above
+    the floor and one on the rail's face meet in a crease between them, so the gap under the rail
+    is closed where no step falls in it (thickness says what lies behind a surface, not under)."""
     gap = np.flatnonzero(((b.front1 < low) | (b.front1 > high)) & above)
     if gap.size:
         here, last = pix.ravel().take(gap), b.pix1.ravel().take(gap)
-        f_here, f_last = ctx.key.take(here), ctx.key.take(last)
+        f_here, f_last = key_s.ravel().take(gap), ctx.key.take(last)
+        # the keys' own rounding (the input positions', in camera units) in f
+        rounding = np.float32(ctx.frame.g.plane_floor * ctx.frame.camera_scale)
         if not ctx.frame.orthographic:
             f_here, f_last = np.reciprocal(f_here), np.reciprocal(f_last)
+            rounding = rounding * f_last * f_last
         row_here, col_here = np.divmod(here, ctx.frame.padded_width)
         row_last, col_last = np.divmod(last, ctx.frame.padded_width)
         dcol = (col_last - col_here).astype(np.float32)               # this pixel -> the last one
@@ -642,17 +654,23 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, front, low, high, above)
         if ctx.plane_slope is not None:
             slope_here, slope_last = ctx.plane_slope.take(here, axis=1), ctx.plane_slope.take(last, axis=1)
         else:
-            slope_here = _plane_slopes(ctx.frame, ctx.inverse, ctx.offset, here)
-            slope_last = _plane_slopes(ctx.frame, ctx.inverse, ctx.offset, last)
+            slope_here, slope_last = np.split(_plane_slopes(ctx.frame, ctx.inverse, ctx.offset,
+                                                            np.concatenate([here, last])), 2, axis=1)
         df = f_here - f_last
         miss_here = slope_here[0] * dcol + slope_here[1] * drow + df
         miss_last = slope_last[0] * dcol + slope_last[1] * drow + df
-        tolerance = np.abs(df) * CONNECT_TOLERANCE + f_last * CONNECT_FLOOR
+        scale = np.abs(f_last)
+        tolerance = np.abs(df) * CONNECT_TOLERANCE + scale * CONNECT_FLOOR + rounding
+        with np.errstate(divide="ignore", invalid="ignore"):       # relative to f: no under- or overflow
+            miss_here /= scale
+            miss_last /= scale
+            tolerance /= scale
         joined = gap[miss_here * miss_last <= tolerance * tolerance]
         fronts = b.front1.ravel().take(joined)
         low.ravel()[joined] = np.minimum(low.ravel().take(joined), fronts)
         high.ravel()[joined] = np.maximum(high.ravel().take(joined), fronts)
-    # this sample becomes the last: buffers are swapped, not copied (the next step writes them anew)
+    # this sample becomes the last: its pixel buffer is swapped in, not copied (the next step
+    # writes the other one), and its fronts are a new array every step
     b.front1 = front
     b.pix1, b.pix = b.pix, b.pix1
 
