@@ -105,7 +105,7 @@ PRESETS = {
     "Final": {"samples": 6, "resolution": "half", "smoothing": 2, "pass_samples": 64,
               "denoise_passes": True, "filtered_frame": True, "diffuse_bounces": 2, "context_view": 25.0},
     # the context view: walls and facades beyond the frame shadow Eevee's screen-space sky
-    # (bench/results/context_view_eevee.md: the window-lit room 0.72 -> 0.49 at 25 %)
+    # (bench/results/context_view_eevee.md: the window-lit room 0.63 -> 0.26 at 25 %)
     "Eevee": {"pass_engine": "eevee", "world_light": "auto", "pass_samples": 16, "filtered_frame": True,
               "context_view": 25.0},
 }
