@@ -397,6 +397,27 @@ def test_a_street_seen_down_its_length_sees_the_sky_between_its_walls_only():
         assert slabs.ao[region].mean() > exact + 0.2                                  # 0.684 / 0.436
 
 
+def test_an_orthographic_camera_connects_the_street_s_samples_too():
+    """The same street seen down its length by an orthographic camera (its planes' depth is
+    affine in the pixel itself, not its inverse: bitmask._plane_slopes). The walls' inner faces
+    are edge-on to it, so what screen space can know of them is their tops: measured 0.518 on the
+    street where ray casting gives 0.436, 0.823 with slabs alone."""
+    boxes = [Box((-50, -50, -1), (50, 100, 0)), Box((-3, 0, 0), (-1, 100, 2)), Box((1, 0, 0), (3, 100, 2))]
+    camera = look_at_camera((0, -1, 0.9), (0, 10, 0.6), 160, 120, fov_deg=60, orthographic_scale=6.0)
+    scene = render_boxes(camera, boxes)
+    x, y, _ = np.moveaxis(scene.position, -1, 0)
+    street = scene.mask & (y > 6) & (y < 14) & (scene.normal[..., 2] > 0.5) & (np.abs(x) < 0.6)
+    assert street.sum() > 100
+    settings = SSDOSettings(samples=8, steps=32, resolution=1, smoothing=0)
+    run = lambda settings: compute_ssdo(scene.position, scene.normal, camera, mask=scene.mask,
+                                        environment=(1, 1, 1), settings=settings)
+    connected, slabs = run(settings), run(settings.with_(connect_surfaces=False))
+    some = np.flatnonzero(street)[::max(1, street.sum() // 60)]
+    exact = ray_cast_sky_share(scene.position.reshape(-1, 3)[some], scene.normal.reshape(-1, 3)[some], boxes).mean()
+    assert abs(connected.ao[street].mean() - exact) < 0.1
+    assert slabs.ao[street].mean() > exact + 0.3
+
+
 def test_a_floor_running_under_the_frame_shadows_a_wall_above_and_below_the_camera_alike():
     """A wall facing the camera on an infinite floor: the floor fills the lower half of every wall
     point's hemisphere (exact AO 1/2 at any height). Past the frame's bottom edge the floor goes on
