@@ -25,19 +25,9 @@ import tempfile
 
 import numpy as np
 
+from ssdo_addon.synthetic import cosine_directions
+
 from . import run as bench_run
-
-
-def _cosine_directions(normal, count, rng):
-    """(count, 3) cosine-weighted unit directions around a unit normal."""
-    u1, u2 = rng.random(count), rng.random(count)
-    radius, phi = np.sqrt(u1), 2 * np.pi * u2
-    helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    tangent = np.cross(normal, helper)
-    tangent /= np.linalg.norm(tangent)
-    bitangent = np.cross(normal, tangent)
-    return (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
-            + np.outer(np.sqrt(1 - u1), normal))
 
 
 def peel_first_surface(bpy):
@@ -90,7 +80,7 @@ def screen_space_indirect(scene, depsgraph, camera, passes, senders, pixels, ray
         normal /= np.linalg.norm(normal)
         start = mathutils.Vector(point + normal * 1e-4 * max(1.0, np.abs(point).max()))
         total = np.zeros(3)
-        for direction in _cosine_directions(normal, rays, rng):
+        for direction in cosine_directions(normal, rays, rng):
             hit, location, *_ = scene.ray_cast(depsgraph, start, mathutils.Vector(direction))
             if not hit:
                 continue

@@ -73,6 +73,19 @@ class SyntheticPasses:
                             diffuse_color=None, radiance=self.radiance, camera=None, notes=[])
 
 
+def cosine_directions(normal, count: int, rng) -> np.ndarray:
+    """(count, 3) cosine-weighted unit directions around a unit normal: the rays that score a
+    screen-space estimate against exact ray casting (tests, bench.screen_space_limit)."""
+    u1, u2 = rng.random(count), rng.random(count)
+    radius, phi = np.sqrt(u1), 2 * np.pi * u2
+    helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    tangent = np.cross(normal, helper)
+    tangent /= np.linalg.norm(tangent)
+    bitangent = np.cross(normal, tangent)
+    return (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
+            + np.outer(np.sqrt(1 - u1), normal))
+
+
 def camera_rays(camera: Camera):
     """World-space origins and unit directions through each pixel centre, (H, W, 3) float64."""
     h, w = camera.height, camera.width

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import exr_io
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.synthetic import Box, cosine_directions, look_at_camera, render_boxes
 
 FLOOR = Box((-10, -10, -1), (10, 10, 0))
 
@@ -45,14 +45,7 @@ def ray_cast_sky_share(points, normals, boxes, rays=4096, seed=0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     shares = []
     for point, normal in zip(points, normals):
-        u1, u2 = rng.random(rays), rng.random(rays)
-        radius, phi = np.sqrt(u1), 2 * np.pi * u2
-        helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        tangent = np.cross(normal, helper)
-        tangent /= np.linalg.norm(tangent)
-        bitangent = np.cross(normal, tangent)
-        directions = (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
-                      + np.outer(np.sqrt(1 - u1), normal))
+        directions = cosine_directions(normal, rays, rng)
         origin = point + 1e-6 * normal
         hit = np.zeros(rays, bool)
         for box in boxes:
