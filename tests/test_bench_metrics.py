@@ -62,12 +62,13 @@ def test_interior_mask_drops_the_pixels_that_touch_the_background():
     np.testing.assert_array_equal(interior, expected)
 
 
-def test_the_limit_script_casts_cosine_weighted_rays():
-    from bench.screen_space_limit import _cosine_directions
+def test_the_ray_casting_draws_cosine_weighted_rays():
+    """What bench.screen_space_limit and the tests' ray casting (conftest) draw."""
+    from ssdo_addon.synthetic import cosine_directions
 
     normal = np.array([0.3, -0.5, 0.81])
     normal /= np.linalg.norm(normal)
-    directions = _cosine_directions(normal, 200000, np.random.default_rng(0))
+    directions = cosine_directions(normal, 200000, np.random.default_rng(0))
     np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0, atol=1e-12)
     cosines = directions @ normal
     assert cosines.min() >= 0
