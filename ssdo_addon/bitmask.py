@@ -202,6 +202,7 @@ class BitmaskContext:
         senders are read from the G-buffer where they are hit, not from a table of every pixel."""
         rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
+        offset = inverse @ rows[:, 3]
         screen_x, screen_y = inverse[:, 0], inverse[:, 1]
         _, depth_row = camera.relative_transforms()
         forward = depth_row[:3] / np.linalg.norm(depth_row[:3])
@@ -220,12 +221,12 @@ class BitmaskContext:
             # kernel._projection_rows), so a step gathers one float. NaN marks background: every
             # test on a background sample is then false.
             key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
-            inverse=inverse, offset=inverse @ rows[:, 3],
+            inverse=inverse, offset=offset,
             senders=_sender_rows(frame.g, workers) if frame.do_indirect and not few_receivers else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
             lighting_fit=_lighting_fit(frame.g) if frame.do_indirect else None,
             connect=settings.connect_surfaces,
-            plane_slope=_plane_slopes(frame, inverse, inverse @ rows[:, 3])
+            plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None)
 
 
@@ -795,8 +796,9 @@ def _hidden_side_factor(ctx, visible_normal, receiver, sender_pixels) -> np.ndar
     towards = receiver - ctx.frame.g.position_pad.take(sender_pixels, axis=1).T
     towards /= np.maximum(np.sqrt(np.einsum("ki,ki->k", towards, towards)), _TINY)[:, None]
     fit = ctx.lighting_fit
-    seen = fit[0] + visible_normal @ fit[1:]
-    hidden = fit[0] + towards @ fit[1:]
+    # einsum, not @: BLAS would start threads of its own inside forked workers (kernel.py)
+    seen = fit[0] + np.einsum("ki,i->k", visible_normal, fit[1:])
+    hidden = fit[0] + np.einsum("ki,i->k", towards, fit[1:])
     return np.clip(hidden / np.maximum(seen, _TINY), 0.0, 1.0).astype(np.float32)
 
 
