@@ -274,8 +274,9 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
     gbuffer = frame.traced
     if frame.albedo is not None:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
-        raw = _estimate_with_pre_passes(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
-                                        small_albedo, progress, frame.world_bounce, frame.more_bounces)
+        with_light = _estimate_with_transport if settings.mode == "bitmask" else _estimate_with_pre_passes
+        raw = with_light(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
+                         small_albedo, progress, frame.world_bounce, frame.more_bounces)
     else:
         raw = estimate(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, progress=progress)
     return raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)
@@ -419,6 +420,42 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
         senders += light.reshape(3, gbuffer.height, gbuffer.width) * albedo
     rest = (lambda f: progress(first_share + (1 - first_share) * f)) if progress else None
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest, visit=visit, region=region)
+
+
+def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, albedo, progress,
+                             world_bounce: bool, more_bounces: int):
+    """Bitmask's world bounce and more bounces from one march (transport.py): the march records
+    its claims, and the senders' light is applied to them once per bounce.
+
+    Bounce 1 gathers what the senders send: their own light, plus (world bounce) the world light
+    the same march found on them times their albedo; bounce k + 1 gathers bounce k found on the
+    senders times their albedo. The senders' hidden sides are scaled by the fit of bounce 1's light
+    (bitmask module doc). What the pre-passes did with a march each, at a quarter of the steps."""
+    from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
+
+    raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, record=True)
+    transport, planes = raw.transport, raw.planes
+    columns = planes.shape[1]
+    weight = planes[7]
+    found = lambda rows: np.divide(rows, weight, out=np.zeros_like(rows), where=weight > 0)
+
+    def passed_on(light):            # (3, H*W) found on the senders -> what they send, padded
+        sent = np.zeros_like(gbuffer.position_pad)
+        gbuffer.unpadded(sent)[:] = light.reshape(3, gbuffer.height, gbuffer.width) * albedo
+        return sent
+
+    sent = np.array(gbuffer.radiance_pad, np.float32, copy=True)
+    if world_bounce:
+        sent += passed_on(found(planes[1:4]))
+    weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, sent), HIDDEN_SIDE)
+    weights *= np.float32(settings.bounce / SECTORS)
+    bounce = transport.gathered(weights, sent, columns)
+    total = bounce.copy()
+    for _ in range(more_bounces):
+        bounce = transport.gathered(weights, passed_on(found(bounce)), columns)
+        total += bounce
+    planes[4:7] = total
+    return raw
 
 
 def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):

@@ -186,7 +186,7 @@ class BitmaskContext:
     region: tuple | None = None
     context_steps: int = 0
     # What the frame's light does with orientation: luminance ~ c0 + c . n, fitted over the
-    # frame's senders (_lighting_fit), for the hidden sides of senders seen from behind.
+    # frame's senders (lighting_fit), for the hidden sides of senders seen from behind.
     lighting_fit: np.ndarray | None = None
     # Samples on one surface cover the sectors between them (_connect), with each pixel's tangent
     # plane as d f / d col and d f / d row, f = 1 / key (key, orthographic): (2, padded pixels)
@@ -194,12 +194,16 @@ class BitmaskContext:
     # where their samples fall).
     connect: bool = False
     plane_slope: np.ndarray | None = None
+    # More bounces (transport.py): each claim's (receiver, sender, weight) is recorded instead of
+    # its light gathered; the light is applied from the records afterwards.
+    records: object = None
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
-              few_receivers: bool = False) -> "BitmaskContext":
+              few_receivers: bool = False, records=None) -> "BitmaskContext":
         """few_receivers: a handful of pixels (the thin surfaces traced at full resolution): their
-        senders are read from the G-buffer where they are hit, not from a table of every pixel."""
+        senders are read from the G-buffer where they are hit, not from a table of every pixel.
+        records: a transport.SenderRecords that the claims are written to (no light gathered)."""
         rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
         offset = inverse @ rows[:, 3]
@@ -222,12 +226,14 @@ class BitmaskContext:
             # test on a background sample is then false.
             key=np.where(np.isfinite(frame.key_pad), frame.key_pad, np.nan).astype(np.float32),
             inverse=inverse, offset=offset,
-            senders=_sender_rows(frame.g, workers) if frame.do_indirect and not few_receivers else None,
+            senders=_sender_rows(frame.g, workers)
+            if frame.do_indirect and not few_receivers and records is None else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
-            lighting_fit=_lighting_fit(frame.g) if frame.do_indirect else None,
+            lighting_fit=lighting_fit(frame.g) if frame.do_indirect else None,
             connect=settings.connect_surfaces,
             plane_slope=_plane_slopes(frame, inverse, offset)
-            if settings.connect_surfaces and not few_receivers else None)
+            if settings.connect_surfaces and not few_receivers else None,
+            records=records)
 
 
 def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
@@ -256,17 +262,19 @@ def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
     return slopes
 
 
-def _lighting_fit(g) -> np.ndarray:
+def lighting_fit(g, radiance_pad=None) -> np.ndarray:
     """(4,) float32 least-squares fit (solved in float64) of the senders' luminance as c0 + c . n over the frame's
     geometry pixels (at most FIT_PIXELS, evenly strided): the first-order (linear spherical-
     harmonic) dependence of the frame's light on orientation. Albedo varies from pixel to pixel
-    too; only the ratio of the fit at two normals is used (_add_senders)."""
+    too; only the ratio of the fit at two normals is used (_add_senders). radiance_pad: what the
+    senders send, (3, padded pixels) (default the G-buffer's radiance)."""
+    radiance_pad = g.radiance_pad if radiance_pad is None else radiance_pad
     pixels = np.flatnonzero(np.isfinite(g.depth_pad))
     pixels = pixels[::max(1, -(-pixels.size // FIT_PIXELS))]
     if pixels.size < 4:
         return np.float32([1.0, 0.0, 0.0, 0.0])
     normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
-    luminance = np.array([0.2126, 0.7152, 0.0722]) @ g.radiance_pad.take(pixels, axis=1).astype(np.float64)
+    luminance = np.array([0.2126, 0.7152, 0.0722]) @ radiance_pad.take(pixels, axis=1).astype(np.float64)
     basis = np.concatenate([np.ones((1, pixels.size)), normal])
     gram = basis @ basis.T + 1e-9 * pixels.size * np.eye(4)
     return np.linalg.solve(gram, basis @ luminance).astype(np.float32)
@@ -293,8 +301,9 @@ def _fill_sender_rows(rows, normal, position, radiance) -> np.ndarray:
     return rows
 
 
-def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slots=None) -> None:
-    """AO, Direct and Indirect for one tile's pixels by visibility-bitmask slices.
+def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slots=None, tile: int = 0) -> None:
+    """AO, Direct and Indirect for one tile's pixels by visibility-bitmask slices (with
+    ctx.records, Indirect's claims recorded as tile number `tile` instead).
 
     Both halves of a slice (+d and -d) are marched as rows of one array: they share the slice
     frame (v, e, gamma) and set disjoint bits (h > 0 and h < 0), so their masks are OR-ed at the end.
@@ -303,7 +312,7 @@ def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slo
     receivers = _receivers(ctx, pixels)
     slices = _slice_frames(ctx, receivers)
     march = _half_slices(ctx, receivers, slices)
-    occluded, indirect = _march_half_slices(ctx, receivers, march)
+    occluded, indirect = _march_half_slices(ctx, receivers, march, slots, tile)
     _write_layers(ctx, out, slots, receivers, slices, occluded[:slices.count] | occluded[slices.count:], indirect)
 
 
@@ -500,16 +509,18 @@ class _StepBuffers:
         self.above = np.empty(shape, bool)
 
 
-def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
+def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, slots=None, tile: int = 0):
     """March every half-slice from near to far, claiming sectors: (occluded bits (2N, T) uint32,
     gathered Indirect (3, T) or None). A sector's sender is the nearest sample that covers it.
+    With ctx.records, the claims are recorded (receiver: its column `slots` in the output).
 
     With the continuation past the border, one more step after the last reads the last pixel
     inside the frame and continues its surface flat past the border."""
     shape = m.step_col.shape
     buffers = _StepBuffers(shape)
     occluded = np.zeros(shape, np.uint32)
-    indirect = np.zeros((3, r.count), np.float32) if ctx.frame.do_indirect else None
+    indirect = np.zeros((3, r.count), np.float32) if ctx.frame.do_indirect and ctx.records is None else None
+    claims = [] if ctx.records is not None else None
     position_rows = np.ascontiguousarray(r.position.T)                # (T, 3) for the senders' plane test
     infinite_back = None
     if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
@@ -524,6 +535,10 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices):
         occluded |= new
         if indirect is not None:
             _add_senders(ctx, indirect, new, pix, position_rows, m.weight, r.count)
+        elif claims is not None:
+            _claim(claims, new, pix, m.weight, r.count)
+    if claims:
+        ctx.records.store(tile, *(np.concatenate(part) for part in zip(*claims)), slots)
     return occluded, indirect
 
 
@@ -764,7 +779,7 @@ def _linear_coefficients(ctx, axis, p_axis):
 def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
     """Light from the samples that claimed sectors: L_sender x new bits x slice weight, where
     L_sender is what a sender facing the receiver (receiver above its plane) sends, and for one
-    seen from behind its hidden side's estimate (module doc, _hidden_side_factor)."""
+    seen from behind its hidden side's estimate (module doc, hidden_side_factor)."""
     hits = np.flatnonzero(new != 0)                  # on booleans: 2.6x faster than on the bits
     if not hits.size:
         return
@@ -782,20 +797,31 @@ def _add_senders(ctx, indirect, new, pix, position_rows, slice_weight, count):
         if HIDDEN_SIDE == "black":
             sent[behind] = 0.0
         else:
-            sent[behind] *= _hidden_side_factor(ctx, rows[behind, 0:3], receiver[behind],
-                                                sender_pixels.take(behind))[:, None]
+            sent[behind] *= hidden_side_factor(ctx.lighting_fit, ctx.frame.g.position_pad, rows[behind, 0:3],
+                                               receiver[behind], sender_pixels.take(behind))[:, None]
     weight = popcount(new.ravel().take(hits))
     weight *= slice_weight.ravel().take(hits)
     for c in range(3):
         indirect[c] += np.bincount(pixel_of, weights=sent[:, c] * weight, minlength=count).astype(np.float32)
 
 
-def _hidden_side_factor(ctx, visible_normal, receiver, sender_pixels) -> np.ndarray:
+def _claim(claims: list, new, pix, slice_weight, count) -> None:
+    """Record the samples that claimed sectors this step: (tile column of the receiver, sender's
+    padded pixel, bits x slice weight), what _add_senders multiplies by the sender's light."""
+    hits = np.flatnonzero(new != 0)
+    if not hits.size:
+        return
+    weight = popcount(new.ravel().take(hits))
+    weight *= slice_weight.ravel().take(hits)
+    claims.append((hits % count, pix.ravel().take(hits), weight))
+
+
+def hidden_side_factor(fit, position_pad, visible_normal, receiver, sender_pixels) -> np.ndarray:
     """(K,) float32: fit(towards the receiver) / fit(visible normal), clipped to [0, 1], for the
-    hidden sides of K senders seen from behind (module doc); `receiver` (K, 3) camera-relative."""
-    towards = receiver - ctx.frame.g.position_pad.take(sender_pixels, axis=1).T
+    hidden sides of K senders seen from behind (module doc); `receiver` (K, 3) camera-relative,
+    fit: lighting_fit's."""
+    towards = receiver - position_pad.take(sender_pixels, axis=1).T
     towards /= np.maximum(np.sqrt(np.einsum("ki,ki->k", towards, towards)), _TINY)[:, None]
-    fit = ctx.lighting_fit
     # einsum, not @: BLAS would start threads of its own inside forked workers (kernel.py)
     seen = fit[0] + np.einsum("ki,i->k", visible_normal, fit[1:])
     hidden = fit[0] + np.einsum("ki,i->k", towards, fit[1:])

@@ -46,6 +46,7 @@ from .parallel import run_jobs, shared_array
 from . import bitmask
 from .sampling import SamplePattern, make_slices, pattern_set_index
 from .settings import SSDOSettings
+from .transport import SenderRecords
 
 # Elements (samples x pixels) per tile array: ~128 KB of float32.
 TILE_ELEMENTS = 32768
@@ -407,41 +408,56 @@ def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
 
 
 def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings: SSDOSettings,
-             environment, progress=None, visit=None, region=None) -> RawLayers:
+             environment, progress=None, visit=None, region=None, record: bool = False) -> RawLayers:
     """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0).
 
     visit: (H, W) bool, the geometry pixels to light (default all, in a (rows, H*W) output, the
     others left as background); given, the output holds those pixels alone, (rows, count), in
     flat order (a few thin-surface pixels need no full-frame layers).
-    region: Bitmask with a context view (context.py): the frame's cells in this grid."""
+    region: Bitmask with a context view (context.py): the frame's cells in this grid.
+    record: Bitmask only: Indirect is left at 0 and the march's claims are returned instead, as
+    the layers' `transport` (transport.py), for the light to be applied to them afterwards."""
     workers = settings.worker_count
     rows = 8 if settings.mode == "bitmask" else 7
     visited = gbuffer.valid if visit is None else visit & gbuffer.valid
     columns = gbuffer.width * gbuffer.height if visit is None else int(np.count_nonzero(visited))
     out = RawLayers(shared_array((rows, columns)) if workers > 1 else np.zeros((rows, columns), np.float32))
     out.ao.fill(1.0)
+    out.transport = None
     if not visited.any():
+        if record:
+            out.transport = SenderRecords([], 0, False).collected()
         return out
     frame = FrameContext.build(gbuffer, camera, settings, environment)
     # Bitmask slices vary per pixel (sampling.SlicePattern), so its tiles need not share a set.
     tiles = _tiles(visited, 1 if settings.mode == "bitmask" else pattern.pattern_size, _tile_pixels(pattern, settings))
     order = None if visit is None else np.flatnonzero(visited)
+    records = None
     if settings.mode == "bitmask":
+        if record:   # each half-slice claims each of its 32 sectors once at most
+            records = SenderRecords([pixels.size for _, pixels in tiles], 2 * settings.samples * bitmask.SECTORS,
+                                    shared=workers > 1)
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
                                             workers, region=region,
-                                            few_receivers=visit is not None and columns * 64 < visited.size)
-        light = lambda set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots)
+                                            few_receivers=visit is not None and columns * 64 < visited.size,
+                                            records=records)
+        light = lambda index, set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots,
+                                                                           tile=index)
     else:
+        if record:
+            raise ValueError("only the Bitmask estimator records its transport")
         ctx = (MarchedContext if settings.mode == "marched" else ClassicContext).build(frame, pattern, settings)
-        light = lambda set_index, pixels, slots: _light_tile(ctx, set_index, pixels, out, slots)
+        light = lambda index, set_index, pixels, slots: _light_tile(ctx, set_index, pixels, out, slots)
 
-    def run(tile):
-        set_index, pixels = tile
+    def run(job):
+        index, (set_index, pixels) = job
         slots = None if order is None else np.searchsorted(order, pixels)
         # errstate is per thread: samples that project to infinity or behind the camera (and
         # Bitmask's NaN background) are expected.
         with np.errstate(all="ignore"):
-            light(set_index, pixels, slots)
+            light(index, set_index, pixels, slots)
 
-    run_jobs(tiles, run, workers, progress)
+    run_jobs(list(enumerate(tiles)), run, workers, progress)
+    if records is not None:
+        out.transport = records.collected()
     return out

@@ -83,3 +83,17 @@ def test_worker_count_does_not_change_a_bit_when_traced_coarser(resolution):
     one, two = (light(room, threads=threads, resolution=resolution) for threads in (1, 2))
     assert one.stats["resolution"] == resolution
     assert layer_bytes(one) == layer_bytes(two)
+
+
+def test_worker_count_does_not_change_a_bit_with_more_bounces():
+    # the recorded transport (world light passed on and bounces 2-4, transport.py): its claims are
+    # read back in tile order whatever process marched each tile
+    camera, passes = room_scene(128, 96)
+    albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
+    run = lambda threads: compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance,
+                                       mask=passes.mask, albedo=albedo, environment=(0.5, 0.7, 1.0),
+                                       settings=SSDOSettings(diffuse_bounces=4, threads=threads, resolution=1))
+    one = run(1)
+    assert one.indirect.max() > 0
+    for threads in (2, 3):
+        assert layer_bytes(run(threads)) == layer_bytes(one)

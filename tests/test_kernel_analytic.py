@@ -456,11 +456,19 @@ def test_a_second_diffuse_bounce_lights_the_wall_with_the_floor_it_lit():
     run = lambda bounces: compute_ssdo(scene.position, scene.normal, camera, radiance=scene.radiance,
                                        mask=scene.mask, albedo=albedo, environment=(0, 0, 0),
                                        settings=settings.with_(diffuse_bounces=bounces))
-    one, two = run(1), run(2)
-    assert one.indirect[wall, 0].mean() == 0.0
-    assert two.indirect[wall, 0].mean() == pytest.approx(0.8 / 4, abs=0.03)
-    assert two.indirect[floor, 0].mean() == pytest.approx(one.indirect[floor, 0].mean(), rel=0.02)
-    assert one.indirect[floor, 0].mean() == pytest.approx(0.5, abs=0.04)
+    one, two, three, four = (run(bounces) for bounces in (1, 2, 3, 4))
+    mean = lambda result, where: float(result.indirect[where, 0].mean())
+    assert mean(one, wall) == 0.0
+    assert mean(two, wall) == pytest.approx(0.8 / 4, abs=0.03)
+    assert mean(two, floor) == pytest.approx(mean(one, floor), rel=0.02)
+    assert mean(one, floor) == pytest.approx(0.5, abs=0.04)
+    # Three: the wall sends its light back, each bounce on the surface the last one did not reach.
+    # At most a x a / 4 over half the floor's hemisphere, a^2 / 8: the wall is lit a / 4 low down,
+    # less higher up, where the floor it sees lies past the frame's bottom.
+    assert 0.02 < mean(three, floor) - mean(two, floor) < 0.8 ** 2 / 8
+    assert mean(three, wall) == mean(two, wall)
+    assert mean(four, floor) == mean(three, floor)
+    assert mean(four, wall) - mean(three, wall) > 0.004
 
 
 def test_a_second_bounce_carries_the_sky_light_twice_in_screen_space():
