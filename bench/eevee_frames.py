@@ -89,11 +89,12 @@ def main(argv=None) -> int:
             applied = apply_on_render_frame(blender, name, FULL, folder)
             masks = regions(applied["mask"])
             rows = {"Eevee's own frame": applied["own"], "Apply on Render (Eevee's image + SSDO's bounce)":
-                    applied["finished"], "Render SSDO, Eevee passes (world in screen space)":
+                    applied["finished"], "Render SSDO, Eevee passes (world in screen space, 4 bounces)":
                     render_ssdo_frame(blender, name, FULL),
+                    "... one diffuse bounce": render_ssdo_frame(blender, name, FULL, diffuse_bounces=1),
                     "... with the Eevee preset's 25 % context view": render_ssdo_frame(blender, name, FULL, context_view=25.0),
-                    "... and 2 diffuse bounces": render_ssdo_frame(blender, name, FULL, context_view=25.0,
-                                                                   diffuse_bounces=2)}
+                    "... 25 % context view, one diffuse bounce": render_ssdo_frame(blender, name, FULL, context_view=25.0,
+                                                                                diffuse_bounces=1)}
             results[name] = {label: scores(image, ref, masks) for label, image in rows.items()}
             log(f"{name}: " + "; ".join(f"{label}: {r['rmse_whole']:.3f}" for label, r in results[name].items()))
     lines = ["# Eevee users' finished frames", "",

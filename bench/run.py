@@ -94,7 +94,10 @@ class Row:
 
 
 # The paper's estimator as it was published: every pixel traced, its interleaving blur alone.
-PAPER = dict(resolution=1, smoothing=0)
+# The references hold one diffuse bounce (max_bounces 1), so every contender is lit with one too;
+# frame_quality scores the default's own bounces against the scenes' converged frames.
+ONE_BOUNCE = dict(diffuse_bounces=1)
+PAPER = dict(resolution=1, smoothing=0, **ONE_BOUNCE)
 RESOLUTION_LADDER = ((1, "full"), (2, "half"), (4, "quarter"))   # (factor, settings.resolution_name)
 
 
@@ -206,8 +209,9 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
             SSDOSettings(samples=samples, radius=radius, mode="marched", steps=steps, thickness=thickness, **PAPER))
     for slices, steps, radius, thickness in config.bitmask:
         lit(f"SSDO bitmask N={slices} steps={steps} r={radius:g} thickness={thickness:g}", "SSDO bitmask",
-            SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness))
-    defaults = SSDOSettings()
+            SSDOSettings(samples=slices, radius=radius, mode="bitmask", steps=steps, thickness=thickness,
+                         **ONE_BOUNCE))
+    defaults = SSDOSettings(**ONE_BOUNCE)
     lit(f"SSDO default: {describe(defaults)}, world {default_world}", "SSDO default", defaults, seed_pair=True)
     for factor, label in RESOLUTION_LADDER:
         lit(f"SSDO default, {label} resolution", "SSDO trace resolution", defaults.with_(resolution=factor),
@@ -268,7 +272,7 @@ def eevee_rows(blender, scene_name, config, ref, mask, folder, log):
         name = "Eevee, ray tracing on" if raytracing else "Eevee, default settings"
         rows.append(Row(scene_name, name, "Eevee", 0, seconds, math.nan, **_score(ref, mask, passes["combined"])))
         log(f"{scene_name}: {name}: {seconds:.2f} s (software GL), final rel. RMSE {rows[-1].rmse_final:.3f}")
-    defaults = SSDOSettings()
+    defaults = SSDOSettings(**ONE_BOUNCE)
     for world_light in ("traced", "screen"):
         scene = blender.open_scene(scene_name, config.width, config.height)
         camera, environment = blender.ssdo_inputs(scene)
@@ -312,7 +316,8 @@ def describe(settings) -> str:
     text += (f" r={settings.radius:g}" if settings.radius else " r=frame") + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
     from ssdo_addon.settings import resolution_name
 
-    return text + f" resolution={resolution_name(settings.resolution)} smoothing={settings.smoothing}"
+    return text + f" resolution={resolution_name(settings.resolution)} smoothing={settings.smoothing}" \
+        + (f" bounces={settings.diffuse_bounces}" if settings.diffuse_bounces != 1 else "")
 
 
 def cycles_rows(blender, scene_name, config, ref, mask, folder, log):

@@ -149,8 +149,10 @@ def main(argv=None) -> int:
             error = lambda final: relative_rmse(final, truth)
             limit = error(passes.radiance[r, c] + (ref["world_direct"][r, c] + indirect) * albedo[r, c])
             scores = {}
-            for label, settings in (("default", SSDOSettings()),
-                                    ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic"))):
+            # one bounce each, as the reference (bench/run.py's ONE_BOUNCE)
+            for label, settings in (("default", SSDOSettings(diffuse_bounces=1)),
+                                    ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic",
+                                                             diffuse_bounces=1))):
                 lighting = light_passes(passes, camera, settings, BLACK_WORLD_RENDER, environment)
                 scores[label] = error(lighting.lit[r, c])
             lines.append(f"| {name} | {limit:.3f} | {scores['default']:.3f} | {scores['classic']:.3f} | "

@@ -53,7 +53,7 @@ parameterDefinitions:
   - name: DiffuseBounces
     type: STRING
     default: ""
-    description: "How many times light bounces between the surfaces the frame (and the context view) shows; each one past the first is one more march at a quarter of the steps. Needs the Diffuse Color pass; empty keeps the scene setting."
+    description: "How many times light bounces between the surfaces the frame (and the context view) shows. Needs the Diffuse Color pass; without it, one; empty keeps the scene setting."
   - name: Steps
     type: STRING
     default: ""

@@ -252,6 +252,12 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     bx, by = ctx.border
     region = (bx, by, traced.width, traced.height)
     visit = ctx.region & ctx.grid.valid
+    if frame.albedo is not None and settings.mode == "bitmask":
+        # every cell of the view a receiver, as the senders' light needs: the frame's cut out
+        raw = _estimate_with_transport(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, ctx.albedo,
+                                       progress, frame.world_bounce, frame.more_bounces, region=region)
+        grid = raw.planes.reshape(raw.planes.shape[0], ctx.grid.height, ctx.grid.width)
+        return np.ascontiguousarray(grid[:, by:by + traced.height, bx:bx + traced.width])
     if frame.albedo is not None:
         raw = _estimate_with_pre_passes(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment,
                                         ctx.albedo, progress, frame.world_bounce, frame.more_bounces,
@@ -423,7 +429,7 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
 
 
 def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, albedo, progress,
-                             world_bounce: bool, more_bounces: int):
+                             world_bounce: bool, more_bounces: int, region=None):
     """Bitmask's world bounce and more bounces from one march (transport.py): the march records
     its claims, and the senders' light is applied to them once per bounce.
 
@@ -433,7 +439,7 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     (bitmask module doc). What the pre-passes did with a march each, at a quarter of the steps."""
     from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
 
-    raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, record=True)
+    raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region, record=True)
     transport, planes = raw.transport, raw.planes
     columns = planes.shape[1]
     weight = planes[7]

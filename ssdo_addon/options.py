@@ -103,7 +103,7 @@ PRESETS = {
     "Preview": {"samples": 2, "resolution": "quarter", "smoothing": 3, "pass_samples": 4,
                 "denoise_passes": False, "filtered_frame": False},
     "Final": {"samples": 6, "resolution": "half", "smoothing": 2, "pass_samples": 64,
-              "denoise_passes": True, "filtered_frame": True, "diffuse_bounces": 2, "context_view": 25.0},
+              "denoise_passes": True, "filtered_frame": True, "context_view": 25.0},
     # the context view: walls and facades beyond the frame shadow Eevee's screen-space sky
     # (bench/results/context_view_eevee.md: the window-lit room 0.63 -> 0.26 at 25 %)
     "Eevee": {"pass_engine": "eevee", "world_light": "auto", "pass_samples": 16, "filtered_frame": True,

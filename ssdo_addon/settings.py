@@ -68,10 +68,12 @@ class SSDOSettings:
     bounce: float = setting(1.0, "float", "Bounce", "Strength of the indirect bounce, 1 being physical; 0 turns "
                                                     "it off (and skips its work)",
                             minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0)
-    diffuse_bounces: int = setting(1, "int", "Diffuse Bounces",
+    # 4, as Cycles' default: the finished frame replaces the render's diffuse bounces with these,
+    # and Bitmask applies each one past the first to the one march's claims (transport.py), a few
+    # per cent of the lighting each (Classic and Marched march again, at a quarter of the steps).
+    diffuse_bounces: int = setting(MAX_DIFFUSE_BOUNCES, "int", "Diffuse Bounces",
                                    "How many times light bounces between the surfaces the frame (and the "
-                                   "context view) shows; each one past the first is one more march at a "
-                                   "quarter of the steps. Needs the Diffuse Color pass",
+                                   "context view) shows. Needs the Diffuse Color pass; without it, one",
                                    minimum=1, maximum=MAX_DIFFUSE_BOUNCES)
     steps: int = setting(36, "int", "Steps", "March steps per direction (Marched and Bitmask); the cost grows "
                                              "with them", minimum=1, maximum=MAX_STEPS)
