@@ -19,16 +19,18 @@ from pathlib import Path
 import numpy as np
 
 from ssdo_addon.bitmask import HIDDEN_SIDES
+from ssdo_addon.settings import SSDOSettings
 
 from . import frame_quality as fq
 
 SHARES = (0.0, 25.0, 50.0, 100.0)
+DEFAULT_BOUNCES = SSDOSettings().diffuse_bounces
 
 
 ENGINE = "CYCLES"     # --engine eevee: Eevee renders the passes (World Light Auto: screen space)
 
 
-def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = 1,
+def ssdo_run(blender, name, config, share: float, continued: bool = True, bounces: int = DEFAULT_BOUNCES,
              hidden_side: str = "fitted", connected: bool = True) -> dict:
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
     border, `connected` False: each sample covering its own slab alone (kernel switches no panel
@@ -66,7 +68,8 @@ def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, l
     no_gi, no_gi_seconds = fq.cycles_frame(blender, name, config, folder, 0)
     runs = {(share, True, bounces, "fitted"): ssdo_run(blender, name, config, share, True, bounces)
             for bounces in bounce_counts for share in shares}
-    runs.update({(share, False, 1, "fitted"): ssdo_run(blender, name, config, share, False) for share in uncontinued})
+    runs.update({(share, False, DEFAULT_BOUNCES, "fitted"): ssdo_run(blender, name, config, share, False)
+                 for share in uncontinued})
     runs.update({(0.0, True, bounces, side): ssdo_run(blender, name, config, 0.0, True, bounces, side)
                  for side in hidden_sides if side != "fitted" for bounces in bounce_counts})
     if unconnected:
@@ -78,7 +81,7 @@ def measure(blender, name, config, folder, shares, uncontinued, bounce_counts, l
     for (share, continued, bounces, side), run in runs.items():
         t = run["timings"]
         label = f"SSDO, context view {share:g} %" + ("" if continued else ", no continuation past the border") \
-            + (f", {bounces} bounces" if bounces != 1 else "") \
+            + (f", {bounces} bounce{'s' if bounces > 1 else ''}" if bounces != DEFAULT_BOUNCES else "") \
             + (", surfaces not connected" if side == "unconnected" else
                f", hidden sides {side}" if side != "fitted" else "")
         rows.append(dict(contender=label, share=share, continued=continued,
@@ -116,7 +119,8 @@ def main(argv=None) -> int:
     parser.add_argument("--shares", nargs="*", type=float, default=list(SHARES))
     parser.add_argument("--uncontinued", nargs="*", type=float, default=[0.0, 50.0],
                         help="shares also run without the continuation past the border")
-    parser.add_argument("--bounces", nargs="*", type=int, default=[1], help="Diffuse Bounces to run each share with")
+    parser.add_argument("--bounces", nargs="*", type=int, default=[DEFAULT_BOUNCES],
+                        help="Diffuse Bounces to run each share with (default: the settings' default)")
     parser.add_argument("--size", type=int, nargs=2, default=(fq.FULL.width, fq.FULL.height))
     parser.add_argument("--hidden-sides", nargs="*", default=[], choices=HIDDEN_SIDES,
                         help="also run context view 0 with senders seen from behind sending nothing (black) or "

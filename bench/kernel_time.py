@@ -4,12 +4,12 @@
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
     python bench/kernel_time.py --compare             # one run, interleaved: the default against
-                                                      # Classic N=16, bounce 0, AO not asked and
-                                                      # surfaces not connected
+                                                      # Classic N=16, bounce 0, AO not asked,
+                                                      # surfaces not connected and one bounce
 
 Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
-Diffuse Direct holds the world, as Blender's normal render: G-buffer preparation, estimator and
-denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
+Diffuse Direct holds the world, as Blender's normal render, with a Diffuse Color pass: G-buffer
+preparation, estimator and its bounces, denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
 """
 
 from __future__ import annotations
@@ -19,7 +19,10 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -37,11 +40,19 @@ def peak_rss_mb() -> float:
     return float("nan")
 
 
+def room_passes(width, height):
+    """(camera, passes) of the analytic room as a render hands them over, with a Diffuse Color
+    pass (albedo 0.7), so that the default lights its bounces past the first as it does in Blender."""
+    camera, scene = room_scene(width, height)
+    albedo = np.where(scene.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
+    return camera, replace(scene.as_render_passes(), diffuse_color=albedo)
+
+
 def time_kernel(width, height, settings) -> float:
     """Seconds of one kernel run over the analytic room at this size (the benchmark's scaling table)."""
-    camera, scene = room_scene(width, height)
+    camera, passes = room_passes(width, height)
     start = time.perf_counter()
-    light_passes(scene.as_render_passes(), camera, settings, NORMAL_RENDER)
+    light_passes(passes, camera, settings, NORMAL_RENDER)
     return time.perf_counter() - start
 
 
@@ -69,12 +80,14 @@ def compare(passes, camera, repeat, workers):
     default = SSDOSettings(threads=workers)
     cases = {
         "default": (default, {}),
+        # the paper's estimator: one bounce, full resolution, its own blur only
         "Classic N=16": (SSDOSettings(threads=workers, mode="classic", samples=16, radius=1.0, resolution=1,
-                                      smoothing=0), {}),
+                                      smoothing=0, diffuse_bounces=1), {}),
         "bounce 0, AO not asked": (default.with_(bounce=0.0), {"ao": False}),
         "bounce 0, AO asked": (default.with_(bounce=0.0), {}),
         "AO not asked": (default, {"ao": False}),
         "surfaces not connected": (default.with_(connect_surfaces=False), {}),
+        "one diffuse bounce": (default.with_(diffuse_bounces=1), {}),
     }
     runs = {name: [] for name in cases}
     stages = {name: {} for name in cases}
@@ -121,9 +134,7 @@ def main(argv=None):
     if args.smoothing is not None:
         extra["smoothing"] = args.smoothing
 
-    camera, scene = room_scene(args.width, args.height)
-    passes = scene.as_render_passes()
-    del scene
+    camera, passes = room_passes(args.width, args.height)
     print(f"{args.width}x{args.height}, N={args.samples}, {args.mode} mode"
           f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
     if args.compare:

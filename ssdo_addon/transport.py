@@ -20,10 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parallel import shared_array
-
-# Claims are turned into weights in chunks of this many, so that the (3, K) gathers stay small.
-_CHUNK = 1 << 20
+from .parallel import BAND_THREADS, run_threaded, shared_array
 
 
 class SenderRecords:
@@ -42,18 +39,21 @@ class SenderRecords:
         self.counts = make((len(capacity),), np.int64)
 
     def store(self, tile: int, local_receiver, sender, weight, columns) -> None:
-        """One tile's claims: local_receiver indexes `columns`, the receivers' output columns."""
+        """One tile's claims, ordered by receiver (a stable sort: each receiver's in march order):
+        local_receiver indexes `columns`, the receivers' output columns, which rise from tile to tile."""
         count = local_receiver.size
         if count > self.capacity[tile]:
             raise AssertionError(f"tile {tile} claimed {count} sectors, more than its {self.capacity[tile]}")
+        small = local_receiver.astype(np.uint16) if len(columns) <= 1 << 16 else local_receiver
+        order = np.argsort(small, kind="stable")            # a radix sort on 16 bits
         at = slice(int(self.start[tile]), int(self.start[tile]) + count)
-        self.receiver[at] = np.asarray(columns).take(local_receiver)
-        self.sender[at] = sender
-        self.weight[at] = weight
+        self.receiver[at] = np.asarray(columns).take(local_receiver.take(order))
+        self.sender[at] = sender.take(order)
+        self.weight[at] = weight.take(order)
         self.counts[tile] = count
 
     def collected(self) -> "Transport":
-        """Every tile's claims, in tile order (the same for any worker count)."""
+        """Every tile's claims, in tile order (the same for any worker count), so by receiver."""
         parts = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
         gather = lambda a: np.concatenate([a[part] for part in parts]) if parts else a[:0].copy()
         return Transport(receiver=gather(self.receiver), sender=gather(self.sender), weight=gather(self.weight))
@@ -61,16 +61,24 @@ class SenderRecords:
 
 @dataclass(eq=False)
 class Transport:
-    """A march's claims: the receiver's output column, the sender's padded pixel, bits x slice
-    weight (the light of the sender is still to be multiplied in)."""
+    """A march's claims, ordered by receiver: the receiver's output column, the sender's padded
+    pixel, bits x slice weight (the light of the sender is still to be multiplied in)."""
 
-    receiver: np.ndarray             # (K,) int32
+    receiver: np.ndarray             # (K,) int32, non-decreasing
     sender: np.ndarray               # (K,) int32
     weight: np.ndarray               # (K,) float32
 
     @property
     def size(self) -> int:
         return self.receiver.size
+
+    def runs(self):
+        """(first claim of each receiver's run, that receiver's column), for np.add.reduceat."""
+        if not hasattr(self, "_runs"):
+            first = np.flatnonzero(np.diff(self.receiver)) + 1 if self.size else np.zeros(0, np.intp)
+            first = np.concatenate([[0], first]) if self.size else first
+            self._runs = (first, self.receiver.take(first))
+        return self._runs
 
     def with_hidden_sides(self, gbuffer, fit, hidden_side: str) -> np.ndarray:
         """(K,) float32 weights with each sender seen from behind (the receiver behind its tangent
@@ -79,31 +87,62 @@ class Transport:
         from .bitmask import hidden_side_factor
 
         weights = self.weight.copy()
-        if hidden_side == "visible":
+        if hidden_side == "visible" or not self.size:
             return weights
-        padded_width = gbuffer.width + 2
-        for first in range(0, self.size, _CHUNK):
-            part = slice(first, first + _CHUNK)
-            row, col = np.divmod(self.receiver[part].astype(np.intp), gbuffer.width)
-            receiver = gbuffer.position_pad.take((row + 1) * padded_width + col + 1, axis=1)     # (3, k)
-            sender = self.sender[part].astype(np.intp)
-            normal = gbuffer.normal_pad.take(sender, axis=1)
-            offset = receiver - gbuffer.position_pad.take(sender, axis=1)
-            behind = np.flatnonzero(np.einsum("ck,ck->k", normal, offset) <= 0)
+        # per padded pixel, rows of [normal, normal . position] and of the position: the traced
+        # grid is small, the claims many
+        planes = np.empty((gbuffer.position_pad.shape[1], 4), np.float32)
+        planes[:, :3] = gbuffer.normal_pad.T
+        planes[:, 3] = np.einsum("cp,cp->p", gbuffer.normal_pad, gbuffer.position_pad)
+        positions = np.ascontiguousarray(gbuffer.position_pad.T)
+        padded = _padded_of(gbuffer)
+
+        def scale(part):
+            sender = self.sender[part]
+            plane = planes.take(sender, axis=0)
+            receiver = positions.take(padded.take(self.receiver[part]), axis=0)
+            behind = np.flatnonzero(np.einsum("ki,ki->k", plane[:, :3], receiver) <= plane[:, 3])
             if not behind.size:
-                continue
+                return
             if hidden_side == "black":
-                factor = 0.0
+                factor = np.float32(0)
             else:
-                factor = hidden_side_factor(fit, gbuffer.position_pad, normal.take(behind, axis=1).T,
-                                            receiver.take(behind, axis=1).T, sender.take(behind))
-            weights[first + behind] *= factor
+                factor = hidden_side_factor(fit, gbuffer.position_pad, plane.take(behind, axis=0)[:, :3],
+                                            receiver.take(behind, axis=0), sender.take(behind))
+            weights[part][behind] *= factor
+
+        run_threaded(self._parts(), scale, BAND_THREADS)
         return weights
 
     def gathered(self, weights, sent_pad, columns: int) -> np.ndarray:
         """(3, columns) float32: sum over each receiver's claims of weight x what the sender sends
-        (sent_pad (3, padded pixels)), the raw Indirect before Bounce's scale."""
-        out = np.empty((3, columns), np.float32)
-        for c in range(3):
-            out[c] = np.bincount(self.receiver, weights=weights * sent_pad[c].take(self.sender), minlength=columns)
+        (sent_pad (3, padded pixels)), the raw Indirect before Bounce's scale; summed in claim
+        order, the same on any thread count."""
+        out = np.zeros((3, columns), np.float32)
+        if not self.size:
+            return out
+        rows = np.ascontiguousarray(sent_pad.T)
+        first, receivers = self.runs()
+
+        def gather(part):
+            light = rows.take(self.sender[part], axis=0)
+            light *= weights[part, None]
+            runs = slice(*np.searchsorted(first, (part.start, part.stop)))
+            out[:, receivers[runs]] = np.add.reduceat(light, first[runs] - part.start, axis=0).T
+
+        run_threaded(self._parts(), gather, BAND_THREADS)
         return out
+
+    def _parts(self) -> list:
+        """Slices of the claims for threads, each starting where a receiver's run does."""
+        first, _ = self.runs()
+        targets = [self.size * i // BAND_THREADS for i in range(1, BAND_THREADS)]
+        cuts = [0] + [int(first[j]) if j < first.size else self.size
+                      for j in np.searchsorted(first, targets)] + [self.size]
+        return [slice(a, b) for a, b in zip(cuts, cuts[1:]) if b > a]
+
+
+def _padded_of(gbuffer) -> np.ndarray:
+    """(H*W,) the padded pixel of each unpadded pixel, in flat order."""
+    row, col = np.divmod(np.arange(gbuffer.height * gbuffer.width), gbuffer.width)
+    return (row + 1) * (gbuffer.width + 2) + col + 1
