@@ -14,11 +14,12 @@ from .denoise import atrous, geometry_aware_blur
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .gbuffer import check_passes, prepare_gbuffer
-from .kernel import estimate, normalise
+from .kernel import RawLayers, estimate, normalise
 from .parallel import over_row_bands
 from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
 from .settings import SSDOSettings
+from .transport import Transport
 
 # The pre-passes march this many times fewer steps (see _estimate_with_pre_passes).
 FIRST_PASS_STEP_DIVISOR = 4
@@ -253,9 +254,13 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     region = (bx, by, traced.width, traced.height)
     visit = ctx.region & ctx.grid.valid
     if frame.albedo is not None and settings.mode == "bitmask":
-        # every cell of the view a receiver, as the senders' light needs: the frame's cut out
+        # every cell of the view a receiver, as the senders' light needs (the context's with a
+        # quarter of the steps, as a pre-pass had them: their light is only passed on), the frame's cut out
+        context_cells = ~ctx.region & ctx.grid.valid
+        coarse = settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
         raw = _estimate_with_transport(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, ctx.albedo,
-                                       progress, frame.world_bounce, frame.more_bounces, region=region)
+                                       progress, frame.world_bounce, frame.more_bounces, region=region,
+                                       marches=((visit, settings), (context_cells, coarse)))
         grid = raw.planes.reshape(raw.planes.shape[0], ctx.grid.height, ctx.grid.width)
         return np.ascontiguousarray(grid[:, by:by + traced.height, bx:bx + traced.width])
     if frame.albedo is not None:
@@ -429,17 +434,23 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
 
 
 def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, albedo, progress,
-                             world_bounce: bool, more_bounces: int, region=None):
+                             world_bounce: bool, more_bounces: int, region=None, marches=None):
     """Bitmask's world bounce and more bounces from one march (transport.py): the march records
     its claims, and the senders' light is applied to them once per bounce.
 
     Bounce 1 gathers what the senders send: their own light, plus (world bounce) the world light
     the same march found on them times their albedo; bounce k + 1 gathers bounce k found on the
     senders times their albedo. The senders' hidden sides are scaled by the fit of bounce 1's light
-    (bitmask module doc). What the pre-passes did with a march each, at a quarter of the steps."""
+    (bitmask module doc). What the pre-passes did with a march each, at a quarter of the steps.
+    marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
+    with `settings`); the planes cover the whole grid."""
     from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
 
-    raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region, record=True)
+    if marches is None:
+        raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region,
+                       record=True)
+    else:
+        raw = _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, marches)
     transport, planes = raw.transport, raw.planes
     columns = planes.shape[1]
     weight = planes[7]
@@ -462,6 +473,27 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
         total += bounce
     planes[4:7] = total
     return raw
+
+
+def _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, marches) -> RawLayers:
+    """Recorded marches over disjoint sets of receivers, as one march over the whole grid: the
+    planes in flat order (background left open), the claims' receivers as the grid's pixels."""
+    planes = np.zeros((8, gbuffer.height * gbuffer.width), np.float32)
+    planes[0] = 1.0
+    parts = []
+    for index, (visit, part_settings) in enumerate(marches):
+        head = (lambda f, i=index: progress((i + f) / len(marches))) if progress else None
+        raw = estimate(gbuffer, camera, pattern, part_settings, environment, progress=head, visit=visit,
+                       region=region, record=True)
+        order = np.flatnonzero(visit & gbuffer.valid)
+        planes[:, order] = raw.planes
+        # each receiver's claims stay together, as Transport's runs need
+        parts.append(Transport(receiver=order.take(raw.transport.receiver).astype(np.int32),
+                               sender=raw.transport.sender, weight=raw.transport.weight))
+    out = RawLayers(planes)
+    out.transport = Transport(*(np.concatenate(field) for field in zip(
+        *((t.receiver, t.sender, t.weight) for t in parts))))
+    return out
 
 
 def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):

@@ -125,3 +125,22 @@ def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_pat
     np.testing.assert_array_equal(indirect, expected.indirect.astype(np.float16).astype(np.float32))
     assert expected.indirect.mean() > 1.5 * alone.indirect.mean()          # the wall the frame never shows
     assert exr_io.view_layers(exr_io.open_exr(source)) == ["ViewLayer"]     # the context is no view layer
+
+
+def test_bounces_through_a_context_view_add_light_and_are_the_same_on_any_worker_count():
+    # the recorded marches of the frame's cells and the context's (api._marched_in_parts)
+    settings = SSDOSettings(samples=4, steps=16, resolution=1, smoothing=0)
+    camera, frame, context = _street(settings, border=(40, 30))
+    albedo = np.where(frame.mask[..., None], np.float32(0.8), np.float32(0)) * np.ones(3, np.float32)
+    context = ContextView(position=context.position, normal=context.normal, radiance=context.radiance,
+                          mask=context.mask, camera=context.camera,
+                          albedo=np.where(context.mask[..., None], np.float32(0.8), np.float32(0)) * np.ones(3))
+    run = lambda bounces, threads: compute_ssdo(
+        frame.position, frame.normal, camera, radiance=frame.radiance, mask=frame.mask, albedo=albedo,
+        environment=(0.3, 0.6, 0.9), settings=settings.with_(diffuse_bounces=bounces, threads=threads),
+        context=context)
+    one, four = run(1, 1), run(4, 1)
+    street = frame.mask & (frame.object_id == 0)
+    assert four.indirect[street].mean() > 1.05 * one.indirect[street].mean()
+    again = run(4, 2)
+    assert again.indirect.tobytes() == four.indirect.tobytes() and again.direct.tobytes() == four.direct.tobytes()
