@@ -19,7 +19,7 @@ from .parallel import over_row_bands
 from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
 from .settings import SSDOSettings
-from .transport import Transport
+from .transport import TRANSPORT_PIXEL_SLICES, Transport
 
 # The pre-passes march this many times fewer steps (see _estimate_with_pre_passes).
 FIRST_PASS_STEP_DIVISOR = 4
@@ -253,7 +253,7 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     bx, by = ctx.border
     region = (bx, by, traced.width, traced.height)
     visit = ctx.region & ctx.grid.valid
-    if frame.albedo is not None and settings.mode == "bitmask":
+    if frame.albedo is not None and _keeps_claims(ctx.grid, settings):
         # every cell of the view a receiver, as the senders' light needs (the context's with a
         # quarter of the steps, as a pre-pass had them: their light is only passed on), the frame's cut out
         context_cells = ~ctx.region & ctx.grid.valid
@@ -277,15 +277,21 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     return planes.reshape(planes.shape[0], traced.height, traced.width)
 
 
+def _keeps_claims(grid, settings) -> bool:
+    """Whether the bounces come from the march's recorded claims (Bitmask, and a grid small enough
+    for them: transport.TRANSPORT_PIXEL_SLICES) or from a march each."""
+    return settings.mode == "bitmask" and int(grid.valid.sum()) * settings.samples <= TRANSPORT_PIXEL_SLICES
+
+
 def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
     """The estimator's raw planes on the traced grid, (rows, h, w) (kernel.RawLayers); with a
-    world bounce, the two-pass estimate whose senders pass on the world light."""
+    world bounce or more bounces, the senders' light passed on (from the claims, or a march each)."""
     if frame.context is not None:
         return _trace_in_context(frame, settings, progress)
     gbuffer = frame.traced
     if frame.albedo is not None:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
-        with_light = _estimate_with_transport if settings.mode == "bitmask" else _estimate_with_pre_passes
+        with_light = _estimate_with_transport if _keeps_claims(gbuffer, settings) else _estimate_with_pre_passes
         raw = with_light(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
                          small_albedo, progress, frame.world_bounce, frame.more_bounces)
     else:

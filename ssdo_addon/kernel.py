@@ -42,7 +42,7 @@ import numpy as np
 from .camera import Camera
 from .environment import OctahedralMap, UniformEnvironment
 from .gbuffer import GBuffer
-from .parallel import run_jobs, shared_array
+from .parallel import can_fork, run_jobs, shared_array
 from . import bitmask
 from .sampling import SamplePattern, make_slices, pattern_set_index
 from .settings import SSDOSettings
@@ -434,9 +434,9 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     order = None if visit is None else np.flatnonzero(visited)
     records = None
     if settings.mode == "bitmask":
-        if record:   # each half-slice claims each of its 32 sectors once at most
+        if record:   # each claim takes at least one of its half-slice's 32 sectors
             records = SenderRecords([pixels.size for _, pixels in tiles], 2 * settings.samples * bitmask.SECTORS,
-                                    shared=workers > 1)
+                                    shared=workers > 1 and can_fork())
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
                                             workers, region=region,
                                             few_receivers=visit is not None and columns * 64 < visited.size,

@@ -44,11 +44,18 @@ import warnings
 import numpy as np
 
 
-def shared_array(shape, dtype=np.float32, fill=0) -> np.ndarray:
-    """An array in anonymous shared memory: writes by forked workers are seen by the parent."""
+# Linux's MAP_NORESERVE (Python 3.11's mmap module has no name for it): pages are committed as they
+# are written, not when the mapping is made.
+_MAP_NORESERVE = getattr(mmap, "MAP_NORESERVE", 0x4000 if sys.platform.startswith("linux") else 0)
+
+
+def shared_array(shape, dtype=np.float32, fill=0, reserve: bool = True) -> np.ndarray:
+    """An array in anonymous shared memory: writes by forked workers are seen by the parent.
+    reserve False: for a bound far above what is written (Linux; only written pages count)."""
     dtype = np.dtype(dtype)
     nbytes = max(1, int(np.prod(shape)) * dtype.itemsize)
-    array = np.frombuffer(mmap.mmap(-1, nbytes), dtype=dtype, count=int(np.prod(shape))).reshape(shape)
+    flags = {} if reserve or not _MAP_NORESERVE else {"flags": mmap.MAP_SHARED | _MAP_NORESERVE}
+    array = np.frombuffer(mmap.mmap(-1, nbytes, **flags), dtype=dtype, count=int(np.prod(shape))).reshape(shape)
     if fill != 0:
         array.fill(fill)
     return array

@@ -70,7 +70,8 @@ class SSDOSettings:
                             minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0)
     # 4, as Cycles' default: the finished frame replaces the render's diffuse bounces with these,
     # and Bitmask applies each one past the first to the one march's claims (transport.py), a few
-    # per cent of the lighting each (Classic and Marched march again, at a quarter of the steps).
+    # per cent of the lighting each; Marched marches again per bounce at a quarter of the steps,
+    # Classic runs a whole pass per bounce (its cost grows with them).
     diffuse_bounces: int = setting(MAX_DIFFUSE_BOUNCES, "int", "Diffuse Bounces",
                                    "How many times light bounces between the surfaces the frame (and the "
                                    "context view) shows. Needs the Diffuse Color pass; without it, one",

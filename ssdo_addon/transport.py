@@ -8,10 +8,13 @@ and in screen-space world mode the world light the senders pass on, M (albedo x 
 same march. A march per bounce (the pre-passes Classic and Marched still run) cost 0.3-0.6 of the
 whole trace each, at a quarter of the steps; a product costs a few sparse sums over the claims.
 
-Records are written by each tile into its own stretch of arrays sized for the most claims a tile
-can make (32 sectors per slice per receiver), in memory the fork shares. Pages never written
-are never allocated, so what is used is what was claimed. They are read back in tile order,
-whatever process marched each tile, so the sums are the same for any worker count.
+Forked workers write each tile's claims into its own stretch of arrays sized for the most a tile
+can make (each claim takes at least one of its half-slice's 32 sectors), in shared memory mapped
+without reserving it: only the pages written are committed, under a tenth of the bound. In one process the tiles' arrays are kept as they come.
+Either way they are read back in tile order, whatever process marched each tile, so the sums are
+the same for any worker count. A frame with more than TRANSPORT_PIXEL_SLICES traced pixels x
+slices (full resolution at 4K with many slices; about 66 bytes each) lights its bounces with a
+march each instead (api.py), so the claims stay under about half a gigabyte.
 """
 
 from __future__ import annotations
@@ -22,49 +25,67 @@ import numpy as np
 
 from .parallel import BAND_THREADS, run_threaded, shared_array
 
+# Above this many traced pixels x slices the claims are not kept (module doc): the default at 8K
+# (1920x1080 traced, 3 slices) is under it.
+TRANSPORT_PIXEL_SLICES = 1 << 23
+
 
 class SenderRecords:
-    """Where a march's tiles record their claims: tile i writes at most `capacity[i]` of them from
-    `start[i]` on, and how many it wrote in counts[i]."""
+    """Where a march's tiles record their claims.
+
+    Forked workers (shared): tile i writes at most capacity[i] of them from start[i] on, in shared
+    memory mapped without reserving it (only the pages written count), and how many in counts[i].
+    In one process: each tile's arrays are kept as they come, no bound needed."""
 
     def __init__(self, tile_sizes, claims_per_pixel: int, shared: bool):
+        self.shared = shared
+        self.tiles = {}
+        if not shared:
+            return
         capacity = np.asarray(tile_sizes, np.int64) * claims_per_pixel
         self.start = np.concatenate([[0], np.cumsum(capacity)[:-1]]).astype(np.int64)
         self.capacity = capacity
         total = int(capacity.sum())
-        make = shared_array if shared else (lambda shape, dtype: np.zeros(shape, dtype))
-        self.receiver = make((total,), np.int32)
-        self.sender = make((total,), np.int32)
-        self.weight = make((total,), np.float32)
-        self.counts = make((len(capacity),), np.int64)
+        self.receiver = shared_array((total,), np.int32, reserve=False)
+        self.sender = shared_array((total,), np.int32, reserve=False)
+        self.weight = shared_array((total,), np.float32, reserve=False)
+        self.counts = shared_array((len(capacity),), np.int64)
 
     def store(self, tile: int, local_receiver, sender, weight, columns) -> None:
         """One tile's claims, ordered by receiver (a stable sort: each receiver's in march order):
-        local_receiver indexes `columns`, the receivers' output columns, which rise from tile to tile."""
-        count = local_receiver.size
+        local_receiver indexes `columns`, the receivers' output columns."""
+        order = np.argsort(local_receiver.astype(np.uint16), kind="stable")   # tiles < 2^16 pixels: radix
+        receiver = np.asarray(columns).take(local_receiver.take(order)).astype(np.int32)
+        if not self.shared:
+            self.tiles[tile] = (receiver, sender.take(order).astype(np.int32), weight.take(order))
+            return
+        count = receiver.size
         if count > self.capacity[tile]:
             raise AssertionError(f"tile {tile} claimed {count} sectors, more than its {self.capacity[tile]}")
-        small = local_receiver.astype(np.uint16) if len(columns) <= 1 << 16 else local_receiver
-        order = np.argsort(small, kind="stable")            # a radix sort on 16 bits
         at = slice(int(self.start[tile]), int(self.start[tile]) + count)
-        self.receiver[at] = np.asarray(columns).take(local_receiver.take(order))
+        self.receiver[at] = receiver
         self.sender[at] = sender.take(order)
         self.weight[at] = weight.take(order)
         self.counts[tile] = count
 
     def collected(self) -> "Transport":
-        """Every tile's claims, in tile order (the same for any worker count), so by receiver."""
-        parts = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
-        gather = lambda a: np.concatenate([a[part] for part in parts]) if parts else a[:0].copy()
-        return Transport(receiver=gather(self.receiver), sender=gather(self.sender), weight=gather(self.weight))
+        """Every tile's claims, in tile order (the same for any worker count)."""
+        if not self.shared:
+            parts = [self.tiles[tile] for tile in sorted(self.tiles)]
+        else:
+            spans = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
+            parts = [(self.receiver[at], self.sender[at], self.weight[at]) for at in spans]
+        if not parts:
+            return Transport(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32))
+        return Transport(*(np.concatenate(field) for field in zip(*parts)))
 
 
 @dataclass(eq=False)
 class Transport:
-    """A march's claims, ordered by receiver: the receiver's output column, the sender's padded
-    pixel, bits x slice weight (the light of the sender is still to be multiplied in)."""
+    """A march's claims, each receiver's together (its runs): the receiver's output column, the
+    sender's padded pixel, bits x slice weight (the light of the sender is still to be multiplied in)."""
 
-    receiver: np.ndarray             # (K,) int32, non-decreasing
+    receiver: np.ndarray             # (K,) int32, each receiver's claims contiguous
     sender: np.ndarray               # (K,) int32
     weight: np.ndarray               # (K,) float32
 

@@ -97,3 +97,46 @@ def test_worker_count_does_not_change_a_bit_with_more_bounces():
     assert one.indirect.max() > 0
     for threads in (2, 3):
         assert layer_bytes(run(threads)) == layer_bytes(one)
+
+
+def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march():
+    # transport.py applies the senders' light to the claims afterwards; bitmask._add_senders
+    # gathers it during the march: the same sums in another order
+    from ssdo_addon import bitmask
+    from ssdo_addon.environment import UniformEnvironment
+    from ssdo_addon.gbuffer import prepare_gbuffer
+    from ssdo_addon.kernel import estimate
+    from ssdo_addon.sampling import make_pattern
+
+    camera, passes = room_scene(96, 72)
+    settings = SSDOSettings(samples=3, bounce=1.3, threads=2).validated()
+    gbuffer = prepare_gbuffer(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask)
+    world = UniformEnvironment((0.5, 0.7, 1.0)).prepared(1)
+    pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed)
+    gathered = estimate(gbuffer, camera, pattern, settings, world)
+    recorded = estimate(gbuffer, camera, pattern, settings, world, record=True)
+    claims = recorded.transport
+    assert claims.size > 10 * gbuffer.valid.sum()
+    weights = claims.with_hidden_sides(gbuffer, bitmask.lighting_fit(gbuffer), bitmask.HIDDEN_SIDE)
+    weights *= np.float32(settings.bounce / bitmask.SECTORS)
+    indirect = claims.gathered(weights, gbuffer.radiance_pad, gathered.planes.shape[1])
+    np.testing.assert_allclose(indirect, gathered.planes[4:7], rtol=1e-5, atol=1e-6 * gathered.planes[4:7].max())
+    assert np.all(recorded.planes[4:7] == 0)
+    np.testing.assert_array_equal(np.delete(recorded.planes, [4, 5, 6], 0), np.delete(gathered.planes, [4, 5, 6], 0))
+
+
+def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
+    # above transport.TRANSPORT_PIXEL_SLICES the claims are not kept: the pre-passes light the
+    # bounces instead, at a quarter of the steps, to about the same light
+    from ssdo_addon import api
+
+    camera, passes = room_scene(128, 96)
+    albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
+    run = lambda: compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                               albedo=albedo, environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1))
+    from_claims = run()
+    monkeypatch.setattr(api, "TRANSPORT_PIXEL_SLICES", 10)
+    marched = run()
+    lit = passes.mask
+    assert marched.indirect[lit].mean() == pytest.approx(from_claims.indirect[lit].mean(), rel=0.05)
+    assert marched.indirect.tobytes() != from_claims.indirect.tobytes()
