@@ -41,6 +41,7 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     package.operators.pipeline.clear_cache()
     package.ssdo_addon.api.forget_previous_frame()
     scene.ssdo.context_view = share
+    scene.ssdo.auto_context = False          # the share as given, 0 included
     scene.ssdo.diffuse_bounces = bounces
     scene.ssdo.pass_engine = ENGINE
     run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)

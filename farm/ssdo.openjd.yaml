@@ -112,6 +112,11 @@ parameterDefinitions:
     type: STRING
     default: ""
     description: "Also render a coarse view around the frame from the same camera, this share of the frame wider on every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground and occluders beyond the frame light and shadow it (Bitmask). 0: off; empty keeps the scene setting."
+  - name: AutoContext
+    type: STRING
+    default: ""
+    allowedValues: ["", "true", "false"]
+    description: "With Context View 0, render one anyway where the world light is in screen space (Eevee passes, World Light Auto): the walls and facades beyond the frame then shadow the screen-space sky, which no pixel of the frame can; empty keeps the scene setting."
   - name: AoLayer
     type: STRING
     default: ""
@@ -201,6 +206,8 @@ steps:
             [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
             [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
             [ -n "{{Param.ContextView}}" ] && args+=(--context-view "{{Param.ContextView}}")
+            [ "{{Param.AutoContext}}" = "true" ] && args+=(--auto-context)
+            [ "{{Param.AutoContext}}" = "false" ] && args+=(--no-auto-context)
             [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
             [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
             [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)

@@ -22,7 +22,7 @@ from ..ssdo_addon import ContextView, SSDOInputError, provenance
 from ..ssdo_addon.api import trace_camera
 from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
-from ..ssdo_addon.recipe import PassContents, finish, light_passes, skip_note, trace_note
+from ..ssdo_addon.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
 
 
@@ -96,9 +96,14 @@ def context_refused(scene, kernel_settings) -> str | None:
         "it needs square pixels" if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y else None
 
 
-def guard_band_rendered(scene, settings, kernel_settings) -> float:
+def context_view_rendered(settings, contents) -> float:
+    """The context view's share this run renders (Context View, or Auto Context's: recipe.context_share)."""
+    return context_share(settings.context_view, settings.auto_context, contents)
+
+
+def guard_band_rendered(scene, settings, kernel_settings, contents) -> float:
     """The guard band the pass render gets: none where a context view will cover it."""
-    covered = settings.context_view > 0 and context_refused(scene, kernel_settings) is None
+    covered = context_view_rendered(settings, contents) > 0 and context_refused(scene, kernel_settings) is None
     return 0.0 if covered else settings.guard_band
 
 
@@ -109,7 +114,7 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
+            round(guard_band_rendered(scene, settings, kernel_settings, contents), 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -206,7 +211,7 @@ class SSDORun:
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 passes, border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
-                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
+                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings, contents),
                     keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
@@ -258,7 +263,8 @@ class SSDORun:
                                         cached.frame_camera or cached.camera, path, frame=self.frame,
                                         view_layer=self.view_layer,
                                         lit_with={**provenance.header(environment, kernel_settings),
-                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE: float(settings.context_view)}
+                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE:
+                                                      context_view_rendered(settings, contents)}
                                                      if context is not None else {})},
                                         context=context)
             if enabled:
@@ -273,7 +279,8 @@ class SSDORun:
     def _context_view(self, settings, kernel_settings, contents, cached):
         """The context view around the frame (rendered, or kept from the last run when the frame's
         passes and the traced grid are the same), or None when off or not possible here."""
-        if settings.context_view <= 0:
+        share = context_view_rendered(settings, contents)
+        if share <= 0:
             return None
         why_not = context_refused(self.scene, kernel_settings)
         if why_not:
@@ -283,7 +290,7 @@ class SSDORun:
             self.notes.append("guard band: not rendered, the context view covers it")
         width, height = cached.camera.width, cached.camera.height
         factor = trace_factor(kernel_settings.resolution, height)
-        cells = overscan.context_cells(-(-width // factor), -(-height // factor), settings.context_view)
+        cells = overscan.context_cells(-(-width // factor), -(-height // factor), share)
         key = (cached.fingerprint, factor, cells)
         if cached.context_key == key:
             return cached.context

@@ -54,6 +54,11 @@ OPTIONS = declared_options() + (
            "and occluders beyond the frame light and shadow it (Bitmask). 0: off",
            "passes", minimum=0.0, maximum=MAX_CONTEXT_VIEW, soft_maximum=100.0, unit="PERCENTAGE",
            surfaces=RENDERING),
+    Option("auto_context", "bool", True, "Auto Context",
+           "With Context View 0, render one anyway where the world light is in screen space (Eevee passes, World "
+           "Light Auto): the walls and facades beyond the frame then shadow the screen-space sky, which no pixel "
+           "of the frame can",
+           "passes", surfaces=RENDERING),
     Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
                                                   "the same samples (for comparison or compositing; the finished "
                                                   "frame does not need it)", "output"),
@@ -93,7 +98,7 @@ def kernel_settings(values: dict, base: SSDOSettings | None = None) -> SSDOSetti
 PANEL_SECTIONS = (
     ("Estimator", tuple(option.name for option in declared_options() if "panel" in option.surfaces)),
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band",
-                "context_view")),
+                "context_view", "auto_context")),
     ("Output", ("output_compositor", "output_exr", "exr_passes", "ao_layer")),
 )
 

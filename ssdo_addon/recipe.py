@@ -70,6 +70,20 @@ class PassContents:
 NORMAL_RENDER = PassContents(direct_has_world=True)
 BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
 
+# The context view Auto Context renders where the world is in screen space (bench/results/
+# eevee_frames.md: with Eevee's passes it made no scene worse and took the window-lit room 0.81 ->
+# 0.37, the canyon 0.27 -> 0.22); with the world traced the engine's own sky shadows hold what
+# lies beyond the frame, and a context brings only bounce light (9-17 %, context_view.md).
+AUTO_CONTEXT_VIEW = 25.0
+
+
+def context_share(context_view: float, auto_context: bool, contents: PassContents) -> float:
+    """The context view's share for a run: the setting's; with Auto Context and none set,
+    AUTO_CONTEXT_VIEW where the passes hold no world light (SSDO brings it in screen space)."""
+    if context_view > 0 or not auto_context or contents.direct_has_world:
+        return float(context_view)
+    return AUTO_CONTEXT_VIEW
+
 
 @dataclass
 class Lighting:

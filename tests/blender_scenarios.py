@@ -343,6 +343,7 @@ def scenario_eevee():
     result["ao"] = image_stats("SSDO AO")
     result["direct"] = image_stats("SSDO Direct")
     result["world_light"] = scene.ssdo.world_light
+    result["context_view"] = scene.ssdo.context_view
     result["report"] = scene.ssdo.last_report
 
 

@@ -234,6 +234,8 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
     assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
     assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
+    # Auto Context: with the sky in screen space a context view is rendered though Context View is 0
+    assert result["context_view"] == 0.0 and "context render" in result["report"]
 
 
 def test_command_line_render_writes_frames_and_previews(python, tmp_path):
