@@ -284,7 +284,8 @@ class SSDORun:
             return None
         why_not = context_refused(self.scene, kernel_settings)
         if why_not:
-            self.notes.append(f"context view: off ({why_not})")
+            if settings.context_view > 0:          # asked for, not Auto Context's: say why not
+                self.notes.append(f"context view: off ({why_not})")
             return None
         if settings.guard_band > 0:
             self.notes.append("guard band: not rendered, the context view covers it")

@@ -258,11 +258,12 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
         # quarter of the steps, as a pre-pass had them: their light is only passed on), the frame's cut out
         context_cells = ~ctx.region & ctx.grid.valid
         coarse = settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
-        raw = _estimate_with_transport(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, ctx.albedo,
-                                       progress, frame.world_bounce, frame.more_bounces, region=region,
-                                       marches=((visit, settings), (context_cells, coarse)))
-        grid = raw.planes.reshape(raw.planes.shape[0], ctx.grid.height, ctx.grid.width)
-        return np.ascontiguousarray(grid[:, by:by + traced.height, bx:bx + traced.width])
+        raw = _with_claims_or_none(_estimate_with_transport, ctx.grid, ctx.camera, frame.pattern, settings,
+                                   frame.environment, ctx.albedo, progress, frame.world_bounce, frame.more_bounces,
+                                   region=region, marches=((visit, settings), (context_cells, coarse)))
+        if raw is not None:
+            grid = raw.planes.reshape(raw.planes.shape[0], ctx.grid.height, ctx.grid.width)
+            return np.ascontiguousarray(grid[:, by:by + traced.height, bx:bx + traced.width])
     if frame.albedo is not None:
         raw = _estimate_with_pre_passes(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment,
                                         ctx.albedo, progress, frame.world_bounce, frame.more_bounces,
@@ -275,6 +276,15 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     rows, cols = np.divmod(np.flatnonzero(visit), ctx.grid.width)
     planes[:, (rows - by) * traced.width + (cols - bx)] = raw.planes
     return planes.reshape(planes.shape[0], traced.height, traced.width)
+
+
+def _with_claims_or_none(estimate_with_transport, *arguments, **keywords):
+    """The recorded march's layers, or None where the claims' memory could not be mapped (a system
+    that commits what it maps, vm.overcommit_memory 2): the bounces then take a march each."""
+    try:
+        return estimate_with_transport(*arguments, **keywords)
+    except OSError:
+        return None
 
 
 def _keeps_claims(grid, settings) -> bool:
@@ -291,9 +301,13 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
     gbuffer = frame.traced
     if frame.albedo is not None:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
-        with_light = _estimate_with_transport if _keeps_claims(gbuffer, settings) else _estimate_with_pre_passes
-        raw = with_light(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment,
-                         small_albedo, progress, frame.world_bounce, frame.more_bounces)
+        arguments = (gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, small_albedo,
+                     progress, frame.world_bounce, frame.more_bounces)
+        raw = None
+        if _keeps_claims(gbuffer, settings):
+            raw = _with_claims_or_none(_estimate_with_transport, *arguments)
+        if raw is None:
+            raw = _estimate_with_pre_passes(*arguments)
     else:
         raw = estimate(gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, progress=progress)
     return raw.planes.reshape(raw.planes.shape[0], gbuffer.height, gbuffer.width)

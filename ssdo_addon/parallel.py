@@ -44,9 +44,10 @@ import warnings
 import numpy as np
 
 
-# Linux's MAP_NORESERVE (Python 3.11's mmap module has no name for it): pages are committed as they
-# are written, not when the mapping is made.
-_MAP_NORESERVE = getattr(mmap, "MAP_NORESERVE", 0x4000 if sys.platform.startswith("linux") else 0)
+# Linux's MAP_NORESERVE (Python 3.11's mmap module has no name for it; 0x4000 on x86 and ARM):
+# pages are committed as they are written, not when the mapping is made.
+_MAP_NORESERVE = getattr(mmap, "MAP_NORESERVE", 0x4000 if sys.platform.startswith("linux") and os.uname().machine
+                         in ("x86_64", "aarch64", "arm64", "i686") else 0)
 
 
 def shared_array(shape, dtype=np.float32, fill=0, reserve: bool = True) -> np.ndarray:

@@ -13,21 +13,25 @@ can make (each claim takes at least one of its half-slice's 32 sectors), in shar
 without reserving it: only the pages written are committed, under a tenth of the bound. In one process the tiles' arrays are kept as they come.
 Either way they are read back in tile order, whatever process marched each tile, so the sums are
 the same for any worker count. A frame with more than TRANSPORT_PIXEL_SLICES traced pixels x
-slices (full resolution at 4K with many slices; about 66 bytes each) lights its bounces with a
-march each instead (api.py), so the claims stay under about half a gigabyte.
+slices (about 66 bytes each; full resolution at 4K with many slices, the Final preset with its
+context view above 1440p) lights its bounces with a march each instead (api.py), so the claims
+stay under about a gigabyte.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from .parallel import BAND_THREADS, run_threaded, shared_array
 
-# Above this many traced pixels x slices the claims are not kept (module doc): the default at 8K
-# (1920x1080 traced, 3 slices) is under it.
-TRANSPORT_PIXEL_SLICES = 1 << 23
+# Above this many traced pixels x slices (a context view's cells included) the claims are not kept
+# (module doc): about 5.5 claims of 12 bytes each, so at most about 1.1 GB. Under it: the default
+# to 8K (1920x1080 traced, 3 slices), the Final preset (6 slices, half resolution, 25 % context)
+# to 1440p and at 4K without its context view.
+TRANSPORT_PIXEL_SLICES = 1 << 24
 
 
 class SenderRecords:
@@ -40,6 +44,7 @@ class SenderRecords:
     def __init__(self, tile_sizes, claims_per_pixel: int, shared: bool):
         self.shared = shared
         self.tiles = {}
+        self.owner = os.getpid()     # claims kept in this process's memory must be stored by it
         if not shared:
             return
         capacity = np.asarray(tile_sizes, np.int64) * claims_per_pixel
@@ -57,6 +62,8 @@ class SenderRecords:
         order = np.argsort(local_receiver.astype(np.uint16), kind="stable")   # tiles < 2^16 pixels: radix
         receiver = np.asarray(columns).take(local_receiver.take(order)).astype(np.int32)
         if not self.shared:
+            if os.getpid() != self.owner:
+                raise RuntimeError("claims kept in one process were stored by a forked worker")
             self.tiles[tile] = (receiver, sender.take(order).astype(np.int32), weight.take(order))
             return
         count = receiver.size
@@ -71,13 +78,25 @@ class SenderRecords:
     def collected(self) -> "Transport":
         """Every tile's claims, in tile order (the same for any worker count)."""
         if not self.shared:
-            parts = [self.tiles[tile] for tile in sorted(self.tiles)]
-        else:
-            spans = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
-            parts = [(self.receiver[at], self.sender[at], self.weight[at]) for at in spans]
+            return self._collected_from_tiles()
+        spans = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
+        parts = [(self.receiver[at], self.sender[at], self.weight[at]) for at in spans]
         if not parts:
             return Transport(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32))
         return Transport(*(np.concatenate(field) for field in zip(*parts)))
+
+    def _collected_from_tiles(self) -> "Transport":
+        """The kept tiles' claims in tile order, each tile let go once copied (so the peak is
+        the claims and one tile, not the claims twice)."""
+        total = sum(parts[0].size for parts in self.tiles.values())
+        out = Transport(np.empty(total, np.int32), np.empty(total, np.int32), np.empty(total, np.float32))
+        at = 0
+        for tile in sorted(self.tiles):
+            receiver, sender, weight = self.tiles.pop(tile)
+            end = at + receiver.size
+            out.receiver[at:end], out.sender[at:end], out.weight[at:end] = receiver, sender, weight
+            at = end
+        return out
 
 
 @dataclass(eq=False)

@@ -140,3 +140,22 @@ def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
     lit = passes.mask
     assert marched.indirect[lit].mean() == pytest.approx(from_claims.indirect[lit].mean(), rel=0.05)
     assert marched.indirect.tobytes() != from_claims.indirect.tobytes()
+
+
+def test_claims_whose_memory_cannot_be_mapped_bounce_by_a_march_each(monkeypatch):
+    # a system that commits what it maps (vm.overcommit_memory 2) may refuse the claims' bound:
+    # the frame is lit as a frame too large for its claims is, not failed
+    from ssdo_addon import api, kernel
+
+    camera, passes = room_scene(96, 72)
+    albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
+    run = lambda: compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
+                               albedo=albedo, environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1))
+
+    def refused(*_, **__):
+        raise OSError(12, "Cannot allocate memory")
+    with monkeypatch.context() as patch:
+        patch.setattr(api, "TRANSPORT_PIXEL_SLICES", 10)
+        marched = run()
+    monkeypatch.setattr(kernel, "SenderRecords", refused)
+    assert layer_bytes(run()) == layer_bytes(marched)
