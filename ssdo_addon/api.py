@@ -460,8 +460,10 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
 
     Bounce 1 gathers what the senders send: their own light, plus (world bounce) the world light
     the same march found on them times their albedo; bounce k + 1 gathers bounce k found on the
-    senders times their albedo. The senders' hidden sides are scaled by the fit of bounce 1's light
-    (bitmask module doc). What the pre-passes did with a march each, at a quarter of the steps.
+    senders times their albedo. The senders' hidden sides (bitmask module doc) are scaled by the fit
+    of what they send in bounce 1, and in the later bounces by the fit of that plus bounce 1 found
+    on them: the light passed on by then, which turns less with orientation than the lamps' (the
+    object on the ground's finished frame 0.0201 -> 0.0182; no sample scene worse). What the pre-passes did with a march each, at a quarter of the steps.
     marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
     with `settings`); the planes cover the whole grid."""
     from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
@@ -488,6 +490,10 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     weights *= np.float32(settings.bounce / SECTORS)
     bounce = transport.gathered(weights, sent, columns)
     total = bounce.copy()
+    if more_bounces:    # the later bounces' hidden sides: how all the light passed on by now turns
+        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, sent + passed_on(found(bounce))),
+                                              HIDDEN_SIDE)
+        weights *= np.float32(settings.bounce / SECTORS)
     for _ in range(more_bounces):
         bounce = transport.gathered(weights, passed_on(found(bounce)), columns)
         total += bounce
