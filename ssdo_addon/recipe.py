@@ -72,7 +72,7 @@ BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
 
 # The context view Auto Context renders where the world is in screen space (bench/results/
 # eevee_frames.md: with Eevee's passes it made no scene worse and took the window-lit room 0.81 ->
-# 0.37, the canyon 0.27 -> 0.22); with the world traced the engine's own sky shadows hold what
+# 0.40, the canyon 0.27 -> 0.23); with the world traced the engine's own sky shadows hold what
 # lies beyond the frame, and a context brings only bounce light (9-17 %, context_view.md).
 AUTO_CONTEXT_VIEW = 25.0
 
