@@ -463,7 +463,8 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     senders times their albedo. The senders' hidden sides (bitmask module doc) are scaled by the fit
     of what they send in bounce 1, and in the later bounces by the fit of that plus bounce 1 found
     on them: the light passed on by then, which turns less with orientation than the lamps' (the
-    object on the ground's finished frame 0.0201 -> 0.0182; no sample scene worse). What the pre-passes did with a march each, at a quarter of the steps.
+    object on the ground's finished frame 0.0201 -> 0.0182; no sample scene worse). The
+    pre-passes did this with a march each, at a quarter of the steps.
     marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
     with `settings`); the planes cover the whole grid."""
     from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
@@ -486,14 +487,15 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     sent = np.array(gbuffer.radiance_pad, np.float32, copy=True)
     if world_bounce:
         sent += passed_on(found(planes[1:4]))
-    weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, sent), HIDDEN_SIDE)
-    weights *= np.float32(settings.bounce / SECTORS)
-    bounce = transport.gathered(weights, sent, columns)
-    total = bounce.copy()
-    if more_bounces:    # the later bounces' hidden sides: how all the light passed on by now turns
-        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, sent + passed_on(found(bounce))),
-                                              HIDDEN_SIDE)
+    def weights_for(light):          # the claims' weights, hidden sides scaled as `light` turns
+        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light), HIDDEN_SIDE)
         weights *= np.float32(settings.bounce / SECTORS)
+        return weights
+
+    bounce = transport.gathered(weights_for(sent), sent, columns)
+    total = bounce.copy()
+    if more_bounces:                 # the later bounces': all the light passed on by now
+        weights = weights_for(sent + passed_on(found(bounce)))
     for _ in range(more_bounces):
         bounce = transport.gathered(weights, passed_on(found(bounce)), columns)
         total += bounce
