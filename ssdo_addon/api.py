@@ -253,14 +253,14 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     bx, by = ctx.border
     region = (bx, by, traced.width, traced.height)
     visit = ctx.region & ctx.grid.valid
-    if frame.albedo is not None and _keeps_claims(ctx.grid, settings):
+    if frame.albedo is not None and settings.mode == "bitmask":
         # every cell of the view a receiver, as the senders' light needs (the context's with a
         # quarter of the steps, as a pre-pass had them: their light is only passed on), the frame's cut out
         context_cells = ~ctx.region & ctx.grid.valid
         coarse = settings.with_(steps=max(1, settings.steps // FIRST_PASS_STEP_DIVISOR))
-        raw = _with_claims_or_none(_estimate_with_transport, ctx.grid, ctx.camera, frame.pattern, settings,
-                                   frame.environment, ctx.albedo, progress, frame.world_bounce, frame.more_bounces,
-                                   region=region, marches=((visit, settings), (context_cells, coarse)))
+        raw = _with_claims_or_none(ctx.grid, ctx.camera, frame.pattern, settings, frame.environment, ctx.albedo,
+                                   progress, frame.world_bounce, frame.more_bounces, region=region,
+                                   marches=((visit, settings), (context_cells, coarse)))
         if raw is not None:
             grid = raw.planes.reshape(raw.planes.shape[0], ctx.grid.height, ctx.grid.width)
             return np.ascontiguousarray(grid[:, by:by + traced.height, bx:bx + traced.width])
@@ -278,19 +278,16 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
     return planes.reshape(planes.shape[0], traced.height, traced.width)
 
 
-def _with_claims_or_none(estimate_with_transport, *arguments, **keywords):
-    """The recorded march's layers, or None where the claims' memory could not be mapped (a system
-    that commits what it maps, vm.overcommit_memory 2): the bounces then take a march each."""
+def _with_claims_or_none(gbuffer, camera, pattern, settings, *arguments, **keywords):
+    """_estimate_with_transport's layers, or None where the bounces take a march each instead: a
+    grid too large for its claims (transport.TRANSPORT_PIXEL_SLICES), or claims whose memory could
+    not be mapped (a system that commits what it maps, vm.overcommit_memory 2)."""
+    if int(gbuffer.valid.sum()) * settings.samples > TRANSPORT_PIXEL_SLICES:
+        return None
     try:
-        return estimate_with_transport(*arguments, **keywords)
+        return _estimate_with_transport(gbuffer, camera, pattern, settings, *arguments, **keywords)
     except OSError:
         return None
-
-
-def _keeps_claims(grid, settings) -> bool:
-    """Whether the bounces come from the march's recorded claims (Bitmask, and a grid small enough
-    for them: transport.TRANSPORT_PIXEL_SLICES) or from a march each."""
-    return settings.mode == "bitmask" and int(grid.valid.sum()) * settings.samples <= TRANSPORT_PIXEL_SLICES
 
 
 def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
@@ -303,9 +300,7 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
         small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
         arguments = (gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, small_albedo,
                      progress, frame.world_bounce, frame.more_bounces)
-        raw = None
-        if _keeps_claims(gbuffer, settings):
-            raw = _with_claims_or_none(_estimate_with_transport, *arguments)
+        raw = _with_claims_or_none(*arguments) if settings.mode == "bitmask" else None
         if raw is None:
             raw = _estimate_with_pre_passes(*arguments)
     else:
@@ -519,8 +514,7 @@ def _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, m
         parts.append(Transport(receiver=order.take(raw.transport.receiver).astype(np.int32),
                                sender=raw.transport.sender, weight=raw.transport.weight))
     out = RawLayers(planes)
-    out.transport = Transport(*(np.concatenate(field) for field in zip(
-        *((t.receiver, t.sender, t.weight) for t in parts))))
+    out.transport = Transport.joined(parts)
     return out
 
 

@@ -46,7 +46,7 @@ from .parallel import can_fork, run_jobs, shared_array
 from . import bitmask
 from .sampling import SamplePattern, make_slices, pattern_set_index
 from .settings import SSDOSettings
-from .transport import SenderRecords
+from .transport import SenderRecords, Transport
 
 # Elements (samples x pixels) per tile array: ~128 KB of float32.
 TILE_ELEMENTS = 32768
@@ -70,6 +70,7 @@ class RawLayers:
         self.planes = planes
         self.ao, self.direct, self.indirect = planes[0:1], planes[1:4], planes[4:7]
         self.weight = planes[7:8] if planes.shape[0] > 7 else None
+        self.transport = None        # estimate(record=True): the march's claims (transport.py)
 
 
 def normalise(planes: np.ndarray) -> np.ndarray:
@@ -423,10 +424,9 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     columns = gbuffer.width * gbuffer.height if visit is None else int(np.count_nonzero(visited))
     out = RawLayers(shared_array((rows, columns)) if workers > 1 else np.zeros((rows, columns), np.float32))
     out.ao.fill(1.0)
-    out.transport = None
     if not visited.any():
         if record:
-            out.transport = SenderRecords([], 0, False).collected()
+            out.transport = Transport.empty()
         return out
     frame = FrameContext.build(gbuffer, camera, settings, environment)
     # Bitmask slices vary per pixel (sampling.SlicePattern), so its tiles need not share a set.

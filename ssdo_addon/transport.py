@@ -21,7 +21,7 @@ stay under about a gigabyte.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -81,9 +81,7 @@ class SenderRecords:
             return self._collected_from_tiles()
         spans = [slice(int(start), int(start + count)) for start, count in zip(self.start, self.counts) if count]
         parts = [(self.receiver[at], self.sender[at], self.weight[at]) for at in spans]
-        if not parts:
-            return Transport(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32))
-        return Transport(*(np.concatenate(field) for field in zip(*parts)))
+        return Transport.joined(Transport(*part) for part in parts)
 
     def _collected_from_tiles(self) -> "Transport":
         """The kept tiles' claims in tile order, each tile let go once copied (so the peak is
@@ -107,6 +105,8 @@ class Transport:
     receiver: np.ndarray             # (K,) int32, each receiver's claims contiguous
     sender: np.ndarray               # (K,) int32
     weight: np.ndarray               # (K,) float32
+    _runs: tuple | None = field(default=None, init=False, repr=False)      # runs(), found once
+    _behind: tuple | None = field(default=None, init=False, repr=False)    # _seen_from_behind()
 
     @property
     def size(self) -> int:
@@ -114,11 +114,23 @@ class Transport:
 
     def runs(self):
         """(first claim of each receiver's run, that receiver's column), for np.add.reduceat."""
-        if not hasattr(self, "_runs"):
+        if self._runs is None:
             first = np.flatnonzero(np.diff(self.receiver)) + 1 if self.size else np.zeros(0, np.intp)
             first = np.concatenate([[0], first]) if self.size else first
             self._runs = (first, self.receiver.take(first))
         return self._runs
+
+    @classmethod
+    def empty(cls) -> "Transport":
+        return cls(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.float32))
+
+    @classmethod
+    def joined(cls, parts) -> "Transport":
+        """One transport of several, in order (each receiver's claims in one part)."""
+        parts = list(parts)
+        if not parts:
+            return cls.empty()
+        return cls(*(np.concatenate(column) for column in zip(*((p.receiver, p.sender, p.weight) for p in parts))))
 
     def with_hidden_sides(self, gbuffer, fit, hidden_side: str) -> np.ndarray:
         """(K,) float32 weights with each sender seen from behind (the receiver behind its tangent
@@ -129,30 +141,37 @@ class Transport:
         weights = self.weight.copy()
         if hidden_side == "visible" or not self.size:
             return weights
-        # per padded pixel, rows of [normal, normal . position] and of the position: the traced
-        # grid is small, the claims many
+        behind, normal, receiver, sender = self._seen_from_behind(gbuffer)
+        if behind.size:
+            weights[behind] *= np.float32(0) if hidden_side == "black" else \
+                hidden_side_factor(fit, gbuffer.position_pad, normal, receiver, sender)
+        return weights
+
+    def _seen_from_behind(self, gbuffer):
+        """(claims, (k, 3) sender normals, (k, 3) receiver positions, (k,) sender pixels) of the
+        claims whose receiver lies behind the sender's tangent plane; found once per transport,
+        whatever fit each bounce scales them by."""
+        if self._behind is not None:
+            return self._behind
+        # per padded pixel, rows of [normal, normal . position]; per receiver its position: the
+        # traced grid is small, the claims many
         planes = np.empty((gbuffer.position_pad.shape[1], 4), np.float32)
         planes[:, :3] = gbuffer.normal_pad.T
         planes[:, 3] = np.einsum("cp,cp->p", gbuffer.normal_pad, gbuffer.position_pad)
-        positions = np.ascontiguousarray(gbuffer.position_pad.T)
-        padded = _padded_of(gbuffer)
+        positions = np.ascontiguousarray(gbuffer.unpadded(gbuffer.position_pad).reshape(3, -1).T)
+        found = {}
 
-        def scale(part):
+        def find(part):
             sender = self.sender[part]
             plane = planes.take(sender, axis=0)
-            receiver = positions.take(padded.take(self.receiver[part]), axis=0)
+            receiver = positions.take(self.receiver[part], axis=0)
             behind = np.flatnonzero(np.einsum("ki,ki->k", plane[:, :3], receiver) <= plane[:, 3])
-            if not behind.size:
-                return
-            if hidden_side == "black":
-                factor = np.float32(0)
-            else:
-                factor = hidden_side_factor(fit, gbuffer.position_pad, plane.take(behind, axis=0)[:, :3],
-                                            receiver.take(behind, axis=0), sender.take(behind))
-            weights[part][behind] *= factor
+            found[part.start] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
+                                 receiver.take(behind, axis=0), sender.take(behind))
 
-        run_threaded(self._parts(), scale, BAND_THREADS)
-        return weights
+        run_threaded(self._parts(), find, BAND_THREADS)
+        self._behind = tuple(np.concatenate(column) for column in zip(*(found[start] for start in sorted(found))))
+        return self._behind
 
     def gathered(self, weights, sent_pad, columns: int) -> np.ndarray:
         """(3, columns) float32: sum over each receiver's claims of weight x what the sender sends
@@ -181,8 +200,3 @@ class Transport:
                       for j in np.searchsorted(first, targets)] + [self.size]
         return [slice(a, b) for a, b in zip(cuts, cuts[1:]) if b > a]
 
-
-def _padded_of(gbuffer) -> np.ndarray:
-    """(H*W,) the padded pixel of each unpadded pixel, in flat order."""
-    row, col = np.divmod(np.arange(gbuffer.height * gbuffer.width), gbuffer.width)
-    return (row + 1) * (gbuffer.width + 2) + col + 1
