@@ -111,12 +111,12 @@ parameterDefinitions:
   - name: ContextView
     type: STRING
     default: ""
-    description: "Also render a coarse view around the frame from the same camera, this share of the frame wider on every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground and occluders beyond the frame light and shadow it (Bitmask). 0: none (with Auto Context, 25 % where the world light is in screen space); empty keeps the scene setting."
+    description: "Also render a coarse view around the frame from the same camera, this share of the frame wider on every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground and occluders beyond the frame light and shadow it (Bitmask). 0: none (with Auto Context, 25 % where surfaces run on past the frame's border); empty keeps the scene setting."
   - name: AutoContext
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "With Context View 0, render a 25 % one anyway where the world light is in screen space (World Light Screen Space, or Auto with Eevee passes): the walls and facades beyond the frame then shadow the screen-space sky, which no pixel of the frame can; empty keeps the scene setting."
+    description: "With Context View and Guard Band 0, render a 25 % context view where at least 5 % of the view leaves the frame over surfaces that run on past its border (facades, streets, the walls of a room seen from inside; measured on the pass render): what lies there then lights the frame and shadows its sky. None for a scene the frame holds whole, or an object under open sky; empty keeps the scene setting."
   - name: AoLayer
     type: STRING
     default: ""

@@ -20,6 +20,7 @@ import bpy
 
 from ..ssdo_addon import ContextView, SSDOInputError, provenance
 from ..ssdo_addon.api import trace_camera
+from ..ssdo_addon.beyond_frame import continuing_share
 from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
@@ -41,6 +42,7 @@ class CachedPasses:
     frame: object = None          # frame.FrameSource: the image the finished frame is made from
     context: object = None        # ssdo_addon.ContextView around the frame, for `context_key`
     context_key: tuple = ()
+    continuing: float | None = None   # beyond_frame.continuing_share of the passes, once measured
 
 
 @dataclass
@@ -96,14 +98,17 @@ def context_refused(scene, kernel_settings) -> str | None:
         "it needs square pixels" if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y else None
 
 
-def context_view_rendered(settings, contents) -> float:
-    """The context view's share this run renders (Context View, or Auto Context's: recipe.context_share)."""
-    return context_share(settings.context_view, settings.auto_context, contents)
+def auto_context_measures(scene, settings, kernel_settings) -> bool:
+    """Whether Auto Context decides this run's context view from the pass render: it is on, no
+    Context View and no Guard Band is set (the user's own choices of what lies past the border),
+    and a context view can be rendered here."""
+    return (settings.auto_context and settings.context_view <= 0 and settings.guard_band <= 0
+            and context_refused(scene, kernel_settings) is None)
 
 
-def guard_band_rendered(scene, settings, kernel_settings, contents) -> float:
-    """The guard band the pass render gets: none where a context view will cover it."""
-    covered = context_view_rendered(settings, contents) > 0 and context_refused(scene, kernel_settings) is None
+def guard_band_rendered(scene, settings, kernel_settings) -> float:
+    """The guard band the pass render gets: none where a context view set by the user covers it."""
+    covered = settings.context_view > 0 and context_refused(scene, kernel_settings) is None
     return 0.0 if covered else settings.guard_band
 
 
@@ -114,7 +119,7 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(guard_band_rendered(scene, settings, kernel_settings, contents), 6), camera.width, camera.height,
+            round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
@@ -165,6 +170,7 @@ class SSDORun:
         self.passes = None
         self.written = None
         self.frame = None
+        self.context_share = 0.0     # the context view's share this run rendered (or kept)
 
     @property
     def key(self) -> str:
@@ -211,7 +217,7 @@ class SSDORun:
                 path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
                 passes, border, render_camera = pass_render.render_passes(
                     self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
-                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings, contents),
+                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
                     keep_world=contents.direct_has_world,
                     denoise=settings.denoise_passes)
                 STATE.renders += 1
@@ -263,8 +269,7 @@ class SSDORun:
                                         cached.frame_camera or cached.camera, path, frame=self.frame,
                                         view_layer=self.view_layer,
                                         lit_with={**provenance.header(environment, kernel_settings),
-                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE:
-                                                      context_view_rendered(settings, contents)}
+                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
                                                      if context is not None else {})},
                                         context=context)
             if enabled:
@@ -279,7 +284,7 @@ class SSDORun:
     def _context_view(self, settings, kernel_settings, contents, cached):
         """The context view around the frame (rendered, or kept from the last run when the frame's
         passes and the traced grid are the same), or None when off or not possible here."""
-        share = context_view_rendered(settings, contents)
+        share = self._context_share(settings, kernel_settings, cached)
         if share <= 0:
             return None
         why_not = context_refused(self.scene, kernel_settings)
@@ -318,6 +323,22 @@ class SSDORun:
         cached.context_key = key
         self.notes.append(f"context view: {context_camera.width}x{context_camera.height}, {samples} samples")
         return cached.context
+
+    def _context_share(self, settings, kernel_settings, cached) -> float:
+        """Context View's share, or Auto Context's from the passes' continuing share (measured once
+        per pass render: beyond_frame.py), said in the report."""
+        if not auto_context_measures(self.scene, settings, kernel_settings):
+            self.context_share = float(settings.context_view)
+            return self.context_share
+        if cached.continuing is None:
+            passes = cached.passes
+            cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask,
+                                                 kernel_settings)
+        self.context_share = context_share(0.0, True, cached.continuing)
+        self.notes.append(f"Auto Context: {100 * cached.continuing:.0f} % of the view leaves the frame over "
+                          f"surfaces running past its border, "
+                          + (f"a {self.context_share:.0f} % context view" if self.context_share else "no context view"))
+        return self.context_share
 
     def _output_path(self):
         settings = self.scene.ssdo

@@ -197,13 +197,17 @@ class BitmaskContext:
     # More bounces (transport.py): each claim's (receiver, sender, weight) is recorded instead of
     # its light gathered; the light is applied from the records afterwards.
     records: object = None
+    # The probe of how much light comes from beyond the frame (beyond_frame.py): AO counts only
+    # the sectors that leave the frame unoccluded (_beyond_border).
+    open_beyond_border: bool = False
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
-              few_receivers: bool = False, records=None) -> "BitmaskContext":
+              few_receivers: bool = False, records=None, open_beyond_border: bool = False) -> "BitmaskContext":
         """few_receivers: a handful of pixels (the thin surfaces traced at full resolution): their
         senders are read from the G-buffer where they are hit, not from a table of every pixel.
-        records: a transport.SenderRecords that the claims are written to (no light gathered)."""
+        records: a transport.SenderRecords that the claims are written to (no light gathered).
+        open_beyond_border: AO counts only what leaves the frame unoccluded (beyond_frame.py)."""
         rows = frame.rows.astype(np.float64)
         inverse = np.linalg.inv(rows[:, :3])
         offset = inverse @ rows[:, 3]
@@ -233,7 +237,7 @@ class BitmaskContext:
             connect=settings.connect_surfaces,
             plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
-            records=records)
+            records=records, open_beyond_border=open_beyond_border)
 
 
 def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
@@ -313,7 +317,43 @@ def light_tile(ctx: BitmaskContext, set_index: int, pixels: np.ndarray, out, slo
     slices = _slice_frames(ctx, receivers)
     march = _half_slices(ctx, receivers, slices)
     occluded, indirect = _march_half_slices(ctx, receivers, march, slots, tile)
-    _write_layers(ctx, out, slots, receivers, slices, occluded[:slices.count] | occluded[slices.count:], indirect)
+    occluded = occluded[:slices.count] | occluded[slices.count:]
+    if ctx.open_beyond_border:       # every sector whose far part the frame shows counts as taken
+        beyond = _beyond_border(ctx, receivers, march)
+        occluded |= np.invert(beyond[:slices.count] | beyond[slices.count:])
+    _write_layers(ctx, out, slots, receivers, slices, occluded, indirect)
+
+
+def _beyond_border(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices) -> np.ndarray:
+    """(2N, T) uint32: the sectors of each half-slice whose directions leave the frame.
+
+    Seen from the eye, a direction from the receiver vanishes at one point of the half-slice's
+    screen line: at the receiver's own pixel for the direction straight away from the eye, further
+    out the nearer the direction turns towards the eye, past the border beyond the view ray through
+    the half-slice's last pixel inside the frame. The sectors between that ray and the eye's
+    direction v are the ones whose far part no pixel shows: an occluder or sender there is beyond
+    the frame (a near one is on screen, and the march has seen it). An orthographic camera's rays
+    are parallel: every direction but the one straight away from the eye leaves the frame."""
+    scale = np.float32(ANGLE_BINS / 4)
+    shape = m.step_col.shape
+    angle = np.empty(shape, np.float32)
+    if ctx.frame.orthographic:       # each half's far end: the direction straight away from the eye
+        far = np.repeat(np.uint8([SECTORS, 0]), shape[0] // 2)[:, None] * np.ones((1, shape[1]), np.uint8)
+    else:
+        # the ray through the border pixel: (col, row, 1) x w -> p_rel as w grows, the offset vanishing
+        col = m.col0 + m.step_col * m.border_reach
+        row = m.row0 + m.step_row * m.border_reach
+        ray = (ctx.inverse[:, 0, None, None] * col + ctx.inverse[:, 1, None, None] * row
+               + ctx.inverse[:, 2, None, None]).astype(np.float32)                 # (3, 2N, T)
+        ray_v = np.einsum("cnt,ct->nt", ray, r.view)
+        ray_e = np.einsum("cnt,cnt->nt", ray, m.e)
+        far = _sector(ray_v, ray_e, np.abs(ray_e), m.table_base, scale, angle)
+    zeros = np.zeros(shape, np.float32)
+    eye = _sector(np.ones(shape, np.float32), zeros, zeros, m.table_base, scale, angle)
+    low, high = np.minimum(eye, far).astype(np.intp), np.maximum(eye, far)
+    low *= SECTORS + 1
+    low += high
+    return MASKS.take(low)
 
 
 @dataclass(frozen=True, eq=False)

@@ -409,7 +409,8 @@ def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
 
 
 def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings: SSDOSettings,
-             environment, progress=None, visit=None, region=None, record: bool = False) -> RawLayers:
+             environment, progress=None, visit=None, region=None, record: bool = False,
+             open_beyond_border: bool = False) -> RawLayers:
     """Raw per-pixel AO, Direct and Indirect (planar, background left at AO 1, light 0).
 
     visit: (H, W) bool, the geometry pixels to light (default all, in a (rows, H*W) output, the
@@ -417,7 +418,9 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     flat order (a few thin-surface pixels need no full-frame layers).
     region: Bitmask with a context view (context.py): the frame's cells in this grid.
     record: Bitmask only: Indirect is left at 0 and the march's claims are returned instead, as
-    the layers' `transport` (transport.py), for the light to be applied to them afterwards."""
+    the layers' `transport` (transport.py), for the light to be applied to them afterwards.
+    open_beyond_border: Bitmask only: AO counts only the sectors that leave the frame unoccluded
+    (beyond_frame.py's probe)."""
     workers = settings.worker_count
     rows = 8 if settings.mode == "bitmask" else 7
     visited = gbuffer.valid if visit is None else visit & gbuffer.valid
@@ -440,7 +443,7 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
                                             workers, region=region,
                                             few_receivers=visit is not None and columns * 64 < visited.size,
-                                            records=records)
+                                            records=records, open_beyond_border=open_beyond_border)
         light = lambda index, set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots,
                                                                            tile=index)
     else:

@@ -70,19 +70,24 @@ class PassContents:
 NORMAL_RENDER = PassContents(direct_has_world=True)
 BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
 
-# The context view Auto Context renders where the world is in screen space (bench/results/
-# eevee_frames.md: with Eevee's passes it made no scene worse and took the window-lit room 0.81 ->
-# 0.40, the canyon 0.27 -> 0.23); with the world traced the engine's own sky shadows hold what
-# lies beyond the frame, and a context brings only bounce light (9-17 %, context_view.md).
+# Auto Context renders a context view of AUTO_CONTEXT_VIEW where at least AUTO_CONTEXT_CONTINUING
+# of the frame's hemisphere leaves the frame over a surface that runs on past its border
+# (beyond_frame.continuing_share: 0.009-0.02 in the Cornell box, under open sky and for an
+# object on the ground, where a context view changed nothing; 0.18-0.30 in the streets, the
+# window-lit room and city_block, where it took 10-50 % of the error, with either engine:
+# bench/results/context_view.md, eevee_frames.md). Nothing beyond the frame shadows a
+# screen-space sky otherwise, and nothing there sends its bounce.
 AUTO_CONTEXT_VIEW = 25.0
+AUTO_CONTEXT_CONTINUING = 0.05
 
 
-def context_share(context_view: float, auto_context: bool, contents: PassContents) -> float:
+def context_share(context_view: float, auto_context: bool, continuing: float | None = None) -> float:
     """The context view's share for a run: the setting's; with Auto Context and none set,
-    AUTO_CONTEXT_VIEW where the passes hold no world light (SSDO brings it in screen space)."""
-    if context_view > 0 or not auto_context or contents.direct_has_world:
+    AUTO_CONTEXT_VIEW where the frame's continuing share (beyond_frame.py) is at least
+    AUTO_CONTEXT_CONTINUING, none where it is less or was not measured (None)."""
+    if context_view > 0 or not auto_context or continuing is None:
         return float(context_view)
-    return AUTO_CONTEXT_VIEW
+    return AUTO_CONTEXT_VIEW if continuing >= AUTO_CONTEXT_CONTINUING else 0.0
 
 
 @dataclass

@@ -744,12 +744,16 @@ def scenario_context_view():
     """Context View renders a coarse, wider view around the frame from the same camera (shifted,
     at full and half trace resolution, with blocks cut by the frame's edge), lined up with the
     traced grid to the pixel (the kernel refuses one that is not), kept while only kernel settings
-    change, and lighting the street with the facades the frame does not show."""
+    change, and lighting the street with the facades the frame does not show. Auto Context renders
+    one of its own for this street (the facades run out of the frame)."""
     addon = install()
     pipeline = addon.operators.pipeline
     scene = open_sample("street_canyon", 65, 49)
     scene.camera.data.shift_x, scene.camera.data.shift_y = 0.05, -0.03
     before = snapshot(scene)
+    result["auto"] = run_operator("render")
+    result["auto_report"] = scene.ssdo.last_report
+    scene.ssdo.auto_context = False
     result["plain"] = run_operator("render")
     result["plain_indirect"] = image_stats("SSDO Indirect")["mean"]
     renders = pipeline.STATE.renders

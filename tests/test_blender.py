@@ -185,6 +185,8 @@ def test_an_eevee_render_passes_the_ssdo_group_unchanged(python, extension_zip, 
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
     result = run_scenario(python, "context_view", extension_zip, tmp_path)
     assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
+    assert result["auto"] == "ok" and "Auto Context: " in result["auto_report"], result["auto_report"]
+    assert "a 25 % context view" in result["auto_report"] and "context render" in result["auto_report"]
     assert result["restored"]
     assert "context view: 129x97" in result["context_report"], result["context_report"]  # 65x49 + 32, 24 a side
     assert "context render" in result["context_report"]
@@ -234,8 +236,9 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
     assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
     assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
-    # Auto Context: with the sky in screen space a context view is rendered though Context View is 0
-    assert result["context_view"] == 0.0 and "context render" in result["report"]
+    # Auto Context measured the object on its ground: nothing runs on past the frame's border there
+    assert result["context_view"] == 0.0 and "Auto Context: " in result["report"], result["report"]
+    assert "no context view" in result["report"] and "context render" not in result["report"]
 
 
 def test_command_line_render_writes_frames_and_previews(python, tmp_path):

@@ -5,7 +5,7 @@ import pytest
 
 from ssdo_addon import SSDOInputError, SSDOSettings, UniformEnvironment
 from ssdo_addon.passes import RenderPasses, sender_radiance
-from ssdo_addon.recipe import AUTO_CONTEXT_VIEW, BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, context_share, light_passes
+from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, light_passes
 
 from conftest import plane_scene, wall_scene
 
@@ -106,12 +106,3 @@ def test_calibrate_finds_the_whole_frame_and_the_bounce_a_reference_was_lit_with
     fitted = fit(passes, camera, start, NORMAL_RENDER, reference)
     assert (fitted.radius, fitted.bounce) == (0.0, 2.0)
     assert fitted.after < 0.1 * fitted.before
-
-
-def test_auto_context_renders_a_context_view_where_the_sky_is_in_screen_space():
-    eevee = PassContents.for_world_light("auto", "EEVEE")
-    cycles = PassContents.for_world_light("auto", "CYCLES")
-    assert context_share(0.0, True, eevee) == AUTO_CONTEXT_VIEW > 0
-    assert context_share(0.0, True, cycles) == 0.0          # the engine traced the sky's shadows
-    assert context_share(0.0, False, eevee) == 0.0          # Auto Context off: as set
-    assert context_share(60.0, True, cycles) == context_share(60.0, True, eevee) == 60.0
