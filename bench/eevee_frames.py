@@ -7,7 +7,8 @@ own bounces): Eevee's own frame at 16 samples; Apply on Render on that same Eeve
 render's image with SSDO's bounce added: Eevee writes no Diffuse Indirect pass, and its Diffuse
 Light keeps its world probe's light); Render SSDO with Eevee passes (World Light Auto: screen space,
 the pass render's world black and SSDO's screen-space world light in its place, the filtered frame
-render by Eevee too, Auto Context's 25 % context view), and without the context view or with one bounce. Eevee's render times here are software GL's, not a GPU's.
+render by Eevee too, Auto Context: a 25 % context view where surfaces run on past the frame's
+border), and without the context view or with one bounce. Eevee's render times here are software GL's, not a GPU's.
 """
 
 from __future__ import annotations
@@ -90,13 +91,13 @@ def main(argv=None) -> int:
             masks = regions(applied["mask"])
             rows = {"Eevee's own frame": applied["own"], "Apply on Render (Eevee's image + SSDO's bounce)":
                     applied["finished"],
-                    "Render SSDO, Eevee passes (the default: world in screen space, 4 bounces, Auto Context's "
-                    "25 % context view)": render_ssdo_frame(blender, name, FULL),
+                    "Render SSDO, Eevee passes (the default: world in screen space, 4 bounces, Auto Context: "
+                    "25 % context view where surfaces run past the border)": render_ssdo_frame(blender, name, FULL),
                     "... Auto Context off (no context view)": render_ssdo_frame(blender, name, FULL, auto_context=False),
                     "... one diffuse bounce, no context view": render_ssdo_frame(blender, name, FULL, auto_context=False,
                                                                                diffuse_bounces=1),
                     "... one diffuse bounce, 25 % context view": render_ssdo_frame(blender, name, FULL,
-                                                                                 diffuse_bounces=1)}
+                                                                                 diffuse_bounces=1, context_view=25.0)}
             results[name] = {label: scores(image, ref, masks) for label, image in rows.items()}
             log(f"{name}: " + "; ".join(f"{label}: {r['rmse_whole']:.3f}" for label, r in results[name].items()))
     lines = ["# Eevee users' finished frames", "",

@@ -125,12 +125,15 @@ def on_render_done(scene, *_):
         guard, folder, _ = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
-        if not bpy.app.background and scene.ssdo.output_compositor and not failed:
-            # the group in place (a scene where Render SSDO never ran has none), then composite again
+        if scene.ssdo.output_compositor and not failed:
+            # the group in place with the last frame's images (a scene where Render SSDO never ran
+            # has none), so that the next composite of that frame is its finished frame; in the UI
+            # the compositor runs again at once, on the Render Result
             images = {key: bpy.data.images[name] for key, name in writeback.IMAGE_NAMES.items()
                       if name in bpy.data.images}
             writeback.setup_compositor(scene, images)
-            bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
+            if not bpy.app.background:
+                bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:
         _stop_job(scene, f"Apply on Render could not light frame(s) {', '.join(map(str, failed))}")
 

@@ -12,7 +12,7 @@ from ..ssdo_addon.display import ViewSettings
 from ..ssdo_addon.frame import bounce_light
 from ..ssdo_addon.passes import (FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE,
                                  exr_layers, context_layers)
-from . import compat
+from . import compat, frame_capture
 from .scene_state import SettingsGuard
 
 IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",
@@ -26,7 +26,14 @@ GROUP_VERSION = 2         # 1 added SSDO's light on top of the render's own boun
 NODE_PREFIX = "SSDO "
 # The group's inputs that come from the render it composites (compat.PASS_SOCKETS kinds).
 RENDER_INPUTS = {"Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect"}
-GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect")
+GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect", "use_pass_normal")
+# The render's Diffuse Indirect reaches the group denoised as the render's image is (Cycles
+# denoises Combined alone, so swapping out the raw pass would leave its noise in the composite;
+# Apply on Render's frames subtract it denoised the same way: frame_capture._denoised_indirect):
+# Diffuse Indirect x Diffuse Color through OpenImageDenoise, then / Diffuse Color. The Denoise
+# node is muted (the raw pass passes) for a render that is not denoised (follow_engine).
+DENOISE_NODE = NODE_PREFIX + "Indirect Denoise"
+INDIRECT_NODES = (DENOISE_NODE + " Diffuse Light", DENOISE_NODE, NODE_PREFIX + "Indirect Denoised")
 
 
 def set_image(name: str, pixels: np.ndarray, colorspace: str):
@@ -147,6 +154,7 @@ def setup_compositor(scene, images: dict, view_layer=None):
         socket = compat.pass_socket(render_layers, kind)
         if socket is not None and not group_node.inputs[socket_name].is_linked:
             tree.links.new(socket, group_node.inputs[socket_name])
+    _denoise_swapped_indirect(scene, tree, render_layers, group_node)
     bounce = images.get("bounce", images.get("indirect"))
     if bounce is not None:
         image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
@@ -168,7 +176,43 @@ def setup_compositor(scene, images: dict, view_layer=None):
     return _enabled_names(enabled)
 
 
+def _denoise_swapped_indirect(scene, tree, render_layers, group_node) -> None:
+    """Feed the group's Diffuse Indirect through INDIRECT_NODES (rebuilt on every setup: they are
+    the add-on's own), from the render's Diffuse Indirect, Diffuse Color and Normal."""
+    light, albedo, normal = (compat.pass_socket(render_layers, kind)
+                             for kind in ("diffuse_indirect", "diffuse_color", "normal"))
+    for name in INDIRECT_NODES:
+        if name in tree.nodes:
+            tree.nodes.remove(tree.nodes[name])
+    if light is None or albedo is None or normal is None:
+        return
+    location = group_node.location
+    new = lambda node, name, at: _named(tree.nodes.new(node) if isinstance(node, str) else node, name, at)
+    denoised = frame_capture.denoised_light(tree, new, DENOISE_NODE, (location[0] - 350, location[1] - 250),
+                                            light, albedo, normal, prefilter="ACCURATE")
+    denoised.node[_VIEW_LAYER] = render_layers.layer
+    divide, numerator, denominator, quotient = compat.new_mix(tree, "DIVIDE")
+    _named(divide, INDIRECT_NODES[2], (location[0] - 150, location[1] - 250))
+    tree.links.new(denoised, numerator)
+    tree.links.new(albedo, denominator)
+    tree.links.new(quotient, group_node.inputs["Diffuse Indirect"])
+
+
+def _named(node, name, location):
+    node.name = node.label = name
+    node.location = location
+    return node
+
+
 _MUTED_FOR_EEVEE = "ssdo_muted_for_eevee"
+_VIEW_LAYER = "ssdo_view_layer"
+
+
+def _denoised(scene, view_layer_name: str) -> bool:
+    """Whether Cycles denoises the render's image of that view layer."""
+    layer = scene.view_layers.get(view_layer_name)
+    layer_denoised = getattr(getattr(layer, "cycles", None), "use_denoising", True)
+    return scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised
 
 
 def follow_engine(scene) -> None:
@@ -180,6 +224,9 @@ def follow_engine(scene) -> None:
     node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
     if node is None:
         return
+    denoise = tree.nodes.get(DENOISE_NODE)
+    if denoise is not None:
+        denoise.mute = not _denoised(scene, denoise.get(_VIEW_LAYER, ""))
     eevee = scene.render.engine.startswith("BLENDER_EEVEE")
     if eevee and not node.mute:
         node.mute = True

@@ -39,7 +39,7 @@ def open_sample(name, width=64, height=48):
 
 
 # Switched on for good when the compositor group is wired in: it reads them from every render.
-COMPOSITOR_PASSES = ("use_pass_diffuse_color", "use_pass_diffuse_indirect")
+COMPOSITOR_PASSES = ("use_pass_diffuse_color", "use_pass_diffuse_indirect", "use_pass_normal")
 
 
 def snapshot(scene):
@@ -654,6 +654,15 @@ def scenario_apply_on_render_frames():
     layers = read_layers(WORKDIR / "shot0002.exr", names=("SSDO Combined", "SSDO Indirect"))
     result["indirect_max"] = float(layers["SSDO Indirect"].max())
     result["group"] = compositor(scene)
+    # the composite after the job (what the UI shows once the compositor runs again on the last
+    # frame): the group and the images hold that frame's finished frame
+    finished = read_layers(WORKDIR / "shot0003.exr", names=("SSDO Combined",))["SSDO Combined"][..., :3]
+    scene.ssdo.apply_on_render = False
+    scene.frame_set(3)
+    composite = render_image(scene, WORKDIR / "after_job.exr")[..., :3]
+    rendered = render_image(scene, WORKDIR / "after_job_render.exr", compositing=False)[..., :3]
+    result["composite_vs_finished"] = relative_rmse(composite, finished)
+    result["render_vs_finished"] = relative_rmse(rendered, finished)
 
 
 def scenario_apply_on_render_unwritable():
