@@ -124,10 +124,17 @@ class _Prepared:
     pattern: object                  # sampling.SamplePattern
     environment: object              # the prepared world light
     world_bounce: bool               # senders pass on the world light SSDO finds (albedo given)
-    albedo: np.ndarray | None        # (3, H, W) full resolution, with a world bounce or more bounces
+    albedo: np.ndarray | None        # (H, W, 3) as given, with a world bounce or more bounces
     radiance: np.ndarray | None      # the senders' radiance as the stats see it
     more_bounces: int = 0            # bounces past the first (settings.diffuse_bounces - 1, albedo given)
     context: object = None           # _Context, when a context view is given
+
+    def albedo_planes(self, step: int = 1) -> np.ndarray:
+        """(3, H', W') Diffuse Color of every step-th row and column (the traced grid's at
+        step = factor), made finite and non-negative there only: the full frame's is needed
+        only for the few pixels traced at full resolution."""
+        albedo = self.albedo[::step, ::step] if step > 1 else self.albedo
+        return _albedo_planes(albedo, albedo.shape[:2])
 
 
 @dataclass(eq=False)
@@ -212,7 +219,7 @@ def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, w
     full = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask, workers=workers)
     keep_albedo = world_bounce or more_bounces > 0
     if keep_albedo:
-        albedo = _albedo_planes(albedo, (full.height, full.width))
+        albedo = _checked_albedo(albedo, (full.height, full.width))
     factor = trace_factor(settings.resolution, full.height)
     if factor > 1:
         traced, traced_camera = downsample(full, factor, workers), low_resolution_camera(camera, factor)
@@ -241,8 +248,7 @@ def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
         albedo = _albedo_planes(view.albedo if view.albedo is not None else
                                 np.zeros(np.shape(view.position)[:2] + (3,), np.float32), (grid.height, grid.width))
         bx, by = border
-        small = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
-        albedo[:, by:by + frame.traced.height, bx:bx + frame.traced.width] = small
+        albedo[:, by:by + frame.traced.height, bx:bx + frame.traced.width] = frame.albedo_planes(frame.factor)
     return _Context(grid=grid, camera=view.camera, border=border, region=frame_region(border, frame.traced, grid),
                     albedo=albedo)
 
@@ -297,7 +303,7 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
         return _trace_in_context(frame, settings, progress)
     gbuffer = frame.traced
     if frame.albedo is not None:
-        small_albedo = frame.albedo[:, ::frame.factor, ::frame.factor] if frame.factor > 1 else frame.albedo
+        small_albedo = frame.albedo_planes(frame.factor)
         arguments = (gbuffer, frame.traced_camera, frame.pattern, settings, frame.environment, small_albedo,
                      progress, frame.world_bounce, frame.more_bounces)
         raw = _with_claims_or_none(*arguments) if settings.mode == "bitmask" else None
@@ -333,7 +339,7 @@ def _upsample(layers, frame: _Prepared, camera, settings, first: int):
     full_resolution_pixels = int(unresolved.sum())
     if full_resolution_pixels:
         _trace_unresolved(layers, unresolved, frame.full, camera, frame.pattern, settings, frame.environment,
-                          frame.albedo, first)
+                          frame.albedo_planes() if frame.albedo is not None else None, first)
     return layers, full_resolution_pixels
 
 
@@ -539,11 +545,17 @@ def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, envir
     layers.reshape(layers.shape[0], -1)[:, np.flatnonzero(unresolved)] = traced
 
 
-def _albedo_planes(albedo, shape) -> np.ndarray:
-    """Diffuse Color as finite, non-negative (3, H, W) planes; checked before any work is done."""
+def _checked_albedo(albedo, shape) -> np.ndarray:
+    """Diffuse Color as float32 (H, W, 3), its shape checked before any work is done."""
     albedo = np.asarray(albedo, np.float32)
     if albedo.shape != tuple(shape) + (3,):
         raise SSDOInputError(f"the albedo pass must be shaped ({shape[0]}, {shape[1]}, 3), got {albedo.shape}")
+    return albedo
+
+
+def _albedo_planes(albedo, shape) -> np.ndarray:
+    """Diffuse Color as finite, non-negative (3, H, W) planes; checked before any work is done."""
+    albedo = _checked_albedo(albedo, shape)
     return np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
 
 
