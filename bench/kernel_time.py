@@ -4,12 +4,14 @@
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
     python bench/kernel_time.py --compare             # one run, interleaved: the default against
-                                                      # Classic N=16, bounce 0, AO not asked,
-                                                      # surfaces not connected and one bounce
+                                                      # Classic N=16 (both without the AO layer,
+                                                      # as the product's default), bounce 0, AO
+                                                      # asked, surfaces not connected, one bounce
 
 Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
-Diffuse Direct holds the world, as Blender's normal render, with a Diffuse Color pass: G-buffer
-preparation, estimator and its bounces, denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
+Diffuse Direct holds the world, as Blender's normal render, with a Diffuse Color pass, and no AO
+layer unless a row says so, as the product's default: G-buffer preparation, estimator and its
+bounces, denoiser; no file I/O). Compare numbers only within one run: these machines are noisy.
 """
 
 from __future__ import annotations
@@ -27,9 +29,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings  # noqa: E402
+from ssdo_addon.options import OPTIONS  # noqa: E402
 from ssdo_addon.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.settings import MODES  # noqa: E402
 from ssdo_addon.synthetic import room_scene  # noqa: E402
+
+
+AO_LAYER_DEFAULT = next(option.default for option in OPTIONS if option.name == "ao_layer")
 
 
 def peak_rss_mb() -> float:
@@ -52,7 +58,7 @@ def time_kernel(width, height, settings) -> float:
     """Seconds of one kernel run over the analytic room at this size (the benchmark's scaling table)."""
     camera, passes = room_passes(width, height)
     start = time.perf_counter()
-    light_passes(passes, camera, settings, NORMAL_RENDER)
+    light_passes(passes, camera, settings, NORMAL_RENDER, ao=AO_LAYER_DEFAULT)
     return time.perf_counter() - start
 
 
@@ -78,16 +84,19 @@ def compare(passes, camera, repeat, workers):
     """The issue's ratios, each configuration run in turn `repeat` times (interleaved, so that the
     machine's load drifts alike over all of them), medians."""
     default = SSDOSettings(threads=workers)
+    # the product's default asks for no AO layer (AO Layer off in the panel, on the command line and
+    # on the farm); Classic is timed the same way
+    product = {"ao": AO_LAYER_DEFAULT}
     cases = {
-        "default": (default, {}),
+        "default": (default, product),
         # the paper's estimator: one bounce, full resolution, its own blur only
         "Classic N=16": (SSDOSettings(threads=workers, mode="classic", samples=16, radius=1.0, resolution=1,
-                                      smoothing=0, diffuse_bounces=1), {}),
+                                      smoothing=0, diffuse_bounces=1), product),
         "bounce 0, AO not asked": (default.with_(bounce=0.0), {"ao": False}),
-        "bounce 0, AO asked": (default.with_(bounce=0.0), {}),
-        "AO not asked": (default, {"ao": False}),
-        "surfaces not connected": (default.with_(connect_surfaces=False), {}),
-        "one diffuse bounce": (default.with_(diffuse_bounces=1), {}),
+        "bounce 0, AO asked": (default.with_(bounce=0.0), {"ao": True}),
+        "AO asked": (default, {"ao": True}),
+        "surfaces not connected": (default.with_(connect_surfaces=False), product),
+        "one diffuse bounce": (default.with_(diffuse_bounces=1), product),
     }
     runs = {name: [] for name in cases}
     stages = {name: {} for name in cases}
@@ -119,8 +128,9 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, nargs="*", default=None,
                         help="worker counts to time (default: 1 and all cores)")
     parser.add_argument("--compare", action="store_true",
-                        help="time, interleaved in one run, the default (bounce 1, AO asked) against Classic "
-                             "N=16, the default with bounce 0 and no AO, and the default with no AO")
+                        help="time, interleaved in one run, the default (no AO layer, as the product's) "
+                             "against Classic N=16, the default with bounce 0, with AO asked, with surfaces "
+                             "not connected and with one bounce")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
@@ -144,7 +154,7 @@ def main(argv=None):
         for denoise in (False, True):
             settings = SSDOSettings(samples=args.samples, threads=workers, denoise=denoise,
                                     mode=args.mode, steps=args.steps, **extra)
-            total, stages = timed(passes, camera, settings, args.repeat)
+            total, stages = timed(passes, camera, settings, args.repeat, ao=AO_LAYER_DEFAULT)
             print(f"  workers={workers} denoise={str(denoise):5s}  median {total:.2f} s  ({split(total, stages)})")
     if args.memory:
         if os.path.exists("/proc/self/clear_refs"):

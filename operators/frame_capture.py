@@ -84,9 +84,14 @@ def install(guard, scene, view_layer, folder: str) -> None:
         if socket is not None:
             add_slot(output, socket)
     add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
-    layer_denoised = getattr(getattr(view_layer, "cycles", None), "use_denoising", True)
-    if scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised:
+    if render_denoised(scene, view_layer):
         _denoised_indirect(tree, new, layers, output)
+
+
+def render_denoised(scene, view_layer) -> bool:
+    """Whether Cycles denoises the render's image of `view_layer` (None: the scene's setting alone)."""
+    layer_denoised = getattr(getattr(view_layer, "cycles", None), "use_denoising", True)
+    return scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised
 
 
 def _denoised_indirect(tree, new, layers, output) -> None:

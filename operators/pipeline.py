@@ -326,14 +326,13 @@ class SSDORun:
 
     def _context_share(self, settings, kernel_settings, cached) -> float:
         """Context View's share, or Auto Context's from the passes' continuing share (measured once
-        per pass render: beyond_frame.py), said in the report."""
+        per pass render, with the probe's own settings: beyond_frame.py), said in the report."""
         if not auto_context_measures(self.scene, settings, kernel_settings):
             self.context_share = float(settings.context_view)
             return self.context_share
         if cached.continuing is None:
             passes = cached.passes
-            cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask,
-                                                 kernel_settings)
+            cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask)
         self.context_share = context_share(0.0, True, cached.continuing)
         self.notes.append(f"Auto Context: {100 * cached.continuing:.0f} % of the view leaves the frame over "
                           f"surfaces running past its border, "

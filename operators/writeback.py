@@ -150,11 +150,14 @@ def setup_compositor(scene, images: dict, view_layer=None):
     if group_node.node_tree is not ssdo_group():
         group_node.node_tree = ssdo_group()
     render_layers = _render_layers(tree, view_layer)
+    for name in INDIRECT_NODES:          # the add-on's own, rebuilt below: their links go with them
+        if name in tree.nodes:
+            tree.nodes.remove(tree.nodes[name])
     for socket_name, kind in RENDER_INPUTS.items():
         socket = compat.pass_socket(render_layers, kind)
         if socket is not None and not group_node.inputs[socket_name].is_linked:
             tree.links.new(socket, group_node.inputs[socket_name])
-    _denoise_swapped_indirect(scene, tree, render_layers, group_node)
+    _denoise_swapped_indirect(tree, render_layers, group_node)
     bounce = images.get("bounce", images.get("indirect"))
     if bounce is not None:
         image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
@@ -176,15 +179,15 @@ def setup_compositor(scene, images: dict, view_layer=None):
     return _enabled_names(enabled)
 
 
-def _denoise_swapped_indirect(scene, tree, render_layers, group_node) -> None:
-    """Feed the group's Diffuse Indirect through INDIRECT_NODES (rebuilt on every setup: they are
-    the add-on's own), from the render's Diffuse Indirect, Diffuse Color and Normal."""
+def _denoise_swapped_indirect(tree, render_layers, group_node) -> None:
+    """Feed the group's Diffuse Indirect through new INDIRECT_NODES, from the render's Diffuse
+    Indirect, Diffuse Color and Normal, where it is fed from the render's Diffuse Indirect itself
+    (not from a node of the user's); without those passes it stays fed from the raw pass."""
     light, albedo, normal = (compat.pass_socket(render_layers, kind)
                              for kind in ("diffuse_indirect", "diffuse_color", "normal"))
-    for name in INDIRECT_NODES:
-        if name in tree.nodes:
-            tree.nodes.remove(tree.nodes[name])
-    if light is None or albedo is None or normal is None:
+    target = group_node.inputs["Diffuse Indirect"]
+    if light is None or albedo is None or normal is None or not target.is_linked \
+            or target.links[0].from_socket != light:
         return
     location = group_node.location
     new = lambda node, name, at: _named(tree.nodes.new(node) if isinstance(node, str) else node, name, at)
@@ -195,7 +198,7 @@ def _denoise_swapped_indirect(scene, tree, render_layers, group_node) -> None:
     _named(divide, INDIRECT_NODES[2], (location[0] - 150, location[1] - 250))
     tree.links.new(denoised, numerator)
     tree.links.new(albedo, denominator)
-    tree.links.new(quotient, group_node.inputs["Diffuse Indirect"])
+    tree.links.new(quotient, target)
 
 
 def _named(node, name, location):
@@ -206,13 +209,6 @@ def _named(node, name, location):
 
 _MUTED_FOR_EEVEE = "ssdo_muted_for_eevee"
 _VIEW_LAYER = "ssdo_view_layer"
-
-
-def _denoised(scene, view_layer_name: str) -> bool:
-    """Whether Cycles denoises the render's image of that view layer."""
-    layer = scene.view_layers.get(view_layer_name)
-    layer_denoised = getattr(getattr(layer, "cycles", None), "use_denoising", True)
-    return scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised
 
 
 def follow_engine(scene) -> None:
@@ -226,7 +222,7 @@ def follow_engine(scene) -> None:
         return
     denoise = tree.nodes.get(DENOISE_NODE)
     if denoise is not None:
-        denoise.mute = not _denoised(scene, denoise.get(_VIEW_LAYER, ""))
+        denoise.mute = not frame_capture.render_denoised(scene, scene.view_layers.get(denoise.get(_VIEW_LAYER, "")))
     eevee = scene.render.engine.startswith("BLENDER_EEVEE")
     if eevee and not node.mute:
         node.mute = True

@@ -300,6 +300,8 @@ def test_apply_on_render_numbers_each_finished_frame(python, extension_zip, tmp_
     assert result["files"] == [f"shot{f:04d}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
     assert result["has_combined"] and result["indirect_max"] > 0
     assert result["group"]["wired"]                            # wired back after the job
+    nodes = result["group"]["nodes"]                            # set up twice: nothing doubled
+    assert not any(".00" in name for name in nodes) and "SSDO Indirect Denoised" in nodes, nodes
     # and the next composite of the last frame (the UI runs it at once) is that frame's finished
     # frame, the render's noisy bounce swapped out denoised as its image was (to half floats)
     assert result["composite_vs_finished"] < 0.002 < 0.01 < result["render_vs_finished"], result
