@@ -12,8 +12,9 @@ Three tables, written to DIR/pipeline.md (and into results.md by `python -m benc
 - **Pass samples at the top size**: how many samples the pass render's direct light needs.
 - **Added to a real render**: city_block.blend (2,300 textured buildings, a statue of a million
   triangles) at 1920x1080 and a production sample count, Cycles with 0 and 1 diffuse bounces and
-  0 bounces + SSDO on that render's own passes (Apply on Render's case), scored against a
-  converged one-bounce reference at 480x270 (frames box-filtered down 4x).
+  0 bounces + SSDO on that render's own passes (Apply on Render's case), alone and with the
+  add-on's context view around the frame at HEAVY_CONTEXT_SHARES, scored against a converged
+  one-bounce reference at 480x270 (frames box-filtered down 4x).
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .run import ONE_BOUNCE
 
 
 @dataclass(frozen=True)
@@ -80,7 +83,7 @@ def ssdo_pipeline(blender, scene, folder, pass_samples, denoise=True):
     passes, seconds, _, pass_camera = blender.ssdo_pass_render(scene, folder, pass_samples, denoise=denoise,
                                                                keep_world=contents.direct_has_world, timing=timing)
     start = time.perf_counter()
-    lighting = light_passes(passes, pass_camera, SSDOSettings(), contents,
+    lighting = light_passes(passes, pass_camera, SSDOSettings(**ONE_BOUNCE), contents,
                             None if contents.direct_has_world else environment)
     kernel = time.perf_counter() - start
     write = blender.write_back_seconds(lighting, passes.diffuse_color)
@@ -121,8 +124,34 @@ def ladder(blender, config, main_config, folder, log) -> list[dict]:
     return rows
 
 
-def added_to_a_render(blender, config, folder, log) -> list[dict]:
-    """The heavy scene: the studio's render with 0 and 1 bounces, and 0 bounces + SSDO on its passes."""
+# Context views added to the heavy scene's 0-bounce render (its senders and occluders beyond the
+# frame): rendered by the add-on's context render from the same camera, as Render SSDO does.
+HEAVY_CONTEXT_SHARES = (25.0, 100.0, 200.0)
+
+
+def context_view(blender, scene, folder, settings, share: float):
+    """(ContextView, seconds) of the add-on's context render around `scene`'s frame (Render SSDO's:
+    the traced grid's cells widened by `share`, a quarter of the pass samples)."""
+    package = blender.addon()
+    from ssdo_blender.ssdo_addon.context import ContextView
+    from ssdo_blender.ssdo_addon.resolution import trace_factor
+
+    width, height = scene.render.resolution_x, scene.render.resolution_y
+    factor = trace_factor(settings.resolution, height)
+    cells = package.operators.overscan.context_cells(-(-width // factor), -(-height // factor), share)
+    samples = max(1, scene.ssdo.pass_samples // package.operators.pipeline.CONTEXT_SAMPLE_DIVISOR)
+    start = time.perf_counter()
+    passes, _, camera = package.operators.pass_render.render_passes(
+        scene, scene.view_layers[0], "CYCLES", samples, os.path.join(folder, "context.exr"), keep_world=True,
+        denoise=scene.ssdo.denoise_passes, context_view=(factor, cells))
+    seconds = time.perf_counter() - start
+    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
+                       mask=passes.mask, albedo=passes.diffuse_color), seconds
+
+
+def added_to_a_render(blender, config, folder, log, bounce_renders=(0, 1)) -> list[dict]:
+    """The heavy scene: the studio's render with 0 and 1 bounces, and 0 bounces + SSDO on its passes
+    (without and with a context view). SSDO at one bounce, as the reference holds."""
     from ssdo_blender.ssdo_addon import SSDOSettings
     from ssdo_blender.ssdo_addon.recipe import NORMAL_RENDER, light_passes
 
@@ -137,25 +166,32 @@ def added_to_a_render(blender, config, folder, log) -> list[dict]:
     rows = []
     scene = blender.open_scene(config.heavy_scene, width, height)
     camera, _ = blender.ssdo_inputs(scene)
-    for bounces in (0, 1):
+    for bounces in bounce_renders:
         combined, passes, seconds, read = blender.render_production(scene, folder, config.heavy_samples, bounces)
         rmse, flip = _score(ref, mask, combined)
         rows.append(dict(contender=f"Cycles {bounces} bounce{'s' if bounces != 1 else ''}", seconds=seconds,
                          render=seconds, added=0.0, rmse=rmse, flip=flip))
         log(f"pipeline: {config.heavy_scene} {rows[-1]['contender']}: {seconds:.1f} s, error {rmse:.3f}")
-        if bounces == 0:
+        if bounces != 0:
+            continue
+        settings = SSDOSettings(**ONE_BOUNCE)
+        for share in (0.0,) + HEAVY_CONTEXT_SHARES:
+            context, context_seconds = (None, 0.0) if share == 0 else context_view(blender, scene, folder, settings,
+                                                                                    share)
             start = time.perf_counter()
-            lighting = light_passes(passes, camera, SSDOSettings(), NORMAL_RENDER)
+            lighting = light_passes(passes, camera, settings, NORMAL_RENDER, context=context)
             kernel = time.perf_counter() - start
             write = blender.write_back_seconds(lighting, passes.diffuse_color)
             write += blender.write_exr_seconds(os.path.join(folder, "ssdo_out.exr"), passes, lighting,
                                                NORMAL_RENDER, camera)
             rmse, flip = _score(ref, mask, lighting.lit)
-            added = read + kernel + write
-            rows.append(dict(contender="Cycles 0 bounces + SSDO (Apply on Render)", seconds=seconds + added,
-                             render=seconds, added=added, read=read, kernel=kernel, write=write, rmse=rmse, flip=flip))
-            log(f"pipeline: {config.heavy_scene} + SSDO: read {read:.2f} s, kernel {kernel:.2f} s, write {write:.2f} s, "
-                f"error {rmse:.3f}")
+            added = read + context_seconds + kernel + write
+            label = "Cycles 0 bounces + SSDO (Apply on Render)" if share == 0 else \
+                f"Cycles 0 bounces + SSDO, {share:.0f} % context view"
+            rows.append(dict(contender=label, seconds=seconds + added, render=seconds, added=added, read=read,
+                             context=context_seconds, kernel=kernel, write=write, rmse=rmse, flip=flip))
+            log(f"pipeline: {config.heavy_scene} {label}: read {read:.2f} s, context render {context_seconds:.2f} s, "
+                f"kernel {kernel:.2f} s, write {write:.2f} s, error {rmse:.3f}")
     return rows
 
 
@@ -198,12 +234,14 @@ def tables(data) -> list[str]:
               f"A studio's own render (adaptive sampling, OpenImageDenoise, default pixel filter) of "
               f"{config.heavy_scene}.blend, against a converged one-bounce reference at "
               f"{config.heavy_reference_size[0]}x{config.heavy_reference_size[1]} ({config.heavy_reference_samples} "
-              "spp; frames box-filtered down to it). SSDO lights the 0-bounce render's own passes, as Apply on "
-              "Render does: what it adds is reading them, the kernel and its files.", "",
-              "| contender | render (s) | added by SSDO (s) | total (s) | rel. RMSE | FLIP |", "| --- | --- | --- | --- | --- | --- |"]
+              "spp; frames box-filtered down to it). SSDO (one bounce, as the reference) lights the 0-bounce "
+              "render's own passes, as Apply on Render does: what it adds is reading them, the kernel and its "
+              "files; with a context view, also the add-on's context render around the frame.", "",
+              "| contender | render (s) | added by SSDO (s) | of which context render (s) | added / render | total (s) "
+              "| rel. RMSE | FLIP |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in data["heavy"]:
-        lines.append(f"| {r['contender']} | {r['render']:.1f} | {r['added']:.2f} | {r['seconds']:.1f} | "
-                     f"{r['rmse']:.3f} | {r['flip']:.3f} |")
+        lines.append(f"| {r['contender']} | {r['render']:.1f} | {r['added']:.2f} | {r.get('context', 0.0):.2f} | "
+                     f"{r['added'] / r['render']:.3f} | {r['seconds']:.1f} | {r['rmse']:.3f} | {r['flip']:.3f} |")
     return lines
 
 
