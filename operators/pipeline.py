@@ -273,7 +273,8 @@ class SSDORun:
                                                      if context is not None else {})},
                                         context=context)
             if enabled:
-                self.notes.append(f"switched on the {' and '.join(enabled)} passes for the compositor")
+                listed = enabled[0] if len(enabled) == 1 else f"{', '.join(enabled[:-1])} and {enabled[-1]}"
+                self.notes.append(f"switched on the {listed} passes for the compositor")
             self.written = path
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()

@@ -264,7 +264,7 @@ def test_the_composite_swaps_the_renders_bounce_for_ssdos(python, extension_zip,
     added SSDO's bounce on top: 1.18x), SSDO's bounce is in it, and it is nearer the render than
     the 0-bounce render is; with 0 bounces, the composite is the render plus SSDO's bounce."""
     result = run_scenario(python, "compositor_replaces", extension_zip, tmp_path)
-    assert result["run"] == "ok" and "switched on the diffuse color and diffuse indirect" in result["report"]
+    assert result["run"] == "ok" and "switched on the diffuse color, diffuse indirect and normal" in result["report"]
     assert result["brightness"] <= 1.03, result
     assert result["changed"] > 1e-3, result                                  # not the render unchanged
     assert result["error_composite"] <= 0.7 * result["error_no_bounce"], result
