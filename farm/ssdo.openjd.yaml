@@ -116,7 +116,7 @@ parameterDefinitions:
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "With Context View and Guard Band 0, render a 25 % context view where at least 5 % of the view leaves the frame over surfaces that run on past its border (facades, streets, the walls of a room seen from inside; measured on the pass render): what lies there then lights the frame and shadows its sky. None for a scene the frame holds whole, or an object under open sky; empty keeps the scene setting."
+    description: "With Context View and Guard Band 0, render a 25 % context view where at least 1 % of the view leaves the frame over surfaces that run on past its border (facades, streets, the ground, the walls of a room seen from inside; measured on the pass render): what lies there then lights the frame and shadows its sky. None for a space the frame holds whole; empty keeps the scene setting."
   - name: AoLayer
     type: STRING
     default: ""

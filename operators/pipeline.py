@@ -335,7 +335,7 @@ class SSDORun:
             passes = cached.passes
             cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask)
         self.context_share = context_share(0.0, True, cached.continuing)
-        self.notes.append(f"Auto Context: {100 * cached.continuing:.0f} % of the view leaves the frame over "
+        self.notes.append(f"Auto Context: {100 * cached.continuing:.1f} % of the view leaves the frame over "
                           f"surfaces running past its border, "
                           + (f"a {self.context_share:.0f} % context view" if self.context_share else "no context view"))
         return self.context_share

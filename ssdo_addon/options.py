@@ -56,10 +56,10 @@ OPTIONS = declared_options() + (
            "passes", minimum=0.0, maximum=MAX_CONTEXT_VIEW, soft_maximum=100.0, unit="PERCENTAGE",
            surfaces=RENDERING),
     Option("auto_context", "bool", True, "Auto Context",
-           "With Context View and Guard Band 0, render a 25 % context view where at least 5 % of the view leaves "
-           "the frame over surfaces that run on past its border (facades, streets, the walls of a room seen "
-           "from inside; measured on the pass render): what lies there then lights the frame and shadows its "
-           "sky. None for a scene the frame holds whole, or an object under open sky",
+           "With Context View and Guard Band 0, render a 25 % context view where at least 1 % of the view leaves "
+           "the frame over surfaces that run on past its border (facades, streets, the ground, the walls of a "
+           "room seen from inside; measured on the pass render): what lies there then lights the frame and "
+           "shadows its sky. None for a space the frame holds whole",
            "passes", surfaces=RENDERING),
     Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
                                                   "the same samples (for comparison or compositing; the finished "

@@ -72,13 +72,13 @@ BLACK_WORLD_RENDER = PassContents(direct_has_world=False)
 
 # Auto Context renders a context view of AUTO_CONTEXT_VIEW where at least AUTO_CONTEXT_CONTINUING
 # of the frame's hemisphere leaves the frame over a surface that runs on past its border
-# (beyond_frame.continuing_share: 0.009-0.02 in the Cornell box, under open sky and for an
-# object on the ground, where a context view changed nothing; 0.18-0.30 in the streets, the
-# window-lit room and city_block, where it took 10-50 % of the error, with either engine:
-# bench/results/context_view.md, eevee_frames.md). Nothing beyond the frame shadows a
-# screen-space sky otherwise, and nothing there sends its bounce.
+# (beyond_frame.continuing_share). What a context view changes grows with that share: about twice
+# it on the sample scenes (the object on the ground, 0.020: 4 % less error with Eevee's passes;
+# the streets, the window-lit room and city_block, 0.18-0.30: 10-50 %). Below 1 % it can change
+# the frame by about 2 % at most, and none is rendered: a space the frame holds whole, as the
+# Cornell box (0.009, no change at all). bench/results/context_view.md, eevee_frames.md.
 AUTO_CONTEXT_VIEW = 25.0
-AUTO_CONTEXT_CONTINUING = 0.05
+AUTO_CONTEXT_CONTINUING = 0.01
 
 
 def context_share(context_view: float, auto_context: bool, continuing: float | None = None) -> float:

@@ -38,15 +38,15 @@ def test_under_open_sky_everything_leaves_the_frame_and_nothing_runs_on_past_it(
     assert opened == 1.0 and continuing == 0.0         # a box floating whole in the frame
 
 
-def test_a_box_on_the_floor_needs_no_context_and_walls_and_streets_do():
-    """The floor runs out of the frame, but in its own plane, which covers nothing above its
-    receivers: the box on it stays under the threshold; a wall rising out of the frame top and a
-    street's facades are far over it."""
+def test_a_floor_in_its_own_plane_covers_little_and_walls_and_streets_much():
+    """The floor runs out of the frame, but in its own plane, which covers nothing above its own
+    receivers: only the box's sides see it, and the box on it stays under the threshold; a wall
+    rising out of the frame top and a street's facades are far over it."""
     _, box = _measure(_box_in_frame(on_floor=True))
     _, wall = _measure(wall_scene())
     street_open, street = _measure(_street())
-    assert box < 0.2 * AUTO_CONTEXT_CONTINUING
-    assert wall > 3 * AUTO_CONTEXT_CONTINUING and street > 3 * AUTO_CONTEXT_CONTINUING
+    assert 0 < box < AUTO_CONTEXT_CONTINUING
+    assert wall > 10 * AUTO_CONTEXT_CONTINUING and street > 10 * AUTO_CONTEXT_CONTINUING
     assert street < street_open < 1.0          # the continuation covers part of what leaves the frame
 
 
@@ -57,7 +57,7 @@ def test_no_geometry_measures_nothing():
 
 def test_auto_context_renders_a_context_view_where_surfaces_run_past_the_border():
     assert context_share(0.0, True, 0.19) == AUTO_CONTEXT_VIEW > 0
-    assert context_share(0.0, True, 0.01) == 0.0            # a room seen whole, an object on a ground
+    assert context_share(0.0, True, 0.005) == 0.0           # a space the frame holds whole
     assert context_share(0.0, True, None) == 0.0            # not measured (a guard band set)
     assert context_share(0.0, False, 0.19) == 0.0           # Auto Context off: as set
-    assert context_share(60.0, True, 0.01) == context_share(60.0, False, None) == 60.0
+    assert context_share(60.0, True, 0.005) == context_share(60.0, False, None) == 60.0

@@ -72,6 +72,9 @@ def test_render_on_every_sample_scene(python, extension_zip, tmp_path):
         assert scene["renders_after_reruns"] == 1, name
         # ...and running again does not duplicate nodes.
         assert scene["compositor_again"] == scene["compositor"], name
+    # Auto Context: the Cornell box is held whole by the frame (no context), the ground runs past it
+    assert "no context view" in result["scenes"]["cornell_box"]["report"], result["scenes"]["cornell_box"]["report"]
+    assert "context render" in result["scenes"]["object_on_ground"]["report"]
     cornell = result["scenes"]["cornell_box"]["images"]
     assert cornell["SSDO Direct"]["max"] == 0.0                          # black world: no world light
     indirect_mean = cornell["SSDO Indirect"]["mean"]
@@ -236,9 +239,9 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
     assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
     assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
-    # Auto Context measured the object on its ground: nothing runs on past the frame's border there
+    # Auto Context: the ground runs on past the frame's border, seen by the object's sides
     assert result["context_view"] == 0.0 and "Auto Context: " in result["report"], result["report"]
-    assert "no context view" in result["report"] and "context render" not in result["report"]
+    assert "a 25 % context view" in result["report"] and "context render" in result["report"]
 
 
 def test_command_line_render_writes_frames_and_previews(python, tmp_path):
