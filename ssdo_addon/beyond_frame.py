@@ -8,14 +8,15 @@ the hemisphere, averaged over the frame's geometry, is the frame's *open share* 
 directions turned towards the camera, which no view from its centre shows).
 
 The open share alone does not say whether anything is out there: it is 0.85 for an object on a
-ground under the sky (nothing beyond the frame but sky) and 0.42 for the Cornell box (its open
-front), where a context view changes nothing. What does say it is the frame's own border: where
-a surface runs up to the border (a facade, a street, the walls of a room seen from inside), the
-scene goes on past it. The share of the hemisphere that those surfaces, continued flat past the
-border, would cover (the open share without the continuation less the open share with it) is
-the *continuing share*: 0.009-0.02 on those two scenes and under open sky, 0.18-0.30 in streets
-and a window-lit room (bench/results/context_view.md), the scenes whose error a context view
-takes 10-50 % of.
+ground under the sky (nothing beyond the frame but ground and sky) and 0.42 for the Cornell box
+(its open front), where a context view changes nothing at all. What does say it is the frame's
+own border: where a surface runs up to the border (a facade, a street, the ground, the walls of
+a room seen from inside), the scene goes on past it. The share of the hemisphere that those
+surfaces, continued flat past the border, would cover (the open share without the continuation
+less the open share with it) is the *continuing share*: 0.009 for the Cornell box, 0.02 for the
+object on its ground (whose sides see the ground past the border) and under open sky, 0.18-0.30
+in streets and a window-lit room (bench/results/context_view.md), the scenes whose error a
+context view takes 10-50 % of.
 
 Both are measured by a coarse march of their own on the pass render's positions and normals
 (at most PROBE_PIXELS cells, PROBE_SLICES slices, no light, the probe's own settings: tens of
