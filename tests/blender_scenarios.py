@@ -304,7 +304,10 @@ def scenario_static_frames():
         layers.append({n: exr.read(n).tobytes() for n in exr.channels if "SSDO" in n})
         exr.close()
     result["frames"] = [Path(p).name for p in written]
-    result["identical"] = layers[0] == layers[1] and len(layers[0]) == 14   # 3 + 3 + 1 + 3 + RGBA
+    frame_channels = [n for n in layers[0] if not n.startswith(exr_io.CONTEXT_LAYER + ".")]
+    result["identical"] = layers[0] == layers[1] and len(frame_channels) == 14   # 3 + 3 + 1 + 3 + RGBA
+    # Auto Context's view around the frame (the ground runs past its border), held in the EXR alike
+    result["context_channels"] = len(layers[0]) - len(frame_channels)
 
 
 def scenario_pass_file():
@@ -448,6 +451,7 @@ def scenario_apply_on_render():
     result["group_after"] = compositor(scene)
     scene.ssdo.apply_on_render = False
     scene.ssdo.output_exr = True
+    scene.ssdo.auto_context = False        # Apply on Render renders no context view: nor does this one-shot
     errors, lagged = [], []
     auto = [read_layers(WORKDIR / "auto" / f"ssdo_{f:04d}.exr") for f in (1, 2, 3)]
     for frame in (1, 2, 3):

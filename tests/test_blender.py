@@ -215,7 +215,7 @@ def test_calibrate_fits_radius_bounce_and_thickness_and_lowers_the_error(python,
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
-    assert result["identical"]
+    assert result["identical"] and result["context_channels"] > 0
 
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
