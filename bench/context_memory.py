@@ -25,13 +25,10 @@ from ssdo_addon.context import ContextView, widened_camera  # noqa: E402
 from ssdo_addon.environment import UniformEnvironment  # noqa: E402
 from ssdo_addon.synthetic import Box, look_at_camera, render_boxes  # noqa: E402
 
+from bench.kernel_time import peak_rss_mb  # noqa: E402
+
 STREET = [Box((-50, -10, -1), (50, 200, 0), (0.5, 0.5, 0.5)), Box((-12, -10, 0), (-3, 200, 15), (0.6, 0.5, 0.4)),
           Box((3, -10, 0), (12, 200, 15), (0.4, 0.5, 0.6))]
-
-
-def peak_resident_mb() -> float:
-    with open("/proc/self/status") as status:
-        return int(next(line for line in status if line.startswith("VmHWM")).split()[1]) / 1024
 
 
 def measure(share: float, width: int = 1920, height: int = 1080) -> str:
@@ -50,13 +47,13 @@ def measure(share: float, width: int = 1920, height: int = 1080) -> str:
     gc.collect()
     with open("/proc/self/clear_refs", "w") as refs:
         refs.write("5")                  # the peak from here on: the lighting's, not the set-up's
-    before = peak_resident_mb()
+    before = peak_rss_mb()
     start = time.perf_counter()
     compute_ssdo(frame.position, frame.normal, camera, radiance=frame.radiance, mask=frame.mask,
                  environment=UniformEnvironment((0.0, 0.0, 0.0)), settings=settings, albedo=albedo, ao=False,
                  context=context)
     seconds = time.perf_counter() - start
-    added = peak_resident_mb() - before
+    added = peak_rss_mb() - before
     where = f", context {context.camera.width}x{context.camera.height} cells" if context else ""
     return f"{width}x{height}, context view {share:.0f} %: {seconds:.2f} s, +{added:.0f} MB peak resident{where}"
 

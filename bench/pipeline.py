@@ -130,23 +130,15 @@ HEAVY_CONTEXT_SHARES = (25.0, 100.0, 200.0)
 
 
 def context_view(blender, scene, folder, settings, share: float):
-    """(ContextView, seconds) of the add-on's context render around `scene`'s frame (Render SSDO's:
-    the traced grid's cells widened by `share`, a quarter of the pass samples)."""
-    package = blender.addon()
-    from ssdo_blender.ssdo_addon.context import ContextView
-    from ssdo_blender.ssdo_addon.resolution import trace_factor
-
-    width, height = scene.render.resolution_x, scene.render.resolution_y
-    factor = trace_factor(settings.resolution, height)
-    cells = package.operators.overscan.context_cells(-(-width // factor), -(-height // factor), share)
-    samples = max(1, scene.ssdo.pass_samples // package.operators.pipeline.CONTEXT_SAMPLE_DIVISOR)
+    """(ContextView, seconds) of the add-on's context render around `scene`'s frame, as Render SSDO
+    renders it (operators.pipeline.render_context_view, the world kept as in the studio's render)."""
+    pipeline = blender.addon().operators.pipeline
+    camera, _ = blender.ssdo_inputs(scene)
     start = time.perf_counter()
-    passes, _, camera = package.operators.pass_render.render_passes(
-        scene, scene.view_layers[0], "CYCLES", samples, os.path.join(folder, "context.exr"), keep_world=True,
-        denoise=scene.ssdo.denoise_passes, context_view=(factor, cells))
-    seconds = time.perf_counter() - start
-    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
-                       mask=passes.mask, albedo=passes.diffuse_color), seconds
+    context, _ = pipeline.render_context_view(scene, scene.view_layers[0], scene.ssdo, True,
+                                              pipeline.context_grid(camera, settings, share),
+                                              os.path.join(folder, "context.exr"))
+    return context, time.perf_counter() - start
 
 
 def added_to_a_render(blender, config, folder, log, bounce_renders=(0, 1)) -> list[dict]:

@@ -106,6 +106,24 @@ def auto_context_measures(scene, settings, kernel_settings) -> bool:
             and context_refused(scene, kernel_settings) is None)
 
 
+def context_grid(camera, kernel_settings, share: float) -> tuple:
+    """(trace factor, (cells per side)) of the context view `share` % around a frame seen by
+    `camera`: the traced grid's cells, widened (overscan.context_cells)."""
+    factor = trace_factor(kernel_settings.resolution, camera.height)
+    return factor, overscan.context_cells(-(-camera.width // factor), -(-camera.height // factor), share)
+
+
+def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tuple, path: str):
+    """(ContextView, samples): the context view on `grid` (context_grid) rendered as the pass render
+    is, with CONTEXT_SAMPLE_DIVISOR times fewer samples (`settings`: the scene's SSDO settings)."""
+    samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
+    passes, _, camera = pass_render.render_passes(scene, view_layer, settings.pass_engine, samples, path,
+                                                  keep_world=keep_world, denoise=settings.denoise_passes,
+                                                  context_view=grid)
+    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
+                       mask=passes.mask, albedo=passes.diffuse_color), samples
+
+
 def guard_band_rendered(scene, settings, kernel_settings) -> float:
     """The guard band the pass render gets: none where a context view set by the user covers it."""
     covered = settings.context_view > 0 and context_refused(scene, kernel_settings) is None
@@ -295,10 +313,8 @@ class SSDORun:
             return None
         if settings.guard_band > 0:
             self.notes.append("guard band: not rendered, the context view covers it")
-        width, height = cached.camera.width, cached.camera.height
-        factor = trace_factor(kernel_settings.resolution, height)
-        cells = overscan.context_cells(-(-width // factor), -(-height // factor), share)
-        key = (cached.fingerprint, factor, cells)
+        grid = context_grid(cached.camera, kernel_settings, share)
+        key = (cached.fingerprint,) + grid
         if cached.context_key == key:
             return cached.context
         if self.rerun_only:
@@ -306,38 +322,34 @@ class SSDORun:
                                  "use Render SSDO")
         start = time.perf_counter()
         path = os.path.join(STATE.temp_folder(), f"context_{abs(hash(self.key))}.exr")
-        samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
-        passes, _, context_camera = pass_render.render_passes(
-            self.scene, self.view_layer, settings.pass_engine, samples, path, keep_world=contents.direct_has_world,
-            denoise=settings.denoise_passes, context_view=(factor, cells))
+        context, samples = render_context_view(self.scene, self.view_layer, settings, contents.direct_has_world,
+                                               grid, path)
         self.timings["context render"] = time.perf_counter() - start
         try:
-            border_of(context_camera, trace_camera(cached.camera, kernel_settings))
+            border_of(context.camera, trace_camera(cached.camera, kernel_settings))
         except SSDOInputError:
             # the render drew another camera than the one set up: an animated or driven lens or
             # shift wins over the settings guard, or a lens under Blender's 1 mm
             self.notes.append("context view: off (the camera rendered is not the frame's widened: "
                               "an animated or driven lens or shift?)")
             return None
-        cached.context = ContextView(position=passes.position, normal=passes.normal, camera=context_camera,
-                                     radiance=passes.radiance, mask=passes.mask, albedo=passes.diffuse_color)
-        cached.context_key = key
-        self.notes.append(f"context view: {context_camera.width}x{context_camera.height}, {samples} samples")
+        cached.context, cached.context_key = context, key
+        self.notes.append(f"context view: {context.camera.width}x{context.camera.height}, {samples} samples")
         return cached.context
 
     def _context_share(self, settings, kernel_settings, cached) -> float:
         """Context View's share, or Auto Context's from the passes' continuing share (measured once
         per pass render, with the probe's own settings: beyond_frame.py), said in the report."""
-        if not auto_context_measures(self.scene, settings, kernel_settings):
-            self.context_share = float(settings.context_view)
-            return self.context_share
-        if cached.continuing is None:
+        measured = auto_context_measures(self.scene, settings, kernel_settings)
+        if measured and cached.continuing is None:
             passes = cached.passes
             cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask)
-        self.context_share = context_share(0.0, True, cached.continuing)
-        self.notes.append(f"Auto Context: {100 * cached.continuing:.1f} % of the view leaves the frame over "
-                          f"surfaces running past its border, "
-                          + (f"a {self.context_share:.0f} % context view" if self.context_share else "no context view"))
+        self.context_share = context_share(settings.context_view, settings.auto_context,
+                                           cached.continuing if measured else None)
+        if measured:
+            self.notes.append(f"Auto Context: {100 * cached.continuing:.1f} % of the view leaves the frame over "
+                              "surfaces running past its border, " + (f"a {self.context_share:.0f} % context view"
+                                                                     if self.context_share else "no context view"))
         return self.context_share
 
     def _output_path(self):

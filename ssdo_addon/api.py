@@ -133,8 +133,7 @@ class _Prepared:
         """(3, H', W') Diffuse Color of every step-th row and column (the traced grid's at
         step = factor), made finite and non-negative there only: the full frame's is needed
         only for the few pixels traced at full resolution."""
-        albedo = self.albedo[::step, ::step] if step > 1 else self.albedo
-        return _albedo_planes(albedo, albedo.shape[:2])
+        return _finite_planes(self.albedo[::step, ::step] if step > 1 else self.albedo)
 
 
 @dataclass(eq=False)
@@ -555,7 +554,11 @@ def _checked_albedo(albedo, shape) -> np.ndarray:
 
 def _albedo_planes(albedo, shape) -> np.ndarray:
     """Diffuse Color as finite, non-negative (3, H, W) planes; checked before any work is done."""
-    albedo = _checked_albedo(albedo, shape)
+    return _finite_planes(_checked_albedo(albedo, shape))
+
+
+def _finite_planes(albedo) -> np.ndarray:
+    """(H, W, 3) Diffuse Color as finite, non-negative (3, H, W) planes."""
     return np.moveaxis(np.where(np.isfinite(albedo), np.maximum(albedo, 0), 0), -1, 0)
 
 
