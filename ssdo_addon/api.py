@@ -338,7 +338,7 @@ def _upsample(layers, frame: _Prepared, camera, settings, first: int):
     full_resolution_pixels = int(unresolved.sum())
     if full_resolution_pixels:
         _trace_unresolved(layers, unresolved, frame.full, camera, frame.pattern, settings, frame.environment,
-                          frame.albedo_planes() if frame.albedo is not None else None, first)
+                          frame.albedo, first)
     return layers, full_resolution_pixels
 
 
@@ -525,16 +525,20 @@ def _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, m
 
 def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):
     """Trace at full resolution the pixels the upsampler could not fill (surfaces thinner than a
-    traced block), in place. With albedo (screen-space world light), senders pass on the world
-    light the upsampled Direct found on them, as the traced grid's pre-pass did.
-    layers: (7 - first, H, W), the layers from row `first` (1: AO left out)."""
+    traced block), in place. With albedo ((H, W, 3) Diffuse Color: screen-space world light),
+    senders pass on the world light the upsampled Direct found on them, as the traced grid's
+    pre-pass did. layers: (7 - first, H, W), the layers from row `first` (1: AO left out)."""
     if albedo is not None and full.radiance_pad is not None:
-        found = layers[1 - first:4 - first]
-        # and their bounce: all of the traced grid's (the last bounce's own input is not kept), so
-        # these few pixels get one bounce more than asked, the smallest of them
-        if settings.diffuse_bounces > 1:
-            found = found + layers[4 - first:7 - first]
-        full.unpadded(full.radiance_pad)[:] += found * albedo
+        radiance = full.unpadded(full.radiance_pad)
+
+        def pass_on(rows):           # in blocks of rows: no full-frame temporaries for a few pixels
+            found = layers[1 - first:4 - first, rows]
+            # and their bounce: all of the traced grid's (the last bounce's own input is not kept), so
+            # these few pixels get one bounce more than asked, the smallest of them
+            if settings.diffuse_bounces > 1:
+                found = found + layers[4 - first:7 - first, rows]
+            radiance[:, rows] += found * _finite_planes(albedo[rows])
+        over_row_bands(full.height, pass_on, block=64)
     # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.
     settings = settings.with_(samples=max(settings.samples, UNRESOLVED_SLICES))
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,

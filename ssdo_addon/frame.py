@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .parallel import over_row_bands
 from .passes import as_rgba
 
 BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
@@ -70,22 +71,34 @@ class FinishedFrame:
 
 def spread_into_edges(light: np.ndarray, geometry: np.ndarray) -> np.ndarray:
     """`light` (H, W, C) with each non-geometry pixel given the mean of its geometry neighbours
-    (3x3); pixels with none stay as they are (zero: nothing was lit there)."""
+    (3x3); pixels with none stay as they are (zero: nothing was lit there). In blocks of rows on
+    threads, each with a row of its neighbours above and below: full-frame temporaries cost more
+    in fresh pages than in arithmetic."""
     geometry = np.asarray(geometry, bool)
     if geometry.all() or not geometry.any():
         return light
     height, width = geometry.shape
-    weights = np.pad(geometry.astype(np.float32), 1)
-    values = np.pad(np.where(geometry[..., None], light, 0).astype(np.float32), ((1, 1), (1, 1), (0, 0)))
-    total = np.zeros(light.shape, np.float32)
-    count = np.zeros((height, width), np.float32)
-    for dy in (0, 1, 2):
-        for dx in (0, 1, 2):
-            total += values[dy:dy + height, dx:dx + width]
-            count += weights[dy:dy + height, dx:dx + width]
-    fill = ~geometry & (count > 0)
-    out = np.array(light, np.float32, copy=True)
-    out[fill] = total[fill] / count[fill][:, None]
+    out = np.empty(light.shape, np.float32)
+
+    def spread(rows):
+        first, stop = max(rows.start - 1, 0), min(rows.stop + 1, height)
+        pad_rows = (1 - (rows.start - first), 1 - (stop - rows.stop))     # zero rows outside the frame
+        near = geometry[first:stop]
+        weights = np.pad(near.astype(np.float32), (pad_rows, (1, 1)))
+        values = np.pad(np.where(near[..., None], light[first:stop], 0).astype(np.float32),
+                        (pad_rows, (1, 1), (0, 0)))
+        count_rows = rows.stop - rows.start
+        total = np.zeros((count_rows,) + light.shape[1:], np.float32)
+        count = np.zeros((count_rows, width), np.float32)
+        for dy in (0, 1, 2):
+            for dx in (0, 1, 2):
+                total += values[dy:dy + count_rows, dx:dx + width]
+                count += weights[dy:dy + count_rows, dx:dx + width]
+        fill = ~geometry[rows] & (count > 0)
+        band = out[rows]
+        band[...] = light[rows]
+        band[fill] = total[fill] / count[fill][:, None]
+    over_row_bands(height, spread, block=FRAME_BLOCK_ROWS)
     return out
 
 
@@ -104,31 +117,62 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     geometry: (H, W) bool, the pixels SSDO lit. background: (H, W, 3) world radiance along each
     pixel's view ray, used only when the source was rendered without the world (and the film is
     not transparent). Without a source (an input with no Combined pass), the diffuse image
-    `SSDO Lit` with the geometry as alpha.
+    `SSDO Lit` with the geometry as alpha. Made in blocks of rows on threads (spread_into_edges).
     """
     if source is None:
-        rgba = np.concatenate([lighting.lit, np.asarray(geometry, np.float32)[..., None]], axis=-1)
-        return FinishedFrame(_finite(rgba), DIFFUSE_ONLY)
+        lit, alpha = lighting.lit, np.asarray(geometry, np.float32)[..., None]
+        return FinishedFrame(_in_bands(lit.shape[:2], lambda rows: (lit[rows], alpha[rows])), DIFFUSE_ONLY)
     image = as_rgba(np.asarray(source.image, np.float32))
     if source.own_light_inseparable:
         # bench/eevee_frames.py: Eevee's image + SSDO's bounce 0.118 against Eevee's own 0.070
         # outdoors (1.52 against 1.22 in the street canyon): never deliver a frame worse than it
-        return FinishedFrame(_finite(image), RENDER_KEPT)
-    with np.errstate(invalid="ignore", over="ignore"):     # a render's inf/NaN: made 0 below
-        albedo = np.asarray(source.diffuse_color, np.float32)[..., :3]
-        rgb = image[..., :3] + bounce_light(lighting, geometry, source.world_in_image) * albedo
-        alpha = image[..., 3:4]
-        note = BOUNCE_ADDED
-        if source.diffuse_indirect is not None and np.any(source.diffuse_indirect != 0):
-            rgb = rgb - np.asarray(source.diffuse_indirect, np.float32)[..., :3] * albedo
-            note = BOUNCE_REPLACED
-        if not source.shows_world and not source.film_transparent and background is not None:
-            # the render's world was black: what it would have shown is the world's own radiance,
-            # behind whatever part of each pixel the geometry does not cover
-            rgb = rgb + (1.0 - alpha) * np.asarray(background, np.float32)[..., :3]
-            alpha = np.ones_like(alpha)
-        rgba = np.concatenate([np.maximum(rgb, 0.0), alpha], axis=-1)
-    return FinishedFrame(_finite(rgba), note)
+        return FinishedFrame(_in_bands(image.shape[:2], lambda rows: (image[rows],)), RENDER_KEPT)
+    albedo = np.asarray(source.diffuse_color, np.float32)
+    light = bounce_light(lighting, geometry, source.world_in_image)
+    own = source.diffuse_indirect
+    replaced = own is not None and _any_nonzero(own)
+    black_world = not source.shows_world and not source.film_transparent and background is not None
+
+    def made(rows):
+        with np.errstate(invalid="ignore", over="ignore"):     # a render's inf/NaN: made 0 after
+            colour = albedo[rows, :, :3]
+            rgb = image[rows, :, :3] + light[rows] * colour
+            alpha = image[rows, :, 3:4]
+            if replaced:
+                rgb = rgb - np.asarray(own[rows], np.float32)[..., :3] * colour
+            if black_world:
+                # the render's world was black: what it would have shown is the world's own
+                # radiance, behind whatever part of each pixel the geometry does not cover
+                rgb = rgb + (1.0 - alpha) * np.asarray(background[rows], np.float32)[..., :3]
+                alpha = np.ones_like(alpha)
+            return np.maximum(rgb, 0.0), alpha
+    return FinishedFrame(_in_bands(image.shape[:2], made), BOUNCE_REPLACED if replaced else BOUNCE_ADDED)
+
+
+# Rows per block of the finished frame's arithmetic: a block's temporaries stay in cache and are
+# reused, where whole-frame ones (33 MB at 1080p) were fresh pages every time.
+FRAME_BLOCK_ROWS = 64
+
+
+def _in_bands(shape, parts) -> np.ndarray:
+    """(H, W, 4) float32 from parts(rows) -> arrays whose channels, side by side, are the RGBA of
+    those rows, with NaN and inf made 0; in blocks of rows on threads."""
+    out = np.empty(tuple(shape) + (4,), np.float32)
+
+    def fill(rows):
+        band, first = out[rows], 0
+        for part in parts(rows):
+            band[..., first:first + part.shape[-1]] = part
+            first += part.shape[-1]
+        band[~np.isfinite(band)] = 0.0
+    over_row_bands(shape[0], fill, block=FRAME_BLOCK_ROWS)
+    return out
+
+
+def _any_nonzero(array) -> bool:
+    found = []
+    over_row_bands(array.shape[0], lambda rows: found.append(bool(np.any(array[rows] != 0))), block=FRAME_BLOCK_ROWS)
+    return any(found)
 
 
 def world_background(camera, environment) -> np.ndarray:
@@ -156,7 +200,3 @@ def world_background(camera, environment) -> np.ndarray:
     top = image[y0, x0] * (1 - fx) + image[y0, x1] * fx
     bottom = image[y1, x0] * (1 - fx) + image[y1, x1] * fx
     return (top * (1 - fy) + bottom * fy).astype(np.float32)
-
-
-def _finite(rgba: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(np.nan_to_num(rgba, nan=0.0, posinf=0.0, neginf=0.0), np.float32)

@@ -90,9 +90,13 @@ def run_threaded(jobs, run, workers: int) -> None:
             done.result()
 
 
-def over_row_bands(height: int, work, threads: int = BAND_THREADS) -> None:
-    """work(rows) for slices of rows covering range(height), on up to `threads` threads."""
+def over_row_bands(height: int, work, threads: int = BAND_THREADS, block: int | None = None) -> None:
+    """work(rows) for slices of rows covering range(height), on up to `threads` threads: one slice
+    per thread, or with `block`, slices of that many rows (temporaries that stay in cache)."""
     threads = max(1, min(threads, height // 64))
+    if block:
+        run_threaded([slice(first, min(height, first + block)) for first in range(0, height, block)], work, threads)
+        return
     run_threaded([slice(height * i // threads, height * (i + 1) // threads) for i in range(threads)], work, threads)
 
 

@@ -32,6 +32,8 @@ from .parallel import BAND_THREADS, run_threaded, shared_array
 # to 8K (1920x1080 traced, 3 slices), the Final preset (6 slices, half resolution, 25 % context)
 # to 1440p and at 4K without its context view.
 TRANSPORT_PIXEL_SLICES = 1 << 24
+# Claims per part of the products over them (Transport._parts).
+PART_CLAIMS = 1 << 16
 
 
 class SenderRecords:
@@ -193,10 +195,11 @@ class Transport:
         return out
 
     def _parts(self) -> list:
-        """Slices of the claims for threads, each starting where a receiver's run does."""
+        """Slices of the claims for threads, each starting where a receiver's run does, of about
+        PART_CLAIMS each: a part's gathered rows stay in cache and their memory is reused, where
+        one part per thread (tens of MB at 1080p) was fresh pages every time."""
         first, _ = self.runs()
-        targets = [self.size * i // BAND_THREADS for i in range(1, BAND_THREADS)]
+        targets = list(range(PART_CLAIMS, self.size, PART_CLAIMS))
         cuts = [0] + [int(first[j]) if j < first.size else self.size
                       for j in np.searchsorted(first, targets)] + [self.size]
         return [slice(a, b) for a, b in zip(cuts, cuts[1:]) if b > a]
-
