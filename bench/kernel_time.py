@@ -82,7 +82,7 @@ def split(total, stages) -> str:
 
 def compare(passes, camera, repeat, workers):
     """The issue's ratios, each configuration run in turn `repeat` times (interleaved, so that the
-    machine's load drifts alike over all of them), medians."""
+    machine's load drifts alike over all of them): medians and bests."""
     default = SSDOSettings(threads=workers)
     # the product's default asks for no AO layer (AO Layer off in the panel, on the command line and
     # on the farm); Classic is timed the same way
@@ -106,11 +106,15 @@ def compare(passes, camera, repeat, workers):
             runs[name].append(total)
             for k, v in stage.items():
                 stages[name].setdefault(k, []).append(v)
-    base = statistics.median(runs["default"])
+    # The median says what a run costs on this host as it was; the best of the interleaved runs
+    # says what the code costs when the host's other jobs leave it alone (timeit's rule), the
+    # ratio that moves least between runs on a shared machine.
+    base, base_best = statistics.median(runs["default"]), min(runs["default"])
     for name in cases:
-        total = statistics.median(runs[name])
+        total, best = statistics.median(runs[name]), min(runs[name])
         stage = {k: statistics.median(v) for k, v in stages[name].items()}
-        print(f"  {name:24s} {total:6.2f} s  {total / base:5.2f}x the default  ({split(total, stage)})")
+        print(f"  {name:24s} median {total:5.2f} s  {total / base:5.2f}x the default;  best {best:5.2f} s  "
+              f"{best / base_best:5.2f}x  ({split(total, stage)})")
 
 
 def main(argv=None):

@@ -132,7 +132,9 @@ def _build_tables():
     width = np.clip(stop - start, 0, SECTORS)
     masks = ((np.left_shift(np.uint64(1), width.astype(np.uint64)) - np.uint64(1))
              << start.astype(np.uint64)).astype(np.uint32).ravel()
-    popcount16 = np.array([bin(i).count("1") for i in range(1 << 16)], np.uint8)
+    values, popcount16 = np.arange(1 << 16, dtype=np.uint32), np.zeros(1 << 16, np.uint8)
+    for bit in range(16):            # whole-array shifts: a Python loop over 65,536 ints cost 20 ms per start
+        popcount16 += ((values >> np.uint32(bit)) & np.uint32(1)).astype(np.uint8)
     return boundary, group_angles, masks, popcount16, total.ravel().astype(np.float32)
 
 
