@@ -280,10 +280,14 @@ def lighting_fit(g, radiance_pad=None) -> np.ndarray:
     if pixels.size < 4:
         return np.float32([1.0, 0.0, 0.0, 0.0])
     normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
-    luminance = np.array([0.2126, 0.7152, 0.0722]) @ radiance_pad.take(pixels, axis=1).astype(np.float64)
+    # einsum, not @: a matrix product this long wakes BLAS's own threads, which then spin for a
+    # while after each call, on the cores the workers and threads of the lighting need (measured:
+    # about a CPU-second of spinning per 1080p lighting on 2 cores, a fifth of its wall time)
+    luminance = np.einsum("c,ck->k", np.array([0.2126, 0.7152, 0.0722]),
+                          radiance_pad.take(pixels, axis=1).astype(np.float64))
     basis = np.concatenate([np.ones((1, pixels.size)), normal])
-    gram = basis @ basis.T + 1e-9 * pixels.size * np.eye(4)
-    return np.linalg.solve(gram, basis @ luminance).astype(np.float32)
+    gram = np.einsum("ik,jk->ij", basis, basis) + 1e-9 * pixels.size * np.eye(4)
+    return np.linalg.solve(gram, np.einsum("ik,k->i", basis, luminance)).astype(np.float32)
 
 
 def _sender_rows(g, workers: int) -> np.ndarray:
