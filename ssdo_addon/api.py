@@ -538,7 +538,7 @@ def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, envir
             if settings.diffuse_bounces > 1:
                 found = found + layers[4 - first:7 - first, rows]
             radiance[:, rows] += found * _finite_planes(albedo[rows])
-        over_row_bands(full.height, pass_on, block=64)
+        over_row_bands(full.height, pass_on)
     # A few pixels: trace them with more slices, so that they are not noisier than the filtered rest.
     settings = settings.with_(samples=max(settings.samples, UNRESOLVED_SLICES))
     pattern = make_pattern(settings.samples, settings.pattern_size, settings.seed,

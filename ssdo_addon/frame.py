@@ -98,7 +98,7 @@ def spread_into_edges(light: np.ndarray, geometry: np.ndarray) -> np.ndarray:
         band = out[rows]
         band[...] = light[rows]
         band[fill] = total[fill] / count[fill][:, None]
-    over_row_bands(height, spread, block=FRAME_BLOCK_ROWS)
+    over_row_bands(height, spread)
     return out
 
 
@@ -149,11 +149,6 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     return FinishedFrame(_in_bands(image.shape[:2], made), BOUNCE_REPLACED if replaced else BOUNCE_ADDED)
 
 
-# Rows per block of the finished frame's arithmetic: a block's temporaries stay in cache and are
-# reused, where whole-frame ones (33 MB at 1080p) were fresh pages every time.
-FRAME_BLOCK_ROWS = 64
-
-
 def _in_bands(shape, parts) -> np.ndarray:
     """(H, W, 4) float32 from parts(rows) -> arrays whose channels, side by side, are the RGBA of
     those rows, with NaN and inf made 0; in blocks of rows on threads."""
@@ -165,13 +160,13 @@ def _in_bands(shape, parts) -> np.ndarray:
             band[..., first:first + part.shape[-1]] = part
             first += part.shape[-1]
         band[~np.isfinite(band)] = 0.0
-    over_row_bands(shape[0], fill, block=FRAME_BLOCK_ROWS)
+    over_row_bands(shape[0], fill)
     return out
 
 
 def _any_nonzero(array) -> bool:
     found = []
-    over_row_bands(array.shape[0], lambda rows: found.append(bool(np.any(array[rows] != 0))), block=FRAME_BLOCK_ROWS)
+    over_row_bands(array.shape[0], lambda rows: found.append(bool(np.any(array[rows] != 0))))
     return any(found)
 
 

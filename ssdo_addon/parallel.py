@@ -90,14 +90,16 @@ def run_threaded(jobs, run, workers: int) -> None:
             done.result()
 
 
-def over_row_bands(height: int, work, threads: int = BAND_THREADS, block: int | None = None) -> None:
-    """work(rows) for slices of rows covering range(height), on up to `threads` threads: one slice
-    per thread, or with `block`, slices of that many rows (temporaries that stay in cache)."""
+# Rows per block of the whole-frame maps (over_row_bands): a block's temporaries stay in cache and
+# their memory is reused, where a band per thread (half a 1080p frame, tens of MB) was fresh pages
+# every time (the EXR's half-float cast 0.078 -> 0.044 s at 1080p).
+BAND_ROWS = 64
+
+
+def over_row_bands(height: int, work, threads: int = BAND_THREADS, rows: int = BAND_ROWS) -> None:
+    """work(rows) for blocks of `rows` rows covering range(height), on up to `threads` threads."""
     threads = max(1, min(threads, height // 64))
-    if block:
-        run_threaded([slice(first, min(height, first + block)) for first in range(0, height, block)], work, threads)
-        return
-    run_threaded([slice(height * i // threads, height * (i + 1) // threads) for i in range(threads)], work, threads)
+    run_threaded([slice(first, min(height, first + rows)) for first in range(0, height, rows)], work, threads)
 
 
 # A worker that finishes no job for this long is taken for stuck (see the module docstring) and the

@@ -9,6 +9,7 @@ import numpy as np
 from . import exr_io
 from .camera import Camera
 from .errors import SSDOInputError
+from .parallel import over_row_bands
 
 
 @dataclass
@@ -51,18 +52,32 @@ class RenderPasses:
 
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
     """L_pixel, the light a pixel sends on: Diffuse Direct x Diffuse Color (+ Emission)."""
-    radiance = np.asarray(diffuse_direct, np.float32) * np.asarray(diffuse_color, np.float32)
-    if emission is not None:
-        radiance = radiance + np.asarray(emission, np.float32)
+    direct, colour = np.asarray(diffuse_direct, np.float32), np.asarray(diffuse_color, np.float32)
+    radiance = np.empty(np.broadcast_shapes(direct.shape, colour.shape), np.float32)
+
+    def send(rows):                  # in blocks of rows on threads: no full-frame temporaries
+        np.multiply(direct[rows], colour[rows], out=radiance[rows])
+        if emission is not None:
+            radiance[rows] += np.asarray(emission[rows], np.float32)
+    over_row_bands(radiance.shape[0], send)
     return radiance
 
 
 def geometry_mask(normal, depth=None):
     """Geometry pixels: Blender writes zero normals on background (both engines), and Cycles
     a depth of 1e10 there."""
-    mask = np.any(np.asarray(normal) != 0, axis=-1)
-    if depth is not None:
-        mask &= np.asarray(depth) < exr_io.BACKGROUND_DEPTH
+    normal = np.asarray(normal)
+    mask = np.empty(normal.shape[:2], bool)
+
+    def find(rows):                  # per channel, in blocks of rows: any() across 3 interleaved
+        band = normal[rows]          # channels is numpy's slowest reduction (25 ms at 1080p)
+        found = band[..., 0] != 0
+        for channel in range(1, band.shape[-1]):
+            found |= band[..., channel] != 0
+        if depth is not None:
+            found &= np.asarray(depth[rows]) < exr_io.BACKGROUND_DEPTH
+        mask[rows] = found
+    over_row_bands(mask.shape[0], find)
     return mask
 
 

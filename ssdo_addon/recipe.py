@@ -29,6 +29,7 @@ from .api import compute_ssdo
 from .environment import UniformEnvironment
 from .errors import SSDOInputError
 from .frame import FrameSource, finished_frame, world_background
+from .parallel import over_row_bands
 from .settings import resolution_name
 
 WORLD_LIGHTS = ("traced", "screen")
@@ -185,8 +186,15 @@ def skip_note(stats: dict) -> str:
 def lit_image(passes, direct, indirect) -> np.ndarray:
     """Diffuse Direct x Diffuse Color + Emission (the senders' radiance, `passes.radiance`) +
     (SSDO Direct + SSDO Indirect) x Diffuse Color; a missing Diffuse Color counts as white."""
-    albedo = passes.diffuse_color if passes.diffuse_color is not None else np.ones_like(direct)
-    image = (direct + indirect) * albedo
-    if passes.radiance is not None:
-        image += passes.radiance
-    return np.ascontiguousarray(image, np.float32)
+    albedo, radiance = passes.diffuse_color, passes.radiance
+    image = np.empty(np.shape(direct), np.float32)
+
+    def lit(rows):                   # in blocks of rows on threads: no full-frame temporaries
+        band = image[rows]
+        np.add(direct[rows], indirect[rows], out=band)
+        if albedo is not None:
+            band *= albedo[rows]
+        if radiance is not None:
+            band += radiance[rows]
+    over_row_bands(image.shape[0], lit)
+    return image
