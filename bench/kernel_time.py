@@ -3,10 +3,11 @@
     python bench/kernel_time.py                       # 1920x1080, the default settings, 1 and all workers
     python bench/kernel_time.py --mode classic --samples 16
     python bench/kernel_time.py --width 3840 --height 2160 --memory
-    python bench/kernel_time.py --compare             # one run, interleaved: the default against
+    python bench/kernel_time.py --compare --command   # one run, interleaved: the default against
                                                       # Classic N=16 (both without the AO layer,
                                                       # as the product's default), bounce 0, AO
-                                                      # asked, surfaces not connected, one bounce
+                                                      # asked, surfaces not connected, one bounce;
+                                                      # then the whole `passes` command (--command)
 
 Times are the median of --repeat runs of the lighting recipe (`recipe.light_passes` on passes whose
 Diffuse Direct holds the world, as Blender's normal render, with a Diffuse Color pass, and no AO
@@ -135,6 +136,9 @@ def main(argv=None):
                         help="time, interleaved in one run, the default (no AO layer, as the product's) "
                              "against Classic N=16, the default with bounce 0, with AO asked, with surfaces "
                              "not connected and with one bounce")
+    parser.add_argument("--command", action="store_true",
+                        help="with --compare: then time the whole `passes` command at this size against its "
+                             "lighting (bench/command_time.py), in the same run")
     parser.add_argument("--memory", action="store_true",
                         help="only report the peak resident memory of one single-process run (no timings)")
     args = parser.parse_args(argv)
@@ -153,6 +157,10 @@ def main(argv=None):
           f"{f', {args.steps} steps' if args.mode != 'classic' else ''}, {os.cpu_count()} CPUs")
     if args.compare:
         compare(passes, camera, args.repeat, args.workers[0] if args.workers else 0)
+        if args.command:
+            from bench.command_time import main as command_time
+
+            command_time(args.width, args.height)
         return
     for workers in ([] if args.memory else args.workers or sorted({1, os.cpu_count() or 1})):
         for denoise in (False, True):
