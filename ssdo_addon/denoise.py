@@ -131,6 +131,9 @@ def _separable(channels, normals, depth, positions, valid, taps, tolerance, work
 
     def band(rows):
         lo, hi = rows
+        if not valid[lo:hi].any():           # background alone keeps its input
+            out[:, lo:hi] = channels[:, lo:hi]
+            return
         top, bottom = max(0, lo - pad), min(height, hi + pad)
         local_rows = slice(top - lo + pad, bottom - lo + pad)
         local_shape = (hi - lo + 2 * pad, width + 2 * pad)

@@ -144,6 +144,10 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
 
     def job(span):
         lo, hi = span                        # traced rows lo..hi, and the full rows between them
+        if not full.valid[factor * lo:factor * hi].any():    # sky alone: nothing to bring back
+            if ao_row:
+                out[0, factor * lo:factor * hi] = 1.0
+            return
         # the neighbours' arrays for these rows, gathered once per full column (dj = 0, 1)
         q_rows = slice(lo, min(hi + 1, s_valid.shape[0]))
         gathered = [(s_nrm[:, q_rows].take(cols, axis=2), s_pos[:, q_rows].take(cols, axis=2),
