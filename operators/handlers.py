@@ -170,7 +170,7 @@ def _light_frame(scene, passes_path, layer_name):
         passes = with_denoised_indirect(passes, denoised)
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    camera = scene_inputs.camera_from_scene(scene, depsgraph)
+    camera = scene_inputs.rendered_camera(scene, depsgraph)        # a cropped border: its window
     source = passes.frame_source(world_in_image=True)
     if source is not None:
         source = replace(source, film_transparent=scene.render.film_transparent,

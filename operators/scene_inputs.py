@@ -10,6 +10,7 @@ import bpy
 
 from ..ssdo_addon import Camera, SSDOInputError, UniformEnvironment
 from ..ssdo_addon import exr_io
+from ..ssdo_addon.camera import border_window
 from ..ssdo_addon.environment import EquirectEnvironment
 from . import compat
 
@@ -21,6 +22,16 @@ _world_cache: dict = {}
 def render_size(scene) -> tuple[int, int]:
     scale = scene.render.resolution_percentage / 100.0
     return max(1, int(scene.render.resolution_x * scale)), max(1, int(scene.render.resolution_y * scale))
+
+
+def cropped_window(scene) -> tuple[int, int, int, int] | None:
+    """(left, top, width, height) of the image a render cropped to its border holds (camera.
+    border_window), or None when the render is the whole frame."""
+    render = scene.render
+    if not (render.use_border and render.use_crop_to_border):
+        return None
+    return border_window((render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y),
+                         *render_size(scene))
 
 
 def check_camera(scene):
@@ -45,6 +56,14 @@ def camera_from_scene(scene, depsgraph) -> Camera:
                                            scale_y=scene.render.pixel_aspect_y)
     return Camera(width, height, [list(row) for row in world_to_camera],
                   [list(row) for row in projection @ world_to_camera]).as_stored()
+
+
+def rendered_camera(scene, depsgraph) -> Camera:
+    """The camera of the image the scene's own render makes: camera_from_scene, or its window
+    when the render is cropped to its border (what Apply on Render lights)."""
+    camera = camera_from_scene(scene, depsgraph)
+    window = cropped_window(scene)
+    return camera if window is None else camera.window(*window).as_stored()
 
 
 # -- world light --------------------------------------------------------------------------------

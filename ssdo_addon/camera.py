@@ -101,6 +101,23 @@ class Camera:
                       world_to_camera=self.world_to_camera.astype(np.float32).astype(np.float64),
                       world_to_ndc=self.world_to_ndc.astype(np.float32).astype(np.float64))
 
+    def window(self, left: int, top: int, width: int, height: int) -> "Camera":
+        """The camera of a window of this frame, as Blender renders a border cropped to itself:
+        the window's pixel (col, row) is this camera's (left + col, top + row), rows from the top.
+
+        In NDC the window spans x in [-1 + 2 left / W, -1 + 2 (left + width) / W] (y likewise,
+        pointing up): x' = (x - centre) W / width, which on the clip rows is
+        row_x' = (row_x - centre row_w) W / width."""
+        if not (0 <= left < left + width <= self.width and 0 <= top < top + height <= self.height):
+            raise SSDOInputError(f"the window {width}x{height} at ({left}, {top}) is not inside the "
+                                 f"{self.width}x{self.height} frame")
+        ndc = self.world_to_ndc.copy()
+        centre_x = -1.0 + (2.0 * left + width) / self.width
+        centre_y = 1.0 - (2.0 * top + height) / self.height
+        ndc[0] = (self.world_to_ndc[0] - centre_x * self.world_to_ndc[3]) * (self.width / width)
+        ndc[1] = (self.world_to_ndc[1] - centre_y * self.world_to_ndc[3]) * (self.height / height)
+        return Camera(width=width, height=height, world_to_camera=self.world_to_camera, world_to_ndc=ndc)
+
     def exr_attributes(self) -> dict:
         """The matrices as OpenEXR row-vector attributes (16 floats each)."""
         return {"worldToCamera": tuple(float(v) for v in self.world_to_camera.T.ravel()),
@@ -145,3 +162,17 @@ class Camera:
         pixel_rows = np.stack([col_row, row_row, w_row])
         depth_row = -(self.world_to_camera @ shift)[2]
         return pixel_rows, depth_row
+
+
+def border_window(border, width: int, height: int) -> tuple[int, int, int, int] | None:
+    """(left, top, width, height), rows from the top, of the image Blender renders for a border
+    (min_x, max_x, min_y, max_y: fractions of the frame, y up) cropped to itself: each edge is the
+    float32 fraction times the frame size, truncated, as Blender's RE_InitState makes its disprect.
+    None for a border with no pixel inside."""
+    edge = lambda fraction, size: int(np.float32(fraction) * np.float32(size))
+    min_x, max_x, min_y, max_y = border
+    left, right = edge(min_x, width), edge(max_x, width)
+    bottom, top = edge(min_y, height), edge(max_y, height)
+    if right <= left or top <= bottom:
+        return None
+    return left, height - top, right - left, top - bottom

@@ -669,6 +669,50 @@ def scenario_apply_on_render_frames():
     result["render_vs_finished"] = relative_rmse(rendered, finished)
 
 
+def scenario_apply_on_render_border():
+    """Apply on Render with a render border, cropped and not: each frame's finished frame is the
+    size Blender renders (the border alone when cropped), holds SSDO, and the cropped one is the
+    uncropped one's border region."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    render = scene.render
+    render.use_border = True
+    render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = 0.25, 0.8, 0.2, 0.7
+    scene.frame_start = scene.frame_end = 1
+    render.filepath = str(WORKDIR / "render_")
+    render.image_settings.file_format = "PNG"
+    scene.ssdo.apply_on_render = True
+    frames = {}
+    for crop in (False, True):
+        render.use_crop_to_border = crop
+        scene.ssdo.output_path = str(WORKDIR / f"border_{'crop' if crop else 'full'}_")
+        bpy.ops.render.render(animation=True)
+        files = sorted(p.name for p in WORKDIR.iterdir() if p.name.startswith(f"border_{'crop' if crop else 'full'}_"))
+        result[f"files_{crop}"] = files
+        exr = next((WORKDIR / f for f in files if f.endswith(".exr")), None)
+        if exr is not None:
+            layers = read_layers(exr, names=("SSDO Combined", "SSDO Indirect"))
+            frames[crop] = layers
+            result[f"shape_{crop}"] = list(layers["SSDO Combined"].shape)
+            result[f"indirect_max_{crop}"] = float(layers["SSDO Indirect"].max())
+            result[f"finite_{crop}"] = bool(np.isfinite(layers["SSDO Combined"]).all())
+            # the camera the frame was lit with puts every geometry pixel's position on its centre
+            from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
+            lit = load_passes(exr)
+            rows, _ = lit.camera.relative_transforms()
+            q = np.einsum("ij,hwj->hwi", rows[:, :3], lit.position.astype(np.float64) - lit.camera.origin_world) + rows[:, 3]
+            cols, lines = np.meshgrid(np.arange(lit.camera.width) + 0.5, np.arange(lit.camera.height) + 0.5)
+            miss = np.maximum(np.abs(q[..., 0] / q[..., 2] - cols), np.abs(q[..., 1] / q[..., 2] - lines))
+            result[f"projection_error_{crop}"] = float(miss[lit.mask].max())
+    result["last_report"] = scene.ssdo.last_report
+    if len(frames) == 2:
+        left, top, width, height = 12, 11, 26, 18        # the border above: Blender's truncated edges
+        for name in ("SSDO Combined", "SSDO Indirect"):
+            window = frames[False][name][top:top + height, left:left + width]
+            result[f"crop_vs_window_{name}"] = relative_rmse(frames[True][name], window)
+
+
 def scenario_apply_on_render_unwritable():
     """Apply on Render to a folder it cannot write: the job stops before its first frame, with
     exit code 2 and one line, and writes nothing."""

@@ -310,6 +310,20 @@ def test_apply_on_render_numbers_each_finished_frame(python, extension_zip, tmp_
     assert result["composite_vs_finished"] < 0.002 < 0.01 < result["render_vs_finished"], result
 
 
+def test_apply_on_render_with_a_render_border_cropped_and_not(python, extension_zip, tmp_path):
+    """A border cropped to itself renders a smaller image: its frame is lit with the camera of that
+    window (it stopped the job before: "the camera is for 48x36 pixels but the passes are 26x18")."""
+    result = run_scenario(python, "apply_on_render_border", extension_zip, tmp_path)
+    assert result["files_False"] == ["border_full_0001.exr", "border_full_0001.png"], result
+    assert result["files_True"] == ["border_crop_0001.exr", "border_crop_0001.png"], result
+    assert result["shape_False"] == [36, 48, 4] and result["shape_True"] == [18, 26, 4]
+    assert result["finite_True"] and result["indirect_max_True"] > 0.05       # SSDO's bounce is in it
+    assert result["projection_error_True"] < 0.01 and result["projection_error_False"] < 0.01, result
+    # the render's own image, the same pixels: only SSDO's bounce differs (past the cropped frame's
+    # edge the floor runs on; past the uncropped border there is nothing)
+    assert result["crop_vs_window_SSDO Combined"] < 0.15, result
+
+
 def test_apply_on_render_that_cannot_write_stops_the_job(python, extension_zip, tmp_path):
     completed = subprocess.run([python, str(SCENARIOS), "apply_on_render_unwritable", str(extension_zip),
                                 str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600)
