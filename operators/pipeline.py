@@ -270,8 +270,12 @@ class SSDORun:
                 frame = passes.frame_source(world_in_image=contents.direct_has_world)
                 if frame is not None:
                     frame = replace(frame, film_transparent=self.scene.render.film_transparent)
-            self.result = finish(cropped_result(lighting, cached.border), frame, passes.mask,
-                                 cached.frame_camera or cached.camera, environment)
+            lit, camera = cropped_result(lighting, cached.border), cached.frame_camera or cached.camera
+            window = scene_inputs.cropped_window(self.scene)
+            if window is not None:   # F12 renders the border's window alone: the layers are that window's
+                passes, lit, frame, camera = windowed(passes, lit, frame, camera, window)
+                self.notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
+            self.result = finish(lit, frame, passes.mask, camera, environment)
             self.notes.append(trace_note(lighting.stats))
             if skip_note(lighting.stats):
                 self.notes.append(skip_note(lighting.stats))
@@ -283,8 +287,7 @@ class SSDORun:
             yield self.STAGES[4]
             start = time.perf_counter()
             path = self._output_path()
-            enabled = writeback.publish(self.scene, passes, self.result, contents,
-                                        cached.frame_camera or cached.camera, path, frame=self.frame,
+            enabled = writeback.publish(self.scene, passes, self.result, contents, camera, path, frame=self.frame,
                                         view_layer=self.view_layer,
                                         lit_with={**provenance.header(environment, kernel_settings),
                                                   **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
@@ -370,17 +373,33 @@ class SSDORun:
         return "; ".join([stages] + notes)
 
 
+RESULT_LAYERS = ("direct", "indirect", "ao", "lit")
+PASS_FIELDS = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
+               "combined", "diffuse_indirect")
+FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect")
+
+
+def _cut(record, names, cut):
+    """`record` (a dataclass) with the arrays `names` (those it holds) cut the same way."""
+    return replace(record, **{name: cut(getattr(record, name)) for name in names if getattr(record, name) is not None})
+
+
 def cropped_result(result, border):
     if not any(border):
         return result
-    return replace(result, **{name: overscan.crop(getattr(result, name), border)
-                              for name in ("direct", "indirect", "ao", "lit") if getattr(result, name) is not None})
+    return _cut(result, RESULT_LAYERS, lambda array: overscan.crop(array, border))
 
 
 def cropped_passes(passes, border):
     if not any(border):
         return passes
-    fields = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
-              "combined", "diffuse_indirect")
-    return replace(passes, **{name: overscan.crop(getattr(passes, name), border) for name in fields
-                              if getattr(passes, name) is not None})
+    return _cut(passes, PASS_FIELDS, lambda array: overscan.crop(array, border))
+
+
+def windowed(passes, result, frame, camera, window):
+    """The passes, layers, frame source and camera of a window of the frame (left, top, width,
+    height; scene_inputs.cropped_window): what a render cropped to its border shows."""
+    left, top, width, height = window
+    cut = lambda array: array[top:top + height, left:left + width]
+    return (_cut(passes, PASS_FIELDS, cut), _cut(result, RESULT_LAYERS, cut),
+            _cut(frame, FRAME_FIELDS, cut) if frame is not None else None, camera.window(*window).as_stored())

@@ -713,6 +713,37 @@ def scenario_apply_on_render_border():
             result[f"crop_vs_window_{name}"] = relative_rmse(frames[True][name], window)
 
 
+def scenario_render_border():
+    """Render SSDO with a render border cropped to itself: SSDO's images are the border's window
+    of the whole frame's layers, and the F12 composite of the cropped render adds SSDO's bounce
+    where that render's own pixels are."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    result["whole"] = run_operator("render")
+    whole = image_pixels("SSDO Indirect").reshape(36, 48, 4)[::-1, :, :3]
+    render = scene.render
+    render.use_border, render.use_crop_to_border = True, True
+    render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = 0.25, 0.8, 0.2, 0.7
+    result["cropped"] = run_operator("render")
+    result["report"] = scene.ssdo.last_report
+    result["sizes"] = {name: image_stats(name)["size"] for name in ("SSDO Indirect", "SSDO Combined")}
+    left, top, width, height = 12, 11, 26, 18
+    indirect = image_pixels("SSDO Indirect").reshape(height, width, 4)[::-1, :, :3]
+    result["window_vs_whole"] = float(np.abs(indirect - whole[top:top + height, left:left + width]).max())
+    rgb = lambda image: image[..., :3]
+    composite = render_image(scene, WORKDIR / "cropped_composite.exr")
+    rendered = render_image(scene, WORKDIR / "cropped_render.exr", compositing=False)
+    result["composite_shape"] = list(composite.shape)
+    albedo = image_pixels("SSDO Diffuse Color").reshape(height, width, 4)[::-1, :, :3]
+    result["changed"] = relative_rmse(rgb(composite), rgb(rendered))
+    result["brightness"] = float(rgb(composite).mean() / max(rgb(rendered).mean(), 1e-9))
+    # where SSDO's light lands in the composite: with the layers misplaced (the whole frame's
+    # images in a cropped render) it would follow the wrong pixels
+    swapped = rgb(composite) - rgb(rendered)
+    result["swap_vs_bounce_correlation"] = float(np.corrcoef(swapped.ravel(), (indirect * albedo).ravel())[0, 1])
+
+
 def scenario_apply_on_render_unwritable():
     """Apply on Render to a folder it cannot write: the job stops before its first frame, with
     exit code 2 and one line, and writes nothing."""

@@ -324,6 +324,20 @@ def test_apply_on_render_with_a_render_border_cropped_and_not(python, extension_
     assert result["crop_vs_window_SSDO Combined"] < 0.15, result
 
 
+def test_render_ssdo_with_a_cropped_render_border(python, extension_zip, tmp_path):
+    """Render SSDO lights the whole frame and keeps the border's window: SSDO's images are the size
+    of the cropped render, the whole frame's layers there to the bit, and F12 composites them on
+    the cropped render's own pixels (the whole frame's images in it would be misplaced)."""
+    result = run_scenario(python, "render_border", extension_zip, tmp_path)
+    assert result["whole"] == "ok" and result["cropped"] == "ok", result
+    assert "cropped to the render border (26x18)" in result["report"]
+    assert result["sizes"] == {"SSDO Indirect": [26, 18], "SSDO Combined": [26, 18]}
+    assert result["window_vs_whole"] == 0.0
+    assert result["composite_shape"] == [18, 26, 4]
+    assert 1e-3 < result["changed"] and result["brightness"] <= 1.03, result
+    assert result["swap_vs_bounce_correlation"] > 0.2, result
+
+
 def test_apply_on_render_that_cannot_write_stops_the_job(python, extension_zip, tmp_path):
     completed = subprocess.run([python, str(SCENARIOS), "apply_on_render_unwritable", str(extension_zip),
                                 str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600)
