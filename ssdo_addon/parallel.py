@@ -66,10 +66,17 @@ def can_fork() -> bool:
     return hasattr(os, "fork") and sys.platform.startswith("linux")
 
 
+def available_cores() -> int:
+    """The cores this process may run on (a container's or a farm slot's share, where
+    os.cpu_count() counts the whole machine's)."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    return max(1, len(cores) if cores else (os.cpu_count() or 1))
+
+
 # Threads for whole-frame array work (casts, copies, per-pixel maps of the file I/O and previews):
 # one numpy call over a band of a few hundred rows runs long enough, with the GIL released, for
 # threads to pay, unlike the kernel's short calls (module doc). The result is the same elementwise.
-BAND_THREADS = min(4, os.cpu_count() or 1)
+BAND_THREADS = min(4, available_cores())
 
 
 def run_threaded(jobs, run, workers: int) -> None:

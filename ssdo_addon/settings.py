@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, fields, replace
 
 from .declaration import NOWHERE, field_option, setting
 from .errors import SSDOInputError
+from .parallel import available_cores
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
@@ -131,10 +131,7 @@ class SSDOSettings:
     @property
     def worker_count(self) -> int:
         """threads, or 0: the cores this process may run on (a container's or a farm slot's share)."""
-        if self.threads:
-            return self.threads
-        available = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-        return max(1, len(available) if available else (os.cpu_count() or 1))
+        return self.threads or available_cores()
 
     @property
     def sender_area(self) -> float:

@@ -101,3 +101,18 @@ def test_jobs_are_shared_by_claims_and_more_jobs_than_claims_all_run():
 
     parallel.run_jobs(range(many.size), tick, workers=3)
     assert many.min() == many.max() == 1
+
+
+def test_workers_and_threads_follow_the_cores_this_process_may_use():
+    """A farm slot or container pinned to one core of a bigger machine: one worker and one band
+    thread (os.cpu_count() counts the whole machine)."""
+    import subprocess
+    import sys
+
+    script = ("import os; os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]}); "
+              "from ssdo_addon import SSDOSettings; from ssdo_addon.parallel import BAND_THREADS; "
+              "print(SSDOSettings().worker_count, BAND_THREADS, SSDOSettings(threads=3).worker_count, os.cpu_count())")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    workers, threads, asked, machine = map(int, done.stdout.split())
+    assert (workers, threads, asked) == (1, 1, 3) and machine >= 1
