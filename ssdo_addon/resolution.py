@@ -144,27 +144,32 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
 
     def job(span):
         lo, hi = span                        # traced rows lo..hi, and the full rows between them
-        if not full.valid[factor * lo:factor * hi].any():    # sky alone: nothing to bring back
-            if ao_row:
-                out[0, factor * lo:factor * hi] = 1.0
+        # only the columns from the first traced column at or left of the band's geometry to its
+        # last geometry pixel: outside them is background (sky, or outside a render border)
+        columns = np.flatnonzero(full.valid[factor * lo:factor * hi].any(axis=0))
+        if ao_row:
+            out[0, factor * lo:factor * hi] = 1.0            # background; geometry is written below
+        if not columns.size:
             return
+        first, stop = columns[0] // factor * factor, columns[-1] + 1
+        span_cols = slice(first, stop)
         # the neighbours' arrays for these rows, gathered once per full column (dj = 0, 1)
         q_rows = slice(lo, min(hi + 1, s_valid.shape[0]))
         gathered = [(s_nrm[:, q_rows].take(cols, axis=2), s_pos[:, q_rows].take(cols, axis=2),
                      s_valid[q_rows].take(cols, axis=1), s_layers[:, q_rows].take(cols, axis=2))
-                    for cols in neighbour_cols]
+                    for cols in (cols[span_cols] for cols in neighbour_cols)]
         for a in range(factor):
             rows = slice(factor * lo + a, min(height, factor * hi + a), factor)
-            valid = full.valid[rows]
+            valid = full.valid[rows, span_cols]
             count_r = valid.shape[0]
             if count_r == 0:
                 continue
-            p, n, z = f_pos[:, rows], f_nrm[:, rows], f_depth[rows]
+            p, n, z = f_pos[:, rows, span_cols], f_nrm[:, rows, span_cols], f_depth[rows, span_cols]
             # finite for any depth: a tiny one must not turn 0 x inf into NaN below
             inv_tol = np.where(valid, 1.0 / np.maximum(PLANE_TOLERANCE * np.where(valid, z, 1), 1e-30), 0)
             inv_tol = np.minimum(inv_tol, 1e30).astype(np.float32)
-            acc = np.zeros((channels, count_r, width), np.float32)
-            total = np.zeros((count_r, width), np.float32)
+            acc = np.zeros((channels,) + valid.shape, np.float32)
+            total = np.zeros(valid.shape, np.float32)
             for di in (0, 1):
                 if row_weights[di][a] == 0:
                     continue
@@ -179,7 +184,7 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
                     off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
                     closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
                     # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms
-                    pair = pair_weights[a][di][dj]
+                    pair = pair_weights[a][di][dj][span_cols]
                     weight = pair * dot
                     weight *= closeness
                     weight *= g_valid[q]
@@ -189,12 +194,13 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
             band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
             lost = valid & ~resolved
             if a == 0:   # the traced pixels themselves: their own values
-                band[:, :, ::factor] = s_layers[:, lo:lo + count_r, :band[:, :, ::factor].shape[2]]
+                traced = first // factor
+                band[:, :, ::factor] = s_layers[:, lo:lo + count_r, traced:traced + band[:, :, ::factor].shape[2]]
                 lost[:, ::factor] = False
             if ao_row:
                 band[0][~valid] = 1.0
-            out[:, rows] = band
-            unresolved[rows] = lost
+            out[:, rows, span_cols] = band
+            unresolved[rows, span_cols] = lost
 
     band_rows = max(1, _BAND_ROWS // factor)
     run_threaded([(lo, min(small.height, lo + band_rows)) for lo in range(0, small.height, band_rows)], job, workers)
