@@ -658,6 +658,14 @@ def scenario_apply_on_render_frames():
     layers = read_layers(WORKDIR / "shot0002.exr", names=("SSDO Combined", "SSDO Indirect"))
     result["indirect_max"] = float(layers["SSDO Indirect"].max())
     result["group"] = compositor(scene)
+    # what the UI's timer runs when the job ends (bpy.app.timers run only in the UI): it tags the
+    # compositor tree on this Blender's API, leaves the group's mute as it was, and runs once
+    from bl_ext.user_default.ssdo.operators import handlers
+    group = compositor_tree_of(scene).nodes["SSDO Group"]
+    muted = group.mute
+    result["recomposite_returns"] = handlers._recomposite(scene.name_full)
+    result["recomposite_kept_mute"] = group.mute == muted
+    result["recomposite_missing_scene"] = handlers._recomposite("no such scene")
     # the composite after the job (what the UI shows once the compositor runs again on the last
     # frame): the group and the images hold that frame's finished frame
     finished = read_layers(WORKDIR / "shot0003.exr", names=("SSDO Combined",))["SSDO Combined"][..., :3]

@@ -303,6 +303,10 @@ def test_apply_on_render_numbers_each_finished_frame(python, extension_zip, tmp_
     assert result["files"] == [f"shot{f:04d}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
     assert result["has_combined"] and result["indirect_max"] > 0
     assert result["group"]["wired"]                            # wired back after the job
+    # the UI's re-composite at the job's end: runs once (a timer returning None), keeps the mute,
+    # and a scene closed meanwhile is no error
+    assert result["recomposite_returns"] is None and result["recomposite_kept_mute"]
+    assert result["recomposite_missing_scene"] is None
     nodes = result["group"]["nodes"]                            # set up twice: nothing doubled
     assert not any(".00" in name for name in nodes) and "SSDO Indirect Denoised" in nodes, nodes
     # and the next composite of the last frame (the UI runs it at once) is that frame's finished
