@@ -292,7 +292,9 @@ class SSDORun:
                                         lit_with={**provenance.header(environment, kernel_settings),
                                                   **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
                                                      if context is not None else {})},
-                                        context=context)
+                                        # a window's EXR holds no context view: it lines up with the
+                                        # whole frame's grid, and `passes` then says it is left out
+                                        context=context if window is None else None)
             if enabled:
                 listed = enabled[0] if len(enabled) == 1 else f"{', '.join(enabled[:-1])} and {enabled[-1]}"
                 self.notes.append(f"switched on the {listed} passes for the compositor")

@@ -733,8 +733,15 @@ def scenario_render_border():
     render = scene.render
     render.use_border, render.use_crop_to_border = True, True
     render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = 0.25, 0.8, 0.2, 0.7
+    scene.ssdo.output_exr, scene.ssdo.output_path = True, str(WORKDIR / "window.exr")
     result["cropped"] = run_operator("render")
     result["report"] = scene.ssdo.last_report
+    # its EXR re-lights on the command line (the window's camera in its header)
+    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    written = sorted(p for p in WORKDIR.iterdir() if p.name.startswith("window") and p.suffix == ".exr")
+    result["relit"] = main(["passes", str(written[0]), "-o", str(WORKDIR / "relit.exr"), "-q"]) if written else None
+    if written:
+        result["relit_size"] = list(read_layers(WORKDIR / "relit.exr", names=("SSDO Indirect",))["SSDO Indirect"].shape)
     result["sizes"] = {name: image_stats(name)["size"] for name in ("SSDO Indirect", "SSDO Combined")}
     left, top, width, height = 12, 11, 26, 18
     indirect = image_pixels("SSDO Indirect").reshape(height, width, 4)[::-1, :, :3]

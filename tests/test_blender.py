@@ -340,6 +340,7 @@ def test_render_ssdo_with_a_cropped_render_border(python, extension_zip, tmp_pat
     assert result["composite_shape"] == [18, 26, 4]
     assert 1e-3 < result["changed"] and result["brightness"] <= 1.03, result
     assert result["swap_vs_bounce_correlation"] > 0.2, result
+    assert result["relit"] == 0 and result["relit_size"] == [18, 26, 3], result    # `passes` re-lights its EXR
 
 
 def test_apply_on_render_that_cannot_write_stops_the_job(python, extension_zip, tmp_path):
