@@ -24,7 +24,8 @@ def camera_data(blend_path, frame=None, verbose=False) -> dict:
     scene = bpy.context.scene
     if frame is not None:
         scene.frame_set(frame)
-    camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
+    # the camera of the image the scene renders: a border cropped to itself renders its window alone
+    camera = scene_inputs.rendered_camera(scene, bpy.context.evaluated_depsgraph_get())
     data = camera.to_dict()
     data.update(type=scene.camera.data.type, scene=scene.name, camera=scene.camera.name,
                 frame=scene.frame_current)

@@ -7,6 +7,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ssdo_addon import Camera
@@ -31,6 +32,10 @@ settings = scene.render.image_settings
 if hasattr(settings, "media_type"):
     settings.media_type = "MULTI_LAYER_IMAGE"
 settings.file_format = "OPEN_EXR_MULTILAYER"
+if len(sys.argv) > 4:          # a render border cropped to itself: the image is the border's window
+    scene.render.use_border = scene.render.use_crop_to_border = True
+    scene.render.border_min_x, scene.render.border_max_x = 0.25, 0.8
+    scene.render.border_min_y, scene.render.border_max_y = 0.2, 0.7
 scene.render.filepath = sys.argv[2]
 bpy.ops.render.render(write_still=True)
 bpy.ops.wm.save_as_mainfile(filepath=sys.argv[3], copy=True)
@@ -112,3 +117,30 @@ def test_a_scene_without_a_camera_is_one_line(rendered, tmp_path):
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and "has no active camera" in lines[0], err
     assert not (tmp_path / "c.json").exists() and list(temp.iterdir()) == []
+
+
+@pytest.mark.parametrize("python", PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")
+def test_a_render_cropped_to_its_border_is_lit_with_the_camera_of_its_window(python, tmp_path):
+    """The camera command writes the camera of the image the scene renders: with a border cropped
+    to itself, the border's window (17x12 of 32x24), whose rays meet the EXR's positions."""
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    passes, blend = tmp_path / "passes.exr", tmp_path / "scene.blend"
+    subprocess.run([python, "-c", RENDER_PASSES, str(ROOT / "sample_blends" / "cornell_box.blend"), str(passes),
+                    str(blend), "crop"], check=True, capture_output=True, timeout=300,
+                   env=dict(os.environ, TMPDIR=str(temp)))
+    camera = tmp_path / "camera.json"
+    code, err = ssdo(python, "camera", blend, "-o", camera, temp=temp)
+    assert code == 0 and err.strip().endswith("17x12)"), err[-2000:]
+    code, err = ssdo(python, "passes", passes, "-o", tmp_path / "lit.exr", "--camera", camera, "--ao-layer",
+                     temp=temp)
+    assert code == 0, err[-2000:]
+    from ssdo_addon.passes import load_passes
+
+    rendered, window = load_passes(passes), Camera.from_json(camera)
+    rows, _ = window.relative_transforms()
+    q = np.einsum("ij,hwj->hwi", rows[:, :3], rendered.position.astype(np.float64) - window.origin_world) + rows[:, 3]
+    cols, lines = np.meshgrid(np.arange(17) + 0.5, np.arange(12) + 0.5)
+    miss = np.maximum(np.abs(q[..., 0] / q[..., 2] - cols), np.abs(q[..., 1] / q[..., 2] - lines))
+    assert rendered.position.shape == (12, 17, 3) and miss[rendered.mask].max() < 0.01
+    assert layers(tmp_path / "lit.exr")["ViewLayer.SSDO AO.X"].min() < 0.9
