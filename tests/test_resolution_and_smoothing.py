@@ -129,3 +129,32 @@ def test_lower_resolutions_keep_each_surfaces_light(room, resolution, tolerance)
 def test_bad_resolution_or_smoothing_is_refused(bad):
     with pytest.raises(SSDOInputError, match=next(iter(bad))):
         SSDOSettings(**bad).validated()
+
+
+@pytest.mark.parametrize("factor", [2, 4])
+def test_background_beside_the_geometry_changes_no_bit_of_the_upsampled_layers(factor):
+    """The upsampler skips the rows and columns that hold no geometry (an object in front of the
+    sky): each surface keeps its own value, and the same frame with 8 columns of background more on
+    each side upsamples, inside, to the same bits (AO 1 beside)."""
+    from ssdo_addon.context import widened_camera
+
+    camera = look_at_camera((0.3, -5, 2.0), (0, 0, 0.6), 157, 101, fov_deg=40)
+    scene = render_boxes(camera, [Box((-0.6, -0.5, 0.2), (0.7, 0.5, 1.0)), Box((-0.3, -0.3, -0.2), (0.2, 0.2, 0.2))])
+    surface = (scene.object_id * 10 + np.argmax(np.abs(scene.normal), axis=-1)).astype(np.float32)
+    pad = 8
+    wide = lambda array, fill=0: np.pad(array, [(0, 0), (pad, pad)] + [(0, 0)] * (array.ndim - 2),
+                                        constant_values=fill)
+    full = prepare_gbuffer(scene.position, scene.normal, camera, mask=scene.mask)
+    padded = prepare_gbuffer(wide(scene.position), wide(scene.normal), widened_camera(camera, pad, 0),
+                             mask=wide(scene.mask, False))
+    small, small_padded = downsample(full, factor), downsample(padded, factor)
+    layers = np.stack([np.where(small.valid, surface[::factor, ::factor], 0)] * 7).astype(np.float32)
+    layers_padded = np.pad(layers, [(0, 0), (0, 0), (pad // factor, pad // factor)])
+    out, unresolved = upsample(layers, small, full, factor)
+    resolved = scene.mask & ~unresolved
+    assert 0.1 < scene.mask.mean() < 0.6                       # background above, below and beside
+    assert np.array_equal(out[3][resolved], surface[resolved]) and np.all(out[0][~scene.mask] == 1.0)
+    out_padded, unresolved_padded = upsample(layers_padded, small_padded, padded, factor)
+    inside = slice(pad, pad + camera.width)
+    assert np.array_equal(out_padded[:, :, inside], out) and np.array_equal(unresolved_padded[:, inside], unresolved)
+    assert np.all(out_padded[0, :, :pad] == 1.0) and np.all(out_padded[1:, :, :pad] == 0.0)
