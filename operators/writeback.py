@@ -56,8 +56,6 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
         # a new generated buffer of that size: image.scale() leaves the pixels at the old size
         # while a render job runs (Apply on Render cropped to a border, after a whole frame)
         image.generated_width, image.generated_height = width, height
-        if tuple(image.size) != (width, height):
-            image.scale(width, height)
     compat.set_colorspace(image, colorspace)
     image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())  # Blender's row 0 is the bottom
     image.update()

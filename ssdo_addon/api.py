@@ -129,10 +129,9 @@ class _Prepared:
     more_bounces: int = 0            # bounces past the first (settings.diffuse_bounces - 1, albedo given)
     context: object = None           # _Context, when a context view is given
 
-    def albedo_planes(self, step: int = 1) -> np.ndarray:
+    def albedo_planes(self, step: int) -> np.ndarray:
         """(3, H', W') Diffuse Color of every step-th row and column (the traced grid's at
-        step = factor), made finite and non-negative there only: the full frame's is needed
-        only for the few pixels traced at full resolution."""
+        step = factor), made finite and non-negative there only."""
         return _finite_planes(self.albedo[::step, ::step] if step > 1 else self.albedo)
 
 

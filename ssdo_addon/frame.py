@@ -130,7 +130,7 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     albedo = np.asarray(source.diffuse_color, np.float32)
     light = bounce_light(lighting, geometry, source.world_in_image)
     own = source.diffuse_indirect
-    replaced = own is not None and _any_nonzero(own)
+    replaced = own is not None and bool(np.any(own))
     black_world = not source.shows_world and not source.film_transparent and background is not None
 
     def made(rows):
@@ -162,12 +162,6 @@ def _in_bands(shape, parts) -> np.ndarray:
         band[~np.isfinite(band)] = 0.0
     over_row_bands(shape[0], fill)
     return out
-
-
-def _any_nonzero(array) -> bool:
-    found = []
-    over_row_bands(array.shape[0], lambda rows: found.append(bool(np.any(array[rows] != 0))))
-    return any(found)
 
 
 def world_background(camera, environment) -> np.ndarray:

@@ -53,7 +53,7 @@ class RenderPasses:
 def sender_radiance(diffuse_direct, diffuse_color, emission=None):
     """L_pixel, the light a pixel sends on: Diffuse Direct x Diffuse Color (+ Emission)."""
     direct, colour = np.asarray(diffuse_direct, np.float32), np.asarray(diffuse_color, np.float32)
-    radiance = np.empty(np.broadcast_shapes(direct.shape, colour.shape), np.float32)
+    radiance = np.empty(direct.shape, np.float32)
 
     def send(rows):                  # in blocks of rows on threads: no full-frame temporaries
         np.multiply(direct[rows], colour[rows], out=radiance[rows])

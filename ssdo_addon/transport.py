@@ -12,10 +12,10 @@ Forked workers write each tile's claims into its own stretch of arrays sized for
 can make (each claim takes at least one of its half-slice's 32 sectors), in shared memory mapped
 without reserving it: only the pages written are committed, under a tenth of the bound. In one
 process the tiles' arrays are kept as they come. Either way they are read back in tile order,
-whatever process marched each tile, so the sums are the same for any worker count. A frame with more than TRANSPORT_PIXEL_SLICES traced pixels x
-slices (about 66 bytes each; full resolution at 4K with many slices, the Final preset with its
-context view above 1440p) lights its bounces with a march each instead (api.py), so the claims
-stay under about a gigabyte.
+whatever process marched each tile, so the sums are the same for any worker count. A frame with
+more than TRANSPORT_PIXEL_SLICES traced pixels x slices (about 66 bytes each; full resolution at
+4K with many slices, the Final preset with its context view above 1440p) lights its bounces with
+a march each instead (api.py), so the claims stay under about a gigabyte.
 """
 
 from __future__ import annotations
