@@ -91,12 +91,7 @@ def to_display(rgba: np.ndarray, view: ViewSettings, config: str | None = None, 
     threads (a whole-frame numpy map: parallel.over_row_bands); OpenColorIO runs on its own threads."""
     rgba = np.asarray(rgba, np.float32)
     config = config or blender_config()
-    plain = view.view_transform == "Standard" and view.look == "None" and view.display_device == "sRGB"
-    if not plain and config is None:
-        if log is not None:
-            log(f"Blender's colour configuration was not found (install bpy, or set $OCIO to its config.ocio): "
-                f"the PNG is plain sRGB, not {view.view_transform!r}")
-        plain = True
+    plain = _is_plain(view, config, log)
     out = np.empty(rgba.shape, np.float32)
     shown = None if plain else _ocio_display(_exposed(rgba, view), view, config)
 
@@ -108,6 +103,70 @@ def to_display(rgba: np.ndarray, view: ViewSettings, config: str | None = None, 
         np.clip(np.nan_to_num(rgba[rows, :, 3:], nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0, out=out[rows, :, 3:])
     over_row_bands(rgba.shape[0], finish)
     return out
+
+
+def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = None, log=None) -> np.ndarray:
+    """(H, W, 3 or 4) linear light -> (H, W, same) uint8: the 8-bit image Blender saves of it.
+
+    Plain sRGB (any exposure and gamma) maps each channel on its own, so the light is rounded to
+    the half float its EXR layer holds and every half's code is looked up: the PNG is then exactly
+    the EXR's frame as to_display shows it, for a third of the CPU time (to_display takes three
+    powers per value). OpenColorIO's transforms mix the channels: to_display, then rounded."""
+    rgba = np.asarray(rgba, np.float32)
+    config = config or blender_config()
+    codes = np.empty(rgba.shape, np.uint8)
+    if _is_plain(view, config, log):
+        colour, alpha = _half_code_tables(view, config)
+
+        def looked_up(rows):
+            with np.errstate(over="ignore"):     # beyond the half range: inf, coded as the EXR's HALF_MAX
+                halves = rgba[rows].astype(np.float16).view(np.uint16)
+            np.take(colour, halves, out=codes[rows])
+            if rgba.shape[2] == 4:
+                codes[rows, :, 3] = alpha[halves[..., 3]]
+        # one thread: the lookups hold the GIL (two threads took 1.2x as long as one at 1080p)
+        over_row_bands(rgba.shape[0], looked_up, threads=1)
+        return codes
+    shown = to_display(rgba, view, config)
+
+    def rounded(rows):
+        band = shown[rows] * np.float32(255.0)
+        band += np.float32(0.5)
+        codes[rows] = band                        # the cast truncates, as astype(np.uint8) does
+    over_row_bands(rgba.shape[0], rounded)
+    return codes
+
+
+def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
+    """(colour, alpha): the uint8 code of every half float, indexed by its 16 bits, through
+    to_display's plain sRGB and display_codes' rounding. The infinities get the codes of the
+    largest finite halves, which is what the EXR holds for light beyond them (exr_io.HALF_MAX)."""
+    from .exr_io import HALF_MAX
+
+    bits = np.arange(1 << 16, dtype=np.uint16)
+    every_half = bits.view(np.float16).astype(np.float32)
+    every_half[bits == _HALF_INF] = HALF_MAX
+    every_half[bits == _HALF_INF | 0x8000] = -HALF_MAX
+    shown = to_display(np.repeat(every_half[:, None, None], 4, axis=2), view, config)[:, 0]
+    shown *= np.float32(255.0)
+    shown += np.float32(0.5)
+    codes = shown.astype(np.uint8)
+    return codes[:, 0].copy(), codes[:, 3].copy()
+
+
+# The bits of half float +inf.
+_HALF_INF = 0x7C00
+
+
+def _is_plain(view: ViewSettings, config: str | None, log) -> bool:
+    """Plain sRGB: the view asks for it, or Blender's configuration was not found (`log` is told)."""
+    plain = view.view_transform == "Standard" and view.look == "None" and view.display_device == "sRGB"
+    if not plain and config is None:
+        if log is not None:
+            log(f"Blender's colour configuration was not found (install bpy, or set $OCIO to its config.ocio): "
+                f"the PNG is plain sRGB, not {view.view_transform!r}")
+        plain = True
+    return plain
 
 
 def _exposed(rgba: np.ndarray, view: ViewSettings) -> np.ndarray:

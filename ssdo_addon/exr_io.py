@@ -50,6 +50,8 @@ SSDO_ATTRIBUTE_PREFIX = "ssdo"
 # The part of an EXR this add-on writes that holds the context view around the frame (Render
 # SSDO's Context View, with EXR Passes), so that `passes` of it lights it with the same context.
 CONTEXT_LAYER = "SSDO Context"
+# The largest finite half float: SSDO's layers are stored in half (_part).
+HALF_MAX = np.float32(np.finfo(np.float16).max)
 
 
 @contextlib.contextmanager
@@ -408,6 +410,8 @@ def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera 
     # It is rounded to half here (nearest, ties to even), so every OpenImageIO stores the same bits
     # (3.2 rounds a file of half channels alone differently from a mixed one). Each layer is cast
     # straight into the interleaved pixels, in bands of rows on threads (0.3 s -> 0.09 s at 1080p).
+    # Light beyond the largest half (a sun disc, a bright emitter seen directly) is stored as that
+    # largest value, white on any display: a plain cast would write inf, which no layer may hold.
     all_light = all(light for _, light in blocks)
     pixels = np.empty((height, width, len(names)), np.float16 if all_light else np.float32)
     starts = np.cumsum([0] + [data.shape[2] for data, _ in blocks])
@@ -415,10 +419,12 @@ def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera 
     def interleave(rows):
         for (data, light), start in zip(blocks, starts):
             target = pixels[rows, :, start:start + data.shape[2]]
-            if light and not all_light:            # a half channel in a float32 block: round it to half
-                target[...] = data[rows].astype(np.float16)
-            else:
-                target[...] = data[rows]            # the cast to half, when it is one, rounds the same
+            if not light:
+                target[...] = data[rows]
+                continue
+            within = np.clip(data[rows], -HALF_MAX, HALF_MAX)
+            # the cast to half rounds the same in a half block as in a float32 one
+            target[...] = within if all_light else within.astype(np.float16)
     over_row_bands(height, interleave)
     spec = oiio.ImageSpec(width, height, len(names), "half" if all_light else "float")
     spec.channelnames = tuple(names)
@@ -440,20 +446,13 @@ def _is_light(channel: str, layer_prefix: str) -> bool:
 
 def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
     """Linear (H, W, 3 or 4) light as the 8-bit PNG (or JPEG, TIFF) Blender would save of it:
-    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept when it is not all 1."""
-    from .display import ViewSettings, to_display
+    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept unless all opaque."""
+    from .display import ViewSettings, display_codes
 
     _require_oiio()
-    shown = to_display(image, view or ViewSettings(), log=log)
-    if shown.shape[2] == 4 and (shown[..., 3] >= 1.0).all():
-        shown = shown[..., :3]
-    pixels = np.empty(shown.shape, np.uint8)
-
-    def quantised(rows):
-        band = shown[rows] * np.float32(255.0)
-        band += np.float32(0.5)
-        pixels[rows] = band                      # the cast truncates, as astype(np.uint8) does
-    over_row_bands(shown.shape[0], quantised)
+    pixels = display_codes(image, view or ViewSettings(), log=log)
+    if pixels.shape[2] == 4 and (pixels[..., 3] == 255).all():
+        pixels = np.ascontiguousarray(pixels[..., :3])
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
     # 2-3x as long at 1080p for files a few percent smaller

@@ -1,4 +1,4 @@
-"""exr_io.read_passes: every part read once, the same pixels whichever way it is read."""
+"""exr_io: every part read once, the same pixels whichever way it is read; light written within half range."""
 
 import numpy as np
 import OpenImageIO as oiio
@@ -75,3 +75,29 @@ def test_a_tiled_part_with_many_other_channels_is_read_too(tmp_path):
     finally:
         exr.close()
     assert np.array_equal(read["normal"], pixels[..., :3]) and np.array_equal(read["depth"], pixels[..., -1:])
+
+
+def _read_all(path):
+    image = oiio.ImageInput.open(str(path))
+    try:
+        names = image.spec().channelnames
+        return names, image.read_image(0, 0, 0, len(names), "float")
+    finally:
+        image.close()
+
+
+def test_light_beyond_the_largest_half_is_stored_as_that_value_never_as_inf(tmp_path):
+    """A sun disc or an emitter seen directly can pass 65504: SSDO's half layers hold 65504 there,
+    in a file of half layers alone and beside float32 passes, while the passes keep their value."""
+    light = np.float32([1e5, -1e6, 0.3, 65504.0, 7e4])[:, None, None] * np.ones((5, 3, 4), np.float32)
+    expected = np.clip(light, -65504, 65504).astype(np.float16).astype(np.float32)
+    for name, layers in (("light.exr", {"SSDO Combined": light}),
+                         ("mixed.exr", {"Position": light[..., :3], "SSDO Combined": light})):
+        exr_io.write_layers(tmp_path / name, layers, letters={"Position": "XYZ"})
+        names, pixels = _read_all(tmp_path / name)
+        combined = pixels[..., [names.index(f"ViewLayer.SSDO Combined.{c}") for c in "RGBA"]]
+        assert np.isfinite(pixels).all()
+        assert np.array_equal(combined, expected)
+        if "Position" in layers:
+            position = pixels[..., [names.index(f"ViewLayer.Position.{c}") for c in "XYZ"]]
+            assert np.array_equal(position, light[..., :3])

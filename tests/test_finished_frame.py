@@ -159,6 +159,24 @@ def test_standard_view_is_plain_srgb_with_exposure_and_gamma():
     np.testing.assert_allclose(brighter, np.power(srgb_encode(2 * linear), 0.5), atol=1e-6)
 
 
+@pytest.mark.parametrize("view", [ViewSettings(), ViewSettings(exposure=1.3, gamma=2.2), ViewSettings(exposure=-2.0)])
+def test_plain_srgb_codes_are_the_rounded_display_of_the_half_the_exr_holds(view):
+    """The PNG's looked-up codes equal to_display's values, rounded to 8 bits, of the light as its
+    half-float EXR layer holds it (alpha too); light beyond the largest half is white, not black."""
+    from ssdo_addon.display import display_codes
+
+    rng = np.random.default_rng(5)
+    linear = (rng.random((37, 41, 4)) ** 3 * 4).astype(np.float32)
+    linear[..., 3] = rng.random((37, 41))
+    linear[0, :3] = [[1e5, 7e4, 2.0, 1.0], [-5.0, 0.5, 1e9, 0.25], [np.inf, 0.1, 0.2, 1.0]]
+    held = np.clip(linear, -65504, 65504).astype(np.float16).astype(np.float32)
+    expected = (to_display(held, view) * np.float32(255) + np.float32(0.5)).astype(np.uint8)
+    codes = display_codes(linear, view)
+    np.testing.assert_array_equal(codes, expected)
+    np.testing.assert_array_equal(display_codes(linear[..., :3], view), expected[..., :3])
+    assert codes[0, 0, 0] == codes[0, 1, 2] == codes[0, 2, 0] == 255
+
+
 def test_view_settings_travel_in_the_header():
     view = ViewSettings("sRGB", "AgX", "AgX - Punchy", 0.5, 1.1)
     assert ViewSettings.from_attributes(view.attributes()) == view
