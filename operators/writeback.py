@@ -7,7 +7,7 @@ import os
 import bpy
 import numpy as np
 
-from ..ssdo_addon import exr_io
+from ..ssdo_addon import exr_io, paths
 from ..ssdo_addon.display import ViewSettings
 from ..ssdo_addon.frame import bounce_light
 from ..ssdo_addon.passes import (FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE,
@@ -272,23 +272,12 @@ def bypass_group(guard, scene) -> None:
 
 
 def frame_output_path(path: str, frame: int, number_always: bool = False) -> str:
-    """Blender-style output path: '//' is the .blend folder, '#'s become the frame number,
-    a folder gets ssdo_####.exr. number_always (an animation's frames): a path without '#' gets
-    the frame number appended, as Blender numbers its own frames (shot.exr -> shot0007.exr)."""
+    """Blender-style output path: '//' is the .blend folder, an existing folder gets ssdo_####.exr,
+    and the file name is numbered as Blender numbers its frames (paths.numbered_exr)."""
     path = bpy.path.abspath(path)
-    if path.endswith(("/", "\\")) or os.path.isdir(path):
-        path = os.path.join(path, "ssdo_####.exr")
-    if path.lower().endswith(".exr"):
-        path = path[:-4]
-    if "#" not in os.path.basename(path) and number_always:
-        path += "####"
-    if "#" in path:
-        start = path.rindex("#")
-        while start > 0 and path[start - 1] == "#":
-            start -= 1
-        width = len(path[start:]) - len(path[start:].lstrip("#"))
-        path = path[:start] + str(frame).zfill(width) + path[start + width:]
-    return path + ".exr"
+    if os.path.isdir(path) and not path.endswith(("/", "\\")):
+        path += os.sep
+    return paths.numbered_exr(path, frame, number_always)
 
 
 def view_settings(scene) -> ViewSettings:

@@ -113,6 +113,31 @@ def same_file(a: Path, b: Path) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
+# Extensions Blender replaces with its output format's own (an image path named for another format).
+IMAGE_SUFFIXES = (".exr",) + PREVIEW_SUFFIXES
+
+
+def numbered_exr(path: str, frame: int, number_always: bool = False) -> str:
+    """An absolute output path numbered for `frame` as Blender numbers its own: a folder (ending in
+    a separator) gets ssdo_####.exr; the last run of '#' in the file name (never in a folder's
+    name) becomes the frame number, zero-padded to its length; number_always (an animation's
+    frames): a name without '#' gets four digits appended (shot.exr -> shot0007.exr). An image
+    extension is replaced by .exr (shot.png -> shot.exr), any other name gets .exr appended."""
+    folder, name = os.path.split(path)
+    if not name:
+        name = "ssdo_####.exr"
+    stem, suffix = os.path.splitext(name)
+    if suffix.lower() in IMAGE_SUFFIXES:
+        name = stem
+    if "#" not in name and number_always:
+        name += "####"
+    if "#" in name:
+        end = name.rindex("#") + 1
+        start = len(name[:end].rstrip("#"))
+        name = name[:start] + str(frame).zfill(end - start) + name[end:]
+    return os.path.join(folder, name + ".exr")
+
+
 def writable_folder(folder: Path, what: str) -> None:
     """`folder` exists and is writable, or can be made: its nearest existing ancestor is a
     writable folder."""
@@ -139,7 +164,7 @@ def check_outputs(inputs, outputs) -> None:
         if path.is_dir():
             raise SSDOInputError(f"{flag} {path} is a folder; name the file to write")
         if path.suffix.lower() not in suffixes:
-            raise SSDOInputError(f"{flag} {path}: {holds} needs a {' or '.join(suffixes)} file")
+            raise SSDOInputError(f"{flag} {path}: {holds} must be a {' or '.join(suffixes)} file")
         for source in inputs:
             if source is not None and same_file(Path(source), path):
                 raise SSDOInputError(f"{flag} {path} would overwrite the input {source}; choose another path")

@@ -95,7 +95,7 @@ def test_the_camera_command_refuses_careless_input_in_one_line(rendered, tmp_pat
     python, passes, blend, temp = rendered
     (tmp_path / "a_file").write_text("")
     for arguments, message in (([passes, "-o", tmp_path / "c.json"], "is not a .blend file"),
-                               ([blend, "-o", tmp_path / "c.txt"], "needs a .json file"),
+                               ([blend, "-o", tmp_path / "c.txt"], "must be a .json file"),
                                ([blend, "-o", tmp_path / "c.json", "--frame", "abc"], "expected an integer"),
                                ([blend, "-o", tmp_path / "a_file" / "c.json"], "is a file"),
                                ([tmp_path / "missing.blend", "-o", tmp_path / "c.json"], "does not exist")):

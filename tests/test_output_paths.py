@@ -1,0 +1,29 @@
+"""Output paths numbered as Blender numbers its own frames (paths.numbered_exr)."""
+
+import os
+
+import pytest
+
+from ssdo_addon.paths import numbered_exr
+
+
+@pytest.mark.parametrize("path, number_always, expected", [
+    ("/r/shot.exr", True, "/r/shot0007.exr"),               # an animation's frames: four digits appended
+    ("/r/shot.exr", False, "/r/shot.exr"),                  # one frame, no '#': the name as given
+    ("/r/shot_##.exr", False, "/r/shot_07.exr"),
+    ("/r/shot_#.exr", True, "/r/shot_7.exr"),
+    ("/r/a##_b###.exr", True, "/r/a##_b007.exr"),           # the last run of '#' only
+    ("/r/take#1/shot.exr", True, "/r/take#1/shot0007.exr"),  # a folder's '#' is part of its name
+    ("/r/take#1/shot##", False, "/r/take#1/shot07.exr"),
+    ("/r/shot.png", True, "/r/shot0007.exr"),               # another image format's extension is replaced
+    ("/r/shot.PNG", False, "/r/shot.exr"),
+    ("/r/shot.v2", False, "/r/shot.v2.exr"),                # not an image extension: kept, .exr appended
+    ("/r/", True, "/r/ssdo_0007.exr"),                      # a folder
+])
+def test_frames_are_numbered_in_the_file_name_as_blender_does(path, number_always, expected):
+    assert numbered_exr(path.replace("/", os.sep), 7, number_always) == expected.replace("/", os.sep)
+
+
+def test_a_frame_number_longer_than_its_hashes_is_written_whole():
+    assert numbered_exr("/r/f##.exr", 12345) == "/r/f12345.exr"
+    assert numbered_exr("/r/f####.exr", -5) == "/r/f-005.exr"
