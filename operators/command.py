@@ -20,11 +20,11 @@ from pathlib import Path
 
 from ..ssdo_addon import paths, requirements
 from ..ssdo_addon.camera import Camera
-from ..ssdo_addon.cli import (DEFAULTS, EXIT_INPUT_ERROR, EXIT_INTERRUPTED, INT, _attach_negative_values,
+from ..ssdo_addon.cli import (DEFAULTS, EXIT_INPUT_ERROR, EXIT_INTERRUPTED, INT, PATH, _attach_negative_values,
                               _declared_options, _Parser, command_parser, kernel_settings)
 from ..ssdo_addon.errors import SSDOInputError
 from ..ssdo_addon.options import OPTIONS, check_values
-from ..ssdo_addon.settings import parse_frames
+from ..ssdo_addon.settings import check_frame, parse_frames
 
 EXIT_FAILED = 1
 
@@ -35,14 +35,14 @@ def build_parser() -> _Parser:
     render = commands.add_parser(
         "render", help="render a .blend's passes with Blender (the bpy module) and light them",
         description="Open SCENE.blend with Blender's Python module, render the passes SSDO needs for each frame, "
-                    "and write DIR/<scene>_<frame>.exr (passes, SSDO layers, the finished frame SSDO Combined, "
-                    "camera) and DIR/<scene>_<frame>.png (the finished frame in the scene's view transform), each "
+                    "and write DIR/<scene>_<frame>.exr (the SSDO layers, the finished frame SSDO Combined, the "
+                    "camera; the passes too with --exr-passes) and DIR/<scene>_<frame>.png (the finished frame in the scene's view transform), each "
                     "atomically. Existing frames there are replaced (see --skip-existing). A frame that fails on "
                     "its input is reported and the others still run; the exit code is then 2. Settings not given "
                     "come from the scene's SSDO panel. Every option is checked before Blender starts; the .blend "
                     "is never written.")
-    render.add_argument("blend", type=Path, help="the .blend file to render")
-    render.add_argument("--out", type=Path, required=True, help="output folder (made if missing)")
+    render.add_argument("blend", type=PATH, help="the .blend file to render")
+    render.add_argument("--out", type=PATH, required=True, help="output folder (made if missing)")
     render.add_argument("--frames", help="frames to render: 5, 1-10, 1-100:5 (every 5th) or 1,3,5-7 "
                                          "(default: the scene's current frame)")
     _declared_options(render, "render", defaults=False)
@@ -56,8 +56,8 @@ def build_parser() -> _Parser:
                     "resolution, as {width, height, world_to_camera, world_to_ndc} JSON: what `python -m "
                     "ssdo_addon passes --camera` needs for EXRs Blender wrote itself (they carry no camera). The "
                     ".blend is never written.")
-    camera.add_argument("blend", type=Path, help="the .blend file whose camera to write")
-    camera.add_argument("-o", "--output", type=Path, required=True, help="the .json to write (atomically)")
+    camera.add_argument("blend", type=PATH, help="the .blend file whose camera to write")
+    camera.add_argument("-o", "--output", type=PATH, required=True, help="the .json to write (atomically)")
     camera.add_argument("--frame", type=INT, help="the frame whose camera to write (default: the scene's current)")
     camera.add_argument("-v", "--verbose", action="store_true", help="show Blender's own output too")
     return parser
@@ -86,6 +86,9 @@ def run_render(args) -> int:
     kernel_settings(args, DEFAULTS)                       # the overrides alone, before any Blender work
     check_values({option.name: getattr(args, option.name) for option in OPTIONS
                   if "render" in option.surfaces and option.group != "kernel"})
+    if args.frames is not None and not args.frames.strip():
+        raise SSDOInputError("--frames is empty: give frames such as 5, 1-10, 1-100:5 or 1,3,5-7, or leave it out "
+                             "for the scene's current frame")
     frames = parse_frames(args.frames)
     blend = paths.blend_input(args.blend)
     if args.out.exists() and not args.out.is_dir():
@@ -111,6 +114,8 @@ def _plain(value):
 
 def run_camera(args) -> None:
     """`camera SCENE.blend -o camera.json`: checked first, then Blender opens the scene."""
+    if args.frame is not None:
+        check_frame(int(args.frame), "--frame")
     blend = paths.blend_input(args.blend)
     paths.check_outputs([blend], {"-o": (args.output, (".json",), "the camera (JSON)")})
     _require_bpy(f"reading the camera of {blend}")

@@ -60,6 +60,16 @@ class _Typed:
 INT, FLOAT = _Typed(int), _Typed(float)
 
 
+def PATH(text: str) -> Path:
+    """A file or folder as typed: an empty one is refused (Path("") would be ".", this folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("is empty")
+    return Path(text)
+
+
+PATH.__name__ = "path"
+
+
 def _color(text: str):
     try:
         values = [float(v) for v in text.split(",")]
@@ -114,15 +124,21 @@ def _declared_options(command, surface: str, defaults: bool) -> None:
         extra = {"metavar": "PERCENT"} if option.unit == "PERCENTAGE" else {}
         if option.kind == "bool":
             command.add_argument(option.flag, action=argparse.BooleanOptionalAction, default=None,
-                                 help=f"{option.help}{shown}")
+                                 help=_literal(f"{option.help}{shown}"))
         elif option.kind == "enum":
             described = "; ".join(f"{value}: {help_}" for value, _, help_ in option.choices)
             command.add_argument(option.flag, choices=option.values, default=None,
-                                 help=f"{option.help}. {described}{shown}")
+                                 help=_literal(f"{option.help}. {described}{shown}"))
         else:
             limits = f", {_spelled(option.minimum)}..{_spelled(option.maximum)}" if option.maximum is not None else ""
             command.add_argument(option.flag, type=INT if option.kind == "int" else FLOAT, default=None,
-                                 help=f"{option.help}{limits}{shown}", **extra)
+                                 help=_literal(f"{option.help}{limits}{shown}"), **extra)
+
+
+def _literal(help_text: str) -> str:
+    """A declared help text as argparse shows it: argparse %-formats help, and the panel's
+    tooltips (the same text) speak of "25 %"."""
+    return help_text.replace("%", "%%")
 
 
 def _spelled(value) -> str:
@@ -142,15 +158,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     passes = commands.add_parser(
         "passes", help="light the passes of a Blender multilayer EXR",
-        description="Read Position, Normal, Diffuse Color, Diffuse Direct (and Emission, Depth) from a "
-                    "Blender multilayer EXR, compute SSDO, and write the layers SSDO Direct, SSDO "
-                    "Indirect, SSDO AO and SSDO Lit (the finished diffuse image) to a multilayer EXR. "
+        description="Read Position, Normal, Diffuse Color, Diffuse Direct (and Emission, Depth, Combined) from a "
+                    "Blender multilayer EXR, compute SSDO, and write the layers SSDO Combined (the finished "
+                    "frame), SSDO Direct, SSDO Indirect, SSDO Lit (the diffuse image alone) and, with "
+                    "--ao-layer, SSDO AO to a multilayer EXR (with --exr-passes the input's passes too). "
                     "Direct and Indirect are light before albedo, like Blender's Diffuse Direct/Indirect. "
                     "Every file is checked before any work; the input is never written.")
-    passes.add_argument("input", type=Path, help="multilayer EXR written by Blender (or one with the same passes)")
-    passes.add_argument("-o", "--output", type=Path, required=True,
+    passes.add_argument("input", type=PATH, help="multilayer EXR written by Blender (or one with the same passes)")
+    passes.add_argument("-o", "--output", type=PATH, required=True,
                         help="multilayer .exr to write (atomically; its folder is made if missing)")
-    passes.add_argument("--camera", type=Path,
+    passes.add_argument("--camera", type=PATH,
                         help="camera JSON {width, height, world_to_camera, world_to_ndc}; default: the "
                              "EXR's worldToCamera/worldToNDC attributes")
     _declared_options(passes, "passes", defaults=True)   # an EXR written by this add-on states its own (ssdoSettings)
@@ -165,11 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="uniform world radiance, linear, with --direct-without-world; an EXR written by "
                             "this add-on states the world it was lit with, and is lit with it again when "
                             "neither is given (1,1,1 is a white sky)")
-    world.add_argument("--world-map", type=Path, metavar="EQUIRECT.exr",
+    world.add_argument("--world-map", type=PATH, metavar="EQUIRECT.exr",
                        help="equirectangular world radiance map in Blender's orientation, with "
                             "--direct-without-world (8-bit images are taken as sRGB and made linear)")
-    passes.add_argument("--preview", type=Path, metavar="PNG",
-                        help="also write SSDO Lit as an 8-bit sRGB .png, .jpg or .tif to look at")
+    passes.add_argument("--preview", type=PATH, metavar="PNG",
+                        help="also write the finished frame (SSDO Combined) as an 8-bit .png, .jpg or .tif, "
+                             "through the view transform the input's header states (else plain sRGB)")
     passes.add_argument("--view-layer", help="view layer to read (default: the first with a Position pass)")
     for kind, example in (("position", "Position"), ("normal", "Normal"), ("color", "Diffuse Color"),
                           ("direct", "Diffuse Direct"), ("emission", "Emission")):

@@ -152,6 +152,16 @@ MODES = next(option for option in declared_options() if option.name == "mode").v
 
 # More frames than this in one request is no render job (a million at one a second is 12 days).
 MAX_FRAMES = 1_000_000
+# Blender's frame numbers run from -MAX_FRAME to MAX_FRAME (MAXFRAME in DNA_scene_types.h);
+# Scene.frame_set fails beyond them, after any frame before had been rendered.
+MAX_FRAME = 1_048_574
+
+
+def check_frame(frame: int, what: str) -> int:
+    """`frame`, or an SSDOInputError naming `what` when Blender has no such frame."""
+    if abs(frame) > MAX_FRAME:
+        raise SSDOInputError(f"{what} {frame} is beyond Blender's frames ({-MAX_FRAME}..{MAX_FRAME})")
+    return frame
 
 
 def parse_frames(text) -> list[int] | None:
@@ -168,9 +178,10 @@ def parse_frames(text) -> list[int] | None:
             raise SSDOInputError(f"frames must look like 5, 1-10, 1-100:5 or 1,3,5-7, got {text!r}")
         first, last, step = match.group(1), match.group(2), match.group(3)
         if last is None:
-            frames.append(int(first))
+            frames.append(check_frame(int(first), f"frame in {text!r}:"))
             continue
-        first, last, step = int(first), int(last), int(step or 1)
+        first, last, step = (check_frame(int(first), f"frame in {text!r}:"),
+                             check_frame(int(last), f"frame in {text!r}:"), int(step or 1))
         if last < first:
             raise SSDOInputError(f"frames {part.strip()!r} ends before it starts (in {text!r})")
         if step < 1:

@@ -60,7 +60,7 @@ PASSES_CASES = [
     (["in.exr", "-o", "out.exr", "--preview", "in.exr"], "--preview in.exr"),
     (["in.exr", "-o", "out.exr", "--preview", "other.exr"], "--preview other.exr"),
     (["in.exr", "-o", "x.exr", "--preview", "x.exr"], "--preview x.exr"),
-    (["in.exr", "-o", "out.png"], "needs a .exr file"),
+    (["in.exr", "-o", "out.png"], "must be a .exr file"),
     (["in.exr", "-o", "a_folder"], "is a folder"),
     (["in.exr", "-o", "out.exr", "--preview", "notes.txt"], "--preview notes.txt"),
     (["in.exr", "-o", "out.exr", "--preview", "out.png", "--world-color", "1,2"], "three numbers"),
@@ -68,6 +68,8 @@ PASSES_CASES = [
     (["truncated.exr", "-o", "out.exr"], "damaged or truncated"),
     (["picture.png", "-o", "out.exr"], "not an OpenEXR file"),
     (["a_folder", "-o", "out.exr"], "is a folder"),
+    (["", "-o", "out.exr"], "argument input: is empty"),
+    (["in.exr", "-o", ""], "argument -o/--output: is empty"),
     (["missing.exr", "-o", "out.exr"], "does not exist"),
     (["no_normal.exr", "-o", "out.exr"], "no Normal pass"),
     (["in.exr", "-o", "out.exr", "--samples", "0"], "got 0"),
@@ -142,6 +144,10 @@ RENDER_CASES = [
      "ends before it starts"),
     ("frames garbage", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--frames", "abc"],
      "got 'abc'"),
+    ("frame beyond Blender's", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"),
+                                             "--frames", "1,2147483648"], "2147483648 is beyond Blender's frames"),
+    ("frames empty", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--frames="],
+     "--frames is empty"),
     ("negative radius", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--radius", "-1"],
      "got -1"),
     ("zero samples", lambda w, b: ["sample_blends/cornell_box.blend", "--out", str(w / "out"), "--samples", "0"],
@@ -342,3 +348,26 @@ def test_passes_with_a_blend_camera_points_at_the_camera_command(tmp_path):
     assert completed.returncode == 2 and len(lines) == 1, completed.stderr
     assert "python -m ssdo_blender camera sample_blends/cornell_box.blend -o camera.json" in lines[0], lines[0]
     assert not (tmp_path / "out.exr").exists()
+
+
+@pytest.mark.parametrize("command", [["passes"], ["render"], ["camera"], []])
+def test_every_help_is_shown_whole(command):
+    """--help of each command of both entry points prints and exits 0: argparse %-formats help
+    texts, and a declared option's "25 %" once made `render --help` a traceback."""
+    entry = "ssdo_addon" if command == ["passes"] else "ssdo_blender"
+    completed = subprocess.run([sys.executable, "-m", entry] + command + ["--help"], cwd=ROOT, capture_output=True,
+                               text=True, timeout=120)
+    assert completed.returncode == 0 and not completed.stderr, completed.stderr
+    assert "usage:" in completed.stdout
+    if command == ["render"]:
+        assert "with Auto Context, 25 % where" in " ".join(completed.stdout.split())
+
+
+def test_camera_of_a_frame_blender_cannot_have_is_one_line_before_blender_opens(tmp_path):
+    completed = subprocess.run([sys.executable, "-m", "ssdo_blender", "camera", "sample_blends/cornell_box.blend",
+                                "-o", str(tmp_path / "camera.json"), "--frame", "2147483648"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 2, completed.stderr
+    assert completed.stderr.strip().splitlines() == [
+        "ssdo: error: --frame 2147483648 is beyond Blender's frames (-1048574..1048574)"]
+    assert list(tmp_path.iterdir()) == []
