@@ -113,12 +113,17 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission") + \
             (FRAME_KINDS if frame else ())
         found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind)) for kind in kinds}
+        if found["position"] is None and found["normal"] is None and \
+                any(".SSDO " in name or name.startswith("SSDO ") for name in exr.channels):
+            raise SSDOInputError(
+                f"{path} holds SSDO's layers but not the passes they were lit from; write it with its "
+                f"passes (EXR Passes in the panel, --exr-passes) to light it again")
         for kind in ("position", "normal"):
             if found[kind] is None:
+                where = f"view layer {layer}" if layer else "any view layer"
                 raise SSDOInputError(
-                    f"{path}: no {kind.title()} pass in view layer {layer or '(none)'}; enable the "
-                    f"{kind.title()} pass in View Layer Properties > Passes > Data, or name it with "
-                    f"--{kind}-pass")
+                    f"{path}: no {kind.title()} pass in {where}; enable the {kind.title()} pass in View "
+                    f"Layer Properties > Passes > Data, or name it with --{kind}-pass")
         albedo_names = exr_io.find_pass(exr, layer, "diffuse_color", FRAME_ALBEDO) \
             if frame and any(n.startswith(f"{layer}.{FRAME_ALBEDO}.") for n in exr.channels) else None
         read = dict.fromkeys(found) | exr_io.read_passes(

@@ -139,3 +139,19 @@ def test_a_frame_lit_with_a_context_view_says_that_passes_cannot_repeat_it(tmp_p
     assert main(["passes", str(source), "-o", str(lit)]) == 0
     lines = [line for line in capfd.readouterr().err.splitlines() if "context view" in line]
     assert len(lines) == 1 and "25.0 % context view" in lines[0] and "left out" in lines[0], lines
+
+
+def test_an_output_without_its_passes_is_refused_with_the_option_that_keeps_them(tmp_path, passes, capfd):
+    """The default output holds SSDO's layers only: lighting it again names --exr-passes, which keeps
+    the passes, and lights once they are there."""
+    camera, layers = passes
+    source, lit, relit, again = (tmp_path / name for name in ("in.exr", "lit.exr", "relit.exr", "again.exr"))
+    write_blender_4x(source, camera, layers)
+    assert main(["passes", str(source), "-o", str(lit), "-q"]) == 0
+    capfd.readouterr()
+    assert main(["passes", str(lit), "-o", str(again), "-q"]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds SSDO's layers but not the passes" in err[0] and "--exr-passes" in err[0], err
+    assert not again.exists()
+    assert main(["passes", str(source), "-o", str(relit), "-q", "--exr-passes"]) == 0
+    assert main(["passes", str(relit), "-o", str(again), "-q"]) == 0
