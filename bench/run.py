@@ -724,6 +724,10 @@ def config_from_json(kind, fields: dict):
 def report_only(out: Path, smoke: bool) -> int:
     """Rewrite results.md and the plots from DIR/results.json (and DIR/pipeline.json, which
     `python -m bench.pipeline --out DIR` writes): after editing a table, or to merge the two runs."""
+    if not (out / "results.json").is_file():
+        print(f"bench: error: {out / 'results.json'} does not exist: --report-only rewrites the tables of a "
+              f"finished run (python -m bench --out {out}); bench/results holds the published one", file=sys.stderr)
+        return 2
     data = json.loads((out / "results.json").read_text())
     rows = [Row(**r) for r in data["rows"]]
     seconds = data.get("seconds")
