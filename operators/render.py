@@ -81,8 +81,11 @@ class _PipelineOperator:
         return {"RUNNING_MODAL"}
 
     def _finish(self, context):
+        """Every way out of the modal run (done, failed, Esc) leaves no timer, progress or status text."""
         context.window_manager.event_timer_remove(self._timer)
         context.window_manager.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
 
     def modal(self, context, event):
         if event.type == "ESC":
@@ -100,12 +103,10 @@ class _PipelineOperator:
             return {"RUNNING_MODAL"}
         except StopIteration:
             self._finish(context)
-            context.workspace.status_text_set(None)
             self.report({"INFO"}, f"SSDO done: {context.scene.ssdo.last_report}")
             return {"FINISHED"}
         except Exception as error:
             self._finish(context)
-            context.workspace.status_text_set(None)
             report_failure(self, error)
             return {"CANCELLED"}
 
