@@ -122,7 +122,7 @@ def on_render_done(scene, *_):
     capture = _captures.pop(scene.name_full, None)
     failed = _failed.pop(scene.name_full, [])
     if capture is not None:
-        guard, folder, _ = capture
+        guard, folder, layer_name = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
         if scene.ssdo.output_compositor and not failed:
@@ -131,7 +131,7 @@ def on_render_done(scene, *_):
             # the compositor runs again at once, on the Render Result
             images = {key: bpy.data.images[name] for key, name in writeback.IMAGE_NAMES.items()
                       if name in bpy.data.images}
-            writeback.setup_compositor(scene, images)
+            writeback.setup_compositor(scene, images, scene.view_layers.get(layer_name))
             if not bpy.app.background:
                 bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:

@@ -139,8 +139,10 @@ def setup_compositor(scene, images: dict, view_layer=None):
 
     Whatever fed the output before feeds the group's Image input, so the user's own chain keeps
     working; with no chain, the Render Layers image does. Diffuse Color and Diffuse Indirect come
-    from the render itself: those passes are switched on for the view layer (and stay on: every
-    later render needs them). Returns the names of the passes it switched on.
+    from the render itself, the Render Layers node of the view layer that was lit (a run from
+    another view layer rewires them, and the Image where a render fed it): those passes are
+    switched on for the view layer (and stay on: every later render needs them). Returns the
+    names of the passes it switched on.
     """
     view_layer = view_layer or scene.view_layers[0]
     enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
@@ -152,20 +154,10 @@ def setup_compositor(scene, images: dict, view_layer=None):
     if group_node.node_tree is not ssdo_group():
         group_node.node_tree = ssdo_group()
     render_layers = _render_layers(tree, view_layer)
-    for name in INDIRECT_NODES:          # the add-on's own, rebuilt below: their links go with them
-        if name in tree.nodes:
-            tree.nodes.remove(tree.nodes[name])
-    for socket_name, kind in RENDER_INPUTS.items():
-        socket = compat.pass_socket(render_layers, kind)
-        if socket is not None and not group_node.inputs[socket_name].is_linked:
-            tree.links.new(socket, group_node.inputs[socket_name])
-    _denoise_swapped_indirect(tree, render_layers, group_node)
-    bounce = images.get("bounce", images.get("indirect"))
-    if bounce is not None:
-        image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
-        image_node.image = bounce
-        if not group_node.inputs["SSDO Indirect"].is_linked:
-            tree.links.new(image_node.outputs["Image"], group_node.inputs["SSDO Indirect"])
+    _feed_from_render(tree, render_layers, group_node, images)
+    image = group_node.inputs["Image"]
+    if image.is_linked and image.links[0].from_node.bl_idname == "CompositorNodeRLayers":
+        tree.links.new(compat.pass_socket(render_layers, "image"), image)
 
     previous = target.links[0].from_socket if target.is_linked else None
     if previous is not None and _upstream(group_node, previous.node):
@@ -181,15 +173,37 @@ def setup_compositor(scene, images: dict, view_layer=None):
     return _enabled_names(enabled)
 
 
+def _feed_from_render(tree, render_layers, group_node, images: dict) -> None:
+    """The group's RENDER_INPUTS from `render_layers` (the render's Diffuse Indirect denoised, as
+    its image is) and SSDO Indirect from its image node; an input with no pass is unlinked."""
+    for name in INDIRECT_NODES:          # the add-on's own, rebuilt below: their links go with them
+        if name in tree.nodes:
+            tree.nodes.remove(tree.nodes[name])
+    for socket_name, kind in RENDER_INPUTS.items():
+        _link_or_unlink(tree, compat.pass_socket(render_layers, kind), group_node.inputs[socket_name])
+    _denoise_swapped_indirect(tree, render_layers, group_node)
+    bounce = images.get("bounce", images.get("indirect"))
+    if bounce is not None:
+        image_node = _node(tree, NODE_PREFIX + "SSDO Indirect", "CompositorNodeImage", (100, -550))
+        image_node.image = bounce
+        tree.links.new(image_node.outputs["Image"], group_node.inputs["SSDO Indirect"])
+
+
+def _link_or_unlink(tree, source, target) -> None:
+    if source is not None:
+        tree.links.new(source, target)
+        return
+    for link in list(target.links):
+        tree.links.remove(link)
+
+
 def _denoise_swapped_indirect(tree, render_layers, group_node) -> None:
     """Feed the group's Diffuse Indirect through new INDIRECT_NODES, from the render's Diffuse
-    Indirect, Diffuse Color and Normal, where it is fed from the render's Diffuse Indirect itself
-    (not from a node of the user's); without those passes it stays fed from the raw pass."""
+    Indirect, Diffuse Color and Normal; without those passes it stays fed from the raw pass."""
     light, albedo, normal = (compat.pass_socket(render_layers, kind)
                              for kind in ("diffuse_indirect", "diffuse_color", "normal"))
     target = group_node.inputs["Diffuse Indirect"]
-    if light is None or albedo is None or normal is None or not target.is_linked \
-            or target.links[0].from_socket != light:
+    if light is None or albedo is None or normal is None:
         return
     location = group_node.location
     new = lambda node, name, at: _named(tree.nodes.new(node) if isinstance(node, str) else node, name, at)

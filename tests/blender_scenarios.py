@@ -939,6 +939,44 @@ def compat_group(scene):
     return compositor_tree_of(scene).nodes["SSDO Group"]
 
 
+def layers_feeding(socket):
+    """The view layers of every Render Layers node upstream of an input socket (through any nodes)."""
+    found, todo = set(), [link.from_node for link in socket.links]
+    while todo:
+        node = todo.pop()
+        if node.bl_idname == "CompositorNodeRLayers":
+            found.add(node.layer)
+        todo.extend(link.from_node for s in node.inputs for link in s.links)
+    return sorted(found)
+
+
+def group_sources(scene):
+    """Each SSDO group input: the view layers it is fed from, and the node right before it."""
+    group = compat_group(scene)
+    return {s.name: {"layers": layers_feeding(s), "from": s.links[0].from_node.name if s.is_linked else None}
+            for s in group.inputs if s.name}
+
+
+def scenario_compositor_view_layers():
+    """Render SSDO from a second view layer, then from the first again: every input of the group
+    comes from the Render Layers node of the view layer lit last, and no node is duplicated."""
+    install()
+    scene = open_sample("cornell_box", 32, 24)
+    second = scene.view_layers.new("Second")
+    first = scene.view_layers[0]
+    result["first"] = run_operator("render")
+    result["sources_first"] = group_sources(scene)
+    nodes_first = len(compositor_tree_of(scene).nodes)
+    with bpy.context.temp_override(view_layer=second):
+        result["second"] = run_operator("render")
+    result["sources_second"] = group_sources(scene)
+    with bpy.context.temp_override(view_layer=first):
+        result["again"] = run_operator("render")
+    result["sources_again"] = group_sources(scene)
+    result["nodes_added"] = len(compositor_tree_of(scene).nodes) - nodes_first
+    result["wired"] = compositor(scene)["wired"]
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

@@ -185,6 +185,19 @@ def test_an_eevee_render_passes_the_ssdo_group_unchanged(python, extension_zip, 
     assert result["users_mute_kept"] is True
 
 
+def test_the_group_takes_every_input_from_the_view_layer_lit_last(python, extension_zip, tmp_path):
+    """Render SSDO from a second view layer rewired only the bounce inputs: F12 composited the
+    first layer's image and albedo with the second's bounce."""
+    result = run_scenario(python, "compositor_view_layers", extension_zip, tmp_path)
+    assert result["first"] == result["second"] == result["again"] == "ok", result
+    for key, layer in (("sources_first", "ViewLayer"), ("sources_second", "Second"), ("sources_again", "ViewLayer")):
+        sources = result[key]
+        for name in ("Image", "Diffuse Color", "Diffuse Indirect"):
+            assert sources[name]["layers"] == [layer], (key, name, sources)
+        assert sources["SSDO Indirect"] == {"layers": [], "from": "SSDO SSDO Indirect"}, (key, sources)
+    assert result["nodes_added"] == 1 and result["wired"], result        # the second layer's Render Layers
+
+
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
     result = run_scenario(python, "context_view", extension_zip, tmp_path)
     assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
