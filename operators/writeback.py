@@ -25,7 +25,7 @@ GROUP_INPUTS = ("Image", "Diffuse Color", "Diffuse Indirect", "SSDO Indirect")
 GROUP_VERSION = 2         # 1 added SSDO's light on top of the render's own bounce
 NODE_PREFIX = "SSDO "
 # The group's inputs that come from the render it composites (compat.PASS_SOCKETS kinds).
-RENDER_INPUTS = {"Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect"}
+RENDER_INPUTS = {"Image": "image", "Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect"}
 GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect", "use_pass_normal")
 # The render's Diffuse Indirect reaches the group denoised as the render's image is (Cycles
 # denoises Combined alone, so swapping out the raw pass would leave its noise in the composite;
@@ -135,14 +135,15 @@ def _render_layers(tree, view_layer):
 
 
 def setup_compositor(scene, images: dict, view_layer=None):
-    """Insert the SSDO group before the compositor's output; idempotent, deletes no user node.
+    """Put the SSDO group right after the render's image; idempotent, deletes no user node.
 
-    Whatever fed the output before feeds the group's Image input, so the user's own chain keeps
-    working; with no chain, the Render Layers image does. Diffuse Color and Diffuse Indirect come
-    from the render itself, the Render Layers node of the view layer that was lit (a run from
-    another view layer rewires them, and the Image where a render fed it): those passes are
-    switched on for the view layer (and stay on: every later render needs them). Returns the
-    names of the passes it switched on.
+    The group swaps the render's own diffuse bounce for SSDO's, so it is part of the render: the
+    Render Layers node of the view layer that was lit feeds every one of its inputs (a run from
+    another view layer rewires them all), and the group feeds whatever that render's image fed on
+    its way to the compositor's output, so the user's grading nodes work on the finished frame
+    (Render Layers -> SSDO -> Invert -> output). With no such chain the group feeds the output.
+    Diffuse Color and Diffuse Indirect are switched on for the view layer (and stay on: every
+    later render needs them). Returns the names of the passes it switched on.
     """
     view_layer = view_layer or scene.view_layers[0]
     enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
@@ -154,28 +155,29 @@ def setup_compositor(scene, images: dict, view_layer=None):
     if group_node.node_tree is not ssdo_group():
         group_node.node_tree = ssdo_group()
     render_layers = _render_layers(tree, view_layer)
+    _out_of_users_chain(tree, group_node)
     _feed_from_render(tree, render_layers, group_node, images)
-    image = group_node.inputs["Image"]
-    if image.is_linked and image.links[0].from_node.bl_idname == "CompositorNodeRLayers":
-        tree.links.new(compat.pass_socket(render_layers, "image"), image)
-
-    previous = target.links[0].from_socket if target.is_linked else None
-    if previous is not None and _upstream(group_node, previous.node):
-        follow_engine(scene)
-        return _enabled_names(enabled)   # wired already, perhaps with the user's nodes after it: keep them
-    if previous is None or previous.node != group_node:
-        if previous is None:
-            previous = compat.pass_socket(render_layers, "image")
-        if not group_node.inputs["Image"].is_linked:
-            tree.links.new(previous, group_node.inputs["Image"])
-        tree.links.new(group_node.outputs["Image"], target)
+    if not (target.is_linked and _upstream(group_node, target.links[0].from_node)):
+        _after_render_image(tree, target, group_node, compat.pass_socket(render_layers, "image"))
     follow_engine(scene)
     return _enabled_names(enabled)
 
 
+def _out_of_users_chain(tree, group_node) -> None:
+    """A group fed by a node of the user's (wired by an earlier version, right before the output)
+    is taken out of that chain: what fed it feeds the group's consumers, and the group goes back
+    in after the render's image. A group fed by a Render Layers node keeps its consumers."""
+    image = group_node.inputs["Image"]
+    source = image.links[0].from_socket if image.is_linked else None
+    if source is None or source.node.bl_idname == "CompositorNodeRLayers":
+        return
+    for link in [link for link in tree.links if link.from_node == group_node]:
+        tree.links.new(source, link.to_socket)
+
+
 def _feed_from_render(tree, render_layers, group_node, images: dict) -> None:
-    """The group's RENDER_INPUTS from `render_layers` (the render's Diffuse Indirect denoised, as
-    its image is) and SSDO Indirect from its image node; an input with no pass is unlinked."""
+    """Every group input from `render_layers` (the render's Diffuse Indirect denoised, as its image
+    is) and SSDO Indirect from its image node; an input the render has no pass for is unlinked."""
     for name in INDIRECT_NODES:          # the add-on's own, rebuilt below: their links go with them
         if name in tree.nodes:
             tree.nodes.remove(tree.nodes[name])
@@ -195,6 +197,15 @@ def _link_or_unlink(tree, source, target) -> None:
         return
     for link in list(target.links):
         tree.links.remove(link)
+
+
+def _after_render_image(tree, target, group_node, image) -> None:
+    """The group's output in place of the render's `image` wherever that image reaches the
+    compositor's output (`target`) through the user's nodes; with no such path, into `target`."""
+    readers = [socket for node in _nodes_upstream(target.node) if node != group_node
+               for socket in node.inputs if socket.is_linked and socket.links[0].from_socket == image]
+    for socket in readers or [target]:
+        tree.links.new(group_node.outputs["Image"], socket)
 
 
 def _denoise_swapped_indirect(tree, render_layers, group_node) -> None:
@@ -252,15 +263,20 @@ def _enabled_names(flags) -> list:
     return [flag[len("use_pass_"):].replace("_", " ") for flag in flags]
 
 
-def _upstream(node, start, seen=None) -> bool:
+def _upstream(node, start) -> bool:
     """Whether `node` feeds `start` through any chain of links (or is it)."""
-    seen = seen if seen is not None else set()
-    if start == node:
-        return True
-    if start.name in seen:
-        return False
-    seen.add(start.name)
-    return any(_upstream(node, link.from_node, seen) for socket in start.inputs for link in socket.links)
+    return any(found == node for found in _nodes_upstream(start))
+
+
+def _nodes_upstream(start) -> list:
+    """`start` and every node that feeds it through a chain of links, each once."""
+    found, todo = {}, [start]
+    while todo:
+        node = todo.pop()
+        if node.name not in found:
+            found[node.name] = node
+            todo.extend(link.from_node for socket in node.inputs for link in socket.links)
+    return list(found.values())
 
 
 def bypass_group(guard, scene) -> None:

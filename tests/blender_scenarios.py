@@ -90,10 +90,22 @@ def compositor(scene):
     if tree is None:
         return None
     group = tree.nodes.get("SSDO Group")
-    output_fed_by_group = any(link.from_node == group for link in tree.links
-                              if link.to_node.bl_idname in ("CompositorNodeComposite", "NodeGroupOutput"))
+    outputs = [n for n in tree.nodes if n.bl_idname in ("CompositorNodeComposite", "NodeGroupOutput")]
+    # the group feeds the output, straight or through nodes after it (4.x's own Reroute, the user's)
+    output_fed_by_group = group is not None and any(group.name in nodes_upstream(n) for n in outputs)
     return {"nodes": sorted(n.name for n in tree.nodes), "links": len(tree.links),
             "group": group is not None and group.node_tree is not None, "wired": output_fed_by_group}
+
+
+def nodes_upstream(node):
+    """The names of the nodes that feed `node` through any chain of links."""
+    found, todo = set(), [link.from_node for s in node.inputs for link in s.links]
+    while todo:
+        feeder = todo.pop()
+        if feeder.name not in found:
+            found.add(feeder.name)
+            todo.extend(link.from_node for s in feeder.inputs for link in s.links)
+    return found
 
 
 def run_operator(name):
@@ -975,6 +987,58 @@ def scenario_compositor_view_layers():
     result["sources_again"] = group_sources(scene)
     result["nodes_added"] = len(compositor_tree_of(scene).nodes) - nodes_first
     result["wired"] = compositor(scene)["wired"]
+
+
+def output_socket(scene):
+    tree = compositor_tree_of(scene)
+    if hasattr(scene, "compositing_node_group"):
+        return next(s for s in next(n for n in tree.nodes if n.bl_idname == "NodeGroupOutput").inputs
+                    if s.type == "RGBA")
+    return next(n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite").inputs["Image"]
+
+
+def chain_to_output(scene):
+    """The node names from the output back to the first node without a linked image input."""
+    socket, names = output_socket(scene), []
+    while socket is not None and socket.is_linked:
+        node = socket.links[0].from_node
+        names.append(node.name)
+        socket = next((s for s in node.inputs if s.name in ("Image", "Color") and s.is_linked), None)
+    return names
+
+
+def scenario_compositor_user_nodes():
+    """The user grades the render (Render Layers -> Invert -> output) after Render SSDO, and also
+    in the old layout (Invert before the group): Render SSDO again puts the group between the
+    render and the Invert, which keeps working: the composite is 1 - the plain composite."""
+    install()
+    scene = open_sample("cornell_box", 32, 24)
+    scene.cycles.samples = 4
+    result["first"] = run_operator("render")
+    tree = compositor_tree_of(scene)
+    render_layers = compat_group(scene).inputs["Image"].links[0].from_node
+    invert = tree.nodes.new("CompositorNodeInvert")
+    invert.name = "User Invert"
+    tree.links.new(render_layers.outputs["Image"], invert.inputs["Color"])
+    tree.links.new(invert.outputs["Color"], output_socket(scene))
+    result["second"] = run_operator("render")
+    result["chain_after_user_invert"] = chain_to_output(scene)
+    links = len(tree.links)
+    result["third"] = run_operator("render")
+    result["links_added_by_rerun"] = len(tree.links) - links
+    # the layout an earlier version left: the user's nodes before the group, the group last
+    tree.links.new(render_layers.outputs["Image"], invert.inputs["Color"])
+    tree.links.new(invert.outputs["Color"], compat_group(scene).inputs["Image"])
+    tree.links.new(compat_group(scene).outputs["Image"], output_socket(scene))
+    result["old_layout"] = run_operator("render")
+    result["chain_after_old_layout"] = chain_to_output(scene)
+    inverted = render_image(scene, WORKDIR / "inverted.exr")[..., :3]
+    invert.mute = True
+    plain = render_image(scene, WORKDIR / "plain.exr")[..., :3]
+    rendered = render_image(scene, WORKDIR / "rendered.exr", compositing=False)[..., :3]
+    result["plain_mean"] = float(plain.mean())
+    result["ssdo_in_plain"] = float(np.abs(plain - rendered).mean())     # the group is in the composite
+    result["inverted_vs_one_minus_plain"] = float(np.abs(inverted - (1.0 - plain)).max())
 
 
 globals()[f"scenario_{SCENARIO}"]()

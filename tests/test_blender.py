@@ -198,6 +198,19 @@ def test_the_group_takes_every_input_from_the_view_layer_lit_last(python, extens
     assert result["nodes_added"] == 1 and result["wired"], result        # the second layer's Render Layers
 
 
+def test_the_group_goes_right_after_the_render_before_the_users_grading(python, extension_zip, tmp_path):
+    """An Invert the user wires after Render SSDO (or before the group, as an earlier version
+    left it) keeps working: Render Layers -> SSDO -> Invert -> output, and the composite is
+    exactly 1 - the composite with the Invert muted, which holds SSDO's bounce."""
+    result = run_scenario(python, "compositor_user_nodes", extension_zip, tmp_path)
+    assert result["first"] == result["second"] == result["third"] == result["old_layout"] == "ok", result
+    for key in ("chain_after_user_invert", "chain_after_old_layout"):
+        assert result[key] == ["User Invert", "SSDO Group", "Render Layers"], result
+    assert result["links_added_by_rerun"] == 0, result
+    assert result["ssdo_in_plain"] > 1e-3 and 0.05 < result["plain_mean"] < 0.95, result
+    assert result["inverted_vs_one_minus_plain"] < 1e-5, result
+
+
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
     result = run_scenario(python, "context_view", extension_zip, tmp_path)
     assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
