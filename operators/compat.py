@@ -74,6 +74,11 @@ def set_png(guard, image_settings) -> None:
                                               "color_depth": "8"})
 
 
+def compositing_enabled(scene) -> bool:
+    """Whether a render runs the scene's compositor: 4.x also asks for `scene.use_nodes`."""
+    return scene.render.use_compositing and (has_node_group_compositor(scene) or scene.use_nodes)
+
+
 def compositor_tree_or_none(scene):
     """The scene's compositor node tree, or None (nothing made)."""
     return scene.compositing_node_group if has_node_group_compositor(scene) else scene.node_tree

@@ -58,6 +58,14 @@ def temporary_nodes(guard, scene):
     return tree, new
 
 
+def mute_users_nodes(guard, tree, keep=None) -> None:
+    """Mute every node now in `tree` but `keep` (the output) until `guard` restores: a render of
+    the add-on's must neither run the user's compositing nor write a file of theirs."""
+    for node in tree.nodes:
+        if node != keep and not node.mute:
+            guard.set(node, "mute", True)
+
+
 def exr_file_output(guard, new, name: str, folder: str, prefix: str):
     """A File Output node writing a multilayer float EXR `<folder>/<prefix><frame>.exr`, no slots yet."""
     output = new("CompositorNodeOutputFile", name, (-300, 600))
@@ -71,9 +79,14 @@ add_slot = compat.add_file_slot
 
 
 def install(guard, scene, view_layer, folder: str) -> None:
-    """Add the capture nodes to the compositor; `guard` removes them afterwards."""
-    compositing = scene.render.use_compositing
+    """Add the capture nodes to the compositor; `guard` removes them afterwards. Where the user
+    switched compositing off, the capture turns it on: their nodes are muted meanwhile, so that
+    none runs or writes a file, and the render's image feeds the output as it would uncomposited."""
+    compositing = compat.compositing_enabled(scene)
     tree, new = temporary_nodes(guard, scene)
+    if not compositing:
+        output = compat.existing_output_socket(scene, tree)
+        mute_users_nodes(guard, tree, keep=output.node if output is not None else None)
     layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
     layers.layer = view_layer.name
     if not compositing:
@@ -126,8 +139,7 @@ def denoised_light(tree, new, name: str, location, light, albedo, normal, prefil
 
 
 def _plain_output(guard, scene, tree, layers) -> None:
-    """Compositing was off: the capture turns it on, so for the job the output is fed straight from
-    the render's image, and the user's own (disabled) nodes do not reach their output files."""
+    """Compositing was off: for the job the output is fed straight from the render's image."""
     target = compat.existing_output_socket(scene, tree)
     if target is None:
         return

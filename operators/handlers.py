@@ -125,10 +125,11 @@ def on_render_done(scene, *_):
         guard, folder, layer_name = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
-        if scene.ssdo.output_compositor and not failed:
+        if scene.ssdo.output_compositor and not failed and compat.compositing_enabled(scene):
             # the group in place with the last frame's images (a scene where Render SSDO never ran
             # has none), so that the next composite of that frame is its finished frame; in the UI
-            # the compositor runs again at once, on the Render Result
+            # the compositor runs again at once, on the Render Result. A scene that does not
+            # composite is left so (4.x: wiring the group would switch its use_nodes on)
             images = {key: bpy.data.images[name] for key, name in writeback.IMAGE_NAMES.items()
                       if name in bpy.data.images}
             writeback.setup_compositor(scene, images, scene.view_layers.get(layer_name))

@@ -25,9 +25,7 @@ def install(guard, scene, view_layer, folder: str) -> None:
     write a file of theirs."""
     clear(folder)
     tree, new = frame_capture.temporary_nodes(guard, scene)
-    for node in tree.nodes:
-        if not node.name.startswith("SSDO Denoise") and not node.mute:
-            guard.set(node, "mute", True)
+    frame_capture.mute_users_nodes(guard, tree)
     layers = new("CompositorNodeRLayers", "SSDO Denoise Layers", (-900, 900))
     layers.layer = view_layer.name
     socket = {kind: compat.pass_socket(layers, pass_kind) for kind, pass_kind in

@@ -1041,6 +1041,71 @@ def scenario_compositor_user_nodes():
     result["inverted_vs_one_minus_plain"] = float(np.abs(inverted - (1.0 - plain)).max())
 
 
+
+def graded_tree(scene, folder):
+    """The user's compositor: Render Layers -> Invert -> output, and a File Output of the image."""
+    if hasattr(scene, "compositing_node_group"):
+        tree = bpy.data.node_groups.new("User Compositor", "CompositorNodeTree")
+        scene.compositing_node_group = tree
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        tree.nodes.new("CompositorNodeRLayers")
+        tree.nodes.new("NodeGroupOutput")
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+    render_layers = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers")
+    invert = tree.nodes.new("CompositorNodeInvert")
+    tree.links.new(render_layers.outputs["Image"], invert.inputs["Color"])
+    tree.links.new(invert.outputs["Color"], output_socket(scene))
+    files = tree.nodes.new("CompositorNodeOutputFile")
+    if hasattr(files, "base_path"):
+        files.base_path = str(folder) + "/user_"
+    else:
+        files.directory, files.file_name = str(folder) + "/", "user_####"
+        files.file_output_items.clear()
+        files.file_output_items.new("RGBA", "Image")
+    tree.links.new(render_layers.outputs["Image"], files.inputs[0])
+    return tree
+
+
+def scenario_apply_compositing_off():
+    """Apply on Render where the user switched compositing off (render.use_compositing, or 4.x's
+    scene.use_nodes) over a graded compositor with a File Output node: Blender's frame is the
+    one it writes without Apply on Render, the user's File Output writes nothing, SSDO's frame is
+    written, and every node's mute and the settings come back."""
+    install()
+    scene = open_sample("object_on_ground", 32, 24)
+    scene.ssdo.denoise_passes = False
+    scene.cycles.samples = 2
+    scene.frame_start = scene.frame_end = 1
+    scene.render.image_settings.file_format = "PNG"
+    import OpenImageIO as oiio
+    switches = ["use_compositing"] + ([] if hasattr(scene, "compositing_node_group") else ["use_nodes"])
+    for switch in switches:
+        tree = graded_tree(scene, WORKDIR / f"user_{switch}")
+        scene.render.use_compositing = switch != "use_compositing"
+        if switch == "use_nodes":
+            scene.use_nodes = False
+        frames = {}
+        for apply in (False, True):
+            scene.ssdo.apply_on_render = apply
+            scene.ssdo.output_path = str(WORKDIR / f"ssdo_{switch}") + "/"
+            scene.render.filepath = str(WORKDIR / f"render_{switch}_{apply}_")
+            before, mutes = snapshot(scene), {n.name: n.mute for n in tree.nodes}
+            bpy.ops.render.render(animation=True)
+            frames[apply] = np.asarray(oiio.ImageBuf(str(WORKDIR / f"render_{switch}_{apply}_0001.png"))
+                                       .get_pixels(oiio.FLOAT))
+            restored = snapshot(scene) == before and {n.name: n.mute for n in tree.nodes if n.name in mutes} == mutes
+            result[f"{switch} restored {apply}"] = restored
+        user_files = WORKDIR / f"user_{switch}"
+        result[f"{switch} user_files"] = sorted(p.name for p in user_files.rglob("*")) if user_files.exists() else []
+        result[f"{switch} ssdo_files"] = sorted(p.name for p in (WORKDIR / f"ssdo_{switch}").iterdir())
+        result[f"{switch} frame_difference"] = float(np.abs(frames[True] - frames[False]).max())
+        result[f"{switch} frame_mean"] = float(frames[False][..., :3].mean())
+        result[f"{switch} use_nodes_back"] = getattr(scene, "use_nodes", False) == (switch != "use_nodes")
+        scene.use_nodes, scene.render.use_compositing = True, True
+    result["switches"] = switches
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

@@ -211,6 +211,20 @@ def test_the_group_goes_right_after_the_render_before_the_users_grading(python, 
     assert result["inverted_vs_one_minus_plain"] < 1e-5, result
 
 
+def test_apply_on_render_keeps_a_compositor_the_user_switched_off_inert(python, extension_zip, tmp_path):
+    """The capture turns compositing on for its File Output node: the user's own nodes ran with
+    it (their File Output wrote its file; 4.x with use_nodes off wrote the Invert's frame, 0.72
+    off) and 4.x's use_nodes stayed on after the job."""
+    result = run_scenario(python, "apply_compositing_off", extension_zip, tmp_path)
+    for switch in result["switches"]:
+        assert result[f"{switch} user_files"] == [], (switch, result)
+        assert result[f"{switch} ssdo_files"] == ["ssdo_0001.exr", "ssdo_0001.png"], (switch, result)
+        assert result[f"{switch} frame_difference"] == 0.0, (switch, result)
+        assert result[f"{switch} frame_mean"] > 0.5, (switch, result)          # the render, not inverted
+        assert result[f"{switch} restored False"] and result[f"{switch} restored True"], (switch, result)
+        assert result[f"{switch} use_nodes_back"], (switch, result)
+
+
 def test_the_context_view_lines_up_with_the_frame_and_lights_it_from_beyond(python, extension_zip, tmp_path):
     result = run_scenario(python, "context_view", extension_zip, tmp_path)
     assert result["plain"] == result["context"] == result["update"] == result["half"] == "ok", result
