@@ -210,7 +210,7 @@ def ssdo_inputs(scene):
 def write_back_seconds(result, diffuse_color) -> float:
     package = addon()
     start = time.perf_counter()
-    package.operators.writeback.write_images(result, diffuse_color)
+    package.operators.writeback.write_images(bpy.context.scene, result, diffuse_color)
     return time.perf_counter() - start
 
 

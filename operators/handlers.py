@@ -130,9 +130,7 @@ def on_render_done(scene, *_):
             # has none), so that the next composite of that frame is its finished frame; in the UI
             # the compositor runs again at once, on the Render Result. A scene that does not
             # composite is left so (4.x: wiring the group would switch its use_nodes on)
-            images = {key: bpy.data.images[name] for key, name in writeback.IMAGE_NAMES.items()
-                      if name in bpy.data.images}
-            writeback.setup_compositor(scene, images, scene.view_layers.get(layer_name))
+            writeback.setup_compositor(scene, writeback.scene_images(scene), scene.view_layers.get(layer_name))
             if not bpy.app.background:
                 bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:

@@ -62,20 +62,44 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
     return image
 
 
-def write_images(result, diffuse_color, geometry=None) -> dict:
-    """result: a recipe.Lighting; geometry: the pixels it lit, for the group's edge-spread bounce."""
-    images = {"direct": set_image(IMAGE_NAMES["direct"], result.direct, compat.LINEAR_COLORSPACE),
-              "indirect": set_image(IMAGE_NAMES["indirect"], result.indirect, compat.LINEAR_COLORSPACE),
-              "lit": set_image(IMAGE_NAMES["lit"], result.lit, compat.LINEAR_COLORSPACE)}
-    if result.ao is not None:
-        images["ao"] = set_image(IMAGE_NAMES["ao"], result.ao, compat.DATA_COLORSPACE)
-    if result.combined is not None:
-        images["combined"] = set_image(IMAGE_NAMES["combined"], result.combined, compat.LINEAR_COLORSPACE)
-    if geometry is not None:
-        images["bounce"] = set_image(IMAGE_NAMES["bounce"], bounce_light(result, geometry),
-                                     compat.LINEAR_COLORSPACE)
-    if diffuse_color is not None:
-        images["diffuse_color"] = set_image(IMAGE_NAMES["diffuse_color"], diffuse_color, compat.LINEAR_COLORSPACE)
+# The scene whose SSDO images an image is (a custom property of the image): the compositor
+# group of one scene reads its images, so another scene's run must never write them.
+IMAGE_OWNER = "ssdo_scene"
+
+
+def image_name(scene, key: str) -> str:
+    """The name of `scene`'s SSDO image `key`: the plain one (SSDO Combined) for the first scene
+    lit in a file, as nearly every file has one scene; `SSDO Combined (Shot 2)` for any other."""
+    plain = IMAGE_NAMES[key]
+    own = f"{plain} ({scene.name_full})"
+    if own in bpy.data.images and bpy.data.images[own].get(IMAGE_OWNER) == scene.name_full:
+        return own
+    owner = bpy.data.images[plain].get(IMAGE_OWNER) if plain in bpy.data.images else None
+    return plain if owner is None or owner == scene.name_full or owner not in bpy.data.scenes else own
+
+
+def scene_images(scene) -> dict:
+    """{key: image} of the SSDO images `scene` has now (none before its first run)."""
+    names = {key: image_name(scene, key) for key in IMAGE_NAMES}
+    return {key: bpy.data.images[name] for key, name in names.items()
+            if name in bpy.data.images and bpy.data.images[name].get(IMAGE_OWNER) == scene.name_full}
+
+
+def write_images(scene, result, diffuse_color, geometry=None) -> dict:
+    """`scene`'s SSDO images (image_name). result: a recipe.Lighting; geometry: the pixels it
+    lit, for the group's edge-spread bounce."""
+    layers = {"direct": (result.direct, compat.LINEAR_COLORSPACE),
+              "indirect": (result.indirect, compat.LINEAR_COLORSPACE),
+              "lit": (result.lit, compat.LINEAR_COLORSPACE),
+              "ao": (result.ao, compat.DATA_COLORSPACE),
+              "combined": (result.combined, compat.LINEAR_COLORSPACE),
+              "bounce": (bounce_light(result, geometry) if geometry is not None else None, compat.LINEAR_COLORSPACE),
+              "diffuse_color": (diffuse_color, compat.LINEAR_COLORSPACE)}
+    images = {}
+    for key, (pixels, colorspace) in layers.items():
+        if pixels is not None:
+            images[key] = set_image(image_name(scene, key), pixels, colorspace)
+            images[key][IMAGE_OWNER] = scene.name_full
     return images
 
 
@@ -338,7 +362,7 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
     beside it. Returns the passes switched on for the compositor (to tell the user)."""
-    images = write_images(result, passes.diffuse_color, passes.mask)
+    images = write_images(scene, result, passes.diffuse_color, passes.mask)
     enabled = []
     if compositor and scene.ssdo.output_compositor:
         enabled = setup_compositor(scene, images, view_layer)

@@ -1106,6 +1106,38 @@ def scenario_apply_compositing_off():
         scene.use_nodes, scene.render.use_compositing = True, True
     result["switches"] = switches
 
+def scenario_two_scenes():
+    """Two scenes of one file, Render SSDO in each: scene A's F12 composite is what it was before B
+    ran (they shared the SSDO images, so B's run changed it by 0.26), B's images carry its name."""
+    install()
+    a = open_sample("cornell_box", 48, 36)
+    a.cycles.samples = 4
+    result["a_run"] = run_operator("render")
+    first = render_image(a, WORKDIR / "a_first.exr")
+    b = a.copy()
+    b.name = "B"
+    if hasattr(b, "compositing_node_group"):           # 5.x: a copied scene shares the node group
+        b.compositing_node_group = a.compositing_node_group.copy()
+    for obj in list(b.collection.objects):             # B: its own objects, the blocks hidden
+        b.collection.objects.unlink(obj)
+    for obj in a.collection.objects:
+        copy = obj.copy()
+        b.collection.objects.link(copy)
+        copy.hide_render = obj.name.startswith(("Tall Block", "Short Block"))
+        if obj == a.camera:
+            b.camera = copy
+    with bpy.context.temp_override(scene=b, view_layer=b.view_layers[0]):
+        bpy.context.view_layer.update()
+        result["b_run"] = run_operator("render")
+    result["a_after_b"] = float(np.abs(render_image(a, WORKDIR / "a_after_b.exr") - first).max())
+    result["a_again"] = run_operator("render")
+    result["a_images"] = sorted(image.name for image in bpy.data.images if image.get("ssdo_scene") == a.name)
+    result["b_images"] = sorted(image.name for image in bpy.data.images if image.get("ssdo_scene") == "B")
+    reads = lambda scene: compositor_tree_of(scene).nodes["SSDO SSDO Indirect"].image.name
+    result["reads"] = [reads(a), reads(b)]
+    result["b_bounce_differs"] = float(np.abs(image_pixels("SSDO Bounce") - image_pixels("SSDO Bounce (B)")).max())
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

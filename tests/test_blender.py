@@ -423,3 +423,15 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
     assert result["default_run"] == "ok" and not result["default_ao_image"]
     assert "skipped: AO not asked" in result["default_report"], result["default_report"]
     assert result["preview_preset"] == {"samples": 2, "resolution": "QUARTER", "filtered_frame": False}
+
+
+def test_each_scene_composites_its_own_ssdo_images(python, extension_zip, tmp_path):
+    """Render SSDO in a second scene leaves the first scene's F12 composite as it was, to the bit."""
+    result = run_scenario(python, "two_scenes", extension_zip, tmp_path)
+    assert result["a_run"] == result["b_run"] == result["a_again"] == "ok", result
+    assert result["a_after_b"] == 0.0, result
+    assert "SSDO Combined" in result["a_images"] and "SSDO Combined (B)" in result["b_images"], result
+    assert all(name.endswith(" (B)") for name in result["b_images"]), result
+    assert not any(name.endswith(")") for name in result["a_images"]), result      # A's run again made no new ones
+    assert result["reads"] == ["SSDO Bounce", "SSDO Bounce (B)"], result
+    assert result["b_bounce_differs"] > 1e-3, result          # B lit other surfaces
