@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 
@@ -13,6 +12,7 @@ from ..ssdo_addon import exr_io
 from ..ssdo_addon.camera import border_window
 from ..ssdo_addon.environment import EquirectEnvironment
 from . import compat
+from .world_fingerprint import world_key
 
 WORLD_BAKE_SIZE = (128, 64)
 WORLD_BAKE_SAMPLES = 16
@@ -94,31 +94,6 @@ def uniform_world_color(world):
         return None
     r, g, b, _ = _socket_value(color)
     return (r * strength.default_value, g * strength.default_value, b * strength.default_value)
-
-
-def world_key(world) -> str:
-    """A fingerprint of everything in the world that can change its light."""
-    digest = hashlib.sha1()
-    if world is None:
-        return "none"
-    digest.update(repr((world.name_full, world.use_nodes, tuple(world.color))).encode())
-    if world.use_nodes and world.node_tree:
-        for node in sorted(world.node_tree.nodes, key=lambda n: n.name):
-            digest.update(repr((node.bl_idname, node.name, node.mute)).encode())
-            for socket in node.inputs:
-                if hasattr(socket, "default_value"):
-                    digest.update(repr((socket.identifier, _socket_value(socket))).encode())
-            image = getattr(node, "image", None)
-            if image is not None:
-                digest.update(repr((image.name_full, image.filepath, image.size[:])).encode())
-            for attribute in ("sun_direction", "sun_elevation", "sun_rotation", "altitude", "turbidity",
-                              "sky_type", "projection", "interpolation"):
-                if hasattr(node, attribute):
-                    digest.update(repr((attribute, _plain(getattr(node, attribute)))).encode())
-        for link in world.node_tree.links:
-            digest.update(repr((link.from_node.name, link.from_socket.identifier, link.to_node.name,
-                                link.to_socket.identifier)).encode())
-    return digest.hexdigest()
 
 
 def world_light(scene, report=print):

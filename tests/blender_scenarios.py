@@ -273,6 +273,89 @@ def scenario_world_bake():
     result["direct"] = image_stats("SSDO Direct")
 
 
+def _world_light_chain(scene):
+    """Gradient -> Color Ramp -> RGB Curves -> a node group (Mix inside) -> Background, and an
+    environment image on a Mix's second input: the nodes whose settings world_key must read."""
+    tree = scene.world.node_tree
+    nodes = tree.nodes
+    gradient, ramp, curves = (nodes.new(kind) for kind in ("ShaderNodeTexGradient", "ShaderNodeValToRGB",
+                                                              "ShaderNodeRGBCurve"))
+    ramp.color_ramp.elements[0].color = (0.1, 0.1, 0.1, 1)
+    ramp.color_ramp.elements[1].color = (0.2, 0.2, 0.2, 1)
+    group_tree = bpy.data.node_groups.new("Tint", "ShaderNodeTree")
+    group_tree.interface.new_socket("Color", in_out="INPUT", socket_type="NodeSocketColor")
+    group_tree.interface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+    inside = group_tree.nodes.new("ShaderNodeMix")
+    inside.name, inside.data_type = "Tint Mix", "RGBA"
+    inside.inputs["Factor"].default_value = 0.0
+    group_in, group_out = group_tree.nodes.new("NodeGroupInput"), group_tree.nodes.new("NodeGroupOutput")
+    group_tree.links.new(group_in.outputs[0], inside.inputs[6])
+    group_tree.links.new(inside.outputs[2], group_out.inputs[0])
+    group = nodes.new("ShaderNodeGroup")
+    group.node_tree = group_tree
+    environment = nodes.new("ShaderNodeTexEnvironment")
+    environment.image = bpy.data.images.new("Sky Image", 8, 4, float_buffer=True)
+    tree.links.new(gradient.outputs["Fac"], ramp.inputs["Fac"])
+    tree.links.new(ramp.outputs["Color"], curves.inputs["Color"])
+    tree.links.new(curves.outputs["Color"], group.inputs[0])
+    tree.links.new(group.outputs[0], nodes["Background"].inputs["Color"])
+    return {"gradient": gradient, "ramp": ramp, "curves": curves, "group": group, "inside": inside,
+            "environment": environment}
+
+
+def scenario_world_fingerprint():
+    """The world key changes with every setting that can change the world's light and not with the
+    editor's layout; end to end, a Color Ramp made brighter re-bakes the world map."""
+    addon = install()
+    world_key = addon.operators.scene_inputs.world_key
+    scene = open_sample("object_on_ground", 32, 24)
+    scene.ssdo.world_light = "SCREEN"
+    chain = _world_light_chain(scene)
+    ramp, curves, inside = chain["ramp"], chain["curves"], chain["inside"]
+    layout = {"location": lambda: setattr(ramp, "location", (300.0, -120.0)),
+              "label": lambda: setattr(ramp, "label", "Sky Ramp"),
+              "select": lambda: setattr(ramp, "select", not ramp.select),
+              "width": lambda: setattr(curves, "width", curves.width + 40),
+              "hide": lambda: setattr(curves, "hide", True),
+              "custom colour": lambda: setattr(ramp, "use_custom_color", True),
+              "group inside moved": lambda: setattr(inside, "location", (50.0, 50.0))}
+    light = {"ramp stop colour": lambda: setattr(ramp.color_ramp.elements[1], "color", (4.0, 4.0, 4.0, 1)),
+             "ramp stop position": lambda: setattr(ramp.color_ramp.elements[1], "position", 0.6),
+             "ramp interpolation": lambda: setattr(ramp.color_ramp, "interpolation", "CONSTANT"),
+             "gradient type": lambda: setattr(chain["gradient"], "gradient_type", "RADIAL"),
+             "texture mapping": lambda: setattr(chain["gradient"].texture_mapping, "rotation", (0.0, 0.0, 1.0)),
+             "curve point": lambda: setattr(curves.mapping.curves[3].points[1], "location", (1.0, 0.5)),
+             "group's mix blend": lambda: setattr(inside, "blend_type", "MULTIPLY"),
+             "group's mix factor": lambda: setattr(inside.inputs["Factor"], "default_value", 0.5),
+             "image's file": lambda: setattr(chain["environment"].image, "filepath", "//sky.exr"),
+             "image's colour space": lambda: setattr(chain["environment"].image.colorspace_settings, "name",
+                                                     "Non-Color"),
+             "link muted": lambda: setattr(scene.world.node_tree.links[0], "is_muted", True),
+             "world camera visibility": lambda: setattr(scene.world.cycles_visibility, "camera", False)}
+    key = world_key(scene.world)
+    result["layout_changes_key"], result["light_changes_key"] = {}, {}
+    for table, changed in ((layout, result["layout_changes_key"]), (light, result["light_changes_key"])):
+        for name, edit in table.items():
+            edit()
+            changed[name], key = world_key(scene.world) != key, world_key(scene.world)
+    # end to end, the reviewer's case: the ramp alone, its stops made 20x brighter
+    scene = open_sample("object_on_ground", 32, 24)
+    scene.ssdo.world_light = "SCREEN"
+    ramp = _world_light_chain(scene)["ramp"]
+    result["first"] = run_operator("render")
+    result["first_report"] = scene.ssdo.last_report
+    lit = image_pixels("SSDO Lit").reshape(-1, 4)[:, :3].copy()
+    ramp.location = (500.0, 500.0)
+    result["moved"] = run_operator("render")
+    result["moved_report"] = scene.ssdo.last_report
+    ramp.color_ramp.elements[0].color = (2.0, 2.0, 2.0, 1)
+    ramp.color_ramp.elements[1].color = (4.0, 4.0, 4.0, 1)
+    result["brighter"] = run_operator("render")
+    result["brighter_report"] = scene.ssdo.last_report
+    brighter = image_pixels("SSDO Lit").reshape(-1, 4)[:, :3]
+    result["lit_mean"], result["brighter_lit_mean"] = float(lit.mean()), float(brighter.mean())
+
+
 def scenario_animation():
     """Apply on Render: an animation render writes SSDO per frame, numbered, and restores passes."""
     install()

@@ -122,6 +122,18 @@ def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):
     assert result["direct"]["finite"] and result["direct"]["max"] > 0
 
 
+def test_the_world_map_is_baked_again_after_any_edit_of_its_light_and_only_then(python, extension_zip, tmp_path):
+    result = run_scenario(python, "world_fingerprint", extension_zip, tmp_path)
+    assert not any(result["layout_changes_key"].values()), result["layout_changes_key"]
+    unseen = [name for name, changed in result["light_changes_key"].items() if not changed]
+    assert not unseen, unseen
+    assert "world: screen space, baked map" in result["first_report"]
+    assert "world: screen space, cached map" in result["moved_report"]          # a node moved: no bake
+    assert "world: screen space, baked map" in result["brighter_report"]
+    # stops 20x brighter: the world's share of SSDO Lit grows (0.40 -> 1.24 with bpy 4.5 and 5.3)
+    assert result["brighter_lit_mean"] > 2 * result["lit_mean"], result
+
+
 def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp_path):
     result = run_scenario(python, "animation", extension_zip, tmp_path)
     assert result["frames"] == ["ssdo_0001.exr", "ssdo_0001.png", "ssdo_0002.exr", "ssdo_0002.png"]
