@@ -36,16 +36,15 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
     """The diffuse image of a small one-bounce Cycles render: (DiffDir + DiffInd) x DiffCol + Emit."""
     guard = SettingsGuard()
     try:
-        render, cycles = scene.render, scene.cycles
-        guard.set(render, "engine", "CYCLES")
-        for name, value in (("samples", REFERENCE_SAMPLES), ("use_denoising", False), ("max_bounces", 1),
-                            ("diffuse_bounces", 1), ("glossy_bounces", 0), ("transmission_bounces", 0),
-                            ("volume_bounces", 0), ("filter_width", pass_render.NARROWEST_PIXEL_FILTER)):
-            guard.set(cycles, name, value)
+        render = scene.render
+        # the pass render's engine settings (no border, motion blur, sequencer): the same pixels
+        pass_render.engine_settings(guard, scene, "CYCLES", REFERENCE_SAMPLES)
+        for name, value in (("use_denoising", False), ("max_bounces", 1), ("diffuse_bounces", 1),
+                            ("glossy_bounces", 0), ("transmission_bounces", 0), ("volume_bounces", 0),
+                            ("filter_width", pass_render.NARROWEST_PIXEL_FILTER)):
+            guard.set(scene.cycles, name, value)
         guard.set(render, "use_compositing", False)
-        guard.set(render, "use_sequencer", False)
-        for layer in scene.view_layers:
-            guard.set(layer, "use", layer == view_layer)
+        pass_render.only_layer(guard, scene, view_layer)
         for flag in pass_render.PASS_FLAGS + ("use_pass_diffuse_indirect", "use_pass_combined"):
             guard.set(view_layer, flag, True)
         compat.set_multilayer_exr(guard, render.image_settings)
@@ -54,7 +53,7 @@ def _reference(scene, view_layer, folder) -> np.ndarray:
         with console.engine_output():
             bpy.ops.render.render(write_still=True, scene=scene.name, layer=view_layer.name)
     finally:
-        guard.restore()
+        pass_render.restore(guard)
     exr = exr_io.open_exr(path)
     try:
         layer = exr_io.view_layers(exr)[0]

@@ -60,8 +60,9 @@ def only_read_passes(guard: SettingsGuard, view_layer) -> None:
             guard.set(view_layer, flag, False)
 
 
-def _engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
-    """The pass engine at `samples`, with no sequencer, motion blur or border."""
+def engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
+    """The pass engine at `samples`, with no sequencer, motion blur or border: the whole frame
+    as the camera sees it (also Calibrate's reference, which must hold the same pixels)."""
     render = scene.render
     guard.set(render, "engine", compat.engine_id(engine_choice))
     if engine_choice == "CYCLES":
@@ -74,7 +75,7 @@ def _engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
     guard.set(render, "use_single_layer", False)
 
 
-def _only_layer(guard, scene, view_layer) -> None:
+def only_layer(guard, scene, view_layer) -> None:
     for layer in scene.view_layers:
         guard.set(layer, "use", layer == view_layer)
 
@@ -87,7 +88,8 @@ def _swap_in_black_world(guard, scene) -> None:
     guard.set(scene, "world", world)
 
 
-def _restore(guard) -> None:
+def restore(guard) -> None:
+    """Undo `guard`'s changes; one that cannot be undone is an error, never silent."""
     problems = guard.restore()
     if problems:
         raise RuntimeError("could not restore scene settings: " + "; ".join(problems))
@@ -118,7 +120,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
     film_transparent = scene.render.film_transparent
     try:
         render = scene.render
-        _engine_settings(guard, scene, engine_choice, samples)
+        engine_settings(guard, scene, engine_choice, samples)
         if engine_choice == "CYCLES":
             guard.set(scene.cycles, "diffuse_bounces", 0)
             guard.set(scene.cycles, "use_denoising", True)
@@ -128,7 +130,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
             _swap_in_black_world(guard, scene)
             guard.set(render, "film_transparent", True)
         guard.set(render, "use_compositing", False)
-        _only_layer(guard, scene, view_layer)
+        only_layer(guard, scene, view_layer)
         for flag in PASS_FLAGS + UNREAD_PASS_FLAGS:
             if getattr(view_layer, flag, False):
                 guard.set(view_layer, flag, False)
@@ -140,7 +142,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
         frame = load_passes_frame(path, view_layer.name)
         os.unlink(path)
     finally:
-        _restore(guard)
+        restore(guard)
     from ..ssdo_addon.frame import FrameSource
 
     return FrameSource(image=frame["combined"], diffuse_color=frame["diffuse_color"], diffuse_indirect=None,
@@ -177,7 +179,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
     guard = SettingsGuard()
     try:
         render = scene.render
-        _engine_settings(guard, scene, engine_choice, samples)
+        engine_settings(guard, scene, engine_choice, samples)
         if engine_choice == "CYCLES":
             cycles = scene.cycles
             guard.set(cycles, "use_denoising", False)
@@ -191,7 +193,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
             _swap_in_black_world(guard, scene)
             guard.set(render, "film_transparent", True)    # its Combined's alpha: where the world shows
         guard.set(render, "use_compositing", False)
-        _only_layer(guard, scene, view_layer)
+        only_layer(guard, scene, view_layer)
         only_read_passes(guard, view_layer)
         compat.set_multilayer_exr(guard, render.image_settings, codec=PASS_FILE_CODEC)
         guard.set(render, "use_file_extension", True)
@@ -223,6 +225,6 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         return passes, border, camera
     finally:
         try:
-            _restore(guard)
+            restore(guard)
         finally:
             pass_denoise.clear(os.path.dirname(path))

@@ -182,6 +182,25 @@ def scenario_calibrate():
     result["report"] = scene.ssdo.last_report
 
 
+def scenario_calibrate_border():
+    """Calibrate fits the whole frame whatever the render border (cropped or not), and puts the
+    border and every other setting back."""
+    addon = install()
+    settings_key = addon.operators.pipeline.render_settings_key
+    scene = open_sample("cornell_box", 64, 48)
+    scene.ssdo.pass_samples = 2
+    render = scene.render
+    render.border_min_x, render.border_max_x, render.border_min_y, render.border_max_y = 0.25, 0.75, 0.25, 0.75
+    result["fits"], result["runs"], result["restored"] = {}, {}, {}
+    for name, border, crop in (("none", False, False), ("cropped", True, True), ("uncropped", True, False)):
+        render.use_border, render.use_crop_to_border = border, crop
+        scene.ssdo.radius, scene.ssdo.bounce, scene.ssdo.thickness = 0.5, 1.0, 0.1
+        before = (snapshot(scene), settings_key(scene))
+        result["runs"][name] = run_operator("calibrate")
+        result["restored"][name] = (snapshot(scene), settings_key(scene)) == before
+        result["fits"][name] = [scene.ssdo.radius, scene.ssdo.bounce, scene.ssdo.thickness]
+
+
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()

@@ -264,6 +264,15 @@ def test_calibrate_fits_radius_bounce_and_thickness_and_lowers_the_error(python,
     assert after < before
 
 
+def test_calibrate_fits_the_whole_frame_whatever_the_render_border(python, extension_zip, tmp_path):
+    result = run_scenario(python, "calibrate_border", extension_zip, tmp_path)
+    assert result["runs"] == {"none": "ok", "cropped": "ok", "uncropped": "ok"}, result["runs"]
+    assert all(result["restored"].values()), result["restored"]
+    # the same reference and passes: the same fit (before, cropped failed on shapes and uncropped
+    # fitted the border's pixels alone: radius 0.125, bounce 0.5 instead of 4, 1)
+    assert result["fits"]["cropped"] == result["fits"]["none"] == result["fits"]["uncropped"], result["fits"]
+
+
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
