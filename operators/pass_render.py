@@ -61,8 +61,9 @@ def only_read_passes(guard: SettingsGuard, view_layer) -> None:
 
 
 def engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
-    """The pass engine at `samples`, with no sequencer, motion blur or border: the whole frame
-    as the camera sees it (also Calibrate's reference, which must hold the same pixels)."""
+    """The pass engine at `samples`, with no sequencer, motion blur, border or Stereo 3D: the
+    whole frame as the camera itself sees it, one view in one file (also Calibrate's reference,
+    which must hold the same pixels)."""
     render = scene.render
     guard.set(render, "engine", compat.engine_id(engine_choice))
     if engine_choice == "CYCLES":
@@ -72,6 +73,7 @@ def engine_settings(guard, scene, engine_choice: str, samples: int) -> None:
     guard.set(render, "use_sequencer", False)
     guard.set(render, "use_motion_blur", False)
     guard.set(render, "use_border", False)
+    guard.set(render, "use_multiview", False)      # a view per eye: files named per view, cameras offset
     guard.set(render, "use_single_layer", False)
 
 

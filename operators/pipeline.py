@@ -30,6 +30,8 @@ from . import overscan, pass_render, scene_inputs, writeback
 # The context view renders with this many times fewer samples than the pass render: its cells
 # are the traced grid's, each the size of many frame pixels, and its light is far and second-order.
 CONTEXT_SAMPLE_DIVISOR = 4
+# Stereo 3D renders a view per eye; the pass render turns it off and renders the camera's own view.
+STEREO_NOTE = "Stereo 3D: lit the camera's own view, which the composite gives to each eye"
 
 
 @dataclass
@@ -217,6 +219,8 @@ class SSDORun:
             output = self._output_path()
             if output:
                 writeback.check_writable(output)      # before any render: never fail after the work
+            if self.scene.render.use_multiview:
+                self.notes.append(STEREO_NOTE)
             self.timings["check"] = time.perf_counter() - start
 
             yield self.STAGES[1]

@@ -201,6 +201,24 @@ def scenario_calibrate_border():
         result["fits"][name] = [scene.ssdo.radius, scene.ssdo.bounce, scene.ssdo.thickness]
 
 
+def scenario_stereo():
+    """With Stereo 3D on, Render SSDO lights the camera's own view, as with it off, says so, and
+    turns Stereo 3D back on."""
+    addon = install()
+    scene = open_sample("cornell_box", 32, 24)
+    scene.render.use_multiview = True
+    before = (snapshot(scene), addon.operators.pipeline.render_settings_key(scene))
+    result["stereo"] = run_operator("render")
+    result["restored"] = (snapshot(scene), addon.operators.pipeline.render_settings_key(scene)) == before
+    result["stereo_report"] = scene.ssdo.last_report
+    stereo = image_pixels("SSDO Lit").copy()
+    scene.render.use_multiview = False
+    result["mono"] = run_operator("render")
+    result["mono_report"] = scene.ssdo.last_report
+    result["lit_stereo_vs_mono"] = float(np.abs(image_pixels("SSDO Lit") - stereo).max())
+    result["lit_mean"] = float(stereo.reshape(-1, 4)[:, :3].mean())
+
+
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()

@@ -273,6 +273,15 @@ def test_calibrate_fits_the_whole_frame_whatever_the_render_border(python, exten
     assert result["fits"]["cropped"] == result["fits"]["none"] == result["fits"]["uncropped"], result["fits"]
 
 
+def test_render_ssdo_under_stereo_3d_lights_the_cameras_own_view(python, extension_zip, tmp_path):
+    result = run_scenario(python, "stereo", extension_zip, tmp_path)
+    assert result["stereo"] == "ok" and result["mono"] == "ok", result      # before: the pass file's name
+    assert result["restored"]                                               # Stereo 3D back on
+    assert "Stereo 3D: lit the camera's own view" in result["stereo_report"]
+    assert "Stereo 3D" not in result["mono_report"]
+    assert result["lit_mean"] > 0 and result["lit_stereo_vs_mono"] == 0.0  # the same view, the same bits
+
+
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
