@@ -60,7 +60,9 @@ def on_depsgraph_update(scene, depsgraph):
 
 @persistent
 def on_render_init(scene, *_):
-    writeback.follow_engine(scene)          # every render: Eevee's frame passes the group unchanged
+    if pipeline.STATE.running:
+        return      # the add-on's own render (passes, Calibrate's reference): the user's nodes stay as set
+    writeback.follow_engine(scene)          # every user's render: Eevee's frame passes the group unchanged
     if not _active(scene):
         return
     try:

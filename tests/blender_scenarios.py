@@ -219,6 +219,22 @@ def scenario_stereo():
     result["lit_mean"] = float(stereo.reshape(-1, 4)[:, :3].mean())
 
 
+def scenario_own_renders_keep_the_mutes():
+    """The add-on's own renders (Calibrate's, a Render SSDO without the compositor) leave the SSDO
+    group's Indirect Denoise as the user's last render set it."""
+    install()
+    scene = open_sample("cornell_box", 32, 24)
+    scene.cycles.use_denoising = True
+    result["render"] = run_operator("render")
+    denoise = compositor_tree_of(scene).nodes["SSDO Indirect Denoise"]
+    result["muted"] = {"after render": denoise.mute}
+    result["calibrate"] = run_operator("calibrate")
+    result["muted"]["after calibrate"] = denoise.mute
+    scene.ssdo.output_compositor = False
+    result["render_without_compositor"] = run_operator("render")
+    result["muted"]["after render without compositor"] = denoise.mute
+
+
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()

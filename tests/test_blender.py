@@ -282,6 +282,13 @@ def test_render_ssdo_under_stereo_3d_lights_the_cameras_own_view(python, extensi
     assert result["lit_mean"] > 0 and result["lit_stereo_vs_mono"] == 0.0  # the same view, the same bits
 
 
+def test_the_addons_own_renders_leave_the_indirect_denoise_unmuted(python, extension_zip, tmp_path):
+    result = run_scenario(python, "own_renders_keep_the_mutes", extension_zip, tmp_path)
+    assert (result["render"], result["calibrate"], result["render_without_compositor"]) == ("ok",) * 3, result
+    # Cycles' denoiser on: the Indirect Denoise runs (before, Calibrate's undenoised reference muted it)
+    assert not any(result["muted"].values()), result["muted"]
+
+
 def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path):
     result = run_scenario(python, "static_frames", extension_zip, tmp_path)
     assert result["frames"] == ["Object_on_Ground_0001.exr", "Object_on_Ground_0002.exr"]
