@@ -197,12 +197,25 @@ class SSDORun:
         return self.scene.name_full
 
     def stages(self):
-        """Do the work, one stage per step; always leaves the scene as it was."""
+        """Do the work, one stage per step; always leaves the scene as it was. Each step's work is
+        the add-on's own (its handlers stay out, its updates flushed before the step ends); between
+        steps, where the modal operator lets the user edit, the handlers see the user's edits, so
+        one then makes the cached passes stale for the next run."""
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
         contents = PassContents.for_world_light(settings.world_light.lower(), settings.pass_engine)
-        with running():
-            yield from self._stages(settings, kernel_settings, contents)
+        work = self._stages(settings, kernel_settings, contents)
+        try:
+            while True:
+                with running():
+                    stage = next(work, None)
+                    if stage is None:
+                        return
+                    bpy.context.view_layer.update()     # our own changes' updates, seen while running
+                yield stage
+        finally:
+            with running():
+                work.close()           # stopped between steps (Esc): its finally restores, as ours
 
     def _stages(self, settings, kernel_settings, contents):
         try:

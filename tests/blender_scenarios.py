@@ -267,6 +267,39 @@ def scenario_cache():
     result["update_after_frame_change"] = run_operator("update")
 
 
+def scenario_edit_between_stages():
+    """Stepped as the modal operator steps it (one stage per timer event), a run's own changes
+    leave the cache fresh, and an edit of the user's between two stages makes it stale."""
+    addon = install()
+    pipeline = addon.operators.pipeline
+    scene = open_sample("cornell_box", 32, 24)
+
+    def step(edit_at=None):
+        for stage in pipeline.SSDORun(scene, bpy.context.view_layer).stages():
+            if stage == edit_at:                   # the passes are rendered; the UI takes events now
+                bpy.data.objects["Tall Block"].hide_render = True
+                bpy.context.view_layer.update()
+        return scene.name_full in pipeline.STATE.dirty
+
+    result["dirty_after_plain_run"] = step()
+    result["update_after_plain_run"] = run_operator("update")
+    result["dirty_after_edit"] = step(edit_at="Lighting")
+    lit = image_pixels("SSDO Lit").copy()
+    result["update_after_edit"] = run_operator("update")
+    renders = pipeline.STATE.renders
+    result["render_after_edit"] = run_operator("render")
+    result["renders"] = pipeline.STATE.renders - renders
+    result["lit_changed"] = float(np.abs(image_pixels("SSDO Lit") - lit).max())
+    # Esc after the pass render (more samples: rendered again): settings back, and no edit seen
+    scene.ssdo.pass_samples += 1
+    before = snapshot(scene)
+    stages = pipeline.SSDORun(scene, bpy.context.view_layer).stages()
+    result["cancelled_at"] = next(stage for stage in stages if stage == "Lighting")
+    stages.close()
+    result["restored_after_cancel"] = snapshot(scene) == before
+    result["dirty_after_cancel"] = scene.name_full in pipeline.STATE.dirty
+
+
 def _first_principled(material):
     return next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
 

@@ -99,6 +99,17 @@ def test_scene_edits_invalidate_the_cache_and_kernel_changes_do_not(python, exte
         assert "changed since the last SSDO render" in outcome, (name, outcome)
 
 
+def test_an_edit_between_the_modal_runs_stages_makes_the_cache_stale(python, extension_zip, tmp_path):
+    result = run_scenario(python, "edit_between_stages", extension_zip, tmp_path)
+    assert not result["dirty_after_plain_run"] and result["update_after_plain_run"] == "ok"   # ours: no edit
+    assert result["dirty_after_edit"], result
+    assert "changed since the last SSDO render" in result["update_after_edit"]
+    assert result["render_after_edit"] == "ok" and result["renders"] == 1
+    assert result["lit_changed"] > 0.01, result                 # the Tall Block is gone from the lighting
+    assert result["cancelled_at"] == "Lighting" and result["restored_after_cancel"]
+    assert not result["dirty_after_cancel"]
+
+
 def test_a_failure_mid_run_restores_every_setting(python, extension_zip, tmp_path):
     result = run_scenario(python, "failure", extension_zip, tmp_path)
     assert result["run"] != "ok"
