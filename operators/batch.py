@@ -3,7 +3,7 @@
 The command line checks what the user typed before Blender starts, then calls `main`, which
 opens the scene, renders and lights each frame, and always cleans up after itself: the cached
 passes, Blender's own temporary folder, and the scene file is never saved. Each frame gets
-DIR/<scene>_<frame>.exr (passes, SSDO layers, the finished frame SSDO Combined, camera) and a PNG
+DIR/<scene>_<frame>.exr (SSDO layers, the finished frame SSDO Combined, camera; the passes with --exr-passes) and a PNG
 of the finished frame through the scene's view transform.
 """
 

@@ -36,8 +36,8 @@ def build_parser() -> _Parser:
         "render", help="render a .blend's passes with Blender (the bpy module) and light them",
         description="Open SCENE.blend with Blender's Python module, render the passes SSDO needs for each frame, "
                     "and write DIR/<scene>_<frame>.exr (the SSDO layers, the finished frame SSDO Combined, the "
-                    "camera; the passes too with --exr-passes) and DIR/<scene>_<frame>.png (the finished frame in the scene's view transform), each "
-                    "atomically. Existing frames there are replaced (see --skip-existing). A frame that fails on "
+                    "camera; the passes too with --exr-passes) and DIR/<scene>_<frame>.png (the finished frame "
+                    "in the scene's view transform), each atomically. Existing frames there are replaced (see --skip-existing). A frame that fails on "
                     "its input is reported and the others still run; the exit code is then 2. Settings not given "
                     "come from the scene's SSDO panel. Every option is checked before Blender starts; the .blend "
                     "is never written.")
@@ -86,9 +86,6 @@ def run_render(args) -> int:
     kernel_settings(args, DEFAULTS)                       # the overrides alone, before any Blender work
     check_values({option.name: getattr(args, option.name) for option in OPTIONS
                   if "render" in option.surfaces and option.group != "kernel"})
-    if args.frames is not None and not args.frames.strip():
-        raise SSDOInputError("--frames is empty: give frames such as 5, 1-10, 1-100:5 or 1,3,5-7, or leave it out "
-                             "for the scene's current frame")
     frames = parse_frames(args.frames)
     blend = paths.blend_input(args.blend)
     if args.out.exists() and not args.out.is_dir():

@@ -85,8 +85,8 @@ def install(guard, scene, view_layer, folder: str) -> None:
     compositing = compat.compositing_enabled(scene)
     tree, new = temporary_nodes(guard, scene)
     if not compositing:
-        output = compat.existing_output_socket(scene, tree)
-        mute_users_nodes(guard, tree, keep=output.node if output is not None else None)
+        result_socket = compat.existing_output_socket(scene, tree)
+        mute_users_nodes(guard, tree, keep=result_socket.node if result_socket is not None else None)
     layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
     layers.layer = view_layer.name
     if not compositing:

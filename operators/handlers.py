@@ -4,7 +4,7 @@ With "Apply on Render" on, every F12 or animation render (also `blender -b file.
 SSDO per frame: the needed passes are switched on for the render and captured, with the render's
 own image, to a temporary EXR per frame (frame_capture.py), everything is switched back when the
 render ends, and after each frame the passes are lit and written as `<output>/ssdo_####.exr`
-(passes, SSDO layers, the finished frame `SSDO Combined`, camera) and a PNG of the finished frame
+(SSDO layers, the finished frame `SSDO Combined`, camera; the passes with EXR Passes) and a PNG of the finished frame
 in the scene's view transform, numbered as Blender numbers frames; the SSDO images are updated.
 
 The finished frame is the render's own image with its diffuse bounce swapped for SSDO's. The

@@ -25,6 +25,8 @@ from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
 from . import overscan, pass_render, scene_inputs, writeback
+from .scene_state import plain_copy
+from .world_fingerprint import world_key
 
 
 # The context view renders with this many times fewer samples than the pass render: its cells
@@ -76,12 +78,13 @@ def clear_cache() -> None:
 
 @contextlib.contextmanager
 def running():
-    """While the add-on renders for itself (its handlers then stay out), whatever happens."""
-    STATE.running = True
+    """While the add-on renders for itself (its handlers then stay out), whatever happens; nested
+    uses leave it as the outer one set it."""
+    outer, STATE.running = STATE.running, True
     try:
         yield
     finally:
-        STATE.running = False
+        STATE.running = outer
 
 
 def has_cached(scene) -> bool:
@@ -136,7 +139,7 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     """What the cached passes depend on: the file (another file's scene may share the name; the
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
     traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
-    world = scene_inputs.world_key(scene.world) if contents.direct_has_world else None
+    world = world_key(scene.world) if contents.direct_has_world else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
@@ -162,8 +165,7 @@ def render_settings_key(scene) -> str:
             if prop.identifier in _UNRENDERED or prop.type in ("POINTER", "COLLECTION") or prop.identifier == "rna_type":
                 continue
             value = getattr(owner, prop.identifier, None)
-            digest.update(repr((prop.identifier, tuple(value) if hasattr(value, "__len__") and not isinstance(value, str)
-                                else value)).encode())
+            digest.update(repr((prop.identifier, plain_copy(value))).encode())
     return digest.hexdigest()
 
 
@@ -211,7 +213,7 @@ class SSDORun:
                     stage = next(work, None)
                     if stage is None:
                         return
-                    bpy.context.view_layer.update()     # our own changes' updates, seen while running
+                    self.view_layer.update()     # our own changes' updates, seen while running
                 yield stage
         finally:
             with running():
@@ -320,7 +322,7 @@ class SSDORun:
             settings.last_report = self.summary()
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
-            bpy.context.view_layer.update()
+            self.view_layer.update()
 
     def _context_view(self, settings, kernel_settings, contents, cached):
         """The context view around the frame (rendered, or kept from the last run when the frame's

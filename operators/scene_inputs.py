@@ -12,6 +12,7 @@ from ..ssdo_addon import exr_io
 from ..ssdo_addon.camera import border_window
 from ..ssdo_addon.environment import EquirectEnvironment
 from . import compat
+from .scene_state import plain_copy
 from .world_fingerprint import world_key
 
 WORLD_BAKE_SIZE = (128, 64)
@@ -68,12 +69,6 @@ def rendered_camera(scene, depsgraph) -> Camera:
 
 # -- world light --------------------------------------------------------------------------------
 
-def _plain(value):
-    return tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
-
-
-def _socket_value(socket):
-    return _plain(socket.default_value)
 
 
 def uniform_world_color(world):
@@ -92,7 +87,7 @@ def uniform_world_color(world):
     color, strength = source.inputs["Color"], source.inputs["Strength"]
     if color.is_linked or strength.is_linked:
         return None
-    r, g, b, _ = _socket_value(color)
+    r, g, b, _ = plain_copy(color.default_value)
     return (r * strength.default_value, g * strength.default_value, b * strength.default_value)
 
 

@@ -19,7 +19,7 @@ class SettingsGuard:
         old = getattr(owner, attribute)
         if _same(old, value):
             return
-        self._changes.append((owner, attribute, _copy(old)))
+        self._changes.append((owner, attribute, plain_copy(old)))
         setattr(owner, attribute, value)
 
     def on_restore(self, undo) -> None:
@@ -47,13 +47,15 @@ class SettingsGuard:
         return False
 
 
-def _copy(value):
-    # bpy float/int vectors and colours are views into the data: keep a plain copy.
-    return tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
+def plain_copy(value):
+    """bpy vectors, colours and arrays as (nested) tuples: they are views into the data."""
+    if hasattr(value, "__len__") and not isinstance(value, str):
+        return tuple(plain_copy(item) for item in value)
+    return value
 
 
 def _same(a, b) -> bool:
     try:
-        return _copy(a) == _copy(b)
+        return plain_copy(a) == plain_copy(b)
     except Exception:
         return False

@@ -14,8 +14,12 @@ import os
 
 import bpy
 
+from .scene_state import plain_copy
+
 # Never light: RNA's self-description, UI selection, animation (its values are read as they are now).
 _UNLIT = frozenset({"rna_type", "select", "animation_data", "preview"})
+# Nodes that only lay the editor out (a frame's own settings are its label's size and shrink).
+_LAYOUT_NODES = frozenset({"NodeFrame"})
 # Deep enough for node -> mapping -> curves -> points -> location; RNA structs nest no deeper here.
 _MAX_DEPTH = 6
 _IMAGE_SETTINGS = ("filepath", "source", "alpha_mode", "generated_type", "generated_width", "generated_height",
@@ -51,7 +55,7 @@ def _tree_state(tree, trees_seen: set):
     layout = _node_layout()
     nodes = [(node.bl_idname, node.name, node.mute, _struct_state(node, layout, trees_seen, 0),
               _sockets_state(node.inputs), _sockets_state(node.outputs))
-             for node in sorted(tree.nodes, key=lambda n: n.name)]
+             for node in sorted(tree.nodes, key=lambda n: n.name) if node.bl_idname not in _LAYOUT_NODES]
     links = sorted((link.from_node.name, link.from_socket.identifier, link.to_node.name, link.to_socket.identifier,
                     link.is_muted) for link in tree.links)
     return nodes, links
@@ -59,7 +63,7 @@ def _tree_state(tree, trees_seen: set):
 
 def _sockets_state(sockets):
     """Each socket's value: an unlinked input's is the node's, an output's is an RGB or Value node's."""
-    return [(socket.identifier, _plain(socket.default_value)) for socket in sockets
+    return [(socket.identifier, plain_copy(socket.default_value)) for socket in sockets
             if hasattr(socket, "default_value")]
 
 
@@ -77,7 +81,7 @@ def _struct_state(struct, skipped: frozenset, trees_seen: set, depth: int):
         elif prop.type == "COLLECTION":
             state.append((name, [_pointer_state(item, trees_seen, depth) for item in value]))
         else:
-            state.append((name, _plain(value)))
+            state.append((name, plain_copy(value)))
     return state
 
 
@@ -99,7 +103,7 @@ def _image_state(image):
     """Which image, how it is read, and what it holds: its file's time, its packed data's size,
     or, when edited in memory (dirty), its pixels."""
     state = [image.name_full, tuple(image.size), image.colorspace_settings.name]
-    state += [(name, _plain(getattr(image, name))) for name in _IMAGE_SETTINGS if hasattr(image, name)]
+    state += [(name, plain_copy(getattr(image, name))) for name in _IMAGE_SETTINGS if hasattr(image, name)]
     if image.packed_file is not None:
         state.append(("packed", image.packed_file.size))
     path = bpy.path.abspath(image.filepath, library=image.library) if image.filepath else ""
@@ -117,9 +121,3 @@ def _pixels_digest(image) -> str:
     image.pixels.foreach_get(pixels)
     return hashlib.sha1(pixels.tobytes()).hexdigest()
 
-
-def _plain(value):
-    """bpy vectors, colours and arrays as tuples (they are views into the data); the rest as is."""
-    if hasattr(value, "__len__") and not isinstance(value, str):
-        return tuple(_plain(item) for item in value)
-    return value

@@ -62,32 +62,35 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
     return image
 
 
-# The scene whose SSDO images an image is (a custom property of the image): the compositor
-# group of one scene reads its images, so another scene's run must never write them.
-IMAGE_OWNER = "ssdo_scene"
+# Whose SSDO image an image is, and which (custom properties of the image): the compositor group
+# of one scene reads its images, so another scene's run must never write them. Images are found
+# by these, not by name: Blender 4.x cuts a long name (a scene's) at 63 characters.
+IMAGE_OWNER, IMAGE_KEY = "ssdo_scene", "ssdo_image"
 
 
-def image_name(scene, key: str) -> str:
-    """The name of `scene`'s SSDO image `key`: the plain one (SSDO Combined) for the first scene
-    lit in a file, as nearly every file has one scene; `SSDO Combined (Shot 2)` for any other."""
-    plain = IMAGE_NAMES[key]
-    own = f"{plain} ({scene.name_full})"
-    if own in bpy.data.images and bpy.data.images[own].get(IMAGE_OWNER) == scene.name_full:
-        return own
-    owner = bpy.data.images[plain].get(IMAGE_OWNER) if plain in bpy.data.images else None
-    return plain if owner is None or owner == scene.name_full or owner not in bpy.data.scenes else own
+def _owned(scene, key: str):
+    return next((image for image in bpy.data.images
+                 if image.get(IMAGE_OWNER) == scene.name_full and image.get(IMAGE_KEY) == key), None)
 
 
 def scene_images(scene) -> dict:
     """{key: image} of the SSDO images `scene` has now (none before its first run)."""
-    names = {key: image_name(scene, key) for key in IMAGE_NAMES}
-    return {key: bpy.data.images[name] for key, name in names.items()
-            if name in bpy.data.images and bpy.data.images[name].get(IMAGE_OWNER) == scene.name_full}
+    return {key: image for key in IMAGE_NAMES if (image := _owned(scene, key)) is not None}
+
+
+def _new_image_name(scene, key: str) -> str:
+    """The plain names (SSDO Combined) are one scene's: the first lit in a file, as nearly every
+    file has one scene (its SSDO Lit, which every run writes, says which); any other scene's
+    images have its name after them, `SSDO Combined (Shot 2)`."""
+    lit = bpy.data.images.get(IMAGE_NAMES["lit"])
+    owner = lit.get(IMAGE_OWNER) if lit is not None else None
+    plain = owner is None or owner == scene.name_full or owner not in bpy.data.scenes
+    return IMAGE_NAMES[key] if plain else f"{IMAGE_NAMES[key]} ({scene.name_full})"
 
 
 def write_images(scene, result, diffuse_color, geometry=None) -> dict:
-    """`scene`'s SSDO images (image_name). result: a recipe.Lighting; geometry: the pixels it
-    lit, for the group's edge-spread bounce."""
+    """`scene`'s SSDO images (its own, or new ones: _new_image_name). result: a recipe.Lighting;
+    geometry: the pixels it lit, for the group's edge-spread bounce."""
     layers = {"direct": (result.direct, compat.LINEAR_COLORSPACE),
               "indirect": (result.indirect, compat.LINEAR_COLORSPACE),
               "lit": (result.lit, compat.LINEAR_COLORSPACE),
@@ -98,8 +101,10 @@ def write_images(scene, result, diffuse_color, geometry=None) -> dict:
     images = {}
     for key, (pixels, colorspace) in layers.items():
         if pixels is not None:
-            images[key] = set_image(image_name(scene, key), pixels, colorspace)
-            images[key][IMAGE_OWNER] = scene.name_full
+            own = _owned(scene, key)
+            images[key] = set_image(own.name if own is not None else _new_image_name(scene, key), pixels,
+                                    colorspace)
+            images[key][IMAGE_OWNER], images[key][IMAGE_KEY] = scene.name_full, key
     return images
 
 

@@ -61,13 +61,11 @@ INT, FLOAT = _Typed(int), _Typed(float)
 
 
 def PATH(text: str) -> Path:
-    """A file or folder as typed: an empty one is refused (Path("") would be ".", this folder)."""
+    """A file or folder as typed (a type, like INT): an empty one is refused, where Path("")
+    would be ".", this folder."""
     if not text.strip():
         raise argparse.ArgumentTypeError("is empty")
     return Path(text)
-
-
-PATH.__name__ = "path"
 
 
 def _color(text: str):

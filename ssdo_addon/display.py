@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SSDOInputError
+from .exr_io import HALF_MAX
 from .parallel import over_row_bands
 
 LINEAR_SPACE = "Linear Rec.709"
@@ -130,27 +131,27 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
     shown = to_display(rgba, view, config)
 
     def rounded(rows):
-        band = shown[rows] * np.float32(255.0)
-        band += np.float32(0.5)
-        codes[rows] = band                        # the cast truncates, as astype(np.uint8) does
+        codes[rows] = _eight_bit(shown[rows])
     over_row_bands(rgba.shape[0], rounded)
     return codes
+
+
+def _eight_bit(shown: np.ndarray) -> np.ndarray:
+    """Display values in [0, 1] as 8-bit codes, rounded to the nearest (the cast truncates)."""
+    scaled = shown * np.float32(255.0)
+    scaled += np.float32(0.5)
+    return scaled.astype(np.uint8)
 
 
 def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
     """(colour, alpha): the uint8 code of every half float, indexed by its 16 bits, through
     to_display's plain sRGB and display_codes' rounding. The infinities get the codes of the
     largest finite halves, which is what the EXR holds for light beyond them (exr_io.HALF_MAX)."""
-    from .exr_io import HALF_MAX
-
     bits = np.arange(1 << 16, dtype=np.uint16)
     every_half = bits.view(np.float16).astype(np.float32)
     every_half[bits == _HALF_INF] = HALF_MAX
     every_half[bits == _HALF_INF | 0x8000] = -HALF_MAX
-    shown = to_display(np.repeat(every_half[:, None, None], 4, axis=2), view, config)[:, 0]
-    shown *= np.float32(255.0)
-    shown += np.float32(0.5)
-    codes = shown.astype(np.uint8)
+    codes = _eight_bit(to_display(np.repeat(every_half[:, None, None], 4, axis=2), view, config)[:, 0])
     return codes[:, 0].copy(), codes[:, 3].copy()
 
 

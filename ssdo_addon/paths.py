@@ -118,14 +118,14 @@ IMAGE_SUFFIXES = (".exr",) + PREVIEW_SUFFIXES
 
 
 def numbered_exr(path: str, frame: int, number_always: bool = False) -> str:
-    """An absolute output path numbered for `frame` as Blender numbers its own: a folder (ending in
-    a separator) gets ssdo_####.exr; the last run of '#' in the file name (never in a folder's
-    name) becomes the frame number, zero-padded to its length; number_always (an animation's
-    frames): a name without '#' gets four digits appended (shot.exr -> shot0007.exr). An image
-    extension is replaced by .exr (shot.png -> shot.exr), any other name gets .exr appended."""
-    folder, name = os.path.split(path)
-    if not name:
-        name = "ssdo_####.exr"
+    """An output path numbered for `frame`: a folder (ending in / or \\, Blender's separators on
+    every system) gets ssdo_####.exr; the last run of '#' in the file name (never in a folder's
+    name) becomes the frame number, as Blender writes it (%.*d: shot_## is shot_07, shot_-05);
+    number_always (an animation's frames): a name without '#' gets four digits before the
+    extension (shot.exr -> shot0007.exr, where Blender's own would be shot.exr0007.exr). An
+    image extension is replaced by .exr (shot.png -> shot.exr), any other name gets .exr."""
+    cut = max(path.rfind("/"), path.rfind("\\")) + 1
+    folder, name = path[:cut], path[cut:] or "ssdo_####.exr"
     stem, suffix = os.path.splitext(name)
     if suffix.lower() in IMAGE_SUFFIXES:
         name = stem
@@ -134,8 +134,8 @@ def numbered_exr(path: str, frame: int, number_always: bool = False) -> str:
     if "#" in name:
         end = name.rindex("#") + 1
         start = len(name[:end].rstrip("#"))
-        name = name[:start] + str(frame).zfill(end - start) + name[end:]
-    return os.path.join(folder, name + ".exr")
+        name = name[:start] + "%.*d" % (end - start, frame) + name[end:]
+    return folder + name + ".exr"
 
 
 def writable_folder(folder: Path, what: str) -> None:

@@ -165,10 +165,14 @@ def check_frame(frame: int, what: str) -> int:
 
 
 def parse_frames(text) -> list[int] | None:
-    """'7', '1-10', '1,3,5-7', '1-100:5' (OpenJD's range syntax) -> frame numbers; None or '' -> None
-    (the scene's current frame). Frames may be negative ('-5--1'), as Blender allows."""
-    if text is None or not str(text).strip():
+    """'7', '1-10', '1,3,5-7', '1-100:5' (OpenJD's range syntax) -> frame numbers; None -> None
+    (the scene's current frame); '' is an error, not a silent current frame. Frames may be
+    negative ('-5--1'), as Blender allows, within its range (check_frame)."""
+    if text is None:
         return None
+    if not str(text).strip():
+        raise SSDOInputError("--frames is empty: give frames such as 5, 1-10, 1-100:5 or 1,3,5-7, or leave it out "
+                             "for the scene's current frame")
     import re
 
     frames = []

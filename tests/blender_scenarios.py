@@ -393,7 +393,7 @@ def scenario_world_fingerprint():
     """The world key changes with every setting that can change the world's light and not with the
     editor's layout; end to end, a Color Ramp made brighter re-bakes the world map."""
     addon = install()
-    world_key = addon.operators.scene_inputs.world_key
+    world_key = addon.operators.world_fingerprint.world_key
     scene = open_sample("object_on_ground", 32, 24)
     scene.ssdo.world_light = "SCREEN"
     chain = _world_light_chain(scene)
@@ -1210,7 +1210,6 @@ def scenario_compositor_user_nodes():
     result["inverted_vs_one_minus_plain"] = float(np.abs(inverted - (1.0 - plain)).max())
 
 
-
 def graded_tree(scene, folder):
     """The user's compositor: Render Layers -> Invert -> output, and a File Output of the image."""
     if hasattr(scene, "compositing_node_group"):
@@ -1275,6 +1274,7 @@ def scenario_apply_compositing_off():
         scene.use_nodes, scene.render.use_compositing = True, True
     result["switches"] = switches
 
+
 def scenario_two_scenes():
     """Two scenes of one file, Render SSDO in each: scene A's F12 composite is what it was before B
     ran (they shared the SSDO images, so B's run changed it by 0.26), B's images carry its name."""
@@ -1305,6 +1305,13 @@ def scenario_two_scenes():
     reads = lambda scene: compositor_tree_of(scene).nodes["SSDO SSDO Indirect"].image.name
     result["reads"] = [reads(a), reads(b)]
     result["b_bounce_differs"] = float(np.abs(image_pixels("SSDO Bounce") - image_pixels("SSDO Bounce (B)")).max())
+    b.name = "A scene whose name is longer than the room an image name leaves, on 4.x"
+    counts = []
+    for _ in range(2):
+        with bpy.context.temp_override(scene=b, view_layer=b.view_layers[0]):
+            result["long_run"] = run_operator("render")
+        counts.append(len(bpy.data.images))
+    result["images_after_long_runs"] = counts
 
 
 globals()[f"scenario_{SCENARIO}"]()

@@ -235,9 +235,9 @@ def test_the_group_goes_right_after_the_render_before_the_users_grading(python, 
 
 
 def test_apply_on_render_keeps_a_compositor_the_user_switched_off_inert(python, extension_zip, tmp_path):
-    """The capture turns compositing on for its File Output node: the user's own nodes ran with
-    it (their File Output wrote its file; 4.x with use_nodes off wrote the Invert's frame, 0.72
-    off) and 4.x's use_nodes stayed on after the job."""
+    """The capture turns compositing on for its File Output node; the user's own nodes stay muted
+    meanwhile. Before: they ran with it (their File Output wrote its file; 4.x with use_nodes off
+    wrote the Invert's frame, 0.72 off) and 4.x's use_nodes stayed on after the job."""
     result = run_scenario(python, "apply_compositing_off", extension_zip, tmp_path)
     for switch in result["switches"]:
         assert result[f"{switch} user_files"] == [], (switch, result)
@@ -483,3 +483,5 @@ def test_each_scene_composites_its_own_ssdo_images(python, extension_zip, tmp_pa
     assert not any(name.endswith(")") for name in result["a_images"]), result      # A's run again made no new ones
     assert result["reads"] == ["SSDO Bounce", "SSDO Bounce (B)"], result
     assert result["b_bounce_differs"] > 1e-3, result          # B lit other surfaces
+    # a scene's long name (cut in the image's on 4.x): its images are found again, none made anew
+    assert result["long_run"] == "ok" and result["images_after_long_runs"][0] == result["images_after_long_runs"][1]

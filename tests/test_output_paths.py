@@ -1,6 +1,4 @@
-"""Output paths numbered as Blender numbers its own frames (paths.numbered_exr)."""
-
-import os
+"""Output paths numbered for each frame (paths.numbered_exr): '#' as Blender writes it, in the file name only."""
 
 import pytest
 
@@ -19,11 +17,16 @@ from ssdo_addon.paths import numbered_exr
     ("/r/shot.PNG", False, "/r/shot.exr"),
     ("/r/shot.v2", False, "/r/shot.v2.exr"),                # not an image extension: kept, .exr appended
     ("/r/", True, "/r/ssdo_0007.exr"),                      # a folder
+    ("C:\\r\\", True, "C:\\r\\ssdo_0007.exr"),              # a folder in Windows' spelling, on any system
+    ("C:\\r\\take#1\\shot##", True, "C:\\r\\take#1\\shot07.exr"),
 ])
 def test_frames_are_numbered_in_the_file_name_as_blender_does(path, number_always, expected):
-    assert numbered_exr(path.replace("/", os.sep), 7, number_always) == expected.replace("/", os.sep)
+    assert numbered_exr(path, 7, number_always) == expected
 
 
-def test_a_frame_number_longer_than_its_hashes_is_written_whole():
+def test_a_frame_number_is_written_as_blender_writes_it_whole_and_signed():
+    """Blender's %.*d: the hashes count digits, a sign comes before them (RenderSettings.frame_path
+    gives f-0005 and shot_-05 on 4.5 and 5.3)."""
     assert numbered_exr("/r/f##.exr", 12345) == "/r/f12345.exr"
-    assert numbered_exr("/r/f####.exr", -5) == "/r/f-005.exr"
+    assert numbered_exr("/r/f####.exr", -5) == "/r/f-0005.exr"
+    assert numbered_exr("/r/shot_##.exr", -5) == "/r/shot_-05.exr"
