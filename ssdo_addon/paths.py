@@ -117,13 +117,14 @@ def same_file(a: Path, b: Path) -> bool:
 IMAGE_SUFFIXES = (".exr",) + PREVIEW_SUFFIXES
 
 
-def numbered_exr(path: str, frame: int, number_always: bool = False) -> str:
+def numbered_exr(path: str, frame: int, number_always: bool = False, name_suffix: str = "") -> str:
     """An output path numbered for `frame`: a folder (ending in / or \\, Blender's separators on
     every system) gets ssdo_####.exr; the last run of '#' in the file name (never in a folder's
     name) becomes the frame number, as Blender writes it (%.*d: shot_## is shot_07, shot_-05);
     number_always (an animation's frames): a name without '#' gets four digits before the
     extension (shot.exr -> shot0007.exr, where Blender's own would be shot.exr0007.exr). An
-    image extension is replaced by .exr (shot.png -> shot.exr), any other name gets .exr."""
+    image extension is replaced by .exr (shot.png -> shot.exr), any other name gets .exr.
+    name_suffix (a view layer's or a stereo view's, '_L'): after the number, as Blender puts a view's."""
     cut = max(path.rfind("/"), path.rfind("\\")) + 1
     folder, name = path[:cut], path[cut:] or "ssdo_####.exr"
     stem, suffix = os.path.splitext(name)
@@ -135,7 +136,7 @@ def numbered_exr(path: str, frame: int, number_always: bool = False) -> str:
         end = name.rindex("#") + 1
         start = len(name[:end].rstrip("#"))
         name = name[:start] + "%.*d" % (end - start, frame) + name[end:]
-    return folder + name + ".exr"
+    return folder + name + name_suffix + ".exr"
 
 
 def writable_folder(folder: Path, what: str) -> None:

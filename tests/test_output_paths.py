@@ -30,3 +30,12 @@ def test_a_frame_number_is_written_as_blender_writes_it_whole_and_signed():
     assert numbered_exr("/r/f##.exr", 12345) == "/r/f12345.exr"
     assert numbered_exr("/r/f####.exr", -5) == "/r/f-0005.exr"
     assert numbered_exr("/r/shot_##.exr", -5) == "/r/shot_-05.exr"
+
+
+@pytest.mark.parametrize("path, expected", [
+    ("/r/", "/r/ssdo_0007_L.exr"),                          # after the number, as Blender names a view's file
+    ("/r/shot.exr", "/r/shot0007_L.exr"),
+    ("/r/shot_##_v2.png", "/r/shot_07_v2_L.exr"),           # after the whole name, before the extension
+])
+def test_a_view_or_layer_suffix_goes_after_the_frame_number(path, expected):
+    assert numbered_exr(path, 7, True, "_L") == expected
