@@ -78,27 +78,37 @@ def exr_file_output(guard, new, name: str, folder: str, prefix: str):
 add_slot = compat.add_file_slot
 
 
-def install(guard, scene, view_layer, folder: str) -> None:
-    """Add the capture nodes to the compositor; `guard` removes them afterwards. Where the user
-    switched compositing off, the capture turns it on: their nodes are muted meanwhile, so that
-    none runs or writes a file, and the render's image feeds the output as it would uncomposited."""
+def install(guard, scene, view_layers, folder: str) -> None:
+    """Add the capture nodes of each of `view_layers` to the compositor (a Render Layers node and
+    a File Output node each, files named by the layer's place in the list: captured_file);
+    `guard` removes them afterwards. Where the user switched compositing off, the capture turns
+    it on: their nodes are muted meanwhile, so that none runs or writes a file, and the first
+    layer's image feeds the output as it would uncomposited."""
     compositing = compat.compositing_enabled(scene)
     tree, new = temporary_nodes(guard, scene)
     if not compositing:
         result_socket = compat.existing_output_socket(scene, tree)
         mute_users_nodes(guard, tree, keep=result_socket.node if result_socket is not None else None)
-    layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE)
+    for index, view_layer in enumerate(view_layers):
+        layers = _capture_layer(guard, scene, tree, new, view_layer, folder, index)
+        if not compositing and index == 0:
+            _plain_output(guard, scene, tree, layers)
+
+
+def _capture_layer(guard, scene, tree, new, view_layer, folder: str, index: int):
+    """The capture nodes of one view layer; returns its Render Layers node."""
+    tag = "" if index == 0 else f" {index + 1}"
+    layers = new("CompositorNodeRLayers", CAPTURE_LAYERS_NODE + tag, (-600, 600 - 700 * index))
     layers.layer = view_layer.name
-    if not compositing:
-        _plain_output(guard, scene, tree, layers)
-    output = exr_file_output(guard, new, CAPTURE_NODE, folder, FILE_PREFIX)
+    output = exr_file_output(guard, new, CAPTURE_NODE + tag, folder, _file_prefix(index))
     for kind in CAPTURED:
         socket = compat.pass_socket(layers, kind, enabled_only=True)
         if socket is not None:
             add_slot(output, socket)
     add_slot(output, compat.pass_socket(layers, "image"), FRAME_SLOT)
     if render_denoised(scene, view_layer):
-        _denoised_indirect(tree, new, layers, output)
+        _denoised_indirect(tree, new, layers, output, tag)
+    return layers
 
 
 def render_denoised(scene, view_layer) -> bool:
@@ -107,7 +117,7 @@ def render_denoised(scene, view_layer) -> bool:
     return scene.render.engine == "CYCLES" and scene.cycles.use_denoising and layer_denoised
 
 
-def _denoised_indirect(tree, new, layers, output) -> None:
+def _denoised_indirect(tree, new, layers, output, tag: str = "") -> None:
     """The render's own bounce, denoised as its image was: the finished frame subtracts it from
     the denoised image, and Cycles denoises Combined alone, so the raw Diffuse Indirect's noise
     would stay in the frame. Diffuse Indirect x Diffuse Color through OpenImageDenoise with the
@@ -117,7 +127,7 @@ def _denoised_indirect(tree, new, layers, output) -> None:
               for kind in ("diffuse_indirect", "diffuse_color", "normal")}
     if any(value is None for value in socket.values()):
         return
-    denoised = denoised_light(tree, new, "SSDO Capture Denoise", (-600, 300), socket["diffuse_indirect"],
+    denoised = denoised_light(tree, new, "SSDO Capture Denoise" + tag, (-600, 300), socket["diffuse_indirect"],
                               socket["diffuse_color"], socket["normal"], prefilter="ACCURATE")
     add_slot(output, denoised, DENOISED_INDIRECT_SLOT)
 
@@ -156,5 +166,14 @@ def _plain_output(guard, scene, tree, layers) -> None:
     guard.on_restore(relink)
 
 
-def captured_file(folder: str, frame: int) -> str:
-    return os.path.join(folder, f"{FILE_PREFIX}{frame:04d}.exr")
+def _file_prefix(index: int) -> str:
+    return FILE_PREFIX if index == 0 else f"{FILE_PREFIX}{index}_"
+
+
+def captured_file(folder: str, frame: int, index: int = 0, view_suffix: str = "") -> str:
+    """The capture of the `index`-th view layer installed, of the view with `view_suffix`: a
+    multi-view render's File Output writes a file per view, the suffix after the frame number
+    (Blender's own per-view naming); a render with a single view left has none."""
+    plain = os.path.join(folder, f"{_file_prefix(index)}{frame:04d}.exr")
+    viewed = f"{os.path.splitext(plain)[0]}{view_suffix}.exr"
+    return viewed if os.path.exists(viewed) or not os.path.exists(plain) else plain

@@ -6,6 +6,9 @@ own image, to a temporary EXR per frame (frame_capture.py), everything is switch
 render ends, and after each frame the passes are lit and written as `<output>/ssdo_####.exr`
 (SSDO layers, the finished frame `SSDO Combined`, camera; the passes with EXR Passes) and a PNG of the finished frame
 in the scene's view transform, numbered as Blender numbers frames; the SSDO images are updated.
+Every view layer rendered and every view (Stereo 3D's eyes, Multi-View's views) is captured and
+lit on its own, with the camera of that view; their frames carry the layer's name (when there are
+several) and the view's suffix after the number, as Blender names its per-view files.
 
 The finished frame is the render's own image with its diffuse bounce swapped for SSDO's. The
 render keeps its world, so its Diffuse Direct holds the world's light, traced: the recipe adds
@@ -32,7 +35,7 @@ from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
 from . import compat, frame_capture, pass_render, pipeline, scene_inputs, writeback
 from .scene_state import SettingsGuard
 
-_captures: dict = {}   # scene -> (guard, folder, view layer name) while its render runs
+_captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
 _failed: dict = {}     # scene -> frames that could not be lit, while its render runs
 _IGNORED_PREFIX = "SSDO"
 EXIT_INPUT_ERROR = 2
@@ -70,19 +73,51 @@ def on_render_init(scene, *_):
     except SSDOInputError as error:
         _stop_job(scene, f"Apply on Render cannot write its frames: {error}")
         return
+    layers = rendered_view_layers(scene)
+    clash = _clashing_layer_names(layers)
+    if clash:
+        _stop_job(scene, f"Apply on Render cannot write its frames: view layers {clash} would write the same "
+                         "files; rename one")
+        return
     guard = SettingsGuard()
-    layer = next((l for l in scene.view_layers if l.use), scene.view_layers[0])
     folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
     try:
-        pass_render.enable_passes(guard, layer, frame=True)
-        frame_capture.install(guard, scene, layer, folder)
+        for layer in layers:
+            pass_render.enable_passes(guard, layer, frame=True)
+        frame_capture.install(guard, scene, layers, folder)
         writeback.bypass_group(guard, scene)
     except Exception:
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
         raise
-    _captures[scene.name_full] = (guard, folder, layer.name)
+    _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
+
+
+def rendered_view_layers(scene) -> list:
+    """The view layers a render of `scene` makes: with Render Single Layer the active one, else
+    every one switched on (none switched on: the first, which the capture then reads)."""
+    context = bpy.context
+    if scene.render.use_single_layer and context.scene == scene and context.view_layer is not None:
+        return [context.view_layer]
+    return [layer for layer in scene.view_layers if layer.use] or [scene.view_layers[0]]
+
+
+def _layer_suffix(layer_names: list, name: str) -> str:
+    """A view layer's part of its finished frames' names: none when it is the only one rendered,
+    else '_' and its name made safe for a file name (bpy.path.clean_name)."""
+    return "" if len(layer_names) == 1 else "_" + bpy.path.clean_name(name)
+
+
+def _clashing_layer_names(layers) -> str:
+    """'A.B' and 'A_B' where two layers' names are the same once made safe for a file name."""
+    names = [layer.name for layer in layers]
+    seen = {}
+    for name in names:
+        other = seen.setdefault(_layer_suffix(names, name), name)
+        if other != name:
+            return f"'{other}' and '{name}'"
+    return ""
 
 
 def _stop_job(scene, message: str) -> None:
@@ -105,18 +140,31 @@ def on_render_post(scene, *_):
     capture = _captures.get(scene.name_full)
     if capture is None or pipeline.STATE.running:
         return
-    _, folder, layer_name = capture
+    _, folder, layer_names = capture
+    # every layer's every view; the first layer's first view last, so that the SSDO images hold
+    # it: the one the compositor group reads once the job ends
+    for index, layer_name in reversed(list(enumerate(layer_names))):
+        for view, view_suffix in reversed(scene_inputs.render_views(scene)):
+            what = ", ".join(part for part in (layer_name if len(layer_names) > 1 else "", view) if part)
+            label = f"{scene.frame_current} ({what})" if what else str(scene.frame_current)
+            passes_path = frame_capture.captured_file(folder, scene.frame_current, index, view_suffix)
+            suffix = _layer_suffix(layer_names, layer_name) + view_suffix
+            _light_or_record(scene, label, lambda: _light_frame(scene, passes_path, layer_name, view, suffix))
+
+
+def _light_or_record(scene, label: str, light) -> None:
+    """Run `light()`; a failure is printed and recorded, and the job goes on (it fails at its end)."""
     try:
-        _light_frame(scene, frame_capture.captured_file(folder, scene.frame_current), layer_name)
+        light()
     except SSDOInputError as error:
-        print(f"SSDO: error: frame {scene.frame_current}: {error}", flush=True)
-        _failed.setdefault(scene.name_full, []).append(scene.frame_current)
+        print(f"SSDO: error: frame {label}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(label)
     except Exception as error:       # a full disk, a stuck worker, a bug: the job still fails visibly
         import traceback
 
         traceback.print_exc()
-        print(f"SSDO: error: frame {scene.frame_current}: {type(error).__name__}: {error}", flush=True)
-        _failed.setdefault(scene.name_full, []).append(scene.frame_current)
+        print(f"SSDO: error: frame {label}: {type(error).__name__}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(label)
 
 
 @persistent
@@ -124,7 +172,7 @@ def on_render_done(scene, *_):
     capture = _captures.pop(scene.name_full, None)
     failed = _failed.pop(scene.name_full, [])
     if capture is not None:
-        guard, folder, layer_name = capture
+        guard, folder, layer_names = capture
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
         if scene.ssdo.output_compositor and not failed and compat.compositing_enabled(scene):
@@ -132,7 +180,7 @@ def on_render_done(scene, *_):
             # has none), so that the next composite of that frame is its finished frame; in the UI
             # the compositor runs again at once, on the Render Result. A scene that does not
             # composite is left so (4.x: wiring the group would switch its use_nodes on)
-            writeback.setup_compositor(scene, writeback.scene_images(scene), scene.view_layers.get(layer_name))
+            writeback.setup_compositor(scene, writeback.scene_images(scene), scene.view_layers.get(layer_names[0]))
             if not bpy.app.background:
                 bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:
@@ -162,7 +210,9 @@ def _denoised_indirect_light(path):
         exr.close()
 
 
-def _light_frame(scene, passes_path, layer_name):
+def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
+    """Light one view layer's view of the frame just rendered, with the camera of that view, and
+    write its finished frame (`suffix` after the frame number)."""
     settings = scene.ssdo
     frame = scene.frame_current
     passes = load_passes(passes_path)
@@ -171,7 +221,7 @@ def _light_frame(scene, passes_path, layer_name):
         passes = with_denoised_indirect(passes, denoised)
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    camera = scene_inputs.rendered_camera(scene, depsgraph)        # a cropped border: its window
+    camera = scene_inputs.rendered_camera(scene, depsgraph, view)  # a cropped border: its window
     source = passes.frame_source(world_in_image=True)
     if source is not None:
         source = replace(source, film_transparent=scene.render.film_transparent,
@@ -179,7 +229,7 @@ def _light_frame(scene, passes_path, layer_name):
     kernel_settings = settings.kernel_settings()
     lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source, ao=settings.ao_layer,
                             reuse=True)
-    path = writeback.frame_output_path(settings.output_path, frame, number_always=True)
+    path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
     passes.layer = layer_name
     writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source,
                       lit_with=provenance.header(None, kernel_settings))

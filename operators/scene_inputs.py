@@ -6,11 +6,13 @@ import os
 import tempfile
 
 import bpy
+import numpy as np
 
 from ..ssdo_addon import Camera, SSDOInputError, UniformEnvironment
-from ..ssdo_addon import exr_io
+from ..ssdo_addon import exr_io, stereo
 from ..ssdo_addon.camera import border_window
 from ..ssdo_addon.environment import EquirectEnvironment
+from ..ssdo_addon.stereo import StereoRig
 from . import compat
 from .scene_state import plain_copy
 from .world_fingerprint import world_key
@@ -46,23 +48,77 @@ def check_camera(scene):
     return camera
 
 
-def camera_from_scene(scene, depsgraph) -> Camera:
+def camera_from_scene(scene, depsgraph, view: str = "") -> Camera:
     """The render camera as the engine's Camera (matrices of the evaluated camera), at the
-    precision the EXRs store it, so `passes` re-lighting a written EXR can get the same bits."""
-    camera = check_camera(scene).evaluated_get(depsgraph)
+    precision the EXRs store it, so `passes` re-lighting a written EXR can get the same bits.
+    view: the name of one view of a Stereo 3D or multi-view render, whose camera renders it
+    (render_views); "" the camera's own."""
+    camera = view_camera_object(scene, check_camera(scene), view).evaluated_get(depsgraph)
     width, height = render_size(scene)
-    world_to_camera = camera.matrix_world.inverted()
+    render = scene.render
     projection = camera.calc_matrix_camera(depsgraph, x=width, y=height,
-                                           scale_x=scene.render.pixel_aspect_x,
-                                           scale_y=scene.render.pixel_aspect_y)
+                                           scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
+    world_to_camera = camera.matrix_world.inverted()
+    if _is_stereo_eye(scene, view):
+        model, projection = _stereo_eye(scene, camera, view, np.array(camera.matrix_world), np.array(projection))
+        world_to_camera = np.linalg.inv(model)
     return Camera(width, height, [list(row) for row in world_to_camera],
                   [list(row) for row in projection @ world_to_camera]).as_stored()
 
 
-def rendered_camera(scene, depsgraph) -> Camera:
-    """The camera of the image the scene's own render makes: camera_from_scene, or its window
-    when the render is cropped to its border (what Apply on Render lights)."""
-    camera = camera_from_scene(scene, depsgraph)
+def render_views(scene) -> list[tuple[str, str]]:
+    """(name, file suffix) of each view the render makes: with Stereo 3D its left and right,
+    with Multi-View every view switched on, else one view with no name."""
+    render = scene.render
+    if not render.use_multiview:
+        return [("", "")]
+    views = [(v.name, v.file_suffix) for v in render.views
+             if v.use and (render.views_format == "MULTIVIEW" or v.name in STEREO_VIEWS)]
+    return views or [("", "")]
+
+
+STEREO_VIEWS = ("left", "right")
+
+
+def view_camera_object(scene, camera, view: str):
+    """The object that renders `view`: in Multi-View, the camera whose name has the view's camera
+    suffix in place of another view's (Camera_L -> Camera_R), as Blender picks it, else `camera`."""
+    render = scene.render
+    if not view or not render.use_multiview or render.views_format != "MULTIVIEW":
+        return camera
+    suffix = render.views[view].camera_suffix
+    matches = [v.camera_suffix for v in render.views if camera.name.endswith(v.camera_suffix)]
+    if not matches:
+        return camera
+    base = camera.name[:len(camera.name) - len(max(matches, key=len))]
+    found = scene.objects.get(base + suffix)
+    return found if found is not None and found.type == "CAMERA" else camera
+
+
+def _is_stereo_eye(scene, view: str) -> bool:
+    render = scene.render
+    return bool(view) and render.use_multiview and render.views_format == "STEREO_3D"
+
+
+def _stereo_eye(scene, camera, view: str, model, projection):
+    """The camera-to-world and projection matrices (numpy) of the Stereo 3D eye `view`, from the
+    camera's own (stereo.py)."""
+    render = scene.render
+    data = camera.data
+    rig = StereoRig(data.stereo.interocular_distance, data.stereo.convergence_distance,
+                    data.stereo.convergence_mode, data.stereo.pivot)
+    left = view != "right"
+    shift = stereo.eye_shift_x(rig, data.shift_x, data.lens, data.sensor_width, view == "left")
+    per_shift = stereo.ndc_per_shift(data.sensor_fit, *render_size(scene), render.pixel_aspect_x,
+                                     render.pixel_aspect_y)
+    return (stereo.eye_model_matrix(rig, model, left),
+            stereo.shifted_projection(projection, shift - data.shift_x, per_shift))
+
+
+def rendered_camera(scene, depsgraph, view: str = "") -> Camera:
+    """The camera of the image the scene's own render makes of `view`: camera_from_scene, or its
+    window when the render is cropped to its border (what Apply on Render lights)."""
+    camera = camera_from_scene(scene, depsgraph, view)
     window = cropped_window(scene)
     return camera if window is None else camera.window(*window).as_stored()
 

@@ -330,13 +330,14 @@ def bypass_group(guard, scene) -> None:
     guard.on_restore(relink)
 
 
-def frame_output_path(path: str, frame: int, number_always: bool = False) -> str:
+def frame_output_path(path: str, frame: int, number_always: bool = False, suffix: str = "") -> str:
     """Blender-style output path: '//' is the .blend folder, an existing folder gets ssdo_####.exr,
-    and the file name is numbered as Blender numbers its frames (paths.numbered_exr)."""
+    and the file name is numbered as Blender numbers its frames, `suffix` after the number
+    (paths.numbered_exr)."""
     path = bpy.path.abspath(path)
     if os.path.isdir(path) and not path.endswith(("/", "\\")):
         path += os.sep
-    return paths.numbered_exr(path, frame, number_always)
+    return paths.numbered_exr(path, frame, number_always, suffix)
 
 
 def view_settings(scene) -> ViewSettings:

@@ -886,20 +886,111 @@ def scenario_apply_on_render_border():
             result[f"shape_{crop}"] = list(layers["SSDO Combined"].shape)
             result[f"indirect_max_{crop}"] = float(layers["SSDO Indirect"].max())
             result[f"finite_{crop}"] = bool(np.isfinite(layers["SSDO Combined"]).all())
-            # the camera the frame was lit with puts every geometry pixel's position on its centre
-            from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
-            lit = load_passes(exr)
-            rows, _ = lit.camera.relative_transforms()
-            q = np.einsum("ij,hwj->hwi", rows[:, :3], lit.position.astype(np.float64) - lit.camera.origin_world) + rows[:, 3]
-            cols, lines = np.meshgrid(np.arange(lit.camera.width) + 0.5, np.arange(lit.camera.height) + 0.5)
-            miss = np.maximum(np.abs(q[..., 0] / q[..., 2] - cols), np.abs(q[..., 1] / q[..., 2] - lines))
-            result[f"projection_error_{crop}"] = float(miss[lit.mask].max())
+            result[f"projection_error_{crop}"] = projection_error(exr)
     result["last_report"] = scene.ssdo.last_report
     if len(frames) == 2:
         left, top, width, height = 12, 11, 26, 18        # the border above: Blender's truncated edges
         for name in ("SSDO Combined", "SSDO Indirect"):
             window = frames[False][name][top:top + height, left:left + width]
             result[f"crop_vs_window_{name}"] = relative_rmse(frames[True][name], window)
+
+
+def projection_error(exr, camera_exr=None, percentile=100):
+    """How far, in pixels, the camera an EXR was lit with (or `camera_exr`'s) puts the position
+    of each geometry pixel from that pixel's centre (the given percentile of the pixels; the
+    largest by default): 0 for the camera that rendered it, but where a pixel filter blends the
+    positions of two surfaces at an edge."""
+    from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
+    lit = load_passes(exr)
+    camera = load_passes(camera_exr).camera if camera_exr is not None else lit.camera
+    rows, _ = camera.relative_transforms()
+    q = np.einsum("ij,hwj->hwi", rows[:, :3], lit.position.astype(np.float64) - camera.origin_world) + rows[:, 3]
+    cols, lines = np.meshgrid(np.arange(camera.width) + 0.5, np.arange(camera.height) + 0.5)
+    miss = np.maximum(np.abs(q[..., 0] / q[..., 2] - cols), np.abs(q[..., 1] / q[..., 2] - lines))
+    return float(np.percentile(miss[lit.mask], percentile))
+
+
+def finished_frame_check(exr):
+    """An Apply on Render frame: finite, SSDO's bounce in it, how far from the render's own image
+    (Combined) and how well its camera fits its positions."""
+    layers = read_layers(exr, names=("SSDO Combined", "SSDO Indirect", "Combined", "Diffuse Color"))
+    finished, rendered = layers["SSDO Combined"][..., :3], layers["Combined"][..., :3]
+    return {"finite": bool(np.isfinite(finished).all()), "indirect_max": float(layers["SSDO Indirect"].max()),
+            "vs_render": relative_rmse(finished, rendered),
+            "projection_error": projection_error(exr, percentile=90),     # the 1.5 px filter blends edges
+            "albedo_mean": layers["Diffuse Color"][..., :3].reshape(-1, 3).mean(axis=0).tolist()}
+
+
+def scenario_apply_on_render_stereo():
+    """Apply on Render under Stereo 3D, an F12 and a 2-frame animation: each eye's frame is lit
+    with that eye's camera (off-axis about the centre, then toe-in about the left eye) and
+    written with the eye's suffix after the frame number, as Blender names its own files."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    scene.render.use_multiview = True                       # Stereo 3D: the views left and right
+    stereo = scene.camera.data.stereo
+    stereo.interocular_distance = 0.3                       # eyes well apart: each needs its own camera
+    scene.render.filepath = str(WORKDIR / "render_")
+    scene.render.image_settings.file_format = "PNG"
+    scene.ssdo.apply_on_render = True
+    scene.frame_start, scene.frame_end = 1, 2
+    for job, mode, pivot in (("still", "OFFAXIS", "CENTER"), ("animation", "TOE", "LEFT")):
+        stereo.convergence_mode, stereo.pivot = mode, pivot
+        folder = WORKDIR / job
+        scene.ssdo.output_path = str(folder) + "/"
+        before = snapshot(scene)
+        bpy.ops.render.render(**({"write_still": True} if job == "still" else {"animation": True}))
+        entry = {"restored": snapshot(scene) == before,
+                 "files": sorted(p.name for p in folder.iterdir()) if folder.exists() else []}
+        for exr in sorted(folder.glob("*.exr")):
+            entry[exr.stem] = finished_frame_check(exr)
+        left, right = folder / "ssdo_0001_L.exr", folder / "ssdo_0001_R.exr"
+        if left.exists() and right.exists():
+            # the check tells the eyes apart: the left eye's positions miss their pixels by the right camera
+            entry["left_by_right_camera"] = projection_error(left, camera_exr=right, percentile=90)
+            finished = lambda path: read_layers(path, names=("SSDO Combined",))["SSDO Combined"]
+            entry["left_vs_right"] = relative_rmse(finished(left), finished(right))
+        result[job] = entry
+    result["report"] = scene.ssdo.last_report
+
+
+def scenario_apply_on_render_view_layers():
+    """Apply on Render over 2 frames of a scene with two view layers rendered, the second with a
+    red material override: each layer gets its own finished frames, named with its name, lit
+    from its own passes; the compositor group reads the first layer after the job."""
+    install()
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    red = bpy.data.materials.new("Red Override")
+    red.use_nodes = True
+    red.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.8, 0.05, 0.05, 1.0)
+    second = scene.view_layers.new("Second Layer")
+    second.material_override = red
+    scene.render.filepath = str(WORKDIR / "render_")
+    scene.render.image_settings.file_format = "PNG"
+    scene.frame_start, scene.frame_end = 1, 2
+    run_operator("render")                                  # the SSDO group in the compositor
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
+    before = snapshot(scene)
+    bpy.ops.render.render(animation=True)
+    result["restored"] = snapshot(scene) == before
+    result["files"] = sorted(p.name for p in (WORKDIR / "frames").iterdir())
+    for exr in sorted((WORKDIR / "frames").glob("*.exr")):
+        result[exr.stem] = finished_frame_check(exr)
+    finished = lambda name: read_layers(WORKDIR / "frames" / f"ssdo_0001_{name}.exr",
+                                        names=("SSDO Combined",))["SSDO Combined"]
+    if (WORKDIR / "frames" / "ssdo_0001_Second_Layer.exr").exists():
+        result["layer_vs_layer"] = relative_rmse(finished("Second_Layer"), finished("ViewLayer"))
+    result["group_layers"] = sorted({l for source in group_sources(scene).values() for l in source["layers"]})
+    result["images_albedo"] = image_stats("SSDO Diffuse Color")["mean"]      # the layer the group reads
+    result["leftover_capture_nodes"] = [n.name for n in compositor_tree_of(scene).nodes
+                                        if n.name.startswith("SSDO Capture")]
+    from types import SimpleNamespace
+    from bl_ext.user_default.ssdo.operators import handlers
+    result["clash"] = handlers._clashing_layer_names([SimpleNamespace(name="Second Layer"),
+                                                      SimpleNamespace(name="Second.Layer")])
 
 
 def scenario_render_border():

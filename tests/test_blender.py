@@ -416,6 +416,42 @@ def test_apply_on_render_with_a_render_border_cropped_and_not(python, extension_
     assert result["crop_vs_window_SSDO Combined"] < 0.15, result
 
 
+def test_apply_on_render_under_stereo_3d_lights_each_eye_with_its_own_camera(python, extension_zip, tmp_path):
+    """Before: the capture wrote ssdo_capture_0001_L.exr and _R.exr, the add-on looked for
+    ssdo_capture_0001.exr and the job failed (exit code 2 in the background)."""
+    result = run_scenario(python, "apply_on_render_stereo", extension_zip, tmp_path)
+    names = lambda frames: [f"ssdo_{f:04d}_{eye}.{ext}" for f in frames for eye in "LR" for ext in ("exr", "png")]
+    for job, frames in (("still", (1,)), ("animation", (1, 2))):
+        entry = result[job]
+        assert entry["files"] == names(frames) and entry["restored"], (job, entry)
+        for frame in frames:
+            for eye in "LR":
+                lit = entry[f"ssdo_{frame:04d}_{eye}"]
+                assert lit["finite"] and lit["indirect_max"] > 0.1 and lit["vs_render"] > 0.01, (job, eye, lit)
+                # each eye's camera puts its positions on their pixels (0.0005 px: half floats) ...
+                assert lit["projection_error"] < 0.01, (job, eye, lit)
+        # ... and the other eye's misses them by pixels (6.8 off-axis, 7.5 toe-in, 0.3 apart)
+        assert entry["left_by_right_camera"] > 2.0 and entry["left_vs_right"] > 0.05, (job, entry)
+
+
+def test_apply_on_render_lights_every_view_layer_rendered(python, extension_zip, tmp_path):
+    """Before: only the first view layer was captured and lit, into ssdo_####.exr."""
+    result = run_scenario(python, "apply_on_render_view_layers", extension_zip, tmp_path)
+    assert result["files"] == [f"ssdo_{f:04d}_{layer}.{ext}" for f in (1, 2) for layer in ("Second_Layer", "ViewLayer")
+                               for ext in ("exr", "png")], result["files"]
+    assert result["restored"] and result["leftover_capture_nodes"] == []
+    for frame in (1, 2):
+        for layer in ("Second_Layer", "ViewLayer"):
+            lit = result[f"ssdo_{frame:04d}_{layer}"]
+            assert lit["finite"] and lit["indirect_max"] > 0.1 and lit["vs_render"] > 0.01 and lit["projection_error"] < 0.01
+        red, plain = (result[f"ssdo_{frame:04d}_{layer}"]["albedo_mean"] for layer in ("Second_Layer", "ViewLayer"))
+        assert red[0] > 10 * red[1] and plain[0] < 1.5 * plain[1], (red, plain)     # each from its own passes
+    assert result["layer_vs_layer"] > 0.1
+    # after the job the group and the SSDO images are the first layer's
+    assert result["group_layers"] == ["ViewLayer"] and result["images_albedo"][0] < 1.5 * result["images_albedo"][1]
+    assert result["clash"] == "'Second Layer' and 'Second.Layer'"      # would write the same files: refused
+
+
 def test_render_ssdo_with_a_cropped_render_border(python, extension_zip, tmp_path):
     """Render SSDO lights the whole frame and keeps the border's window: SSDO's images are the size
     of the cropped render, the whole frame's layers there to the bit, and F12 composites them on
