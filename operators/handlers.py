@@ -51,10 +51,12 @@ def on_depsgraph_update(scene, depsgraph):
     """Any edit of the scene's data but our own images and node groups makes the cache stale."""
     if pipeline.STATE.running:
         return
+    world_tree = scene.world.node_tree if scene.world is not None else None
     for update in depsgraph.updates:
         data = update.id
-        if isinstance(data, (bpy.types.Scene, bpy.types.World)):
-            continue  # scene settings and world light are part of the fingerprint / world key
+        if isinstance(data, (bpy.types.Scene, bpy.types.World)) or (world_tree is not None and
+                                                                    data.original == world_tree):
+            continue  # scene settings and the world (its nodes too) are in the fingerprint / world key
         if data.name.startswith(_IGNORED_PREFIX):
             continue
         pipeline.mark_dirty(scene.name_full)

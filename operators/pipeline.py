@@ -137,13 +137,21 @@ def guard_band_rendered(scene, settings, kernel_settings) -> float:
 
 def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents) -> tuple:
     """What the cached passes depend on: the file (another file's scene may share the name; the
-    cache is also cleared on File > Open and Revert), the scene's settings and camera, and a
-    traced world, which is in the passes. Edits of the scene's data mark it dirty (handlers)."""
-    world = world_key(scene.world) if contents.direct_has_world else None
+    cache is also cleared on File > Open and Revert), the scene's settings and camera, and the
+    world wherever a render holds it (world_rendered). Edits of the scene's data mark it dirty
+    (handlers); the world's own edits are judged here, by what they do to its light."""
+    world = world_key(scene.world) if world_rendered(settings, contents) else None
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
+
+
+def world_rendered(settings, contents) -> bool:
+    """Whether the cached renders hold the world's light: a traced world's passes, and Cycles'
+    filtered frame, whose background, glossy and transmission see the world in either world mode
+    (pass_render.render_frame); Eevee's screen-space frame renders with a black world."""
+    return contents.direct_has_world or (settings.filtered_frame and settings.pass_engine == "CYCLES")
 
 
 # Render settings that change no pixel of the passes or the frame render.

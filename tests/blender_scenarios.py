@@ -267,6 +267,28 @@ def scenario_cache():
     result["update_after_frame_change"] = run_operator("update")
 
 
+def scenario_world_edits():
+    """Screen-space world light, Cycles passes and the filtered frame (whose background sees the
+    world): moving a world node renders nothing again; a world setting that reaches the frame
+    (the background hidden from the camera, its strength) makes the cached renders stale."""
+    install()
+    scene = open_sample("outdoor_sky", 32, 24)
+    scene.ssdo.world_light = "SCREEN"
+    world = scene.world
+    background = next(node for node in world.node_tree.nodes if node.bl_idname == "ShaderNodeBackground")
+    result["first"] = run_operator("render")
+    edits = {"moved node": lambda: setattr(background, "location", (background.location.x + 80, 0)),
+             "camera visibility": lambda: setattr(world.cycles_visibility, "camera", False),
+             "strength": lambda: setattr(background.inputs["Strength"], "default_value",
+                                         background.inputs["Strength"].default_value * 2)}
+    result["edits"] = {}
+    for name, edit in edits.items():
+        run_operator("render")
+        edit()
+        bpy.context.view_layer.update()
+        result["edits"][name] = run_operator("update")
+
+
 def scenario_edit_between_stages():
     """Stepped as the modal operator steps it (one stage per timer event), a run's own changes
     leave the cache fresh, and an edit of the user's between two stages makes it stale."""

@@ -99,6 +99,16 @@ def test_scene_edits_invalidate_the_cache_and_kernel_changes_do_not(python, exte
         assert "changed since the last SSDO render" in outcome, (name, outcome)
 
 
+def test_world_edits_reach_the_cached_renders_only_when_they_change_its_light(python, extension_zip, tmp_path):
+    """The world's edits are judged by its key (world_fingerprint), not by the depsgraph's update
+    of its node tree, which came with every one of them: before, a moved node re-rendered too."""
+    result = run_scenario(python, "world_edits", extension_zip, tmp_path)
+    assert result["first"] == "ok", result
+    assert result["edits"]["moved node"] == "ok", result
+    for name in ("camera visibility", "strength"):
+        assert "changed since the last SSDO render" in result["edits"][name], (name, result)
+
+
 def test_an_edit_between_the_modal_runs_stages_makes_the_cache_stale(python, extension_zip, tmp_path):
     result = run_scenario(python, "edit_between_stages", extension_zip, tmp_path)
     assert not result["dirty_after_plain_run"] and result["update_after_plain_run"] == "ok"   # ours: no edit
