@@ -140,7 +140,9 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     cache is also cleared on File > Open and Revert), the scene's settings and camera, and the
     world wherever a render holds it (world_rendered). Edits of the scene's data mark it dirty
     (handlers); the world's own edits are judged here, by what they do to its light."""
-    world = world_key(scene.world) if world_rendered(settings, contents) else None
+    # whether the passes hold the world's light (a traced world) is its own key: it decides what
+    # SSDO adds, whatever the world is
+    world = (contents.direct_has_world, world_key(scene.world) if world_rendered(settings, contents) else None)
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
             settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
             round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
