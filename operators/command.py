@@ -37,7 +37,8 @@ def build_parser() -> _Parser:
         description="Open SCENE.blend with Blender's Python module, render the passes SSDO needs for each frame, "
                     "and write DIR/<scene>_<frame>.exr (the SSDO layers, the finished frame SSDO Combined, the "
                     "camera; the passes too with --exr-passes) and DIR/<scene>_<frame>.png (the finished frame "
-                    "in the scene's view transform), each atomically. Existing frames there are replaced (see --skip-existing). A frame that fails on "
+                    "in the scene's view transform), each atomically. Existing frames there are replaced (see "
+                    "--skip-existing). A frame that fails on "
                     "its input is reported and the others still run; the exit code is then 2. Settings not given "
                     "come from the scene's SSDO panel. Every option is checked before Blender starts; the .blend "
                     "is never written.")

@@ -107,8 +107,8 @@ def _stereo_eye(scene, camera, view: str, model, projection):
     data = camera.data
     rig = StereoRig(data.stereo.interocular_distance, data.stereo.convergence_distance,
                     data.stereo.convergence_mode, data.stereo.pivot)
-    left = view != "right"
-    shift = stereo.eye_shift_x(rig, data.shift_x, data.lens, data.sensor_width, view == "left")
+    left = view == "left"
+    shift = stereo.eye_shift_x(rig, data.shift_x, data.lens, data.sensor_width, left)
     per_shift = stereo.ndc_per_shift(data.sensor_fit, *render_size(scene), render.pixel_aspect_x,
                                      render.pixel_aspect_y)
     return (stereo.eye_model_matrix(rig, model, left),

@@ -13,6 +13,7 @@ configuration only "Standard" (plain sRGB) can be made, and the caller is told s
 
 from __future__ import annotations
 
+import functools
 import glob
 import importlib.util
 import os
@@ -143,6 +144,7 @@ def _eight_bit(shown: np.ndarray) -> np.ndarray:
     return scaled.astype(np.uint8)
 
 
+@functools.lru_cache(maxsize=8)          # an animation's frames share their view: made once
 def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
     """(colour, alpha): the uint8 code of every half float, indexed by its 16 bits, through
     to_display's plain sRGB and display_codes' rounding. The infinities get the codes of the
@@ -152,7 +154,10 @@ def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
     every_half[bits == _HALF_INF] = HALF_MAX
     every_half[bits == _HALF_INF | 0x8000] = -HALF_MAX
     codes = _eight_bit(to_display(np.repeat(every_half[:, None, None], 4, axis=2), view, config)[:, 0])
-    return codes[:, 0].copy(), codes[:, 3].copy()
+    colour, alpha = codes[:, 0].copy(), codes[:, 3].copy()
+    colour.setflags(write=False)             # shared by every call for this view (lru_cache)
+    alpha.setflags(write=False)
+    return colour, alpha
 
 
 # The bits of half float +inf.

@@ -235,6 +235,17 @@ def scenario_own_renders_keep_the_mutes():
     result["muted"]["after render without compositor"] = denoise.mute
 
 
+def rerun_after_each(edits: dict) -> dict:
+    """{name: what Re-run Kernel says} after each edit, each made on a freshly rendered scene."""
+    said = {}
+    for name, edit in edits.items():
+        run_operator("render")
+        edit()
+        bpy.context.view_layer.update()
+        said[name] = run_operator("update")
+    return said
+
+
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()
@@ -257,12 +268,7 @@ def scenario_cache():
                                       next(l for l in bpy.data.lights).energy * 2),
              "glossy bounces": lambda: setattr(scene.cycles, "glossy_bounces", scene.cycles.glossy_bounces + 1),
              "pixel filter": lambda: setattr(scene.cycles, "filter_width", 2.5)}
-    result["edits"] = {}
-    for name, edit in edits.items():
-        run_operator("render")
-        edit()
-        bpy.context.view_layer.update()
-        result["edits"][name] = run_operator("update")
+    result["edits"] = rerun_after_each(edits)
     scene.frame_set(scene.frame_current + 1)
     result["update_after_frame_change"] = run_operator("update")
 
@@ -281,12 +287,7 @@ def scenario_world_edits():
              "camera visibility": lambda: setattr(world.cycles_visibility, "camera", False),
              "strength": lambda: setattr(background.inputs["Strength"], "default_value",
                                          background.inputs["Strength"].default_value * 2)}
-    result["edits"] = {}
-    for name, edit in edits.items():
-        run_operator("render")
-        edit()
-        bpy.context.view_layer.update()
-        result["edits"][name] = run_operator("update")
+    result["edits"] = rerun_after_each(edits)
 
 
 def scenario_edit_between_stages():
