@@ -25,9 +25,10 @@ from .transport import TRANSPORT_PIXEL_SLICES, Transport
 FIRST_PASS_STEP_DIVISOR = 4
 # Pixels the upsampler cannot fill are traced at full resolution with at least this many slices.
 UNRESOLVED_SLICES = 16
-# The filter runs in one process on a traced grid smaller than this: forking workers for its 4
-# passes costs more than they save there. Measured with 2 workers (interleaved, medians): 1920x1080
-# (a 480x270 grid) filtered in 0.165 s on 2, 0.087 s on 1; 3840x2160 (960x540) 0.26 s on 2, 0.36 on 1.
+# The filter runs on threads on a traced grid smaller than this, on forked workers above: forking
+# workers for its 4 passes costs more than they save there. Measured with 2 workers (interleaved,
+# medians): 1920x1080 (a 480x270 grid) filtered in 0.165 s on 2 processes, 0.087 s on 1;
+# 3840x2160 (960x540) 0.26 s on 2, 0.36 on 1.
 PARALLEL_FILTER_PIXELS = 1 << 18
 # Work a frame does not need, as the summary line names it after "skipped:" (stats["skipped"]).
 SKIP_AO = "AO not asked"
@@ -314,15 +315,15 @@ def _trace(frame: _Prepared, settings, progress) -> np.ndarray:
 
 def _denoise(layers, gbuffer, settings, first: int) -> np.ndarray:
     """The pattern blur, then `settings.smoothing` a-trous levels, over rows `first` on (AO's row 0
-    left as traced when it is not asked for); in one process on a small grid (PARALLEL_FILTER_PIXELS)."""
+    left as traced when it is not asked for); on threads on a small grid (PARALLEL_FILTER_PIXELS)."""
     workers = settings.worker_count
-    filter_workers = workers if gbuffer.width * gbuffer.height >= PARALLEL_FILTER_PIXELS else 1
+    threads = gbuffer.width * gbuffer.height < PARALLEL_FILTER_PIXELS
     normals = gbuffer.unpadded(gbuffer.normal_pad)
     blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
-                                  settings.pattern_size, filter_workers)
+                                  settings.pattern_size, workers, threads)
     if settings.smoothing:
         blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
-                         gbuffer.valid, settings.smoothing, filter_workers)
+                         gbuffer.valid, settings.smoothing, workers, threads)
     if first:
         layers[first:] = blurred
         return layers

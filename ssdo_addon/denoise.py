@@ -8,7 +8,9 @@ Each tap is weighted by how alike the two surfaces are, so light does not bleed 
     w(p, q) = tap * max(0, n_p . n_q)^NORMAL_POWER * max(0, 1 - |z_p - z_q| / (DEPTH_TOLERANCE z_p))
 
 Background pixels have zero normals, so their weight is zero and they are never mixed in.
-Rows are filtered in bands, over both cores (see parallel.py); bands write disjoint rows.
+Rows are filtered in bands, over both cores (see parallel.py); bands write disjoint rows. A small
+grid (the traced grid at quarter resolution) filters its bands on threads: forked workers cost
+more than they save there, and one process left the second core idle (0.08 s at 1080p).
 
 The pattern blur removes the 4x4 tile but leaves the noise of one slice per pixel, in blotches of
 the tile's size. `atrous` then smooths over a footprint that doubles with each level (Dammertz et
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .parallel import run_jobs, shared_array
+from .parallel import run_jobs, run_threaded, shared_array
 
 NORMAL_POWER = 8
 DEPTH_TOLERANCE = 0.05
@@ -99,35 +101,37 @@ def _pass(values, normals, depth, inv_tol, taps, axis, positions=None):
 
 
 def geometry_aware_blur(channels: np.ndarray, normals: np.ndarray, depth: np.ndarray,
-                        valid: np.ndarray, pattern_size: int, workers: int = 1) -> np.ndarray:
+                        valid: np.ndarray, pattern_size: int, workers: int = 1, threads: bool = False) -> np.ndarray:
     """Blur (C, H, W) float32 channels over the sample pattern, edges kept.
 
     normals (3, H, W) unit (0 on background); depth (H, W) view depth; valid (H, W).
     Background pixels keep their input values. Memory beyond the output is one band's worth.
+    threads: the bands run on `workers` threads, not processes (a small grid: module doc).
     """
     taps = pattern_taps(pattern_size)
     if len(taps) == 1:
         return channels.copy()
-    return _separable(channels, normals, depth, None, valid, taps, DEPTH_TOLERANCE, workers)
+    return _separable(channels, normals, depth, None, valid, taps, DEPTH_TOLERANCE, workers, threads)
 
 
 def atrous(channels: np.ndarray, normals: np.ndarray, positions: np.ndarray, depth: np.ndarray,
-           valid: np.ndarray, levels: int, workers: int = 1) -> np.ndarray:
+           valid: np.ndarray, levels: int, workers: int = 1, threads: bool = False) -> np.ndarray:
     """`levels` edge-aware a-trous levels over (C, H, W) channels (spacing 1, 2, 4, ... pixels).
 
     positions (3, H, W) camera-relative, in the same units as depth. Background keeps its input."""
     for level in range(levels):
         spacing = 1 << level
         taps = [(k * spacing, weight) for k, weight in ATROUS_TAPS]
-        channels = _separable(channels, normals, depth, positions, valid, taps, PLANE_TOLERANCE, workers)
+        channels = _separable(channels, normals, depth, positions, valid, taps, PLANE_TOLERANCE, workers, threads)
     return channels
 
 
-def _separable(channels, normals, depth, positions, valid, taps, tolerance, workers):
+def _separable(channels, normals, depth, positions, valid, taps, tolerance, workers, threads=False):
     """Rows, then columns, with `taps`; similarity in depth (positions None) or off the plane."""
     pad = max(abs(k) for k, _ in taps)
     channel_count, height, width = channels.shape
-    out = shared_array(channels.shape) if workers > 1 else np.empty(channels.shape, np.float32)
+    forked = workers > 1 and not threads
+    out = shared_array(channels.shape) if forked else np.empty(channels.shape, np.float32)
 
     def band(rows):
         lo, hi = rows
@@ -157,6 +161,9 @@ def _separable(channels, normals, depth, positions, valid, taps, tolerance, work
                         taps, axis=0, positions=positions_l[:, :, columns] if positions_l is not None else None)
         out[:, lo:hi] = np.where(valid[lo:hi], blurred, channels[:, lo:hi])
 
-    band_rows = max(_BAND_ROWS, 2 * pad)
-    run_jobs([(lo, min(height, lo + band_rows)) for lo in range(0, height, band_rows)], band, workers)
+    # on threads, one band each: shorter bands' numpy calls hold the GIL too often for two threads
+    # to pay (the 1080p default's grid: 0.070 s on one, 0.054 s on two at 64 rows, 0.040 s so)
+    band_rows = max(_BAND_ROWS, 2 * pad, -(-height // workers) if not forked else 0)
+    bands = [(lo, min(height, lo + band_rows)) for lo in range(0, height, band_rows)]
+    (run_jobs if forked else run_threaded)(bands, band, workers)
     return out

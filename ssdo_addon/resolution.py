@@ -35,8 +35,10 @@ NORMAL_POWER = 8
 PLANE_TOLERANCE = 0.02
 # Below this total weight a pixel has no alike neighbour and is traced at full resolution.
 MIN_WEIGHT = 0.05
-# Full rows per upsampling job: a job's arrays (a quarter of them at quarter resolution) stay in cache.
-_BAND_ROWS = 32
+# Full rows per upsampling job. Each numpy call of a job must run long enough with the GIL released
+# for two threads to pay: at 32 rows (15K pixels a call at quarter resolution) two threads were
+# 1.2x one, at 128 rows 1.6x (0.128 -> 0.090 s at 1080p), no faster beyond.
+_BAND_ROWS = 128
 
 
 def trace_factor(resolution: int, height: int) -> int:
