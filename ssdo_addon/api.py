@@ -15,6 +15,7 @@ from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
 from .gbuffer import check_passes, prepare_gbuffer
 from .kernel import RawLayers, estimate, normalise
+from .memory import zeros
 from .parallel import over_row_bands
 from .resolution import downsample, low_resolution_camera, trace_factor, upsample
 from .sampling import make_pattern
@@ -163,7 +164,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
     if radiance is None and context is not None and context.radiance is not None:
-        radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)   # the context's senders still send
+        radiance = zeros(np.shape(position)[:2] + (3,))   # the context's senders still send
     senders = radiance if context is None or context.radiance is None else (radiance, context.radiance)
     untraced = _untraced_reason(senders, mask, settings, prepared_env, world_bounce, ao)
     if untraced:
@@ -213,7 +214,7 @@ def _prepare(position, normal, camera, radiance, mask, settings, prepared_env, w
     """The G-buffer at full resolution and on the traced grid, and the sample pattern. With a world
     bounce and no radiance, the senders start black (the pre-pass adds the world light to them)."""
     if (world_bounce or more_bounces) and radiance is None:
-        radiance = np.zeros(np.shape(position)[:2] + (3,), np.float32)
+        radiance = zeros(np.shape(position)[:2] + (3,))
     workers = settings.worker_count
     full = prepare_gbuffer(position, normal, camera, radiance=radiance, mask=mask, workers=workers)
     keep_albedo = world_bounce or more_bounces > 0
@@ -396,8 +397,8 @@ def _untraced(position, normal, radiance, mask, settings, skipped, start) -> SSD
     stats = _stats(width * height, geometry_pixels, settings, trace_factor(settings.resolution, height), radiance,
                    False, UniformEnvironment((0.0, 0.0, 0.0)), skipped, {"prepare": time.perf_counter() - start},
                    traced=False)
-    return SSDOResult(direct=np.zeros((height, width, 3), np.float32),
-                      indirect=np.zeros((height, width, 3), np.float32),
+    return SSDOResult(direct=zeros((height, width, 3)),
+                      indirect=zeros((height, width, 3)),
                       ao=np.ones((height, width), np.float32), stats=stats)
 
 
@@ -506,7 +507,7 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
 def _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, marches) -> RawLayers:
     """Recorded marches over disjoint sets of receivers, as one march over the whole grid: the
     planes in flat order (background left open), the claims' receivers as the grid's pixels."""
-    planes = np.zeros((8, gbuffer.height * gbuffer.width), np.float32)
+    planes = zeros((8, gbuffer.height * gbuffer.width))
     planes[0] = 1.0
     parts = []
     for index, (visit, part_settings) in enumerate(marches):

@@ -17,6 +17,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
+from .memory import zeros
 from .parallel import over_row_bands
 
 try:
@@ -110,7 +111,7 @@ class ExrChannels:
         data = np.asarray(data, np.float32).reshape(spec.height, spec.width, count)
         if (spec.x, spec.y, spec.width, spec.height) == (spec.full_x, spec.full_y, self.width, self.height):
             return data
-        full = np.zeros((self.height, self.width, count), np.float32)   # data window inside display window
+        full = zeros((self.height, self.width, count))   # data window inside display window
         x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
         xs, ys = slice(max(0, x0), min(self.width, x0 + spec.width)), slice(max(0, y0), min(self.height, y0 + spec.height))
         full[ys, xs] = data[ys.start - y0:ys.stop - y0, xs.start - x0:xs.stop - x0]
@@ -251,7 +252,7 @@ def read_passes(exr: ExrChannels, wanted: dict) -> dict:
                 if whole and count == len(wanted[key]):
                     out[key] = band[..., index - first:index - first + count]
                     continue
-                out.setdefault(key, np.zeros((exr.height, exr.width, len(wanted[key])), np.float32))
+                out.setdefault(key, zeros((exr.height, exr.width, len(wanted[key]))))
                 out[key][ys, xs, slot:slot + count] = band[..., index - first:index - first + count]
     return out
 

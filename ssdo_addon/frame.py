@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .memory import zeros
 from .parallel import over_row_bands
 from .passes import as_rgba
 
@@ -172,7 +173,7 @@ def world_background(camera, environment) -> np.ndarray:
 
     shape = (camera.height, camera.width, 3)
     if environment is None:
-        return np.zeros(shape, np.float32)
+        return zeros(shape)
     if not hasattr(environment, "image"):       # a colour, or a UniformEnvironment
         environment = environment if isinstance(environment, UniformEnvironment) else UniformEnvironment(environment)
         return np.broadcast_to(environment.color.astype(np.float32), shape).copy()

@@ -14,6 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
+from .memory import zeros
 from .parallel import run_threaded
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
@@ -110,9 +111,9 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
 
     padded = (height + 2) * (width + 2)
     # plain arrays: the row blocks are filled on threads (parallel.run_threaded)
-    position_pad = np.zeros((3, padded), np.float32)
-    normal_pad = np.zeros((3, padded), np.float32)
-    radiance_pad = np.zeros((3, padded), np.float32) if radiance is not None else None
+    position_pad = zeros((3, padded))
+    normal_pad = zeros((3, padded))
+    radiance_pad = zeros((3, padded)) if radiance is not None else None
     depth_pad = np.full((padded,), np.inf, np.float32)
     valid = np.zeros(shape, bool)
 

@@ -22,6 +22,7 @@ import numpy as np
 
 from .camera import Camera
 from .gbuffer import GBuffer
+from .memory import zeros
 from .parallel import run_threaded
 
 RESOLUTIONS = (1, 2, 4)
@@ -126,8 +127,8 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     as the kernel leaves them."""
     channels = layers.shape[0]
     height, width = full.height, full.width
-    out = np.zeros((channels, height, width), np.float32)
-    unresolved = np.zeros((height, width), bool)
+    out = zeros((channels, height, width))
+    unresolved = zeros((height, width), bool)
     grow = lambda a, fill: np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, 1), (0, 1)], constant_values=fill)
     s_valid = grow(small.valid, False)
     s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
