@@ -776,13 +776,13 @@ def _continuation_boundary(ctx, border_position, border_normal, outward, view, e
     the same way as stepping outward on the screen (`outward`, the half's world step). A border
     surface facing away from the eye, a line along the eye's ray, or a sweep that would pass behind
     the receiver (not one range of sectors) gives no continuation: the front itself is returned."""
-    slice_normal = np.cross(view[:, None, :], e, axis=0)                       # (3, 2N, T)
-    line = np.cross(border_normal, slice_normal, axis=0)
+    slice_normal = _cross(view[:, None, :], e)                                 # (3, 2N, T)
+    line = _cross(border_normal, slice_normal)
     if ctx.frame.orthographic:
         ray = np.broadcast_to(-ctx.ortho_view[:, None, None], line.shape)
     else:
         ray = border_position
-    turn = np.einsum("cnt,cnt->nt", np.cross(ray, line, axis=0), np.cross(ray, outward, axis=0))
+    turn = np.einsum("cnt,cnt->nt", _cross(ray, line), _cross(ray, outward))
     facing = np.einsum("cnt,cnt->nt", border_normal, ray) < 0
     sign = np.sign(turn).astype(np.float32)
     line_v = np.einsum("cnt,ct->nt", line, view) * sign
@@ -796,6 +796,12 @@ def _continuation_boundary(ctx, border_position, border_normal, outward, view, e
     boundary = _sector(np.where(usable, line_v, 1.0).astype(np.float32), usable_e, np.abs(usable_e),
                        table_base, scale, angle)
     return np.where(usable, boundary, front)
+
+
+def _cross(a, b):
+    """np.cross(a, b, axis=0) for (3, ...) arrays, the same products and differences without its
+    copies to and from a last axis of 3 (a third of the border step's time)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _reach(start, direction, limit):
