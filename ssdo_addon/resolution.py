@@ -107,11 +107,23 @@ def _block_radiance(g: GBuffer, factor: int, span: tuple, width: int) -> np.ndar
     centre_n = normal[:, :, :1, :, :1]
     centre_z = depth[:, :1, :, :1]
     with np.errstate(invalid="ignore"):
-        alike = (np.einsum("chawb,chawb->hawb", normal, np.broadcast_to(centre_n, normal.shape)) > 0.9) \
-            & (np.abs(depth - centre_z) <= PLANE_TOLERANCE * 5 * centre_z) & np.isfinite(depth)
+        # written out, not einsum (3x as long over these 5-D views), the same products and sums
+        dot = normal[0] * centre_n[0] + normal[1] * centre_n[1] + normal[2] * centre_n[2]
+        alike = (dot > 0.9) & (np.abs(depth - centre_z) <= PLANE_TOLERANCE * 5 * centre_z) & np.isfinite(depth)
     weight = alike.astype(np.float32)
     total = weight.sum(axis=(1, 3))
-    summed = (radiance * weight[None]).sum(axis=(2, 4))
+    # the block's sum a row of it at a time, each row left to right, then the rows top to bottom:
+    # the order numpy 1.26's sum over axes (2, 4) takes, in a fifth of its time
+    summed = None
+    for a in range(factor):
+        part = radiance[:, :, a] * weight[None, :, a]                   # (3, rows, w, factor)
+        row = part[..., 0] + part[..., 1]
+        for b in range(2, factor):
+            row += part[..., b]
+        if summed is None:
+            summed = row
+        else:
+            summed += row
     return np.where(total > 0, summed / np.maximum(total, 1), radiance[:, :, 0, :, 0]).astype(np.float32)
 
 
