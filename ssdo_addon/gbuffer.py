@@ -14,7 +14,6 @@ import numpy as np
 
 from .camera import Camera
 from .errors import SSDOInputError
-from .memory import zeros
 from .parallel import run_threaded
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
@@ -110,12 +109,13 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
     height, width = shape = position.shape[:2]
 
     padded = (height + 2) * (width + 2)
-    # plain arrays: the row blocks are filled on threads (parallel.run_threaded)
-    position_pad = zeros((3, padded))
-    normal_pad = zeros((3, padded))
-    radiance_pad = zeros((3, padded)) if radiance is not None else None
-    depth_pad = np.full((padded,), np.inf, np.float32)
-    valid = np.zeros(shape, bool)
+    # plain arrays: the row blocks fill every pixel inside the padding on threads (parallel.run_threaded),
+    # so only the padding ring is set here (memory.py: the pages are first written on the threads)
+    position_pad = _ringed((3, padded), height, width, 0.0)
+    normal_pad = _ringed((3, padded), height, width, 0.0)
+    radiance_pad = _ringed((3, padded), height, width, 0.0) if radiance is not None else None
+    depth_pad = _ringed((1, padded), height, width, np.inf)[0]
+    valid = np.empty(shape, bool)
 
     origin = camera.origin_world
     _, depth_row = camera.relative_transforms()
@@ -160,6 +160,15 @@ def prepare_gbuffer(position, normal, camera: Camera, radiance=None, mask=None,
                    normal_pad=normal_pad, radiance_pad=radiance_pad, depth_pad=depth_pad,
                    position_precision=_precision(position.dtype, float(block_largest.max())),
                    camera_scale=camera.scale)
+
+
+def _ringed(shape, height: int, width: int, fill) -> np.ndarray:
+    """A padded planar buffer whose padding ring holds `fill`, the pixels inside it not yet set."""
+    planes = np.empty(shape, np.float32)
+    framed = planes.reshape(shape[0], height + 2, width + 2)
+    framed[:, 0] = framed[:, -1] = fill
+    framed[:, :, 0] = framed[:, :, -1] = fill
+    return planes
 
 
 def input_precision(position, valid) -> float:

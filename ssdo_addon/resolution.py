@@ -22,7 +22,6 @@ import numpy as np
 
 from .camera import Camera
 from .gbuffer import GBuffer
-from .memory import zeros
 from .parallel import run_threaded
 
 RESOLUTIONS = (1, 2, 4)
@@ -139,8 +138,9 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     as the kernel leaves them."""
     channels = layers.shape[0]
     height, width = full.height, full.width
-    out = zeros((channels, height, width))
-    unresolved = zeros((height, width), bool)
+    # every job sets its own rows first (memory.py: their pages are first written on the threads)
+    out = np.empty((channels, height, width), np.float32)
+    unresolved = np.empty((height, width), bool)
     grow = lambda a, fill: np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, 1), (0, 1)], constant_values=fill)
     s_valid = grow(small.valid, False)
     s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
@@ -162,8 +162,10 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
         # only the columns from the first traced column at or left of the band's geometry to its
         # last geometry pixel: outside them is background (sky, or outside a render border)
         columns = np.flatnonzero(full.valid[factor * lo:factor * hi].any(axis=0))
+        out[:, factor * lo:factor * hi] = 0.0                # background; geometry is written below
+        unresolved[factor * lo:factor * hi] = False
         if ao_row:
-            out[0, factor * lo:factor * hi] = 1.0            # background; geometry is written below
+            out[0, factor * lo:factor * hi] = 1.0
         if not columns.size:
             return
         first, stop = columns[0] // factor * factor, columns[-1] + 1
