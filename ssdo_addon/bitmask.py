@@ -872,22 +872,26 @@ def hidden_side_factor(fit, position_pad, visible_normal, receiver, sender_pixel
     """(K,) float32: fit(towards the receiver) / fit(visible normal), clipped to [0, 1], for the
     hidden sides of K senders seen from behind (module doc); `receiver` (K, 3) camera-relative,
     fit: lighting_fit's."""
-    return fitted_ratio(fit, visible_normal, towards_receivers(position_pad, receiver, sender_pixels))
+    return fitted_ratio(fit, visible_normal, towards_receivers(receiver, position_pad.take(sender_pixels, axis=1).T))
 
 
-def towards_receivers(position_pad, receiver, sender_pixels) -> np.ndarray:
-    """(K, 3) float32 unit vectors from each sender to its receiver (hidden_side_factor's
-    geometry, which no fit changes: the bounces' transport keeps it)."""
-    towards = receiver - position_pad.take(sender_pixels, axis=1).T
-    towards /= np.maximum(np.sqrt(np.einsum("ki,ki->k", towards, towards)), _TINY)[:, None]
+def towards_receivers(receiver, sender_position) -> np.ndarray:
+    """(K, 3) float32 unit vectors from each sender to its receiver, both (K, 3): hidden_side_factor's
+    geometry, which no fit changes (the bounces' transport keeps it). Sums written out, not einsum
+    (twice as long over (K, 3) rows), in the same order."""
+    towards = receiver - sender_position
+    length = towards[:, 0] * towards[:, 0]
+    length += towards[:, 1] * towards[:, 1]
+    length += towards[:, 2] * towards[:, 2]
+    towards /= np.maximum(np.sqrt(length), _TINY)[:, None]
     return towards
 
 
 def fitted_ratio(fit, visible_normal, towards) -> np.ndarray:
     """(K,) float32: fit(towards) / fit(visible normal), clipped to [0, 1] (hidden_side_factor)."""
-    # einsum, not @: BLAS would start threads of its own inside forked workers (kernel.py)
-    seen = fit[0] + np.einsum("ki,i->k", visible_normal, fit[1:])
-    hidden = fit[0] + np.einsum("ki,i->k", towards, fit[1:])
+    c0, c = fit[0], fit[1:]
+    seen = c0 + (visible_normal[:, 0] * c[0] + visible_normal[:, 1] * c[1] + visible_normal[:, 2] * c[2])
+    hidden = c0 + (towards[:, 0] * c[0] + towards[:, 1] * c[1] + towards[:, 2] * c[2])
     return np.clip(hidden / np.maximum(seen, _TINY), 0.0, 1.0).astype(np.float32)
 
 

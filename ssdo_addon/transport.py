@@ -160,11 +160,12 @@ class Transport:
 
         if self._behind is not None:
             return self._behind
-        # per padded pixel, rows of [normal, normal . position]; per receiver its position: the
-        # traced grid is small, the claims many
-        planes = np.empty((gbuffer.position_pad.shape[1], 4), np.float32)
+        # per padded pixel, rows of [normal, normal . position, position]; per receiver its
+        # position: the traced grid is small, the claims many
+        planes = np.empty((gbuffer.position_pad.shape[1], 7), np.float32)
         planes[:, :3] = gbuffer.normal_pad.T
         planes[:, 3] = np.einsum("cp,cp->p", gbuffer.normal_pad, gbuffer.position_pad)
+        planes[:, 4:] = gbuffer.position_pad.T
         positions = np.ascontiguousarray(gbuffer.unpadded(gbuffer.position_pad).reshape(3, -1).T)
         found = {}
 
@@ -172,10 +173,14 @@ class Transport:
             sender = self.sender[part]
             plane = planes.take(sender, axis=0)
             receiver = positions.take(self.receiver[part], axis=0)
-            behind = np.flatnonzero(np.einsum("ki,ki->k", plane[:, :3], receiver) <= plane[:, 3])
-            found[part.start] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
-                                 towards_receivers(gbuffer.position_pad, receiver.take(behind, axis=0),
-                                                   sender.take(behind)))
+            # n . receiver written out (einsum over these rows took twice as long), the same sums
+            height = plane[:, 0] * receiver[:, 0]
+            height += plane[:, 1] * receiver[:, 1]
+            height += plane[:, 2] * receiver[:, 2]
+            behind = np.flatnonzero(height <= plane[:, 3])
+            seen = plane.take(behind, axis=0)
+            found[part.start] = (behind + part.start, seen[:, :3],
+                                 towards_receivers(receiver.take(behind, axis=0), seen[:, 4:]))
 
         run_threaded(self._parts(), find, BAND_THREADS)
         self._behind = [found[start] for start in sorted(found)]
