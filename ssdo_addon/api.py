@@ -468,7 +468,7 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     pre-passes did this with a march each, at a quarter of the steps.
     marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
     with `settings`); the planes cover the whole grid."""
-    from .bitmask import HIDDEN_SIDE, SECTORS, lighting_fit
+    from .bitmask import HIDDEN_SIDE, SECTORS, fit_basis, lighting_fit
 
     if marches is None:
         raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region,
@@ -488,8 +488,10 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     sent = np.array(gbuffer.radiance_pad, np.float32, copy=True)
     if world_bounce:
         sent += passed_on(found(planes[1:4]))
+    basis = fit_basis(gbuffer)       # each bounce's fit, over the same pixels
+
     def weights_for(light):          # the claims' weights, hidden sides scaled as `light` turns
-        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light), HIDDEN_SIDE)
+        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light, basis), HIDDEN_SIDE)
         weights *= np.float32(settings.bounce / SECTORS)
         return weights
 

@@ -235,7 +235,8 @@ class BitmaskContext:
             senders=_sender_rows(frame.g, workers)
             if frame.do_indirect and not few_receivers and records is None else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
-            lighting_fit=lighting_fit(frame.g) if frame.do_indirect else None,
+            # recorded claims are lit afterwards, each bounce with its own fit (api.py)
+            lighting_fit=lighting_fit(frame.g) if frame.do_indirect and records is None else None,
             connect=settings.connect_surfaces,
             plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
@@ -268,26 +269,36 @@ def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
     return slopes
 
 
-def lighting_fit(g, radiance_pad=None) -> np.ndarray:
+def lighting_fit(g, radiance_pad=None, basis=None) -> np.ndarray:
     """(4,) float32 least-squares fit (solved in float64) of the senders' luminance as c0 + c . n over the frame's
     geometry pixels (at most FIT_PIXELS, evenly strided): the first-order (linear spherical-
     harmonic) dependence of the frame's light on orientation. Albedo varies from pixel to pixel
     too; only the ratio of the fit at two normals is used (_add_senders). radiance_pad: what the
-    senders send, (3, padded pixels) (default the G-buffer's radiance)."""
+    senders send, (3, padded pixels) (default the G-buffer's radiance); basis: fit_basis(g), for
+    several fits over one G-buffer."""
     radiance_pad = g.radiance_pad if radiance_pad is None else radiance_pad
-    pixels = np.flatnonzero(np.isfinite(g.depth_pad))
-    pixels = pixels[::max(1, -(-pixels.size // FIT_PIXELS))]
+    pixels, basis, gram = fit_basis(g) if basis is None else basis
     if pixels.size < 4:
         return np.float32([1.0, 0.0, 0.0, 0.0])
-    normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
     # einsum, not @: a matrix product this long wakes BLAS's own threads, which then spin for a
     # while after each call, on the cores the workers and threads of the lighting need (measured:
     # about a CPU-second of spinning per 1080p lighting on 2 cores, a fifth of its wall time)
     luminance = np.einsum("c,ck->k", np.array([0.2126, 0.7152, 0.0722]),
                           radiance_pad.take(pixels, axis=1).astype(np.float64))
+    return np.linalg.solve(gram, np.einsum("ik,k->i", basis, luminance)).astype(np.float32)
+
+
+def fit_basis(g) -> tuple:
+    """(pixels, basis, Gram matrix) of lighting_fit over g's geometry pixels: what every fit of
+    one G-buffer's light shares, whatever light it fits."""
+    pixels = np.flatnonzero(np.isfinite(g.depth_pad))
+    pixels = pixels[::max(1, -(-pixels.size // FIT_PIXELS))]
+    if pixels.size < 4:
+        return pixels, None, None
+    normal = g.normal_pad.take(pixels, axis=1).astype(np.float64)
     basis = np.concatenate([np.ones((1, pixels.size)), normal])
     gram = np.einsum("ik,jk->ij", basis, basis) + 1e-9 * pixels.size * np.eye(4)
-    return np.linalg.solve(gram, np.einsum("ik,k->i", basis, luminance)).astype(np.float32)
+    return pixels, basis, gram
 
 
 def _sender_rows(g, workers: int) -> np.ndarray:

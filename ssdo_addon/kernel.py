@@ -398,11 +398,12 @@ def _add_bounce(ctx: ClassicContext, indirect, hit_pixel, sender, to_sender, rec
 def _tiles(valid: np.ndarray, pattern_size: int, tile_pixels: int):
     """(set index, flat pixel indices) per tile, covering each geometry pixel once, in order."""
     height, width = valid.shape
-    sets = pattern_set_index(height, width, pattern_size).ravel()
     flat_valid = valid.ravel()
+    # one set (Bitmask's tiles need not share one): no per-pixel set index to compare
+    sets = pattern_set_index(height, width, pattern_size).ravel() if pattern_size > 1 else None
     tiles = []
     for s in range(pattern_size ** 2):
-        pixels = np.flatnonzero(flat_valid & (sets == s))
+        pixels = np.flatnonzero(flat_valid & (sets == s) if sets is not None else flat_valid)
         for start in range(0, pixels.size, tile_pixels):
             tiles.append((s, pixels[start:start + tile_pixels]))
     return tiles
