@@ -142,7 +142,6 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     out = np.empty((channels, height, width), np.float32)
     unresolved = np.empty((height, width), bool)
     grow = lambda a, fill: np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, 1), (0, 1)], constant_values=fill)
-    s_valid = grow(small.valid, False)
     s_nrm = grow(small.unpadded(small.normal_pad), 0.0)
     s_pos = grow(small.unpadded(small.position_pad), 0.0)
     s_layers = grow(layers, 0.0)
@@ -171,9 +170,9 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
         first, stop = columns[0] // factor * factor, columns[-1] + 1
         span_cols = slice(first, stop)
         # the neighbours' arrays for these rows, gathered once per full column (dj = 0, 1)
-        q_rows = slice(lo, min(hi + 1, s_valid.shape[0]))
+        q_rows = slice(lo, min(hi + 1, small.height + 1))
         gathered = [(s_nrm[:, q_rows].take(cols, axis=2), s_pos[:, q_rows].take(cols, axis=2),
-                     s_valid[q_rows].take(cols, axis=1), s_layers[:, q_rows].take(cols, axis=2))
+                     s_layers[:, q_rows].take(cols, axis=2))
                     for cols in (cols[span_cols] for cols in neighbour_cols)]
         for a in range(factor):
             rows = slice(factor * lo + a, min(height, factor * hi + a), factor)
@@ -192,7 +191,7 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
                     continue
                 q = slice(di, di + count_r)
                 for dj in (0, 1):
-                    g_nrm, g_pos, g_valid, g_layers = gathered[dj]
+                    g_nrm, g_pos, g_layers = gathered[dj]
                     q_n, q_p = g_nrm[:, q], g_pos[:, q]
                     dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
                     np.maximum(dot, 0, out=dot)
@@ -200,11 +199,11 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
                         dot *= dot
                     off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
                     closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
-                    # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms
+                    # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms;
+                    # so does a background one, whose normal is 0 (GBuffer), its dot product too
                     pair = pair_weights[a][di][dj][span_cols]
                     weight = pair * dot
                     weight *= closeness
-                    weight *= g_valid[q]
                     total += weight
                     acc += g_layers[:, q] * weight
             resolved = valid & (total >= MIN_WEIGHT)
