@@ -160,12 +160,13 @@ class Transport:
 
         if self._behind is not None:
             return self._behind
-        # per padded pixel, rows of [normal, normal . position, position]; per receiver its
-        # position: the traced grid is small, the claims many
-        planes = np.empty((gbuffer.position_pad.shape[1], 7), np.float32)
+        # per padded pixel, rows of [normal, normal . position] (16 bytes: the senders are read at
+        # random, so the narrower the row the faster) and of its position, read only for the claims
+        # behind; per receiver its position: the traced grid is small, the claims many
+        planes = np.empty((gbuffer.position_pad.shape[1], 4), np.float32)
         planes[:, :3] = gbuffer.normal_pad.T
         planes[:, 3] = np.einsum("cp,cp->p", gbuffer.normal_pad, gbuffer.position_pad)
-        planes[:, 4:] = gbuffer.position_pad.T
+        sender_positions = np.ascontiguousarray(gbuffer.position_pad.T)
         positions = np.ascontiguousarray(gbuffer.unpadded(gbuffer.position_pad).reshape(3, -1).T)
         found = {}
 
@@ -178,9 +179,9 @@ class Transport:
             height += plane[:, 1] * receiver[:, 1]
             height += plane[:, 2] * receiver[:, 2]
             behind = np.flatnonzero(height <= plane[:, 3])
-            seen = plane.take(behind, axis=0)
-            found[part.start] = (behind + part.start, seen[:, :3],
-                                 towards_receivers(receiver.take(behind, axis=0), seen[:, 4:]))
+            found[part.start] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
+                                 towards_receivers(receiver.take(behind, axis=0),
+                                                   sender_positions.take(sender.take(behind), axis=0)))
 
         run_threaded(self._parts(), find, BAND_THREADS)
         self._behind = [found[start] for start in sorted(found)]
