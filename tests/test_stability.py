@@ -40,6 +40,25 @@ def test_nan_inf_and_zero_normals_and_positions_become_background():
         assert np.all(result.direct[rows, cols] == 0) and np.all(result.ao[rows, cols] == 1)
 
 
+def test_the_padding_ring_is_background_whatever_the_memory_held():
+    """Samples past the border are clamped onto the one-pixel ring around the G-buffer, which must
+    read as nothing there (+inf depth, zero position and normal): its planes are made without
+    zeroing the pixels inside (gbuffer._ringed), so the memory is dirtied with NaN first."""
+    from ssdo_addon.gbuffer import prepare_gbuffer
+
+    camera, scene = wall_scene(64, 48, wall_color=(1, 1, 1))
+    for _ in range(3):
+        dirty = [np.full((3, 66 * 50), np.nan, np.float32) for _ in range(4)]
+        del dirty
+        g = prepare_gbuffer(scene.position, scene.normal, camera, radiance=scene.radiance, workers=2)
+        for planes, fill in ((g.position_pad, 0.0), (g.normal_pad, 0.0), (g.radiance_pad, 0.0),
+                             (g.depth_pad[None], np.inf)):
+            framed = planes.reshape(planes.shape[0], 50, 66)
+            ring = np.concatenate([framed[:, 0], framed[:, -1], framed[:, :, 0], framed[:, :, -1]], axis=1)
+            assert np.all(ring == fill)
+        assert np.all(np.isfinite(g.unpadded(g.position_pad))) and g.valid.all()
+
+
 def test_unnormalised_and_filtered_normals_are_normalised():
     camera, scene = plane_scene()
     short = scene.normal * np.float32(0.2)   # Cycles filters normals at silhouettes: length < 1
