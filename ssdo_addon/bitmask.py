@@ -713,32 +713,32 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, key_s, front, low, high,
     is closed where no step falls in it (thickness says what lies behind a surface, not under)."""
     gap = np.flatnonzero(((b.front1 < low) | (b.front1 > high)) & above)
     if gap.size:
-        here, last = pix.ravel().take(gap), b.pix1.ravel().take(gap)
-        f_here, f_last = key_s.ravel().take(gap), ctx.key.take(last)
+        # this sample's pixel and the last one's side by side, (2, k): one call per step for both
+        # (a few thousand samples a tile, where each numpy call's own cost is most of its time)
+        pixels = np.stack([pix.ravel().take(gap), b.pix1.ravel().take(gap)])
+        here, last = pixels
+        f = np.stack([key_s.ravel().take(gap), ctx.key.take(last)])
         # the keys' own rounding (the input positions', in camera units) in f
         rounding = np.float32(ctx.frame.g.plane_floor * ctx.frame.camera_scale)
         if not ctx.frame.orthographic:
-            f_here, f_last = np.reciprocal(f_here), np.reciprocal(f_last)
-            rounding = rounding * f_last * f_last
-        row_here, col_here = np.divmod(here, ctx.frame.padded_width)
-        row_last, col_last = np.divmod(last, ctx.frame.padded_width)
-        dcol = (col_last - col_here).astype(np.float32)               # this pixel -> the last one
-        drow = (row_last - row_here).astype(np.float32)
+            f = np.reciprocal(f)
+            rounding = rounding * f[1] * f[1]
+        rows, cols = np.divmod(pixels, ctx.frame.padded_width)
+        dcol = (cols[1] - cols[0]).astype(np.float32)                 # this pixel -> the last one
+        drow = (rows[1] - rows[0]).astype(np.float32)
         if ctx.plane_slope is not None:
-            slope_here, slope_last = ctx.plane_slope.take(here, axis=1), ctx.plane_slope.take(last, axis=1)
+            slopes = ctx.plane_slope.take(pixels, axis=1)                 # (2, 2, k): d/dcol, d/drow
         else:
-            slope_here, slope_last = np.split(_plane_slopes(ctx.frame, ctx.inverse, ctx.offset,
-                                                            np.concatenate([here, last])), 2, axis=1)
-        df = f_here - f_last
-        miss_here = slope_here[0] * dcol + slope_here[1] * drow + df
-        miss_last = slope_last[0] * dcol + slope_last[1] * drow + df
-        scale = np.abs(f_last)
+            slopes = _plane_slopes(ctx.frame, ctx.inverse, ctx.offset, pixels.ravel()).reshape(2, 2, -1)
+        df = f[0] - f[1]
+        # (here, last): each plane's miss of the other sample's f
+        miss = slopes[0] * dcol + slopes[1] * drow + df
+        scale = np.abs(f[1])
         tolerance = np.abs(df) * CONNECT_TOLERANCE + scale * CONNECT_FLOOR + rounding
-        with np.errstate(divide="ignore", invalid="ignore"):       # relative to f: no under- or overflow
-            miss_here /= scale
-            miss_last /= scale
-            tolerance /= scale
-        joined = gap[miss_here * miss_last <= tolerance * tolerance]
+        # relative to f: no under- or overflow (the march ignores the divisions by a zero f)
+        miss /= scale
+        tolerance /= scale
+        joined = gap[miss[0] * miss[1] <= tolerance * tolerance]
         fronts = b.front1.ravel().take(joined)
         low.ravel()[joined] = np.minimum(low.ravel().take(joined), fronts)
         high.ravel()[joined] = np.maximum(high.ravel().take(joined), fronts)
