@@ -318,13 +318,13 @@ def _denoise(layers, gbuffer, settings, first: int) -> np.ndarray:
     """The pattern blur, then `settings.smoothing` a-trous levels, over rows `first` on (AO's row 0
     left as traced when it is not asked for); on threads on a small grid (PARALLEL_FILTER_PIXELS)."""
     workers = settings.worker_count
-    threads = gbuffer.width * gbuffer.height < PARALLEL_FILTER_PIXELS
+    on_threads = gbuffer.width * gbuffer.height < PARALLEL_FILTER_PIXELS
     normals = gbuffer.unpadded(gbuffer.normal_pad)
     blurred = geometry_aware_blur(layers[first:], normals, gbuffer.depth, gbuffer.valid,
-                                  settings.pattern_size, workers, threads)
+                                  settings.pattern_size, workers, on_threads)
     if settings.smoothing:
         blurred = atrous(blurred, normals, gbuffer.unpadded(gbuffer.position_pad), gbuffer.scene_depth(),
-                         gbuffer.valid, settings.smoothing, workers, threads)
+                         gbuffer.valid, settings.smoothing, workers, on_threads)
     if first:
         layers[first:] = blurred
         return layers

@@ -716,8 +716,7 @@ def _connect(ctx: BitmaskContext, b: _StepBuffers, pix, key_s, front, low, high,
         # this sample's pixel and the last one's side by side, (2, k): one call per step for both
         # (a few thousand samples a tile, where each numpy call's own cost is most of its time)
         pixels = np.stack([pix.ravel().take(gap), b.pix1.ravel().take(gap)])
-        here, last = pixels
-        f = np.stack([key_s.ravel().take(gap), ctx.key.take(last)])
+        f = np.stack([key_s.ravel().take(gap), ctx.key.take(pixels[1])])
         # the keys' own rounding (the input positions', in camera units) in f
         rounding = np.float32(ctx.frame.g.plane_floor * ctx.frame.camera_scale)
         if not ctx.frame.orthographic:

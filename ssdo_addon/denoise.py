@@ -101,36 +101,38 @@ def _pass(values, normals, depth, inv_tol, taps, axis, positions=None):
 
 
 def geometry_aware_blur(channels: np.ndarray, normals: np.ndarray, depth: np.ndarray,
-                        valid: np.ndarray, pattern_size: int, workers: int = 1, threads: bool = False) -> np.ndarray:
+                        valid: np.ndarray, pattern_size: int, workers: int = 1, on_threads: bool = False) -> np.ndarray:
     """Blur (C, H, W) float32 channels over the sample pattern, edges kept.
 
     normals (3, H, W) unit (0 on background); depth (H, W) view depth; valid (H, W).
-    Background pixels keep their input values. Memory beyond the output is one band's worth.
-    threads: the bands run on `workers` threads, not processes (a small grid: module doc).
+    Background pixels keep their input values. Memory beyond the output is one band's worth per
+    worker. on_threads: the bands run on `workers` threads, one band each, not on processes (a
+    small grid: module doc).
     """
     taps = pattern_taps(pattern_size)
     if len(taps) == 1:
         return channels.copy()
-    return _separable(channels, normals, depth, None, valid, taps, DEPTH_TOLERANCE, workers, threads)
+    return _separable(channels, normals, depth, None, valid, taps, DEPTH_TOLERANCE, workers, on_threads)
 
 
 def atrous(channels: np.ndarray, normals: np.ndarray, positions: np.ndarray, depth: np.ndarray,
-           valid: np.ndarray, levels: int, workers: int = 1, threads: bool = False) -> np.ndarray:
+           valid: np.ndarray, levels: int, workers: int = 1, on_threads: bool = False) -> np.ndarray:
     """`levels` edge-aware a-trous levels over (C, H, W) channels (spacing 1, 2, 4, ... pixels).
 
     positions (3, H, W) camera-relative, in the same units as depth. Background keeps its input."""
     for level in range(levels):
         spacing = 1 << level
         taps = [(k * spacing, weight) for k, weight in ATROUS_TAPS]
-        channels = _separable(channels, normals, depth, positions, valid, taps, PLANE_TOLERANCE, workers, threads)
+        channels = _separable(channels, normals, depth, positions, valid, taps, PLANE_TOLERANCE, workers,
+                              on_threads)
     return channels
 
 
-def _separable(channels, normals, depth, positions, valid, taps, tolerance, workers, threads=False):
+def _separable(channels, normals, depth, positions, valid, taps, tolerance, workers, on_threads=False):
     """Rows, then columns, with `taps`; similarity in depth (positions None) or off the plane."""
     pad = max(abs(k) for k, _ in taps)
     channel_count, height, width = channels.shape
-    forked = workers > 1 and not threads
+    forked = workers > 1 and not on_threads
     out = shared_array(channels.shape) if forked else np.empty(channels.shape, np.float32)
 
     def band(rows):
@@ -163,7 +165,7 @@ def _separable(channels, normals, depth, positions, valid, taps, tolerance, work
 
     # on threads, one band each: shorter bands' numpy calls hold the GIL too often for two threads
     # to pay (the 1080p default's grid: 0.070 s on one, 0.054 s on two at 64 rows, 0.040 s so)
-    band_rows = max(_BAND_ROWS, 2 * pad, -(-height // workers) if not forked else 0)
+    band_rows = max(_BAND_ROWS, 2 * pad, -(-height // workers) if on_threads and workers > 1 else 0)
     bands = [(lo, min(height, lo + band_rows)) for lo in range(0, height, band_rows)]
     (run_jobs if forked else run_threaded)(bands, band, workers)
     return out

@@ -252,7 +252,8 @@ def read_passes(exr: ExrChannels, wanted: dict) -> dict:
                 if whole and count == len(wanted[key]):
                     out[key] = band[..., index - first:index - first + count]
                     continue
-                out.setdefault(key, zeros((exr.height, exr.width, len(wanted[key]))))
+                if key not in out:       # made once: a full-frame array, filled
+                    out[key] = zeros((exr.height, exr.width, len(wanted[key])))
                 out[key][ys, xs, slot:slot + count] = band[..., index - first:index - first + count]
     return out
 

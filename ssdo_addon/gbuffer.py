@@ -29,7 +29,8 @@ class GBuffer:
     height: int
     valid: np.ndarray          # (H, W) bool: geometry pixels the kernel lights
     position_pad: np.ndarray   # (3, (H+2)*(W+2)) float32, camera-relative
-    normal_pad: np.ndarray     # (3, (H+2)*(W+2)) float32, unit or 0
+    normal_pad: np.ndarray     # (3, (H+2)*(W+2)) float32, unit on geometry, exactly 0 elsewhere
+                               # (the upsampler's weights rely on it)
     radiance_pad: np.ndarray | None  # (3, (H+2)*(W+2)) float32, or None when there is none
     depth_pad: np.ndarray      # ((H+2)*(W+2),) float32 view depth, +inf off geometry
     position_precision: float = 0.0   # rounding of the input positions, scene units (see input_precision)

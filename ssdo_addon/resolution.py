@@ -35,9 +35,10 @@ NORMAL_POWER = 8
 PLANE_TOLERANCE = 0.02
 # Below this total weight a pixel has no alike neighbour and is traced at full resolution.
 MIN_WEIGHT = 0.05
-# Full rows per upsampling job. Each numpy call of a job must run long enough with the GIL released
-# for two threads to pay: at 32 rows (15K pixels a call at quarter resolution) two threads were
-# 1.2x one, at 128 rows 1.6x (0.128 -> 0.090 s at 1080p), no faster beyond.
+# Full rows per upsampling job (and per job of the traced grid's block radiance). Each numpy call of
+# a job must run long enough with the GIL released for two threads to pay: at 32 rows (15K pixels
+# a call at quarter resolution) two threads upsampled 1.2x as fast as one, at 128 rows 1.6x
+# (0.128 -> 0.090 s at 1080p), no faster beyond.
 _BAND_ROWS = 128
 
 
@@ -111,11 +112,21 @@ def _block_radiance(g: GBuffer, factor: int, span: tuple, width: int) -> np.ndar
         alike = (dot > 0.9) & (np.abs(depth - centre_z) <= PLANE_TOLERANCE * 5 * centre_z) & np.isfinite(depth)
     weight = alike.astype(np.float32)
     total = weight.sum(axis=(1, 3))
-    # the block's sum a row of it at a time, each row left to right, then the rows top to bottom:
-    # the order numpy 1.26's sum over axes (2, 4) takes, in a fifth of its time
+    summed = block_sums(radiance, weight, factor)
+    return np.where(total > 0, summed / np.maximum(total, 1), radiance[:, :, 0, :, 0]).astype(np.float32)
+
+
+def block_sums(values: np.ndarray, weight: np.ndarray, factor: int) -> np.ndarray:
+    """(C, h, w) sums of values x weight over each factor x factor block, values (C, h, factor, w,
+    factor), weight (h, factor, w, factor): numpy's own (values * weight).sum(axis=(2, 4)), bit
+    for bit, in a fifth of its time. Its order is each block row left to right, then the rows
+    top to bottom (numpy 1.26 and 2.x alike); a grid one column wide it sums as one run of
+    factor^2 values, and there it is left to do so."""
+    if values.shape[3] == 1:
+        return (values * weight[None]).sum(axis=(2, 4))
     summed = None
     for a in range(factor):
-        part = radiance[:, :, a] * weight[None, :, a]                   # (3, rows, w, factor)
+        part = values[:, :, a] * weight[None, :, a]                     # (C, rows, w, factor)
         row = part[..., 0] + part[..., 1]
         for b in range(2, factor):
             row += part[..., b]
@@ -123,7 +134,7 @@ def _block_radiance(g: GBuffer, factor: int, span: tuple, width: int) -> np.ndar
             summed = row
         else:
             summed += row
-    return np.where(total > 0, summed / np.maximum(total, 1), radiance[:, :, 0, :, 0]).astype(np.float32)
+    return summed
 
 
 def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, workers: int = 1, ao_row: bool = True):

@@ -175,10 +175,10 @@ class Transport:
             plane = planes.take(sender, axis=0)
             receiver = positions.take(self.receiver[part], axis=0)
             # n . receiver written out (einsum over these rows took twice as long), the same sums
-            height = plane[:, 0] * receiver[:, 0]
-            height += plane[:, 1] * receiver[:, 1]
-            height += plane[:, 2] * receiver[:, 2]
-            behind = np.flatnonzero(height <= plane[:, 3])
+            along_normal = plane[:, 0] * receiver[:, 0]
+            along_normal += plane[:, 1] * receiver[:, 1]
+            along_normal += plane[:, 2] * receiver[:, 2]
+            behind = np.flatnonzero(along_normal <= plane[:, 3])
             found[part.start] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
                                  towards_receivers(receiver.take(behind, axis=0),
                                                    sender_positions.take(sender.take(behind), axis=0)))

@@ -9,7 +9,7 @@ from ssdo_addon.denoise import atrous
 from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.gbuffer import prepare_gbuffer
 from ssdo_addon.metrics import relative_rmse
-from ssdo_addon.resolution import downsample, low_resolution_camera, trace_factor, upsample
+from ssdo_addon.resolution import block_sums, downsample, low_resolution_camera, trace_factor, upsample
 from ssdo_addon.synthetic import Box, look_at_camera, render_boxes, room_scene
 
 
@@ -39,6 +39,18 @@ def test_traced_pixels_land_on_the_small_cameras_pixel_centres(room, factor):
     expect_row, expect_col = np.mgrid[0:small.height, 0:small.width] + 0.5
     assert np.abs(col - expect_col)[hit].max() < 1e-3
     assert np.abs(row - expect_row)[hit].max() < 1e-3
+
+
+@pytest.mark.parametrize("factor", [2, 4])
+def test_block_sums_are_numpys_own_bit_for_bit(factor):
+    """The senders' block radiance sums each block written out (a fifth of the time): the same
+    bits as numpy's two-axis sum, for any grid, a grid one column or one row wide included."""
+    rng = np.random.default_rng(factor)
+    for rows, columns in ((1, 1), (1, 5), (3, 1), (7, 2), (5, 17), (32, 480)):
+        values = (rng.random((3, rows, factor, columns, factor)) * 10).astype(np.float32)
+        weight = (rng.random((rows, factor, columns, factor)) > 0.3).astype(np.float32)
+        expected = (values * weight[None]).sum(axis=(2, 4))
+        assert block_sums(values, weight, factor).tobytes() == expected.tobytes(), (rows, columns)
 
 
 def test_auto_resolution_keeps_at_least_120_traced_rows():

@@ -47,16 +47,22 @@ def test_the_padding_ring_is_background_whatever_the_memory_held():
     from ssdo_addon.gbuffer import prepare_gbuffer
 
     camera, scene = wall_scene(64, 48, wall_color=(1, 1, 1))
+    position, normal = scene.position.copy(), scene.normal.copy()
+    normal[5:9, 3:30] = 0.0                    # sky, and passes that cannot be used: background
+    position[20:22, 10:50] = np.nan
     for _ in range(3):
         dirty = [np.full((3, 66 * 50), np.nan, np.float32) for _ in range(4)]
         del dirty
-        g = prepare_gbuffer(scene.position, scene.normal, camera, radiance=scene.radiance, workers=2)
+        g = prepare_gbuffer(position, normal, camera, radiance=scene.radiance, workers=2)
         for planes, fill in ((g.position_pad, 0.0), (g.normal_pad, 0.0), (g.radiance_pad, 0.0),
                              (g.depth_pad[None], np.inf)):
             framed = planes.reshape(planes.shape[0], 50, 66)
             ring = np.concatenate([framed[:, 0], framed[:, -1], framed[:, :, 0], framed[:, :, -1]], axis=1)
             assert np.all(ring == fill)
-        assert np.all(np.isfinite(g.unpadded(g.position_pad))) and g.valid.all()
+            # background inside the frame reads the same: the upsampler's weights rely on its zero normal
+            assert np.all(g.unpadded(planes)[:, ~g.valid] == fill)
+        assert np.all(np.isfinite(g.unpadded(g.position_pad)))
+        assert g.valid.sum() == 64 * 48 - 4 * 27 - 2 * 40
 
 
 def test_unnormalised_and_filtered_normals_are_normalised():
