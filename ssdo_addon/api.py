@@ -237,7 +237,7 @@ def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
     border = border_of(view.camera, frame.traced_camera)
     radiance = view.radiance
     if radiance is None and frame.traced.radiance_pad is not None:
-        radiance = np.zeros(np.shape(view.position)[:2] + (3,), np.float32)
+        radiance = zeros(np.shape(view.position)[:2] + (3,))
     grid = prepare_gbuffer(view.position, view.normal, view.camera, radiance=radiance, mask=view.mask,
                            workers=settings.worker_count)
     if frame.traced.radiance_pad is None:
@@ -246,7 +246,7 @@ def _prepare_context(view: ContextView, frame: _Prepared, settings) -> _Context:
     albedo = None
     if frame.albedo is not None:
         albedo = _albedo_planes(view.albedo if view.albedo is not None else
-                                np.zeros(np.shape(view.position)[:2] + (3,), np.float32), (grid.height, grid.width))
+                                zeros(np.shape(view.position)[:2] + (3,)), (grid.height, grid.width))
         bx, by = border
         albedo[:, by:by + frame.traced.height, bx:bx + frame.traced.width] = frame.albedo_planes(frame.factor)
     return _Context(grid=grid, camera=view.camera, border=border, region=frame_region(border, frame.traced, grid),

@@ -56,6 +56,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .environment import OctahedralMap, UniformEnvironment
+from .memory import zeros
 from .parallel import shared_array
 
 if TYPE_CHECKING:
@@ -305,7 +306,7 @@ def _sender_rows(g, workers: int) -> np.ndarray:
     """What a sender contributes, one row per padded pixel so that a hit gathers one row:
     [normal, normal . position (its plane), radiance, 0]; shared with forked workers."""
     shape = (g.position_pad.shape[1], 8)
-    senders = shared_array(shape) if workers > 1 else np.zeros(shape, np.float32)
+    senders = shared_array(shape) if workers > 1 else zeros(shape)
     return _fill_sender_rows(senders, g.normal_pad, g.position_pad, g.radiance_pad)
 
 
@@ -365,8 +366,8 @@ def _beyond_border(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices) -> np.nda
         ray_v = np.einsum("cnt,ct->nt", ray, r.view)
         ray_e = np.einsum("cnt,cnt->nt", ray, m.e)
         far = _sector(ray_v, ray_e, np.abs(ray_e), m.table_base, scale, angle)
-    zeros = np.zeros(shape, np.float32)
-    eye = _sector(np.ones(shape, np.float32), zeros, zeros, m.table_base, scale, angle)
+    along_view = np.zeros(shape, np.float32)        # x . e of the direction towards the eye
+    eye = _sector(np.ones(shape, np.float32), along_view, along_view, m.table_base, scale, angle)
     low, high = np.minimum(eye, far).astype(np.intp), np.maximum(eye, far)
     low *= SECTORS + 1
     low += high

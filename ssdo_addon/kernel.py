@@ -42,6 +42,7 @@ import numpy as np
 from .camera import Camera
 from .environment import OctahedralMap, UniformEnvironment
 from .gbuffer import GBuffer
+from .memory import zeros
 from .parallel import can_fork, run_jobs, shared_array
 from . import bitmask
 from .sampling import SamplePattern, make_slices, pattern_set_index
@@ -426,7 +427,7 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     rows = 8 if settings.mode == "bitmask" else 7
     visited = gbuffer.valid if visit is None else visit & gbuffer.valid
     columns = gbuffer.width * gbuffer.height if visit is None else int(np.count_nonzero(visited))
-    out = RawLayers(shared_array((rows, columns)) if workers > 1 else np.zeros((rows, columns), np.float32))
+    out = RawLayers(shared_array((rows, columns)) if workers > 1 else zeros((rows, columns)))
     out.ao.fill(1.0)
     if not visited.any():
         if record:
