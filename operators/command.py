@@ -16,7 +16,6 @@ import json
 import os
 import signal
 import sys
-from pathlib import Path
 
 from ..ssdo_addon import paths, requirements
 from ..ssdo_addon.camera import Camera

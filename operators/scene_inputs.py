@@ -125,8 +125,6 @@ def rendered_camera(scene, depsgraph, view: str = "") -> Camera:
 
 # -- world light --------------------------------------------------------------------------------
 
-
-
 def uniform_world_color(world):
     """The world's radiance if it is the same in every direction, else None (needs a bake)."""
     if world is None:

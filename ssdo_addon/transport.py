@@ -168,9 +168,11 @@ class Transport:
         planes[:, 3] = np.einsum("cp,cp->p", gbuffer.normal_pad, gbuffer.position_pad)
         sender_positions = np.ascontiguousarray(gbuffer.position_pad.T)
         positions = np.ascontiguousarray(gbuffer.unpadded(gbuffer.position_pad).reshape(3, -1).T)
-        found = {}
+        parts = self._parts()
+        found = [None] * len(parts)
 
-        def find(part):
+        def find(index):
+            part = parts[index]
             sender = self.sender[part]
             plane = planes.take(sender, axis=0)
             receiver = positions.take(self.receiver[part], axis=0)
@@ -179,12 +181,12 @@ class Transport:
             along_normal += plane[:, 1] * receiver[:, 1]
             along_normal += plane[:, 2] * receiver[:, 2]
             behind = np.flatnonzero(along_normal <= plane[:, 3])
-            found[part.start] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
+            found[index] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
                                  towards_receivers(receiver.take(behind, axis=0),
                                                    sender_positions.take(sender.take(behind), axis=0)))
 
-        run_threaded(self._parts(), find, BAND_THREADS)
-        self._behind = [found[start] for start in sorted(found)]
+        run_threaded(range(len(parts)), find, BAND_THREADS)
+        self._behind = found
         return self._behind
 
     def gathered(self, weights, sent_pad, columns: int) -> np.ndarray:
