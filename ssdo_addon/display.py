@@ -153,7 +153,10 @@ def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
     every_half = bits.view(np.float16).astype(np.float32)
     every_half[bits == _HALF_INF] = HALF_MAX
     every_half[bits == _HALF_INF | 0x8000] = -HALF_MAX
-    codes = _eight_bit(to_display(np.repeat(every_half[:, None, None], 4, axis=2), view, config)[:, 0])
+    # as a 256 x 256 image: to_display works in bands of rows, and 65,536 rows of one pixel were
+    # a thousand bands (0.16-0.23 s of a command's preview, for 5 ms of arithmetic)
+    image = np.repeat(every_half.reshape(256, 256, 1), 4, axis=2)
+    codes = _eight_bit(to_display(image, view, config)).reshape(-1, 4)
     colour, alpha = codes[:, 0].copy(), codes[:, 3].copy()
     colour.setflags(write=False)             # shared by every call for this view (lru_cache)
     alpha.setflags(write=False)

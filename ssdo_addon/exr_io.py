@@ -53,6 +53,8 @@ SSDO_ATTRIBUTE_PREFIX = "ssdo"
 CONTEXT_LAYER = "SSDO Context"
 # The largest finite half float: SSDO's layers are stored in half (_part).
 HALF_MAX = np.float32(np.finfo(np.float16).max)
+# libpng's PNG_FILTER_UP, as OpenImageIO's png:filter takes it (write_preview).
+PNG_FILTER_UP = 0x20
 
 
 @contextlib.contextmanager
@@ -459,6 +461,9 @@ def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
     # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
     # 2-3x as long at 1080p for files a few percent smaller
     spec.attribute("png:compressionLevel", 1)
+    # each row predicted from the one above (libpng's PNG_FILTER_UP) instead of a choice among
+    # all five filters per row: half the encoding time at 1080p, files within a few percent
+    spec.attribute("png:filter", PNG_FILTER_UP)
     _write(Path(path), spec, pixels)
 
 
