@@ -9,6 +9,10 @@ command line's PNG of a frame is the one Blender would save.
 The transform itself is OpenColorIO's, through OpenImageIO, with Blender's own configuration
 (shipped inside the bpy package, found without importing bpy, or named by $OCIO). Without that
 configuration only "Standard" (plain sRGB) can be made, and the caller is told so.
+
+Alpha: a render's light is premultiplied by its coverage, and a PNG holds straight colour.
+Blender divides the light by alpha before the view transform when it saves one (a film-transparent
+frame's edge pixel shows its surface's colour, not a darkened one): display_codes does the same.
 """
 
 from __future__ import annotations
@@ -108,12 +112,15 @@ def to_display(rgba: np.ndarray, view: ViewSettings, config: str | None = None, 
 
 
 def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = None, log=None) -> np.ndarray:
-    """(H, W, 3 or 4) linear light -> (H, W, same) uint8: the 8-bit image Blender saves of it.
+    """(H, W, 3 or 4) linear light, premultiplied by alpha -> (H, W, same) uint8: the 8-bit image
+    Blender saves of it, straight colour beside its alpha (module doc).
 
     Plain sRGB (any exposure and gamma) maps each channel on its own, so the light is rounded to
     the half float its EXR layer holds and every half's code is looked up: the PNG is then exactly
     the EXR's frame as to_display shows it, for a third of the CPU time (to_display takes three
-    powers per value). OpenColorIO's transforms mix the channels: to_display, then rounded."""
+    powers per value). The partly covered pixels (an edge over a transparent background, a few
+    thousand) are divided by their alpha and shown one by one. OpenColorIO's transforms mix the
+    channels: to_display of the straight colour, then rounded."""
     rgba = np.asarray(rgba, np.float32)
     config = config or blender_config()
     codes = np.empty(rgba.shape, np.uint8)
@@ -128,13 +135,40 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
                 codes[rows, :, 3] = alpha[halves[..., 3]]
         # one thread: the lookups hold the GIL (two threads took 1.2x as long as one at 1080p)
         over_row_bands(rgba.shape[0], looked_up, threads=1)
+        if rgba.shape[2] == 4:
+            # as the EXR holds them: an alpha that rounds to 0 or 1 in half was looked up rightly
+            partial = _partly_covered(rgba[..., 3].ravel())
+            held = np.clip(rgba.reshape(-1, 4).take(partial, axis=0), -HALF_MAX, HALF_MAX)
+            held = held.astype(np.float16).astype(np.float32)
+            covered = _partly_covered(held[:, 3])
+            if covered.size:
+                straight = _straight(held.take(covered, axis=0))
+                codes.reshape(-1, 4)[partial.take(covered), :3] = \
+                    _eight_bit(to_display(straight[None], view, config)[0, :, :3])
         return codes
+    if rgba.shape[2] == 4:
+        partial = _partly_covered(rgba[..., 3].ravel())
+        if partial.size:
+            rgba = rgba.copy()
+            rgba.reshape(-1, 4)[partial] = _straight(rgba.reshape(-1, 4).take(partial, axis=0))
     shown = to_display(rgba, view, config)
 
     def rounded(rows):
         codes[rows] = _eight_bit(shown[rows])
     over_row_bands(rgba.shape[0], rounded)
     return codes
+
+
+def _partly_covered(alpha: np.ndarray) -> np.ndarray:
+    """Flat indices of the pixels whose alpha lies strictly between 0 and 1 (NaN is neither)."""
+    return np.flatnonzero((alpha > 0) & (alpha < 1))
+
+
+def _straight(rgba: np.ndarray) -> np.ndarray:
+    """(K, 4) premultiplied pixels, 0 < alpha < 1, as straight colour beside the same alpha."""
+    out = rgba.astype(np.float32, copy=True)
+    out[:, :3] /= out[:, 3:]
+    return out
 
 
 def _eight_bit(shown: np.ndarray) -> np.ndarray:

@@ -458,6 +458,9 @@ def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
     if pixels.shape[2] == 4 and (pixels[..., 3] == 255).all():
         pixels = np.ascontiguousarray(pixels[..., :3])
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
+    # the codes are straight colour already (display_codes): OpenImageIO must not divide them by
+    # alpha again, as it does to what it takes for premultiplied
+    spec.attribute("oiio:UnassociatedAlpha", 1)
     # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
     # 2-3x as long at 1080p for files a few percent smaller
     spec.attribute("png:compressionLevel", 1)

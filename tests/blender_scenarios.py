@@ -791,6 +791,32 @@ def scenario_frame_png():
         plain = np.where(plain <= 0.0031308, 12.92 * plain, 1.055 * plain ** (1 / 2.4) - 0.055) * 255
         entry["plain_srgb_vs_blender"] = float(np.abs(plain - blender_png).mean())
         result[name] = entry
+    # a film-transparent frame: light premultiplied by a coverage from 0 to 1 across the frame,
+    # saved by Blender as a render (premultiplied) and by the command line's writer; each file's
+    # codes as it holds them (straight colour)
+    from bl_ext.user_default.ssdo.ssdo_addon.exr_io import write_preview
+    scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
+    scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
+    coverage = np.linspace(0, 1, 64, dtype=np.float32)[None, :]
+    combined = layers["SSDO Combined"].copy()
+    combined[..., 3] = coverage
+    combined[..., :3] *= coverage[..., None]
+    image = bpy.data.images.new("check transparent", 64, 48, alpha=True, float_buffer=True)
+    image.alpha_mode = "PREMUL"
+    image.pixels.foreach_set(np.ascontiguousarray(combined[::-1]).ravel())
+    image.save_render(str(WORKDIR / "transparent_blender.png"), scene=scene)
+    write_preview(WORKDIR / "transparent_cli.png", combined)
+    stored = oiio.ImageSpec()
+    stored.attribute("oiio:UnassociatedAlpha", 1)
+
+    def codes(path):
+        file = oiio.ImageInput.open(str(path), stored)
+        pixels = file.read_image(0, 0, 0, 4, "uint8").astype(int)
+        file.close()
+        return pixels
+    difference = np.abs(codes(WORKDIR / "transparent_cli.png") - codes(WORKDIR / "transparent_blender.png"))
+    result["transparent"] = {"largest_code_difference": int(difference.max()),
+                             "partial_pixels": int(((coverage > 0) & (coverage < 1)).sum() * 48)}
 
 
 def scenario_frame_background():

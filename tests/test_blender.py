@@ -380,6 +380,10 @@ def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python
         assert case["run"] == "ok" and case["cli_code"] == 0, case
         assert case["addon_vs_blender"] <= 2.0 and case["cli_vs_blender"] <= 2.0, case   # of 255, on average
         assert case["plain_srgb_vs_blender"] > 10.0, case       # and the view transform is not plain sRGB
+    # a transparent frame's partly covered pixels: straight colour, as Blender saves them (the
+    # command line's light rounded to half first: at most one code apart)
+    assert result["transparent"]["partial_pixels"] > 2000
+    assert result["transparent"]["largest_code_difference"] <= 1, result["transparent"]
 
 
 def test_the_finished_frame_keeps_the_background_and_smooth_edges(python, extension_zip, tmp_path):

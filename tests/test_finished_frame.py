@@ -162,19 +162,69 @@ def test_standard_view_is_plain_srgb_with_exposure_and_gamma():
 @pytest.mark.parametrize("view", [ViewSettings(), ViewSettings(exposure=1.3, gamma=2.2), ViewSettings(exposure=-2.0)])
 def test_plain_srgb_codes_are_the_rounded_display_of_the_half_the_exr_holds(view):
     """The PNG's looked-up codes equal to_display's values, rounded to 8 bits, of the light as its
-    half-float EXR layer holds it (alpha too); light beyond the largest half is white, not black."""
+    half-float EXR layer holds it (alpha too), divided by alpha where it is partial; light beyond
+    the largest half is white, not black."""
     from ssdo_addon.display import display_codes
 
     rng = np.random.default_rng(5)
     linear = (rng.random((37, 41, 4)) ** 3 * 4).astype(np.float32)
-    linear[..., 3] = rng.random((37, 41))
+    linear[..., 3] = np.where(rng.random((37, 41)) < 0.5, rng.random((37, 41)), 1.0)
+    linear[1, :4, 3] = [0.0, 1e-9, 0.99999, 1.5]     # 0 and 1 as the half holds them; beyond 1
     linear[0, :3] = [[1e5, 7e4, 2.0, 1.0], [-5.0, 0.5, 1e9, 0.25], [np.inf, 0.1, 0.2, 1.0]]
     held = np.clip(linear, -65504, 65504).astype(np.float16).astype(np.float32)
-    expected = (to_display(held, view) * np.float32(255) + np.float32(0.5)).astype(np.uint8)
+    partial = (held[..., 3] > 0) & (held[..., 3] < 1)
+    straight = held.copy()
+    straight[..., :3] = np.where(partial[..., None], held[..., :3] / np.where(partial, held[..., 3], 1)[..., None],
+                                 held[..., :3])
+    expected = (to_display(straight, view) * np.float32(255) + np.float32(0.5)).astype(np.uint8)
+    expected3 = (to_display(held[..., :3], view) * np.float32(255) + np.float32(0.5)).astype(np.uint8)
     codes = display_codes(linear, view)
     np.testing.assert_array_equal(codes, expected)
-    np.testing.assert_array_equal(display_codes(linear[..., :3], view), expected[..., :3])
+    np.testing.assert_array_equal(display_codes(linear[..., :3], view), expected3)
     assert codes[0, 0, 0] == codes[0, 1, 2] == codes[0, 2, 0] == 255
+
+
+def test_an_edge_over_a_transparent_background_shows_its_surface_colour():
+    """A pixel half covered by a surface of linear 0.5 holds 0.25 of light beside alpha 0.5: its
+    PNG colour is the surface's, sRGB 0.5 (code 188), as Blender saves it, with alpha 128; never
+    the darkened 0.25's (137), nor that divided by alpha again in 8 bits (white)."""
+    from ssdo_addon.display import display_codes
+
+    linear = np.float32([[[0.25, 0.25, 0.25, 0.5], [0.5, 0.5, 0.5, 1.0], [0.2, 0.1, 0.05, 0.0]]])
+    codes = display_codes(linear, ViewSettings())
+    assert codes[0, 0].tolist() == [188, 188, 188, 128]
+    assert codes[0, 1].tolist() == [188, 188, 188, 255]
+    assert codes[0, 2, 3] == 0 and codes[0, 2, 0] == 124      # no coverage: the light as it is
+    if blender_config() is not None:                          # a view transform mixes channels: the same rule
+        agx = ViewSettings(view_transform="AgX")
+        edge, whole = display_codes(linear[:, :2], agx)[0]
+        assert edge[:3].tolist() == whole[:3].tolist() and edge[3] == 128
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+def test_the_preview_file_holds_exactly_the_codes(tmp_path, channels):
+    """What the PNG decodes to is display_codes' image, whatever the encoder's row filter: noise,
+    flat runs, a ramp, and alpha kept where it is not all opaque."""
+    import OpenImageIO as oiio
+
+    from ssdo_addon.display import display_codes
+    from ssdo_addon.exr_io import write_preview
+
+    rng = np.random.default_rng(11)
+    linear = (rng.random((45, 67, 4)) ** 2 * 1.5).astype(np.float32)
+    linear[:10] = 0.25                                           # a flat band
+    linear[10:20] = np.linspace(0, 1, 67, dtype=np.float32)[None, :, None]
+    linear[..., 3] = np.where(rng.random((45, 67)) < 0.3, 0.0, 1.0)
+    linear[30:, :, 3] = rng.random((15, 67))                 # partly covered: straight colour
+    linear[30:, :, :3] *= linear[30:, :, 3:]
+    linear = linear[..., :channels]
+    write_preview(tmp_path / "frame.png", linear)
+    stored = oiio.ImageSpec()
+    stored.attribute("oiio:UnassociatedAlpha", 1)             # the codes as the file holds them
+    image = oiio.ImageInput.open(str(tmp_path / "frame.png"), stored)
+    decoded = image.read_image(0, 0, 0, channels, "uint8")
+    image.close()
+    np.testing.assert_array_equal(decoded, display_codes(linear, ViewSettings()))
 
 
 def test_view_settings_travel_in_the_header():
