@@ -53,6 +53,8 @@ SSDO_ATTRIBUTE_PREFIX = "ssdo"
 CONTEXT_LAYER = "SSDO Context"
 # The largest finite half float: SSDO's layers are stored in half (_part).
 HALF_MAX = np.float32(np.finfo(np.float16).max)
+# Preview formats that hold no alpha.
+NO_ALPHA_SUFFIXES = (".jpg", ".jpeg")
 # libpng's PNG_FILTER_UP, as OpenImageIO's png:filter takes it (write_preview).
 PNG_FILTER_UP = 0x20
 
@@ -450,10 +452,14 @@ def _is_light(channel: str, layer_prefix: str) -> bool:
 
 def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
     """Linear (H, W, 3 or 4) light as the 8-bit PNG (or JPEG, TIFF) Blender would save of it:
-    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept unless all opaque."""
+    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept unless all opaque, and
+    then the colour is straight (display_codes); a JPEG holds the premultiplied light, over black."""
     from .display import ViewSettings, display_codes
 
     _require_oiio()
+    if Path(path).suffix.lower() in NO_ALPHA_SUFFIXES and np.shape(image)[-1] == 4:
+        # no alpha to keep: the light over black, premultiplied as it is, as Blender saves a JPEG
+        image = np.asarray(image)[..., :3]
     pixels = display_codes(image, view or ViewSettings(), log=log)
     if pixels.shape[2] == 4 and (pixels[..., 3] == 255).all():
         pixels = np.ascontiguousarray(pixels[..., :3])

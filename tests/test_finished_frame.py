@@ -227,6 +227,22 @@ def test_the_preview_file_holds_exactly_the_codes(tmp_path, channels):
     np.testing.assert_array_equal(decoded, display_codes(linear, ViewSettings()))
 
 
+def test_a_jpeg_preview_holds_the_light_over_black(tmp_path):
+    """No alpha in a JPEG: Blender saves a premultiplied edge's light as it is (sRGB 0.25, code
+    137, measured with bpy 4.5's save_render), not its straight colour (188)."""
+    import OpenImageIO as oiio
+
+    from ssdo_addon.exr_io import write_preview
+
+    linear = np.zeros((16, 16, 4), np.float32)
+    linear[...] = [0.25, 0.25, 0.25, 0.5]
+    write_preview(tmp_path / "frame.jpg", linear)
+    image = oiio.ImageInput.open(str(tmp_path / "frame.jpg"))
+    assert image.spec().nchannels == 3
+    assert np.abs(image.read_image(0, 0, 0, 3, "uint8").astype(int) - 137).max() <= 1
+    image.close()
+
+
 def test_view_settings_travel_in_the_header():
     view = ViewSettings("sRGB", "AgX", "AgX - Punchy", 0.5, 1.1)
     assert ViewSettings.from_attributes(view.attributes()) == view
