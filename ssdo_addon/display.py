@@ -165,9 +165,13 @@ def _partly_covered(alpha: np.ndarray) -> np.ndarray:
 
 
 def _straight(rgba: np.ndarray) -> np.ndarray:
-    """(K, 4) premultiplied pixels, 0 < alpha < 1, as straight colour beside the same alpha."""
+    """(K, 4) premultiplied pixels, 0 < alpha < 1, as straight colour beside the same alpha (light
+    over a vanishing alpha stays the largest float: white, never an inf the display takes for 0)."""
     out = rgba.astype(np.float32, copy=True)
-    out[:, :3] /= out[:, 3:]
+    with np.errstate(over="ignore"):
+        out[:, :3] /= out[:, 3:]
+    limit = np.finfo(np.float32).max
+    np.clip(out[:, :3], -limit, limit, out=out[:, :3])
     return out
 
 

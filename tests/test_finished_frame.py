@@ -195,10 +195,15 @@ def test_an_edge_over_a_transparent_background_shows_its_surface_colour():
     assert codes[0, 0].tolist() == [188, 188, 188, 128]
     assert codes[0, 1].tolist() == [188, 188, 188, 255]
     assert codes[0, 2, 3] == 0 and codes[0, 2, 0] == 124      # no coverage: the light as it is
+    faint = display_codes(np.float32([[[0.5, 0.5, 0.5, 1e-7]]]), ViewSettings())
+    assert faint[0, 0, :3].tolist() == [255, 255, 255]        # light over a vanishing alpha: white
     if blender_config() is not None:                          # a view transform mixes channels: the same rule
         agx = ViewSettings(view_transform="AgX")
         edge, whole = display_codes(linear[:, :2], agx)[0]
         assert edge[:3].tolist() == whole[:3].tolist() and edge[3] == 128
+        # straight colour beyond float32 (a denormal alpha) is the largest float, not an inf shown black
+        vanishing, bright = display_codes(np.float32([[[0.5, 0.5, 0.5, 1e-40], [1e30, 1e30, 1e30, 1.0]]]), agx)[0]
+        assert vanishing[:3].tolist() == bright[:3].tolist() and vanishing[0] > 200
 
 
 @pytest.mark.parametrize("channels", [3, 4])
