@@ -817,6 +817,13 @@ def scenario_frame_png():
     difference = np.abs(codes(WORKDIR / "transparent_cli.png") - codes(WORKDIR / "transparent_blender.png"))
     result["transparent"] = {"largest_code_difference": int(difference.max()),
                              "partial_pixels": int(((coverage > 0) & (coverage < 1)).sum() * 48)}
+    # through AgX too (OpenColorIO's view transform mixes the channels: divided by alpha first)
+    from bl_ext.user_default.ssdo.ssdo_addon.display import ViewSettings
+    scene.view_settings.view_transform = "AgX"
+    image.save_render(str(WORKDIR / "transparent_agx_blender.png"), scene=scene)
+    write_preview(WORKDIR / "transparent_agx_cli.png", combined, ViewSettings(view_transform="AgX"))
+    difference = np.abs(codes(WORKDIR / "transparent_agx_cli.png") - codes(WORKDIR / "transparent_agx_blender.png"))
+    result["transparent"]["agx_mean_code_difference"] = float(difference[..., :3].mean())
 
 
 def scenario_frame_background():

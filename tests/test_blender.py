@@ -384,6 +384,7 @@ def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python
     # command line's light rounded to half first: at most one code apart)
     assert result["transparent"]["partial_pixels"] > 2000
     assert result["transparent"]["largest_code_difference"] <= 1, result["transparent"]
+    assert result["transparent"]["agx_mean_code_difference"] <= 2.0, result["transparent"]
 
 
 def test_the_finished_frame_keeps_the_background_and_smooth_edges(python, extension_zip, tmp_path):
