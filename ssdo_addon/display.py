@@ -126,6 +126,7 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
     codes = np.empty(rgba.shape, np.uint8)
     if _is_plain(view, config, log):
         colour, alpha = _half_code_tables(view, config)
+        partial = []                             # (flat pixel indices, their halves) per band of rows
 
         def looked_up(rows):
             with np.errstate(over="ignore"):     # beyond the half range: inf, coded as the EXR's HALF_MAX
@@ -133,18 +134,19 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
             np.take(colour, halves, out=codes[rows])
             if rgba.shape[2] == 4:
                 codes[rows, :, 3] = alpha[halves[..., 3]]
+                # alpha strictly between 0 and 1 as the EXR holds it: its 16 bits between those of
+                # +0 and 1.0 (negative halves, inf and NaN lie above)
+                bits = halves[..., 3].ravel()
+                where = np.flatnonzero((bits > 0) & (bits < _HALF_ONE))
+                if where.size:
+                    partial.append((where + rows.start * rgba.shape[1], halves.reshape(-1, 4).take(where, axis=0)))
         # one thread: the lookups hold the GIL (two threads took 1.2x as long as one at 1080p)
         over_row_bands(rgba.shape[0], looked_up, threads=1)
-        if rgba.shape[2] == 4:
-            # as the EXR holds them: an alpha that rounds to 0 or 1 in half was looked up rightly
-            partial = _partly_covered(rgba[..., 3].ravel())
-            held = np.clip(rgba.reshape(-1, 4).take(partial, axis=0), -HALF_MAX, HALF_MAX)
-            held = held.astype(np.float16).astype(np.float32)
-            covered = _partly_covered(held[:, 3])
-            if covered.size:
-                straight = _straight(held.take(covered, axis=0))
-                codes.reshape(-1, 4)[partial.take(covered), :3] = \
-                    _eight_bit(to_display(straight[None], view, config)[0, :, :3])
+        if partial:
+            where = np.concatenate([w for w, _ in partial])
+            held = np.concatenate([h for _, h in partial]).view(np.float16).astype(np.float32)
+            np.minimum(np.maximum(held, -HALF_MAX, out=held), HALF_MAX, out=held)   # inf: the EXR's HALF_MAX
+            codes.reshape(-1, 4)[where, :3] = _eight_bit(_shown(_straight(held), view, config)[:, :3])
         return codes
     if rgba.shape[2] == 4:
         partial = _partly_covered(rgba[..., 3].ravel())
@@ -159,6 +161,20 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
     return codes
 
 
+def _shown(pixels: np.ndarray, view: ViewSettings, config: str | None) -> np.ndarray:
+    """to_display of (K, 4) pixels, laid out as rows of 1024 (to_display works in bands of rows:
+    a frame of smoke or hair over a transparent background has millions of partly covered
+    pixels, which as one row would run on one thread, and as K rows of one pixel in K / 64 bands)."""
+    count = pixels.shape[0]
+    rows = -(-count // _ROW_PIXELS)
+    image = np.zeros((rows * _ROW_PIXELS, 4), np.float32)
+    image[:count] = pixels
+    return to_display(image.reshape(rows, _ROW_PIXELS, 4), view, config).reshape(-1, 4)[:count]
+
+
+_ROW_PIXELS = 1024
+
+
 def _partly_covered(alpha: np.ndarray) -> np.ndarray:
     """Flat indices of the pixels whose alpha lies strictly between 0 and 1 (NaN is neither)."""
     return np.flatnonzero((alpha > 0) & (alpha < 1))
@@ -171,7 +187,8 @@ def _straight(rgba: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         out[:, :3] /= out[:, 3:]
     limit = np.finfo(np.float32).max
-    np.clip(out[:, :3], -limit, limit, out=out[:, :3])
+    colour = out[:, :3]
+    np.minimum(np.maximum(colour, -limit, out=colour), limit, out=colour)
     return out
 
 
@@ -201,8 +218,9 @@ def _half_code_tables(view: ViewSettings, config: str | None) -> tuple:
     return colour, alpha
 
 
-# The bits of half float +inf.
+# The bits of half float +inf, and of 1.0.
 _HALF_INF = 0x7C00
+_HALF_ONE = 0x3C00
 
 
 def _is_plain(view: ViewSettings, config: str | None, log) -> bool:
