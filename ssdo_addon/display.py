@@ -118,9 +118,9 @@ def display_codes(rgba: np.ndarray, view: ViewSettings, config: str | None = Non
     Plain sRGB (any exposure and gamma) maps each channel on its own, so the light is rounded to
     the half float its EXR layer holds and every half's code is looked up: the PNG is then exactly
     the EXR's frame as to_display shows it, for a third of the CPU time (to_display takes three
-    powers per value). The partly covered pixels (an edge over a transparent background, a few
-    thousand) are divided by their alpha and shown one by one. OpenColorIO's transforms mix the
-    channels: to_display of the straight colour, then rounded."""
+    powers per value). The partly covered pixels (an edge over a transparent background, usually
+    a few thousand) are divided by their alpha and shown apart (_shown). OpenColorIO's transforms
+    mix the channels: to_display of the straight colour, then rounded."""
     rgba = np.asarray(rgba, np.float32)
     config = config or blender_config()
     codes = np.empty(rgba.shape, np.uint8)
