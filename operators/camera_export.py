@@ -10,22 +10,27 @@ import sys
 
 import bpy
 
-from ..ssdo_addon import exr_io
+from ..ssdo_addon import SSDOInputError, exr_io
 from . import scene_inputs
 
 
-def camera_data(blend_path, frame=None, verbose=False) -> dict:
+def camera_data(blend_path, frame=None, verbose=False, view: str = "") -> dict:
     """The active camera of the .blend's scene at `frame` (None: the scene's current frame), as
     Camera.to_dict() (at the precision EXRs store it) plus where it came from. Blender's own lines
-    (`Read blend: ...`) are kept off the terminal unless `verbose`."""
+    (`Read blend: ...`) are kept off the terminal unless `verbose`. view: one view of a Stereo 3D
+    or Multi-View scene (its eye's camera, as Apply on Render lights it); "" the camera's own."""
     sys.stdout.flush()
     with contextlib.nullcontext() if verbose else exr_io.silenced(1):
         bpy.ops.wm.open_mainfile(filepath=str(blend_path), load_ui=False)
     scene = bpy.context.scene
     if frame is not None:
         scene.frame_set(frame)
+    views = [name for name, _ in scene_inputs.render_views(scene) if name]
+    if view and view not in views:
+        raise SSDOInputError(f"scene '{scene.name}' renders no view {view!r} "
+                             f"({'its views: ' + ', '.join(views) if views else 'Stereo 3D and Multi-View are off'})")
     # the camera of the image the scene renders: a border cropped to itself renders its window alone
-    camera = scene_inputs.rendered_camera(scene, bpy.context.evaluated_depsgraph_get())
+    camera = scene_inputs.rendered_camera(scene, bpy.context.evaluated_depsgraph_get(), view)
     data = camera.to_dict()
     data.update(type=scene.camera.data.type, scene=scene.name, camera=scene.camera.name,
                 frame=scene.frame_current)

@@ -59,6 +59,9 @@ def build_parser() -> _Parser:
     camera.add_argument("blend", type=PATH, help="the .blend file whose camera to write")
     camera.add_argument("-o", "--output", type=PATH, required=True, help="the .json to write (atomically)")
     camera.add_argument("--frame", type=INT, help="the frame whose camera to write (default: the scene's current)")
+    camera.add_argument("--view", metavar="NAME",
+                        help="the view of a Stereo 3D or Multi-View scene whose camera to write (left, right, "
+                             "...): each eye's, for passes --view of the multi-view EXR it rendered")
     camera.add_argument("-v", "--verbose", action="store_true", help="show Blender's own output too")
     return parser
 
@@ -118,12 +121,13 @@ def run_camera(args) -> None:
     _require_bpy(f"reading the camera of {blend}")
     from . import camera_export
 
-    data = camera_export.camera_data(str(blend.resolve()), args.frame, verbose=args.verbose)
+    data = camera_export.camera_data(str(blend.resolve()), args.frame, verbose=args.verbose, view=args.view or "")
     Camera.from_dict(data, source=f"camera of {blend}")       # what passes --camera will accept
     paths.write_text_atomically(args.output, "{\n" + ",\n".join(f"  {json.dumps(key)}: {json.dumps(value)}"
                                                            for key, value in data.items()) + "\n}\n")
-    print(f"ssdo: wrote {args.output} (scene '{data['scene']}', camera '{data['camera']}', frame {data['frame']}, "
-          f"{data['width']}x{data['height']})", file=sys.stderr)
+    print(f"ssdo: wrote {args.output} (scene '{data['scene']}', camera '{data['camera']}'"
+          f"{f', view {args.view}' if args.view else ''}, frame {data['frame']}, {data['width']}x{data['height']})",
+          file=sys.stderr)
 
 
 def _interrupt(signum, frame):

@@ -187,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="also write the finished frame (SSDO Combined) as an 8-bit .png, .jpg or .tif, "
                              "through the view transform the input's header states (else plain sRGB)")
     passes.add_argument("--view-layer", help="view layer to read (default: the first with a Position pass)")
+    passes.add_argument("--view", metavar="NAME",
+                        help="the view of a multi-view (Stereo 3D) EXR to light, e.g. left; each view has its "
+                             "own camera (python -m ssdo_blender camera SCENE.blend --view left)")
     for kind, example in (("position", "Position"), ("normal", "Normal"), ("color", "Diffuse Color"),
                           ("direct", "Diffuse Direct"), ("emission", "Emission")):
         passes.add_argument(f"--{kind}-pass", metavar="NAME",
@@ -262,7 +265,7 @@ def run_passes(args) -> None:
 
     overrides = {"position": args.position_pass, "normal": args.normal_pass, "diffuse_color": args.color_pass,
                  "diffuse_direct": args.direct_pass, "emission": args.emission_pass}
-    passes = load_passes(source, args.view_layer, {k: v for k, v in overrides.items() if v})
+    passes = load_passes(source, args.view_layer, {k: v for k, v in overrides.items() if v}, view=args.view)
     stated = provenance.read(source, passes.attributes)            # what the file was lit with, if it says
     settings = kernel_settings(args, stated.base_settings(DEFAULTS))
     if stated.settings is not None:

@@ -97,6 +97,9 @@ class ExrChannels:
     height: int
     channels: dict = field(default_factory=dict)    # name -> (subimage, channel index)
     attributes: dict = field(default_factory=dict)
+    # A multi-view (stereo) file's views, its `multiView` attribute (the first is the default
+    # view); with open_exr(view=...) the channels are that view's, named without it.
+    views: tuple = ()
     _input: object = None
 
     def read(self, name: str) -> np.ndarray:
@@ -142,10 +145,16 @@ def _open_input(path, what: str):
     return path, image
 
 
-def open_exr(path) -> ExrChannels:
+def open_exr(path, view: str | None = None) -> ExrChannels:
+    """The channels of an EXR. A multi-view file (Blender's Stereo 3D or Multi-View render saved
+    as one multilayer EXR: `ViewLayer.Position.left.X`) gives the channels of `view` under its
+    single-view names (`ViewLayer.Position.X`), or, with no view asked, every channel as named;
+    a view it does not have is an SSDOInputError."""
     path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
+    views = first.getattribute("multiView")
+    exr.views = (views,) if isinstance(views, str) else tuple(views or ())
     for attribute in ("worldToCamera", "worldToNDC"):
         value = first.getattribute(attribute)
         if value is not None:
@@ -159,7 +168,27 @@ def open_exr(path) -> ExrChannels:
             exr.channels.setdefault(name, (subimage, index))
         subimage += 1
     image.seek_subimage(0, 0)
+    if view is not None:
+        if view not in exr.views:
+            image.close()
+            raise SSDOInputError(f"{path} has no view {view!r} (its views: {', '.join(exr.views)})" if exr.views
+                                 else f"{path} is not a multi-view EXR: it has no view {view!r}")
+        exr.channels = _view_channels(exr.channels, exr.views, view)
     return exr
+
+
+def _view_channels(channels: dict, views: tuple, view: str) -> dict:
+    """The channels of one view, named without it. OpenEXR's multi-view names put the view just
+    before the channel (`layer.pass.view.channel`); a name without one is the default view's."""
+    out = {}
+    for name, where in channels.items():
+        parts = name.split(".")
+        if len(parts) >= 2 and parts[-2] in views:
+            if parts[-2] == view:
+                out.setdefault(".".join(parts[:-2] + parts[-1:]), where)
+        elif view == views[0]:
+            out.setdefault(name, where)
+    return out
 
 
 def _split(name: str):

@@ -91,17 +91,24 @@ FRAME_BACKGROUND_ATTRIBUTE = "ssdoFrameShowsWorld"
 
 
 def load_passes(path, view_layer: str | None = None, overrides: dict | None = None,
-                frame: bool = True) -> RenderPasses:
+                frame: bool = True, view: str | None = None) -> RenderPasses:
     """Read Position, Normal, Diffuse Color/Direct, Emission and Depth of one view layer.
 
     overrides: {kind: pass name} for files whose passes are named differently, kinds as in
     exr_io.PASS_ALIASES ('position', 'normal', 'diffuse_color', 'diffuse_direct', 'emission').
     frame: also read Combined and Diffuse Indirect, the render's whole frame and its own bounce
     (False for a pass render whose frame is not the one kept).
+    view: the view of a multi-view (stereo) EXR to read; each view has its own camera, so one
+    must be named (an SSDOInputError lists them), and none for a file of one view.
     """
     overrides = overrides or {}
-    exr = exr_io.open_exr(path)
+    exr = exr_io.open_exr(path, view)
     try:
+        if exr.views and view is None:
+            raise SSDOInputError(
+                f"{path} is a multi-view EXR (views {', '.join(exr.views)}), each seen by its own camera: "
+                f"light one view at a time with --view {exr.views[0]} (and that view's camera: "
+                f"python -m ssdo_blender camera SCENE.blend --view {exr.views[0]} -o camera.json)")
         layers = exr_io.view_layers(exr)
         if view_layer is None:
             layer = layers[0] if layers else ""
@@ -135,7 +142,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
     finally:
         exr.close()
 
-    notes = []
+    notes = [f"{path} is a multi-view EXR: its view {view!r} lit"] if view is not None else []
     depth = read["depth"][..., 0] if read["depth"] is not None else None
     radiance = None
     if read["diffuse_direct"] is not None and read["diffuse_color"] is not None:

@@ -1011,6 +1011,49 @@ def scenario_apply_on_render_stereo():
     result["report"] = scene.ssdo.last_report
 
 
+def scenario_stereo_exr_by_view():
+    """Blender's Stereo 3D render saved as one multi-view multilayer EXR (`Position.left.X`), lit
+    by the command line a view at a time, each with its eye's camera from `camera --view`."""
+    install()
+    from bl_ext.user_default.ssdo.operators import camera_export
+    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    scene = open_sample("object_on_ground", 48, 36)
+    scene.cycles.samples = 4
+    scene.render.use_multiview = True                       # Stereo 3D: the views left and right
+    scene.camera.data.stereo.interocular_distance = 0.3
+    layer = bpy.context.view_layer
+    layer.use_pass_position = layer.use_pass_normal = True
+    layer.use_pass_diffuse_color = layer.use_pass_diffuse_direct = True
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):                     # 5.x: a multilayer EXR is a media type
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format, settings.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    settings.views_format = "MULTIVIEW"
+    scene.render.use_compositing = False
+    scene.render.filepath = str(WORKDIR / "stereo")
+    bpy.ops.wm.save_as_mainfile(filepath=str(WORKDIR / "stereo.blend"), copy=True)
+    bpy.ops.render.render(write_still=True)
+    source = WORKDIR / "stereo.exr"
+    cameras = {}
+    for view in ("left", "right"):
+        cameras[view] = WORKDIR / f"{view}.json"
+        data = camera_export.camera_data(str(WORKDIR / "stereo.blend"), view=view)
+        cameras[view].write_text(json.dumps(data))
+    try:
+        camera_export.camera_data(str(WORKDIR / "stereo.blend"), view="middle")
+    except Exception as error:
+        result["unknown_view_error"] = str(error)
+    lit = lambda view, camera: main(["passes", str(source), "-o", str(WORKDIR / f"{view}_by_{camera}.exr"), "-q",
+                                     "--exr-passes", "--view", view, "--camera", str(cameras[camera])])
+    result["no_view_code"] = main(["passes", str(source), "-o", str(WORKDIR / "none.exr"), "-q",
+                                   "--camera", str(cameras["left"])])
+    for view, camera in (("left", "left"), ("right", "right"), ("left", "right")):
+        result[f"{view}_by_{camera}_code"] = lit(view, camera)
+        result[f"{view}_by_{camera}_error"] = projection_error(WORKDIR / f"{view}_by_{camera}.exr", percentile=90)
+    finished = lambda name: read_layers(WORKDIR / f"{name}.exr", names=("SSDO Combined",))["SSDO Combined"]
+    result["left_vs_right"] = relative_rmse(finished("left_by_left"), finished("right_by_right"))
+
+
 def scenario_apply_on_render_view_layers():
     """Apply on Render over 2 frames of a scene with two view layers rendered, the second with a
     red material override: each layer gets its own finished frames, named with its name, lit

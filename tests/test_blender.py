@@ -431,6 +431,20 @@ def test_apply_on_render_with_a_render_border_cropped_and_not(python, extension_
     assert result["crop_vs_window_SSDO Combined"] < 0.15, result
 
 
+def test_a_stereo_exr_is_lit_a_view_at_a_time_with_each_eyes_camera(python, extension_zip, tmp_path):
+    """Before: `passes` of Blender's multi-view EXR said it had no Position pass (its channels are
+    named `ViewLayer.Position.left.X`), and `camera` wrote the mono camera only."""
+    result = run_scenario(python, "stereo_exr_by_view", extension_zip, tmp_path)
+    assert result["no_view_code"] == 2, result                      # which view: the user says
+    assert "left, right" in result["unknown_view_error"], result
+    for view in ("left", "right"):
+        assert result[f"{view}_by_{view}_code"] == 0, result
+        # the eye's own camera puts that view's positions on their pixels (edges aside) ...
+        assert result[f"{view}_by_{view}_error"] < 0.05, result
+    # ... the other eye's misses them by pixels; and the two views are lit apart
+    assert result["left_by_right_error"] > 1.0 and result["left_vs_right"] > 0.05, result
+
+
 def test_apply_on_render_under_stereo_3d_lights_each_eye_with_its_own_camera(python, extension_zip, tmp_path):
     """Before: the capture wrote ssdo_capture_0001_L.exr and _R.exr, the add-on looked for
     ssdo_capture_0001.exr and the job failed (exit code 2 in the background)."""

@@ -94,6 +94,55 @@ def test_4x_and_5x_layouts_give_the_same_result(tmp_path, passes):
         np.testing.assert_array_equal(results[0][name], results[1][name])
 
 
+def write_multiview(path, camera, views, default_unnamed=False):
+    """A Stereo 3D render as Blender saves it in one multilayer EXR: every pass once per view
+    (`ViewLayer.Position.left.X`) and the views in the `multiView` attribute; default_unnamed:
+    the first view's channels without its name, as OpenEXR's convention allows."""
+    names, blocks = [], []
+    for index, (view, layers) in enumerate(views.items()):
+        for name, data in layers.items():
+            letters = LETTERS.get(name, "RGB")
+            tag = "" if default_unnamed and index == 0 else f".{view}"
+            names += [f"ViewLayer.{name}{tag}.{c}" for c in letters]
+            blocks.append(np.asarray(data, np.float32).reshape(data.shape[0], data.shape[1], -1))
+    pixels = np.ascontiguousarray(np.concatenate(blocks, axis=-1))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], len(names), "float")
+    spec.channelnames = tuple(names)
+    spec.attribute("multiView", oiio.TypeDesc(f"string[{len(views)}]"), tuple(views))
+    for key, value in camera.exr_attributes().items():
+        spec.attribute(key, oiio.TypeMatrix, value)
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec) and out.write_image(pixels)
+    out.close()
+
+
+@pytest.mark.parametrize("default_unnamed", [False, True])
+def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, default_unnamed, capsys):
+    """Each view of a stereo EXR is its own frame: lit with --view, it gives the bits a file of that
+    view alone gives; without --view the command names the views and lights nothing (exit 2)."""
+    camera, layers = passes
+    right = dict(layers, **{"Diffuse Color": layers["Diffuse Color"][:, ::-1].copy()})   # the views differ
+    source = tmp_path / "stereo.exr"
+    write_multiview(source, camera, {"left": layers, "right": right}, default_unnamed)
+    assert main(["passes", str(source), "-o", str(tmp_path / "none.exr")]) == 2
+    message = capsys.readouterr().err
+    assert "multi-view EXR (views left, right)" in message and "--view left" in message
+    assert not (tmp_path / "none.exr").exists()
+    for view, view_layers in (("left", layers), ("right", right)):
+        alone = tmp_path / f"{view}_alone.exr"
+        write_blender_4x(alone, camera, view_layers)
+        assert main(["passes", str(alone), "-o", str(tmp_path / f"{view}_alone_out.exr"), "-q"]) == 0
+        assert main(["passes", str(source), "--view", view, "-o", str(tmp_path / f"{view}_out.exr"), "-q"]) == 0
+        expected, got = read_output(tmp_path / f"{view}_alone_out.exr")[0], read_output(tmp_path / f"{view}_out.exr")[0]
+        assert set(got) == set(expected)
+        for name in expected:
+            np.testing.assert_array_equal(got[name], expected[name])
+    assert main(["passes", str(source), "--view", "middle", "-o", str(tmp_path / "none.exr")]) == 2
+    assert "no view 'middle' (its views: left, right)" in capsys.readouterr().err
+    assert main(["passes", str(tmp_path / "left_alone.exr"), "--view", "left", "-o", str(tmp_path / "none.exr")]) == 2
+    assert "is not a multi-view EXR" in capsys.readouterr().err
+
+
 def test_camera_json_overrides_the_header(tmp_path, passes):
     camera, layers = passes
     source = tmp_path / "in.exr"
@@ -176,7 +225,7 @@ def test_help_explains_every_option(capsys):
         main(["passes", "--help"])
     text = capsys.readouterr().out
     for option in ("--camera", "--samples", "--radius", "--bounce", "--seed", "--no-denoise", "--world-color",
-                   "--world-map", "--preview", "--view-layer", "--position-pass"):
+                   "--world-map", "--preview", "--view-layer", "--view", "--position-pass"):
         assert option in text
 
 
