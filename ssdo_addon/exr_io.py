@@ -147,14 +147,15 @@ def _open_input(path, what: str):
 
 def open_exr(path, view: str | None = None) -> ExrChannels:
     """The channels of an EXR. A multi-view file (Blender's Stereo 3D or Multi-View render saved
-    as one multilayer EXR: `ViewLayer.Position.left.X`) gives the channels of `view` under its
-    single-view names (`ViewLayer.Position.X`), or, with no view asked, every channel as named;
-    a view it does not have is an SSDOInputError."""
+    as one multilayer EXR: `ViewLayer.Position.left.X`; or one part per view, each part's `view`
+    attribute naming it) gives the channels of `view` under its single-view names
+    (`ViewLayer.Position.X`), or, with no view asked, every channel as named (the first part's
+    where parts repeat a name); a view it does not have is an SSDOInputError."""
     path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
     views = first.getattribute("multiView")
-    exr.views = (views,) if isinstance(views, str) else tuple(views or ())
+    views = (views,) if isinstance(views, str) else tuple(views or ())
     for attribute in ("worldToCamera", "worldToNDC"):
         value = first.getattribute(attribute)
         if value is not None:
@@ -162,18 +163,24 @@ def open_exr(path, view: str | None = None) -> ExrChannels:
     for attribute in first.extra_attribs:          # everything this add-on states about the frame
         if attribute.name.startswith(SSDO_ATTRIBUTE_PREFIX):
             exr.attributes[attribute.name] = first.getattribute(attribute.name)
-    subimage = 0
+    subimage, part_views = 0, []
     while image.seek_subimage(subimage, 0):
-        for index, name in enumerate(image.spec().channelnames):
-            exr.channels.setdefault(name, (subimage, index))
+        spec = image.spec()
+        # a multi-part multi-view file names each part's view instead (its channels are plain)
+        part_views.append(spec.get_string_attribute("view"))
+        if view is None or not part_views[-1] or part_views[-1] == view:
+            for index, name in enumerate(spec.channelnames):
+                exr.channels.setdefault(name, (subimage, index))
         subimage += 1
     image.seek_subimage(0, 0)
+    exr.views = views or tuple(dict.fromkeys(v for v in part_views if v))
     if view is not None:
         if view not in exr.views:
             image.close()
             raise SSDOInputError(f"{path} has no view {view!r} (its views: {', '.join(exr.views)})" if exr.views
                                  else f"{path} is not a multi-view EXR: it has no view {view!r}")
-        exr.channels = _view_channels(exr.channels, exr.views, view)
+        if views:
+            exr.channels = _view_channels(exr.channels, views, view)
     return exr
 
 

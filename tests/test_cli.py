@@ -116,14 +116,41 @@ def write_multiview(path, camera, views, default_unnamed=False):
     out.close()
 
 
-@pytest.mark.parametrize("default_unnamed", [False, True])
-def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, default_unnamed, capsys):
+def write_view_parts(path, camera, views):
+    """A multi-view EXR of one part per view, each part's `view` attribute naming it and its
+    channels plain (`ViewLayer.Position.X`): OpenEXR's multi-part layout."""
+    specs, pixels = [], []
+    for view, layers in views.items():
+        names = [f"ViewLayer.{name}.{c}" for name in layers for c in LETTERS.get(name, "RGB")]
+        data = np.ascontiguousarray(np.concatenate(
+            [np.asarray(d, np.float32).reshape(d.shape[0], d.shape[1], -1) for d in layers.values()], axis=-1))
+        spec = oiio.ImageSpec(data.shape[1], data.shape[0], len(names), "float")
+        spec.channelnames = tuple(names)
+        spec.attribute("view", view)
+        spec.attribute("name", view)
+        for key, value in camera.exr_attributes().items():
+            spec.attribute(key, oiio.TypeMatrix, value)
+        specs.append(spec)
+        pixels.append(data)
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), tuple(specs))
+    for index, (spec, data) in enumerate(zip(specs, pixels)):
+        assert index == 0 or out.open(str(path), spec, "AppendSubimage")
+        assert out.write_image(data)
+    out.close()
+
+
+@pytest.mark.parametrize("layout", ["views_in_names", "default_view_unnamed", "a_part_per_view"])
+def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, layout, capsys):
     """Each view of a stereo EXR is its own frame: lit with --view, it gives the bits a file of that
     view alone gives; without --view the command names the views and lights nothing (exit 2)."""
     camera, layers = passes
     right = dict(layers, **{"Diffuse Color": layers["Diffuse Color"][:, ::-1].copy()})   # the views differ
     source = tmp_path / "stereo.exr"
-    write_multiview(source, camera, {"left": layers, "right": right}, default_unnamed)
+    if layout == "a_part_per_view":
+        write_view_parts(source, camera, {"left": layers, "right": right})
+    else:
+        write_multiview(source, camera, {"left": layers, "right": right}, layout == "default_view_unnamed")
     assert main(["passes", str(source), "-o", str(tmp_path / "none.exr")]) == 2
     message = capsys.readouterr().err
     assert "multi-view EXR (views left, right)" in message and "--view left" in message
