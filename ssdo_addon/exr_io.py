@@ -156,14 +156,7 @@ def open_exr(path, view: str | None = None) -> ExrChannels:
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
     views = first.getattribute("multiView")
     views = (views,) if isinstance(views, str) else tuple(views or ())
-    for attribute in ("worldToCamera", "worldToNDC"):
-        value = first.getattribute(attribute)
-        if value is not None:
-            exr.attributes[attribute] = value
-    for attribute in first.extra_attribs:          # everything this add-on states about the frame
-        if attribute.name.startswith(SSDO_ATTRIBUTE_PREFIX):
-            exr.attributes[attribute.name] = first.getattribute(attribute.name)
-    subimage, part_views = 0, []
+    subimage, part_views, header = 0, [], first
     while image.seek_subimage(subimage, 0):
         spec = image.spec()
         # a multi-part multi-view file names each part's view instead (its channels are plain)
@@ -171,9 +164,18 @@ def open_exr(path, view: str | None = None) -> ExrChannels:
         if view is None or not part_views[-1] or part_views[-1] == view:
             for index, name in enumerate(spec.channelnames):
                 exr.channels.setdefault(name, (subimage, index))
+        if view is not None and part_views[-1] == view and part_views.index(view) == subimage:
+            header = spec                          # the view's camera is its own first part's
         subimage += 1
     image.seek_subimage(0, 0)
     exr.views = views or tuple(dict.fromkeys(v for v in part_views if v))
+    for attribute in ("worldToCamera", "worldToNDC"):
+        value = header.getattribute(attribute)
+        if value is not None:
+            exr.attributes[attribute] = value
+    for attribute in header.extra_attribs:         # everything this add-on states about the frame
+        if attribute.name.startswith(SSDO_ATTRIBUTE_PREFIX):
+            exr.attributes[attribute.name] = header.getattribute(attribute.name)
     if view is not None:
         if view not in exr.views:
             image.close()

@@ -116,11 +116,12 @@ def write_multiview(path, camera, views, default_unnamed=False):
     out.close()
 
 
-def write_view_parts(path, camera, views):
+def write_view_parts(path, camera, views, cameras=None):
     """A multi-view EXR of one part per view, each part's `view` attribute naming it and its
-    channels plain (`ViewLayer.Position.X`): OpenEXR's multi-part layout."""
+    channels plain (`ViewLayer.Position.X`): OpenEXR's multi-part layout; cameras: each view's."""
     specs, pixels = [], []
     for view, layers in views.items():
+        camera = (cameras or {}).get(view, camera)
         names = [f"ViewLayer.{name}.{c}" for name in layers for c in LETTERS.get(name, "RGB")]
         data = np.ascontiguousarray(np.concatenate(
             [np.asarray(d, np.float32).reshape(d.shape[0], d.shape[1], -1) for d in layers.values()], axis=-1))
@@ -168,6 +169,21 @@ def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, layout, ca
     assert "no view 'middle' (its views: left, right)" in capsys.readouterr().err
     assert main(["passes", str(tmp_path / "left_alone.exr"), "--view", "left", "-o", str(tmp_path / "none.exr")]) == 2
     assert "is not a multi-view EXR" in capsys.readouterr().err
+
+
+def test_each_part_of_a_multi_view_exr_keeps_its_own_camera(tmp_path, passes):
+    """A part per view, each with its eye's camera in its header: the view is lit with its own."""
+    camera, layers = passes
+    moved = Camera.from_dict(dict(camera.to_dict(), world_to_camera=(
+        np.array(camera.world_to_camera) @ np.array([[1, 0, 0, -0.3], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]))
+        .tolist(), world_to_ndc=(np.array(camera.world_to_ndc) @ np.array(
+            [[1, 0, 0, -0.3], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])).tolist()))
+    source = tmp_path / "parts.exr"
+    write_view_parts(source, camera, {"left": layers, "right": layers}, cameras={"right": moved})
+    for view, expected in (("left", camera), ("right", moved)):
+        assert main(["passes", str(source), "--view", view, "-o", str(tmp_path / f"{view}.exr"), "-q"]) == 0
+        np.testing.assert_allclose(read_output(tmp_path / f"{view}.exr")[1].world_to_camera,
+                                   expected.world_to_camera, atol=1e-6)
 
 
 def test_camera_json_overrides_the_header(tmp_path, passes):
