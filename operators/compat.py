@@ -21,8 +21,7 @@ DATA_COLORSPACE = "Non-Color"
 # Render Layers output sockets of the passes the add-on reads: 5.x names first, then 4.x.
 PASS_SOCKETS = {"image": ("Image",), "position": ("Position",), "normal": ("Normal",),
                 "diffuse_color": ("Diffuse Color", "DiffCol"), "diffuse_direct": ("Diffuse Direct", "DiffDir"),
-                "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit"),
-                "alpha": ("Alpha",)}
+                "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit")}
 
 
 def pass_socket(render_layers, kind: str, enabled_only: bool = False):
@@ -103,13 +102,6 @@ def _interface_socket(tree, name, in_out, socket_type="NodeSocketColor"):
         if getattr(item, "item_type", "SOCKET") == "SOCKET" and item.in_out == in_out and item.name == name:
             return item
     return tree.interface.new_socket(name, in_out=in_out, socket_type=socket_type)
-
-
-def number_input(tree, name, default: float):
-    """A group's number input (created once), `default` where the group node's input is unlinked."""
-    item = _interface_socket(tree, name, "INPUT", socket_type="NodeSocketFloat")
-    item.default_value = default
-    return item
 
 
 def ensure_group_sockets(tree, inputs, outputs) -> None:

@@ -22,14 +22,10 @@ GROUP_NAME = "SSDO"
 # The group takes the render it composites apart: its Image, Diffuse Color and Diffuse Indirect
 # come from that render (its Render Layers node), SSDO Indirect from the last SSDO run.
 GROUP_INPUTS = ("Image", "Diffuse Color", "Diffuse Indirect", "SSDO Indirect")
-# The render's Alpha: its own bounce is divided by it where coverage is partial (frame.py's
-# _covered_share), a number socket that is 1 (nothing divided) when unlinked.
-ALPHA_INPUT = "Alpha"
-GROUP_VERSION = 3         # 1 added SSDO's light on top of the render's own bounce; 2 left c - c^2 of it at edges
+GROUP_VERSION = 2         # 1 added SSDO's light on top of the render's own bounce
 NODE_PREFIX = "SSDO "
 # The group's inputs that come from the render it composites (compat.PASS_SOCKETS kinds).
-RENDER_INPUTS = {"Image": "image", "Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect",
-                 ALPHA_INPUT: "alpha"}
+RENDER_INPUTS = {"Image": "image", "Diffuse Color": "diffuse_color", "Diffuse Indirect": "diffuse_indirect"}
 GROUP_PASS_FLAGS = ("use_pass_diffuse_color", "use_pass_diffuse_indirect", "use_pass_normal")
 # The render's Diffuse Indirect reaches the group denoised as the render's image is (Cycles
 # denoises Combined alone, so swapping out the raw pass would leave its noise in the composite;
@@ -113,11 +109,9 @@ def write_images(scene, result, diffuse_color, geometry=None) -> dict:
 
 
 def ssdo_group():
-    """The SSDO node group, built once: Image + (SSDO Indirect - Diffuse Indirect / Alpha) x
-    Diffuse Color, the render's own diffuse bounce swapped for SSDO's (with none, SSDO's is added;
-    the alpha takes all of the render's own out of an edge over a transparent background, as the
-    finished frame does: frame._covered_share). The render's world is in its Image, so SSDO Direct
-    never enters here."""
+    """The SSDO node group, built once: Image + (SSDO Indirect - Diffuse Indirect) x Diffuse Color,
+    the render's own diffuse bounce swapped for SSDO's (with none, SSDO's is added). The render's
+    world is in its Image, so SSDO Direct never enters here."""
     group = bpy.data.node_groups.get(GROUP_NAME)
     if group is not None and group.bl_idname == "CompositorNodeTree" and group.get("ssdo_version") == GROUP_VERSION:
         return group
@@ -126,8 +120,6 @@ def ssdo_group():
     group = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
     group["ssdo_version"] = GROUP_VERSION
     compat.ensure_group_sockets(group, GROUP_INPUTS, ("Image",))
-    alpha = compat.number_input(group, ALPHA_INPUT, default=1.0)
-    alpha.min_value, alpha.max_value = 0.0, 1.0
     group_in = group.nodes.new("NodeGroupInput")
     group_in.location = (-600, 0)
     group_out = group.nodes.new("NodeGroupOutput")
@@ -138,14 +130,10 @@ def ssdo_group():
     mul.location, mul.label = (-100, -100), "x Diffuse Color"
     total, total_a, total_b, total_out = compat.new_mix(group, "ADD")
     total.location, total.label = (150, 0), "+ Render"
-    covered, covered_a, covered_b, covered_out = compat.new_mix(group, "DIVIDE")
-    covered.location, covered.label = (-450, -250), "Diffuse Indirect / Alpha"
     links = group.links
     links.new(group_in.outputs["SSDO Indirect"], swap_a)
-    links.new(group_in.outputs["Diffuse Indirect"], covered_a)
-    links.new(group_in.outputs[ALPHA_INPUT], covered_b)     # alpha 0 or 1: the light as it is
-    links.new(covered_out, swap_b)
-    covered_a.default_value = (0.0, 0.0, 0.0, 1.0)     # unlinked (Eevee has no such pass): nothing to swap
+    links.new(group_in.outputs["Diffuse Indirect"], swap_b)
+    swap_b.default_value = (0.0, 0.0, 0.0, 1.0)        # unlinked (Eevee has no such pass): nothing to swap
     links.new(swap_out, mul_a)
     links.new(group_in.outputs["Diffuse Color"], mul_b)
     links.new(group_in.outputs["Image"], total_a)

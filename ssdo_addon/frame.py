@@ -5,10 +5,7 @@ volume, film transparency, the render's own pixel filter) with one change: the d
 bounced off other surfaces is SSDO's, in place of the render's own, never on top of it. In
 Blender's pass algebra, with every term from the one render that made `image`:
 
-    finished = image - Diffuse Indirect / alpha x Diffuse Color + SSDO light x Diffuse Color
-
-(the alpha, 1 on an opaque film, divides only where a transparent one is partly covered:
-_covered_share).
+    finished = image - Diffuse Indirect x Diffuse Color + SSDO light x Diffuse Color
 
 A render with 0 diffuse bounces has no Diffuse Indirect, so SSDO's bounce is added; one with 4 has
 its own swapped out. "SSDO light" is SSDO Indirect, plus SSDO Direct when the image was rendered
@@ -143,7 +140,7 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
             rgb = image[rows, :, :3] + light[rows] * colour
             alpha = image[rows, :, 3:4]
             if replaced:
-                rgb = rgb - _covered_share(np.asarray(own[rows], np.float32)[..., :3], alpha) * colour
+                rgb = rgb - np.asarray(own[rows], np.float32)[..., :3] * colour
             if black_world:
                 # the render's world was black: what it would have shown is the world's own
                 # radiance, behind whatever part of each pixel the geometry does not cover
@@ -151,16 +148,6 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
                 alpha = np.ones_like(alpha)
             return np.maximum(rgb, 0.0), alpha
     return FinishedFrame(_in_bands(image.shape[:2], made), BOUNCE_REPLACED if replaced else BOUNCE_ADDED)
-
-
-def _covered_share(light: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """The render's own bounce light on the part of each pixel its surface covers: a pixel filter
-    averages Diffuse Indirect and Diffuse Color alike over the pixel, and what a transparent
-    background adds to both is nothing, so at an edge of coverage c their product is c^2 of the
-    bounce the image holds (c of it). Divided by alpha (c) where 0 < alpha < 1, the swap takes out
-    all of it; an opaque frame (alpha 1) is as it was."""
-    partial = (alpha > 0) & (alpha < 1)
-    return np.divide(light, alpha, out=light.copy(), where=partial) if partial.any() else light
 
 
 def _in_bands(shape, parts) -> np.ndarray:

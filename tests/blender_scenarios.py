@@ -756,11 +756,6 @@ def scenario_compositor_replaces():
     added = rgb(no_bounce_composite) - rgb(no_bounce)
     result["added_vs_bounce"] = relative_rmse(added, indirect * albedo)
     result["added_mean"] = float(added.mean())
-    # the group divides the render's own bounce by the render's alpha (edges over a transparent film)
-    group = compositor_tree_of(scene).nodes["SSDO Group"]
-    alpha = group.inputs["Alpha"]
-    result["alpha_from"] = [alpha.links[0].from_node.bl_idname, alpha.links[0].from_socket.name] if alpha.is_linked \
-        else None
 
 
 def scenario_frame_png():

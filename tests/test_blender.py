@@ -371,7 +371,6 @@ def test_the_composite_swaps_the_renders_bounce_for_ssdos(python, extension_zip,
     assert result["error_composite"] <= 0.7 * result["error_no_bounce"], result
     # the same bounce, times that render's filtered albedo rather than the pass render's exact one
     assert result["added_mean"] > 0 and result["added_vs_bounce"] < 0.15, result
-    assert result["alpha_from"] == ["CompositorNodeRLayers", "Alpha"], result
 
 
 def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python, extension_zip, tmp_path):

@@ -96,34 +96,6 @@ def test_film_transparency_is_kept():
     np.testing.assert_array_equal(lighting.combined[..., 3], scene.mask.astype(np.float32))
 
 
-def test_an_edge_over_a_transparent_background_swaps_all_of_the_renders_bounce():
-    """A pixel filter averages Diffuse Indirect and Diffuse Color over the pixel, and a transparent
-    background adds nothing to either: at an edge of coverage c their product is c^2 of the bounce
-    the image holds (c of it). The edge's finished light is c times the fully covered pixel's, as
-    the image's own light is; before, c - c^2 of the render's own bounce stayed on top of SSDO's."""
-    from ssdo_addon.frame import finished_frame
-    from ssdo_addon.recipe import Lighting
-
-    a, direct, own, ssdo = np.float32([0.6, 0.5, 0.4]), np.float32(1.0), np.float32(0.4), np.float32(0.25)
-    coverage = np.float32([[1.0, 0.5, 0.2, 0.0]])                        # inside, two edges, background
-    c = coverage[..., None]
-    image = np.concatenate([c * a * (direct + own), coverage[..., None]], axis=-1).astype(np.float32)
-    source = FrameSource(image=image, diffuse_color=(c * a).astype(np.float32),
-                         diffuse_indirect=(c * own * np.ones(3)).astype(np.float32), film_transparent=True)
-    layer = np.full((1, 4, 3), ssdo, np.float32)
-    lighting = Lighting(direct=np.zeros_like(layer), indirect=layer, ao=None, lit=layer, world_light="traced",
-                        stats={})
-    made = finished_frame(source, lighting, np.ones((1, 4), bool)).rgba
-    expected = c * a * (direct + ssdo)
-    np.testing.assert_allclose(made[..., :3], expected, rtol=1e-6)
-    np.testing.assert_array_equal(made[..., 3], coverage)
-    # an opaque frame is as it was: nothing divided
-    opaque = FrameSource(image=np.concatenate([image[..., :3], np.ones((1, 4, 1), np.float32)], axis=-1),
-                         diffuse_color=source.diffuse_color, diffuse_indirect=source.diffuse_indirect)
-    made = finished_frame(opaque, lighting, np.ones((1, 4), bool)).rgba
-    np.testing.assert_allclose(made[..., :3], image[..., :3] + (ssdo - c * own) * c * a, rtol=1e-6)
-
-
 def test_the_scene_has_sky_to_test_with():
     _, scene = block_on_ground()
     assert 0.2 < scene.mask.mean() < 0.8             # the tests above see background as well as geometry
