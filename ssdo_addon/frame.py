@@ -7,6 +7,11 @@ Blender's pass algebra, with every term from the one render that made `image`:
 
     finished = image - Diffuse Indirect x Diffuse Color + SSDO light x Diffuse Color
 
+This holds at a filtered edge too: Cycles divides its light passes by the colour pass, so a
+partly covered pixel's Diffuse Indirect is the light on the part its surface covers (not scaled by
+the coverage, as Diffuse Color is), and Diffuse Indirect x Diffuse Color is the image's own bounce
+there (tests/test_blender.py checks it on a transparent film).
+
 A render with 0 diffuse bounces has no Diffuse Indirect, so SSDO's bounce is added; one with 4 has
 its own swapped out. "SSDO light" is SSDO Indirect, plus SSDO Direct when the image was rendered
 without the world's light (the add-on's black-world pass render): the world then enters once, as

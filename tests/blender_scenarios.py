@@ -1054,6 +1054,45 @@ def scenario_stereo_exr_by_view():
     result["left_vs_right"] = relative_rmse(finished("left_by_left"), finished("right_by_right"))
 
 
+def scenario_pass_algebra_at_edges():
+    """The finished frame swaps `Diffuse Indirect x Diffuse Color` out of the image, edges
+    included. That needs Cycles' light passes to be light per covered area (divided by the colour
+    pass), not scaled by coverage as Diffuse Color is: on a transparent film, an edge pixel's
+    Color x (Direct + Indirect) is as much of its image as a covered pixel's is."""
+    install()
+    scene = open_sample("street_canyon", 64, 48)
+    scene.render.film_transparent = True
+    scene.cycles.samples = 64
+    scene.cycles.diffuse_bounces = scene.cycles.max_bounces = 4
+    layer = bpy.context.view_layer
+    for flag in ("use_pass_diffuse_color", "use_pass_diffuse_direct", "use_pass_diffuse_indirect"):
+        setattr(layer, flag, True)
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format, settings.color_depth = "OPEN_EXR_MULTILAYER", "32"
+    scene.render.use_compositing = False
+    scene.render.filepath = str(WORKDIR / "edges")
+    bpy.ops.render.render(write_still=True)
+    import OpenImageIO as oiio
+    file = oiio.ImageInput.open(str(WORKDIR / "edges.exr"))
+    names, pixels = file.spec().channelnames, file.read_image(0, 0, 0, file.spec().nchannels, "float")
+    file.close()
+    passes = {}
+    for short, long in (("Combined", "Combined"), ("DiffCol", "Diffuse Color"), ("DiffDir", "Diffuse Direct"),
+                        ("DiffInd", "Diffuse Indirect")):
+        name = next(n for n in (short, long) if f"ViewLayer.{n}.R" in names)   # 4.x short, 5.x long
+        passes[short] = np.stack([pixels[..., names.index(f"ViewLayer.{name}.{c}")] for c in "RGB"], axis=-1)
+    alpha = pixels[..., names.index("ViewLayer.Combined.A")]
+    diffuse = passes["DiffCol"] * (passes["DiffDir"] + passes["DiffInd"])
+    share = lambda where: float(diffuse[where].sum() / passes["Combined"][where].sum())
+    edge = (alpha > 0.05) & (alpha < 0.95)
+    result["edge_pixels"] = int(edge.sum())
+    result["edge_share"] = share(edge)
+    result["covered_share"] = share(alpha >= 0.999)
+    result["edge_alpha"] = float(alpha[edge].mean())
+
+
 def scenario_apply_on_render_view_layers():
     """Apply on Render over 2 frames of a scene with two view layers rendered, the second with a
     red material override: each layer gets its own finished frames, named with its name, lit

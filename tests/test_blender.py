@@ -373,6 +373,17 @@ def test_the_composite_swaps_the_renders_bounce_for_ssdos(python, extension_zip,
     assert result["added_mean"] > 0 and result["added_vs_bounce"] < 0.15, result
 
 
+def test_cycles_light_passes_are_light_per_covered_area_at_edges(python, extension_zip, tmp_path):
+    """What the finished frame's swap stands on (frame.py): measured on the street canyon (bpy
+    4.5 and 5.3 alike), an edge's Color x (Direct + Indirect) is 0.94 of its image and a covered
+    pixel's 0.92, at a mean edge alpha of 0.46; light passes scaled by coverage would give about
+    0.46 x that (the rest of each image is light that is not diffuse)."""
+    result = run_scenario(python, "pass_algebra_at_edges", extension_zip, tmp_path)
+    assert result["edge_pixels"] > 50 and 0.3 < result["edge_alpha"] < 0.7, result
+    assert abs(result["edge_share"] - result["covered_share"]) < 0.1, result
+    assert result["edge_share"] > 0.8, result
+
+
 def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python, extension_zip, tmp_path):
     result = run_scenario(python, "frame_png", extension_zip, tmp_path)
     for name in ("agx", "standard_look"):
