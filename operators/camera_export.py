@@ -1,4 +1,4 @@
-"""`python -m ssdo_blender camera SCENE.blend -o camera.json [--frame N]` and `passes --camera SCENE.blend`:
+"""`python -m ssdo_blender camera SCENE.blend -o camera.json [--frame N] [--view NAME]` and `passes --camera SCENE.blend`:
 the render camera of a .blend as the JSON that `passes --camera` reads (camera.Camera.from_dict).
 
 Blender's own multilayer EXRs carry no worldToCamera/worldToNDC, so `passes` cannot light them
@@ -32,6 +32,6 @@ def camera_data(blend_path, frame=None, verbose=False, view: str = "") -> dict:
     # the camera of the image the scene renders: a border cropped to itself renders its window alone
     camera = scene_inputs.rendered_camera(scene, bpy.context.evaluated_depsgraph_get(), view)
     data = camera.to_dict()
-    data.update(type=scene.camera.data.type, scene=scene.name, camera=scene.camera.name,
-                frame=scene.frame_current)
+    seen_by = scene_inputs.view_camera_object(scene, scene.camera, view)     # Multi-View: Camera_R for right
+    data.update(type=seen_by.data.type, scene=scene.name, camera=seen_by.name, frame=scene.frame_current)
     return data

@@ -7,7 +7,7 @@ is imported; then the scene opens, and every path ends by os._exit (bpy's own ex
 hang), removing Blender's session folder on the way.
 
     render SCENE.blend --out DIR [--frames 1-100:5] [settings]   render and light frames (batch.py)
-    camera SCENE.blend -o camera.json [--frame N]                  the render camera (camera_export.py)
+    camera SCENE.blend -o camera.json [--frame N] [--view NAME]    the render camera (camera_export.py)
 """
 
 from __future__ import annotations

@@ -53,7 +53,11 @@ def camera_from_scene(scene, depsgraph, view: str = "") -> Camera:
     precision the EXRs store it, so `passes` re-lighting a written EXR can get the same bits.
     view: the name of one view of a Stereo 3D or multi-view render, whose camera renders it
     (render_views); "" the camera's own."""
-    camera = view_camera_object(scene, check_camera(scene), view).evaluated_get(depsgraph)
+    seen_by = view_camera_object(scene, check_camera(scene), view)
+    if seen_by.data.type == "PANO":          # a Multi-View view's own camera, checked as the scene's is
+        raise SSDOInputError(f"camera '{seen_by.name}' of view {view!r} is panoramic; SSDO needs a perspective "
+                             "or orthographic camera")
+    camera = seen_by.evaluated_get(depsgraph)
     width, height = render_size(scene)
     render = scene.render
     projection = camera.calc_matrix_camera(depsgraph, x=width, y=height,

@@ -188,7 +188,8 @@ def _straight(rgba: np.ndarray) -> np.ndarray:
         out[:, :3] /= out[:, 3:]
     limit = np.finfo(np.float32).max
     colour = out[:, :3]
-    np.minimum(np.maximum(colour, -limit, out=colour), limit, out=colour)
+    # only what the division made infinite: light that was inf already is shown as opaque inf is
+    np.copyto(colour, np.minimum(np.maximum(colour, -limit), limit), where=np.isfinite(rgba[:, :3]))
     return out
 
 

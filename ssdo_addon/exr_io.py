@@ -90,15 +90,16 @@ def _require_oiio():
 
 @dataclass
 class ExrChannels:
-    """Every channel of every part of one EXR, by full name, and the first part's header."""
+    """Every channel of every part of one EXR (or of one of its views: open_exr), by full name,
+    and the header attributes of the part they come from."""
 
     path: Path
     width: int
     height: int
     channels: dict = field(default_factory=dict)    # name -> (subimage, channel index)
     attributes: dict = field(default_factory=dict)
-    # A multi-view (stereo) file's views, its `multiView` attribute (the first is the default
-    # view); with open_exr(view=...) the channels are that view's, named without it.
+    # A multi-view (stereo) file's views, two or more (the first is the default view); with
+    # open_exr(view=...) the channels are that view's, named without it.
     views: tuple = ()
     _input: object = None
 
@@ -146,58 +147,69 @@ def _open_input(path, what: str):
 
 
 def open_exr(path, view: str | None = None) -> ExrChannels:
-    """The channels of an EXR. A multi-view file (Blender's Stereo 3D or Multi-View render saved
-    as one multilayer EXR: `ViewLayer.Position.left.X`; or one part per view, each part's `view`
-    attribute naming it) gives the channels of `view` under its single-view names
-    (`ViewLayer.Position.X`), or, with no view asked, every channel as named (the first part's
-    where parts repeat a name); a view it does not have is an SSDOInputError."""
+    """The channels of an EXR, by name, and the header of the part they are read from.
+
+    A multi-view file holds one frame per view. Its layouts:
+    - one part, the view in each channel's name (`ViewLayer.Position.left.X`), the views in its
+      `multiView` attribute: Blender's Stereo 3D or Multi-View render saved as one file;
+    - a part per view, each part's `view` attribute naming it (OpenEXR's multi-part layout);
+      parts with no `view` are shared by every view.
+    With `view`, the channels are that view's under their single-view names (`ViewLayer.
+    Position.X`); its own parts come before shared ones, and a name with no view in it belongs to
+    the default (first) view, as OpenEXR has it for names without a dot. Without `view`, every
+    channel is kept as named (the first part's where parts repeat a name). A file that names one
+    view only (Blender's per-view files, `frame_L.exr`) is a file of one view. A view the file
+    does not have is an SSDOInputError."""
     path, image = _open_input(path, "input file")
     first = image.spec()
     exr = ExrChannels(path=path, width=first.full_width, height=first.full_height, _input=image)
-    views = first.getattribute("multiView")
-    views = (views,) if isinstance(views, str) else tuple(views or ())
-    subimage, part_views, header = 0, [], first
+    named = first.getattribute("multiView")
+    named = (named,) if isinstance(named, str) else tuple(named or ())
+    parts, subimage = [], 0
     while image.seek_subimage(subimage, 0):
         spec = image.spec()
-        # a multi-part multi-view file names each part's view instead (its channels are plain)
-        part_views.append(spec.get_string_attribute("view"))
-        if view is None or not part_views[-1] or part_views[-1] == view:
-            for index, name in enumerate(spec.channelnames):
-                exr.channels.setdefault(name, (subimage, index))
-        if view is not None and part_views[-1] == view and part_views.index(view) == subimage:
-            header = spec                          # the view's camera is its own first part's
+        parts.append((spec, spec.get_string_attribute("view")))
         subimage += 1
     image.seek_subimage(0, 0)
-    exr.views = views or tuple(dict.fromkeys(v for v in part_views if v))
+    views = tuple(dict.fromkeys(v for _, v in parts if v)) or named
+    exr.views = views if len(views) > 1 else ()
+    if view is not None and view not in views:
+        image.close()
+        raise SSDOInputError(f"{path} has no view {view!r} (its views: {', '.join(views)})" if len(views) > 1
+                             else f"{path} is not a multi-view EXR: it has no view {view!r}")
+    chosen = view if view is not None else (views[0] if len(views) == 1 else None)
+    order = range(len(parts)) if chosen is None else \
+        [i for i, (_, v) in enumerate(parts) if v == chosen] + [i for i, (_, v) in enumerate(parts) if not v]
+    for index in order:
+        spec, part_view = parts[index]
+        names = spec.channelnames
+        for channel, name in enumerate(names):
+            # a part of no view of its own, in a file that names its views: the view is in the name
+            name = _in_view(name, named, chosen) if chosen is not None and named and not part_view else name
+            if name is not None:
+                exr.channels.setdefault(name, (index, channel))
+    own = next((spec for spec, v in parts if chosen is not None and v == chosen), first)
+    # one header for several views holds one camera, the default view's at best: another view's
+    # camera comes from --camera
+    one_header_many_views = len(views) > 1 and not any(v for _, v in parts)
     for attribute in ("worldToCamera", "worldToNDC"):
-        value = header.getattribute(attribute)
-        if value is not None:
+        value = own.getattribute(attribute)
+        if value is not None and not (one_header_many_views and chosen != views[0]):
             exr.attributes[attribute] = value
-    for attribute in header.extra_attribs:         # everything this add-on states about the frame
+    for attribute in own.extra_attribs:            # everything this add-on states about the frame
         if attribute.name.startswith(SSDO_ATTRIBUTE_PREFIX):
-            exr.attributes[attribute.name] = header.getattribute(attribute.name)
-    if view is not None:
-        if view not in exr.views:
-            image.close()
-            raise SSDOInputError(f"{path} has no view {view!r} (its views: {', '.join(exr.views)})" if exr.views
-                                 else f"{path} is not a multi-view EXR: it has no view {view!r}")
-        if views:
-            exr.channels = _view_channels(exr.channels, views, view)
+            exr.attributes[attribute.name] = own.getattribute(attribute.name)
     return exr
 
 
-def _view_channels(channels: dict, views: tuple, view: str) -> dict:
-    """The channels of one view, named without it. OpenEXR's multi-view names put the view just
-    before the channel (`layer.pass.view.channel`); a name without one is the default view's."""
-    out = {}
-    for name, where in channels.items():
-        parts = name.split(".")
-        if len(parts) >= 2 and parts[-2] in views:
-            if parts[-2] == view:
-                out.setdefault(".".join(parts[:-2] + parts[-1:]), where)
-        elif view == views[0]:
-            out.setdefault(name, where)
-    return out
+def _in_view(name: str, views: tuple, view: str) -> str | None:
+    """`name` as a channel of `view` without its view (`layer.pass.view.channel` ->
+    `layer.pass.channel`), or None when it is another view's. A name with no view in it is the
+    default view's."""
+    parts = name.split(".")
+    if len(parts) >= 2 and parts[-2] in views:
+        return ".".join(parts[:-2] + parts[-1:]) if parts[-2] == view else None
+    return name if view == views[0] else None
 
 
 def _split(name: str):

@@ -1074,18 +1074,16 @@ def scenario_pass_algebra_at_edges():
     scene.render.use_compositing = False
     scene.render.filepath = str(WORKDIR / "edges")
     bpy.ops.render.render(write_still=True)
-    import OpenImageIO as oiio
-    file = oiio.ImageInput.open(str(WORKDIR / "edges.exr"))
-    names, pixels = file.spec().channelnames, file.read_image(0, 0, 0, file.spec().nchannels, "float")
-    file.close()
-    passes = {}
-    for short, long in (("Combined", "Combined"), ("DiffCol", "Diffuse Color"), ("DiffDir", "Diffuse Direct"),
-                        ("DiffInd", "Diffuse Indirect")):
-        name = next(n for n in (short, long) if f"ViewLayer.{n}.R" in names)   # 4.x short, 5.x long
-        passes[short] = np.stack([pixels[..., names.index(f"ViewLayer.{name}.{c}")] for c in "RGB"], axis=-1)
-    alpha = pixels[..., names.index("ViewLayer.Combined.A")]
-    diffuse = passes["DiffCol"] * (passes["DiffDir"] + passes["DiffInd"])
-    share = lambda where: float(diffuse[where].sum() / passes["Combined"][where].sum())
+    from bl_ext.user_default.ssdo.ssdo_addon import exr_io       # any part layout, 4.x or 5.x names
+    exr = exr_io.open_exr(WORKDIR / "edges.exr")
+    try:
+        kinds = ("combined", "diffuse_color", "diffuse_direct", "diffuse_indirect")
+        passes = exr_io.read_passes(exr, {kind: exr_io.find_pass(exr, "ViewLayer", kind) for kind in kinds})
+    finally:
+        exr.close()
+    alpha = passes["combined"][..., 3]
+    diffuse = passes["diffuse_color"] * (passes["diffuse_direct"] + passes["diffuse_indirect"])
+    share = lambda where: float(diffuse[where].sum() / passes["combined"][..., :3][where].sum())
     edge = (alpha > 0.05) & (alpha < 0.95)
     result["edge_pixels"] = int(edge.sum())
     result["edge_share"] = share(edge)

@@ -116,9 +116,10 @@ def write_multiview(path, camera, views, default_unnamed=False):
     out.close()
 
 
-def write_view_parts(path, camera, views, cameras=None):
+def write_view_parts(path, camera, views, cameras=None, multi_view=None):
     """A multi-view EXR of one part per view, each part's `view` attribute naming it and its
-    channels plain (`ViewLayer.Position.X`): OpenEXR's multi-part layout; cameras: each view's."""
+    channels plain (`ViewLayer.Position.X`): OpenEXR's multi-part layout; cameras: each view's;
+    a view "" is a shared part (no `view` attribute); multi_view: a `multiView` attribute too."""
     specs, pixels = [], []
     for view, layers in views.items():
         camera = (cameras or {}).get(view, camera)
@@ -127,8 +128,11 @@ def write_view_parts(path, camera, views, cameras=None):
             [np.asarray(d, np.float32).reshape(d.shape[0], d.shape[1], -1) for d in layers.values()], axis=-1))
         spec = oiio.ImageSpec(data.shape[1], data.shape[0], len(names), "float")
         spec.channelnames = tuple(names)
-        spec.attribute("view", view)
-        spec.attribute("name", view)
+        if view:
+            spec.attribute("view", view)
+        spec.attribute("name", view or "shared")
+        if multi_view and not specs:
+            spec.attribute("multiView", oiio.TypeDesc(f"string[{len(multi_view)}]"), tuple(multi_view))
         for key, value in camera.exr_attributes().items():
             spec.attribute(key, oiio.TypeMatrix, value)
         specs.append(spec)
@@ -156,11 +160,19 @@ def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, layout, ca
     message = capsys.readouterr().err
     assert "multi-view EXR (views left, right)" in message and "--view left" in message
     assert not (tmp_path / "none.exr").exists()
+    camera_file = tmp_path / "camera.json"
+    camera_file.write_text(json.dumps(camera.to_dict()))
     for view, view_layers in (("left", layers), ("right", right)):
+        # one header holds one camera, the default view's: the other view's comes from --camera
+        own_camera = ["--camera", str(camera_file)] if view == "right" and layout != "a_part_per_view" else []
         alone = tmp_path / f"{view}_alone.exr"
         write_blender_4x(alone, camera, view_layers)
-        assert main(["passes", str(alone), "-o", str(tmp_path / f"{view}_alone_out.exr"), "-q"]) == 0
-        assert main(["passes", str(source), "--view", view, "-o", str(tmp_path / f"{view}_out.exr"), "-q"]) == 0
+        assert main(["passes", str(alone), "-o", str(tmp_path / f"{view}_alone_out.exr"), "-q", *own_camera]) == 0
+        if own_camera:
+            assert main(["passes", str(source), "--view", view, "-o", str(tmp_path / "none.exr"), "-q"]) == 2
+            assert "worldToCamera" in capsys.readouterr().err
+        assert main(["passes", str(source), "--view", view, "-o", str(tmp_path / f"{view}_out.exr"), "-q",
+                     *own_camera]) == 0
         expected, got = read_output(tmp_path / f"{view}_alone_out.exr")[0], read_output(tmp_path / f"{view}_out.exr")[0]
         assert set(got) == set(expected)
         for name in expected:
@@ -169,6 +181,44 @@ def test_a_multi_view_exr_is_lit_one_view_at_a_time(tmp_path, passes, layout, ca
     assert "no view 'middle' (its views: left, right)" in capsys.readouterr().err
     assert main(["passes", str(tmp_path / "left_alone.exr"), "--view", "left", "-o", str(tmp_path / "none.exr")]) == 2
     assert "is not a multi-view EXR" in capsys.readouterr().err
+
+
+def test_a_file_that_names_one_view_is_a_file_of_one_view(tmp_path, passes):
+    """Blender's per-view stereo files (`frame_L.exr`, Views Format Individual) name their one view
+    (`multiView` = left, channels plain or named): lit as they are, with no --view, as before."""
+    camera, layers = passes
+    alone, named = tmp_path / "alone.exr", tmp_path / "frame_L.exr"
+    write_blender_4x(alone, camera, layers)
+    write_multiview(named, camera, {"left": layers}, default_unnamed=True)
+    for source in (alone, named):
+        assert main(["passes", str(source), "-o", str(source.with_name(source.stem + "_out.exr")), "-q"]) == 0
+    expected, got = read_output(tmp_path / "alone_out.exr")[0], read_output(tmp_path / "frame_L_out.exr")[0]
+    for name in expected:
+        np.testing.assert_array_equal(got[name], expected[name])
+
+
+def test_a_views_own_parts_come_before_shared_ones(tmp_path, passes):
+    """Parts of a view (their `view` attribute) and a shared part with no view, listed first, all
+    holding Position: a view reads its own; and a `multiView` attribute beside the parts' views
+    changes nothing (their channels are plain)."""
+    camera, layers = passes
+    right = dict(layers, Position=layers["Position"] + np.float32(0.25))
+    shared = tmp_path / "shared.exr"
+    write_view_parts(shared, camera, {"": {"Position": layers["Position"] - 9}, "left": layers, "right": right})
+    for view, expected in (("left", layers), ("right", right)):
+        exr = exr_io.open_exr(shared, view)
+        try:
+            np.testing.assert_array_equal(exr_io.read_pass(exr, [f"ViewLayer.Position.{c}" for c in "XYZ"]),
+                                          expected["Position"])
+        finally:
+            exr.close()
+    both = tmp_path / "both.exr"
+    write_view_parts(both, camera, {"left": layers, "right": right}, multi_view=("left", "right"))
+    exr = exr_io.open_exr(both, "right")
+    try:
+        assert "ViewLayer.Position.X" in exr.channels and exr.views == ("left", "right")
+    finally:
+        exr.close()
 
 
 def test_each_part_of_a_multi_view_exr_keeps_its_own_camera(tmp_path, passes):

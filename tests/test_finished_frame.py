@@ -204,6 +204,9 @@ def test_an_edge_over_a_transparent_background_shows_its_surface_colour():
         # straight colour beyond float32 (a denormal alpha) is the largest float, not an inf shown black
         vanishing, bright = display_codes(np.float32([[[0.5, 0.5, 0.5, 1e-40], [1e30, 1e30, 1e30, 1.0]]]), agx)[0]
         assert vanishing[:3].tolist() == bright[:3].tolist() and vanishing[0] > 200
+        # light that is inf already shows alike at any alpha
+        partial, opaque = display_codes(np.float32([[[np.inf, 0, 0, 0.5], [np.inf, 0, 0, 1.0]]]), agx)[0]
+        assert partial[:3].tolist() == opaque[:3].tolist()
 
 
 @pytest.mark.parametrize("channels", [3, 4])
