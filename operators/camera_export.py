@@ -10,7 +10,7 @@ import sys
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError, exr_io
+from ..ssdo_addon import exr_io
 from . import scene_inputs
 
 
@@ -25,10 +25,6 @@ def camera_data(blend_path, frame=None, verbose=False, view: str = "") -> dict:
     scene = bpy.context.scene
     if frame is not None:
         scene.frame_set(frame)
-    views = [name for name, _ in scene_inputs.render_views(scene) if name]
-    if view and view not in views:
-        raise SSDOInputError(f"scene '{scene.name}' renders no view {view!r} "
-                             f"({'its views: ' + ', '.join(views) if views else 'Stereo 3D and Multi-View are off'})")
     # the camera of the image the scene renders: a border cropped to itself renders its window alone
     camera = scene_inputs.rendered_camera(scene, bpy.context.evaluated_depsgraph_get(), view)
     data = camera.to_dict()

@@ -53,6 +53,10 @@ def camera_from_scene(scene, depsgraph, view: str = "") -> Camera:
     precision the EXRs store it, so `passes` re-lighting a written EXR can get the same bits.
     view: the name of one view of a Stereo 3D or multi-view render, whose camera renders it
     (render_views); "" the camera's own."""
+    views = [name for name, _ in render_views(scene) if name]
+    if view and view not in views:           # a stereo eye it does not render would be taken for the right
+        raise SSDOInputError(f"scene '{scene.name}' renders no view {view!r} "
+                             f"({'its views: ' + ', '.join(views) if views else 'Stereo 3D and Multi-View are off'})")
     seen_by = view_camera_object(scene, check_camera(scene), view)
     if seen_by.data.type == "PANO":          # a Multi-View view's own camera, checked as the scene's is
         raise SSDOInputError(f"camera '{seen_by.name}' of view {view!r} is panoramic; SSDO needs a perspective "

@@ -182,8 +182,8 @@ class Transport:
             along_normal += plane[:, 2] * receiver[:, 2]
             behind = np.flatnonzero(along_normal <= plane[:, 3])
             found[index] = (behind + part.start, plane.take(behind, axis=0)[:, :3],
-                                 towards_receivers(receiver.take(behind, axis=0),
-                                                   sender_positions.take(sender.take(behind), axis=0)))
+                            towards_receivers(receiver.take(behind, axis=0),
+                                              sender_positions.take(sender.take(behind), axis=0)))
 
         run_threaded(range(len(parts)), find, BAND_THREADS)
         self._behind = found
