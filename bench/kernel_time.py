@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings  # noqa: E402
+from ssdo_addon.bitmask import COMPILED_SWITCH  # noqa: E402
 from ssdo_addon.options import OPTIONS  # noqa: E402
 from ssdo_addon.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.settings import MODES  # noqa: E402
@@ -63,13 +64,20 @@ def time_kernel(width, height, settings) -> float:
     return time.perf_counter() - start
 
 
-def timed(passes, camera, settings, repeat, **keywords):
-    """(median seconds of `repeat` lightings, median seconds per stage) for one configuration."""
+def timed(passes, camera, settings, repeat, numpy_steps=False, **keywords):
+    """(median seconds of `repeat` lightings, median seconds per stage) for one configuration;
+    numpy_steps: the Bitmask march in NumPy even where numba is installed (compiled_march.py)."""
     runs, stages = [], {}
     for _ in range(repeat):
+        switch = os.environ.pop(COMPILED_SWITCH, None)
+        if numpy_steps:
+            os.environ[COMPILED_SWITCH] = "0"
         start = time.perf_counter()
         result = light_passes(passes, camera, settings, NORMAL_RENDER, **keywords)
         runs.append(time.perf_counter() - start)
+        os.environ.pop(COMPILED_SWITCH, None)
+        if switch is not None:
+            os.environ[COMPILED_SWITCH] = switch
         for stage, seconds in result.stats["seconds"].items():
             stages.setdefault(stage, []).append(seconds)
     return statistics.median(runs), {stage: statistics.median(v) for stage, v in stages.items()}
@@ -90,6 +98,8 @@ def compare(passes, camera, repeat, workers):
     product = {"ao": AO_LAYER_DEFAULT}
     cases = {
         "default": (default, product),
+        # where numba is installed, the default's march is compiled (compiled_march.py): the same bits
+        "default, NumPy steps": (default, {**product, "numpy_steps": True}),
         # the paper's estimator: one bounce, full resolution, its own blur only
         "Classic N=16": (SSDOSettings(threads=workers, mode="classic", samples=16, radius=1.0, resolution=1,
                                       smoothing=0, diffuse_bounces=1), product),

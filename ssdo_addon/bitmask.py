@@ -49,7 +49,9 @@ seen at grazing angles, which measured 7% more error in the benchmark's Cornell 
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -80,6 +82,8 @@ HIDDEN_SIDE = "fitted"
 HIDDEN_SIDES = ("fitted", "black", "visible")
 # Geometry pixels the orientation fit reads, at most (evenly strided beyond that).
 FIT_PIXELS = 1 << 16
+# SSDO_COMPILED=0 in the environment: the NumPy steps even where numba is installed (compiled_march.py)
+COMPILED_SWITCH = "SSDO_COMPILED"
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -203,6 +207,8 @@ class BitmaskContext:
     # The probe of how much light comes from beyond the frame (beyond_frame.py): AO counts only
     # the sectors that leave the frame unoccluded (_beyond_border).
     open_beyond_border: bool = False
+    # The ordinary steps run compiled (compiled_march.py: numba installed, this context's branches)
+    compiled: bool = False
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
@@ -218,7 +224,7 @@ class BitmaskContext:
         _, depth_row = camera.relative_transforms()
         forward = depth_row[:3] / np.linalg.norm(depth_row[:3])
         radius_scene = float(settings.radius)
-        return cls(
+        ctx = cls(
             frame=frame, slices=slices, steps=settings.steps, radius_scene=radius_scene,
             thickness_scene=float(settings.thickness), bounce=settings.bounce,
             # Only for the whole frame: a radius in scene units limits what is found, on screen or past it.
@@ -242,6 +248,31 @@ class BitmaskContext:
             plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
             records=records, open_beyond_border=open_beyond_border)
+        return dataclasses.replace(ctx, compiled=_compiled_march_usable(ctx))
+
+
+def _compiled_march_usable(ctx: BitmaskContext) -> bool:
+    """numba is installed (and not switched off) and the context takes only branches the compiled
+    steps have. Imported here, in the parent before any fork, so that the workers share the
+    compiled code instead of each loading it."""
+    if os.environ.get(COMPILED_SWITCH, "1") == "0":
+        return False
+    try:
+        from . import compiled_march
+    except ImportError:              # numba installed but broken (a numpy it was not built for)
+        return False
+    if not compiled_march.usable(ctx):
+        return False
+    # one receiver marched here compiles (or loads) the steps for this context's argument types
+    geometry = np.flatnonzero(np.isfinite(ctx.frame.key_pad))
+    if geometry.size:
+        rows, cols = np.divmod(geometry[:1], ctx.frame.padded_width)
+        r = _receivers(ctx, (rows - 1) * ctx.frame.g.width + cols - 1)
+        m = _half_slices(ctx, r, _slice_frames(ctx, r))
+        indirect = np.zeros((3, 1), np.float32) if ctx.frame.do_indirect and ctx.records is None else None
+        with np.errstate(all="ignore"):
+            compiled_march.march(ctx, r, m, np.zeros(m.step_col.shape, np.uint32), indirect)
+    return True
 
 
 def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
@@ -584,7 +615,15 @@ def _march_half_slices(ctx: BitmaskContext, r: _Receivers, m: _HalfSlices, slots
     if ctx.thickness_scene <= 0:   # the back of every sample is the end of its half of the slice
         n_slices = shape[0] // 2
         infinite_back = np.repeat(np.uint8([SECTORS, 0]), n_slices)[:, None] * np.ones((1, r.count), np.uint8)
-    for step in range(ctx.steps + ctx.context_steps + ctx.continue_past_border):
+    first = 0
+    if ctx.compiled:                 # the same steps compiled (compiled_march.py): the same bits
+        from . import compiled_march
+
+        compiled_claims = compiled_march.march(ctx, r, m, occluded, indirect)
+        if compiled_claims is not None and compiled_claims[0].size:
+            claims.append(compiled_claims)
+        first = ctx.steps + ctx.context_steps
+    for step in range(first, ctx.steps + ctx.context_steps + ctx.continue_past_border):
         border = step == ctx.steps + ctx.context_steps
         _step_distance(ctx, m, step, border, buffers)
         pix, key_s = _gather_sample(ctx, m, buffers)

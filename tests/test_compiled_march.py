@@ -1,0 +1,129 @@
+"""The compiled march (ssdo_addon/compiled_march.py) against the NumPy steps it stands in for:
+the same layers to the bit on every branch of the march. The NumPy steps are the reference."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from ssdo_addon import SSDOSettings, api, bitmask, compiled_march, compute_ssdo  # noqa: E402
+from ssdo_addon.api import trace_camera  # noqa: E402
+from ssdo_addon.context import ContextView, widened_camera  # noqa: E402
+from ssdo_addon.environment import UniformEnvironment  # noqa: E402
+from ssdo_addon.recipe import NORMAL_RENDER, PassContents, light_passes  # noqa: E402
+from ssdo_addon.synthetic import Box, look_at_camera, render_boxes, room_scene  # noqa: E402
+
+SCREEN_WORLD = PassContents(direct_has_world=False)
+
+
+def _room(width=160, height=120):
+    camera, scene = room_scene(width, height)
+    albedo = np.where(scene.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
+    return camera, replace(scene.as_render_passes(), diffuse_color=albedo)
+
+
+def _boxes_from_above(orthographic: bool):
+    """A floor with two blocks, lit from above: an orthographic or a perspective camera."""
+    camera = look_at_camera((4.0, -6.0, 5.0), (0.0, 0.0, 0.5), 120, 90,
+                            **({"orthographic_scale": 8.0} if orthographic else {"fov_deg": 55}))
+    scene = render_boxes(camera, [Box((-4, -4, -0.5), (4, 4, 0.0)), Box((-1, -1, 0), (1, 1, 1.5)),
+                                  Box((1.5, -2, 0), (2, 2, 3))])
+    albedo = np.where(scene.mask[..., None], np.float32(0.6), np.float32(0)) * np.ones(3, np.float32)
+    lit = np.where(scene.mask[..., None] & (scene.normal[..., 2:3] > 0.5), np.float32(2.0), np.float32(0.1))
+    radiance = (lit * scene.mask[..., None] * albedo).astype(np.float32)
+    return camera, replace(scene.as_render_passes(), diffuse_color=albedo, radiance=radiance)
+
+
+def _layers(monkeypatch, compiled: bool, light):
+    """light()'s layers with the compiled steps on or off, and how often the compiled loop ran in
+    this process (forked workers' calls are not counted)."""
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1" if compiled else "0")
+    calls = []
+    march = compiled_march._march
+    monkeypatch.setattr(compiled_march, "_march", lambda *a: calls.append(1) or march(*a))
+    layers = light()
+    monkeypatch.setattr(compiled_march, "_march", march)
+    return layers, len(calls)
+
+
+def _assert_same_bits(monkeypatch, light, expect_compiled_calls=True):
+    reference, numpy_calls = _layers(monkeypatch, False, light)
+    compiled, compiled_calls = _layers(monkeypatch, True, light)
+    assert numpy_calls == 0
+    if expect_compiled_calls:        # the warm-up receiver and every tile, in one process
+        assert compiled_calls >= 2
+    assert reference.keys() == compiled.keys()
+    for name in reference:
+        assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def _lit(camera, passes, settings, contents=NORMAL_RENDER, environment=None):
+    return lambda: light_passes(passes, camera, settings, contents, environment=environment, ao=True).layers()
+
+
+@pytest.mark.parametrize("settings", [
+    SSDOSettings(threads=1),                                    # the default: claims recorded, 4 bounces
+    SSDOSettings(threads=1, resolution=1, connect_surfaces=False),
+    SSDOSettings(threads=1, resolution=1, thickness=0.0),       # infinitely thick: no back sector
+    SSDOSettings(threads=1, resolution=2, radius=1.5, diffuse_bounces=1),
+], ids=["default", "not-connected", "infinitely-thick", "radius-one-bounce"])
+def test_the_compiled_steps_give_the_numpy_steps_bits_on_the_room(monkeypatch, settings):
+    _assert_same_bits(monkeypatch, _lit(*_room(), settings))
+
+
+def test_the_compiled_steps_give_the_same_bits_with_a_screen_space_world(monkeypatch):
+    camera, passes = _room()
+    _assert_same_bits(monkeypatch, _lit(camera, passes, SSDOSettings(threads=1, resolution=2, diffuse_bounces=2),
+                                        SCREEN_WORLD, UniformEnvironment((0.3, 0.4, 0.5))))
+
+
+@pytest.mark.parametrize("orthographic", [True, False], ids=["orthographic", "perspective"])
+def test_the_compiled_steps_give_the_same_bits_for_either_camera(monkeypatch, orthographic):
+    _assert_same_bits(monkeypatch, _lit(*_boxes_from_above(orthographic), SSDOSettings(threads=1, resolution=1)))
+
+
+def test_the_compiled_steps_gather_the_light_as_numpy_does_where_claims_are_not_kept(monkeypatch):
+    """Where a grid is too large for its claims, each bounce is a march that gathers its senders'
+    light itself (hidden sides included): forced here on a small grid."""
+    monkeypatch.setattr(api, "TRANSPORT_PIXEL_SLICES", 0)
+    camera, passes = _boxes_from_above(False)
+    _assert_same_bits(monkeypatch, _lit(camera, passes, SSDOSettings(threads=1, resolution=1, diffuse_bounces=2)))
+
+
+def test_the_compiled_steps_give_the_same_bits_through_a_context_view(monkeypatch):
+    """The steps past the frame's edge into a context view around it (context.py)."""
+    settings = SSDOSettings(threads=1, samples=4, steps=16, resolution=1, smoothing=0)
+    camera = look_at_camera((0, 0, 3), (0, 0, 0), 96, 72, fov_deg=50, up=(0, 1, 0))
+    boxes = [Box((-50, -50, -1), (50, 50, 0)), Box((-2.2, -1.5, 0.0), (-2.0, 1.5, 1.2), (1.0, 1.0, 1.0))]
+    frame = render_boxes(camera, boxes)
+    wide = widened_camera(trace_camera(camera, settings), 96, 72)
+    around = render_boxes(wide, boxes)
+    context = ContextView(position=around.position, normal=around.normal, radiance=around.radiance,
+                          mask=around.mask, camera=wide)
+
+    def light():
+        lit = compute_ssdo(frame.position, frame.normal, camera, radiance=frame.radiance, mask=frame.mask,
+                           settings=settings, context=context)
+        return {"direct": lit.direct, "indirect": lit.indirect, "ao": lit.ao}
+
+    _assert_same_bits(monkeypatch, light)
+
+
+def test_the_compiled_steps_give_the_same_bits_on_two_workers(monkeypatch):
+    """Forked workers run the code the parent compiled; the layers are those of one NumPy worker."""
+    camera, passes = _room(192, 144)
+    reference, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
+    compiled, _ = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=2)))
+    for name in reference:
+        assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def test_without_numba_or_when_switched_off_the_numpy_steps_run(monkeypatch):
+    camera, passes = _room(64, 48)
+    _, calls = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
+    assert calls == 0
+    monkeypatch.setattr(compiled_march, "numba", None)
+    _, calls = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
+    assert calls == 0
