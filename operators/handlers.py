@@ -30,6 +30,7 @@ from bpy.app.handlers import persistent
 from dataclasses import replace
 
 from ..ssdo_addon import SSDOInputError, exr_io, provenance
+from ..ssdo_addon.bitmask import load_compiled_steps_early
 from ..ssdo_addon.passes import load_passes, with_denoised_indirect
 from ..ssdo_addon.recipe import NORMAL_RENDER, light_passes
 from . import compat, frame_capture, pass_render, pipeline, scene_inputs, writeback
@@ -94,6 +95,8 @@ def on_render_init(scene, *_):
         raise
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
+    if scene.ssdo.kernel_settings().mode == "bitmask":   # numba set up while the frames render, where installed
+        load_compiled_steps_early()
 
 
 def rendered_view_layers(scene) -> list:

@@ -50,8 +50,10 @@ seen at grazing angles, which measured 7% more error in the benchmark's Cornell 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 import os
+import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -84,6 +86,13 @@ HIDDEN_SIDES = ("fitted", "black", "visible")
 FIT_PIXELS = 1 << 16
 # SSDO_COMPILED=0 in the environment: the NumPy steps even where numba is installed (compiled_march.py)
 COMPILED_SWITCH = "SSDO_COMPILED"
+# Half-slice steps from which a march is compiled in a process where numba is not set up yet:
+# setting it up costs about 0.7 s of CPU (importing numba, its compiler's registries, loading the
+# march from its cache), and a compiled step saves about 15 ns (26 -> 11 ns on the 2-core
+# machine), so it pays from ~47 M steps; twice that, so that it pays where a frame is lit once
+# (a 4K default traces about 115 M, a 1080p one 29 M: compiled where the process was set up
+# beforehand, as the add-on does beside its pass render).
+COMPILED_PAYS_FROM = 100_000_000
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -251,27 +260,56 @@ class BitmaskContext:
         return dataclasses.replace(ctx, compiled=_compiled_march_usable(ctx))
 
 
+_early_load: threading.Thread | None = None
+_numba_set_up = False
+
+
+def load_compiled_steps_early(wait: bool = False) -> None:
+    """Start importing numba and setting its compiler up on a thread, for a caller with other work
+    to do first (the add-on's pass render): about 0.5 s of imports, once per process, that would
+    otherwise come before the first march, and after which every march is compiled whatever its
+    size. Nothing where numba is not installed or is switched off, or once started. wait: return
+    once it is set up (a benchmark timing marches in a process that set numba up first)."""
+    global _early_load
+    if _early_load is None and os.environ.get(COMPILED_SWITCH, "1") != "0" \
+            and importlib.util.find_spec("numba") is not None:
+        # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
+        _early_load = threading.Thread(target=_load_compiled_steps, name="ssdo-load-numba")
+        _early_load.start()
+    if wait and _early_load is not None:
+        _early_load.join()
+
+
+def _load_compiled_steps() -> None:
+    try:
+        from . import compiled_march
+        compiled_march.set_up()
+    except Exception:                # a broken numba: the march finds it so and runs in NumPy
+        pass
+
+
 def _compiled_march_usable(ctx: BitmaskContext) -> bool:
-    """numba is installed (and not switched off) and the context takes only branches the compiled
-    steps have. Imported here, in the parent before any fork, so that the workers share the
-    compiled code instead of each loading it."""
+    """numba is installed (and not switched off), the context takes only branches the compiled
+    steps have, and setting numba up pays: it is set up already (or being set up) in this
+    process, or the march is long enough to repay it (COMPILED_PAYS_FROM). Imported here, in the
+    parent before any fork, so that the workers share the compiled code instead of each loading it."""
+    global _numba_set_up
     if os.environ.get(COMPILED_SWITCH, "1") == "0":
         return False
+    if not _numba_set_up and _early_load is None:
+        receivers = int(np.count_nonzero(np.isfinite(ctx.frame.key_pad)))
+        if receivers * 2 * ctx.slices.samples * (ctx.steps + ctx.context_steps) < COMPILED_PAYS_FROM:
+            return False
+    if _early_load is not None:      # no fork while that thread may hold the import lock
+        _early_load.join()
     try:
         from . import compiled_march
     except ImportError:              # numba installed but broken (a numpy it was not built for)
         return False
     if not compiled_march.usable(ctx):
         return False
-    # one receiver marched here compiles (or loads) the steps for this context's argument types
-    geometry = np.flatnonzero(np.isfinite(ctx.frame.key_pad))
-    if geometry.size:
-        rows, cols = np.divmod(geometry[:1], ctx.frame.padded_width)
-        r = _receivers(ctx, (rows - 1) * ctx.frame.g.width + cols - 1)
-        m = _half_slices(ctx, r, _slice_frames(ctx, r))
-        indirect = np.zeros((3, 1), np.float32) if ctx.frame.do_indirect and ctx.records is None else None
-        with np.errstate(all="ignore"):
-            compiled_march.march(ctx, r, m, np.zeros(m.step_col.shape, np.uint32), indirect)
+    compiled_march.set_up()          # compiled or loaded here, before any fork (once per process)
+    _numba_set_up = True
     return True
 
 

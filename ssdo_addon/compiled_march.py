@@ -265,6 +265,48 @@ if numba is not None:
         return grown
 
 
+# _march's arguments in order, each with its type: a dtype and a number of dimensions for arrays,
+# or a scalar type. Every call passes them through _arguments, so that there is one signature to
+# compile (and to cache, and to set up ahead: set_up) whatever the configuration.
+_ARGUMENTS = (
+    ("steps", np.int64), ("context_steps", np.int64), ("jitter", (np.float32, 2)),
+    ("radius_half", (np.float32, 2)), ("min_step", (np.float32, 1)), ("reach", (np.float32, 2)),
+    ("context_start", (np.float32, 2)), ("context_span", (np.float32, 2)), ("step_col", (np.float32, 2)),
+    ("step_row", (np.float32, 2)), ("col0", (np.float32, 1)), ("row0", (np.float32, 1)),
+    ("padded_width", np.int64), ("key", (np.float32, 1)), ("lin_v", (np.float32, 2)),
+    ("lin_e", (np.float32, 3)), ("lin_n", (np.float32, 2)), ("orthographic", bool),
+    ("table_base", (np.float32, 2)), ("thickness", np.float32), ("infinite_back", bool),
+    ("plane_tolerance", np.float32), ("plane_floor", np.float32), ("connect", bool),
+    ("plane_slope", (np.float32, 2)), ("rounding_base", np.float32), ("connect_tolerance", np.float32),
+    ("connect_floor", np.float32), ("slice_weight", (np.float32, 2)), ("occluded", (np.uint32, 2)),
+    ("boundary", (np.uint8, 1)), ("masks", (np.uint32, 1)), ("popcount16", (np.uint8, 1)),
+    ("sectors", np.int64), ("scale", np.float32), ("record", bool), ("senders", (np.float32, 2)),
+    ("position_rows", (np.float32, 2)), ("fit", (np.float32, 1)), ("position_pad", (np.float32, 2)),
+    ("indirect", (np.float32, 2)),
+)
+_WRITTEN = ("occluded", "indirect")      # written in place: passed as they are, never copied
+
+
+def _arguments(values: dict) -> tuple:
+    """values in _march's order and types: arrays C-contiguous and writeable (a read-only
+    broadcast is copied), scalars as numpy scalars."""
+    ordered = []
+    for name, kind in _ARGUMENTS:
+        value = values[name]
+        if isinstance(kind, tuple):
+            dtype, dimensions = kind
+            array = np.asarray(value)
+            if name in _WRITTEN:
+                assert array.dtype == dtype and array.flags.c_contiguous and array.flags.writeable, name
+            elif not (array.dtype == dtype and array.flags.c_contiguous and array.flags.writeable):
+                array = np.array(array, dtype, order="C")
+            assert array.ndim == dimensions, name
+            ordered.append(array)
+        else:
+            ordered.append(kind(value))
+    return tuple(ordered)
+
+
 def march(ctx, r, m, occluded, indirect):
     """Run the ordinary and context steps of bitmask._march_half_slices compiled; returns the claims
     (receiver column, sender pixel, weight) when ctx.records, else None. indirect: (3, T) or None."""
@@ -272,37 +314,53 @@ def march(ctx, r, m, occluded, indirect):
 
     fc = ctx.frame
     shape = m.step_col.shape
-    f32 = lambda a: np.ascontiguousarray(a, np.float32)
-    lanes = lambda a: f32(np.broadcast_to(a, shape))
+    count = shape[1]
+    lanes = lambda a: np.broadcast_to(a, shape)
 
     def linear(coefficients, target_shape):
         l0, l1, l2, (const, key_factor) = coefficients
         parts = [l0, l1, l2, const, key_factor if key_factor is not None else np.zeros(target_shape, np.float32)]
-        return f32(np.stack([np.broadcast_to(p, target_shape) for p in parts]))
+        return np.stack([np.broadcast_to(p, target_shape) for p in parts])
 
-    count = shape[1]
-    empty2 = np.zeros((1, 1), np.float32)
+    nothing = np.zeros((1, 1), np.float32)
     context = m.context_start is not None
-    thickness = ctx.thickness_scene
     record = ctx.records is not None
     gather = indirect is not None
-    claims = _march(
-        ctx.steps, ctx.context_steps, lanes(m.jitter), lanes(m.radius_half), f32(m.min_step), lanes(m.reach),
-        lanes(m.context_start) if context else empty2, lanes(m.context_span) if context else empty2,
-        f32(m.step_col), f32(m.step_row), f32(m.col0), f32(m.row0), np.int64(fc.padded_width), ctx.key,
-        linear(m.lin_v, (count,)), linear(m.lin_e, shape), linear(m.lin_n, (count,)), bool(fc.orthographic),
-        f32(m.table_base), np.float32(thickness), thickness <= 0,
-        np.float32(ctx.plane_tolerance_camera), np.float32(fc.g.plane_floor), bool(ctx.connect),
-        ctx.plane_slope if ctx.connect else empty2,
-        np.float32(fc.g.plane_floor * fc.camera_scale), bitmask.CONNECT_TOLERANCE, bitmask.CONNECT_FLOOR,
-        lanes(m.weight), occluded, bitmask.BOUNDARY, bitmask.MASKS, bitmask.POPCOUNT16,
-        bitmask.SECTORS, np.float32(bitmask.ANGLE_BINS / 4), record,
-        ctx.senders if gather else np.zeros((1, 8), np.float32),
-        f32(r.position.T) if gather else np.zeros((1, 3), np.float32),
-        ctx.lighting_fit if gather else np.zeros(4, np.float32),
-        fc.g.position_pad if gather else empty2,
-        indirect if gather else np.zeros((3, 0), np.float32))
+    claims = _march(*_arguments(dict(
+        steps=ctx.steps, context_steps=ctx.context_steps, jitter=lanes(m.jitter), radius_half=lanes(m.radius_half),
+        min_step=m.min_step, reach=lanes(m.reach),
+        context_start=lanes(m.context_start) if context else nothing,
+        context_span=lanes(m.context_span) if context else nothing,
+        step_col=m.step_col, step_row=m.step_row, col0=m.col0, row0=m.row0, padded_width=fc.padded_width,
+        key=ctx.key, lin_v=linear(m.lin_v, (count,)), lin_e=linear(m.lin_e, shape),
+        lin_n=linear(m.lin_n, (count,)), orthographic=fc.orthographic, table_base=m.table_base,
+        thickness=ctx.thickness_scene, infinite_back=ctx.thickness_scene <= 0,
+        plane_tolerance=ctx.plane_tolerance_camera, plane_floor=fc.g.plane_floor, connect=ctx.connect,
+        plane_slope=ctx.plane_slope if ctx.connect else nothing,
+        rounding_base=np.float32(fc.g.plane_floor * fc.camera_scale),
+        connect_tolerance=bitmask.CONNECT_TOLERANCE, connect_floor=bitmask.CONNECT_FLOOR,
+        slice_weight=lanes(m.weight), occluded=occluded, boundary=bitmask.BOUNDARY, masks=bitmask.MASKS,
+        popcount16=bitmask.POPCOUNT16, sectors=bitmask.SECTORS, scale=np.float32(bitmask.ANGLE_BINS / 4),
+        record=record, senders=ctx.senders if gather else np.zeros((1, 8), np.float32),
+        position_rows=r.position.T if gather else np.zeros((1, 3), np.float32),
+        fit=ctx.lighting_fit if gather else np.zeros(4, np.float32),
+        position_pad=fc.g.position_pad if gather else nothing,
+        indirect=indirect if gather else np.zeros((3, 0), np.float32))))
     return claims if record else None
+
+
+def set_up() -> None:
+    """Compile the march, or load it from numba's cache, with numba's compiler set up on the way
+    (its imports and registries: most of a first call's time), by a call that marches nothing."""
+    if numba is None:
+        return
+    values = {}
+    for name, kind in _ARGUMENTS:
+        if isinstance(kind, tuple):
+            values[name] = np.zeros((1,) * kind[1], kind[0])
+        else:
+            values[name] = 0
+    _march(*_arguments(values))
 
 
 def usable(ctx) -> bool:
@@ -317,3 +375,5 @@ def usable(ctx) -> bool:
     gathers = ctx.frame.do_indirect and ctx.records is None
     return not gathers or (ctx.senders is not None and bitmask.HIDDEN_SIDE == "fitted"
                            and ctx.lighting_fit is not None)
+
+

@@ -40,6 +40,7 @@ def _layers(monkeypatch, compiled: bool, light):
     """light()'s layers with the compiled steps on or off, and how often the compiled loop ran in
     this process (forked workers' calls are not counted)."""
     monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1" if compiled else "0")
+    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)       # these marches are short
     calls = []
     march = compiled_march._march
     monkeypatch.setattr(compiled_march, "_march", lambda *a: calls.append(1) or march(*a))
@@ -48,15 +49,19 @@ def _layers(monkeypatch, compiled: bool, light):
     return layers, len(calls)
 
 
-def _assert_same_bits(monkeypatch, light, expect_compiled_calls=True):
+def _assert_same_bits(monkeypatch, light):
     reference, numpy_calls = _layers(monkeypatch, False, light)
     compiled, compiled_calls = _layers(monkeypatch, True, light)
     assert numpy_calls == 0
-    if expect_compiled_calls:        # the warm-up receiver and every tile, in one process
-        assert compiled_calls >= 2
+    assert compiled_calls >= 2       # the set-up and every tile, in one process
+    assert len(march_signatures()) == 1   # one signature, whatever the branch (compiled_march._arguments)
     assert reference.keys() == compiled.keys()
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def march_signatures():
+    return compiled_march._march.signatures
 
 
 def _lit(camera, passes, settings, contents=NORMAL_RENDER, environment=None):
@@ -127,3 +132,25 @@ def test_without_numba_or_when_switched_off_the_numpy_steps_run(monkeypatch):
     monkeypatch.setattr(compiled_march, "numba", None)
     _, calls = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
+
+
+def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it_is(monkeypatch):
+    """Setting numba up costs about 0.5 s: a march shorter than COMPILED_PAYS_FROM half-slice steps
+    does not pay for it, unless numba was set up beforehand (the add-on's job start)."""
+    camera, passes = _room(64, 48)
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    calls = []
+    march = compiled_march._march
+    monkeypatch.setattr(compiled_march, "_march", lambda *a: calls.append(1) or march(*a))
+    settings = SSDOSettings(threads=1)
+    light = _lit(camera, passes, settings)
+    reference = light()
+    assert calls == []
+    bitmask.load_compiled_steps_early()
+    assert bitmask._early_load is not None
+    compiled = light()
+    assert len(calls) >= 2 and not bitmask._early_load.is_alive()
+    for name in reference:
+        assert reference[name].tobytes() == compiled[name].tobytes(), name
