@@ -15,6 +15,8 @@ this file or in the user's cache directory) and loaded before any worker forks."
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 try:                                 # an optional dependency: the NumPy steps are the reference
@@ -326,27 +328,44 @@ def march(ctx, r, m, occluded, indirect):
     context = m.context_start is not None
     record = ctx.records is not None
     gather = indirect is not None
-    claims = _march(*_arguments(dict(
-        steps=ctx.steps, context_steps=ctx.context_steps, jitter=lanes(m.jitter), radius_half=lanes(m.radius_half),
-        min_step=m.min_step, reach=lanes(m.reach),
-        context_start=lanes(m.context_start) if context else nothing,
-        context_span=lanes(m.context_span) if context else nothing,
-        step_col=m.step_col, step_row=m.step_row, col0=m.col0, row0=m.row0, padded_width=fc.padded_width,
-        key=ctx.key, lin_v=linear(m.lin_v, (count,)), lin_e=linear(m.lin_e, shape),
-        lin_n=linear(m.lin_n, (count,)), orthographic=fc.orthographic, table_base=m.table_base,
-        thickness=ctx.thickness_scene, infinite_back=ctx.thickness_scene <= 0,
-        plane_tolerance=ctx.plane_tolerance_camera, plane_floor=fc.g.plane_floor, connect=ctx.connect,
-        plane_slope=ctx.plane_slope if ctx.connect else nothing,
-        rounding_base=np.float32(fc.g.plane_floor * fc.camera_scale),
-        connect_tolerance=bitmask.CONNECT_TOLERANCE, connect_floor=bitmask.CONNECT_FLOOR,
-        slice_weight=lanes(m.weight), occluded=occluded, boundary=bitmask.BOUNDARY, masks=bitmask.MASKS,
-        popcount16=bitmask.POPCOUNT16, sectors=bitmask.SECTORS, scale=np.float32(bitmask.ANGLE_BINS / 4),
-        record=record, senders=ctx.senders if gather else np.zeros((1, 8), np.float32),
-        position_rows=r.position.T if gather else np.zeros((1, 3), np.float32),
-        fit=ctx.lighting_fit if gather else np.zeros(4, np.float32),
-        position_pad=fc.g.position_pad if gather else nothing,
-        indirect=indirect if gather else np.zeros((3, 0), np.float32))))
+    with _interrupts_kept():
+        claims = _march(*_arguments(dict(
+            steps=ctx.steps, context_steps=ctx.context_steps, jitter=lanes(m.jitter), radius_half=lanes(m.radius_half),
+            min_step=m.min_step, reach=lanes(m.reach),
+            context_start=lanes(m.context_start) if context else nothing,
+            context_span=lanes(m.context_span) if context else nothing,
+            step_col=m.step_col, step_row=m.step_row, col0=m.col0, row0=m.row0, padded_width=fc.padded_width,
+            key=ctx.key, lin_v=linear(m.lin_v, (count,)), lin_e=linear(m.lin_e, shape),
+            lin_n=linear(m.lin_n, (count,)), orthographic=fc.orthographic, table_base=m.table_base,
+            thickness=ctx.thickness_scene, infinite_back=ctx.thickness_scene <= 0,
+            plane_tolerance=ctx.plane_tolerance_camera, plane_floor=fc.g.plane_floor, connect=ctx.connect,
+            plane_slope=ctx.plane_slope if ctx.connect else nothing,
+            rounding_base=np.float32(fc.g.plane_floor * fc.camera_scale),
+            connect_tolerance=bitmask.CONNECT_TOLERANCE, connect_floor=bitmask.CONNECT_FLOOR,
+            slice_weight=lanes(m.weight), occluded=occluded, boundary=bitmask.BOUNDARY, masks=bitmask.MASKS,
+            popcount16=bitmask.POPCOUNT16, sectors=bitmask.SECTORS, scale=np.float32(bitmask.ANGLE_BINS / 4),
+            record=record, senders=ctx.senders if gather else np.zeros((1, 8), np.float32),
+            position_rows=r.position.T if gather else np.zeros((1, 3), np.float32),
+            fit=ctx.lighting_fit if gather else np.zeros(4, np.float32),
+            position_pad=fc.g.position_pad if gather else nothing,
+            indirect=indirect if gather else np.zeros((3, 0), np.float32))))
     return claims if record else None
+
+
+@contextlib.contextmanager
+def _interrupts_kept():
+    """A Ctrl-C (or the CLI's SIGTERM) that lands in numba's own Python code during a call (its
+    lazy unpickling of constants) comes out as a SystemError caused by the KeyboardInterrupt: raise
+    the interrupt itself, which the callers handle (one line, exit code 130)."""
+    try:
+        yield
+    except SystemError as error:
+        cause = error
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__cause__ or cause.__context__
+        if cause is not None:
+            raise KeyboardInterrupt from None
+        raise
 
 
 def set_up() -> None:
@@ -360,7 +379,8 @@ def set_up() -> None:
             values[name] = np.zeros((1,) * kind[1], kind[0])
         else:
             values[name] = 0
-    _march(*_arguments(values))
+    with _interrupts_kept():
+        _march(*_arguments(values))
 
 
 def usable(ctx) -> bool:

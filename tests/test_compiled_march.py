@@ -154,3 +154,20 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     assert len(calls) >= 2 and not bitmask._early_load.is_alive()
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def test_a_ctrl_c_inside_numbas_own_python_is_raised_as_the_interrupt_it_is():
+    """numba turns a KeyboardInterrupt raised in its lazy unpickling into a SystemError caused by
+    it; the CLI must see the interrupt (one line, exit code 130), as it did under a real Ctrl-C."""
+    def numba_call():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise SystemError("CPUDispatcher(_march) returned a result with an exception set") from interrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        with compiled_march._interrupts_kept():
+            numba_call()
+    with pytest.raises(SystemError):                 # any other SystemError stays what it is
+        with compiled_march._interrupts_kept():
+            raise SystemError("not an interrupt")
