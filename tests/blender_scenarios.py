@@ -1222,6 +1222,26 @@ def scenario_clean_exit():
     result["calibrate"] = run_operator("calibrate")
 
 
+def scenario_compiled_march():
+    """The extension built with numba's wheels (packaging --with-numba): Blender installs them, and
+    Render SSDO, which sets numba up beside its pass render, lights the march compiled; the layers
+    are those of the NumPy steps (compared to the bit against a second run with them)."""
+    addon = install()
+    bitmask = addon.ssdo_addon.bitmask
+    scene = open_sample("cornell_box", 48, 36)
+    result["render"] = run_operator("render")
+    result["set_up"] = bitmask._numba_set_up
+    import numba
+    result["numba"] = numba.__file__
+    compiled = {name: np.array(bpy.data.images[name].pixels[:]) for name in ("SSDO Indirect", "SSDO Direct")}
+    os.environ[bitmask.COMPILED_SWITCH] = "0"
+    addon.ssdo_addon.api.forget_previous_frame()      # traced again (not the still's layers back)
+    result["update"] = run_operator("update")         # the kernel again, on the cached passes
+    result["reused"] = "reused" in scene.ssdo.last_report
+    result["same_bits"] = all(np.array_equal(compiled[name], np.array(bpy.data.images[name].pixels[:]))
+                              for name in compiled)
+
+
 def scenario_declared_properties():
     """scene.ssdo is made from the declarations: each panel setting's property, label and default."""
     install()

@@ -39,9 +39,26 @@ def extension_zip(tmp_path_factory):
     return Path(completed.stdout.strip().splitlines()[-1])
 
 
-def run_scenario(python, name, zip_path, workdir, timeout=600):
+@pytest.fixture(scope="session")
+def extension_zip_with_numba(tmp_path_factory):
+    """The Linux build that carries numba's wheels (packaging --with-numba), from the first Blender
+    Python, which has numba (the `fast` extra) and so names the version to bundle."""
+    out = tmp_path_factory.mktemp("dist_numba")
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.packaging", "--with-numba", "--platforms",
+                                "linux-x64", "--output-dir", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
+    return Path(completed.stdout.strip().splitlines()[-1])
+
+
+def run_scenario(python, name, zip_path, workdir, timeout=600, compiled=False):
+    """compiled=False: the NumPy steps, as the plain zip runs them in a Blender without numba (the
+    test environment may have numba: SSDO_COMPILED=0 keeps it out, and its 8 s compile per fresh
+    install)."""
+    env = dict(os.environ)
+    if not compiled:
+        env["SSDO_COMPILED"] = "0"
     completed = subprocess.run([python, str(SCENARIOS), name, str(zip_path), str(workdir)],
-                               cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+                               cwd=ROOT, capture_output=True, text=True, timeout=timeout, env=env)
     lines = [l for l in completed.stdout.splitlines() if l.startswith("RESULT ")]
     assert lines, f"scenario {name} printed no result:\n{completed.stdout[-4000:]}\n{completed.stderr[-4000:]}"
     return json.loads(lines[-1][len("RESULT "):])
@@ -50,6 +67,17 @@ def run_scenario(python, name, zip_path, workdir, timeout=600):
 @pytest.fixture(params=PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")
 def python(request):
     return request.param
+
+
+def test_the_build_with_numbas_wheels_installs_them_and_compiles_the_march(python, extension_zip_with_numba,
+                                                                         tmp_path):
+    result = run_scenario(python, "compiled_march", extension_zip_with_numba, tmp_path, compiled=True)
+    assert result["render"] == "ok" and result["update"] == "ok", result
+    assert result["set_up"] is True
+    assert result["same_bits"] is True and result["reused"] is False, result
+    own_numba = subprocess.run([python, "-c", "import numba"], capture_output=True).returncode == 0
+    if not own_numba:                # Blender's Python lacks numba: the extension's wheels brought it
+        assert Path(result["numba"]).is_relative_to(tmp_path), result["numba"]
 
 
 def test_extension_zip_passes_blenders_validator_and_installs(python, extension_zip, tmp_path):
