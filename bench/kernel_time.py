@@ -72,12 +72,14 @@ def timed(passes, camera, settings, repeat, numpy_steps=False, **keywords):
         switch = os.environ.pop(COMPILED_SWITCH, None)
         if numpy_steps:
             os.environ[COMPILED_SWITCH] = "0"
-        start = time.perf_counter()
-        result = light_passes(passes, camera, settings, NORMAL_RENDER, **keywords)
-        runs.append(time.perf_counter() - start)
-        os.environ.pop(COMPILED_SWITCH, None)
-        if switch is not None:
-            os.environ[COMPILED_SWITCH] = switch
+        try:
+            start = time.perf_counter()
+            result = light_passes(passes, camera, settings, NORMAL_RENDER, **keywords)
+            runs.append(time.perf_counter() - start)
+        finally:
+            os.environ.pop(COMPILED_SWITCH, None)
+            if switch is not None:
+                os.environ[COMPILED_SWITCH] = switch
         for stage, seconds in result.stats["seconds"].items():
             stages.setdefault(stage, []).append(seconds)
     return statistics.median(runs), {stage: statistics.median(v) for stage, v in stages.items()}

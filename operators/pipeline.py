@@ -18,10 +18,9 @@ from dataclasses import dataclass, field, replace
 
 import bpy
 
-from ..ssdo_addon import ContextView, SSDOInputError, provenance
+from ..ssdo_addon import ContextView, SSDOInputError, bitmask, provenance
 from ..ssdo_addon.api import trace_camera
 from ..ssdo_addon.beyond_frame import continuing_share
-from ..ssdo_addon.bitmask import load_compiled_steps_early
 from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
@@ -233,7 +232,7 @@ class SSDORun:
     def _stages(self, settings, kernel_settings, contents):
         try:
             if kernel_settings.mode == "bitmask":    # numba set up beside the pass render, where installed
-                load_compiled_steps_early()
+                bitmask.load_compiled_steps_early()
             yield self.STAGES[0]
             start = time.perf_counter()
             depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -311,6 +310,8 @@ class SSDORun:
             self.notes.append(trace_note(lighting.stats))
             if skip_note(lighting.stats):
                 self.notes.append(skip_note(lighting.stats))
+            if bitmask.numba_failure:
+                self.notes.append(f"numba could not be used ({bitmask.numba_failure}): the march ran in NumPy")
             self.notes.append(f"frame: {self.result.frame_note}")
             self.frame = frame
             self.passes = passes

@@ -91,7 +91,8 @@ COMPILED_SWITCH = "SSDO_COMPILED"
 # march from its cache), and a compiled step saves about 15 ns (26 -> 11 ns on the 2-core
 # machine), so it pays from ~47 M steps; twice that, so that it pays where a frame is lit once
 # (a 4K default traces about 115 M, a 1080p one 29 M: compiled where the process was set up
-# beforehand, as the add-on does beside its pass render).
+# beforehand, as the add-on does beside its pass render). The first time on a machine, numba
+# compiles the march instead of loading it (about 8 s, once; kept in numba's cache).
 COMPILED_PAYS_FROM = 100_000_000
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
@@ -261,40 +262,58 @@ class BitmaskContext:
 
 
 _early_load: threading.Thread | None = None
+_early_load_lock = threading.Lock()
 _numba_set_up = False
+# Why numba could not be used in this process (a broken install: llvmlite's library not loading,
+# a numpy it was not built for, a compile that failed), or None; the march then runs in NumPy.
+numba_failure: str | None = None
 
 
 def load_compiled_steps_early(wait: bool = False) -> None:
     """Start importing numba and setting its compiler up on a thread, for a caller with other work
-    to do first (the add-on's pass render): about 0.5 s of imports, once per process, that would
-    otherwise come before the first march, and after which every march is compiled whatever its
-    size. Nothing where numba is not installed or is switched off, or once started. wait: return
-    once it is set up (a benchmark timing marches in a process that set numba up first)."""
+    to do first (the add-on's pass render): about 0.5-0.7 s of imports, once per process (the
+    first time on a machine, about 8 s to compile the march), that would otherwise come before
+    the first march, and after which every march the compiled steps can run is compiled whatever
+    its size. Nothing where numba is not installed or is switched off, or once started. wait:
+    return once it is set up (a benchmark timing marches in a process that set numba up first).
+    The thread imports only numba and compiled_march; the forked workers import nothing."""
     global _early_load
-    if _early_load is None and os.environ.get(COMPILED_SWITCH, "1") != "0" \
-            and importlib.util.find_spec("numba") is not None:
-        # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
-        _early_load = threading.Thread(target=_load_compiled_steps, name="ssdo-load-numba")
-        _early_load.start()
-    if wait and _early_load is not None:
-        _early_load.join()
+    with _early_load_lock:           # the render thread (Apply on Render) and the main thread
+        if _early_load is None and os.environ.get(COMPILED_SWITCH, "1") != "0" \
+                and importlib.util.find_spec("numba") is not None:
+            # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
+            _early_load = threading.Thread(target=_set_up_numba, name="ssdo-load-numba")
+            _early_load.start()
+        started = _early_load
+    if wait and started is not None:
+        started.join()
 
 
-def _load_compiled_steps() -> None:
+def _set_up_numba() -> bool:
+    """Import numba and compile (or load) the march once; False, with numba_failure said, where
+    numba is broken. Any exception: a broken numba must not stop a render that NumPy can light."""
+    global _numba_set_up, numba_failure
+    if _numba_set_up or numba_failure is not None:
+        return _numba_set_up
     try:
         from . import compiled_march
+        if compiled_march.numba is None:      # not installed (nothing to say), or broken
+            numba_failure = compiled_march.numba_failure
+            return False
         compiled_march.set_up()
-    except Exception:                # a broken numba: the march finds it so and runs in NumPy
-        pass
+    except Exception as error:
+        numba_failure = f"{type(error).__name__}: {error}"
+        return False
+    _numba_set_up = True
+    return True
 
 
 def _compiled_march_usable(ctx: BitmaskContext) -> bool:
-    """numba is installed (and not switched off), the context takes only branches the compiled
-    steps have, and setting numba up pays: it is set up already (or being set up) in this
-    process, or the march is long enough to repay it (COMPILED_PAYS_FROM). Imported here, in the
+    """numba is installed, works (and is not switched off), the context takes only branches the
+    compiled steps have, and setting numba up pays: it is set up already (or being set up) in this
+    process, or the march is long enough to repay it (COMPILED_PAYS_FROM). Set up here, in the
     parent before any fork, so that the workers share the compiled code instead of each loading it."""
-    global _numba_set_up
-    if os.environ.get(COMPILED_SWITCH, "1") == "0":
+    if os.environ.get(COMPILED_SWITCH, "1") == "0" or numba_failure is not None:
         return False
     if not _numba_set_up and _early_load is None:
         receivers = int(np.count_nonzero(np.isfinite(ctx.frame.key_pad)))
@@ -302,15 +321,10 @@ def _compiled_march_usable(ctx: BitmaskContext) -> bool:
             return False
     if _early_load is not None:      # no fork while that thread may hold the import lock
         _early_load.join()
-    try:
-        from . import compiled_march
-    except ImportError:              # numba installed but broken (a numpy it was not built for)
+    if not _set_up_numba():
         return False
-    if not compiled_march.usable(ctx):
-        return False
-    compiled_march.set_up()          # compiled or loaded here, before any fork (once per process)
-    _numba_set_up = True
-    return True
+    from . import compiled_march
+    return compiled_march.usable(ctx)
 
 
 def _plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:

@@ -14,7 +14,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from . import __version__, exr_io, paths, provenance
+from . import __version__, bitmask, exr_io, paths, provenance
 from .camera import Camera
 from .display import ViewSettings
 from .options import OPTIONS
@@ -329,6 +329,8 @@ def run_passes(args) -> None:
         f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
     if skip_note(lighting.stats):
         log(skip_note(lighting.stats))
+    if bitmask.numba_failure:
+        log(f"numba is installed but could not be used ({bitmask.numba_failure}): the march ran in NumPy")
     log(f"finished frame (SSDO Combined): {lighting.frame_note}")
     if args.preview:
         # the finished frame as Blender would save it: the view transform the input states, else Standard

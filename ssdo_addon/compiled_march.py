@@ -1,17 +1,20 @@
 """The Bitmask march's steps compiled to native code with numba, where numba is installed.
 
 NumPy spends about 80 whole-array operations on every step of every half-slice (bitmask.py), each
-a pass over memory; compiled, a step is one pass. The NumPy steps stay the reference: this loop
-does the same float32 operations in the same order (step, then half-slice row, then pixel, as the
-arrays are laid out), with numpy's NaN rules for min and max and its clipped table indices, and
+a pass over memory; compiled, a step is a few short loops over a tile's row, in cache. The NumPy
+steps stay the reference: this loop does the same float32 operations in the same order (step,
+then half-slice row, then pixel, as the arrays are laid out), with numpy's NaN rules for min and max and its clipped table indices, and
 gives the same bits (tests/test_compiled_march.py compares the two on every configuration the
-march has). It runs the ordinary steps and the steps into a context view; the border step and the
-few-receiver march (thin surfaces) stay in NumPy, where they are a small share of the work.
+march has). It runs the ordinary steps and the steps into a context view; the border step, and
+the few-receiver marches (thin surfaces) that read planes or senders per hit, stay in NumPy, where
+they are a small share of the work.
 
 numba is optional (`pip install "ssdo-addon[fast]"`): without it, or with SSDO_COMPILED=0 in the
-environment, the NumPy steps run. Importing numba takes about 0.35 s, so this module is imported
-only when a march starts, and its functions are compiled once per machine (numba's cache, beside
-this file or in the user's cache directory) and loaded before any worker forks."""
+environment, the NumPy steps run. Setting numba up takes a process about 0.7 s, so this module is
+imported only for a march that repays it or where the caller set it up ahead
+(bitmask.load_compiled_steps_early); the march is compiled once per machine (numba's cache, beside
+this file where that is writable, else in the user's cache directory) and loaded before any
+worker forks."""
 
 from __future__ import annotations
 
@@ -19,10 +22,13 @@ import contextlib
 
 import numpy as np
 
+numba_failure = None
 try:                                 # an optional dependency: the NumPy steps are the reference
     import numba
-except ImportError:                  # pragma: no cover - exercised where numba is not installed
+except ImportError:                  # not installed
     numba = None
+except Exception as error:           # installed and broken: llvmlite's library not loading (OSError), ...
+    numba, numba_failure = None, f"{type(error).__name__}: {error}"
 
 
 
@@ -389,6 +395,8 @@ def usable(ctx) -> bool:
     from . import bitmask
 
     if numba is None or bitmask.STEP_EXPONENT != 1.0:
+        return False
+    if ctx.key.size >= 1 << 31:      # the loops index pixels in int32 (a frame of 46K x 46K)
         return False
     if ctx.connect and ctx.plane_slope is None:
         return False

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import importlib.util
+import re
 import shutil
 import subprocess
 import sys
@@ -59,9 +60,10 @@ def build(output_dir) -> Path:
     return zips[-1]
 
 
-# Blender's platform names, and the wheel platform pip downloads for each (numba's newest tags).
-WHEEL_PLATFORMS = {"linux-x64": "manylinux_2_28_x86_64", "windows-x64": "win_amd64",
-                   "macos-arm64": "macosx_14_0_arm64"}
+# Blender's platform names, and the wheel platforms pip may download for each: none newer than
+# Blender needs (glibc 2.28 on Linux); numba's macOS wheels need macOS 12 or newer.
+WHEEL_PLATFORMS = {"linux-x64": ("manylinux_2_17_x86_64", "manylinux_2_27_x86_64", "manylinux_2_28_x86_64"),
+                   "windows-x64": ("win_amd64",), "macos-arm64": ("macosx_12_0_arm64",)}
 BLENDER_PYTHONS = ("3.11", "3.13")
 # What the source tree holds that no extension needs (the manifest's own excludes still apply).
 NOT_STAGED = shutil.ignore_patterns(".git", ".venv*", ".ci", "tests", "bench", "sample_blends", "out", "dist",
@@ -74,9 +76,6 @@ def build_with_numba(output_dir, platforms=tuple(WHEEL_PLATFORMS)) -> list[Path]
         versions = {name: importlib.metadata.version(name) for name in ("numba", "llvmlite")}
     except importlib.metadata.PackageNotFoundError:
         raise SystemExit('numba is not installed here: pip install -e ".[fast]" (its version is the one bundled)')
-    unknown = sorted(set(platforms) - set(WHEEL_PLATFORMS))
-    if unknown:
-        raise SystemExit(f"unknown platform {', '.join(unknown)}: one of {', '.join(WHEEL_PLATFORMS)}")
     output_dir = Path(output_dir).resolve()
     output_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="ssdo_package_") as staging_root:
@@ -90,12 +89,15 @@ def build_with_numba(output_dir, platforms=tuple(WHEEL_PLATFORMS)) -> list[Path]
         listed = ", ".join(f'"./wheels/{wheel.name}"' for wheel in sorted(wheels.glob("*.whl")))
         chosen = ", ".join(f'"{platform}"' for platform in platforms)
         manifest_text = manifest.read_text()
-        at = manifest_text.index("[permissions]")     # top-level keys before the first table
+        declared = tomllib.loads(manifest_text)
+        if "platforms" in declared or "wheels" in declared:
+            raise SystemExit("blender_manifest.toml declares platforms or wheels already: --with-numba adds its own")
+        table = re.search(r"^\[", manifest_text, re.MULTILINE)          # top-level keys go before the first table
+        at = table.start() if table else len(manifest_text)
         manifest.write_text(f"{manifest_text[:at]}platforms = [{chosen}]\nwheels = [{listed}]\n\n"
                             f"{manifest_text[at:]}")
         run_tool("validate", str(staging))
         run_tool("build", "--source-dir", str(staging), "--output-dir", str(output_dir), "--split-platforms")
-    declared = tomllib.loads(manifest_text)
     zips = [output_dir / f"{declared['id']}-{declared['version']}-{platform.replace('-', '_')}.zip"
             for platform in platforms]
     for path in zips:
@@ -105,14 +107,15 @@ def build_with_numba(output_dir, platforms=tuple(WHEEL_PLATFORMS)) -> list[Path]
     return zips
 
 
-def _download_wheels(versions: dict, wheel_platform: str, python: str, into: Path) -> None:
+def _download_wheels(versions: dict, wheel_platforms: tuple, python: str, into: Path) -> None:
     command = [sys.executable, "-m", "pip", "download", "--quiet", "--no-deps", "--only-binary=:all:",
-               "--platform", wheel_platform, "--python-version", python, "--dest", str(into),
+               *(argument for tag in wheel_platforms for argument in ("--platform", tag)),
+               "--python-version", python, "--dest", str(into),
                *(f"{name}=={version}" for name, version in versions.items())]
     completed = subprocess.run(command, capture_output=True, text=True)
     if completed.returncode != 0:
         raise SystemExit(f"pip could not download numba {versions['numba']} for Python {python} on "
-                         f"{wheel_platform}:\n{completed.stderr.strip()}")
+                         f"{', '.join(wheel_platforms)}:\n{completed.stderr.strip()}")
 
 
 def main(argv=None) -> int:

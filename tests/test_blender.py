@@ -43,6 +43,9 @@ def extension_zip(tmp_path_factory):
 def extension_zip_with_numba(tmp_path_factory):
     """The Linux build that carries numba's wheels (packaging --with-numba), from the first Blender
     Python, which has numba (the `fast` extra) and so names the version to bundle."""
+    has_numba = subprocess.run([PYTHONS[0], "-c", "import numba"], capture_output=True).returncode == 0
+    if not has_numba:
+        pytest.skip(f"{PYTHONS[0]} has no numba to bundle (pip install -e \".[fast]\")")
     out = tmp_path_factory.mktemp("dist_numba")
     completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.packaging", "--with-numba", "--platforms",
                                 "linux-x64", "--output-dir", str(out)], cwd=ROOT, capture_output=True, text=True)

@@ -37,23 +37,26 @@ def _boxes_from_above(orthographic: bool):
 
 
 def _layers(monkeypatch, compiled: bool, light):
-    """light()'s layers with the compiled steps on or off, and how often the compiled loop ran in
-    this process (forked workers' calls are not counted)."""
+    """light()'s layers with the compiled steps on or off, and how many tiles the compiled loop
+    marched in this process (forked workers' tiles are not counted), and the contexts' choices."""
     monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1" if compiled else "0")
     monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)       # these marches are short
-    calls = []
-    march = compiled_march._march
-    monkeypatch.setattr(compiled_march, "_march", lambda *a: calls.append(1) or march(*a))
+    monkeypatch.setattr(bitmask, "_numba_set_up", bitmask._numba_set_up)    # restored after the test
+    calls, choices = [], []
+    march, usable = compiled_march.march, bitmask._compiled_march_usable
+    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
+    monkeypatch.setattr(bitmask, "_compiled_march_usable", lambda ctx: choices.append(usable(ctx)) or choices[-1])
     layers = light()
-    monkeypatch.setattr(compiled_march, "_march", march)
-    return layers, len(calls)
+    monkeypatch.setattr(compiled_march, "march", march)
+    monkeypatch.setattr(bitmask, "_compiled_march_usable", usable)
+    return layers, len(calls), choices
 
 
 def _assert_same_bits(monkeypatch, light):
-    reference, numpy_calls = _layers(monkeypatch, False, light)
-    compiled, compiled_calls = _layers(monkeypatch, True, light)
+    reference, numpy_calls, _ = _layers(monkeypatch, False, light)
+    compiled, compiled_calls, choices = _layers(monkeypatch, True, light)
     assert numpy_calls == 0
-    assert compiled_calls >= 2       # the set-up and every tile, in one process
+    assert compiled_calls >= 1 and True in choices     # tiles marched compiled, in this process
     assert len(march_signatures()) == 1   # one signature, whatever the branch (compiled_march._arguments)
     assert reference.keys() == compiled.keys()
     for name in reference:
@@ -119,19 +122,39 @@ def test_the_compiled_steps_give_the_same_bits_through_a_context_view(monkeypatc
 def test_the_compiled_steps_give_the_same_bits_on_two_workers(monkeypatch):
     """Forked workers run the code the parent compiled; the layers are those of one NumPy worker."""
     camera, passes = _room(192, 144)
-    reference, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
-    compiled, _ = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=2)))
+    reference, _, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
+    compiled, _, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=2)))
+    assert True in choices           # the workers' march was the compiled one
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
 
 
 def test_without_numba_or_when_switched_off_the_numpy_steps_run(monkeypatch):
     camera, passes = _room(64, 48)
-    _, calls = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
+    _, calls, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
     monkeypatch.setattr(compiled_march, "numba", None)
-    _, calls = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    _, calls, _ = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
+
+
+def test_a_broken_numba_leaves_the_march_in_numpy_and_says_why(monkeypatch):
+    """llvmlite's library not loading (an OSError), a compile failing: the frame is lit by the
+    NumPy steps, to their bits, and numba_failure says what happened (the CLI and the panel say it)."""
+    camera, passes = _room(64, 48)
+    reference, _, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(bitmask, "numba_failure", None)
+
+    def broken():
+        raise OSError("could not load libllvmlite.so")
+    monkeypatch.setattr(compiled_march, "set_up", broken)
+    lit, calls, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
+    assert calls == 0 and True not in choices
+    assert bitmask.numba_failure == "OSError: could not load libllvmlite.so"
+    for name in reference:
+        assert reference[name].tobytes() == lit[name].tobytes(), name
 
 
 def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it_is(monkeypatch):
@@ -142,8 +165,8 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     monkeypatch.setattr(bitmask, "_numba_set_up", False)
     monkeypatch.setattr(bitmask, "_early_load", None)
     calls = []
-    march = compiled_march._march
-    monkeypatch.setattr(compiled_march, "_march", lambda *a: calls.append(1) or march(*a))
+    march = compiled_march.march
+    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
     settings = SSDOSettings(threads=1)
     light = _lit(camera, passes, settings)
     reference = light()
@@ -151,7 +174,7 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     bitmask.load_compiled_steps_early()
     assert bitmask._early_load is not None
     compiled = light()
-    assert len(calls) >= 2 and not bitmask._early_load.is_alive()
+    assert len(calls) >= 1 and not bitmask._early_load.is_alive()
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
 
