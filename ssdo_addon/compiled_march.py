@@ -3,9 +3,9 @@
 NumPy spends about 80 whole-array operations on every step of every half-slice (bitmask.py), each
 a pass over memory; compiled, a step is a few short loops over a tile's row, in cache. The NumPy
 steps stay the reference: this loop does the same float32 operations in the same order (step,
-then half-slice row, then pixel, as the arrays are laid out), with numpy's NaN rules for min and max and its clipped table indices, and
-gives the same bits (tests/test_compiled_march.py compares the two on every configuration the
-march has). It runs the ordinary steps and the steps into a context view; the border step, and
+then half-slice row, then pixel, as the arrays are laid out), with numpy's NaN rules for min and
+max and its clipped table indices, and gives the same bits (tests/test_compiled_march.py compares
+the two on every configuration the march has). It runs the ordinary steps and the steps into a context view; the border step, and
 the few-receiver marches (thin surfaces) that read planes or senders per hit, stay in NumPy, where
 they are a small share of the work.
 
