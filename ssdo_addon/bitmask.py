@@ -289,6 +289,12 @@ def load_compiled_steps_early(wait: bool = False) -> None:
         started.join()
 
 
+def compiled_steps_in_use() -> bool:
+    """numba is set up in this process: the marches the compiled steps can run run compiled (the
+    summary line and the panel's report say so)."""
+    return _numba_set_up
+
+
 def _set_up_numba() -> bool:
     """Import numba and compile (or load) the march once; False, with numba_failure said, where
     numba is broken. Any exception: a broken numba must not stop a render that NumPy can light."""

@@ -194,3 +194,24 @@ def test_a_ctrl_c_inside_numbas_own_python_is_raised_as_the_interrupt_it_is():
     with pytest.raises(SystemError):                 # any other SystemError stays what it is
         with compiled_march._interrupts_kept():
             raise SystemError("not an interrupt")
+
+
+def test_the_summary_line_says_when_the_march_ran_compiled(monkeypatch, tmp_path, capsys):
+    """A one-off 1080p command sets no numba up (it would not repay it); a 64x48 one that is made to
+    pay for it does, and says so."""
+    from conftest import wall_scene
+    from ssdo_addon.cli import main
+    from test_cli import write_blender_4x
+
+    camera, scene = wall_scene(64, 48, wall_color=(0.8, 0.2, 0.1))
+    lit = np.repeat(scene.mask[..., None].astype(np.float32), 3, axis=-1)
+    write_blender_4x(tmp_path / "in.exr", camera, {"Position": scene.position, "Normal": scene.normal,
+                                                   "Diffuse Color": lit * 0.5, "Diffuse Direct": lit})
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "numpy.exr")]) == 0
+    assert "compiled march" not in capsys.readouterr().err
+    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)
+    assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "compiled.exr")]) == 0
+    assert "3 slices, compiled march, world light traced" in capsys.readouterr().err
