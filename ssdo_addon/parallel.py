@@ -11,7 +11,11 @@ The stages over bands of whole rows (the G-buffer, the traced grid's radiance, t
 file casts and previews) make long calls and run on threads (run_threaded, over_row_bands),
 writing plain arrays: there a fork's few milliseconds cost more than they save.
 
-Where fork is unavailable (Windows) or unwise (a worker count of 1), jobs run in this process.
+Where fork is unavailable (Windows, macOS here) or unwise (a worker count of 1), jobs run in this
+process. The compiled march (compiled_march.py) is the exception to the first paragraph: its tiles
+spend most of their time in compiled loops that release the GIL, so they run on threads
+(run_jobs_on_threads), on every platform: as fast as forks on Linux (1080p default: 0.98-1.08 s
+against 0.94-1.25 s), and both cores where there is no fork.
 
 Why fork, in a process that may have threads (Blender's): Python's multiprocessing guidance is that
 a child forked from a threaded process may deadlock on a lock another thread held at the fork, and
@@ -95,6 +99,32 @@ def run_threaded(jobs, run, workers: int) -> None:
     with ThreadPoolExecutor(workers) as pool:
         for done in [pool.submit(run, job) for job in jobs]:
             done.result()
+
+
+def run_jobs_on_threads(jobs, run, workers: int, progress=None) -> None:
+    """run(job) for every job on `workers` threads, progress(fraction) from this thread as jobs
+    finish: for jobs whose work is mostly compiled code that releases the GIL (the compiled march,
+    compiled_march.py), which then use every core on any platform, without a fork (none on Windows
+    and macOS) or its copy-on-write faults. Each job's arithmetic is its own: the same bits as
+    run_jobs. Ctrl-C: the jobs not started are dropped, the running ones finish (a tile each)."""
+    jobs = list(jobs)
+    workers = max(1, min(workers, len(jobs)))
+    if workers == 1:
+        run_jobs(jobs, run, 1, progress)
+        return
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="ssdo-tile")
+    try:
+        pending = {pool.submit(run, job) for job in jobs}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                future.result()          # a job's error, raised here
+            if progress:
+                progress(1.0 - len(pending) / len(jobs))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # Rows per block of the whole-frame maps (over_row_bands): a block's temporaries stay in cache and

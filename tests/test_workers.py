@@ -116,3 +116,34 @@ def test_workers_and_threads_follow_the_cores_this_process_may_use():
                           cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     workers, threads, asked, machine = map(int, done.stdout.split())
     assert (workers, threads, asked) == (1, 1, 3) and machine >= 1
+
+
+def test_jobs_on_threads_run_once_each_report_progress_here_and_stop_at_the_first_error():
+    """run_jobs_on_threads (the compiled march's tiles): every job once, progress rising to 1 from
+    the calling thread; an error is raised here and the jobs not started are dropped."""
+    import threading
+
+    caller = threading.get_ident()
+    for workers in (1, 2, 3):
+        counts = np.zeros(40, np.int64)
+
+        def run(job):
+            counts[job] += 1
+
+        progress, callers = [], set()
+        parallel.run_jobs_on_threads(range(40), run, workers, lambda f: progress.append(f) or callers.add(
+            threading.get_ident()))
+        assert counts.tolist() == [1] * 40
+        assert progress == sorted(progress) and progress[-1] == 1.0 and callers == {caller}
+
+    started = []
+
+    def failing(job):
+        started.append(job)
+        if job == 0:
+            raise ValueError("tile 0 failed")
+        time.sleep(0.01)
+
+    with pytest.raises(ValueError, match="tile 0 failed"):
+        parallel.run_jobs_on_threads(range(200), failing, 2)
+    assert len(started) < 200
