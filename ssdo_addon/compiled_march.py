@@ -5,16 +5,18 @@ a pass over memory; compiled, a step is a few short loops over a tile's row, in 
 steps stay the reference: this loop does the same float32 operations in the same order (step,
 then half-slice row, then pixel, as the arrays are laid out), with numpy's NaN rules for min and
 max and its clipped table indices, and gives the same bits (tests/test_compiled_march.py compares
-the two on every configuration the march has). It runs the ordinary steps and the steps into a context view; the border step, and
-the few-receiver marches (thin surfaces) that read planes or senders per hit, stay in NumPy, where
-they are a small share of the work.
+the two on every configuration the march has). It uses only operations IEEE 754 rounds exactly
+(add, multiply, divide, square root, floor, comparisons): numpy's transcendental functions may be
+SIMD approximations that differ from libm from one CPU to another, which is one reason the border
+step (its arctan2) stays in NumPy. So do the few-receiver marches (thin surfaces) that read planes
+or senders per hit: both are a small share of the work.
 
 numba is optional (`pip install "ssdo-addon[fast]"`): without it, or with SSDO_COMPILED=0 in the
 environment, the NumPy steps run. Setting numba up takes a process about 0.7 s, so this module is
 imported only for a march that repays it or where the caller set it up ahead
 (bitmask.load_compiled_steps_early); the march is compiled once per machine (numba's cache, beside
-this file where that is writable, else in the user's cache directory) and loaded before any
-worker forks."""
+this file where that is writable, else in the user's cache directory) and loaded before the
+tiles start."""
 
 from __future__ import annotations
 
