@@ -95,8 +95,7 @@ def on_render_init(scene, *_):
         raise
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
-    if scene.ssdo.kernel_settings().mode == "bitmask":   # numba set up while the frames render, where installed
-        load_compiled_steps_early()
+    load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
 
 
 def rendered_view_layers(scene) -> list:

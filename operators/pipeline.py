@@ -231,8 +231,7 @@ class SSDORun:
 
     def _stages(self, settings, kernel_settings, contents):
         try:
-            if kernel_settings.mode == "bitmask":    # numba set up beside the pass render, where installed
-                bitmask.load_compiled_steps_early()
+            bitmask.load_compiled_steps_early(kernel_settings)   # numba set up beside the pass render
             yield self.STAGES[0]
             start = time.perf_counter()
             depsgraph = bpy.context.evaluated_depsgraph_get()

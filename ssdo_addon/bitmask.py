@@ -269,24 +269,30 @@ _numba_set_up = False
 numba_failure: str | None = None
 
 
-def load_compiled_steps_early(wait: bool = False) -> None:
+def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
     """Start importing numba and setting its compiler up on a thread, for a caller with other work
     to do first (the add-on's pass render): about 0.5-0.7 s of imports, once per process (the
     first time on a machine, about 8 s to compile the march), that would otherwise come before
     the first march, and after which every march the compiled steps can run is compiled whatever
-    its size. Nothing where numba is not installed or is switched off, or once started. wait:
-    return once it is set up (a benchmark timing marches in a process that set numba up first).
+    its size. Nothing for settings (SSDOSettings) of another mode than Bitmask, where numba is
+    not installed or is switched off, or once started. wait: return once it is set up (a
+    benchmark timing marches in a process that set numba up first).
     The thread imports only numba and compiled_march; the forked workers import nothing."""
     global _early_load
+    if settings is not None and settings.mode != "bitmask":
+        return
     with _early_load_lock:           # the render thread (Apply on Render) and the main thread
-        if _early_load is None and os.environ.get(COMPILED_SWITCH, "1") != "0" \
-                and importlib.util.find_spec("numba") is not None:
+        if _early_load is None and not _switched_off() and importlib.util.find_spec("numba") is not None:
             # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
             _early_load = threading.Thread(target=_set_up_numba, name="ssdo-load-numba")
             _early_load.start()
         started = _early_load
     if wait and started is not None:
         started.join()
+
+
+def _switched_off() -> bool:
+    return os.environ.get(COMPILED_SWITCH, "1") == "0"
 
 
 def compiled_steps_in_use() -> bool:
@@ -319,7 +325,7 @@ def _compiled_march_usable(ctx: BitmaskContext) -> bool:
     compiled steps have, and setting numba up pays: it is set up already (or being set up) in this
     process, or the march is long enough to repay it (COMPILED_PAYS_FROM). Set up here, in the
     parent before any fork, so that the workers share the compiled code instead of each loading it."""
-    if os.environ.get(COMPILED_SWITCH, "1") == "0" or numba_failure is not None:
+    if _switched_off() or numba_failure is not None:
         return False
     if not _numba_set_up and _early_load is None:
         receivers = int(np.count_nonzero(np.isfinite(ctx.frame.key_pad)))

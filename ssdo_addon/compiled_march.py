@@ -33,7 +33,6 @@ except Exception as error:           # installed and broken: llvmlite's library 
     numba, numba_failure = None, f"{type(error).__name__}: {error}"
 
 
-
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
     # the helpers are inlined where they are called: one cached function to load, not seven

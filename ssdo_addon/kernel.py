@@ -43,7 +43,7 @@ from .camera import Camera
 from .environment import OctahedralMap, UniformEnvironment
 from .gbuffer import GBuffer
 from .memory import zeros
-from .parallel import can_fork, run_jobs, run_jobs_on_threads, shared_array
+from .parallel import can_fork, run_jobs, run_threaded, shared_array
 from . import bitmask
 from .sampling import SamplePattern, make_slices, pattern_set_index
 from .settings import SSDOSettings
@@ -462,9 +462,9 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
         with np.errstate(all="ignore"):
             light(index, set_index, pixels, slots)
 
-    # the compiled march releases the GIL: threads, on every platform (parallel.run_jobs_on_threads)
+    # the compiled march releases the GIL: threads, on every platform (parallel.run_threaded)
     compiled = settings.mode == "bitmask" and bctx.compiled
-    (run_jobs_on_threads if compiled else run_jobs)(list(enumerate(tiles)), run, workers, progress)
+    (run_threaded if compiled else run_jobs)(list(enumerate(tiles)), run, workers, progress)
     if records is not None:
         out.transport = records.collected()
     return out

@@ -14,7 +14,7 @@ writing plain arrays: there a fork's few milliseconds cost more than they save.
 Where fork is unavailable (Windows, macOS here) or unwise (a worker count of 1), jobs run in this
 process. The compiled march (compiled_march.py) is the exception to the first paragraph: its tiles
 spend most of their time in compiled loops that release the GIL, so they run on threads
-(run_jobs_on_threads), on every platform: as fast as forks on Linux (1080p default: 0.98-1.08 s
+(run_threaded), on every platform: as fast as forks on Linux (1080p default: 0.98-1.08 s
 against 0.94-1.25 s), and both cores where there is no fork.
 
 Why fork, in a process that may have threads (Blender's): Python's multiprocessing guidance is that
@@ -83,46 +83,32 @@ def available_cores() -> int:
 BAND_THREADS = min(4, available_cores())
 
 
-def run_threaded(jobs, run, workers: int) -> None:
-    """run(job) for every job on `workers` threads: for stages over bands of whole rows (the
-    G-buffer, the traced grid, the upsampler), whose numpy calls run long enough with the GIL
-    released that threads pay, without a fork's cost (a few ms each) or shared memory. Each job's
-    arithmetic is its own, so any thread count gives the same bits."""
-    jobs = list(jobs)
-    workers = max(1, min(workers, len(jobs)))
-    if workers == 1:
-        for job in jobs:
-            run(job)
-        return
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(workers) as pool:
-        for done in [pool.submit(run, job) for job in jobs]:
-            done.result()
-
-
-def run_jobs_on_threads(jobs, run, workers: int, progress=None) -> None:
+def run_threaded(jobs, run, workers: int, progress=None) -> None:
     """run(job) for every job on `workers` threads, progress(fraction) from this thread as jobs
-    finish: for jobs whose work is mostly compiled code that releases the GIL (the compiled march,
-    compiled_march.py), which then use every core on any platform, without a fork (none on Windows
-    and macOS) or its copy-on-write faults. Each job's arithmetic is its own: the same bits as
-    run_jobs. Ctrl-C: the jobs not started are dropped, the running ones finish (a tile each)."""
+    finish: for stages over bands of whole rows (the G-buffer, the traced grid, the upsampler),
+    whose numpy calls run long enough with the GIL released that threads pay, without a fork's
+    cost (a few ms each) or shared memory; and for the compiled march's tiles (compiled_march.py),
+    whose loops release the GIL, so that they use every core on any platform (no fork on Windows
+    and macOS). Each job's arithmetic is its own, so any thread count gives the same bits. The
+    first error to happen is raised here; on it, and on Ctrl-C, the jobs not started are dropped
+    and the running ones finish."""
     jobs = list(jobs)
     workers = max(1, min(workers, len(jobs)))
     if workers == 1:
-        run_jobs(jobs, run, 1, progress)
-        return
-    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
-
-    pool = ThreadPoolExecutor(workers, thread_name_prefix="ssdo-tile")
-    try:
-        pending = {pool.submit(run, job) for job in jobs}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                future.result()          # a job's error, raised here
+        for done, job in enumerate(jobs, 1):
+            run(job)
             if progress:
-                progress(1.0 - len(pending) / len(jobs))
+                progress(done / len(jobs))
+        return
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    pool = ThreadPoolExecutor(workers)
+    try:
+        futures = [pool.submit(run, job) for job in jobs]
+        for done, future in enumerate(as_completed(futures), 1):
+            future.result()
+            if progress:
+                progress(done / len(jobs))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

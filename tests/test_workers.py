@@ -119,7 +119,7 @@ def test_workers_and_threads_follow_the_cores_this_process_may_use():
 
 
 def test_jobs_on_threads_run_once_each_report_progress_here_and_stop_at_the_first_error():
-    """run_jobs_on_threads (the compiled march's tiles): every job once, progress rising to 1 from
+    """run_threaded (the compiled march's tiles, the banded stages): every job once, progress rising to 1 from
     the calling thread; an error is raised here and the jobs not started are dropped."""
     import threading
 
@@ -131,7 +131,7 @@ def test_jobs_on_threads_run_once_each_report_progress_here_and_stop_at_the_firs
             counts[job] += 1
 
         progress, callers = [], set()
-        parallel.run_jobs_on_threads(range(40), run, workers, lambda f: progress.append(f) or callers.add(
+        parallel.run_threaded(range(40), run, workers, lambda f: progress.append(f) or callers.add(
             threading.get_ident()))
         assert counts.tolist() == [1] * 40
         assert progress == sorted(progress) and progress[-1] == 1.0 and callers == {caller}
@@ -145,5 +145,5 @@ def test_jobs_on_threads_run_once_each_report_progress_here_and_stop_at_the_firs
         time.sleep(0.01)
 
     with pytest.raises(ValueError, match="tile 0 failed"):
-        parallel.run_jobs_on_threads(range(200), failing, 2)
+        parallel.run_threaded(range(200), failing, 2)
     assert len(started) < 200
