@@ -222,9 +222,12 @@ class BitmaskContext:
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
-              few_receivers: bool = False, records=None, open_beyond_border: bool = False) -> "BitmaskContext":
+              few_receivers: bool = False, records=None, open_beyond_border: bool = False,
+              receivers: int | None = None) -> "BitmaskContext":
         """few_receivers: a handful of pixels (the thin surfaces traced at full resolution): their
         senders are read from the G-buffer where they are hit, not from a table of every pixel.
+        receivers: how many pixels the march traces (default: every geometry pixel of the frame),
+        which decides whether compiling it pays (_compiled_march_usable).
         records: a transport.SenderRecords that the claims are written to (no light gathered).
         open_beyond_border: AO counts only what leaves the frame unoccluded (beyond_frame.py)."""
         rows = frame.rows.astype(np.float64)
@@ -258,7 +261,9 @@ class BitmaskContext:
             plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
             records=records, open_beyond_border=open_beyond_border)
-        return dataclasses.replace(ctx, compiled=_compiled_march_usable(ctx))
+        if receivers is None:
+            receivers = int(np.count_nonzero(np.isfinite(frame.key_pad)))
+        return dataclasses.replace(ctx, compiled=_compiled_march_usable(ctx, receivers))
 
 
 _early_load: threading.Thread | None = None
@@ -320,15 +325,15 @@ def _set_up_numba() -> bool:
     return True
 
 
-def _compiled_march_usable(ctx: BitmaskContext) -> bool:
+def _compiled_march_usable(ctx: BitmaskContext, receivers: int) -> bool:
     """numba is installed, works (and is not switched off), the context takes only branches the
     compiled steps have, and setting numba up pays: it is set up already (or being set up) in this
-    process, or the march is long enough to repay it (COMPILED_PAYS_FROM). Set up here, in the
-    parent before any fork, so that the workers share the compiled code instead of each loading it."""
+    process, or the march of `receivers` pixels is long enough to repay it (COMPILED_PAYS_FROM; the
+    thin surfaces of a coarse trace, marched again at full resolution, are a few). Set up here, in
+    the parent before any fork, so that the workers share the compiled code instead of each loading it."""
     if _switched_off() or numba_failure is not None:
         return False
     if not _numba_set_up and _early_load is None:
-        receivers = int(np.count_nonzero(np.isfinite(ctx.frame.key_pad)))
         if receivers * 2 * ctx.slices.samples * (ctx.steps + ctx.context_steps) < COMPILED_PAYS_FROM:
             return False
     if _early_load is not None:      # no fork while that thread may hold the import lock

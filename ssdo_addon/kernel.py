@@ -445,7 +445,8 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
                                             workers, region=region,
                                             few_receivers=visit is not None and columns * 64 < visited.size,
-                                            records=records, open_beyond_border=open_beyond_border)
+                                            records=records, open_beyond_border=open_beyond_border,
+                                            receivers=int(np.count_nonzero(visited)))
         light = lambda index, set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots,
                                                                            tile=index)
     else:

@@ -45,7 +45,8 @@ def _layers(monkeypatch, compiled: bool, light):
     calls, choices = [], []
     march, usable = compiled_march.march, bitmask._compiled_march_usable
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
-    monkeypatch.setattr(bitmask, "_compiled_march_usable", lambda ctx: choices.append(usable(ctx)) or choices[-1])
+    monkeypatch.setattr(bitmask, "_compiled_march_usable",
+                        lambda ctx, receivers: choices.append(usable(ctx, receivers)) or choices[-1])
     layers = light()
     monkeypatch.setattr(compiled_march, "march", march)
     monkeypatch.setattr(bitmask, "_compiled_march_usable", usable)
@@ -177,6 +178,28 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     assert len(calls) >= 1 and not bitmask._early_load.is_alive()
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def test_the_thin_surfaces_marched_again_at_full_resolution_count_as_the_few_pixels_they_are(monkeypatch):
+    """A frame traced at quarter resolution marches its thin surfaces again at full resolution:
+    a few pixels. Counted as the frame's every pixel, they set numba up for a one-off 1080p
+    command (0.3 s slower than the NumPy steps)."""
+    camera, passes = _room(320, 240)
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    # above the coarse march (17521 receivers, 3 slices, 36 steps: 3.8 M half-slice steps) and
+    # below the full-resolution march of the frame's 70234 pixels (16 slices: 81 M)
+    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 10_000_000)
+    marched = []
+    usable = bitmask._compiled_march_usable
+    monkeypatch.setattr(bitmask, "_compiled_march_usable",
+                        lambda ctx, receivers: marched.append((receivers, ctx.slices.samples)) or usable(ctx, receivers))
+    lit = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
+    assert lit.stats["geometry_pixels"] == 70234
+    assert len(marched) == 2 and marched[0] == (17521, 3)
+    assert 0 < marched[1][0] < 100 and marched[1][1] == 16      # the thin surfaces, more slices
+    assert not bitmask._numba_set_up
 
 
 def test_a_ctrl_c_inside_numbas_own_python_is_raised_as_the_interrupt_it_is():
