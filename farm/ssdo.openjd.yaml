@@ -127,6 +127,11 @@ parameterDefinitions:
     default: ""
     allowedValues: ["", "true", "false"]
     description: "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so `python -m ssdo_addon passes` can light it again; larger and slower to write; empty keeps the scene setting."
+  - name: ExrCodec
+    type: STRING
+    default: ""
+    allowedValues: ["", "zip", "zips", "piz", "rle", "none", "dwaa", "dwab"]
+    description: "How the EXR is compressed; empty keeps the scene setting."
   # END declared settings
   - name: Overwrite
     type: STRING
@@ -212,6 +217,7 @@ steps:
             [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
             [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)
             [ "{{Param.ExrPasses}}" = "false" ] && args+=(--no-exr-passes)
+            [ -n "{{Param.ExrCodec}}" ] && args+=(--exr-codec "{{Param.ExrCodec}}")
             # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1

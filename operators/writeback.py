@@ -7,9 +7,11 @@ import os
 import bpy
 import numpy as np
 
+from ..properties import command_value
 from ..ssdo_addon import exr_io, paths
 from ..ssdo_addon.display import ViewSettings
 from ..ssdo_addon.frame import bounce_light
+from ..ssdo_addon.options import BY_NAME
 from ..ssdo_addon.passes import (FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE,
                                  exr_layers, context_layers)
 from . import compat, frame_capture
@@ -375,7 +377,8 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     if exr_path:
         check_writable(exr_path)
         write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene),
-                  lit_with=lit_with, with_passes=scene.ssdo.exr_passes, context=context)
+                  lit_with=lit_with, with_passes=scene.ssdo.exr_passes, context=context,
+                  codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
         if "combined" in images:
             save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
     return enabled
@@ -387,7 +390,7 @@ def check_writable(path: str) -> None:
 
 
 def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None,
-              with_passes: bool = True, context=None) -> None:
+              with_passes: bool = True, context=None, codec: str = "zip") -> None:
     """SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`: the
     world and the settings), and with_passes the passes too: `python -m ssdo_addon passes` then
     re-runs on it with no options and gets the same layers and finished frame (without a guard
@@ -395,7 +398,8 @@ def write_exr(path: str, passes, result, contents, camera, frame=None, view=None
     frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
     as Frame Diffuse Color when it is not the passes'); view: the scene's view settings;
     lit_with: provenance.header(...) of the world and settings it was lit with. context: the
-    context.ContextView it was lit with, written with the passes as a part of its own."""
+    context.ContextView it was lit with, written with the passes as a part of its own. codec: how
+    it is compressed (options.EXR_CODECS)."""
     layers, letters = exr_layers(passes, frame) if with_passes else ({}, {})
     layers.update(result.layers())
     attributes = dict(view.attributes()) if view is not None else {}
@@ -406,4 +410,5 @@ def write_exr(path: str, passes, result, contents, camera, frame=None, view=None
         attributes[FRAME_BACKGROUND_ATTRIBUTE] = int(frame.shows_world)
     exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters,
                         direct_has_world=contents.direct_has_world, attributes=attributes,
-                        context=context_layers(context) if with_passes and context is not None else None)
+                        context=context_layers(context) if with_passes and context is not None else None,
+                        codec=codec)

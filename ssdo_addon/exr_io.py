@@ -413,8 +413,9 @@ def _write_parts(path, specs, pixels) -> None:
 
 def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
                  letters: dict | None = None, direct_has_world: bool | None = None,
-                 attributes: dict | None = None, context: tuple | None = None) -> None:
-    """Write {layer name: (H, W, C) array} as one multilayer EXR part, float32, ZIP.
+                 attributes: dict | None = None, context: tuple | None = None, codec: str = "zip") -> None:
+    """Write {layer name: (H, W, C) array} as one multilayer EXR part, compressed with `codec`
+    (one of options.EXR_CODECS; default ZIP, as Blender's).
 
     context: (layers, camera, letters) of a context view, written as a second part whose layers
     are named CONTEXT_LAYER.<layer> and whose header holds its own camera (read_context).
@@ -426,7 +427,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     Blender and compositors show each layer as a pass of the view layer.
     """
     _require_oiio()
-    spec, pixels = _part(layers, layer_prefix, letters, camera)
+    spec, pixels = _part(layers, layer_prefix, letters, camera, codec)
     if direct_has_world is not None:
         spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
     for name, value in (attributes or {}).items():
@@ -436,7 +437,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     if context is None:
         _write(Path(path), spec, pixels)
         return
-    context_spec, context_pixels = _part(context[0], CONTEXT_LAYER, context[2], context[1])
+    context_spec, context_pixels = _part(context[0], CONTEXT_LAYER, context[2], context[1], codec)
     # every part of a multi-part EXR shares the display window: the context's pixels are its
     # data window, from the display window's corner
     context_spec.full_x, context_spec.full_y = spec.full_x, spec.full_y
@@ -446,7 +447,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     _write_parts(Path(path), [spec, context_spec], [pixels, context_pixels])
 
 
-def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera | None):
+def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera | None, codec: str = "zip"):
     """(ImageSpec, pixels) of one multilayer part (write_layers)."""
     blocks, names = [], []
     for layer, data in layers.items():
@@ -487,7 +488,7 @@ def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera 
     if not all_light:
         spec.channelformats = tuple(oiio.TypeDesc("half") if light else oiio.TypeDesc("float")
                                     for data, light in blocks for _ in range(data.shape[2]))
-    spec.attribute("compression", "zip")
+    spec.attribute("compression", codec)
     if camera is not None:
         for key, value in camera.exr_attributes().items():
             spec.attribute(key, oiio.TypeMatrix, value)

@@ -471,6 +471,7 @@ def scenario_animation():
     scene = open_sample("object_on_ground", 48, 36)
     scene.ssdo.apply_on_render = True
     scene.ssdo.exr_passes = False        # the default: the layers and the finished frame, no passes
+    scene.ssdo.exr_codec = "PIZ"
     scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
     scene.frame_start, scene.frame_end = 1, 2
     scene.cycles.samples = 2
@@ -488,6 +489,10 @@ def scenario_animation():
     result["has_camera"] = exr_io.camera_from_attributes(exr) is not None
     ao = exr.read(next(n for n in exr.channels if n.endswith("SSDO AO.X")))
     exr.close()
+    import OpenImageIO as oiio
+    reader = oiio.ImageInput.open(str(WORKDIR / "frames" / "ssdo_0002.exr"))
+    result["compression"] = reader.spec().getattribute("compression")
+    reader.close()
     result["ao_range"] = [float(ao.min()), float(ao.max())]
 
 

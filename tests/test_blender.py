@@ -194,6 +194,7 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
             "ViewLayer.SSDO Lit.R", "ViewLayer.SSDO Combined.A"} <= set(result["channels"])
     assert not any(".Position." in n for n in result["channels"])     # passes only when asked
     assert result["has_camera"]
+    assert result["compression"] == "piz"                               # the panel's EXR Codec
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 
 

@@ -346,3 +346,23 @@ def test_resolution_and_smoothing_reach_the_kernel_and_are_reported(tmp_path, pa
         loaded = load_passes(source)
         expected = light_passes(loaded, loaded.camera, SSDOSettings(resolution=factor, smoothing=1), NORMAL_RENDER)
         np.testing.assert_array_equal(read_output(target)[0]["ViewLayer.SSDO Indirect.R"], expected.indirect[..., 0].astype(np.float16).astype(np.float32))   # layers are half floats
+
+
+def test_the_exr_codec_is_the_one_asked_for_and_a_lossless_one_keeps_every_bit(tmp_path, passes):
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+    written = {}
+    for codec in (None, "none", "piz", "dwaa"):
+        target = tmp_path / f"{codec}.exr"
+        assert main(["passes", str(source), "-o", str(target), "--samples", "4", "-q"]
+                    + (["--exr-codec", codec] if codec else [])) == 0
+        reader = oiio.ImageInput.open(str(target))
+        assert reader.spec().getattribute("compression") == (codec or "zip")   # ZIP, as Blender's default
+        reader.close()
+        written[codec] = read_output(target)[0]
+    for codec in ("none", "piz"):
+        assert all(written[codec][name].tobytes() == data.tobytes() for name, data in written[None].items())
+    lossy = written["dwaa"]["ViewLayer.SSDO Combined.R"]
+    assert lossy.tobytes() != written[None]["ViewLayer.SSDO Combined.R"].tobytes()
+    np.testing.assert_allclose(lossy, written[None]["ViewLayer.SSDO Combined.R"], rtol=0.05, atol=0.02)
