@@ -1,9 +1,12 @@
 """The whole `passes` command against its lighting, at 1920x1080 on the analytic room (no Blender).
 
-    python -m bench.command_time            # two runs: wall seconds of the command, its lighting, the ratio
+    python -m bench.command_time            # two runs a case: wall seconds of the command, its lighting, the ratio
 
 The command's own summary line gives the lighting's seconds; the rest is Python starting, reading
-the pass EXR, writing the layers and the PNG. Compare within one run: these machines are noisy.
+the pass EXR, writing the layers and the PNG. The cases: a ZIP input (as Blender writes its EXRs
+by default) lit into the default ZIP output; the same into `--exr-codec none`; and an uncompressed
+input (as the add-on's own pass render writes) into an uncompressed output: what the codecs cost.
+Compare within one run: these machines are noisy.
 """
 
 from __future__ import annotations
@@ -21,27 +24,35 @@ from ssdo_addon import exr_io
 from ssdo_addon.synthetic import room_scene
 
 
+# (input codec, output codec or None for the default)
+CASES = (("zip", None), ("zip", "none"), ("none", "none"))
+
+
 def main(width: int = 1920, height: int = 1080, runs: int = 2) -> None:
     camera, scene = room_scene(width, height)
     albedo = np.where(scene.mask[..., None], np.float32([0.7, 0.6, 0.5]), 0).astype(np.float32)
     direct = np.where(scene.mask[..., None], np.float32([1.0, 1.0, 1.0]), 0).astype(np.float32)
     with tempfile.TemporaryDirectory(prefix="ssdo_command_time_") as folder:
-        source = Path(folder) / "room.exr"
-        exr_io.write_layers(source, {"Position": scene.position.astype(np.float32),
-                                     "Normal": scene.normal.astype(np.float32), "Diffuse Color": albedo,
-                                     "Diffuse Direct": direct,
-                                     "Depth": np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]},
-                            camera=camera, letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"},
-                            direct_has_world=True)
+        sources = {}
+        for codec in sorted({source for source, _ in CASES}):
+            sources[codec] = Path(folder) / f"room_{codec}.exr"
+            exr_io.write_layers(sources[codec], {
+                "Position": scene.position.astype(np.float32), "Normal": scene.normal.astype(np.float32),
+                "Diffuse Color": albedo, "Diffuse Direct": direct,
+                "Depth": np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]},
+                camera=camera, letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"},
+                direct_has_world=True, codec=codec)
         for run in range(runs):
-            start = time.perf_counter()
-            done = subprocess.run([sys.executable, "-m", "ssdo_addon", "passes", str(source), "-o",
-                                   str(Path(folder) / "out.exr"), "--preview", str(Path(folder) / "out.png")],
-                                  capture_output=True, text=True, check=True)
-            total = time.perf_counter() - start
-            lighting = float(re.search(r"geometry pixels, ([0-9.]+) s\)", done.stderr).group(1))
-            print(f"{width}x{height} run {run + 1}: the whole command {total:.2f} s, its lighting {lighting:.2f} s, "
-                  f"ratio {total / lighting:.2f}")
+            for source, output in CASES:
+                start = time.perf_counter()
+                done = subprocess.run([sys.executable, "-m", "ssdo_addon", "passes", str(sources[source]), "-o",
+                                       str(Path(folder) / "out.exr"), "--preview", str(Path(folder) / "out.png")]
+                                      + (["--exr-codec", output] if output else []),
+                                      capture_output=True, text=True, check=True)
+                total = time.perf_counter() - start
+                lighting = float(re.search(r"geometry pixels, ([0-9.]+) s\)", done.stderr).group(1))
+                print(f"{width}x{height} run {run + 1}, {source.upper()} input, {(output or 'zip').upper()} output: "
+                      f"the whole command {total:.2f} s, its lighting {lighting:.2f} s, ratio {total / lighting:.2f}")
 
 
 if __name__ == "__main__":
