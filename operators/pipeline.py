@@ -307,7 +307,7 @@ class SSDORun:
                 self.notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
             self.result = finish(lit, frame, passes.mask, camera, environment)
             self.notes.append(trace_note(lighting.stats))
-            if kernel_settings.mode == "bitmask" and bitmask.compiled_steps_in_use():
+            if lighting.stats["compiled_march"]:
                 self.notes.append("march compiled (numba)")
             if skip_note(lighting.stats):
                 self.notes.append(skip_note(lighting.stats))

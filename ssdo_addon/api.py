@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import bitmask
 from .camera import Camera
 from .context import ContextView, border_of, extended_grid, frame_region
 from .denoise import atrous, geometry_aware_blur
@@ -160,6 +161,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     """Prepare, trace, denoise, upsample, stats: one frame's layers (compute_ssdo's work)."""
     timings = {}
     skipped = [] if ao else [SKIP_AO]
+    marches_compiled = bitmask.compiled_marches
     check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
@@ -193,7 +195,8 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
         start = time.perf_counter()
         layers, full_resolution_pixels = _upsample(layers, frame, camera, settings, first)
         timings["upsample"] = time.perf_counter() - start
-    return _finished(layers, frame, settings, skipped, timings, full_resolution_pixels, first)
+    return _finished(layers, frame, settings, skipped, timings, full_resolution_pixels, first,
+                     compiled_march=bitmask.compiled_marches > marches_compiled)
 
 
 def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -> str | None:
@@ -343,8 +346,10 @@ def _upsample(layers, frame: _Prepared, camera, settings, first: int):
     return layers, full_resolution_pixels
 
 
-def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolution_pixels, first) -> SSDOResult:
-    """The result: layers (7 - first, H, W) made finite and split into (H, W, 3) / (H, W), with stats."""
+def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolution_pixels, first,
+              compiled_march: bool = False) -> SSDOResult:
+    """The result: layers (7 - first, H, W) made finite and split into (H, W, 3) / (H, W), with stats
+    (compiled_march: a march ran compiled, compiled_march.py)."""
     height, width = frame.full.height, frame.full.width
     geometry_pixels = int(frame.full.valid.sum())
     traced_pixels = int(frame.traced.valid.sum())
@@ -354,7 +359,7 @@ def _finished(layers, frame: _Prepared, settings, skipped, timings, full_resolut
     stats = _stats(width * height, geometry_pixels, settings, frame.factor, frame.radiance, frame.world_bounce,
                    frame.environment, skipped, timings, full_resolution_pixels=full_resolution_pixels,
                    traced_pixels=traced_pixels, non_finite_repaired=non_finite,
-                   context_border=context.border if context is not None else None)
+                   context_border=context.border if context is not None else None, compiled_march=compiled_march)
     direct, indirect = (np.empty((height, width, 3), np.float32) for _ in range(2))
 
     def interleave(rows):            # planar (3, H, W) to (H, W, 3), a band of rows per thread
@@ -381,6 +386,7 @@ def _stats(pixels, geometry_pixels, settings, factor, radiance, world_bounce, pr
         "environment": "black" if prepared_env.is_black else type(prepared_env).__name__,
         "non_finite_repaired": 0,
         "traced": True,
+        "compiled_march": False,
         **extra,
         "skipped": skipped,
         "seconds": timings,

@@ -94,6 +94,9 @@ COMPILED_SWITCH = "SSDO_COMPILED"
 # beforehand, as the add-on does beside its pass render). The first time on a machine, numba
 # compiles the march instead of loading it (about 8 s, once; kept in numba's cache).
 COMPILED_PAYS_FROM = 100_000_000
+# CPU seconds a compiled half-slice step saves (26 -> 11 ns, above): a march waits for numba's
+# set-up, begun on a thread (load_compiled_steps_early), at most as long as compiling it saves.
+COMPILED_STEP_SAVES = 15e-9
 # Environment maps are looked up once per group of sectors (4 groups of 8).
 ENV_GROUPS = 4
 PLANE_TOLERANCE = np.float32(1e-5)
@@ -263,7 +266,10 @@ class BitmaskContext:
             records=records, open_beyond_border=open_beyond_border)
         if receivers is None:
             receivers = int(np.count_nonzero(np.isfinite(frame.key_pad)))
-        return dataclasses.replace(ctx, compiled=_compiled_march_usable(ctx, receivers))
+        compiled = _compiled_march_usable(ctx, receivers, workers)
+        if compiled:
+            _count_compiled_march()
+        return dataclasses.replace(ctx, compiled=compiled)
 
 
 _early_load: threading.Thread | None = None
@@ -272,6 +278,15 @@ _numba_set_up = False
 # Why numba could not be used in this process (a broken install: llvmlite's library not loading,
 # a numpy it was not built for, a compile that failed), or None; the march then runs in NumPy.
 numba_failure: str | None = None
+
+
+# Marches this process has run compiled: a lighting that ran one says so (api's stats["compiled_march"]).
+compiled_marches = 0
+
+
+def _count_compiled_march() -> None:
+    global compiled_marches
+    compiled_marches += 1
 
 
 def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
@@ -300,12 +315,6 @@ def _switched_off() -> bool:
     return os.environ.get(COMPILED_SWITCH, "1") == "0"
 
 
-def compiled_steps_in_use() -> bool:
-    """numba is set up in this process: the marches the compiled steps can run run compiled (the
-    summary line and the panel's report say so)."""
-    return _numba_set_up
-
-
 def _set_up_numba() -> bool:
     """Import numba and compile (or load) the march once; False, with numba_failure said, where
     numba is broken. Any exception: a broken numba must not stop a render that NumPy can light."""
@@ -325,19 +334,28 @@ def _set_up_numba() -> bool:
     return True
 
 
-def _compiled_march_usable(ctx: BitmaskContext, receivers: int) -> bool:
+def _compiled_march_usable(ctx: BitmaskContext, receivers: int, workers: int) -> bool:
     """numba is installed, works (and is not switched off), the context takes only branches the
-    compiled steps have, and setting numba up pays: it is set up already (or being set up) in this
-    process, or the march of `receivers` pixels is long enough to repay it (COMPILED_PAYS_FROM; the
-    thin surfaces of a coarse trace, marched again at full resolution, are a few). Set up here, in
-    the parent before any fork, so that the workers share the compiled code instead of each loading it."""
+    compiled steps have, and setting numba up pays: it is set up already in this process, or the
+    march of `receivers` pixels is long enough to repay it (COMPILED_PAYS_FROM; the thin surfaces
+    of a coarse trace, marched again at full resolution, are a few). Set up here, in the parent
+    before any fork, so that the workers share the compiled code instead of each loading it.
+
+    Where a thread is setting numba up (load_compiled_steps_early), the march waits for it at most
+    as long as compiling saves it (COMPILED_STEP_SAVES on `workers` cores), then takes the NumPy
+    steps (the same bits) and leaves the thread to finish for the next march: numba's first
+    compile on a machine takes about 8 s, which the first frame after an install need not wait
+    for. Forking beside that thread is safe: the workers run numpy on arrays made before the fork
+    and import nothing, and the thread's locks are numba's and its imports'."""
     if _switched_off() or numba_failure is not None:
         return False
-    if not _numba_set_up and _early_load is None:
-        if receivers * 2 * ctx.slices.samples * (ctx.steps + ctx.context_steps) < COMPILED_PAYS_FROM:
+    half_slice_steps = receivers * 2 * ctx.slices.samples * (ctx.steps + ctx.context_steps)
+    if not _numba_set_up and _early_load is None and half_slice_steps < COMPILED_PAYS_FROM:
+        return False
+    if _early_load is not None:
+        _early_load.join(timeout=half_slice_steps * COMPILED_STEP_SAVES / max(1, workers))
+        if _early_load.is_alive():
             return False
-    if _early_load is not None:      # no fork while that thread may hold the import lock
-        _early_load.join()
     if not _set_up_numba():
         return False
     from . import compiled_march

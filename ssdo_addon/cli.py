@@ -325,7 +325,7 @@ def run_passes(args) -> None:
                 preview.result()          # its own error, if it has one, is not lost behind the EXR's
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
-    compiled = ", compiled march" if settings.mode == "bitmask" and bitmask.compiled_steps_in_use() else ""
+    compiled = ", compiled march" if lighting.stats["compiled_march"] else ""
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
         f"{unit}{'s' if settings.samples != 1 else ''}{compiled}, {world[lighting.world_light]}, "
         f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")

@@ -1,6 +1,8 @@
 """The compiled march (ssdo_addon/compiled_march.py) against the NumPy steps it stands in for:
 the same layers to the bit on every branch of the march. The NumPy steps are the reference."""
 
+import threading
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -46,7 +48,7 @@ def _layers(monkeypatch, compiled: bool, light):
     march, usable = compiled_march.march, bitmask._compiled_march_usable
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
     monkeypatch.setattr(bitmask, "_compiled_march_usable",
-                        lambda ctx, receivers: choices.append(usable(ctx, receivers)) or choices[-1])
+                        lambda *context: choices.append(usable(*context)) or choices[-1])
     layers = light()
     monkeypatch.setattr(compiled_march, "march", march)
     monkeypatch.setattr(bitmask, "_compiled_march_usable", usable)
@@ -172,12 +174,43 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     light = _lit(camera, passes, settings)
     reference = light()
     assert calls == []
-    bitmask.load_compiled_steps_early()
-    assert bitmask._early_load is not None
+    bitmask.load_compiled_steps_early(wait=True)
+    assert bitmask._early_load is not None and not bitmask._early_load.is_alive()
     compiled = light()
-    assert len(calls) >= 1 and not bitmask._early_load.is_alive()
+    assert len(calls) >= 1
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
+
+
+def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monkeypatch):
+    """numba's first compile on a machine takes about 8 s: the first frame after an install takes
+    the NumPy steps (the same bits) instead of waiting, and the march after the set-up is compiled."""
+    camera, passes = _room(160, 120)
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    calls = []
+    march, set_up = compiled_march.march, bitmask._set_up_numba
+    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
+    release = threading.Event()
+    monkeypatch.setattr(bitmask, "_set_up_numba", lambda: release.wait(30) and set_up())   # a first compile
+    light = lambda: light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER, ao=True)
+    bitmask.load_compiled_steps_early()
+    start = time.perf_counter()
+    first = light()
+    waited = time.perf_counter() - start
+    assert calls == [] and bitmask._early_load.is_alive()
+    assert first.stats["compiled_march"] is False          # what the summary line and the report say
+    release.set()
+    bitmask._early_load.join(30)
+    assert bitmask._numba_set_up
+    second = light()
+    assert len(calls) >= 1 and second.stats["compiled_march"] is True
+    # what this frame's march could save: its half-slice steps at 15 ns, far under a second
+    assert waited < 5
+    first, second = first.layers(), second.layers()
+    for name in first:
+        assert first[name].tobytes() == second[name].tobytes(), name
 
 
 def test_the_thin_surfaces_marched_again_at_full_resolution_count_as_the_few_pixels_they_are(monkeypatch):
@@ -194,7 +227,8 @@ def test_the_thin_surfaces_marched_again_at_full_resolution_count_as_the_few_pix
     marched = []
     usable = bitmask._compiled_march_usable
     monkeypatch.setattr(bitmask, "_compiled_march_usable",
-                        lambda ctx, receivers: marched.append((receivers, ctx.slices.samples)) or usable(ctx, receivers))
+                        lambda ctx, receivers, workers: marched.append((receivers, ctx.slices.samples))
+                        or usable(ctx, receivers, workers))
     lit = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
     assert lit.stats["geometry_pixels"] == 70234
     assert len(marched) == 2 and marched[0] == (17521, 3)
