@@ -1230,14 +1230,21 @@ def scenario_clean_exit():
 def scenario_compiled_march():
     """The extension built with numba's wheels (packaging --with-numba): Blender installs them, and
     Render SSDO, which sets numba up beside its pass render, lights the march compiled; the layers
-    are those of the NumPy steps (compared to the bit against a second run with them)."""
+    are those of the NumPy steps (compared to the bit against a second run with them). A fresh
+    install compiles the march (about 8 s), which so small a frame does not wait for: its first
+    render takes the NumPy steps, the next one after the set-up the compiled ones."""
     addon = install()
     bitmask = addon.ssdo_addon.bitmask
     scene = open_sample("cornell_box", 48, 36)
     result["render"] = run_operator("render")
+    result["first_compiled"] = "march compiled (numba)" in scene.ssdo.last_report
+    bitmask._early_load.join()
     result["set_up"] = bitmask._numba_set_up
     import numba
     result["numba"] = numba.__file__
+    addon.ssdo_addon.api.forget_previous_frame()
+    result["compiled_update"] = run_operator("update")
+    result["compiled_report"] = "march compiled (numba)" in scene.ssdo.last_report
     compiled = {name: np.array(bpy.data.images[name].pixels[:]) for name in ("SSDO Indirect", "SSDO Direct")}
     os.environ[bitmask.COMPILED_SWITCH] = "0"
     addon.ssdo_addon.api.forget_previous_frame()      # traced again (not the still's layers back)

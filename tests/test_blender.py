@@ -75,8 +75,9 @@ def python(request):
 def test_the_build_with_numbas_wheels_installs_them_and_compiles_the_march(python, extension_zip_with_numba,
                                                                          tmp_path):
     result = run_scenario(python, "compiled_march", extension_zip_with_numba, tmp_path, compiled=True)
-    assert result["render"] == "ok" and result["update"] == "ok", result
-    assert result["set_up"] is True
+    assert result["render"] == result["compiled_update"] == result["update"] == "ok", result
+    assert result["first_compiled"] is False       # a fresh install's compile: not waited for
+    assert result["set_up"] is True and result["compiled_report"] is True, result
     assert result["same_bits"] is True and result["reused"] is False, result
     own_numba = subprocess.run([python, "-c", "import numba"], capture_output=True).returncode == 0
     if not own_numba:                # Blender's Python lacks numba: the extension's wheels brought it
