@@ -97,6 +97,24 @@ def compositor_tree(scene):
     return scene.node_tree
 
 
+def own_compositor_tree(scene):
+    """The scene's compositor node tree, to wire SSDO into, created if the scene has none. On 5.x
+    a scene's compositor is a node group that other scenes may composite with too (Python's
+    scene.copy() shares it) or that is linked from a library: such a group is first copied for
+    this scene alone, so that SSDO wired into it (this scene's images, its view layer) never
+    changes another scene's composite or the library's data. 4.x trees are the scene's own."""
+    tree = compositor_tree(scene)
+    if not has_node_group_compositor(scene):
+        return tree
+    shared = any(other != scene and other.compositing_node_group == tree for other in bpy.data.scenes)
+    if shared or tree.library is not None:
+        copy = tree.copy()
+        copy.name = f"{tree.name} ({scene.name})"
+        scene.compositing_node_group = copy
+        return copy
+    return tree
+
+
 def _interface_socket(tree, name, in_out, socket_type="NodeSocketColor"):
     for item in tree.interface.items_tree:
         if getattr(item, "item_type", "SOCKET") == "SOCKET" and item.in_out == in_out and item.name == name:

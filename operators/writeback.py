@@ -180,7 +180,7 @@ def setup_compositor(scene, images: dict, view_layer=None):
     enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
     for flag in enabled:
         setattr(view_layer, flag, True)
-    tree = compat.compositor_tree(scene)
+    tree = compat.own_compositor_tree(scene)
     target = compat.output_input_socket(scene, tree)
     group_node = _node(tree, NODE_PREFIX + "Group", "CompositorNodeGroup", (350, 0))
     if group_node.node_tree is not ssdo_group():

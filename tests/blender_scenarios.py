@@ -1536,7 +1536,8 @@ def scenario_apply_compositing_off():
 
 def scenario_two_scenes():
     """Two scenes of one file, Render SSDO in each: scene A's F12 composite is what it was before B
-    ran (they shared the SSDO images, so B's run changed it by 0.26), B's images carry its name."""
+    ran (they shared the SSDO images, so B's run changed it by 0.26), B's images carry its name.
+    On 5.x the copied scene composites with A's node group: B's run wires SSDO into a copy of its own."""
     install()
     a = open_sample("cornell_box", 48, 36)
     a.cycles.samples = 4
@@ -1544,8 +1545,7 @@ def scenario_two_scenes():
     first = render_image(a, WORKDIR / "a_first.exr")
     b = a.copy()
     b.name = "B"
-    if hasattr(b, "compositing_node_group"):           # 5.x: a copied scene shares the node group
-        b.compositing_node_group = a.compositing_node_group.copy()
+    shared = getattr(b, "compositing_node_group", None)   # 5.x: a copied scene shares the node group
     for obj in list(b.collection.objects):             # B: its own objects, the blocks hidden
         b.collection.objects.unlink(obj)
     for obj in a.collection.objects:
@@ -1557,6 +1557,10 @@ def scenario_two_scenes():
     with bpy.context.temp_override(scene=b, view_layer=b.view_layers[0]):
         bpy.context.view_layer.update()
         result["b_run"] = run_operator("render")
+    if shared is not None:
+        result["a_tree_kept"] = a.compositing_node_group == shared and b.compositing_node_group != shared
+        result["b_tree"] = b.compositing_node_group.name
+        result["b_note"] = "this scene's own copy of" in b.ssdo.last_report
     result["a_after_b"] = float(np.abs(render_image(a, WORKDIR / "a_after_b.exr") - first).max())
     result["a_again"] = run_operator("render")
     result["a_images"] = sorted(image.name for image in bpy.data.images if image.get("ssdo_scene") == a.name)

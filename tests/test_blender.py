@@ -587,6 +587,8 @@ def test_each_scene_composites_its_own_ssdo_images(python, extension_zip, tmp_pa
     result = run_scenario(python, "two_scenes", extension_zip, tmp_path)
     assert result["a_run"] == result["b_run"] == result["a_again"] == "ok", result
     assert result["a_after_b"] == 0.0, result
+    if "a_tree_kept" in result:                                 # 5.x: B had composited with A's group
+        assert result["a_tree_kept"] and result["b_note"] and result["b_tree"].endswith(" (B)"), result
     assert "SSDO Combined" in result["a_images"] and "SSDO Combined (B)" in result["b_images"], result
     assert all(name.endswith(" (B)") for name in result["b_images"]), result
     assert not any(name.endswith(")") for name in result["a_images"]), result      # A's run again made no new ones
