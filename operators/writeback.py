@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import bpy
 import numpy as np
@@ -44,10 +45,10 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
     if pixels.ndim == 2:
         pixels = pixels[..., None]
     height, width = pixels.shape[:2]
-    rgba = np.ones((height, width, 4), np.float32)
-    rgba[..., :3] = pixels[..., :3] if pixels.shape[2] >= 3 else pixels[..., :1]
-    if pixels.shape[2] == 4:
-        rgba[..., 3] = pixels[..., 3]
+    rgba = np.empty((height, width, 4), np.float32)
+    upward = rgba[::-1]                               # Blender's row 0 is the bottom: filled once, in place
+    upward[..., :3] = pixels[..., :3] if pixels.shape[2] >= 3 else pixels[..., :1]
+    upward[..., 3] = pixels[..., 3] if pixels.shape[2] == 4 else 1.0
     image = bpy.data.images.get(name)
     if image is not None and (not image.is_float or image.source != "GENERATED"):
         bpy.data.images.remove(image)
@@ -59,7 +60,7 @@ def set_image(name: str, pixels: np.ndarray, colorspace: str):
         # while a render job runs (Apply on Render cropped to a border, after a whole frame)
         image.generated_width, image.generated_height = width, height
     compat.set_colorspace(image, colorspace)
-    image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1]).ravel())  # Blender's row 0 is the bottom
+    image.pixels.foreach_set(rgba.ravel())
     image.update()
     return image
 
@@ -369,18 +370,28 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
             view_layer=None, lit_with=None, context=None) -> list:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
-    beside it. Returns the passes switched on for the compositor (to tell the user)."""
-    images = write_images(scene, result, passes.diffuse_color, passes.mask)
-    enabled = []
-    if compositor and scene.ssdo.output_compositor:
-        enabled = setup_compositor(scene, images, view_layer)
-    if exr_path:
-        check_writable(exr_path)
-        write_exr(exr_path, passes, result, contents, camera, frame=frame, view=view_settings(scene),
-                  lit_with=lit_with, with_passes=scene.ssdo.exr_passes, context=context,
-                  codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
-        if "combined" in images:
+    beside it. Returns the passes switched on for the compositor (to tell the user).
+
+    The EXR is written on a second thread while Blender makes the images and the PNG (OpenImageIO
+    releases the GIL): at 1080p the three took 1.1 s one after the other. Its arguments are read
+    from the scene here, on the calling thread; an error of either side is raised, and the EXR is
+    finished (whole, or its temporary file removed) before this returns."""
+    with ThreadPoolExecutor(1) as writer:
+        written = None
+        if exr_path:
+            check_writable(exr_path)
+            written = writer.submit(write_exr, exr_path, passes, result, contents, camera, frame=frame,
+                                    view=view_settings(scene), lit_with=lit_with,
+                                    with_passes=scene.ssdo.exr_passes, context=context,
+                                    codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
+        images = write_images(scene, result, passes.diffuse_color, passes.mask)
+        enabled = []
+        if compositor and scene.ssdo.output_compositor:
+            enabled = setup_compositor(scene, images, view_layer)
+        if exr_path and "combined" in images:
             save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+        if written is not None:
+            written.result()
     return enabled
 
 
