@@ -670,7 +670,8 @@ class _PreviousFrame:
         if self.result is None or self.candidate_digest != self.digest:
             return None
         kept = self.result
-        stats = dict(kept.stats, skipped=kept.stats["skipped"] + [SKIP_REUSED], reused=True)
+        # no march ran for these layers: none ran compiled
+        stats = dict(kept.stats, skipped=kept.stats["skipped"] + [SKIP_REUSED], reused=True, compiled_march=False)
         return SSDOResult(direct=kept.direct.copy(), indirect=kept.indirect.copy(), ao=kept.ao.copy(), stats=stats)
 
     def remember(self, inputs: _FrameInputs, result: SSDOResult) -> None:

@@ -2,7 +2,6 @@
 the same layers to the bit on every branch of the march. The NumPy steps are the reference."""
 
 import threading
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -189,6 +188,7 @@ def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monke
     monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
     monkeypatch.setattr(bitmask, "_numba_set_up", False)
     monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setattr(bitmask, "numba_failure", None)
     calls = []
     march, set_up = compiled_march.march, bitmask._set_up_numba
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
@@ -196,18 +196,22 @@ def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monke
     monkeypatch.setattr(bitmask, "_set_up_numba", lambda: release.wait(30) and set_up())   # a first compile
     light = lambda: light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER, ao=True)
     bitmask.load_compiled_steps_early()
-    start = time.perf_counter()
-    first = light()
-    waited = time.perf_counter() - start
-    assert calls == [] and bitmask._early_load.is_alive()
+    loader, waits = bitmask._early_load, []
+    join = loader.join
+    loader.join = lambda timeout=None: waits.append(timeout) or join(timeout)
+    try:
+        first = light()
+        assert calls == [] and loader.is_alive()
+    finally:
+        release.set()            # the thread's set-up then runs while the test's patches hold
+        join(30)
     assert first.stats["compiled_march"] is False          # what the summary line and the report say
-    release.set()
-    bitmask._early_load.join(30)
+    # each march waited at most what its half-slice steps save compiled: at most 160x120 pixels,
+    # 3 slices, 36 steps, 15 ns each
+    assert waits and all(wait is not None and wait <= 160 * 120 * 2 * 3 * 36 * 15e-9 for wait in waits), waits
     assert bitmask._numba_set_up
     second = light()
     assert len(calls) >= 1 and second.stats["compiled_march"] is True
-    # what this frame's march could save: its half-slice steps at 15 ns, far under a second
-    assert waited < 5
     first, second = first.layers(), second.layers()
     for name in first:
         assert first[name].tobytes() == second[name].tobytes(), name

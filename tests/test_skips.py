@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon import api, kernel
+from ssdo_addon import api, bitmask, kernel
 from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
 from ssdo_addon.synthetic import room_scene
 
@@ -142,6 +142,15 @@ class TestStill:
         assert produced(third) == produced(first) and third.ao.tobytes() == first.ao.tobytes()
         third.direct[:] = -1                        # the kept layers are the cache's own copies
         assert produced(self.light(room)) == produced(first)
+
+    def test_reused_layers_say_no_march_ran_compiled(self, room, monkeypatch):
+        pytest.importorskip("numba")
+        monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+        monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)                 # this small march compiled
+        monkeypatch.setattr(bitmask, "_numba_set_up", bitmask._numba_set_up)  # restored after the test
+        first, _, third = (self.light(room) for _ in range(3))
+        assert first.stats["compiled_march"] is True
+        assert third.stats["reused"] is True and third.stats["compiled_march"] is False
 
     def test_a_changed_pixel_off_the_fingerprint_grid_is_lit_again(self, room):
         camera, passes = room
