@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import bpy
 import numpy as np
@@ -374,25 +375,37 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
 
     The EXR is written on a second thread while Blender makes the images and the PNG (OpenImageIO
     releases the GIL): at 1080p the three took 1.1 s one after the other. Its arguments are read
-    from the scene here, on the calling thread; an error of either side is raised, and the EXR is
-    finished (whole, or its temporary file removed) before this returns."""
+    from the scene here, on the calling thread. It is written beside its path and moved there once
+    the images and the compositor are done, so a run that fails before (or is interrupted) leaves
+    no EXR, as when it was written after them; a PNG that fails leaves the EXR, as it did."""
+    if not exr_path:
+        return _images_and_compositor(scene, passes, result, compositor, view_layer)[1]
+    check_writable(exr_path)
+    staged = exr_io.staged_path(exr_path)
     with ThreadPoolExecutor(1) as writer:
-        written = None
-        if exr_path:
-            check_writable(exr_path)
-            written = writer.submit(write_exr, exr_path, passes, result, contents, camera, frame=frame,
-                                    view=view_settings(scene), lit_with=lit_with,
-                                    with_passes=scene.ssdo.exr_passes, context=context,
-                                    codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
-        images = write_images(scene, result, passes.diffuse_color, passes.mask)
-        enabled = []
-        if compositor and scene.ssdo.output_compositor:
-            enabled = setup_compositor(scene, images, view_layer)
-        if exr_path and "combined" in images:
-            save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
-        if written is not None:
+        written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
+                                view=view_settings(scene), lit_with=lit_with, with_passes=scene.ssdo.exr_passes,
+                                context=context, codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
+        try:
+            images, enabled = _images_and_compositor(scene, passes, result, compositor, view_layer)
+        except BaseException:
+            wait((written,))
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(staged)
+            raise
+        try:
+            if "combined" in images:
+                save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+        finally:
             written.result()
+            os.replace(staged, exr_path)
     return enabled
+
+
+def _images_and_compositor(scene, passes, result, compositor, view_layer):
+    images = write_images(scene, result, passes.diffuse_color, passes.mask)
+    enabled = setup_compositor(scene, images, view_layer) if compositor and scene.ssdo.output_compositor else []
+    return images, enabled
 
 
 def check_writable(path: str) -> None:

@@ -340,6 +340,21 @@ def scenario_failure():
     result["run"] = run_operator("render")
     result["restored"] = snapshot(scene) == before
     result["before"], result["after"] = before, snapshot(scene)
+    # the images failing while the EXR is written beside them (writeback.publish): no EXR is left,
+    # neither where it goes nor where it was staged
+    pipeline.STATE.folder = None
+    del pipeline.STATE.temp_folder                      # the method again
+    out = WORKDIR / "published"
+    scene.ssdo.output_exr = True
+    scene.ssdo.output_path = str(out) + "/"
+    writeback = addon.operators.writeback
+    make_images = writeback.write_images
+    writeback.write_images = lambda *args: (_ for _ in ()).throw(RuntimeError("the images failed"))
+    result["images_failed_run"] = run_operator("render")
+    result["after_images_failed"] = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    writeback.write_images = make_images
+    result["published_run"] = run_operator("render")
+    result["published"] = sorted(p.name for p in out.iterdir())
 
 
 def scenario_errors():

@@ -156,6 +156,9 @@ def test_a_failure_mid_run_restores_every_setting(python, extension_zip, tmp_pat
     result = run_scenario(python, "failure", extension_zip, tmp_path)
     assert result["run"] != "ok"
     assert result["before"] == result["after"]
+    assert result["images_failed_run"] != "ok" and result["after_images_failed"] == [], result
+    assert result["published_run"] == "ok", result
+    assert [Path(name).suffix for name in result["published"]] == [".exr", ".png"], result   # nothing staged left
 
 
 def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_path):
