@@ -98,21 +98,23 @@ def compositor_tree(scene):
 
 
 def own_compositor_tree(scene):
-    """The scene's compositor node tree, to wire SSDO into, created if the scene has none. On 5.x
-    a scene's compositor is a node group that other scenes may composite with too (Python's
-    scene.copy() shares it) or that is linked from a library: such a group is first copied for
-    this scene alone, so that SSDO wired into it (this scene's images, its view layer) never
-    changes another scene's composite or the library's data. 4.x trees are the scene's own."""
+    """(the scene's compositor node tree to wire SSDO into, created if the scene has none; the
+    name of the group it was copied from, or None). On 5.x a scene's compositor is a node group
+    that other scenes may composite with too (Python's scene.copy() shares it) or that is linked
+    from a library: such a group is first copied for this scene alone, so that SSDO wired into it
+    (this scene's images, its view layer) never changes another scene's composite or the
+    library's data. A group used inside another node tree is not looked for. 4.x trees are the
+    scene's own."""
     tree = compositor_tree(scene)
     if not has_node_group_compositor(scene):
-        return tree
+        return tree, None
     shared = any(other != scene and other.compositing_node_group == tree for other in bpy.data.scenes)
-    if shared or tree.library is not None:
-        copy = tree.copy()
-        copy.name = f"{tree.name} ({scene.name})"
-        scene.compositing_node_group = copy
-        return copy
-    return tree
+    if not shared and tree.library is None:
+        return tree, None
+    copy = tree.copy()
+    copy.name = f"{tree.name} ({scene.name})"
+    scene.compositing_node_group = copy
+    return copy, tree.name
 
 
 def _interface_socket(tree, name, in_out, socket_type="NodeSocketColor"):

@@ -184,7 +184,10 @@ def on_render_done(scene, *_):
             # has none), so that the next composite of that frame is its finished frame; in the UI
             # the compositor runs again at once, on the Render Result. A scene that does not
             # composite is left so (4.x: wiring the group would switch its use_nodes on)
-            writeback.setup_compositor(scene, writeback.scene_images(scene), scene.view_layers.get(layer_names[0]))
+            wiring = writeback.setup_compositor(scene, writeback.scene_images(scene),
+                                                scene.view_layers.get(layer_names[0]))
+            for note in wiring.notes(scene):
+                print(f"SSDO: {note}", flush=True)
             if not bpy.app.background:
                 bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
     if failed:

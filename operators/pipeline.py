@@ -24,7 +24,7 @@ from ..ssdo_addon.beyond_frame import continuing_share
 from ..ssdo_addon.context import border_of
 from ..ssdo_addon.resolution import trace_factor
 from ..ssdo_addon.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
-from . import compat, overscan, pass_render, scene_inputs, writeback
+from . import overscan, pass_render, scene_inputs, writeback
 from .scene_state import plain_copy
 from .world_fingerprint import world_key
 
@@ -321,8 +321,7 @@ class SSDORun:
             yield self.STAGES[4]
             start = time.perf_counter()
             path = self._output_path()
-            composited_with = compat.compositor_tree_or_none(self.scene)
-            enabled = writeback.publish(self.scene, passes, self.result, contents, camera, path, frame=self.frame,
+            wiring = writeback.publish(self.scene, passes, self.result, contents, camera, path, frame=self.frame,
                                         view_layer=self.view_layer,
                                         lit_with={**provenance.header(environment, kernel_settings),
                                                   **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
@@ -330,13 +329,7 @@ class SSDORun:
                                         # a window's EXR holds no context view: it lines up with the
                                         # whole frame's grid, and `passes` then says it is left out
                                         context=context if window is None else None)
-            if enabled:
-                listed = enabled[0] if len(enabled) == 1 else f"{', '.join(enabled[:-1])} and {enabled[-1]}"
-                self.notes.append(f"switched on the {listed} passes for the compositor")
-            own_tree = compat.compositor_tree_or_none(self.scene)
-            if composited_with is not None and own_tree != composited_with:
-                self.notes.append(f"SSDO wired into {own_tree.name}, this scene's own copy of {composited_with.name} "
-                                  f"(shared with another scene or linked), which is left as it was")
+            self.notes += wiring.notes(self.scene)
             self.written = path
             self.timings["write"] = time.perf_counter() - start
             settings.last_report = self.summary()

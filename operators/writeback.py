@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from dataclasses import dataclass, field
 from concurrent.futures import ThreadPoolExecutor, wait
 
 import bpy
@@ -167,7 +168,27 @@ def _render_layers(tree, view_layer):
     return node
 
 
-def setup_compositor(scene, images: dict, view_layer=None):
+@dataclass
+class Wiring:
+    """What wiring the SSDO group changed that the user is told of: the passes it switched on, and
+    the name of the node group copied for this scene to wire it into (5.x: one another scene
+    shares, or a library's), if any."""
+    enabled: list = field(default_factory=list)
+    copied_from: str | None = None
+
+    def notes(self, scene) -> list:
+        notes = []
+        if self.enabled:
+            listed = self.enabled[0] if len(self.enabled) == 1 else \
+                f"{', '.join(self.enabled[:-1])} and {self.enabled[-1]}"
+            notes.append(f"switched on the {listed} passes for the compositor")
+        if self.copied_from is not None:
+            notes.append(f"SSDO wired into {compat.compositor_tree_or_none(scene).name}, this scene's own copy of "
+                         f"{self.copied_from} (shared with another scene or linked), which is left as it was")
+        return notes
+
+
+def setup_compositor(scene, images: dict, view_layer=None) -> Wiring:
     """Put the SSDO group right after the render's image; idempotent, deletes no user node.
 
     The group swaps the render's own diffuse bounce for SSDO's, so it is part of the render: the
@@ -176,13 +197,13 @@ def setup_compositor(scene, images: dict, view_layer=None):
     its way to the compositor's output, so the user's grading nodes work on the finished frame
     (Render Layers -> SSDO -> Invert -> output). With no such chain the group feeds the output.
     Diffuse Color and Diffuse Indirect are switched on for the view layer (and stay on: every
-    later render needs them). Returns the names of the passes it switched on.
+    later render needs them). Returns what the user is told of (Wiring).
     """
     view_layer = view_layer or scene.view_layers[0]
     enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
     for flag in enabled:
         setattr(view_layer, flag, True)
-    tree = compat.own_compositor_tree(scene)
+    tree, copied_from = compat.own_compositor_tree(scene)
     target = compat.output_input_socket(scene, tree)
     group_node = _node(tree, NODE_PREFIX + "Group", "CompositorNodeGroup", (350, 0))
     if group_node.node_tree is not ssdo_group():
@@ -193,7 +214,7 @@ def setup_compositor(scene, images: dict, view_layer=None):
     if not (target.is_linked and _upstream(group_node, target.links[0].from_node)):
         _after_render_image(tree, target, group_node, compat.pass_socket(render_layers, "image"))
     follow_engine(scene)
-    return _enabled_names(enabled)
+    return Wiring(_enabled_names(enabled), copied_from)
 
 
 def _out_of_users_chain(tree, group_node) -> None:
@@ -368,10 +389,10 @@ def save_png(scene, image, path: str) -> None:
 
 
 def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True, frame=None,
-            view_layer=None, lit_with=None, context=None) -> list:
+            view_layer=None, lit_with=None, context=None) -> Wiring:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
-    beside it. Returns the passes switched on for the compositor (to tell the user).
+    beside it. Returns what the compositor's wiring changed (Wiring: to tell the user).
 
     The EXR is written on a second thread while Blender makes the images and the PNG (OpenImageIO
     releases the GIL): at 1080p the three took 1.1 s one after the other. Its arguments are read
@@ -387,7 +408,7 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
                                 view=view_settings(scene), lit_with=lit_with, with_passes=scene.ssdo.exr_passes,
                                 context=context, codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
         try:
-            images, enabled = _images_and_compositor(scene, passes, result, compositor, view_layer)
+            images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
         except BaseException:
             wait((written,))
             with contextlib.suppress(FileNotFoundError):
@@ -399,13 +420,13 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
         finally:
             written.result()
             os.replace(staged, exr_path)
-    return enabled
+    return wiring
 
 
 def _images_and_compositor(scene, passes, result, compositor, view_layer):
     images = write_images(scene, result, passes.diffuse_color, passes.mask)
-    enabled = setup_compositor(scene, images, view_layer) if compositor and scene.ssdo.output_compositor else []
-    return images, enabled
+    wiring = setup_compositor(scene, images, view_layer) if compositor and scene.ssdo.output_compositor else Wiring()
+    return images, wiring
 
 
 def check_writable(path: str) -> None:
@@ -414,7 +435,7 @@ def check_writable(path: str) -> None:
 
 
 def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None,
-              with_passes: bool = True, context=None, codec: str = "zip") -> None:
+              with_passes: bool = True, context=None, codec: str = exr_io.DEFAULT_EXR_CODEC) -> None:
     """SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`: the
     world and the settings), and with_passes the passes too: `python -m ssdo_addon passes` then
     re-runs on it with no options and gets the same layers and finished frame (without a guard

@@ -17,7 +17,7 @@ from pathlib import Path
 from . import __version__, bitmask, exr_io, paths, provenance
 from .camera import Camera
 from .display import ViewSettings
-from .options import BY_NAME, OPTIONS
+from .options import OPTIONS
 from .options import kernel_settings as declared_kernel_settings
 from .environment import EquirectEnvironment, UniformEnvironment
 from .errors import SSDOInputError
@@ -319,7 +319,7 @@ def run_passes(args) -> None:
                                             **({provenance.CONTEXT_VIEW_ATTRIBUTE: passes.attributes[
                                                 provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
                                 context=context_layers(context) if args.exr_passes and context is not None else None,
-                                codec=args.exr_codec or BY_NAME["exr_codec"].default)
+                                codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
         finally:
             if preview is not None:
                 preview.result()          # its own error, if it has one, is not lost behind the EXR's

@@ -59,6 +59,22 @@ NO_ALPHA_SUFFIXES = (".jpg", ".jpeg")
 PNG_FILTER_UP = 0x20
 
 
+# How an SSDO EXR is compressed (the EXR Codec setting, options.py): OpenEXR's codecs as
+# OpenImageIO names them, the lossless ones Blender offers and its DWA pair. What each costs at
+# 1080p on the 2-core machine: bench/results/kernel_profile.md.
+EXR_CODECS = (
+    ("zip", "ZIP", "Lossless, in blocks of 16 rows: Blender's default"),
+    ("zips", "ZIPS", "Lossless, one row a block: a little larger than ZIP, read a row at a time by some tools"),
+    ("piz", "PIZ", "Lossless wavelet: often the smallest lossless file of a grainy render"),
+    ("rle", "RLE", "Lossless run lengths: quicker to write and read than ZIP, larger files"),
+    ("none", "None", "Uncompressed: the quickest to write and read, the largest files"),
+    ("dwaa", "DWAA", "Lossy, in blocks of 32 rows: the smallest files; passes carried in the file (EXR Passes) "
+                     "come back only approximately"),
+    ("dwab", "DWAB", "Lossy as DWAA, in blocks of 256 rows"),
+)
+DEFAULT_EXR_CODEC = "zip"
+
+
 @contextlib.contextmanager
 def silenced(fd: int):
     """What C code writes to file descriptor `fd` goes to the null device meanwhile (Python's own
@@ -420,9 +436,10 @@ def _write_parts(path, specs, pixels) -> None:
 
 def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix: str = "ViewLayer",
                  letters: dict | None = None, direct_has_world: bool | None = None,
-                 attributes: dict | None = None, context: tuple | None = None, codec: str = "zip") -> None:
+                 attributes: dict | None = None, context: tuple | None = None,
+                 codec: str = DEFAULT_EXR_CODEC) -> None:
     """Write {layer name: (H, W, C) array} as one multilayer EXR part, compressed with `codec`
-    (one of options.EXR_CODECS; default ZIP, as Blender's).
+    (one of EXR_CODECS; default ZIP, as Blender's).
 
     context: (layers, camera, letters) of a context view, written as a second part whose layers
     are named CONTEXT_LAYER.<layer> and whose header holds its own camera (read_context).
@@ -434,6 +451,8 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     Blender and compositors show each layer as a pass of the view layer.
     """
     _require_oiio()
+    if codec not in (names := [name for name, _, _ in EXR_CODECS]):
+        raise ValueError(f"EXR codec {codec!r} is not one of {', '.join(names)}")
     spec, pixels = _part(layers, layer_prefix, letters, camera, codec)
     if direct_has_world is not None:
         spec.attribute(CONTENTS_ATTRIBUTE, int(direct_has_world))
@@ -454,7 +473,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     _write_parts(Path(path), [spec, context_spec], [pixels, context_pixels])
 
 
-def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera | None, codec: str = "zip"):
+def _part(layers: dict, layer_prefix: str, letters: dict | None, camera: Camera | None, codec: str):
     """(ImageSpec, pixels) of one multilayer part (write_layers)."""
     blocks, names = [], []
     for layer, data in layers.items():

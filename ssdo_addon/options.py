@@ -12,24 +12,11 @@ tests/test_options.py) are made from this table, so a setting has one name every
 from __future__ import annotations
 
 from .declaration import PANEL, RENDERING, Option
+from .exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
 from .recipe import DEFAULT_WORLD_LIGHT
 from .settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
 KERNEL_DEFAULTS = SSDOSettings()
-
-# How an SSDO EXR is compressed: OpenEXR's codecs as OpenImageIO names them (exr_io.write_layers),
-# the lossless ones Blender offers and its DWA pair. What each costs at 1080p on the 2-core
-# machine: bench/results/kernel_profile.md.
-EXR_CODECS = (
-    ("zip", "ZIP", "Lossless, in blocks of 16 rows: Blender's default"),
-    ("zips", "ZIPS", "Lossless, one row a block: a little larger than ZIP, read a row at a time by some tools"),
-    ("piz", "PIZ", "Lossless wavelet: often the smallest lossless file of a grainy render"),
-    ("rle", "RLE", "Lossless run lengths: quicker to write and read than ZIP, larger files"),
-    ("none", "None", "Uncompressed: the quickest to write and read, the largest files"),
-    ("dwaa", "DWAA", "Lossy, in blocks of 32 rows: the smallest files; passes carried in the file (EXR Passes) "
-                     "come back only approximately"),
-    ("dwab", "DWAB", "Lossy as DWAA, in blocks of 256 rows"),
-)
 
 OPTIONS = declared_options() + (
     Option("world_light", "enum", DEFAULT_WORLD_LIGHT, "World Light",
@@ -81,7 +68,7 @@ OPTIONS = declared_options() + (
     Option("exr_passes", "bool", False, "EXR Passes",
            "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so "
            "`python -m ssdo_addon passes` can light it again; larger and slower to write", "output"),
-    Option("exr_codec", "enum", "zip", "EXR Codec", "How the EXR is compressed", "output", choices=EXR_CODECS),
+    Option("exr_codec", "enum", DEFAULT_EXR_CODEC, "EXR Codec", "How the EXR is compressed", "output", choices=EXR_CODECS),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR with the passes, the SSDO layers, the "

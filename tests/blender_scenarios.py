@@ -1560,7 +1560,9 @@ def scenario_two_scenes():
     first = render_image(a, WORKDIR / "a_first.exr")
     b = a.copy()
     b.name = "B"
-    shared = getattr(b, "compositing_node_group", None)   # 5.x: a copied scene shares the node group
+    # 5.x: a copied scene shares the node group
+    shared = a.compositing_node_group if getattr(b, "compositing_node_group", None) == getattr(
+        a, "compositing_node_group", False) else None
     for obj in list(b.collection.objects):             # B: its own objects, the blocks hidden
         b.collection.objects.unlink(obj)
     for obj in a.collection.objects:

@@ -363,6 +363,10 @@ def test_the_exr_codec_is_the_one_asked_for_and_a_lossless_one_keeps_every_bit(t
         written[codec] = read_output(target)[0]
     for codec in ("none", "piz"):
         assert all(written[codec][name].tobytes() == data.tobytes() for name, data in written[None].items())
+    with pytest.raises(ValueError, match="'zip:9' is not one of zip, zips, piz"):   # a script's typo, named
+        exr_io.write_layers(tmp_path / "typo.exr", {"SSDO Lit": layers["Diffuse Color"]}, codec="zip:9")
+    assert not (tmp_path / "typo.exr").exists()
     lossy = written["dwaa"]["ViewLayer.SSDO Combined.R"]
     assert lossy.tobytes() != written[None]["ViewLayer.SSDO Combined.R"].tobytes()
+    # DWAA's quantised DCT: within a few percent of the light on this smooth wall scene
     np.testing.assert_allclose(lossy, written[None]["ViewLayer.SSDO Combined.R"], rtol=0.05, atol=0.02)
