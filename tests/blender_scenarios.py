@@ -1252,6 +1252,8 @@ def scenario_compiled_march():
     bitmask = addon.ssdo_addon.bitmask
     scene = open_sample("cornell_box", 48, 36)
     result["render"] = run_operator("render")
+    # the extension is installed afresh, so numba's cache (in its __pycache__) is empty: the set-up
+    # compiles for seconds, far longer than this 48x36 pass render
     result["first_compiled"] = "march compiled (numba)" in scene.ssdo.last_report
     bitmask._early_load.join()
     result["set_up"] = bitmask._numba_set_up
