@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import signal
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from pathlib import Path
 
 from . import __version__, bitmask, exr_io, paths, provenance
@@ -307,10 +308,11 @@ def run_passes(args) -> None:
     carried, letters = exr_layers(passes, passes.frame_source(contents.direct_has_world)) if args.exr_passes \
         else ({}, {})           # the input's passes too, when asked: then this output can be lit again
     # the preview is encoded on a second thread while the EXR is written (both release the GIL):
-    # the two writes took 1.3-1.9x as long one after the other at 1080p
+    # the two writes took 1.3-1.9x as long one after the other at 1080p. It is staged beside its
+    # path and moved there once the EXR is written, so a run whose EXR fails leaves neither.
+    staged = exr_io.staged_path(args.preview) if args.preview else None
     with ThreadPoolExecutor(1) as writer:
-        preview = writer.submit(exr_io.write_preview, args.preview, lighting.combined, view, log) \
-            if args.preview else None
+        preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
         try:
             exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
                                 layer_prefix=passes.layer, letters=letters,
@@ -320,9 +322,14 @@ def run_passes(args) -> None:
                                                 provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
                                 context=context_layers(context) if args.exr_passes and context is not None else None,
                                 codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
-        finally:
+        except BaseException:
             if preview is not None:
-                preview.result()          # its own error, if it has one, is not lost behind the EXR's
+                wait((preview,))
+                Path(staged).unlink(missing_ok=True)
+            raise
+        if preview is not None:
+            preview.result()
+            os.replace(staged, args.preview)
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     compiled = ", compiled march" if lighting.stats["compiled_march"] else ""

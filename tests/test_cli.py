@@ -7,6 +7,7 @@ import OpenImageIO as oiio
 import pytest
 
 from ssdo_addon import Camera, SSDOSettings, exr_io
+from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.cli import main
 
 from conftest import wall_scene
@@ -311,6 +312,21 @@ def test_an_interrupted_write_leaves_no_partial_output(tmp_path, passes, monkeyp
     assert main(["passes", str(source), "-o", str(target), "-q"]) == 130
     assert target.read_bytes() == b"previous result"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr", "out.exr"]
+
+
+def test_an_exr_that_cannot_be_written_leaves_no_preview(tmp_path, passes, monkeypatch):
+    """The preview is encoded beside the EXR's write: a run whose EXR fails leaves neither (nor
+    the preview's staged file), as when the preview was written after it."""
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+
+    def refused(*args, **kwargs):
+        raise SSDOInputError("cannot write out.exr: disk full")
+    monkeypatch.setattr(exr_io, "write_layers", refused)
+    assert main(["passes", str(source), "-o", str(tmp_path / "out.exr"), "--preview", str(tmp_path / "out.png"),
+                 "--samples", "2", "-q"]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr"]
 
 
 def test_help_explains_every_option(capsys):
