@@ -50,6 +50,13 @@ def test_the_farm_template_is_made_from_the_declarations():
         assert f"args+=({option.flag}" in text, option.flag
 
 
+def test_the_farm_doc_names_every_declared_parameter():
+    farm_doc = (ROOT / "docs" / "farm.md").read_text()
+    missing = [option.farm_name for option in declared_settings.farm_options()
+               if f"`{option.farm_name}`" not in farm_doc]
+    assert missing == []
+
+
 def test_every_panel_setting_is_in_exactly_one_sub_panel():
     placed = [name for _, names in PANEL_SECTIONS for name in names]
     assert sorted(placed) == sorted(option.name for option in OPTIONS if "panel" in option.surfaces)
