@@ -4,6 +4,7 @@ setting (ssdo_addon/options.py), with Apply on Render as the panel's header togg
 
 import bpy
 
+from ..ssdo_addon.bitmask import load_compiled_steps_early
 from ..ssdo_addon.options import PANEL_SECTIONS
 from .presets import SSDO_PT_presets
 
@@ -26,6 +27,10 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
         SSDO_PT_presets.draw_panel_header(self.layout)
 
     def draw(self, context):
+        if context.scene.ssdo.mode == "BITMASK":
+            # the panel opened: numba set up on a thread while the user looks at it (once a session;
+            # after an install, its 8 s compile), so that the first Render SSDO runs compiled
+            load_compiled_steps_early()
         layout = self.layout
         row = layout.row(align=True)
         row.operator("ssdo.render", icon="RENDER_STILL")

@@ -299,8 +299,8 @@ def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
     benchmark timing marches in a process that set numba up first).
     The thread imports only numba and compiled_march; the forked workers import nothing."""
     global _early_load
-    if settings is not None and settings.mode != "bitmask":
-        return
+    if (settings is not None and settings.mode != "bitmask") or (_early_load is not None and not wait):
+        return                       # (started already: what the panel's every redraw finds)
     with _early_load_lock:           # the render thread (Apply on Render) and the main thread
         if _early_load is None and not _switched_off() and importlib.util.find_spec("numba") is not None:
             # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
