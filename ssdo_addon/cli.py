@@ -12,7 +12,7 @@ import re
 import signal
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from . import __version__, bitmask, exr_io, paths, provenance
@@ -311,9 +311,9 @@ def run_passes(args) -> None:
     # the two writes took 1.3-1.9x as long one after the other at 1080p. It is staged beside its
     # path and moved there once the EXR is written, so a run whose EXR fails leaves neither.
     staged = exr_io.staged_path(args.preview) if args.preview else None
-    with ThreadPoolExecutor(1) as writer:
-        preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
-        try:
+    try:
+        with ThreadPoolExecutor(1) as writer:   # left only once the preview's encoding is done
+            preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
             exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
                                 layer_prefix=passes.layer, letters=letters,
                                 direct_has_world=contents.direct_has_world,
@@ -322,14 +322,13 @@ def run_passes(args) -> None:
                                                 provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
                                 context=context_layers(context) if args.exr_passes and context is not None else None,
                                 codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
-        except BaseException:
             if preview is not None:
-                wait((preview,))
-                Path(staged).unlink(missing_ok=True)
-            raise
-        if preview is not None:
-            preview.result()
-            os.replace(staged, args.preview)
+                preview.result()
+                os.replace(staged, args.preview)
+                staged = None
+    finally:
+        if staged is not None:          # the EXR failed, or a Ctrl-C came while the preview was encoded
+            Path(staged).unlink(missing_ok=True)
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     compiled = ", compiled march" if lighting.stats["compiled_march"] else ""

@@ -329,6 +329,23 @@ def test_an_exr_that_cannot_be_written_leaves_no_preview(tmp_path, passes, monke
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr"]
 
 
+def test_a_ctrl_c_while_the_preview_is_encoded_leaves_no_staged_preview(tmp_path, passes, monkeypatch):
+    """The EXR is written; the interrupt lands while its preview (staged beside out.png) is still
+    being encoded: the staged file goes too, and the EXR, written whole, stays."""
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+    encode = exr_io.write_preview
+
+    def interrupted(path, *args):
+        encode(path, *args)                    # the staged preview is there, whole
+        raise KeyboardInterrupt
+    monkeypatch.setattr(exr_io, "write_preview", interrupted)
+    assert main(["passes", str(source), "-o", str(tmp_path / "out.exr"), "--preview", str(tmp_path / "out.png"),
+                 "--samples", "2", "-q"]) == 130
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr", "out.exr"]
+
+
 def test_help_explains_every_option(capsys):
     with pytest.raises(SystemExit):
         main(["passes", "--help"])
