@@ -273,6 +273,7 @@ class BitmaskContext:
 
 
 _early_load: threading.Thread | None = None
+_numba_missing = False           # found not installed by load_compiled_steps_early: not looked for again
 _early_load_lock = threading.Lock()
 _numba_set_up = False
 # Why numba could not be used in this process (a broken install: llvmlite's library not loading,
@@ -298,14 +299,20 @@ def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
     not installed or is switched off, or once started. wait: return once it is set up (a
     benchmark timing marches in a process that set numba up first).
     The thread imports only numba and compiled_march; the forked workers import nothing."""
-    global _early_load
-    if (settings is not None and settings.mode != "bitmask") or (_early_load is not None and not wait):
-        return                       # (started already: what the panel's every redraw finds)
+    global _early_load, _numba_missing
+    if (settings is not None and settings.mode != "bitmask") or _numba_missing or (_early_load is not None
+                                                                                   and not wait):
+        return                       # (not installed, or started already: what the panel's redraws find)
     with _early_load_lock:           # the render thread (Apply on Render) and the main thread
-        if _early_load is None and not _switched_off() and importlib.util.find_spec("numba") is not None:
-            # not a daemon: the interpreter's exit waits for it instead of stopping it inside an import
-            _early_load = threading.Thread(target=_set_up_numba, name="ssdo-load-numba")
-            _early_load.start()
+        if _early_load is None and not _switched_off():
+            _numba_missing = importlib.util.find_spec("numba") is None
+            if not _numba_missing:
+                # not a daemon: the interpreter's exit waits for it (Blender's quit too, up to a first
+                # compile's 8 s) instead of stopping it inside an import. Published once started: a
+                # march that finds it joins a running thread.
+                loader = threading.Thread(target=_set_up_numba, name="ssdo-load-numba")
+                loader.start()
+                _early_load = loader
         started = _early_load
     if wait and started is not None:
         started.join()

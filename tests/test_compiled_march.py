@@ -181,6 +181,26 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
         assert reference[name].tobytes() == compiled[name].tobytes(), name
 
 
+def test_the_set_up_starts_once_and_a_missing_numba_is_looked_for_once(monkeypatch):
+    """The panel asks at every redraw: one thread in all, and no search of sys.path each time
+    where numba is not installed (the plain zip's Blender)."""
+    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setattr(bitmask, "_numba_missing", False)
+    set_ups = []
+    monkeypatch.setattr(bitmask, "_set_up_numba", lambda: set_ups.append(1))
+    for _ in range(3):
+        bitmask.load_compiled_steps_early()
+    bitmask._early_load.join(30)
+    assert set_ups == [1]
+    monkeypatch.setattr(bitmask, "_early_load", None)
+    looked = []
+    monkeypatch.setattr(bitmask.importlib.util, "find_spec", lambda name: looked.append(name))   # not installed
+    for _ in range(3):
+        bitmask.load_compiled_steps_early()
+    assert looked == ["numba"] and bitmask._early_load is None
+
+
 def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monkeypatch):
     """numba's first compile on a machine takes about 8 s: the first frame after an install takes
     the NumPy steps (the same bits) instead of waiting, and the march after the set-up is compiled."""
