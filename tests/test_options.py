@@ -2,6 +2,7 @@
 under the one name, and nothing in the bpy-free core reaches up into the Blender side."""
 
 import dataclasses
+import re
 import shutil
 import subprocess
 import sys
@@ -50,11 +51,15 @@ def test_the_farm_template_is_made_from_the_declarations():
         assert f"args+=({option.flag}" in text, option.flag
 
 
-def test_the_farm_doc_names_every_declared_parameter():
+def test_the_farm_doc_names_every_parameter_of_both_templates():
     farm_doc = (ROOT / "docs" / "farm.md").read_text()
-    missing = [option.farm_name for option in declared_settings.farm_options()
-               if f"`{option.farm_name}`" not in farm_doc]
-    assert missing == []
+    for template in ("ssdo.openjd.yaml", "ssdo_passes.openjd.yaml"):
+        text = (ROOT / "farm" / template).read_text()
+        # the job parameters: the top-level list's names, before the job environments and steps
+        parameters = re.split(r"\n(?:jobEnvironments|steps):", text)[0]
+        names = re.findall(r"^  - name: (\w+)$", parameters, flags=re.MULTILINE)
+        assert len(names) > 5, template
+        assert [name for name in names if f"`{name}`" not in farm_doc] == [], template
 
 
 def test_every_panel_setting_is_in_exactly_one_sub_panel():
