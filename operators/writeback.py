@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 from dataclasses import dataclass, field
-from concurrent.futures import ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 
 import bpy
 import numpy as np
@@ -403,23 +403,24 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
         return _images_and_compositor(scene, passes, result, compositor, view_layer)[1]
     check_writable(exr_path)
     staged = exr_io.staged_path(exr_path)
-    with ThreadPoolExecutor(1) as writer:
-        written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
-                                view=view_settings(scene), lit_with=lit_with, with_passes=scene.ssdo.exr_passes,
-                                context=context, codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
-        try:
+    try:
+        with ThreadPoolExecutor(1) as writer:      # left only once the EXR's write is done
+            written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
+                                    view=view_settings(scene), lit_with=lit_with,
+                                    with_passes=scene.ssdo.exr_passes, context=context,
+                                    codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
             images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
-        except BaseException:
-            wait((written,))
+            try:
+                if "combined" in images:
+                    save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+            finally:
+                written.result()
+                os.replace(staged, exr_path)
+                staged = None
+    finally:
+        if staged is not None:      # the images, the compositor or the EXR failed, or an interrupt came
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(staged)
-            raise
-        try:
-            if "combined" in images:
-                save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
-        finally:
-            written.result()
-            os.replace(staged, exr_path)
     return wiring
 
 
