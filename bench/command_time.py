@@ -33,15 +33,13 @@ def main(width: int = 1920, height: int = 1080, runs: int = 2) -> None:
     albedo = np.where(scene.mask[..., None], np.float32([0.7, 0.6, 0.5]), 0).astype(np.float32)
     direct = np.where(scene.mask[..., None], np.float32([1.0, 1.0, 1.0]), 0).astype(np.float32)
     with tempfile.TemporaryDirectory(prefix="ssdo_command_time_") as folder:
-        sources = {}
-        for codec in sorted({source for source, _ in CASES}):
-            sources[codec] = Path(folder) / f"room_{codec}.exr"
-            exr_io.write_layers(sources[codec], {
-                "Position": scene.position.astype(np.float32), "Normal": scene.normal.astype(np.float32),
-                "Diffuse Color": albedo, "Diffuse Direct": direct,
-                "Depth": np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]},
-                camera=camera, letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"},
-                direct_has_world=True, codec=codec)
+        layers = {"Position": scene.position.astype(np.float32), "Normal": scene.normal.astype(np.float32),
+                  "Diffuse Color": albedo, "Diffuse Direct": direct,
+                  "Depth": np.where(scene.mask, 4.0, 1e10).astype(np.float32)[..., None]}
+        sources = {codec: Path(folder) / f"room_{codec}.exr" for codec in {source for source, _ in CASES}}
+        for codec, source in sources.items():
+            exr_io.write_layers(source, layers, camera=camera, direct_has_world=True, codec=codec,
+                                letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"})
         for run in range(runs):
             for source, output in CASES:
                 start = time.perf_counter()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 from dataclasses import dataclass, field
 from concurrent.futures import ThreadPoolExecutor
@@ -396,31 +395,27 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
 
     The EXR is written on a second thread while Blender makes the images and the PNG (OpenImageIO
     releases the GIL): at 1080p the three took 1.1 s one after the other. Its arguments are read
-    from the scene here, on the calling thread. It is written beside its path and moved there once
-    the images and the compositor are done, so a run that fails before (or is interrupted) leaves
-    no EXR, as when it was written after them; a PNG that fails leaves the EXR, as it did."""
+    from the scene here, on the calling thread. It is staged beside its path (paths.staged) and
+    moved there once the images and the compositor are done, so a run that fails before (or is
+    interrupted) leaves no EXR, as when it was written after them; a PNG that fails leaves the
+    EXR, as it did."""
     if not exr_path:
         return _images_and_compositor(scene, passes, result, compositor, view_layer)[1]
     check_writable(exr_path)
-    staged = exr_io.staged_path(exr_path)
-    try:
-        with ThreadPoolExecutor(1) as writer:      # left only once the EXR's write is done
-            written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
-                                    view=view_settings(scene), lit_with=lit_with,
-                                    with_passes=scene.ssdo.exr_passes, context=context,
-                                    codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
-            images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
-            try:
-                if "combined" in images:
-                    save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
-            finally:
-                written.result()
-                os.replace(staged, exr_path)
-                staged = None
-    finally:
-        if staged is not None:      # the images, the compositor or the EXR failed, or an interrupt came
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(staged)
+    png_error = None
+    with paths.staged(exr_path) as staged, ThreadPoolExecutor(1) as writer:   # left once the EXR is written
+        written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
+                                view=view_settings(scene), lit_with=lit_with, with_passes=scene.ssdo.exr_passes,
+                                context=context, codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
+        images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
+        try:
+            if "combined" in images:
+                save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+        except Exception as error:      # raised once the EXR is in place, as when it was written first
+            png_error = error
+        written.result()
+    if png_error is not None:
+        raise png_error
     return wiring
 
 

@@ -225,12 +225,12 @@ class BitmaskContext:
 
     @classmethod
     def build(cls, frame, camera, settings, slices, workers: int, region=None,
-              few_receivers: bool = False, records=None, open_beyond_border: bool = False,
-              receivers: int | None = None) -> "BitmaskContext":
+              few_receivers: bool = False, records=None, open_beyond_border: bool = False, *,
+              receivers: int) -> "BitmaskContext":
         """few_receivers: a handful of pixels (the thin surfaces traced at full resolution): their
         senders are read from the G-buffer where they are hit, not from a table of every pixel.
-        receivers: how many pixels the march traces (default: every geometry pixel of the frame),
-        which decides whether compiling it pays (_compiled_march_usable).
+        receivers: how many pixels the march traces, which decides whether compiling it pays
+        (_compiled_march_usable).
         records: a transport.SenderRecords that the claims are written to (no light gathered).
         open_beyond_border: AO counts only what leaves the frame unoccluded (beyond_frame.py)."""
         rows = frame.rows.astype(np.float64)
@@ -264,11 +264,9 @@ class BitmaskContext:
             plane_slope=_plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
             records=records, open_beyond_border=open_beyond_border)
-        if receivers is None:
-            receivers = int(np.count_nonzero(np.isfinite(frame.key_pad)))
+        global compiled_marches
         compiled = _compiled_march_usable(ctx, receivers, workers)
-        if compiled:
-            _count_compiled_march()
+        compiled_marches += compiled
         return dataclasses.replace(ctx, compiled=compiled)
 
 
@@ -285,11 +283,6 @@ numba_failure: str | None = None
 compiled_marches = 0
 
 
-def _count_compiled_march() -> None:
-    global compiled_marches
-    compiled_marches += 1
-
-
 def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
     """Start importing numba and setting its compiler up on a thread, for a caller with other work
     to do first (the add-on's pass render): about 0.5-0.7 s of imports, once per process (the
@@ -300,8 +293,8 @@ def load_compiled_steps_early(settings=None, wait: bool = False) -> None:
     benchmark timing marches in a process that set numba up first).
     The thread imports only numba and compiled_march; the forked workers import nothing."""
     global _early_load, _numba_missing
-    if (settings is not None and settings.mode != "bitmask") or _numba_missing or (_early_load is not None
-                                                                                   and not wait):
+    other_mode = settings is not None and settings.mode != "bitmask"
+    if other_mode or _numba_missing or (_early_load is not None and not wait):
         return                       # (not installed, or started already: what the panel's redraws find)
     with _early_load_lock:           # the render thread (Apply on Render) and the main thread
         if _early_load is None and not _switched_off():

@@ -6,8 +6,8 @@ A user error prints one line `ssdo: error: ...` and exits with code 2; nothing i
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
-import os
 import re
 import signal
 import sys
@@ -310,25 +310,19 @@ def run_passes(args) -> None:
     # the preview is encoded on a second thread while the EXR is written (both release the GIL):
     # the two writes took 1.3-1.9x as long one after the other at 1080p. It is staged beside its
     # path and moved there once the EXR is written, so a run whose EXR fails leaves neither.
-    staged = exr_io.staged_path(args.preview) if args.preview else None
-    try:
-        with ThreadPoolExecutor(1) as writer:   # left only once the preview's encoding is done
-            preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
-            exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
-                                layer_prefix=passes.layer, letters=letters,
-                                direct_has_world=contents.direct_has_world,
-                                attributes={**(view.attributes() if view is not None else {}), **lit_with,
-                                            **({provenance.CONTEXT_VIEW_ATTRIBUTE: passes.attributes[
-                                                provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
-                                context=context_layers(context) if args.exr_passes and context is not None else None,
-                                codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
-            if preview is not None:
-                preview.result()
-                os.replace(staged, args.preview)
-                staged = None
-    finally:
-        if staged is not None:          # the EXR failed, or a Ctrl-C came while the preview was encoded
-            Path(staged).unlink(missing_ok=True)
+    with paths.staged(args.preview) if args.preview else contextlib.nullcontext() as staged, \
+            ThreadPoolExecutor(1) as writer:          # left once the preview's encoding is done
+        preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
+        exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
+                            layer_prefix=passes.layer, letters=letters,
+                            direct_has_world=contents.direct_has_world,
+                            attributes={**(view.attributes() if view is not None else {}), **lit_with,
+                                        **({provenance.CONTEXT_VIEW_ATTRIBUTE: passes.attributes[
+                                            provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
+                            context=context_layers(context) if args.exr_passes and context is not None else None,
+                            codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
+        if preview is not None:
+            preview.result()
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
     compiled = ", compiled march" if lighting.stats["compiled_march"] else ""

@@ -381,13 +381,6 @@ def _atomic_target(path: Path) -> Path:
     return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
 
 
-def staged_path(path) -> str:
-    """Where a file is written whole before a caller moves it to `path` (the add-on's EXR, once
-    the rest of its frame's output is done): hidden beside it, this process's own."""
-    path = Path(path)
-    return str(path.with_name(f".{path.stem}.staged-{os.getpid()}{path.suffix}"))
-
-
 def _write(path: Path, spec, pixels: np.ndarray) -> None:
     _write_parts(path, [spec], [pixels])
 

@@ -8,6 +8,7 @@ be creatable and writable. A missing output folder is made, as `--help` says.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -53,6 +54,19 @@ def blend_input(path, what: str = "scene file") -> Path:
 
 def is_blend(path) -> bool:
     return _first_bytes(Path(path)).startswith(BLEND_MAGICS)
+
+
+@contextlib.contextmanager
+def staged(path):
+    """A hidden path beside `path`, this process's own, for a file written whole in the block
+    (often on another thread): moved to `path` when the block ends, removed if it raises (an
+    error, a Ctrl-C), so a failed run leaves neither."""
+    temporary = Path(path).with_name(f".{Path(path).stem}.staged-{os.getpid()}{Path(path).suffix}")
+    try:
+        yield str(temporary)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
 
 
 def write_text_atomically(path, text: str) -> None:
