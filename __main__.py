@@ -1,11 +1,11 @@
 """`python -m ssdo_blender render|camera ...` (after `pip install -e .`), or `python ADDON_FOLDER
 render|camera ...` with no install: the commands that need Blender's Python module, run by the
-add-on itself with its own copy of the engine (operators/command.py)."""
+add-on itself with its own copy of the engine (commands/main.py)."""
 
 import sys
 
 if __package__:
-    from .operators.command import main
+    from .commands.main import main
 else:                       # run as a folder: the add-on is imported from here, under its package name
     import importlib.util
     from pathlib import Path
@@ -16,6 +16,6 @@ else:                       # run as a folder: the add-on is imported from here,
     _package = importlib.util.module_from_spec(_spec)
     sys.modules["ssdo_blender"] = _package
     _spec.loader.exec_module(_package)
-    from ssdo_blender.operators.command import main
+    from ssdo_blender.commands.main import main
 
 sys.exit(main())

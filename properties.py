@@ -8,7 +8,7 @@ Blender alone (Apply on Render, the output path, the last report) is written out
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-from .ssdo_addon.options import OPTIONS, kernel_settings
+from ssdo_addon.options import OPTIONS, kernel_settings
 
 def _property(option):
     """The bpy property of one declared setting; enum identifiers are the values upper-cased

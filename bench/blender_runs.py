@@ -5,6 +5,7 @@ Imports bpy; loads the add-on from this source tree (as `python -m ssdo_blender 
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import time
@@ -34,11 +35,11 @@ def addon():
         spec.loader.exec_module(ssdo_blender)
     if not hasattr(bpy.types.Scene, "ssdo"):
         ssdo_blender.register()
-    import ssdo_blender.operators.pipeline  # noqa: F401  (the modules callers reach through the package)
-    import ssdo_blender.operators.pass_render  # noqa: F401
-    import ssdo_blender.operators.writeback  # noqa: F401
-    import ssdo_blender.operators.scene_inputs  # noqa: F401
-    import ssdo_blender.operators.overscan  # noqa: F401
+    import ssdo_blender.pipeline.run  # noqa: F401  (the modules callers reach through the package)
+    import ssdo_blender.pipeline.pass_render  # noqa: F401
+    import ssdo_blender.pipeline.writeback  # noqa: F401
+    import ssdo_blender.pipeline.scene_inputs  # noqa: F401
+    import ssdo_blender.pipeline.overscan  # noqa: F401
     return ssdo_blender
 
 
@@ -65,7 +66,7 @@ def scene_file(name: str) -> Path:
 
 
 def _passes(path: str) -> dict:
-    from ssdo_blender.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
 
     exr = exr_io.open_exr(path)
     try:
@@ -115,7 +116,7 @@ def render_production(scene, folder, samples, max_bounces) -> tuple:
 
     def read(path):
         start = time.perf_counter()
-        passes = package.ssdo_addon.passes.load_passes(path, view_layer=layer.name)
+        passes = importlib.import_module("ssdo_addon.files.passes").load_passes(path, view_layer=layer.name)
         read_seconds.append(time.perf_counter() - start)
         return _passes(path)["combined"], passes
 
@@ -137,7 +138,7 @@ def _diffuse_bounces_only(scene, samples, max_bounces, adaptive):
 
 def _enable_read_passes(layer, *extra):
     """The passes the add-on reads (its own list), and any others a contender scores."""
-    for flag in addon().operators.pass_render.PASS_FLAGS + extra:
+    for flag in addon().pipeline.pass_render.PASS_FLAGS + extra:
         setattr(layer, flag, True)
 
 
@@ -165,7 +166,7 @@ def render_eevee(scene, folder, raytracing=False, tag="eevee") -> tuple[dict, fl
     """Eevee's own image at its default settings (its GI: the world probe with horizon scan; with
     raytracing on, screen-space traced diffuse too); (passes, wall seconds, on software GL here)."""
     render = scene.render
-    render.engine = addon().operators.compat.eevee_engine_id()
+    render.engine = addon().compat.eevee_engine_id()
     scene.eevee.use_raytracing = raytracing
     layer = scene.view_layers[0]
     _enable_read_passes(layer)
@@ -183,26 +184,26 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, de
     scene.ssdo.pass_samples = samples
     path = os.path.join(folder, "ssdo_passes.exr")
     start = time.perf_counter()
-    passes, border, camera = package.operators.pass_render.render_passes(
+    passes, border, camera = package.pipeline.pass_render.render_passes(
         scene, scene.view_layers[0], engine, samples, path, guard_band=guard_band, keep_world=keep_world,
         denoise=denoise)
     seconds = time.perf_counter() - start
     if timing is not None:
         start = time.perf_counter()
-        package.ssdo_addon.passes.load_passes(path, view_layer=scene.view_layers[0].name)
+        importlib.import_module("ssdo_addon.files.passes").load_passes(path, view_layer=scene.view_layers[0].name)
         timing["read"] = time.perf_counter() - start
     os.unlink(path)
     return passes, seconds, border, camera
 
 
 def crop(array, border):
-    return addon().operators.overscan.crop(array, border)
+    return addon().pipeline.overscan.crop(array, border)
 
 
 def ssdo_inputs(scene):
     """Camera and world light as the add-on reads them."""
     package = addon()
-    inputs = package.operators.scene_inputs
+    inputs = package.pipeline.scene_inputs
     depsgraph = bpy.context.evaluated_depsgraph_get()
     return inputs.camera_from_scene(scene, depsgraph), inputs.world_light(scene)[0]
 
@@ -210,7 +211,7 @@ def ssdo_inputs(scene):
 def write_back_seconds(result, diffuse_color) -> float:
     package = addon()
     start = time.perf_counter()
-    package.operators.writeback.write_images(bpy.context.scene, result, diffuse_color)
+    package.pipeline.writeback.write_images(bpy.context.scene, result, diffuse_color)
     return time.perf_counter() - start
 
 
@@ -219,8 +220,8 @@ def write_exr_seconds(path, passes, result, contents, camera) -> float:
     PNG preview of SSDO Lit, timed."""
     package = addon()
     start = time.perf_counter()
-    package.operators.writeback.write_exr(path, passes, result, contents, camera)
-    package.ssdo_addon.exr_io.write_preview(path + ".png", result.lit)
+    package.pipeline.writeback.write_exr(path, passes, result, contents, camera)
+    importlib.import_module("ssdo_addon.files.exr_io").write_preview(path + ".png", result.lit)
     seconds = time.perf_counter() - start
     os.unlink(path)
     os.unlink(path + ".png")
@@ -245,7 +246,7 @@ def run_as_script(main) -> None:
     except BaseException:
         traceback.print_exc()
         code = 1
-    from ssdo_blender.operators.console import remove_blender_session_folder
+    from ssdo_blender.pipeline.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     sys.stdout.flush()

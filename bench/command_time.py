@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ssdo_addon import exr_io
-from ssdo_addon.synthetic import room_scene
+from ssdo_addon.files import exr_io
+from ssdo_addon.scene.synthetic import room_scene
 
 
 # (input codec, output codec or None for the default)

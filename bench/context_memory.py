@@ -20,10 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from ssdo_addon import SSDOSettings  # noqa: E402
-from ssdo_addon.api import compute_ssdo, trace_camera  # noqa: E402
-from ssdo_addon.context import ContextView, widened_camera  # noqa: E402
-from ssdo_addon.environment import UniformEnvironment  # noqa: E402
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes  # noqa: E402
+from ssdo_addon.lighting.compute import compute_ssdo, trace_camera  # noqa: E402
+from ssdo_addon.scene.context import ContextView, widened_camera  # noqa: E402
+from ssdo_addon.scene.environment import UniformEnvironment  # noqa: E402
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes  # noqa: E402
 
 from bench.kernel_time import peak_rss_mb  # noqa: E402
 

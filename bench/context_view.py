@@ -11,6 +11,7 @@ the context render and the kernel. Writes DIR/context_view.md and .json.
 
 from __future__ import annotations
 
+import importlib
 import argparse
 import json
 import tempfile
@@ -18,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ssdo_addon.bitmask import HIDDEN_SIDES
-from ssdo_addon.settings import SSDOSettings
+from ssdo_addon.estimators.bitmask import HIDDEN_SIDES
+from ssdo_addon.config.settings import SSDOSettings
 
 from . import frame_quality as fq
 
@@ -38,19 +39,19 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     sends (bitmask.HIDDEN_SIDE, set for this run)."""
     scene = fq.open_scene(blender, name, config.width, config.height)
     package = blender.addon()
-    package.operators.pipeline.clear_cache()
-    package.ssdo_addon.api.forget_previous_frame()
+    package.pipeline.run.clear_cache()
+    importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()
     scene.ssdo.context_view = share
     scene.ssdo.auto_context = False          # the share as given, 0 included
     scene.ssdo.diffuse_bounces = bounces
     scene.ssdo.pass_engine = ENGINE
-    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     group = type(scene.ssdo)
     declared = group.kernel_settings
     if not continued or not connected:
         group.kernel_settings = lambda self: declared(self).with_(continue_past_border=continued,
                                                                   connect_surfaces=connected)
-    bitmask = package.ssdo_addon.bitmask
+    bitmask = importlib.import_module("ssdo_addon.estimators.bitmask")
     kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, hidden_side
     try:
         run.run()

@@ -13,6 +13,7 @@ border), and without the context view or with one bounce. Eevee's render times h
 
 from __future__ import annotations
 
+import importlib
 import argparse
 import json
 import os
@@ -29,7 +30,7 @@ EEVEE_SAMPLES = 16
 
 
 def _eevee(scene, blender) -> None:
-    scene.render.engine = blender.addon().operators.compat.eevee_engine_id()
+    scene.render.engine = blender.addon().compat.eevee_engine_id()
     scene.eevee.taa_render_samples = EEVEE_SAMPLES
 
 
@@ -48,15 +49,15 @@ def apply_on_render_frame(blender, name, config, folder) -> dict:
     scene.frame_start = scene.frame_end = scene.frame_current
     bpy.ops.render.render(animation=True)
     package = blender.addon()
-    path = package.operators.writeback.frame_output_path(scene.ssdo.output_path, scene.frame_current, True)
-    exr = package.ssdo_addon.exr_io.open_exr(path)
+    path = package.pipeline.writeback.frame_output_path(scene.ssdo.output_path, scene.frame_current, True)
+    exr = importlib.import_module("ssdo_addon.files.exr_io").open_exr(path)
     try:
         layer = next(n for n in exr.channels if ".SSDO " in n).split(".SSDO ")[0]
-        read = lambda stem: package.ssdo_addon.exr_io.read_pass(exr, [f"{layer}.{stem}.{c}" for c in "RGB"])
+        read = lambda stem: importlib.import_module("ssdo_addon.files.exr_io").read_pass(exr, [f"{layer}.{stem}.{c}" for c in "RGB"])
         own, finished = read("Combined"), read("SSDO Combined")
     finally:
         exr.close()
-    passes = package.ssdo_addon.passes.load_passes(path)
+    passes = importlib.import_module("ssdo_addon.files.passes").load_passes(path)
     return {"own": own, "finished": finished, "mask": passes.mask}
 
 
@@ -68,8 +69,8 @@ def render_ssdo_frame(blender, name, config, **settings) -> np.ndarray:
     for setting, value in settings.items():
         setattr(scene.ssdo, setting, value)
     package = blender.addon()
-    package.operators.pipeline.clear_cache()
-    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    package.pipeline.run.clear_cache()
+    run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     run.run()
     return np.asarray(run.result.combined, np.float32)[..., :3]
 

@@ -8,7 +8,7 @@ view layer), only the size, the samples and the CPU device changed. Contenders:
 
 - Cycles at 16 samples with the scene's own bounces, and with 0 diffuse bounces (no GI), denoised
   and adaptive as the scene sets it: Cycles' own frame, timed (the render's wall time);
-- Render SSDO's finished frame (`operators.pipeline.SSDORun`, what `bpy.ops.ssdo.render()` runs)
+- Render SSDO's finished frame (`pipeline.run.SSDORun`, what `bpy.ops.ssdo.render()` runs)
   with Filtered Frame on (the default: a second render of the frame with the scene's pixel filter,
   no diffuse bounce, Cycles-denoised) and off (the pass render's own, narrow-filter Combined), timed
   per stage, the filtered frame render apart.
@@ -17,7 +17,7 @@ Reference: Cycles at the scene's own settings and bounces with `reference_sample
 independent halves, whose difference estimates its own noise), adaptive sampling and the denoiser
 off; cached in bench/cache/ keyed by scene file, Blender version, size and samples.
 
-Scored with relative RMSE (ssdo_addon.metrics) and mean FLIP (bench.metrics, LDR: clip + sRGB, the
+Scored with relative RMSE (ssdo_addon.base.metrics) and mean FLIP (bench.metrics, LDR: clip + sRGB, the
 map computed on the whole frame) on three pixel sets, all from the SSDO pass render's geometry mask
 (RenderPasses.mask: a non-zero Normal in the narrow-filter pass render, which is also where SSDO
 Diffuse Color is non-zero):
@@ -25,7 +25,7 @@ Diffuse Color is non-zero):
 - whole frame: every pixel, background included;
 - silhouette band: geometry pixels with a non-geometry pixel in their 3x3 neighbourhood, and those
   non-geometry neighbours (the frame's own border is no edge);
-- interior: ssdo_addon.metrics.interior_mask (geometry pixels whose 4 neighbours are geometry: the
+- interior: ssdo_addon.base.metrics.interior_mask (geometry pixels whose 4 neighbours are geometry: the
   pixels bench/run.py scores).
 
 Two more rows take the finished frame apart (not contenders: they use the reference): the filtered
@@ -36,6 +36,7 @@ Diffuse Indirect x that render's Diffuse Color) in place of SSDO's: the error le
 
 from __future__ import annotations
 
+import importlib
 import argparse
 import hashlib
 import json
@@ -180,12 +181,12 @@ def ssdo_frame(blender, name, config, filtered: bool) -> dict:
     it; the finished frame read back from the `SSDO Combined` image."""
     scene = open_scene(blender, name, config.width, config.height)
     package = blender.addon()
-    package.operators.pipeline.clear_cache()
-    forget = getattr(package.ssdo_addon.api, "forget_previous_frame", None)
+    package.pipeline.run.clear_cache()
+    forget = getattr(importlib.import_module("ssdo_addon.lighting.compute"), "forget_previous_frame", None)
     if forget is not None:        # a still's layers are kept for the next run: each contender lit cold
         forget()
     scene.ssdo.filtered_frame = filtered
-    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     run.run()
     combined = _image_rgba("SSDO Combined", config.height, config.width)
     albedo = _image_rgba("SSDO Diffuse Color", config.height, config.width)[..., :3]
@@ -217,7 +218,7 @@ def _grow(mask) -> np.ndarray:
 
 def regions(geometry) -> dict:
     """whole / band / interior pixel masks from the geometry mask (see the module's docstring)."""
-    from ssdo_addon.metrics import interior_mask
+    from ssdo_addon.base.metrics import interior_mask
 
     geometry = np.asarray(geometry, bool)
     shrunk = ~_grow(~geometry)          # geometry whose 3x3 neighbourhood is all geometry
@@ -379,7 +380,7 @@ def tables(data) -> list[str]:
              "Pixel sets, from the SSDO pass render's geometry mask (a non-zero Normal at the narrow-filter pass "
              "render, where SSDO Diffuse Color is non-zero): **whole** every pixel, background included; **band** "
              "geometry pixels with a non-geometry 3x3 neighbour, plus those neighbours; **interior** geometry "
-             "pixels whose 4 neighbours are geometry (ssdo_addon.metrics.interior_mask, what bench/run.py "
+             "pixels whose 4 neighbours are geometry (ssdo_addon.base.metrics.interior_mask, what bench/run.py "
              "scores). FLIP is mean LDR FLIP (clip + sRGB, no view transform), its map computed on the whole "
              "frame and averaged over the set. Cells: error (seconds).", "",
              "| pixels | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]

@@ -15,6 +15,7 @@ send (the screen-space-limited bounce, the pass render's own sender radiance).
 
 from __future__ import annotations
 
+import importlib
 import argparse
 import tempfile
 
@@ -72,16 +73,16 @@ def _cosine_rays(normal, rng) -> np.ndarray:
 
 
 def measure(blender, name, pixels: int, rays: int) -> dict:
-    from ssdo_addon.metrics import interior_mask
+    from ssdo_addon.base.metrics import interior_mask
 
     scene = fq.open_scene(blender, name, fq.FULL.width, fq.FULL.height)
     package = blender.addon()
-    package.operators.pipeline.clear_cache()
-    package.ssdo_addon.api.forget_previous_frame()
-    run = package.operators.pipeline.SSDORun(scene, report=lambda level, message: None)
+    package.pipeline.run.clear_cache()
+    importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()
+    run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     run.run()
     passes = run.passes
-    camera = package.operators.pipeline.STATE.cache[run.key].camera
+    camera = package.pipeline.run.STATE.cache[run.key].camera
     mask = np.asarray(passes.mask, bool)
     position, normal = (np.asarray(a, np.float64) for a in (passes.position, passes.normal))
     radiance = np.asarray(passes.radiance, np.float64)

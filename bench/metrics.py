@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 # relative_rmse and interior_mask live in the engine, which calibration uses too.
-from ssdo_addon.metrics import MIN_REFERENCE_ENERGY, interior_mask, relative_rmse  # noqa: F401
+from ssdo_addon.base.metrics import MIN_REFERENCE_ENERGY, interior_mask, relative_rmse  # noqa: F401
 
 
 def tonemap(image, exposure: float = 1.0):

@@ -74,8 +74,8 @@ def _score(ref, mask, image):
 def ssdo_pipeline(blender, scene, folder, pass_samples, denoise=True):
     """The add-on's pipeline on `scene` as the panel runs it, with its time split: (lit image,
     {pass render, pass read, kernel, write}). Write is the Blender images and the multilayer EXR."""
-    from ssdo_blender.ssdo_addon import SSDOSettings
-    from ssdo_blender.ssdo_addon.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
+    from ssdo_addon import SSDOSettings
+    from ssdo_addon.lighting.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
 
     contents = PassContents.for_world_light(DEFAULT_WORLD_LIGHT, "CYCLES")
     camera, environment = blender.ssdo_inputs(scene)
@@ -131,8 +131,8 @@ HEAVY_CONTEXT_SHARES = (25.0, 100.0, 200.0)
 
 def context_view(blender, scene, folder, settings, share: float):
     """(ContextView, seconds) of the add-on's context render around `scene`'s frame, as Render SSDO
-    renders it (operators.pipeline.render_context_view, the world kept as in the studio's render)."""
-    pipeline = blender.addon().operators.pipeline
+    renders it (pipeline.run.render_context_view, the world kept as in the studio's render)."""
+    pipeline = blender.addon().pipeline.run
     camera, _ = blender.ssdo_inputs(scene)
     start = time.perf_counter()
     context, _ = pipeline.render_context_view(scene, scene.view_layers[0], scene.ssdo, True,
@@ -144,8 +144,8 @@ def context_view(blender, scene, folder, settings, share: float):
 def added_to_a_render(blender, config, folder, log, bounce_renders=(0, 1)) -> list[dict]:
     """The heavy scene: the studio's render with 0 and 1 bounces, and 0 bounces + SSDO on its passes
     (without and with a context view). SSDO at one bounce, as the reference holds."""
-    from ssdo_blender.ssdo_addon import SSDOSettings
-    from ssdo_blender.ssdo_addon.recipe import NORMAL_RENDER, light_passes
+    from ssdo_addon import SSDOSettings
+    from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 
     from .metrics import interior_mask
     from .run import reference
@@ -304,7 +304,7 @@ def main(argv=None) -> int:
     (args.out / "pipeline.json").write_text(json.dumps(data, indent=1))
     plot(args.out, data)
     log(f"wrote {args.out / 'pipeline.md'}")
-    from ssdo_blender.operators.console import remove_blender_session_folder
+    from ssdo_blender.pipeline.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     return 0

@@ -152,8 +152,8 @@ def ssdo_rows(blender, scene_name, config, ref, mask, folder, log):
     """Every SSDO contender, lit through the add-on's one recipe from the add-on's own pass render:
     the default world light (traced: the world kept in the pass render), and the other choice."""
     scene = blender.open_scene(scene_name, config.width, config.height)
-    from ssdo_blender.ssdo_addon import SSDOSettings
-    from ssdo_blender.ssdo_addon.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
+    from ssdo_addon import SSDOSettings
+    from ssdo_addon.lighting.recipe import DEFAULT_WORLD_LIGHT, PassContents, light_passes
 
     camera, environment = blender.ssdo_inputs(scene)
     from .metrics import relative_rmse
@@ -262,8 +262,8 @@ def eevee_rows(blender, scene_name, config, ref, mask, folder, log):
     """Where Eevee users stand: Eevee's own image (default settings, then ray tracing on), and
     Eevee's passes lit by the add-on with either world light. Times are software GL here (not a
     GPU's): the tables give SSDO's kernel time apart, to add to a GPU's pass render."""
-    from ssdo_blender.ssdo_addon import SSDOSettings
-    from ssdo_blender.ssdo_addon.recipe import PassContents, light_passes
+    from ssdo_addon import SSDOSettings
+    from ssdo_addon.lighting.recipe import PassContents, light_passes
 
     rows = []
     for raytracing in (False, True):
@@ -314,7 +314,7 @@ def describe(settings) -> str:
     if settings.mode != "classic":
         text += f" steps={settings.steps}"
     text += (f" r={settings.radius:g}" if settings.radius else " r=frame") + (f" thickness={settings.thickness:g}" if settings.mode != "classic" else "")
-    from ssdo_addon.settings import resolution_name
+    from ssdo_addon.config.settings import resolution_name
 
     return text + f" resolution={resolution_name(settings.resolution)} smoothing={settings.smoothing}" \
         + (f" bounces={settings.diffuse_bounces}" if settings.diffuse_bounces != 1 else "")
@@ -495,8 +495,8 @@ def against_no_gi(rows) -> list[str]:
 
 
 def _auto_label(height: int) -> str:
-    from ssdo_addon.resolution import trace_factor
-    from ssdo_addon.settings import resolution_name
+    from ssdo_addon.estimators.resolution import trace_factor
+    from ssdo_addon.config.settings import resolution_name
 
     return resolution_name(trace_factor(0, height))
 
@@ -687,7 +687,7 @@ def main(argv=None) -> int:
         (args.out / "pipeline.json").write_text(json.dumps(pipeline_data, indent=1))
     publish(args.out, rows, noise, scaling_data, config, time.perf_counter() - start, pipeline_data, frame_data)
     log(f"wrote {args.out / 'results.md'}")
-    from ssdo_blender.operators.console import remove_blender_session_folder
+    from ssdo_blender.pipeline.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     return 0

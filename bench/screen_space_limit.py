@@ -25,7 +25,7 @@ import tempfile
 
 import numpy as np
 
-from ssdo_addon.synthetic import cosine_directions
+from ssdo_addon.scene.synthetic import cosine_directions
 
 from . import run as bench_run
 
@@ -120,8 +120,8 @@ def main(argv=None) -> int:
         for name in args.scenes:
             ref = bench_run.reference(blender, name, config, folder, print)
             scene = blender.open_scene(name, config.width, config.height)
-            from ssdo_blender.ssdo_addon import SSDOSettings   # loaded by open_scene
-            from ssdo_blender.ssdo_addon.recipe import BLACK_WORLD_RENDER, light_passes
+            from ssdo_addon import SSDOSettings  # loaded by open_scene
+            from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, light_passes
             # Black-world passes: the limit itself adds the exact world light (ref["world_direct"]).
             passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples, keep_world=False)
             camera, environment = blender.ssdo_inputs(scene)
@@ -160,7 +160,7 @@ def main(argv=None) -> int:
             print(lines[-1], flush=True)
     print("\n".join(lines))
     sys.stdout.flush()
-    from ssdo_blender.operators.console import remove_blender_session_folder
+    from ssdo_blender.pipeline.console import remove_blender_session_folder
 
     remove_blender_session_folder()
     os._exit(0)   # PyPI bpy can hang in its exit handlers

@@ -22,9 +22,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings  # noqa: E402
-from ssdo_addon.metrics import relative_rmse  # noqa: E402
-from ssdo_addon.recipe import NORMAL_RENDER, light_passes  # noqa: E402
-from ssdo_addon.synthetic import ROOM_EYE, room_scene  # noqa: E402
+from ssdo_addon.base.metrics import relative_rmse  # noqa: E402
+from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes  # noqa: E402
+from ssdo_addon.scene.synthetic import ROOM_EYE, room_scene  # noqa: E402
 
 FRAMES = 5
 DEGREES_PER_FRAME = 0.25      # about 1.5 pixels of motion per frame at 320x240

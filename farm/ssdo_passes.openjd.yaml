@@ -62,7 +62,7 @@ jobEnvironments:
               echo "ssdo: error: Python {{Param.Python}} is not on this worker; set the Python parameter to a Python with numpy and openimageio (e.g. the project's .venv/bin/python)"
               exit 2
             fi
-            exec "{{Param.Python}}" ssdo_addon/requirements.py numpy OpenImageIO 2>&1
+            exec "{{Param.Python}}" ssdo_addon/commands/requirements.py numpy OpenImageIO 2>&1
 steps:
   - name: Light
     parameterSpace:

@@ -14,18 +14,18 @@ def _classes():
 def register():
     import bpy
 
-    from . import handlers
+    from ..handlers import apply_on_render
 
     for cls in _classes():
         bpy.utils.register_class(cls)
-    handlers.register()
+    apply_on_render.register()
 
 
 def unregister():
     import bpy
 
-    from . import handlers
+    from ..handlers import apply_on_render
 
-    handlers.unregister()
+    apply_on_render.unregister()
     for cls in reversed(_classes()):
         bpy.utils.unregister_class(cls)

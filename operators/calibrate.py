@@ -4,7 +4,7 @@ Renders the current frame small (CALIBRATION_WIDTH pixels wide): once the passes
 (a Cycles pass render with Render SSDO's world-light choice and pass denoising, no guard band),
 once a low-sample Cycles image with
 exactly one diffuse bounce and the real world. The search itself is bpy-free
-(ssdo_addon.calibration) and lights every candidate through the one recipe. The scene's settings
+(ssdo_addon.lighting.calibration) and lights every candidate through the one recipe. The scene's settings
 are restored afterwards except the fitted values.
 """
 
@@ -16,11 +16,13 @@ import tempfile
 import bpy
 import numpy as np
 
-from ..ssdo_addon import calibration, exr_io
-from ..ssdo_addon.recipe import PassContents
-from . import compat, console, pass_render, pipeline, scene_inputs
+from ssdo_addon.lighting import calibration
+from ssdo_addon.files import exr_io
+from ssdo_addon.lighting.recipe import PassContents
+from .. import compat
+from ..pipeline import console, pass_render, run, scene_inputs
 from .render import camera_poll, report_failure
-from .scene_state import SettingsGuard
+from ..pipeline.scene_state import SettingsGuard
 
 CALIBRATION_WIDTH = 96
 REFERENCE_SAMPLES = 64
@@ -71,7 +73,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     contents = PassContents.for_world_light(settings.world_light.lower(), "CYCLES")   # its passes are Cycles'
     guard = SettingsGuard()
     # its small renders are not the user's: Apply on Render stays out
-    with pipeline.running(), tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
+    with run.running(), tempfile.TemporaryDirectory(prefix="ssdo_calibrate_") as folder:
         try:
             _small(guard, scene)
             passes, _, camera = pass_render.render_passes(scene, view_layer, "CYCLES", settings.pass_samples,

@@ -9,8 +9,8 @@ import traceback
 
 import bpy
 
-from ..ssdo_addon import SSDOInputError
-from .pipeline import SSDORun, has_cached
+from ssdo_addon import SSDOInputError
+from ..pipeline.run import SSDORun, has_cached
 
 TIMER_SECONDS = 0.05
 

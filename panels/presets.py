@@ -8,10 +8,10 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bl_ui.utils import PresetPanel
 
-from ..ssdo_addon.options import OPTIONS, PRESETS
+from ssdo_addon.options import OPTIONS, PRESETS
 
 PRESET_SUBDIR = "ssdo"
-INSTALL_SHIPPED = True      # the command line turns it off (operators/command.py)
+INSTALL_SHIPPED = True      # the command line turns it off (commands/main.py)
 
 
 class SSDO_MT_presets(bpy.types.Menu):

@@ -6,8 +6,8 @@ import contextlib
 
 import bpy
 
-from ..ssdo_addon.bitmask import load_compiled_steps_early
-from ..ssdo_addon.options import PANEL_SECTIONS
+from ssdo_addon.estimators.bitmask import load_compiled_steps_early
+from ssdo_addon.options import PANEL_SECTIONS
 from .presets import SSDO_PT_presets
 
 

@@ -279,7 +279,8 @@ def build_city_block():
 
 def render_pass_exr(scene, path: Path):
     """A small multilayer EXR with the passes the engine reads, and the camera in its header."""
-    from ssdo_addon import Camera, exr_io
+    from ssdo_addon import Camera
+    from ssdo_addon.files import exr_io
 
     scene.render.resolution_x, scene.render.resolution_y = PASS_RESOLUTION
     scene.cycles.samples = 32

@@ -6,14 +6,14 @@
 """
 
 try:
-    from .api import SSDOResult, compute_ssdo
-    from .camera import Camera
-    from .context import ContextView, widened_camera
-    from .environment import EquirectEnvironment, UniformEnvironment
+    from .lighting.compute import SSDOResult, compute_ssdo
+    from .scene.camera import Camera
+    from .scene.context import ContextView, widened_camera
+    from .scene.environment import EquirectEnvironment, UniformEnvironment
     from .errors import SSDOInputError
-    from .settings import SSDOSettings
+    from .config.settings import SSDOSettings
 except ModuleNotFoundError as error:   # `python -m ssdo_addon` in a Python without numpy: one line
-    from .requirements import exit_if_run_as_command
+    from .commands.requirements import exit_if_run_as_command
 
     exit_if_run_as_command(error)
     raise

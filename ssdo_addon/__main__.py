@@ -2,10 +2,10 @@
 
 import sys
 
-from .requirements import exit_if_missing
+from .commands.requirements import exit_if_missing
 
 exit_if_missing()            # numpy and OpenImageIO, in one line, before cli.py imports them
 
-from .cli import main  # noqa: E402
+from .commands.cli import main
 
 sys.exit(main())

@@ -11,10 +11,10 @@ tests/test_options.py) are made from this table, so a setting has one name every
 
 from __future__ import annotations
 
-from .declaration import PANEL, RENDERING, Option
-from .exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
-from .recipe import DEFAULT_WORLD_LIGHT
-from .settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
+from .config.declaration import PANEL, RENDERING, Option
+from .files.exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
+from .lighting.recipe import DEFAULT_WORLD_LIGHT
+from .config.settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
 KERNEL_DEFAULTS = SSDOSettings()
 

@@ -4,6 +4,7 @@ does, then drive it. Each prints one JSON line `RESULT {...}` that tests/test_bl
     python tests/blender_scenarios.py SCENARIO ZIP WORKDIR
 """
 
+import importlib
 import json
 import os
 import sys
@@ -22,8 +23,12 @@ result: dict = {"version": bpy.app.version_string}
 def install():
     bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
     result["enabled"] = "bl_ext.user_default.ssdo" in bpy.context.preferences.addons
-    import importlib
-    return importlib.import_module("bl_ext.user_default.ssdo")
+    addon = importlib.import_module("bl_ext.user_default.ssdo")
+    engines = sorted(name for name, module in sys.modules.items()
+                     if name.split(".")[-1] == "ssdo_addon" and module is not None)
+    result["engine_names"] = engines                # one: the wheel's `ssdo_addon`, never a copy in the add-on
+    result["engine_file"] = sys.modules["ssdo_addon"].__file__ if "ssdo_addon" in sys.modules else None
+    return addon
 
 
 def open_sample(name, width=64, height=48):
@@ -120,7 +125,7 @@ def scenario_render():
     """Every sample scene: layers present and finite, compositor wired, settings restored,
     cached passes reused, no duplicate nodes."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     scenes = {}
     for name in ("cornell_box", "outdoor_sky", "object_on_ground"):
         scene = open_sample(name)
@@ -186,7 +191,7 @@ def scenario_calibrate_border():
     """Calibrate fits the whole frame whatever the render border (cropped or not), and puts the
     border and every other setting back."""
     addon = install()
-    settings_key = addon.operators.pipeline.render_settings_key
+    settings_key = addon.pipeline.run.render_settings_key
     scene = open_sample("cornell_box", 64, 48)
     scene.ssdo.pass_samples = 2
     render = scene.render
@@ -207,9 +212,9 @@ def scenario_stereo():
     addon = install()
     scene = open_sample("cornell_box", 32, 24)
     scene.render.use_multiview = True
-    before = (snapshot(scene), addon.operators.pipeline.render_settings_key(scene))
+    before = (snapshot(scene), addon.pipeline.run.render_settings_key(scene))
     result["stereo"] = run_operator("render")
-    result["restored"] = (snapshot(scene), addon.operators.pipeline.render_settings_key(scene)) == before
+    result["restored"] = (snapshot(scene), addon.pipeline.run.render_settings_key(scene)) == before
     result["stereo_report"] = scene.ssdo.last_report
     stereo = image_pixels("SSDO Lit").copy()
     scene.render.use_multiview = False
@@ -249,7 +254,7 @@ def rerun_after_each(edits: dict) -> dict:
 def scenario_cache():
     """A scene edit invalidates the cache; kernel-only changes do not."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     scene = open_sample("cornell_box")
     result["first"] = run_operator("render")
     renders = pipeline.STATE.renders
@@ -294,7 +299,7 @@ def scenario_edit_between_stages():
     """Stepped as the modal operator steps it (one stage per timer event), a run's own changes
     leave the cache fresh, and an edit of the user's between two stages makes it stale."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     scene = open_sample("cornell_box", 32, 24)
 
     def step(edit_at=None):
@@ -330,7 +335,7 @@ def _first_principled(material):
 def scenario_failure():
     """A failure mid-run (the pass render cannot write its file) leaves every setting as it was."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     scene = open_sample("cornell_box")
     before = snapshot(scene)
     blocker = WORKDIR / "not_a_folder"
@@ -347,7 +352,7 @@ def scenario_failure():
     out = WORKDIR / "published"
     scene.ssdo.output_exr = True
     scene.ssdo.output_path = str(out) + "/"
-    writeback = addon.operators.writeback
+    writeback = addon.pipeline.writeback
     make_images = writeback.write_images
     writeback.write_images = lambda *args: (_ for _ in ()).throw(RuntimeError("the images failed"))
     result["images_failed_run"] = run_operator("render")
@@ -365,9 +370,9 @@ def scenario_errors():
     scene.ssdo.output_exr = True
     scene.ssdo.output_path = str(blocker / "out.exr")          # a folder that cannot exist
     before = snapshot(scene)
-    renders = addon.operators.pipeline.STATE.renders
+    renders = addon.pipeline.run.STATE.renders
     result["unwritable"] = run_operator("render")
-    result["unwritable_renders"] = addon.operators.pipeline.STATE.renders - renders   # none: checked first
+    result["unwritable_renders"] = addon.pipeline.run.STATE.renders - renders   # none: checked first
     result["unwritable_restored"] = snapshot(scene) == before
     scene.ssdo.output_exr = False
     camera = scene.camera
@@ -431,7 +436,7 @@ def scenario_world_fingerprint():
     """The world key changes with every setting that can change the world's light and not with the
     editor's layout; end to end, a Color Ramp made brighter re-bakes the world map."""
     addon = install()
-    world_key = addon.operators.world_fingerprint.world_key
+    world_key = addon.pipeline.world_fingerprint.world_key
     scene = open_sample("object_on_ground", 32, 24)
     scene.ssdo.world_light = "SCREEN"
     chain = _world_light_chain(scene)
@@ -498,7 +503,7 @@ def scenario_animation():
     result["restored"] = snapshot(scene) == before
     result["leftover_capture_nodes"] = [n.name for n in (compositor_tree_of(scene).nodes if compositor_tree_of(scene)
                                                          else []) if n.name.startswith("SSDO Capture")]
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(WORKDIR / "frames" / "ssdo_0002.exr")
     result["channels"] = sorted(exr.channels)
     result["has_camera"] = exr_io.camera_from_attributes(exr) is not None
@@ -519,9 +524,9 @@ def scenario_static_frames():
     open_sample("object_on_ground", 48, 36)
     bpy.ops.wm.save_as_mainfile(filepath=str(scene_path))
     import importlib
-    batch = importlib.import_module("bl_ext.user_default.ssdo.operators.batch")
+    batch = importlib.import_module("bl_ext.user_default.ssdo.commands.batch")
     written = batch.render_frames(str(scene_path), str(WORKDIR / "frames"), [1, 2], log=lambda message: None)
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     layers = []
     for path in written:
         exr = exr_io.open_exr(path)
@@ -544,7 +549,7 @@ def scenario_pass_file():
     layer = scene.view_layers[0]
     layer.use_pass_mist = layer.use_pass_diffuse_indirect = True
     path = str(WORKDIR / "passes.exr")
-    passes, _, _ = addon.operators.pass_render.render_passes(scene, layer, "CYCLES", 2, path, denoise=False)
+    passes, _, _ = addon.pipeline.pass_render.render_passes(scene, layer, "CYCLES", 2, path, denoise=False)
     source = oiio.ImageInput.open(path)
     channels = []
     subimage = 0
@@ -577,7 +582,7 @@ def scenario_eevee():
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",
                               "Diffuse Color")):
     """{pass name: (H, W, C) array} of an EXR this add-on wrote."""
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(path)
     try:
         layer = next(n for n in exr.channels if ".SSDO " in n).split(".SSDO ")[0]
@@ -614,8 +619,8 @@ def scenario_black_world():
     """The pass render's black world is black on every Blender line: with the world swapped out,
     Diffuse Direct equals a render whose own world gives no light (the lamps alone)."""
     addon = install()
-    pass_render = addon.operators.pass_render
-    from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
+    pass_render = addon.pipeline.pass_render
+    from ssdo_addon.files.passes import load_passes
     scene = open_sample("object_on_ground", 48, 36)
     layer = scene.view_layers[0]
     swapped, kept, lamps_only = (str(WORKDIR / f"{n}.exr") for n in ("swapped", "kept", "lamps_only"))
@@ -632,7 +637,7 @@ def scenario_black_world():
     # must write nothing meanwhile.
     set_world_strength(scene, 1.0)
     tree, user_file = None, WORKDIR / "user_output"
-    from bl_ext.user_default.ssdo.operators import compat
+    from bl_ext.user_default.ssdo import compat
     tree = compat.compositor_tree(scene)
     user_node = tree.nodes.new("CompositorNodeOutputFile")
     if hasattr(user_node, "base_path"):
@@ -708,7 +713,7 @@ def scenario_lighting_statement():
     """`passes` on the add-on's traced (world kept) and black-world pass EXRs gives the same lit
     image when told which it got, and the layers of Render SSDO's own EXR come back bit for bit."""
     install()
-    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     scene = open_sample("object_on_ground", 48, 36)
     scene.ssdo.pass_samples = 64
     scene.ssdo.output_exr = True
@@ -782,7 +787,7 @@ def scenario_frame_png():
     """The finished frame's PNG is Blender's own PNG of it under the scene's view transform, from
     the add-on (Image.save_render) and from the command line (OpenColorIO with Blender's config)."""
     install()
-    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     import OpenImageIO as oiio
     scene = open_sample("outdoor_sky", 64, 48)
     scene.ssdo.output_exr = True
@@ -814,7 +819,7 @@ def scenario_frame_png():
     # a film-transparent frame: light premultiplied by a coverage from 0 to 1 across the frame,
     # saved by Blender as a render (premultiplied) and by the command line's writer; each file's
     # codes as it holds them (straight colour)
-    from bl_ext.user_default.ssdo.ssdo_addon.exr_io import write_preview
+    from ssdo_addon.files.exr_io import write_preview
     scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
     scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
     coverage = np.linspace(0, 1, 64, dtype=np.float32)[None, :]
@@ -838,7 +843,7 @@ def scenario_frame_png():
     result["transparent"] = {"largest_code_difference": int(difference.max()),
                              "partial_pixels": int(((coverage > 0) & (coverage < 1)).sum() * 48)}
     # through AgX too (OpenColorIO's view transform mixes the channels: divided by alpha first)
-    from bl_ext.user_default.ssdo.ssdo_addon.display import ViewSettings
+    from ssdo_addon.files.display import ViewSettings
     scene.view_settings.view_transform = "AgX"
     image.save_render(str(WORKDIR / "transparent_agx_blender.png"), scene=scene)
     write_preview(WORKDIR / "transparent_agx_cli.png", combined, ViewSettings(view_transform="AgX"))
@@ -908,7 +913,7 @@ def scenario_apply_on_render_frames():
     scene.ssdo.output_path = str(WORKDIR / "shot.exr")
     bpy.ops.render.render(animation=True)
     result["files"] = sorted(p.name for p in WORKDIR.iterdir() if p.name.startswith("shot"))
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(WORKDIR / "shot0002.exr")
     result["has_combined"] = "ViewLayer.SSDO Combined.A" in exr.channels or any("SSDO Combined" in n for n in exr.channels)
     exr.close()
@@ -976,7 +981,7 @@ def projection_error(exr, camera_exr=None, percentile=100):
     of each geometry pixel from that pixel's centre (the given percentile of the pixels; the
     largest by default): 0 for the camera that rendered it, but where a pixel filter blends the
     positions of two surfaces at an edge."""
-    from bl_ext.user_default.ssdo.ssdo_addon.passes import load_passes
+    from ssdo_addon.files.passes import load_passes
     lit = load_passes(exr)
     camera = load_passes(camera_exr).camera if camera_exr is not None else lit.camera
     rows, _ = camera.relative_transforms()
@@ -1036,7 +1041,7 @@ def scenario_stereo_exr_by_view():
     by the command line a view at a time, each with its eye's camera from `camera --view`."""
     install()
     from bl_ext.user_default.ssdo.operators import camera_export
-    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     scene = open_sample("object_on_ground", 48, 36)
     scene.cycles.samples = 4
     scene.render.use_multiview = True                       # Stereo 3D: the views left and right
@@ -1094,7 +1099,7 @@ def scenario_pass_algebra_at_edges():
     scene.render.use_compositing = False
     scene.render.filepath = str(WORKDIR / "edges")
     bpy.ops.render.render(write_still=True)
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io       # any part layout, 4.x or 5.x names
+    from ssdo_addon.files import exr_io       # any part layout, 4.x or 5.x names
     exr = exr_io.open_exr(WORKDIR / "edges.exr")
     try:
         kinds = ("combined", "diffuse_color", "diffuse_direct", "diffuse_indirect")
@@ -1165,7 +1170,7 @@ def scenario_render_border():
     result["cropped"] = run_operator("render")
     result["report"] = scene.ssdo.last_report
     # its EXR re-lights on the command line (the window's camera in its header)
-    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     written = sorted(p for p in WORKDIR.iterdir() if p.name.startswith("window") and p.suffix == ".exr")
     result["relit"] = main(["passes", str(written[0]), "-o", str(WORKDIR / "relit.exr"), "-q"]) if written else None
     if written:
@@ -1207,7 +1212,7 @@ def scenario_two_files():
     """Another file whose scene has the same name, camera and world, with one object hidden: its
     Render SSDO renders its own passes (the cache is keyed by the file and cleared on open)."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     open_sample("cornell_box")
     bpy.data.objects["Tall Block"].hide_render = True
     bpy.ops.wm.save_as_mainfile(filepath=str(WORKDIR / "copy.blend"), copy=True)
@@ -1249,7 +1254,7 @@ def scenario_compiled_march():
     install compiles the march (about 8 s), which so small a frame does not wait for: its first
     render takes the NumPy steps, the next one after the set-up the compiled ones."""
     addon = install()
-    bitmask = addon.ssdo_addon.bitmask
+    bitmask = importlib.import_module("ssdo_addon.estimators.bitmask")
     scene = open_sample("cornell_box", 48, 36)
     result["render"] = run_operator("render")
     # the extension is installed afresh, so numba's cache (in its __pycache__) is empty: the set-up
@@ -1259,12 +1264,12 @@ def scenario_compiled_march():
     result["set_up"] = bitmask._numba_set_up
     import numba
     result["numba"] = numba.__file__
-    addon.ssdo_addon.api.forget_previous_frame()
+    importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()
     result["compiled_update"] = run_operator("update")
     result["compiled_report"] = "march compiled (numba)" in scene.ssdo.last_report
     compiled = {name: np.array(bpy.data.images[name].pixels[:]) for name in ("SSDO Indirect", "SSDO Direct")}
     os.environ[bitmask.COMPILED_SWITCH] = "0"
-    addon.ssdo_addon.api.forget_previous_frame()      # traced again (not the still's layers back)
+    importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()      # traced again (not the still's layers back)
     result["update"] = run_operator("update")         # the kernel again, on the cached passes
     result["reused"] = "reused" in scene.ssdo.last_report
     result["same_bits"] = all(np.array_equal(compiled[name], np.array(bpy.data.images[name].pixels[:]))
@@ -1274,7 +1279,7 @@ def scenario_compiled_march():
 def scenario_declared_properties():
     """scene.ssdo is made from the declarations: each panel setting's property, label and default."""
     install()
-    from bl_ext.user_default.ssdo.ssdo_addon.options import OPTIONS
+    from ssdo_addon.options import OPTIONS
     scene = bpy.context.scene
     rna = scene.ssdo.bl_rna.properties
     result["properties"] = {o.name: {"label": rna[o.name].name, "default": getattr(scene.ssdo, o.name)}
@@ -1307,7 +1312,7 @@ def scenario_context_view():
     change, and lighting the street with the facades the frame does not show. Auto Context renders
     one of its own for this street (the facades run out of the frame)."""
     addon = install()
-    pipeline = addon.operators.pipeline
+    pipeline = addon.pipeline.run
     scene = open_sample("street_canyon", 65, 49)
     scene.camera.data.shift_x, scene.camera.data.shift_y = 0.05, -0.03
     before = snapshot(scene)
@@ -1320,12 +1325,12 @@ def scenario_context_view():
     scene.ssdo.context_view = 50.0
     scene.ssdo.output_exr, scene.ssdo.output_path = True, str(WORKDIR / "context.exr")
     result["context"] = run_operator("render")
-    from bl_ext.user_default.ssdo.ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(WORKDIR / "context.exr")
     result["context_attribute"] = exr.attributes.get("ssdoContextView")
     exr.close()
     # `passes` of that EXR (EXR Passes on: it holds the context view too) lights it to the same bits
-    from bl_ext.user_default.ssdo.ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     result["relit"] = main(["passes", str(WORKDIR / "context.exr"), "-o", str(WORKDIR / "again.exr"), "-q"])
     first, again = (read_layers(WORKDIR / name, names=("SSDO Indirect", "SSDO Combined"))
                     for name in ("context.exr", "again.exr"))
@@ -1348,7 +1353,7 @@ def scenario_denoised_indirect():
     render's Diffuse Indirect denoised as its image was, so the frame is about as smooth as the
     image; subtracting the raw pass (the capture without its Denoise node) left its noise in."""
     addon = install()
-    capture = addon.operators.frame_capture
+    capture = addon.handlers.frame_capture
     rough = {}
     for label in ("raw", "denoised"):
         scene = open_sample("cornell_box", 96, 72)
@@ -1379,16 +1384,16 @@ def scenario_eevee_composite():
     run_operator("render")
     node = compat_group(scene)
     result["cycles_muted"] = node.mute
-    scene.render.engine = addon.operators.compat.engine_id("EEVEE")
-    addon.operators.handlers.on_render_init(scene)
+    scene.render.engine = addon.compat.engine_id("EEVEE")
+    addon.handlers.apply_on_render.on_render_init(scene)
     result["eevee_muted"] = node.mute
     run_operator("render")                              # wired again for an Eevee scene: still muted
     result["eevee_muted_after_render_ssdo"] = compat_group(scene).mute
     scene.render.engine = "CYCLES"
-    addon.operators.handlers.on_render_init(scene)
+    addon.handlers.apply_on_render.on_render_init(scene)
     result["cycles_again_muted"] = node.mute
     node.mute = True                                    # the user's own mute (an A/B comparison) stays
-    addon.operators.handlers.on_render_init(scene)
+    addon.handlers.apply_on_render.on_render_init(scene)
     result["users_mute_kept"] = node.mute
 
 

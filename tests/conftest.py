@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ssdo_addon import exr_io
-from ssdo_addon.synthetic import Box, cosine_directions, look_at_camera, render_boxes
+from ssdo_addon.files import exr_io
+from ssdo_addon.scene.synthetic import Box, cosine_directions, look_at_camera, render_boxes
 
 FLOOR = Box((-10, -10, -1), (10, 10, 0))
 

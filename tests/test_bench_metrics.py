@@ -64,7 +64,7 @@ def test_interior_mask_drops_the_pixels_that_touch_the_background():
 
 def test_the_ray_casting_draws_cosine_weighted_rays():
     """What bench.screen_space_limit and the tests' ray casting (conftest) draw."""
-    from ssdo_addon.synthetic import cosine_directions
+    from ssdo_addon.scene.synthetic import cosine_directions
 
     normal = np.array([0.3, -0.5, 0.81])
     normal /= np.linalg.norm(normal)

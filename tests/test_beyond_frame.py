@@ -1,11 +1,11 @@
-"""Auto Context's measure (ssdo_addon/beyond_frame.py): how much of the frame's view leaves it over
+"""Auto Context's measure (ssdo_addon/estimators/beyond_frame.py): how much of the frame's view leaves it over
 surfaces that run on past its border, against scenes whose answer is known."""
 
 import numpy as np
 
-from ssdo_addon.beyond_frame import continuing_share, open_share
-from ssdo_addon.recipe import AUTO_CONTEXT_CONTINUING, AUTO_CONTEXT_VIEW, context_share
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.estimators.beyond_frame import continuing_share, open_share
+from ssdo_addon.lighting.recipe import AUTO_CONTEXT_CONTINUING, AUTO_CONTEXT_VIEW, context_share
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 from conftest import FLOOR, plane_scene, wall_scene
 

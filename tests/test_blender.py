@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -33,7 +34,7 @@ pytestmark = pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip ins
 def extension_zip(tmp_path_factory):
     """Built and validated with Blender's own extension tool, from the first Blender Python."""
     out = tmp_path_factory.mktemp("dist")
-    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.packaging", "--output-dir", str(out)],
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.commands.packaging", "--output-dir", str(out)],
                                cwd=ROOT, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stdout + completed.stderr
     return Path(completed.stdout.strip().splitlines()[-1])
@@ -47,7 +48,7 @@ def extension_zip_with_numba(tmp_path_factory):
     if not has_numba:
         pytest.skip(f"{PYTHONS[0]} has no numba to bundle (pip install -e \".[fast]\")")
     out = tmp_path_factory.mktemp("dist_numba")
-    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.packaging", "--with-numba", "--platforms",
+    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_addon.commands.packaging", "--with-numba", "--platforms",
                                 "linux-x64", "--output-dir", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stdout + completed.stderr
     return Path(completed.stdout.strip().splitlines()[-1])
@@ -87,6 +88,18 @@ def test_the_build_with_numbas_wheels_installs_them_and_compiles_the_march(pytho
 def test_extension_zip_passes_blenders_validator_and_installs(python, extension_zip, tmp_path):
     result = run_scenario(python, "errors", extension_zip, tmp_path)
     assert result["enabled"] is True
+
+
+def test_the_engine_is_installed_once_from_the_extensions_wheel(python, extension_zip, tmp_path):
+    """The zip carries the engine as a wheel and no copy inside the add-on: Blender installs it in
+    the extension's site-packages (under this test's profile), and it is the one `ssdo_addon`."""
+    with zipfile.ZipFile(extension_zip) as archive:
+        names = archive.namelist()
+    assert not [name for name in names if name.startswith("ssdo_addon/")]
+    assert [name for name in names if name.startswith("wheels/ssdo_addon-")]
+    result = run_scenario(python, "errors", extension_zip, tmp_path)
+    assert result["engine_names"] == ["ssdo_addon"], result
+    assert Path(result["engine_file"]).is_relative_to(tmp_path), result["engine_file"]
 
 
 def test_render_on_every_sample_scene(python, extension_zip, tmp_path):

@@ -135,7 +135,7 @@ def test_a_render_cropped_to_its_border_is_lit_with_the_camera_of_its_window(pyt
     code, err = ssdo(python, "passes", passes, "-o", tmp_path / "lit.exr", "--camera", camera, "--ao-layer",
                      temp=temp)
     assert code == 0, err[-2000:]
-    from ssdo_addon.passes import load_passes
+    from ssdo_addon.files.passes import load_passes
 
     rendered, window = load_passes(passes), Camera.from_json(camera)
     rows, _ = window.relative_transforms()

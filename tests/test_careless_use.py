@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssdo_addon import exr_io
-from ssdo_addon.cli import main
+from ssdo_addon.files import exr_io
+from ssdo_addon.commands.cli import main
 from test_blender import PYTHONS, ROOT
 from test_cli import write_blender_4x
 from conftest import wall_scene
@@ -216,7 +216,7 @@ def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
     assert main(["passes", "in.exr", "-o", "out.exr", "--direct-without-world", "--world-map", "sky.png",
                  "--bounce", "0", "--radius", "0.5"]) == 0     # a short radius: the far floor is open
     assert "decoded from sRGB to linear" in capfd.readouterr().err
-    from ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(workdir / "out.exr")
     direct = exr.read("ViewLayer.SSDO Direct.R")
     exr.close()
@@ -289,7 +289,7 @@ def test_an_unused_world_map_is_checked_and_said_to_be_unused(workdir, capfd):
 
 def test_render_in_a_python_without_bpy_names_the_python_and_the_pip_command(tmp_path):
     """bpy made unimportable (sys.modules['bpy'] = None is how Python marks a module as absent)."""
-    script = ("import sys; sys.modules['bpy'] = None; from ssdo_blender.operators.command import main; "
+    script = ("import sys; sys.modules['bpy'] = None; from ssdo_blender.commands.main import main; "
               "sys.exit(main(sys.argv[1:]))")
     completed = subprocess.run([sys.executable, "-c", script, "render", "sample_blends/cornell_box.blend", "--out",
                                 str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -307,7 +307,7 @@ def _bare_python(folder: Path) -> Path:
 
 def test_the_requirements_check_runs_where_numpy_is_missing(tmp_path):
     python = _bare_python(tmp_path / "venv")
-    completed = subprocess.run([str(python), "ssdo_addon/requirements.py", "numpy", "OpenImageIO"], cwd=ROOT,
+    completed = subprocess.run([str(python), "ssdo_addon/commands/requirements.py", "numpy", "OpenImageIO"], cwd=ROOT,
                                capture_output=True, text=True, timeout=60)
     assert completed.returncode == 2 and "Traceback" not in completed.stderr
     assert completed.stderr.strip().splitlines() == [
@@ -339,7 +339,7 @@ def test_render_refuses_a_million_frames_of_a_short_scene_before_the_first_frame
 
 def test_passes_with_a_blend_camera_points_at_the_camera_command(tmp_path):
     """The bpy-free passes never opens a .blend: one line saying how to get its camera."""
-    script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.cli import main; "
+    script = ("import sys; sys.modules['bpy'] = None; from ssdo_addon.commands.cli import main; "
               "sys.exit(main(sys.argv[1:]))")
     completed = subprocess.run([sys.executable, "-c", script, "passes", "sample_blends/cornell_passes.exr", "-o",
                                 str(tmp_path / "out.exr"), "--camera", "sample_blends/cornell_box.blend"], cwd=ROOT,

@@ -6,9 +6,10 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from ssdo_addon import Camera, SSDOSettings, exr_io
+from ssdo_addon import Camera, SSDOSettings
+from ssdo_addon.files import exr_io
 from ssdo_addon.errors import SSDOInputError
-from ssdo_addon.cli import main
+from ssdo_addon.commands.cli import main
 
 from conftest import wall_scene
 
@@ -366,8 +367,8 @@ def test_camera_json_file_round_trip(tmp_path, passes):
 def test_resolution_and_smoothing_reach_the_kernel_and_are_reported(tmp_path, passes, capsys):
     """--resolution and --smoothing give the layers compute_ssdo gives with those settings, and the
     summary says how the light was traced."""
-    from ssdo_addon.passes import load_passes
-    from ssdo_addon.recipe import NORMAL_RENDER, light_passes
+    from ssdo_addon.files.passes import load_passes
+    from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 
     camera, layers = passes
     source = tmp_path / "in.exr"

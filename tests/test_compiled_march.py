@@ -1,4 +1,4 @@
-"""The compiled march (ssdo_addon/compiled_march.py) against the NumPy steps it stands in for:
+"""The compiled march (ssdo_addon/estimators/compiled_march.py) against the NumPy steps it stands in for:
 the same layers to the bit on every branch of the march. The NumPy steps are the reference."""
 
 import threading
@@ -9,12 +9,14 @@ import pytest
 
 pytest.importorskip("numba")
 
-from ssdo_addon import SSDOSettings, api, bitmask, compiled_march, compute_ssdo  # noqa: E402
-from ssdo_addon.api import trace_camera  # noqa: E402
-from ssdo_addon.context import ContextView, widened_camera  # noqa: E402
-from ssdo_addon.environment import UniformEnvironment  # noqa: E402
-from ssdo_addon.recipe import NORMAL_RENDER, PassContents, light_passes  # noqa: E402
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes, room_scene  # noqa: E402
+from ssdo_addon import SSDOSettings, compute_ssdo
+from ssdo_addon.lighting import compute as api
+from ssdo_addon.estimators import bitmask, compiled_march  # noqa: E402
+from ssdo_addon.lighting.compute import trace_camera  # noqa: E402
+from ssdo_addon.scene.context import ContextView, widened_camera  # noqa: E402
+from ssdo_addon.scene.environment import UniformEnvironment  # noqa: E402
+from ssdo_addon.lighting.recipe import NORMAL_RENDER, PassContents, light_passes  # noqa: E402
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes, room_scene  # noqa: E402
 
 SCREEN_WORLD = PassContents(direct_has_world=False)
 
@@ -281,7 +283,7 @@ def test_the_summary_line_says_when_the_march_ran_compiled(monkeypatch, tmp_path
     """A one-off 1080p command sets no numba up (it would not repay it); a 64x48 one that is made to
     pay for it does, and says so."""
     from conftest import wall_scene
-    from ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
     from test_cli import write_blender_4x
 
     camera, scene = wall_scene(64, 48, wall_color=(0.8, 0.2, 0.1))

@@ -1,13 +1,13 @@
-"""Light from beyond the frame: a context view around the frame (ssdo_addon/context.py)."""
+"""Light from beyond the frame: a context view around the frame (ssdo_addon/scene/context.py)."""
 
 import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon.api import trace_camera
-from ssdo_addon.context import ContextView, widened_camera
+from ssdo_addon.lighting.compute import trace_camera
+from ssdo_addon.scene.context import ContextView, widened_camera
 from ssdo_addon.errors import SSDOInputError
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 # A street seen from 3 m straight above, and a lit wall beside it that the frame never shows:
 # 1.2 m high, 3 m long, 2 m to the left of the frame's centre line.
@@ -89,10 +89,10 @@ def test_a_context_view_that_is_not_the_frame_widened_is_refused_in_one_line():
 def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_path, capfd):
     """What Render SSDO writes with EXR Passes: the frame's passes and, as a part of its own, the
     context view; `passes` of that file lights it with the context, to the same bits."""
-    from ssdo_addon import exr_io, provenance
-    from ssdo_addon.cli import main
-    from ssdo_addon.passes import context_layers
-    from ssdo_addon.recipe import NORMAL_RENDER, light_passes
+    from ssdo_addon.files import exr_io, provenance
+    from ssdo_addon.commands.cli import main
+    from ssdo_addon.files.passes import context_layers
+    from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 
     settings = SSDOSettings()
     camera = look_at_camera((0, 0, 3), (0, 0, 0), 160, 120, fov_deg=50, up=(0, 1, 0)).as_stored()
@@ -109,7 +109,7 @@ def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_pat
                         camera=camera, letters={"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"},
                         direct_has_world=True, attributes={provenance.CONTEXT_VIEW_ATTRIBUTE: 25.0},
                         context=context_layers(context))
-    from ssdo_addon.passes import load_context, load_passes
+    from ssdo_addon.files.passes import load_context, load_passes
 
     passes = load_passes(source)
     expected = light_passes(passes, camera, settings, NORMAL_RENDER, context=load_context(source))

@@ -5,7 +5,7 @@ import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
 
-from ssdo_addon.synthetic import room_scene
+from ssdo_addon.scene.synthetic import room_scene
 
 from conftest import wall_scene
 
@@ -102,11 +102,11 @@ def test_worker_count_does_not_change_a_bit_with_more_bounces():
 def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march():
     # transport.py applies the senders' light to the claims afterwards; bitmask._add_senders
     # gathers it during the march: the same sums in another order
-    from ssdo_addon import bitmask
-    from ssdo_addon.environment import UniformEnvironment
-    from ssdo_addon.gbuffer import prepare_gbuffer
-    from ssdo_addon.kernel import estimate
-    from ssdo_addon.sampling import make_pattern
+    from ssdo_addon.estimators import bitmask
+    from ssdo_addon.scene.environment import UniformEnvironment
+    from ssdo_addon.estimators.gbuffer import prepare_gbuffer
+    from ssdo_addon.estimators.kernel import estimate
+    from ssdo_addon.estimators.sampling import make_pattern
 
     camera, passes = room_scene(96, 72)
     settings = SSDOSettings(samples=3, bounce=1.3, threads=2).validated()
@@ -128,7 +128,7 @@ def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march
 def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
     # above transport.TRANSPORT_PIXEL_SLICES the claims are not kept: the pre-passes light the
     # bounces instead, at a quarter of the steps, to about the same light
-    from ssdo_addon import api
+    from ssdo_addon.lighting import compute as api
 
     camera, passes = room_scene(128, 96)
     albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
@@ -145,7 +145,8 @@ def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
 def test_claims_whose_memory_cannot_be_mapped_bounce_by_a_march_each(monkeypatch):
     # a system that commits what it maps (vm.overcommit_memory 2) may refuse the claims' bound:
     # the frame is lit as a frame too large for its claims is, not failed
-    from ssdo_addon import api, kernel
+    from ssdo_addon.lighting import compute as api
+    from ssdo_addon.estimators import kernel
 
     camera, passes = room_scene(96, 72)
     albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import EquirectEnvironment, SSDOSettings, compute_ssdo
-from ssdo_addon.environment import OctahedralMap, direction_to_equirect_uv, equirect_uv_to_direction
+from ssdo_addon.scene.environment import OctahedralMap, direction_to_equirect_uv, equirect_uv_to_direction
 
 from conftest import plane_scene
 
@@ -66,7 +66,7 @@ def test_a_uniform_map_is_a_uniform_world_with_no_lookups():
 
 def test_a_wall_facing_the_bright_side_of_the_world_gets_more_light():
     """Direct light is directional: SSDO, unlike AO, knows where the light comes from."""
-    from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+    from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
     camera = look_at_camera((0, -6, 1), (0, 0, 1), 96, 64, fov_deg=60)
     scene = render_boxes(camera, [Box((-3, -1, 0), (-2, 1, 2)), Box((2, -1, 0), (3, 1, 2))])
     image = np.zeros((32, 64, 3), np.float32)

@@ -3,7 +3,7 @@
 import numpy as np
 import OpenImageIO as oiio
 
-from ssdo_addon import exr_io
+from ssdo_addon.files import exr_io
 
 
 def _write(path, names, pixels, window=None):

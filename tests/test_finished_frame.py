@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, UniformEnvironment
-from ssdo_addon.display import ViewSettings, blender_config, srgb_encode, to_display
-from ssdo_addon.frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, spread_into_edges,
-                              world_background)
-from ssdo_addon.passes import RenderPasses, sender_radiance
-from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
+from ssdo_addon.files.display import ViewSettings, blender_config, srgb_encode, to_display
+from ssdo_addon.lighting.finished_frame import BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, spread_into_edges, world_background
+from ssdo_addon.files.passes import RenderPasses, sender_radiance
+from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
 
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 ALBEDO = np.float32([0.6, 0.5, 0.4])
 LAMP = np.float32([1.0, 0.9, 0.8])
@@ -126,9 +125,9 @@ def test_the_finished_frame_is_finite_whatever_the_render_holds():
 
 
 def test_world_background_looks_the_map_up_along_each_view_ray():
-    from ssdo_addon.environment import EquirectEnvironment
+    from ssdo_addon.scene.environment import EquirectEnvironment
 
-    from ssdo_addon.synthetic import look_at_camera
+    from ssdo_addon.scene.synthetic import look_at_camera
 
     camera = look_at_camera((0.0, 0.0, 1.0), (5.0, 0.0, 1.0), 32, 24)      # level: the horizon mid-frame
     sky = np.zeros((16, 32, 3), np.float32)
@@ -164,7 +163,7 @@ def test_plain_srgb_codes_are_the_rounded_display_of_the_half_the_exr_holds(view
     """The PNG's looked-up codes equal to_display's values, rounded to 8 bits, of the light as its
     half-float EXR layer holds it (alpha too), divided by alpha where it is partial; light beyond
     the largest half is white, not black."""
-    from ssdo_addon.display import display_codes
+    from ssdo_addon.files.display import display_codes
 
     rng = np.random.default_rng(5)
     linear = (rng.random((37, 41, 4)) ** 3 * 4).astype(np.float32)
@@ -188,7 +187,7 @@ def test_an_edge_over_a_transparent_background_shows_its_surface_colour():
     """A pixel half covered by a surface of linear 0.5 holds 0.25 of light beside alpha 0.5: its
     PNG colour is the surface's, sRGB 0.5 (code 188), as Blender saves it, with alpha 128; never
     the darkened 0.25's (137), nor that divided by alpha again in 8 bits (white)."""
-    from ssdo_addon.display import display_codes
+    from ssdo_addon.files.display import display_codes
 
     linear = np.float32([[[0.25, 0.25, 0.25, 0.5], [0.5, 0.5, 0.5, 1.0], [0.2, 0.1, 0.05, 0.0]]])
     codes = display_codes(linear, ViewSettings())
@@ -215,8 +214,8 @@ def test_the_preview_file_holds_exactly_the_codes(tmp_path, channels):
     flat runs, a ramp, and alpha kept where it is not all opaque."""
     import OpenImageIO as oiio
 
-    from ssdo_addon.display import display_codes
-    from ssdo_addon.exr_io import write_preview
+    from ssdo_addon.files.display import display_codes
+    from ssdo_addon.files.exr_io import write_preview
 
     rng = np.random.default_rng(11)
     linear = (rng.random((45, 67, 4)) ** 2 * 1.5).astype(np.float32)
@@ -240,7 +239,7 @@ def test_a_jpeg_preview_holds_the_light_over_black(tmp_path):
     137, measured with bpy 4.5's save_render), not its straight colour (188)."""
     import OpenImageIO as oiio
 
-    from ssdo_addon.exr_io import write_preview
+    from ssdo_addon.files.exr_io import write_preview
 
     linear = np.zeros((16, 16, 4), np.float32)
     linear[...] = [0.25, 0.25, 0.25, 0.5]
@@ -270,7 +269,7 @@ def test_agx_is_not_plain_srgb():
 def test_a_render_whose_own_light_cannot_be_taken_apart_is_kept_as_rendered():
     """Eevee with Apply on Render: no Diffuse Indirect to swap, its world probe's light in Diffuse
     Light; SSDO's bounce on top measured worse than Eevee's own frame, so the frame stays Eevee's."""
-    from ssdo_addon.frame import RENDER_KEPT
+    from ssdo_addon.lighting.finished_frame import RENDER_KEPT
 
     camera, scene, passes, source = wall_frame(render_bounce=0.0)
     source.own_light_inseparable = True
@@ -282,7 +281,7 @@ def test_a_render_whose_own_light_cannot_be_taken_apart_is_kept_as_rendered():
 
 def test_the_layers_are_stored_in_half_floats_within_a_thousandth(tmp_path):
     """Half the file to write; the finished frame moves by under 1e-3 of itself, positions keep float."""
-    from ssdo_addon import exr_io
+    from ssdo_addon.files import exr_io
 
     rng = np.random.default_rng(3)
     combined = (rng.random((24, 32, 4)) * 50).astype(np.float32)

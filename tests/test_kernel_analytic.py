@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import Camera, SSDOSettings, compute_ssdo
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 from conftest import cosine_weighted_wall_visibility, plane_scene, ray_cast_sky_share, wall_scene
 
@@ -218,7 +218,7 @@ def test_marching_modes_are_translation_and_scale_invariant(mode):
 def test_bitmask_sectors_have_equal_cosine_weighted_solid_angle():
     """The sector table splits each slice's half-circle above the surface into 32 parts of equal
     measure cos(h - gamma) |sin h| dh, so that counting set bits counts projected solid angle."""
-    from ssdo_addon import bitmask
+    from ssdo_addon.estimators import bitmask
 
     for gamma in (-1.2, -0.4, 0.0, 0.7, 1.3):
         h = np.linspace(gamma - np.pi / 2, gamma + np.pi / 2, 200001)
@@ -236,8 +236,8 @@ def test_bitmask_sectors_have_equal_cosine_weighted_solid_angle():
 
 def test_bitmask_finds_the_world_map_s_bright_side():
     """With an environment map, Bitmask looks each slice's visible sectors up in it."""
-    from ssdo_addon.environment import EquirectEnvironment
-    from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+    from ssdo_addon.scene.environment import EquirectEnvironment
+    from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
     camera = look_at_camera((0, -6, 1), (0, 0, 1), 96, 64, fov_deg=60)
     scene = render_boxes(camera, [Box((-3, -1, 0), (-2, 1, 2)), Box((2, -1, 0), (3, 1, 2))])
     image = np.zeros((32, 64, 3), np.float32)
@@ -269,7 +269,7 @@ def test_bounce_strength_scales_the_marching_modes_indirect_light(mode):
 def test_ratio_layers_are_divided_by_their_weight_after_the_blur():
     """Bitmask writes weighted sums and their weight; `normalise` divides, leaving weightless
     (background) pixels as they were and AO within [0, 1]."""
-    from ssdo_addon.kernel import normalise
+    from ssdo_addon.estimators.kernel import normalise
 
     planes = np.zeros((8, 3), np.float32)
     planes[:7, 0], planes[7, 0] = 0.6, 1.2              # weight 1.2: every layer 0.5
@@ -328,7 +328,7 @@ def test_a_sender_seen_from_behind_is_lit_as_the_frame_s_light_turns_with_orient
     only_block = np.where((scene.object_id == 2)[..., None], radiance, 0).astype(np.float32)
 
     def block_light(side):
-        from ssdo_addon import bitmask
+        from ssdo_addon.estimators import bitmask
         kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, side
         try:
             # the fit reads every sender; only the block's light reaches the receivers

@@ -7,10 +7,10 @@ import shutil
 import subprocess
 import sys
 
-from ssdo_addon.cli import build_parser
-from ssdo_blender.operators.command import build_parser as build_blender_parser
+from ssdo_addon.commands.cli import build_parser
+from ssdo_blender.commands.main import build_parser as build_blender_parser
 from ssdo_addon.options import KERNEL_DEFAULTS, OPTIONS, PANEL_SECTIONS
-from ssdo_addon.settings import SSDOSettings
+from ssdo_addon.config.settings import SSDOSettings
 from test_blender import ROOT
 
 sys.path.insert(0, str(ROOT / "farm"))
@@ -95,7 +95,7 @@ def test_the_shipped_presets_set_declared_settings_to_valid_values():
 
 
 def test_the_core_points_render_and_camera_to_the_blender_side(capsys):
-    from ssdo_addon.cli import main
+    from ssdo_addon.commands.cli import main
 
     for command in ("render", "camera"):
         assert main([command, "scene.blend"]) == 2
@@ -106,7 +106,7 @@ def test_the_core_points_render_and_camera_to_the_blender_side(capsys):
 def test_a_kernel_setting_is_one_field_that_reaches_every_surface_it_names():
     """SSDOSettings' fields are the kernel's declarations: each one's Option is made from the field
     (name and default), validated by it, and on every surface it names (the panel's Estimator)."""
-    from ssdo_addon.declaration import field_option
+    from ssdo_addon.config.declaration import field_option
     from ssdo_addon.errors import SSDOInputError
     import pytest
 

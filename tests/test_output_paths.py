@@ -2,7 +2,7 @@
 
 import pytest
 
-from ssdo_addon.paths import numbered_exr
+from ssdo_addon.files.paths import numbered_exr
 
 
 @pytest.mark.parametrize("path, number_always, expected", [

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ssdo_addon import Camera, EquirectEnvironment, SSDOSettings, compute_ssdo
-from ssdo_addon.metrics import relative_rmse
-from ssdo_addon.synthetic import room_scene
+from ssdo_addon.base.metrics import relative_rmse
+from ssdo_addon.scene.synthetic import room_scene
 
 from conftest import plane_scene, wall_scene
 from test_kernel_analytic import _transformed

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOInputError, SSDOSettings, UniformEnvironment
-from ssdo_addon.passes import RenderPasses, sender_radiance
-from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, light_passes
+from ssdo_addon.files.passes import RenderPasses, sender_radiance
+from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, light_passes
 
 from conftest import plane_scene, wall_scene
 
@@ -69,7 +69,7 @@ def test_world_light_choice_names_the_pass_render():
 def test_auto_world_light_traces_with_cycles_and_uses_the_screen_with_eevee():
     """Eevee's Diffuse Light holds its world probe's light, without traced sky shadows: auto swaps
     the world out of an Eevee pass render and brings it in screen space instead."""
-    from ssdo_addon.recipe import DEFAULT_WORLD_LIGHT
+    from ssdo_addon.lighting.recipe import DEFAULT_WORLD_LIGHT
 
     assert DEFAULT_WORLD_LIGHT == "auto"
     assert PassContents.for_world_light("auto", "CYCLES") == NORMAL_RENDER
@@ -80,7 +80,7 @@ def test_auto_world_light_traces_with_cycles_and_uses_the_screen_with_eevee():
 
 
 def test_denoised_pass_light_divides_the_albedo_back_out_where_it_can():
-    from ssdo_addon.passes import MIN_DENOISE_ALBEDO, with_denoised_direct
+    from ssdo_addon.files.passes import MIN_DENOISE_ALBEDO, with_denoised_direct
 
     camera, scene = plane_scene(16, 12)
     raw = np.where(scene.mask[..., None], np.float32([2.0, 2.0, 2.0]), 0).astype(np.float32)
@@ -97,7 +97,7 @@ def test_denoised_pass_light_divides_the_albedo_back_out_where_it_can():
 def test_calibrate_finds_the_whole_frame_and_the_bounce_a_reference_was_lit_with():
     """Calibrate's search (core, no Blender) from a short radius, against an image lit over the
     whole frame with bounce 2: the whole frame (radius 0) is among the radii tried, and found."""
-    from ssdo_addon.calibration import fit
+    from ssdo_addon.lighting.calibration import fit
 
     camera, scene = wall_scene(48, 36, wall_color=(0.8, 0.4, 0.2))
     passes = make_passes(scene, np.where(scene.mask[..., None], LAMP, 0).astype(np.float32))

@@ -7,9 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from ssdo_addon import SSDOSettings, exr_io, provenance
-from ssdo_addon.cli import main
-from ssdo_addon.environment import EquirectEnvironment, UniformEnvironment
+from ssdo_addon import SSDOSettings
+from ssdo_addon.files import exr_io, provenance
+from ssdo_addon.commands.cli import main
+from ssdo_addon.scene.environment import EquirectEnvironment, UniformEnvironment
 
 from test_cli import LETTERS, passes, read_output, write_blender_4x  # noqa: F401 (passes: a fixture)
 

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon.denoise import atrous
+from ssdo_addon.estimators.denoise import atrous
 from ssdo_addon.errors import SSDOInputError
-from ssdo_addon.gbuffer import prepare_gbuffer
-from ssdo_addon.metrics import relative_rmse
-from ssdo_addon.resolution import block_sums, downsample, low_resolution_camera, trace_factor, upsample
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes, room_scene
+from ssdo_addon.estimators.gbuffer import prepare_gbuffer
+from ssdo_addon.base.metrics import relative_rmse
+from ssdo_addon.estimators.resolution import block_sums, downsample, low_resolution_camera, trace_factor, upsample
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes, room_scene
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +148,7 @@ def test_background_beside_the_geometry_changes_no_bit_of_the_upsampled_layers(f
     """The upsampler skips the rows and columns that hold no geometry (an object in front of the
     sky): each surface keeps its own value, and the same frame with 8 columns of background more on
     each side upsamples, inside, to the same bits (AO 1 beside)."""
-    from ssdo_addon.context import widened_camera
+    from ssdo_addon.scene.context import widened_camera
 
     camera = look_at_camera((0.3, -5, 2.0), (0, 0, 0.6), 157, 101, fov_deg=40)
     scene = render_boxes(camera, [Box((-0.6, -0.5, 0.2), (0.7, 0.5, 1.0)), Box((-0.3, -0.3, -0.2), (0.2, 0.2, 0.2))])

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon import api, bitmask, kernel
-from ssdo_addon.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
-from ssdo_addon.synthetic import room_scene
+from ssdo_addon.lighting import compute as api
+from ssdo_addon.estimators import bitmask, kernel
+from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
+from ssdo_addon.scene.synthetic import room_scene
 
 SKY = (0.5, 0.7, 1.0)
 

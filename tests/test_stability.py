@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssdo_addon import Camera, SSDOInputError, SSDOSettings, compute_ssdo
-from ssdo_addon.synthetic import Box, look_at_camera, render_boxes
+from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 from conftest import plane_scene, wall_scene
 
@@ -44,7 +44,7 @@ def test_the_padding_ring_is_background_whatever_the_memory_held():
     """Samples past the border are clamped onto the one-pixel ring around the G-buffer, which must
     read as nothing there (+inf depth, zero position and normal): its planes are made without
     zeroing the pixels inside (gbuffer._ringed), so the memory is dirtied with NaN first."""
-    from ssdo_addon.gbuffer import prepare_gbuffer
+    from ssdo_addon.estimators.gbuffer import prepare_gbuffer
 
     camera, scene = wall_scene(64, 48, wall_color=(1, 1, 1))
     position, normal = scene.position.copy(), scene.normal.copy()

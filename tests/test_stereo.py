@@ -5,7 +5,7 @@ toe-in by turning)."""
 import numpy as np
 import pytest
 
-from ssdo_addon.stereo import StereoRig, eye_model_matrix, eye_shift_x, ndc_per_shift, shifted_projection
+from ssdo_addon.scene.stereo import StereoRig, eye_model_matrix, eye_shift_x, ndc_per_shift, shifted_projection
 
 LENS, SENSOR, WIDTH, HEIGHT = 50.0, 36.0, 64, 48
 # a perspective projection with the sensor fitting the width (Blender's, near 0.1, far 100)

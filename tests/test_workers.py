@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from ssdo_addon import parallel
+from ssdo_addon.base import parallel
 
 pytestmark = pytest.mark.skipif(not parallel.can_fork(), reason="workers are forked only on Linux")
 
@@ -110,7 +110,7 @@ def test_workers_and_threads_follow_the_cores_this_process_may_use():
     import sys
 
     script = ("import os; os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]}); "
-              "from ssdo_addon import SSDOSettings; from ssdo_addon.parallel import BAND_THREADS; "
+              "from ssdo_addon import SSDOSettings; from ssdo_addon.base.parallel import BAND_THREADS; "
               "print(SSDOSettings().worker_count, BAND_THREADS, SSDOSettings(threads=3).worker_count, os.cpu_count())")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
                           cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

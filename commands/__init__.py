@@ -1,0 +1,1 @@
+"""The commands that need Blender's module: `python -m ssdo_blender render|camera`."""

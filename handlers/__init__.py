@@ -1,0 +1,1 @@
+"""Blender's app handlers: Apply on Render and the capture of the frame Blender rendered."""

@@ -1,0 +1,283 @@
+"""Automatic mode and cache invalidation, through Blender's application handlers.
+
+With "Apply on Render" on, every F12 or animation render (also `blender -b file.blend -a`) gets
+SSDO per frame: the needed passes are switched on for the render and captured, with the render's
+own image, to a temporary EXR per frame (frame_capture.py), everything is switched back when the
+render ends, and after each frame the passes are lit and written as `<output>/ssdo_####.exr`
+(SSDO layers, the finished frame `SSDO Combined`, camera; the passes with EXR Passes) and a PNG of the finished frame
+in the scene's view transform, numbered as Blender numbers frames; the SSDO images are updated.
+Every view layer rendered and every view (Stereo 3D's eyes, Multi-View's views) is captured and
+lit on its own, with the camera of that view; their frames carry the layer's name (when there are
+several) and the view's suffix after the number, as Blender names its per-view files.
+
+The finished frame is the render's own image with its diffuse bounce swapped for SSDO's. The
+render keeps its world, so its Diffuse Direct holds the world's light, traced: the recipe adds
+the bounce only (world light counted once) and no world bake is needed, so nothing renders from
+inside a render handler. The compositor runs for a frame before `render_post`, so the SSDO group
+is bypassed during the job (the render's own output files hold the render as it is); when the job
+ends in the UI, the group is wired back and the compositor runs again on the last frame, so the
+Render Result shows that frame finished. An output that cannot be written stops the job before
+its first frame (in `blender -b`, with exit code 2).
+"""
+
+import os
+import shutil
+import tempfile
+
+import bpy
+from bpy.app.handlers import persistent
+
+from dataclasses import replace
+
+from ssdo_addon import SSDOInputError
+from ssdo_addon.files import exr_io, provenance
+from ssdo_addon.estimators.bitmask import load_compiled_steps_early
+from ssdo_addon.files.passes import load_passes, with_denoised_indirect
+from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
+from .. import compat
+from . import frame_capture
+from ..pipeline import pass_render, run, scene_inputs, writeback
+from ..pipeline.scene_state import SettingsGuard
+
+_captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
+_failed: dict = {}     # scene -> frames that could not be lit, while its render runs
+_IGNORED_PREFIX = "SSDO"
+EXIT_INPUT_ERROR = 2
+
+
+def _active(scene) -> bool:
+    settings = getattr(scene, "ssdo", None)
+    return settings is not None and settings.apply_on_render and not run.STATE.running
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph):
+    """Any edit of the scene's data but our own images and node groups makes the cache stale."""
+    if run.STATE.running:
+        return
+    world_tree = scene.world.node_tree if scene.world is not None else None
+    for update in depsgraph.updates:
+        data = update.id
+        if isinstance(data, (bpy.types.Scene, bpy.types.World)) or (world_tree is not None and
+                                                                    data.original == world_tree):
+            continue  # scene settings and the world (its nodes too) are in the fingerprint / world key
+        if data.name.startswith(_IGNORED_PREFIX):
+            continue
+        run.mark_dirty(scene.name_full)
+        return
+
+
+@persistent
+def on_render_init(scene, *_):
+    if run.STATE.running:
+        return      # the add-on's own render (passes, Calibrate's reference): the user's nodes stay as set
+    writeback.follow_engine(scene)          # every user's render: Eevee's frame passes the group unchanged
+    if not _active(scene):
+        return
+    try:
+        writeback.check_writable(writeback.frame_output_path(scene.ssdo.output_path, scene.frame_start, True))
+    except SSDOInputError as error:
+        _stop_job(scene, f"Apply on Render cannot write its frames: {error}")
+        return
+    layers = rendered_view_layers(scene)
+    clash = _clashing_layer_names(layers)
+    if clash:
+        _stop_job(scene, f"Apply on Render cannot write its frames: view layers {clash} would write the same "
+                         "files; rename one")
+        return
+    guard = SettingsGuard()
+    folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
+    try:
+        for layer in layers:
+            pass_render.enable_passes(guard, layer, frame=True)
+        frame_capture.install(guard, scene, layers, folder)
+        writeback.bypass_group(guard, scene)
+    except Exception:
+        guard.restore()
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
+    _failed[scene.name_full] = []
+    load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
+
+
+def rendered_view_layers(scene) -> list:
+    """The view layers a render of `scene` makes: with Render Single Layer the active one, else
+    every one switched on (none switched on: the first, which the capture then reads)."""
+    context = bpy.context
+    if scene.render.use_single_layer and context.scene == scene and context.view_layer is not None:
+        return [context.view_layer]
+    return [layer for layer in scene.view_layers if layer.use] or [scene.view_layers[0]]
+
+
+def _layer_suffix(layer_names: list, name: str) -> str:
+    """A view layer's part of its finished frames' names: none when it is the only one rendered,
+    else '_' and its name made safe for a file name (bpy.path.clean_name)."""
+    return "" if len(layer_names) == 1 else "_" + bpy.path.clean_name(name)
+
+
+def _clashing_layer_names(layers) -> str:
+    """'A.B' and 'A_B' where two layers' names are the same once made safe for a file name."""
+    names = [layer.name for layer in layers]
+    seen = {}
+    for name in names:
+        other = seen.setdefault(_layer_suffix(names, name), name)
+        if other != name:
+            return f"'{other}' and '{name}'"
+    return ""
+
+
+def _stop_job(scene, message: str) -> None:
+    """A job that cannot deliver its frames fails visibly: in `blender -b` the process ends with
+    exit code 2 before any frame renders (an exception in a handler is printed and ignored);
+    in the UI the message goes to the panel's last report and the console."""
+    print(f"SSDO: error: {message}", flush=True)
+    scene.ssdo.last_report = f"error: {message}"
+    if bpy.app.background:
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        shutil.rmtree(bpy.app.tempdir, ignore_errors=True)
+        os._exit(EXIT_INPUT_ERROR)
+
+
+@persistent
+def on_render_post(scene, *_):
+    capture = _captures.get(scene.name_full)
+    if capture is None or run.STATE.running:
+        return
+    _, folder, layer_names = capture
+    # every layer's every view; the first layer's first view last, so that the SSDO images hold
+    # it: the one the compositor group reads once the job ends
+    for index, layer_name in reversed(list(enumerate(layer_names))):
+        for view, view_suffix in reversed(scene_inputs.render_views(scene)):
+            what = ", ".join(part for part in (layer_name if len(layer_names) > 1 else "", view) if part)
+            label = f"{scene.frame_current} ({what})" if what else str(scene.frame_current)
+            passes_path = frame_capture.captured_file(folder, scene.frame_current, index, view_suffix)
+            suffix = _layer_suffix(layer_names, layer_name) + view_suffix
+            _light_or_record(scene, label, lambda: _light_frame(scene, passes_path, layer_name, view, suffix))
+
+
+def _light_or_record(scene, label: str, light) -> None:
+    """Run `light()`; a failure is printed and recorded, and the job goes on (it fails at its end)."""
+    try:
+        light()
+    except SSDOInputError as error:
+        print(f"SSDO: error: frame {label}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(label)
+    except Exception as error:       # a full disk, a stuck worker, a bug: the job still fails visibly
+        import traceback
+
+        traceback.print_exc()
+        print(f"SSDO: error: frame {label}: {type(error).__name__}: {error}", flush=True)
+        _failed.setdefault(scene.name_full, []).append(label)
+
+
+@persistent
+def on_render_done(scene, *_):
+    capture = _captures.pop(scene.name_full, None)
+    failed = _failed.pop(scene.name_full, [])
+    if capture is not None:
+        guard, folder, layer_names = capture
+        guard.restore()
+        shutil.rmtree(folder, ignore_errors=True)
+        if scene.ssdo.output_compositor and not failed and compat.compositing_enabled(scene):
+            # the group in place with the last frame's images (a scene where Render SSDO never ran
+            # has none), so that the next composite of that frame is its finished frame; in the UI
+            # the compositor runs again at once, on the Render Result. A scene that does not
+            # composite is left so (4.x: wiring the group would switch its use_nodes on)
+            wiring = writeback.setup_compositor(scene, writeback.scene_images(scene),
+                                                scene.view_layers.get(layer_names[0]))
+            for note in wiring.notes(scene):
+                print(f"SSDO: {note}", flush=True)
+            if not bpy.app.background:
+                bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
+    if failed:
+        _stop_job(scene, f"Apply on Render could not light frame(s) {', '.join(map(str, failed))}")
+
+
+def _recomposite(scene_name: str):
+    """Run the compositor again on the Render Result, now that the SSDO images hold the last
+    frame's layers (as Blender does when a node changes after a render)."""
+    scene = bpy.data.scenes.get(scene_name)
+    tree = compat.compositor_tree_or_none(scene) if scene is not None else None
+    if tree is not None:
+        node = tree.nodes.get(writeback.NODE_PREFIX + "Group")
+        if node is not None:
+            node.mute = node.mute        # tags the tree: the compositor re-executes in the UI
+        tree.update_tag()
+    return None
+
+
+def _denoised_indirect_light(path):
+    """The captured render's denoised Diffuse Indirect x Diffuse Color, if it was denoised."""
+    exr = exr_io.open_exr(path)
+    try:
+        names = [f"{frame_capture.DENOISED_INDIRECT_SLOT}.{c}" for c in "RGB"]
+        return exr_io.read_passes(exr, {"light": names})["light"] if all(n in exr.channels for n in names) else None
+    finally:
+        exr.close()
+
+
+def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
+    """Light one view layer's view of the frame just rendered, with the camera of that view, and
+    write its finished frame (`suffix` after the frame number)."""
+    settings = scene.ssdo
+    frame = scene.frame_current
+    passes = load_passes(passes_path)
+    denoised = _denoised_indirect_light(passes_path)
+    if denoised is not None:
+        passes = with_denoised_indirect(passes, denoised)
+    os.unlink(passes_path)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    camera = scene_inputs.rendered_camera(scene, depsgraph, view)  # a cropped border: its window
+    source = passes.frame_source(world_in_image=True)
+    if source is not None:
+        source = replace(source, film_transparent=scene.render.film_transparent,
+                         own_light_inseparable=scene.render.engine != "CYCLES")
+    kernel_settings = settings.kernel_settings()
+    lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source, ao=settings.ao_layer,
+                            reuse=True)
+    path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
+    passes.layer = layer_name
+    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source,
+                      lit_with=provenance.header(None, kernel_settings))
+    print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
+
+
+# Settings renamed since files were saved with them: old name -> new (same type, same enum order).
+RENAMED_SETTINGS = {"gbuffer_samples": "pass_samples", "gbuffer_engine": "pass_engine"}
+
+
+@persistent
+def on_load(*_):
+    """File > Open and Revert: another file's (or the saved file's) passes must never come back;
+    settings saved under their old names are carried over."""
+    run.clear_cache()
+    for scene in bpy.data.scenes:
+        stored = scene.get("ssdo")
+        if stored is None:
+            continue
+        for old, new in RENAMED_SETTINGS.items():
+            if old in stored and new not in stored:
+                stored[new] = stored[old]
+                del stored[old]
+
+
+_HANDLERS = (("load_post", on_load), ("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),
+             ("render_post", on_render_post), ("render_complete", on_render_done),
+             ("render_cancel", on_render_done))
+
+
+def register():
+    for name, function in _HANDLERS:
+        getattr(bpy.app.handlers, name).append(function)
+
+
+def unregister():
+    for name, function in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while function in handlers:
+            handlers.remove(function)
+    run.clear_cache()

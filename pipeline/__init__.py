@@ -1,0 +1,1 @@
+"""Render SSDO's pipeline inside Blender: the pass render, scene inputs and state, writing back."""

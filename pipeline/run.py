@@ -1,0 +1,441 @@
+"""The SSDO pipeline in Blender: passes -> kernel -> layers, as one plain synchronous call.
+
+`SSDORun.stages()` is a generator that does one stage per step, so the interactive operator can
+step it from a timer (and stop between stages on Esc) while batch jobs, farms and headless bpy
+simply call `run()`. The passes of the last render are cached per scene and reused while only
+kernel parameters change; any edit to the scene's data (seen by the depsgraph handler), its frame,
+camera, resolution, view layer or pass settings invalidates them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+
+import bpy
+
+from ssdo_addon import ContextView, SSDOInputError
+from ssdo_addon.estimators import bitmask
+from ssdo_addon.files import provenance
+from ssdo_addon.lighting.compute import trace_camera
+from ssdo_addon.estimators.beyond_frame import continuing_share
+from ssdo_addon.scene.context import border_of
+from ssdo_addon.estimators.resolution import trace_factor
+from ssdo_addon.lighting.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
+from . import overscan, pass_render, scene_inputs, writeback
+from .scene_state import plain_copy
+from .world_fingerprint import world_key
+
+
+# The context view renders with this many times fewer samples than the pass render: its cells
+# are the traced grid's, each the size of many frame pixels, and its light is far and second-order.
+CONTEXT_SAMPLE_DIVISOR = 4
+# Stereo 3D renders a view per eye; the pass render turns it off and renders the camera's own view.
+STEREO_NOTE = "Stereo 3D: lit the camera's own view, which the composite gives to each eye"
+
+
+@dataclass
+class CachedPasses:
+    fingerprint: tuple
+    passes: object         # as rendered, with the guard band
+    camera: object         # the camera they were rendered with
+    border: tuple = (0, 0)
+    frame_camera: object = None   # the frame's own camera (written to EXRs)
+    frame: object = None          # frame.FrameSource: the image the finished frame is made from
+    context: object = None        # ssdo_addon.ContextView around the frame, for `context_key`
+    context_key: tuple = ()
+    continuing: float | None = None   # beyond_frame.continuing_share of the passes, once measured
+
+
+@dataclass
+class _State:
+    running: bool = False
+    dirty: set = field(default_factory=set)
+    cache: dict = field(default_factory=dict)
+    renders: int = 0            # pass renders done this session (tests and the panel read it)
+    folder: str | None = None
+
+    def temp_folder(self) -> str:
+        """Inside Blender's own session folder, which Blender removes when it quits (add-ons are
+        not unregistered then), so cached passes never outlive the session."""
+        if self.folder is None or not os.path.isdir(self.folder):
+            self.folder = tempfile.mkdtemp(prefix="ssdo_passes_", dir=bpy.app.tempdir or None)
+        return self.folder
+
+
+STATE = _State()
+
+
+def clear_cache() -> None:
+    STATE.cache.clear()
+    STATE.dirty.clear()
+    if STATE.folder and os.path.isdir(STATE.folder):
+        shutil.rmtree(STATE.folder, ignore_errors=True)
+    STATE.folder = None
+
+
+@contextlib.contextmanager
+def running():
+    """While the add-on renders for itself (its handlers then stay out), whatever happens; nested
+    uses leave it as the outer one set it."""
+    outer, STATE.running = STATE.running, True
+    try:
+        yield
+    finally:
+        STATE.running = outer
+
+
+def has_cached(scene) -> bool:
+    return scene.name_full in STATE.cache
+
+
+def mark_dirty(scene_key: str) -> None:
+    STATE.dirty.add(scene_key)
+
+
+def context_refused(scene, kernel_settings) -> str | None:
+    """Why no context view can be rendered for `scene` with these kernel settings, or None."""
+    camera = scene.camera.data if scene.camera is not None else None
+    return "it needs mode Bitmask" if kernel_settings.mode != "bitmask" else \
+        "a panoramic camera has no wider view" if camera is not None and camera.type == "PANO" else \
+        "it needs square pixels" if scene.render.pixel_aspect_x != scene.render.pixel_aspect_y else None
+
+
+def auto_context_measures(scene, settings, kernel_settings) -> bool:
+    """Whether Auto Context decides this run's context view from the pass render: it is on, no
+    Context View and no Guard Band is set (the user's own choices of what lies past the border),
+    and a context view can be rendered here."""
+    return (settings.auto_context and settings.context_view <= 0 and settings.guard_band <= 0
+            and context_refused(scene, kernel_settings) is None)
+
+
+def context_grid(camera, kernel_settings, share: float) -> tuple:
+    """(trace factor, (cells per side)) of the context view `share` % around a frame seen by
+    `camera`: the traced grid's cells, widened (overscan.context_cells)."""
+    factor = trace_factor(kernel_settings.resolution, camera.height)
+    return factor, overscan.context_cells(-(-camera.width // factor), -(-camera.height // factor), share)
+
+
+def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tuple, path: str):
+    """(ContextView, samples): the context view on `grid` (context_grid) rendered as the pass render
+    is, with CONTEXT_SAMPLE_DIVISOR times fewer samples (`settings`: the scene's SSDO settings)."""
+    samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
+    passes, _, camera = pass_render.render_passes(scene, view_layer, settings.pass_engine, samples, path,
+                                                  keep_world=keep_world, denoise=settings.denoise_passes,
+                                                  context_view=grid)
+    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
+                       mask=passes.mask, albedo=passes.diffuse_color), samples
+
+
+def guard_band_rendered(scene, settings, kernel_settings) -> float:
+    """The guard band the pass render gets: none where a context view set by the user covers it."""
+    covered = settings.context_view > 0 and context_refused(scene, kernel_settings) is None
+    return 0.0 if covered else settings.guard_band
+
+
+def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents) -> tuple:
+    """What the cached passes depend on: the file (another file's scene may share the name; the
+    cache is also cleared on File > Open and Revert), the scene's settings and camera, and the
+    world wherever a render holds it (world_rendered). Edits of the scene's data mark it dirty
+    (handlers); the world's own edits are judged here, by what they do to its light."""
+    # whether the passes hold the world's light (a traced world) is its own key: it decides what
+    # SSDO adds, whatever the world is
+    world = (contents.direct_has_world, world_key(scene.world) if world_rendered(settings, contents) else None)
+    return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
+            settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
+            round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
+            camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
+
+
+def world_rendered(settings, contents) -> bool:
+    """Whether the cached renders hold the world's light: a traced world's passes, and Cycles'
+    filtered frame, whose background, glossy and transmission see the world in either world mode
+    (pass_render.render_frame); Eevee's screen-space frame renders with a black world."""
+    return contents.direct_has_world or (settings.filtered_frame and settings.pass_engine == "CYCLES")
+
+
+# Render settings that change no pixel of the passes or the frame render.
+_UNRENDERED = {"filepath", "frame_path", "use_lock_interface", "use_persistent_data", "threads_mode", "threads",
+               "use_save_buffers", "preview_pixel_size", "display_mode"}
+
+
+def render_settings_key(scene) -> str:
+    """A digest of the scene's render, Cycles and Eevee settings: glossy bounces, the pixel filter,
+    clamping, the denoiser... all reach the frame render (and some the pass render), and a scene's
+    settings are not seen by the depsgraph handler."""
+    import hashlib
+
+    digest = hashlib.sha1()
+    for owner in (scene.render, getattr(scene, "cycles", None), getattr(scene, "eevee", None)):
+        if owner is None:
+            continue
+        for prop in owner.bl_rna.properties:
+            if prop.identifier in _UNRENDERED or prop.type in ("POINTER", "COLLECTION") or prop.identifier == "rna_type":
+                continue
+            value = getattr(owner, prop.identifier, None)
+            digest.update(repr((prop.identifier, plain_copy(value))).encode())
+    return digest.hexdigest()
+
+
+def _console(message: str) -> None:
+    print(f"SSDO: {message}", flush=True)
+
+
+class SSDORun:
+    """One run for one scene and frame. report(level, message) shows messages to the user."""
+
+    STAGES = ("Checking the scene", "Reading the world light", "Rendering passes", "Lighting", "Writing layers")
+
+    def __init__(self, scene, view_layer=None, report=None, rerun_only=False, output_path=None,
+                 progress=None):
+        self.scene = scene
+        self.view_layer = view_layer or scene.view_layers[0]
+        self.report = report or (lambda level, message: _console(message))
+        self.rerun_only = rerun_only
+        self.output_path = output_path
+        self.progress = progress
+        self.timings: dict[str, float] = {}
+        self.notes: list[str] = []
+        self.result = None
+        self.passes = None
+        self.written = None
+        self.frame = None
+        self.context_share = 0.0     # the context view's share this run rendered (or kept)
+
+    @property
+    def key(self) -> str:
+        return self.scene.name_full
+
+    def stages(self):
+        """Do the work, one stage per step; always leaves the scene as it was. Each step's work is
+        the add-on's own (its handlers stay out, its updates flushed before the step ends); between
+        steps, where the modal operator lets the user edit, the handlers see the user's edits, so
+        one then makes the cached passes stale for the next run."""
+        settings = self.scene.ssdo
+        kernel_settings = settings.kernel_settings()
+        contents = PassContents.for_world_light(settings.world_light.lower(), settings.pass_engine)
+        work = self._stages(settings, kernel_settings, contents)
+        try:
+            while True:
+                with running():
+                    stage = next(work, None)
+                    if stage is None:
+                        return
+                    self.view_layer.update()     # our own changes' updates, seen while running
+                yield stage
+        finally:
+            with running():
+                work.close()           # stopped between steps (Esc): its finally restores, as ours
+
+    def _stages(self, settings, kernel_settings, contents):
+        try:
+            bitmask.load_compiled_steps_early(kernel_settings)   # numba set up beside the pass render
+            yield self.STAGES[0]
+            start = time.perf_counter()
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
+            fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
+            cached = STATE.cache.get(self.key)
+            fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
+            if self.rerun_only and not fresh:
+                raise SSDOInputError("the scene changed since the last SSDO render (or there was none): "
+                                     "use Render SSDO")
+            output = self._output_path()
+            if output:
+                writeback.check_writable(output)      # before any render: never fail after the work
+            if self.scene.render.use_multiview:
+                self.notes.append(STEREO_NOTE)
+            self.timings["check"] = time.perf_counter() - start
+
+            yield self.STAGES[1]
+            start = time.perf_counter()
+            environment = None
+            if contents.direct_has_world:
+                self.notes.append("world: traced by the engine")
+            else:
+                environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
+                self.notes.append(f"world: screen space, {kind}")
+            self.timings["world"] = time.perf_counter() - start
+
+            if not fresh:
+                yield self.STAGES[2]
+                start = time.perf_counter()
+                path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
+                passes, border, render_camera = pass_render.render_passes(
+                    self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
+                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
+                    keep_world=contents.direct_has_world,
+                    denoise=settings.denoise_passes)
+                STATE.renders += 1
+                self.timings["render"] = time.perf_counter() - start
+                start = time.perf_counter()
+                frame = None
+                if settings.filtered_frame:
+                    frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
+                                                     settings.pass_samples, path.replace(".exr", "_frame.exr"),
+                                                     keep_world=contents.direct_has_world)
+                cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
+                STATE.cache[self.key] = cached
+                STATE.dirty.discard(self.key)
+                if frame is not None:
+                    self.timings["frame render"] = time.perf_counter() - start
+            else:
+                self.notes.append("passes: cached")
+
+            context = self._context_view(settings, kernel_settings, contents, cached)
+
+            yield self.STAGES[3]
+            start = time.perf_counter()
+            passes = cached.passes
+            if not passes.mask.any():
+                raise SSDOInputError("nothing is visible from the camera: every pixel is background")
+            lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
+                                    progress=self.progress, frame=None, ao=settings.ao_layer, reuse=True,
+                                    context=context)
+            passes = cropped_passes(passes, cached.border)
+            frame = cached.frame
+            if frame is None:       # the pass render's own image: aliased edges, no glossy bounce
+                frame = passes.frame_source(world_in_image=contents.direct_has_world)
+                if frame is not None:
+                    frame = replace(frame, film_transparent=self.scene.render.film_transparent)
+            lit, camera = cropped_result(lighting, cached.border), cached.frame_camera or cached.camera
+            window = scene_inputs.cropped_window(self.scene)
+            if window is not None:   # F12 renders the border's window alone: the layers are that window's
+                passes, lit, frame, camera = windowed(passes, lit, frame, camera, window)
+                self.notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
+            self.result = finish(lit, frame, passes.mask, camera, environment)
+            self.notes.append(trace_note(lighting.stats))
+            if lighting.stats["compiled_march"]:
+                self.notes.append("march compiled (numba)")
+            if skip_note(lighting.stats):
+                self.notes.append(skip_note(lighting.stats))
+            if bitmask.numba_failure:
+                self.notes.append(f"numba could not be used ({bitmask.numba_failure}): the march ran in NumPy")
+            self.notes.append(f"frame: {self.result.frame_note}")
+            self.frame = frame
+            self.passes = passes
+            self.timings["kernel"] = time.perf_counter() - start
+
+            yield self.STAGES[4]
+            start = time.perf_counter()
+            path = self._output_path()
+            wiring = writeback.publish(self.scene, passes, self.result, contents, camera, path, frame=self.frame,
+                                        view_layer=self.view_layer,
+                                        lit_with={**provenance.header(environment, kernel_settings),
+                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
+                                                     if context is not None else {})},
+                                        # a window's EXR holds no context view: it lines up with the
+                                        # whole frame's grid, and `passes` then says it is left out
+                                        context=context if window is None else None)
+            self.notes += wiring.notes(self.scene)
+            self.written = path
+            self.timings["write"] = time.perf_counter() - start
+            settings.last_report = self.summary()
+        finally:
+            # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
+            self.view_layer.update()
+
+    def _context_view(self, settings, kernel_settings, contents, cached):
+        """The context view around the frame (rendered, or kept from the last run when the frame's
+        passes and the traced grid are the same), or None when off or not possible here."""
+        share = self._context_share(settings, kernel_settings, cached)
+        if share <= 0:
+            return None
+        why_not = context_refused(self.scene, kernel_settings)
+        if why_not:
+            if settings.context_view > 0:          # asked for, not Auto Context's: say why not
+                self.notes.append(f"context view: off ({why_not})")
+            return None
+        if settings.guard_band > 0:
+            self.notes.append("guard band: not rendered, the context view covers it")
+        grid = context_grid(cached.camera, kernel_settings, share)
+        key = (cached.fingerprint,) + grid
+        if cached.context_key == key:
+            return cached.context
+        if self.rerun_only:
+            raise SSDOInputError("the context view must be rendered again (its Resolution or share changed): "
+                                 "use Render SSDO")
+        start = time.perf_counter()
+        path = os.path.join(STATE.temp_folder(), f"context_{abs(hash(self.key))}.exr")
+        context, samples = render_context_view(self.scene, self.view_layer, settings, contents.direct_has_world,
+                                               grid, path)
+        self.timings["context render"] = time.perf_counter() - start
+        try:
+            border_of(context.camera, trace_camera(cached.camera, kernel_settings))
+        except SSDOInputError:
+            # the render drew another camera than the one set up: an animated or driven lens or
+            # shift wins over the settings guard, or a lens under Blender's 1 mm
+            self.notes.append("context view: off (the camera rendered is not the frame's widened: "
+                              "an animated or driven lens or shift?)")
+            return None
+        cached.context, cached.context_key = context, key
+        self.notes.append(f"context view: {context.camera.width}x{context.camera.height}, {samples} samples")
+        return cached.context
+
+    def _context_share(self, settings, kernel_settings, cached) -> float:
+        """Context View's share, or Auto Context's from the passes' continuing share (measured once
+        per pass render, with the probe's own settings: beyond_frame.py), said in the report."""
+        measured = auto_context_measures(self.scene, settings, kernel_settings)
+        if measured and cached.continuing is None:
+            passes = cached.passes
+            cached.continuing = continuing_share(passes.position, passes.normal, cached.camera, passes.mask)
+        self.context_share = context_share(settings.context_view, settings.auto_context,
+                                           cached.continuing if measured else None)
+        if measured:
+            self.notes.append(f"Auto Context: {100 * cached.continuing:.1f} % of the view leaves the frame over "
+                              "surfaces running past its border, " + (f"a {self.context_share:.0f} % context view"
+                                                                     if self.context_share else "no context view"))
+        return self.context_share
+
+    def _output_path(self):
+        settings = self.scene.ssdo
+        return self.output_path or (writeback.frame_output_path(settings.output_path, self.scene.frame_current)
+                                    if settings.output_exr else None)
+
+    def run(self):
+        for stage in self.stages():
+            self.report("INFO", f"{stage}...")
+        return self.result
+
+    def summary(self, paths: bool = True) -> str:
+        """Seconds per stage and what was done; `paths` False leaves out the file written (for a
+        caller that names it itself)."""
+        stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in self.timings.items())
+        notes = self.notes + ([f"wrote {self.written}"] if paths and self.written else [])
+        return "; ".join([stages] + notes)
+
+
+RESULT_LAYERS = ("direct", "indirect", "ao", "lit")
+PASS_FIELDS = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
+               "combined", "diffuse_indirect")
+FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect")
+
+
+def _cut(record, names, cut):
+    """`record` (a dataclass) with the arrays `names` (those it holds) cut the same way."""
+    return replace(record, **{name: cut(getattr(record, name)) for name in names if getattr(record, name) is not None})
+
+
+def cropped_result(result, border):
+    if not any(border):
+        return result
+    return _cut(result, RESULT_LAYERS, lambda array: overscan.crop(array, border))
+
+
+def cropped_passes(passes, border):
+    if not any(border):
+        return passes
+    return _cut(passes, PASS_FIELDS, lambda array: overscan.crop(array, border))
+
+
+def windowed(passes, result, frame, camera, window):
+    """The passes, layers, frame source and camera of a window of the frame (left, top, width,
+    height; scene_inputs.cropped_window): what a render cropped to its border shows."""
+    left, top, width, height = window
+    cut = lambda array: array[top:top + height, left:left + width]
+    return (_cut(passes, PASS_FIELDS, cut), _cut(result, RESULT_LAYERS, cut),
+            _cut(frame, FRAME_FIELDS, cut) if frame is not None else None, camera.window(*window).as_stored())

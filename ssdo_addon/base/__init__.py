@@ -1,0 +1,1 @@
+"""What every stage leans on: memory budgets, worker pools, error metrics."""

@@ -1,0 +1,1 @@
+"""Reading passes and writing layers: EXR, display PNGs, paths written whole, provenance."""
