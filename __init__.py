@@ -13,9 +13,12 @@ def _modules():
     return (properties, operators, panels)
 
 
-def register():
-    for module in _modules():
-        module.register()
+def register(install_presets: bool = True):
+    """install_presets False: a command registers the add-on without writing the user's profile."""
+    properties, operators, panels = _modules()
+    properties.register()
+    operators.register()
+    panels.register(install_presets)
 
 
 def unregister():

@@ -197,7 +197,7 @@ def ssdo_pass_render(scene, folder, samples, guard_band=0.0, keep_world=True, de
 
 
 def crop(array, border):
-    return addon().pipeline.overscan.crop(array, border)
+    return importlib.import_module("ssdo_addon.lighting.crop").crop(array, border)
 
 
 def ssdo_inputs(scene):
@@ -221,7 +221,7 @@ def write_exr_seconds(path, passes, result, contents, camera) -> float:
     package = addon()
     start = time.perf_counter()
     package.pipeline.writeback.write_exr(path, passes, result, contents, camera)
-    importlib.import_module("ssdo_addon.files.exr_io").write_preview(path + ".png", result.lit)
+    importlib.import_module("ssdo_addon.files.preview").write_preview(path + ".png", result.lit)
     seconds = time.perf_counter() - start
     os.unlink(path)
     os.unlink(path + ".png")

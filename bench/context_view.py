@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ssdo_addon.estimators.bitmask import HIDDEN_SIDES
+from ssdo_addon.estimators.hidden_side import HIDDEN_SIDES
 from ssdo_addon.config.settings import SSDOSettings
 
 from . import frame_quality as fq
@@ -36,7 +36,7 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     """Render SSDO with Context View `share`; `continued` False: without the continuation past the
     border, `connected` False: each sample covering its own slab alone (kernel switches no panel
     shows, set here through the scene's settings); hidden_side: what a sender seen from behind
-    sends (bitmask.HIDDEN_SIDE, set for this run)."""
+    sends (the hidden_side setting)."""
     scene = fq.open_scene(blender, name, config.width, config.height)
     package = blender.addon()
     package.pipeline.run.clear_cache()
@@ -48,16 +48,12 @@ def ssdo_run(blender, name, config, share: float, continued: bool = True, bounce
     run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     group = type(scene.ssdo)
     declared = group.kernel_settings
-    if not continued or not connected:
-        group.kernel_settings = lambda self: declared(self).with_(continue_past_border=continued,
-                                                                  connect_surfaces=connected)
-    bitmask = importlib.import_module("ssdo_addon.estimators.bitmask")
-    kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, hidden_side
+    group.kernel_settings = lambda self: declared(self).with_(continue_past_border=continued,
+                                                              connect_surfaces=connected, hidden_side=hidden_side)
     try:
         run.run()
     finally:
         group.kernel_settings = declared
-        bitmask.HIDDEN_SIDE = kept
     combined = fq._image_rgba("SSDO Combined", config.height, config.width)[..., :3]
     timings = dict(run.timings)
     return dict(rgb=combined, mask=np.asarray(run.passes.mask, bool), timings=timings,

@@ -357,50 +357,81 @@ def _label(contender, scene0, config) -> str:
 
 
 def tables(data) -> list[str]:
+    """frame_quality.md (and the end of results.md), from what `run` measured: how it was measured,
+    the pixel sets, then each table."""
+    return (_introduction(data) + _pixel_sets(data) + _notes(data) + _error_tables(data) + _brightness_table(data)
+            + _time_table(data) + _band_table(data))
+
+
+def _scene_columns(scenes) -> list[str]:
+    """A table's head and rule with a column per scene."""
+    names = [s["scene"] for s in scenes]
+    return ["| contender | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
+
+
+def _introduction(data) -> list[str]:
+    """The reference, the contenders' settings, the source measured and the pixel sets, in words."""
     config = data["config"]
     scenes = data["scenes"]
-    names = [s["scene"] for s in scenes]
     s0 = scenes[0]["reference_settings"]
-    head = "| contender | " + " | ".join(names) + " |"
-    rule = "| --- |" + " --- |" * len(names)
-    lines = [f"Blender {data['blender']}, {config['width']}x{config['height']}. Reference: Cycles "
-             f"{config['reference_samples']} spp (two halves of {config['reference_samples'] // 2}), adaptive "
-             f"sampling and denoising off, the scenes' own settings: max {s0['max_bounces']} bounces, "
-             f"{s0['diffuse_bounces']} diffuse, {s0['glossy_bounces']} glossy, {s0['transmission_bounces']} "
-             f"transmission, pixel filter {s0['filter_width']} px, materials as saved (specular on). "
-             f"Cycles' own frames: {config['samples']} spp, the scene's denoiser ({s0['denoiser'] if s0['denoise'] else 'off'}) "
-             f"and adaptive sampling ({'on' if s0['adaptive'] else 'off'}). SSDO: Render SSDO at the scene's SSDO "
-             f"settings (pass samples {s0['pass_samples']}, world light {s0['world_light']}"
-             f"{' (traced, with Cycles passes)' if s0['world_light'] == 'AUTO' else ''}). Whole run "
-             f"{data['seconds']:.0f} s" + (" (references from bench/cache/)" if all(s.get("reference_cached") for s in scenes)
-                                           else "") + ".", "",
-             *([f"Source: commit {data['source']['commit']}"
-                + (f", with uncommitted changes in {', '.join(data['source']['changed'])}" if data['source'].get('changed')
-                   else "") + ".", ""] if data.get("source") else []),
-             "Pixel sets, from the SSDO pass render's geometry mask (a non-zero Normal at the narrow-filter pass "
-             "render, where SSDO Diffuse Color is non-zero): **whole** every pixel, background included; **band** "
-             "geometry pixels with a non-geometry 3x3 neighbour, plus those neighbours; **interior** geometry "
-             "pixels whose 4 neighbours are geometry (ssdo_addon.base.metrics.interior_mask, what bench/run.py "
-             "scores). FLIP is mean LDR FLIP (clip + sRGB, no view transform), its map computed on the whole "
-             "frame and averaged over the set. Cells: error (seconds).", "",
-             "| pixels | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
+    return [f"Blender {data['blender']}, {config['width']}x{config['height']}. Reference: Cycles "
+            f"{config['reference_samples']} spp (two halves of {config['reference_samples'] // 2}), adaptive "
+            f"sampling and denoising off, the scenes' own settings: max {s0['max_bounces']} bounces, "
+            f"{s0['diffuse_bounces']} diffuse, {s0['glossy_bounces']} glossy, {s0['transmission_bounces']} "
+            f"transmission, pixel filter {s0['filter_width']} px, materials as saved (specular on). "
+            f"Cycles' own frames: {config['samples']} spp, the scene's denoiser ({s0['denoiser'] if s0['denoise'] else 'off'}) "
+            f"and adaptive sampling ({'on' if s0['adaptive'] else 'off'}). SSDO: Render SSDO at the scene's SSDO "
+            f"settings (pass samples {s0['pass_samples']}, world light {s0['world_light']}"
+            f"{' (traced, with Cycles passes)' if s0['world_light'] == 'AUTO' else ''}). Whole run "
+            f"{data['seconds']:.0f} s" + (" (references from bench/cache/)" if all(s.get("reference_cached") for s in scenes)
+                                          else "") + ".", "",
+            *([f"Source: commit {data['source']['commit']}"
+               + (f", with uncommitted changes in {', '.join(data['source']['changed'])}" if data['source'].get('changed')
+                  else "") + ".", ""] if data.get("source") else []),
+            "Pixel sets, from the SSDO pass render's geometry mask (a non-zero Normal at the narrow-filter pass "
+            "render, where SSDO Diffuse Color is non-zero): **whole** every pixel, background included; **band** "
+            "geometry pixels with a non-geometry 3x3 neighbour, plus those neighbours; **interior** geometry "
+            "pixels whose 4 neighbours are geometry (ssdo_addon.base.metrics.interior_mask, what bench/run.py "
+            "scores). FLIP is mean LDR FLIP (clip + sRGB, no view transform), its map computed on the whole "
+            "frame and averaged over the set. Cells: error (seconds).", ""]
+
+
+def _pixel_sets(data) -> list[str]:
+    """Each scene's pixel counts per set, its reference's render time and its reference's own noise."""
+    scenes = data["scenes"]
+    names = [s["scene"] for s in scenes]
+    lines = ["| pixels | " + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]
     for region in REGIONS:
         lines.append(f"| {region} | " + " | ".join(str(s["pixels"][region]) for s in scenes) + " |")
     lines.append("| reference render (s; cached runs reuse it) | "
                  + " | ".join(f"{_num(s['reference_seconds']):.0f}" for s in scenes) + " |")
     lines.append("| reference noise, rel. RMSE whole / band / interior | " + " | ".join(
         " / ".join(_fmt(s["reference_noise"][r], 4) for r in REGIONS) for s in scenes) + " |")
-    metrics = (("rmse", "relative RMSE"), ("flip", "FLIP")) if data.get("flip", True) else (("rmse", "relative RMSE"),)
+    return lines
+
+
+def _notes(data) -> list[str]:
+    """What the error tables leave out: FLIP where flip_evaluator is missing, a band black in the reference."""
+    lines = []
     if not data.get("flip", True):
         lines += ["", "(No FLIP tables: flip_evaluator is not installed in this Python.)"]
-    for s in scenes:
+    for s in data["scenes"]:
         own = _row(s, CYCLES_OWN)
         if s["pixels"]["band"] and own is not None and math.isnan(_num(own["rmse_band"])):
             lines += ["", f"{s['scene']}: its {s['pixels']['band']} band pixels are black in the reference (relative "
                       "RMSE undefined: n/a; FLIP 0 for every contender)."]
+    return lines
+
+
+def _error_tables(data) -> list[str]:
+    """A table per metric and pixel set: each contender's error (and seconds) on each scene."""
+    config = data["config"]
+    scenes = data["scenes"]
+    metrics = (("rmse", "relative RMSE"), ("flip", "FLIP")) if data.get("flip", True) else (("rmse", "relative RMSE"),)
+    lines = []
     for metric, title in metrics:
         for region in REGIONS:
-            lines += ["", f"## Finished frame, {title}: {REGION_TITLES[region]}", "", head, rule]
+            lines += ["", f"## Finished frame, {title}: {REGION_TITLES[region]}", "", *_scene_columns(scenes)]
             for contender in CONTENDERS + DIAGNOSTICS:
                 cells = []
                 for s in scenes:
@@ -413,9 +444,17 @@ def tables(data) -> list[str]:
                         cells.append(f"{_fmt(r[f'{metric}_{region}'])} ({r['seconds']:.1f} s)")
                 if any(cells):
                     lines.append(f"| {_label(contender, scenes[0], config)} | " + " | ".join(cells) + " |")
-    lines += ["", "## Finished frame: brightness against the reference, interior", "",
-              "Mean of the frame over the interior pixels divided by the reference's (1: as bright; below 1: "
-              "light missing, e.g. bounces beyond the first).", "", head, rule]
+    return lines
+
+
+def _brightness_table(data) -> list[str]:
+    """Each contender's interior as bright as the reference's or not (light missing), and what the
+    two diagnostic rows are."""
+    config = data["config"]
+    scenes = data["scenes"]
+    lines = ["", "## Finished frame: brightness against the reference, interior", "",
+             "Mean of the frame over the interior pixels divided by the reference's (1: as bright; below 1: "
+             "light missing, e.g. bounces beyond the first).", "", *_scene_columns(scenes)]
     for contender in CONTENDERS + DIAGNOSTICS:
         cells = [_fmt(_row(s, contender).get("brightness_interior"), 2) if _row(s, contender) else "" for s in scenes]
         lines.append(f"| {_label(contender, scenes[0], config)} | " + " | ".join(cells) + " |")
@@ -423,11 +462,16 @@ def tables(data) -> list[str]:
               "reference's own diffuse bounce (its Diffuse Indirect x that frame's Diffuse Color) in place of "
               "SSDO's. What they score is the frame's own error (edges, noise, missing glossy bounces); the rest "
               "of the finished frame's error is SSDO's bounce.", ""]
-    lines += ["## Finished frame: where Render SSDO's time goes", "",
-              "| scene | filtered frame | pass render (s) | filtered frame render (s) | kernel + finish (s) | "
-              "write (s) | total (s) | filtered frame / pass render | Cycles own frame (s) |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for s in scenes:
+    return lines
+
+
+def _time_table(data) -> list[str]:
+    """Render SSDO's seconds by stage, filtered frame on and off, beside Cycles' own frame."""
+    lines = ["## Finished frame: where Render SSDO's time goes", "",
+             "| scene | filtered frame | pass render (s) | filtered frame render (s) | kernel + finish (s) | "
+             "write (s) | total (s) | filtered frame / pass render | Cycles own frame (s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for s in data["scenes"]:
         own = _row(s, CYCLES_OWN)
         for contender, on in ((SSDO_FILTERED, "on"), (SSDO_ALIASED, "off")):
             r = _row(s, contender)
@@ -436,11 +480,16 @@ def tables(data) -> list[str]:
             lines.append(f"| {s['scene']} | {on} | {sp['pass render']:.2f} | {sp['filtered frame render']:.2f} | "
                          f"{sp['kernel + finish']:.2f} | {sp['write']:.2f} | {r['seconds']:.2f} | {_fmt(ratio, 2)} | "
                          f"{own['seconds']:.2f} |")
-    lines += ["", "## Finished frame: the silhouette band against Cycles' own frame", "",
-              "| scene | band: finished frame / Cycles own | filtered frame off / Cycles own | "
-              "filtered frame + reference's bounce / Cycles own | share of the finished frame's band error "
-              "(squared) that is SSDO's bounce |", "| --- | --- | --- | --- | --- |"]
-    for s in scenes:
+    return lines
+
+
+def _band_table(data) -> list[str]:
+    """The silhouette band's error against Cycles' own frame, and how much of it is SSDO's bounce."""
+    lines = ["", "## Finished frame: the silhouette band against Cycles' own frame", "",
+             "| scene | band: finished frame / Cycles own | filtered frame off / Cycles own | "
+             "filtered frame + reference's bounce / Cycles own | share of the finished frame's band error "
+             "(squared) that is SSDO's bounce |", "| --- | --- | --- | --- | --- |"]
+    for s in data["scenes"]:
         own, fin, off, oracle = (_row(s, c) for c in (CYCLES_OWN, SSDO_FILTERED, SSDO_ALIASED, ORACLE_FILTERED))
         o = own["rmse_band"]
         share = 1.0 - _ratio(oracle["rmse_band"], fin["rmse_band"]) ** 2 if oracle else math.nan

@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings  # noqa: E402
-from ssdo_addon.estimators.bitmask import COMPILED_SWITCH, load_compiled_steps_early  # noqa: E402
+from ssdo_addon.estimators.compiled_steps import COMPILED_SWITCH, load_compiled_steps_early  # noqa: E402
 from ssdo_addon.options import OPTIONS  # noqa: E402
 from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.config.settings import MODES  # noqa: E402
@@ -96,7 +96,7 @@ def compare(passes, camera, repeat, workers):
     machine's load drifts alike over all of them): medians and bests."""
     default = SSDOSettings(threads=workers)
     # numba (where installed) set up first, as the add-on does beside its pass render: a process
-    # that lights one 1080p frame alone does not set it up (bitmask.COMPILED_PAYS_FROM)
+    # that lights one 1080p frame alone does not set it up (compiled_steps.COMPILED_PAYS_FROM)
     load_compiled_steps_early(wait=True)
     # the product's default asks for no AO layer (AO Layer off in the panel, on the command line and
     # on the farm); Classic is timed the same way

@@ -28,7 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .run import ONE_BOUNCE
+from . import config as bench_config
+from .config import ONE_BOUNCE, config_from_json
+from .references import reference
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,6 @@ def ssdo_pipeline(blender, scene, folder, pass_samples, denoise=True):
 def ladder(blender, config, main_config, folder, log) -> list[dict]:
     """One row per scene, size and contender: seconds (split for SSDO), error on the reference's pixels."""
     from .metrics import interior_mask
-    from .run import reference
 
     rows = []
     for name in config.ladder_scenes:
@@ -148,7 +149,6 @@ def added_to_a_render(blender, config, folder, log, bounce_renders=(0, 1)) -> li
     from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 
     from .metrics import interior_mask
-    from .run import reference
 
     width, height = config.heavy_size
     ref_config = argparse.Namespace(width=config.heavy_reference_size[0], height=config.heavy_reference_size[1],
@@ -280,8 +280,6 @@ def run(blender, config, main_config, folder, log) -> dict:
 
 
 def config_of(data) -> PipelineConfig:
-    from .run import config_from_json
-
     return config_from_json(PipelineConfig, data["config"])
 
 
@@ -293,9 +291,8 @@ def main(argv=None) -> int:
     parser.add_argument("--smoke", action="store_true", help="tiny sizes (CI)")
     args = parser.parse_args(argv)
     from . import blender_runs as blender
-    from . import run as main_run
 
-    config, main_config = (SMOKE, main_run.SMOKE) if args.smoke else (FULL, main_run.FULL)
+    config, main_config = (SMOKE, bench_config.SMOKE) if args.smoke else (FULL, bench_config.FULL)
     args.out.mkdir(parents=True, exist_ok=True)
     log = lambda message: print(f"bench: {message}", flush=True)
     with tempfile.TemporaryDirectory(prefix="ssdo_bench_") as folder:

@@ -27,7 +27,8 @@ import numpy as np
 
 from ssdo_addon.scene.synthetic import cosine_directions
 
-from . import run as bench_run
+from .config import FULL
+from .references import reference
 
 
 def peel_first_surface(bpy):
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--pixels", type=int, default=1500)
     parser.add_argument("--rays", type=int, default=512)
-    parser.add_argument("--scenes", nargs="*", default=list(bench_run.FULL.scenes))
+    parser.add_argument("--scenes", nargs="*", default=list(FULL.scenes))
     parser.add_argument("--second-layer", action="store_true",
                         help="also let hits on the second depth layer (peeled render) bring their light")
     args = parser.parse_args(argv)
@@ -112,13 +113,13 @@ def main(argv=None) -> int:
     from . import blender_runs as blender
     from .metrics import interior_mask, relative_rmse
 
-    config = bench_run.FULL
+    config = FULL
     limit_name = "screen-space limit, layers 1+2" if args.second_layer else "screen-space limit"
     lines = [f"| scene | {limit_name} | default | Classic N=16 r=0.5 | default / Classic | limit / Classic |",
              "| --- | --- | --- | --- | --- | --- |"]
     with tempfile.TemporaryDirectory(prefix="ssdo_limit_") as folder:
         for name in args.scenes:
-            ref = bench_run.reference(blender, name, config, folder, print)
+            ref = reference(blender, name, config, folder, print)
             scene = blender.open_scene(name, config.width, config.height)
             from ssdo_addon import SSDOSettings  # loaded by open_scene
             from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, light_passes
@@ -149,7 +150,7 @@ def main(argv=None) -> int:
             error = lambda final: relative_rmse(final, truth)
             limit = error(passes.radiance[r, c] + (ref["world_direct"][r, c] + indirect) * albedo[r, c])
             scores = {}
-            # one bounce each, as the reference (bench/run.py's ONE_BOUNCE)
+            # one bounce each, as the reference (bench/config.py's ONE_BOUNCE)
             for label, settings in (("default", SSDOSettings(diffuse_bounces=1)),
                                     ("classic", SSDOSettings(samples=16, radius=config.classic_radius, mode="classic",
                                                              diffuse_bounces=1))):

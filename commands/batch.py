@@ -15,12 +15,13 @@ import time
 import bpy
 
 from ssdo_addon import SSDOInputError
+from ssdo_addon.commands.exits import EXIT_INPUT_ERROR, exit_code
 from ssdo_addon.config import frame_range
 from ..properties import set_from_command
 from ..pipeline import console, scene_inputs
 from ..pipeline.run import SSDORun, clear_cache
 
-EXIT_OK, EXIT_INPUT_ERROR, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 1, 130
+INTERRUPTED = "interrupted; frames finished so far are complete, no partial file was left"
 
 
 def _log(message: str) -> None:
@@ -85,24 +86,17 @@ class FramesFailed(Exception):
 
 def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=False) -> int:
     """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
-    console.SHOW_ENGINE_OUTPUT = verbose
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, console.on_interrupt)
+
+    def work():
+        try:
+            render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing)
+        except FramesFailed:         # each said in its own line already
+            return EXIT_INPUT_ERROR
+
     try:
-        render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing)
-        return EXIT_OK
-    except FramesFailed:
-        return EXIT_INPUT_ERROR
-    except SSDOInputError as error:
-        _log(f"ssdo: error: {error}")
-        return EXIT_INPUT_ERROR
-    except KeyboardInterrupt:
-        _log("ssdo: interrupted; frames finished so far are complete, no partial file was left")
-        return EXIT_INTERRUPTED
-    except Exception as error:  # a bug in this project: say so, with the trace for the report
-        import traceback
-        traceback.print_exc()
-        _log(f"ssdo: error: internal error ({type(error).__name__}: {error}); please report it")
-        return EXIT_FAILED
+        with console.batch_output(verbose):
+            return exit_code(work, log=_log, interrupted=INTERRUPTED)
     finally:
         clear_cache()

@@ -14,19 +14,16 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import sys
 
 from ssdo_addon.files import paths
 from ssdo_addon.commands import requirements
 from ssdo_addon.scene.camera import Camera
-from ssdo_addon.commands.cli import (DEFAULTS, EXIT_INPUT_ERROR, EXIT_INTERRUPTED, INT, PATH, _attach_negative_values, _declared_options, _Parser, command_parser, kernel_settings)
+from ssdo_addon.commands.exits import exit_code, terminate_as_interrupt
+from ssdo_addon.commands.cli import (DEFAULTS, INT, PATH, _attach_negative_values, _declared_options, _Parser, command_parser, kernel_settings)
 from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.options import OPTIONS, check_values
 from ssdo_addon.config.settings import check_frame, parse_frames
-
-EXIT_FAILED = 1
-
 
 def build_parser() -> _Parser:
     parser, commands = command_parser(
@@ -77,11 +74,9 @@ def _registered():
     import bpy
 
     from .. import register
-    from ..panels import presets
 
     if not hasattr(bpy.types.Scene, "ssdo"):
-        presets.INSTALL_SHIPPED = False      # a command never writes into the user's Blender profile
-        register()
+        register(install_presets=False)      # a command never writes into the user's Blender profile
 
 
 def run_render(args) -> int:
@@ -130,36 +125,18 @@ def run_camera(args) -> None:
           file=sys.stderr)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv=None) -> int:
-    """The command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug; never returns
-    once Blender's module has started (it leaves by os._exit)."""
+    """The command's exit code (exits.exit_code); never returns once Blender's module has started
+    (it leaves by os._exit: bpy's own exit handlers can hang)."""
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    code = EXIT_FAILED
-    try:
-        args = parser.parse_args(_attach_negative_values(argv, parser))
-        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C (until batch.py
-        # installs its own, which Cycles cannot swallow)
-        if args.command == "camera":
-            run_camera(args)
-            code = 0
-        else:
-            code = run_render(args)
-    except SSDOInputError as error:
-        print(f"ssdo: error: {error}", file=sys.stderr)
-        code = EXIT_INPUT_ERROR
-    except KeyboardInterrupt:
-        print("ssdo: interrupted; no partial file was left", file=sys.stderr)
-        code = EXIT_INTERRUPTED
-    except Exception:
-        import traceback
 
-        traceback.print_exc()   # a bug in this project; still never hang a farm task
-        code = EXIT_FAILED
+    def work():
+        args = parser.parse_args(_attach_negative_values(argv, parser))
+        terminate_as_interrupt()     # until batch.py installs its own, which Cycles cannot swallow
+        return run_camera(args) if args.command == "camera" else run_render(args)
+
+    code = exit_code(work)
     if "bpy" not in sys.modules:
         return code
     from ..pipeline.console import remove_blender_session_folder

@@ -27,13 +27,12 @@ import tempfile
 import bpy
 from bpy.app.handlers import persistent
 
-from dataclasses import replace
-
 from ssdo_addon import SSDOInputError
 from ssdo_addon.files import exr_io, provenance
-from ssdo_addon.estimators.bitmask import load_compiled_steps_early
+from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.files.passes import load_passes, with_denoised_indirect
-from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
+from ssdo_addon.lighting.frame_path import light_frame
+from ssdo_addon.lighting.recipe import NORMAL_RENDER
 from .. import compat
 from . import frame_capture
 from ..pipeline import pass_render, run, scene_inputs, writeback
@@ -232,16 +231,13 @@ def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
     os.unlink(passes_path)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     camera = scene_inputs.rendered_camera(scene, depsgraph, view)  # a cropped border: its window
-    source = passes.frame_source(world_in_image=True)
-    if source is not None:
-        source = replace(source, film_transparent=scene.render.film_transparent,
-                         own_light_inseparable=scene.render.engine != "CYCLES")
     kernel_settings = settings.kernel_settings()
-    lighting = light_passes(passes, camera, kernel_settings, NORMAL_RENDER, frame=source, ao=settings.ao_layer,
-                            reuse=True)
+    lit = light_frame(passes, camera, kernel_settings, NORMAL_RENDER, film_transparent=scene.render.film_transparent,
+                      own_light_inseparable=scene.render.engine != "CYCLES", ao=settings.ao_layer, reuse=True)
+    lighting = lit.lighting
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
-    passes.layer = layer_name
-    writeback.publish(scene, passes, lighting, NORMAL_RENDER, camera, path, compositor=False, frame=source,
+    lit.passes.layer = layer_name
+    writeback.publish(scene, lit.passes, lighting, NORMAL_RENDER, lit.camera, path, compositor=False, frame=lit.frame,
                       lit_with=provenance.header(None, kernel_settings))
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
 

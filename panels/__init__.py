@@ -8,11 +8,12 @@ from .render_panel import SECTION_PANELS, SSDO_PT_last_run, SSDO_PT_render
 classes = presets.classes + (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run,)
 
 
-def register():
+def register(install_presets: bool = True):
+    """install_presets False: the render command, a farm (nothing to show, the user's profile untouched)."""
     for cls in classes:
         bpy.utils.register_class(cls)
-    if not presets.INSTALL_SHIPPED:
-        return                    # the render command, a farm: nothing to show, the user's profile untouched
+    if not install_presets:
+        return
     try:
         presets.install_shipped_presets()
     except OSError as error:      # a read-only profile: the menu still lists the user's own

@@ -11,7 +11,6 @@ from bl_ui.utils import PresetPanel
 from ssdo_addon.options import OPTIONS, PRESETS
 
 PRESET_SUBDIR = "ssdo"
-INSTALL_SHIPPED = True      # the command line turns it off (commands/main.py)
 
 
 class SSDO_MT_presets(bpy.types.Menu):

@@ -6,7 +6,7 @@ import contextlib
 
 import bpy
 
-from ssdo_addon.estimators.bitmask import load_compiled_steps_early
+from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.options import PANEL_SECTIONS
 from .presets import SSDO_PT_presets
 

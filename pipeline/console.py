@@ -9,7 +9,7 @@ import sys
 
 from ssdo_addon.files import exr_io
 
-SHOW_ENGINE_OUTPUT = True   # the batch command sets it from --verbose
+_engine_output_shown = True   # off within batch_output(False): the batch command without --verbose
 INTERRUPTED = False         # set by the batch command's SIGINT/SIGTERM handler
 
 
@@ -27,12 +27,23 @@ def raise_if_interrupted() -> None:
 
 
 @contextlib.contextmanager
+def batch_output(verbose: bool):
+    """Within: the engine's output shown only when `verbose` (the batch command's --verbose)."""
+    global _engine_output_shown
+    kept, _engine_output_shown = _engine_output_shown, verbose
+    try:
+        yield
+    finally:
+        _engine_output_shown = kept
+
+
+@contextlib.contextmanager
 def engine_output():
-    """Run a render with Blender's stdout shown or, when SHOW_ENGINE_OUTPUT is off, discarded.
+    """Run a render with Blender's stdout shown or, within batch_output(False), discarded.
 
     Blender writes from C, so the file descriptor itself is redirected, not sys.stdout."""
     sys.stdout.flush()
-    with contextlib.nullcontext() if SHOW_ENGINE_OUTPUT else exr_io.silenced(1):
+    with contextlib.nullcontext() if _engine_output_shown else exr_io.silenced(1):
         yield
         sys.stdout.flush()
     raise_if_interrupted()

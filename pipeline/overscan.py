@@ -43,14 +43,6 @@ def apply(guard, scene, width: int, height: int, percent: float) -> tuple[int, i
     return border_x, border_y
 
 
-def crop(array, border):
-    """The frame inside an overscanned (H, W, ...) array."""
-    border_x, border_y = border
-    if not (border_x or border_y):
-        return array
-    return array[border_y:array.shape[0] - border_y, border_x:array.shape[1] - border_x]
-
-
 def context_cells(traced_width: int, traced_height: int, percent: float) -> tuple[int, int]:
     """(cells per side) of a context view `percent` of the traced grid wider on every side."""
     if percent <= 0:

@@ -146,7 +146,7 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
         os.unlink(path)
     finally:
         restore(guard)
-    from ssdo_addon.lighting.finished_frame import FrameSource
+    from ssdo_addon.files.passes import FrameSource
 
     return FrameSource(image=frame["combined"], diffuse_color=frame["diffuse_color"], diffuse_indirect=None,
                        world_in_image=keep_world, film_transparent=film_transparent,

@@ -14,18 +14,19 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import bpy
 
 from ssdo_addon import ContextView, SSDOInputError
-from ssdo_addon.estimators import bitmask
+from ssdo_addon.estimators import compiled_steps
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
 from ssdo_addon.estimators.beyond_frame import continuing_share
 from ssdo_addon.scene.context import border_of
 from ssdo_addon.estimators.resolution import trace_factor
-from ssdo_addon.lighting.recipe import PassContents, context_share, finish, light_passes, skip_note, trace_note
+from ssdo_addon.lighting.frame_path import light_frame
+from ssdo_addon.lighting.recipe import PassContents, context_share
 from . import overscan, pass_render, scene_inputs, writeback
 from .scene_state import plain_copy
 from .world_fingerprint import world_key
@@ -205,6 +206,8 @@ class SSDORun:
         self.written = None
         self.frame = None
         self.context_share = 0.0     # the context view's share this run rendered (or kept)
+        self.windowed = False        # lit for the render border's window alone
+        self.lit = None              # frame_path.LitFrame
 
     @property
     def key(self) -> str:
@@ -233,111 +236,116 @@ class SSDORun:
 
     def _stages(self, settings, kernel_settings, contents):
         try:
-            bitmask.load_compiled_steps_early(kernel_settings)   # numba set up beside the pass render
+            compiled_steps.load_compiled_steps_early(kernel_settings)   # numba set up beside the pass render
             yield self.STAGES[0]
-            start = time.perf_counter()
-            depsgraph = bpy.context.evaluated_depsgraph_get()
-            camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
-            fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
-            cached = STATE.cache.get(self.key)
-            fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
-            if self.rerun_only and not fresh:
-                raise SSDOInputError("the scene changed since the last SSDO render (or there was none): "
-                                     "use Render SSDO")
-            output = self._output_path()
-            if output:
-                writeback.check_writable(output)      # before any render: never fail after the work
-            if self.scene.render.use_multiview:
-                self.notes.append(STEREO_NOTE)
-            self.timings["check"] = time.perf_counter() - start
-
+            camera, fingerprint, fresh = self._check(settings, kernel_settings, contents)
             yield self.STAGES[1]
-            start = time.perf_counter()
-            environment = None
-            if contents.direct_has_world:
-                self.notes.append("world: traced by the engine")
-            else:
-                environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
-                self.notes.append(f"world: screen space, {kind}")
-            self.timings["world"] = time.perf_counter() - start
-
+            environment = self._world_light(contents)
             if not fresh:
                 yield self.STAGES[2]
-                start = time.perf_counter()
-                path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
-                passes, border, render_camera = pass_render.render_passes(
-                    self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
-                    guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
-                    keep_world=contents.direct_has_world,
-                    denoise=settings.denoise_passes)
-                STATE.renders += 1
-                self.timings["render"] = time.perf_counter() - start
-                start = time.perf_counter()
-                frame = None
-                if settings.filtered_frame:
-                    frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
-                                                     settings.pass_samples, path.replace(".exr", "_frame.exr"),
-                                                     keep_world=contents.direct_has_world)
-                cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
-                STATE.cache[self.key] = cached
-                STATE.dirty.discard(self.key)
-                if frame is not None:
-                    self.timings["frame render"] = time.perf_counter() - start
+                cached = self._render_passes(settings, kernel_settings, contents, camera, fingerprint)
             else:
+                cached = STATE.cache[self.key]
                 self.notes.append("passes: cached")
-
             context = self._context_view(settings, kernel_settings, contents, cached)
-
             yield self.STAGES[3]
-            start = time.perf_counter()
-            passes = cached.passes
-            if not passes.mask.any():
-                raise SSDOInputError("nothing is visible from the camera: every pixel is background")
-            lighting = light_passes(passes, cached.camera, kernel_settings, contents, environment,
-                                    progress=self.progress, frame=None, ao=settings.ao_layer, reuse=True,
-                                    context=context)
-            passes = cropped_passes(passes, cached.border)
-            frame = cached.frame
-            if frame is None:       # the pass render's own image: aliased edges, no glossy bounce
-                frame = passes.frame_source(world_in_image=contents.direct_has_world)
-                if frame is not None:
-                    frame = replace(frame, film_transparent=self.scene.render.film_transparent)
-            lit, camera = cropped_result(lighting, cached.border), cached.frame_camera or cached.camera
-            window = scene_inputs.cropped_window(self.scene)
-            if window is not None:   # F12 renders the border's window alone: the layers are that window's
-                passes, lit, frame, camera = windowed(passes, lit, frame, camera, window)
-                self.notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
-            self.result = finish(lit, frame, passes.mask, camera, environment)
-            self.notes.append(trace_note(lighting.stats))
-            if lighting.stats["compiled_march"]:
-                self.notes.append("march compiled (numba)")
-            if skip_note(lighting.stats):
-                self.notes.append(skip_note(lighting.stats))
-            if bitmask.numba_failure:
-                self.notes.append(f"numba could not be used ({bitmask.numba_failure}): the march ran in NumPy")
-            self.notes.append(f"frame: {self.result.frame_note}")
-            self.frame = frame
-            self.passes = passes
-            self.timings["kernel"] = time.perf_counter() - start
-
+            lit = self._light(settings, kernel_settings, contents, environment, cached, context)
             yield self.STAGES[4]
-            start = time.perf_counter()
-            path = self._output_path()
-            wiring = writeback.publish(self.scene, passes, self.result, contents, camera, path, frame=self.frame,
-                                        view_layer=self.view_layer,
-                                        lit_with={**provenance.header(environment, kernel_settings),
-                                                  **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
-                                                     if context is not None else {})},
-                                        # a window's EXR holds no context view: it lines up with the
-                                        # whole frame's grid, and `passes` then says it is left out
-                                        context=context if window is None else None)
-            self.notes += wiring.notes(self.scene)
-            self.written = path
-            self.timings["write"] = time.perf_counter() - start
+            self._publish(lit, kernel_settings, contents, environment, context)
             settings.last_report = self.summary()
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             self.view_layer.update()
+
+    def _check(self, settings, kernel_settings, contents):
+        """The camera, the cache's fingerprint and whether the cached passes are fresh; everything
+        that can refuse the run does so here, before any render."""
+        start = time.perf_counter()
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
+        fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
+        cached = STATE.cache.get(self.key)
+        fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
+        if self.rerun_only and not fresh:
+            raise SSDOInputError("the scene changed since the last SSDO render (or there was none): "
+                                 "use Render SSDO")
+        output = self._output_path()
+        if output:
+            writeback.check_writable(output)      # before any render: never fail after the work
+        if self.scene.render.use_multiview:
+            self.notes.append(STEREO_NOTE)
+        self.timings["check"] = time.perf_counter() - start
+        return camera, fingerprint, fresh
+
+    def _world_light(self, contents):
+        """The world light SSDO brings (None where the passes trace it)."""
+        start = time.perf_counter()
+        environment = None
+        if contents.direct_has_world:
+            self.notes.append("world: traced by the engine")
+        else:
+            environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
+            self.notes.append(f"world: screen space, {kind}")
+        self.timings["world"] = time.perf_counter() - start
+        return environment
+
+    def _render_passes(self, settings, kernel_settings, contents, camera, fingerprint) -> CachedPasses:
+        """The pass render (and the filtered frame's, when asked), cached for the next runs."""
+        start = time.perf_counter()
+        path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
+        passes, border, render_camera = pass_render.render_passes(
+            self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
+            guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
+            keep_world=contents.direct_has_world,
+            denoise=settings.denoise_passes)
+        STATE.renders += 1
+        self.timings["render"] = time.perf_counter() - start
+        start = time.perf_counter()
+        frame = None
+        if settings.filtered_frame:
+            frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
+                                             settings.pass_samples, path.replace(".exr", "_frame.exr"),
+                                             keep_world=contents.direct_has_world)
+        cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
+        STATE.cache[self.key] = cached
+        STATE.dirty.discard(self.key)
+        if frame is not None:
+            self.timings["frame render"] = time.perf_counter() - start
+        return cached
+
+    def _light(self, settings, kernel_settings, contents, environment, cached, context):
+        """The frame lit and finished through the engine's one frame path (frame_path.light_frame):
+        cropped to the frame inside the guard band, and to the render border's window when F12
+        renders that alone."""
+        start = time.perf_counter()
+        if not cached.passes.mask.any():
+            raise SSDOInputError("nothing is visible from the camera: every pixel is background")
+        window = scene_inputs.cropped_window(self.scene)
+        # without a frame render, the pass render's own image: aliased edges, no glossy bounce
+        lit = light_frame(cached.passes, cached.camera, kernel_settings, contents, environment, frame=cached.frame,
+                          film_transparent=self.scene.render.film_transparent, ao=settings.ao_layer,
+                          context=context, reuse=True, progress=self.progress, border=cached.border,
+                          frame_camera=cached.frame_camera, window=window)
+        self.result, self.frame, self.passes, self.windowed = lit.lighting, lit.frame, lit.passes, window is not None
+        self.lit = lit
+        self.notes += lit.notes
+        self.timings["kernel"] = time.perf_counter() - start
+        return lit
+
+    def _publish(self, lit, kernel_settings, contents, environment, context):
+        start = time.perf_counter()
+        path = self._output_path()
+        wiring = writeback.publish(self.scene, lit.passes, lit.lighting, contents, lit.camera, path, frame=lit.frame,
+                                   view_layer=self.view_layer,
+                                   lit_with={**provenance.header(environment, kernel_settings),
+                                             **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
+                                                if context is not None else {})},
+                                   # a window's EXR holds no context view: it lines up with the
+                                   # whole frame's grid, and `passes` then says it is left out
+                                   context=context if not self.windowed else None)
+        self.notes += wiring.notes(self.scene)
+        self.written = path
+        self.timings["write"] = time.perf_counter() - start
 
     def _context_view(self, settings, kernel_settings, contents, cached):
         """The context view around the frame (rendered, or kept from the last run when the frame's
@@ -407,35 +415,3 @@ class SSDORun:
         stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in self.timings.items())
         notes = self.notes + ([f"wrote {self.written}"] if paths and self.written else [])
         return "; ".join([stages] + notes)
-
-
-RESULT_LAYERS = ("direct", "indirect", "ao", "lit")
-PASS_FIELDS = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
-               "combined", "diffuse_indirect")
-FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect")
-
-
-def _cut(record, names, cut):
-    """`record` (a dataclass) with the arrays `names` (those it holds) cut the same way."""
-    return replace(record, **{name: cut(getattr(record, name)) for name in names if getattr(record, name) is not None})
-
-
-def cropped_result(result, border):
-    if not any(border):
-        return result
-    return _cut(result, RESULT_LAYERS, lambda array: overscan.crop(array, border))
-
-
-def cropped_passes(passes, border):
-    if not any(border):
-        return passes
-    return _cut(passes, PASS_FIELDS, lambda array: overscan.crop(array, border))
-
-
-def windowed(passes, result, frame, camera, window):
-    """The passes, layers, frame source and camera of a window of the frame (left, top, width,
-    height; scene_inputs.cropped_window): what a render cropped to its border shows."""
-    left, top, width, height = window
-    cut = lambda array: array[top:top + height, left:left + width]
-    return (_cut(passes, PASS_FIELDS, cut), _cut(result, RESULT_LAYERS, cut),
-            _cut(frame, FRAME_FIELDS, cut) if frame is not None else None, camera.window(*window).as_stored())

@@ -14,7 +14,7 @@ from ssdo_addon.files import exr_io, paths
 from ssdo_addon.files.display import ViewSettings
 from ssdo_addon.lighting.finished_frame import bounce_light
 from ssdo_addon.options import BY_NAME
-from ssdo_addon.files.passes import (FRAME_BACKGROUND_ATTRIBUTE, FRAME_FILM_ATTRIBUTE, FRAME_WORLD_ATTRIBUTE, exr_layers, context_layers)
+from ssdo_addon.files.frame_exr import write_frame_exr
 from .. import compat
 from ..handlers import frame_capture
 from .scene_state import SettingsGuard
@@ -432,24 +432,8 @@ def check_writable(path: str) -> None:
 
 def write_exr(path: str, passes, result, contents, camera, frame=None, view=None, lit_with=None,
               with_passes: bool = True, context=None, codec: str = exr_io.DEFAULT_EXR_CODEC) -> None:
-    """SSDO layers + camera + what Diffuse Direct holds + what it was lit with (`lit_with`: the
-    world and the settings), and with_passes the passes too: `python -m ssdo_addon passes` then
-    re-runs on it with no options and gets the same layers and finished frame (without a guard
-    band, whose border is cropped off).
-    frame: the frame.FrameSource of the finished frame, written as Combined (and its own albedo
-    as Frame Diffuse Color when it is not the passes'); view: the scene's view settings;
-    lit_with: provenance.header(...) of the world and settings it was lit with. context: the
-    context.ContextView it was lit with, written with the passes as a part of its own. codec: how
-    it is compressed (options.EXR_CODECS)."""
-    layers, letters = exr_layers(passes, frame) if with_passes else ({}, {})
-    layers.update(result.layers())
-    attributes = dict(view.attributes()) if view is not None else {}
-    attributes.update(lit_with or {})
-    if frame is not None:
-        attributes[FRAME_WORLD_ATTRIBUTE] = int(frame.world_in_image)
-        attributes[FRAME_FILM_ATTRIBUTE] = int(frame.film_transparent)
-        attributes[FRAME_BACKGROUND_ATTRIBUTE] = int(frame.shows_world)
-    exr_io.write_layers(path, layers, camera=camera, layer_prefix=passes.layer or "ViewLayer", letters=letters,
-                        direct_has_world=contents.direct_has_world, attributes=attributes,
-                        context=context_layers(context) if with_passes and context is not None else None,
-                        codec=codec)
+    """The frame's EXR as every entry point writes it (frame_exr.write_frame_exr), under the
+    passes' view layer: `python -m ssdo_addon passes` then re-runs on it with no options and gets
+    the same layers and finished frame (without a guard band, whose border is cropped off)."""
+    write_frame_exr(path, passes, result, contents, camera, frame=frame, view=view, lit_with=lit_with,
+                    with_passes=with_passes, context=context, codec=codec, layer=passes.layer or "ViewLayer")

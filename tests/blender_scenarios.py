@@ -819,7 +819,7 @@ def scenario_frame_png():
     # a film-transparent frame: light premultiplied by a coverage from 0 to 1 across the frame,
     # saved by Blender as a render (premultiplied) and by the command line's writer; each file's
     # codes as it holds them (straight colour)
-    from ssdo_addon.files.exr_io import write_preview
+    from ssdo_addon.files.preview import write_preview
     scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
     scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
     coverage = np.linspace(0, 1, 64, dtype=np.float32)[None, :]
@@ -1254,21 +1254,21 @@ def scenario_compiled_march():
     install compiles the march (about 8 s), which so small a frame does not wait for: its first
     render takes the NumPy steps, the next one after the set-up the compiled ones."""
     addon = install()
-    bitmask = importlib.import_module("ssdo_addon.estimators.bitmask")
+    compiled_steps = importlib.import_module("ssdo_addon.estimators.compiled_steps")
     scene = open_sample("cornell_box", 48, 36)
     result["render"] = run_operator("render")
     # the extension is installed afresh, so numba's cache (in its __pycache__) is empty: the set-up
     # compiles for seconds, far longer than this 48x36 pass render
     result["first_compiled"] = "march compiled (numba)" in scene.ssdo.last_report
-    bitmask._early_load.join()
-    result["set_up"] = bitmask._numba_set_up
+    compiled_steps._early_load.join()
+    result["set_up"] = compiled_steps._numba_set_up
     import numba
     result["numba"] = numba.__file__
     importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()
     result["compiled_update"] = run_operator("update")
     result["compiled_report"] = "march compiled (numba)" in scene.ssdo.last_report
     compiled = {name: np.array(bpy.data.images[name].pixels[:]) for name in ("SSDO Indirect", "SSDO Direct")}
-    os.environ[bitmask.COMPILED_SWITCH] = "0"
+    os.environ[compiled_steps.COMPILED_SWITCH] = "0"
     importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()      # traced again (not the still's layers back)
     result["update"] = run_operator("update")         # the kernel again, on the cached passes
     result["reused"] = "reused" in scene.ssdo.last_report

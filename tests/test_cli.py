@@ -7,7 +7,7 @@ import OpenImageIO as oiio
 import pytest
 
 from ssdo_addon import Camera, SSDOSettings
-from ssdo_addon.files import exr_io
+from ssdo_addon.files import exr_io, preview
 from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.commands.cli import main
 
@@ -336,12 +336,12 @@ def test_a_ctrl_c_while_the_preview_is_encoded_leaves_no_staged_preview(tmp_path
     camera, layers = passes
     source = tmp_path / "in.exr"
     write_blender_4x(source, camera, layers)
-    encode = exr_io.write_preview
+    encode = preview.write_preview
 
     def interrupted(path, *args):
         encode(path, *args)                    # the staged preview is there, whole
         raise KeyboardInterrupt
-    monkeypatch.setattr(exr_io, "write_preview", interrupted)
+    monkeypatch.setattr(preview, "write_preview", interrupted)
     assert main(["passes", str(source), "-o", str(tmp_path / "out.exr"), "--preview", str(tmp_path / "out.png"),
                  "--samples", "2", "-q"]) == 130
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.exr", "out.exr"]

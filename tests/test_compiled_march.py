@@ -11,7 +11,7 @@ pytest.importorskip("numba")
 
 from ssdo_addon import SSDOSettings, compute_ssdo
 from ssdo_addon.lighting import compute as api
-from ssdo_addon.estimators import bitmask, compiled_march  # noqa: E402
+from ssdo_addon.estimators import compiled_march, compiled_steps  # noqa: E402
 from ssdo_addon.lighting.compute import trace_camera  # noqa: E402
 from ssdo_addon.scene.context import ContextView, widened_camera  # noqa: E402
 from ssdo_addon.scene.environment import UniformEnvironment  # noqa: E402
@@ -42,17 +42,17 @@ def _boxes_from_above(orthographic: bool):
 def _layers(monkeypatch, compiled: bool, light):
     """light()'s layers with the compiled steps on or off, and how many tiles the compiled loop
     marched in this process (forked workers' tiles are not counted), and the contexts' choices."""
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1" if compiled else "0")
-    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)       # these marches are short
-    monkeypatch.setattr(bitmask, "_numba_set_up", bitmask._numba_set_up)    # restored after the test
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1" if compiled else "0")
+    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 0)       # these marches are short
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", compiled_steps._numba_set_up)    # restored after the test
     calls, choices = [], []
-    march, usable = compiled_march.march, bitmask._compiled_march_usable
+    march, usable = compiled_march.march, compiled_steps.compiled_march_usable
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
-    monkeypatch.setattr(bitmask, "_compiled_march_usable",
+    monkeypatch.setattr(compiled_steps, "compiled_march_usable",
                         lambda *context: choices.append(usable(*context)) or choices[-1])
     layers = light()
     monkeypatch.setattr(compiled_march, "march", march)
-    monkeypatch.setattr(bitmask, "_compiled_march_usable", usable)
+    monkeypatch.setattr(compiled_steps, "compiled_march_usable", usable)
     return layers, len(calls), choices
 
 
@@ -138,7 +138,7 @@ def test_without_numba_or_when_switched_off_the_numpy_steps_run(monkeypatch):
     _, calls, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
     monkeypatch.setattr(compiled_march, "numba", None)
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
     _, calls, _ = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
 
@@ -148,15 +148,15 @@ def test_a_broken_numba_leaves_the_march_in_numpy_and_says_why(monkeypatch):
     NumPy steps, to their bits, and numba_failure says what happened (the CLI and the panel say it)."""
     camera, passes = _room(64, 48)
     reference, _, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
-    monkeypatch.setattr(bitmask, "numba_failure", None)
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "numba_failure", None)
 
     def broken():
         raise OSError("could not load libllvmlite.so")
     monkeypatch.setattr(compiled_march, "set_up", broken)
     lit, calls, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0 and True not in choices
-    assert bitmask.numba_failure == "OSError: could not load libllvmlite.so"
+    assert compiled_steps.numba_failure == "OSError: could not load libllvmlite.so"
     for name in reference:
         assert reference[name].tobytes() == lit[name].tobytes(), name
 
@@ -165,9 +165,9 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     """Setting numba up costs about 0.5 s: a march shorter than COMPILED_PAYS_FROM half-slice steps
     does not pay for it, unless numba was set up beforehand (the add-on's job start)."""
     camera, passes = _room(64, 48)
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
-    monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
     calls = []
     march = compiled_march.march
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
@@ -175,8 +175,8 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     light = _lit(camera, passes, settings)
     reference = light()
     assert calls == []
-    bitmask.load_compiled_steps_early(wait=True)
-    assert bitmask._early_load is not None and not bitmask._early_load.is_alive()
+    compiled_steps.load_compiled_steps_early(wait=True)
+    assert compiled_steps._early_load is not None and not compiled_steps._early_load.is_alive()
     compiled = light()
     assert len(calls) >= 1
     for name in reference:
@@ -186,39 +186,39 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
 def test_the_set_up_starts_once_and_a_missing_numba_is_looked_for_once(monkeypatch):
     """The panel asks at every redraw: one thread in all, and no search of sys.path each time
     where numba is not installed (the plain zip's Blender)."""
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(bitmask, "_early_load", None)
-    monkeypatch.setattr(bitmask, "_numba_missing", False)
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
+    monkeypatch.setattr(compiled_steps, "_numba_missing", False)
     set_ups = []
-    monkeypatch.setattr(bitmask, "_set_up_numba", lambda: set_ups.append(1))
+    monkeypatch.setattr(compiled_steps, "_set_up_numba", lambda: set_ups.append(1))
     for _ in range(3):
-        bitmask.load_compiled_steps_early()
-    bitmask._early_load.join(30)
+        compiled_steps.load_compiled_steps_early()
+    compiled_steps._early_load.join(30)
     assert set_ups == [1]
-    monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
     looked = []
-    monkeypatch.setattr(bitmask.importlib.util, "find_spec", lambda name: looked.append(name))   # not installed
+    monkeypatch.setattr(compiled_steps.importlib.util, "find_spec", lambda name: looked.append(name))   # not installed
     for _ in range(3):
-        bitmask.load_compiled_steps_early()
-    assert looked == ["numba"] and bitmask._early_load is None
+        compiled_steps.load_compiled_steps_early()
+    assert looked == ["numba"] and compiled_steps._early_load is None
 
 
 def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monkeypatch):
     """numba's first compile on a machine takes about 8 s: the first frame after an install takes
     the NumPy steps (the same bits) instead of waiting, and the march after the set-up is compiled."""
     camera, passes = _room(160, 120)
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
-    monkeypatch.setattr(bitmask, "_early_load", None)
-    monkeypatch.setattr(bitmask, "numba_failure", None)
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
+    monkeypatch.setattr(compiled_steps, "numba_failure", None)
     calls = []
-    march, set_up = compiled_march.march, bitmask._set_up_numba
+    march, set_up = compiled_march.march, compiled_steps._set_up_numba
     monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
     release = threading.Event()
-    monkeypatch.setattr(bitmask, "_set_up_numba", lambda: release.wait(30) and set_up())   # a first compile
+    monkeypatch.setattr(compiled_steps, "_set_up_numba", lambda: release.wait(30) and set_up())   # a first compile
     light = lambda: light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER, ao=True)
-    bitmask.load_compiled_steps_early()
-    loader, waits = bitmask._early_load, []
+    compiled_steps.load_compiled_steps_early()
+    loader, waits = compiled_steps._early_load, []
     join = loader.join
     loader.join = lambda timeout=None: waits.append(timeout) or join(timeout)
     try:
@@ -231,7 +231,7 @@ def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monke
     # each march waited at most what its half-slice steps save compiled: at most 160x120 pixels,
     # 3 slices, 36 steps, 15 ns each
     assert waits and all(wait is not None and wait <= 160 * 120 * 2 * 3 * 36 * 15e-9 for wait in waits), waits
-    assert bitmask._numba_set_up
+    assert compiled_steps._numba_set_up
     second = light()
     assert len(calls) >= 1 and second.stats["compiled_march"] is True
     first, second = first.layers(), second.layers()
@@ -244,22 +244,22 @@ def test_the_thin_surfaces_marched_again_at_full_resolution_count_as_the_few_pix
     a few pixels. Counted as the frame's every pixel, they set numba up for a one-off 1080p
     command (0.3 s slower than the NumPy steps)."""
     camera, passes = _room(320, 240)
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
-    monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
     # above the coarse march (17521 receivers, 3 slices, 36 steps: 3.8 M half-slice steps) and
     # below the full-resolution march of the frame's 70234 pixels (16 slices: 81 M)
-    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 10_000_000)
+    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 10_000_000)
     marched = []
-    usable = bitmask._compiled_march_usable
-    monkeypatch.setattr(bitmask, "_compiled_march_usable",
+    usable = compiled_steps.compiled_march_usable
+    monkeypatch.setattr(compiled_steps, "compiled_march_usable",
                         lambda ctx, receivers, workers: marched.append((receivers, ctx.slices.samples))
                         or usable(ctx, receivers, workers))
     lit = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
     assert lit.stats["geometry_pixels"] == 70234
     assert len(marched) == 2 and marched[0] == (17521, 3)
     assert 0 < marched[1][0] < 100 and marched[1][1] == 16      # the thin surfaces, more slices
-    assert not bitmask._numba_set_up
+    assert not compiled_steps._numba_set_up
 
 
 def test_a_ctrl_c_inside_numbas_own_python_is_raised_as_the_interrupt_it_is():
@@ -290,11 +290,11 @@ def test_the_summary_line_says_when_the_march_ran_compiled(monkeypatch, tmp_path
     lit = np.repeat(scene.mask[..., None].astype(np.float32), 3, axis=-1)
     write_blender_4x(tmp_path / "in.exr", camera, {"Position": scene.position, "Normal": scene.normal,
                                                    "Diffuse Color": lit * 0.5, "Diffuse Direct": lit})
-    monkeypatch.setenv(bitmask.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(bitmask, "_numba_set_up", False)
-    monkeypatch.setattr(bitmask, "_early_load", None)
+    monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
+    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
+    monkeypatch.setattr(compiled_steps, "_early_load", None)
     assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "numpy.exr")]) == 0
     assert "compiled march" not in capsys.readouterr().err
-    monkeypatch.setattr(bitmask, "COMPILED_PAYS_FROM", 0)
+    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 0)
     assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "compiled.exr")]) == 0
     assert "3 slices, compiled march, world light traced" in capsys.readouterr().err

@@ -100,9 +100,10 @@ def test_worker_count_does_not_change_a_bit_with_more_bounces():
 
 
 def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march():
-    # transport.py applies the senders' light to the claims afterwards; bitmask._add_senders
+    # transport.py applies the senders' light to the claims afterwards; bitmask_senders.add_senders
     # gathers it during the march: the same sums in another order
-    from ssdo_addon.estimators import bitmask
+    from ssdo_addon.estimators.hidden_side import lighting_fit
+    from ssdo_addon.estimators.sectors import SECTORS
     from ssdo_addon.scene.environment import UniformEnvironment
     from ssdo_addon.estimators.gbuffer import prepare_gbuffer
     from ssdo_addon.estimators.kernel import estimate
@@ -117,8 +118,8 @@ def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march
     recorded = estimate(gbuffer, camera, pattern, settings, world, record=True)
     claims = recorded.transport
     assert claims.size > 10 * gbuffer.valid.sum()
-    weights = claims.with_hidden_sides(gbuffer, bitmask.lighting_fit(gbuffer), bitmask.HIDDEN_SIDE)
-    weights *= np.float32(settings.bounce / bitmask.SECTORS)
+    weights = claims.with_hidden_sides(gbuffer, lighting_fit(gbuffer), settings.hidden_side)
+    weights *= np.float32(settings.bounce / SECTORS)
     indirect = claims.gathered(weights, gbuffer.radiance_pad, gathered.planes.shape[1])
     np.testing.assert_allclose(indirect, gathered.planes[4:7], rtol=1e-5, atol=1e-6 * gathered.planes[4:7].max())
     assert np.all(recorded.planes[4:7] == 0)

@@ -7,7 +7,8 @@ import pytest
 
 from ssdo_addon import SSDOSettings, UniformEnvironment
 from ssdo_addon.files.display import ViewSettings, blender_config, srgb_encode, to_display
-from ssdo_addon.lighting.finished_frame import BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, FrameSource, spread_into_edges, world_background
+from ssdo_addon.files.passes import FrameSource
+from ssdo_addon.lighting.finished_frame import BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, spread_into_edges, world_background
 from ssdo_addon.files.passes import RenderPasses, sender_radiance
 from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
 
@@ -215,7 +216,7 @@ def test_the_preview_file_holds_exactly_the_codes(tmp_path, channels):
     import OpenImageIO as oiio
 
     from ssdo_addon.files.display import display_codes
-    from ssdo_addon.files.exr_io import write_preview
+    from ssdo_addon.files.preview import write_preview
 
     rng = np.random.default_rng(11)
     linear = (rng.random((45, 67, 4)) ** 2 * 1.5).astype(np.float32)
@@ -239,7 +240,7 @@ def test_a_jpeg_preview_holds_the_light_over_black(tmp_path):
     137, measured with bpy 4.5's save_render), not its straight colour (188)."""
     import OpenImageIO as oiio
 
-    from ssdo_addon.files.exr_io import write_preview
+    from ssdo_addon.files.preview import write_preview
 
     linear = np.zeros((16, 16, 4), np.float32)
     linear[...] = [0.25, 0.25, 0.25, 0.5]

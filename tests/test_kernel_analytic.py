@@ -218,7 +218,7 @@ def test_marching_modes_are_translation_and_scale_invariant(mode):
 def test_bitmask_sectors_have_equal_cosine_weighted_solid_angle():
     """The sector table splits each slice's half-circle above the surface into 32 parts of equal
     measure cos(h - gamma) |sin h| dh, so that counting set bits counts projected solid angle."""
-    from ssdo_addon.estimators import bitmask
+    from ssdo_addon.estimators import sectors as bitmask
 
     for gamma in (-1.2, -0.4, 0.0, 0.7, 1.3):
         h = np.linspace(gamma - np.pi / 2, gamma + np.pi / 2, 200001)
@@ -226,10 +226,10 @@ def test_bitmask_sectors_have_equal_cosine_weighted_solid_angle():
         cumulative = np.concatenate([[0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(h))])
         cumulative /= cumulative[-1]
         a = np.sign(np.sin(h)) * (1 - np.cos(h) / (np.abs(np.cos(h)) + np.abs(np.sin(h))))   # pseudo-angle
-        gamma_bin = int(np.rint((gamma + bitmask._GAMMA_LIMIT) * (bitmask.GAMMA_BINS - 1) / (2 * bitmask._GAMMA_LIMIT)))
+        gamma_bin = int(np.rint((gamma + bitmask.GAMMA_LIMIT) * (bitmask.GAMMA_BINS - 1) / (2 * bitmask.GAMMA_LIMIT)))
         index = np.rint(a * bitmask.ANGLE_BINS / 4 + bitmask.ANGLE_BINS // 2).astype(int)
         boundary = bitmask.BOUNDARY[gamma_bin * (bitmask.ANGLE_BINS + 1) + index]
-        centre = bitmask._gamma_centres()[gamma_bin]
+        centre = bitmask.gamma_centres()[gamma_bin]
         # the table is built at the bin's centre gamma; compare with the exact fraction there
         assert np.max(np.abs(boundary / 32 - cumulative)) < 0.04 + abs(gamma - centre), gamma
 
@@ -328,17 +328,13 @@ def test_a_sender_seen_from_behind_is_lit_as_the_frame_s_light_turns_with_orient
     only_block = np.where((scene.object_id == 2)[..., None], radiance, 0).astype(np.float32)
 
     def block_light(side):
-        from ssdo_addon.estimators import bitmask
-        kept, bitmask.HIDDEN_SIDE = bitmask.HIDDEN_SIDE, side
-        try:
-            # the fit reads every sender; only the block's light reaches the receivers
-            full = compute_ssdo(scene.position, scene.normal, camera, radiance=radiance, mask=scene.mask,
-                                settings=SSDOSettings(mode="bitmask", denoise=False))
-            walls = compute_ssdo(scene.position, scene.normal, camera,
-                                 radiance=np.where((scene.object_id == 2)[..., None], 0, radiance).astype(np.float32),
-                                 mask=scene.mask, settings=SSDOSettings(mode="bitmask", denoise=False))
-        finally:
-            bitmask.HIDDEN_SIDE = kept
+        settings = SSDOSettings(mode="bitmask", denoise=False, hidden_side=side)
+        # the fit reads every sender; only the block's light reaches the receivers
+        full = compute_ssdo(scene.position, scene.normal, camera, radiance=radiance, mask=scene.mask,
+                            settings=settings)
+        walls = compute_ssdo(scene.position, scene.normal, camera,
+                             radiance=np.where((scene.object_id == 2)[..., None], 0, radiance).astype(np.float32),
+                             mask=scene.mask, settings=settings)
         return full.indirect[..., 0] - walls.indirect[..., 0]
 
     x, y, z = np.moveaxis(scene.position, -1, 0)
@@ -376,7 +372,7 @@ def test_a_street_seen_down_its_length_sees_the_sky_between_its_walls_only():
     grazing angles, so consecutive samples on them lie metres apart in depth and slabs of the
     default thickness (0.6) leave most of the gaps between them open; the sky leaked through the
     walls (AO 0.68 on the street where the ray-cast sky share is 0.44). Samples on one surface
-    cover the sectors between them (bitmask._connect): the street and the walls then see the sky
+    cover the sectors between them (bitmask_surfaces.connect_samples): the street and the walls then see the sky
     the ray casting sees."""
     boxes = [Box((-50, -50, -1), (50, 100, 0)), Box((-3, 0, 0), (-1, 100, 2)), Box((1, 0, 0), (3, 100, 2))]
     camera = look_at_camera((0, -1, 0.5), (0, 10, 0.8), 160, 120, fov_deg=60)
@@ -399,7 +395,7 @@ def test_a_street_seen_down_its_length_sees_the_sky_between_its_walls_only():
 
 def test_an_orthographic_camera_connects_the_street_s_samples_too():
     """The same street seen down its length by an orthographic camera (its planes' depth is
-    affine in the pixel itself, not its inverse: bitmask._plane_slopes). The walls' inner faces
+    affine in the pixel itself, not its inverse: bitmask_surfaces.plane_slopes). The walls' inner faces
     are edge-on to it, so what screen space can know of them is their tops: measured 0.518 on the
     street where ray casting gives 0.436, 0.823 with slabs alone."""
     boxes = [Box((-50, -50, -1), (50, 100, 0)), Box((-3, 0, 0), (-1, 100, 2)), Box((1, 0, 0), (3, 100, 2))]

@@ -9,15 +9,15 @@ import argparse
 import contextlib
 import math
 import re
-import signal
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from ..estimators import bitmask
-from ..files import exr_io, paths, provenance
+from .exits import exit_code, terminate_as_interrupt
+from ..files import exr_io, paths, preview, provenance
 from ..scene.camera import Camera
 from ..files.display import ViewSettings
 from ..options import OPTIONS
@@ -26,14 +26,14 @@ from ..scene.environment import EquirectEnvironment, UniformEnvironment
 from ..errors import SSDOInputError
 from ..lighting.compute import trace_camera
 from ..scene.context import border_of
-from ..files.passes import context_layers, exr_layers, load_context, load_passes
-from ..lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
+from ..files.passes import load_context, load_passes
+from ..lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER
+from ..lighting.frame_path import COMPILED_NOTE, light_frame
+from ..files.frame_exr import write_frame_exr
 from ..config.settings import SSDOSettings
 
 DEFAULTS = SSDOSettings()
 
-EXIT_INPUT_ERROR = 2
-EXIT_INTERRUPTED = 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -251,7 +251,33 @@ def _context_view(source, passes, camera_file, settings, camera, log):
 
 def run_passes(args) -> None:
     log = (lambda message: None) if args.quiet else (lambda message: print(f"ssdo: {message}", file=sys.stderr))
-    settings = kernel_settings(args, DEFAULTS)
+    job = _passes_job(args, log)
+    start = time.perf_counter()
+    lit = light_frame(job.passes, job.camera, job.settings, job.contents, job.environment,
+                      progress=_Progress(not args.quiet), ao=bool(args.ao_layer), context=job.context)
+    seconds = time.perf_counter() - start
+    view = ViewSettings.from_attributes(job.passes.attributes or {})
+    _write_outputs(args, job, lit, view, log)
+    _summary(args, job, lit, seconds, view, log)
+
+
+@dataclass
+class _PassesJob:
+    """What `passes` lights: the input's passes, camera, settings, world and context view."""
+
+    source: Path
+    passes: object
+    camera: Camera
+    settings: SSDOSettings
+    contents: object
+    environment: object
+    context: object
+    lit_with: dict
+
+
+def _passes_job(args, log) -> _PassesJob:
+    """Everything the user typed and the input states, checked before any lighting."""
+    kernel_settings(args, DEFAULTS)
     source = paths.exr_input(args.input)
     camera_file = paths.camera_input(args.camera) if args.camera else None
     world_map = paths.existing_file(args.world_map, "world map") if args.world_map else None
@@ -277,72 +303,74 @@ def run_passes(args) -> None:
     camera = fixed_camera or passes.camera
     if camera is None:
         raise SSDOInputError(f"{source} has no worldToCamera/worldToNDC attributes; pass --camera CAMERA.json")
-    if args.direct_without_world:
-        contents = BLACK_WORLD_RENDER
-    elif passes.direct_has_world is not None:
-        contents = BLACK_WORLD_RENDER if not passes.direct_has_world else NORMAL_RENDER
-    else:
-        contents = NORMAL_RENDER
-    environment = None
-    if not contents.direct_has_world:
-        environment = given_map or (UniformEnvironment(args.world_color) if args.world_color else None)
-        if environment is None:
-            environment = stated.environment(log)
-            if environment is None:
-                raise SSDOInputError(
-                    f"{source}'s Diffuse Direct holds no world light and nothing says what the world was: "
-                    "give --world-color R,G,B or --world-map EQUIRECT.exr (--world-color 1,1,1 is the white "
-                    "sky earlier versions assumed)")
-            log(f"lighting with the world {source}'s header states ({stated.world})")
-    elif args.world_color or world_map:
-        log(f"the input's Diffuse Direct already holds the world's light (a normal render), so "
-            f"{f'--world-map {world_map}' if world_map else '--world-color'} is not used; add "
-            "--direct-without-world if the render's world was black")
+    contents = _contents(args, passes)
+    environment = _environment(args, source, contents, stated, given_map, world_map, log)
     for note in passes.notes:
         log(note)
-
     lit_with = provenance.header(environment, settings)   # so that this output can be lit again as it was
-    start = time.perf_counter()
-    lighting = light_passes(passes, camera, settings, contents, environment, progress=_Progress(not args.quiet),
-                            ao=bool(args.ao_layer), context=context)
-    seconds = time.perf_counter() - start
-    view = ViewSettings.from_attributes(passes.attributes or {})
-    carried, letters = exr_layers(passes, passes.frame_source(contents.direct_has_world)) if args.exr_passes \
-        else ({}, {})           # the input's passes too, when asked: then this output can be lit again
-    # the preview is encoded on a second thread while the EXR is written (both release the GIL):
-    # the two writes took 1.3-1.9x as long one after the other at 1080p. It is staged beside its
-    # path and moved there once the EXR is written, so a run whose EXR fails leaves neither.
+    if context is not None:
+        lit_with[provenance.CONTEXT_VIEW_ATTRIBUTE] = passes.attributes[provenance.CONTEXT_VIEW_ATTRIBUTE]
+    return _PassesJob(source, passes, camera, settings, contents, environment, context, lit_with)
+
+
+def _contents(args, passes):
+    """What the input's Diffuse Direct holds: as the user says, else as the file states."""
+    if args.direct_without_world:
+        return BLACK_WORLD_RENDER
+    if passes.direct_has_world is not None:
+        return BLACK_WORLD_RENDER if not passes.direct_has_world else NORMAL_RENDER
+    return NORMAL_RENDER
+
+
+def _environment(args, source, contents, stated, given_map, world_map, log):
+    """The world light SSDO brings (None where the passes hold it), and a line where one given is not used."""
+    if contents.direct_has_world:
+        if args.world_color or world_map:
+            log(f"the input's Diffuse Direct already holds the world's light (a normal render), so "
+                f"{f'--world-map {world_map}' if world_map else '--world-color'} is not used; add "
+                "--direct-without-world if the render's world was black")
+        return None
+    environment = given_map or (UniformEnvironment(args.world_color) if args.world_color else None)
+    if environment is None:
+        environment = stated.environment(log)
+        if environment is None:
+            raise SSDOInputError(
+                f"{source}'s Diffuse Direct holds no world light and nothing says what the world was: "
+                "give --world-color R,G,B or --world-map EQUIRECT.exr (--world-color 1,1,1 is the white "
+                "sky earlier versions assumed)")
+        log(f"lighting with the world {source}'s header states ({stated.world})")
+    return environment
+
+
+def _write_outputs(args, job: _PassesJob, lit, view, log) -> None:
+    """The EXR, and the preview encoded on a second thread meanwhile (both release the GIL: the
+    two writes took 1.3-1.9x as long one after the other at 1080p). The preview is staged beside
+    its path and moved there once the EXR is written, so a run whose EXR fails leaves neither."""
     with paths.staged(args.preview) if args.preview else contextlib.nullcontext() as staged, \
             ThreadPoolExecutor(1) as writer:          # left once the preview's encoding is done
-        preview = writer.submit(exr_io.write_preview, staged, lighting.combined, view, log) if staged else None
-        exr_io.write_layers(args.output, {**carried, **lighting.layers()}, camera=camera,
-                            layer_prefix=passes.layer, letters=letters,
-                            direct_has_world=contents.direct_has_world,
-                            attributes={**(view.attributes() if view is not None else {}), **lit_with,
-                                        **({provenance.CONTEXT_VIEW_ATTRIBUTE: passes.attributes[
-                                            provenance.CONTEXT_VIEW_ATTRIBUTE]} if context is not None else {})},
-                            context=context_layers(context) if args.exr_passes and context is not None else None,
-                            codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
-        if preview is not None:
-            preview.result()
+        encoding = writer.submit(preview.write_preview, staged, lit.lighting.combined, view, log) if staged else None
+        # the input's passes too, when asked: then this output can be lit again
+        write_frame_exr(args.output, job.passes, lit.lighting, job.contents, job.camera, frame=lit.frame,
+                        view=view, lit_with=job.lit_with, with_passes=bool(args.exr_passes), context=job.context,
+                        codec=args.exr_codec or exr_io.DEFAULT_EXR_CODEC)
+        if encoding is not None:
+            encoding.result()
+
+
+def _summary(args, job: _PassesJob, lit, seconds: float, view, log) -> None:
+    settings, camera = job.settings, job.camera
     unit = "slice" if settings.mode == "bitmask" else "sample"
     world = {"traced": "world light traced by the render", "screen": "world light in screen space"}
-    compiled = ", compiled march" if lighting.stats["compiled_march"] else ""
+    compiled = ", compiled march" if lit.stats["compiled_march"] else ""
     log(f"wrote {args.output} ({camera.width}x{camera.height}, {settings.mode}, {settings.samples} "
-        f"{unit}{'s' if settings.samples != 1 else ''}{compiled}, {world[lighting.world_light]}, "
-        f"{trace_note(lighting.stats)}, {lighting.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
-    if skip_note(lighting.stats):
-        log(skip_note(lighting.stats))
-    if bitmask.numba_failure:
-        log(f"numba is installed but could not be used ({bitmask.numba_failure}): the march ran in NumPy")
-    log(f"finished frame (SSDO Combined): {lighting.frame_note}")
+        f"{unit}{'s' if settings.samples != 1 else ''}{compiled}, {world[lit.lighting.world_light]}, "
+        f"{lit.stats['geometry_pixels']} geometry pixels, {seconds:.2f} s)")
+    for note in lit.notes:
+        if note != COMPILED_NOTE:            # said in the line above
+            log(note)
     if args.preview:
         # the finished frame as Blender would save it: the view transform the input states, else Standard
         log(f"wrote preview {args.preview} ({(view or ViewSettings()).view_transform} view)")
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 BLENDER_COMMANDS = ("render", "camera")
@@ -351,18 +379,14 @@ BLENDER_COMMANDS = ("render", "camera")
 def main(argv=None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    try:
+
+    def work():
         if argv and argv[0] in BLENDER_COMMANDS:
             raise SSDOInputError(f"`{argv[0]}` needs Blender's Python module and runs with the add-on: "
                                  f"python -m ssdo_blender {argv[0]} ... (after pip install -e . in this folder), "
                                  f"or python ADDON_FOLDER {argv[0]} ...")
         args = parser.parse_args(_attach_negative_values(argv, parser))
-        signal.signal(signal.SIGTERM, _interrupt)   # a farm's kill cleans up like Ctrl-C
+        terminate_as_interrupt()
         run_passes(args)
-        return 0
-    except SSDOInputError as error:
-        print(f"ssdo: error: {error}", file=sys.stderr)
-        return EXIT_INPUT_ERROR
-    except KeyboardInterrupt:
-        print("ssdo: interrupted; no partial file was left", file=sys.stderr)
-        return EXIT_INTERRUPTED
+
+    return exit_code(work)

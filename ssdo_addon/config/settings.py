@@ -107,11 +107,20 @@ class SSDOSettings:
                                                                                 "past it, flat",
                                          surfaces=NOWHERE)
     # Bitmask takes consecutive samples on one surface (one plane, or two planes meeting between
-    # them) to cover the directions between them too (bitmask._connect); False only to measure it.
+    # them) to cover the directions between them too (bitmask_surfaces.connect_samples); False only to measure it.
     connect_surfaces: bool = setting(True, "bool", "Connect Surfaces", "Take consecutive samples on one "
                                                                       "surface to cover the directions "
                                                                       "between them",
                                      surfaces=NOWHERE)
+    # What a sender seen from behind sends (estimators/hidden_side.py): "fitted", its visible side's
+    # light scaled by the frame's fitted dependence on orientation; "black" and "visible" are the
+    # alternatives measured against it (python -m bench.context_view --hidden-sides).
+    hidden_side: str = setting("fitted", "enum", "Hidden Side", "What a surface seen from behind sends",
+                               choices=(("fitted", "Fitted", "Its visible side's light, scaled by how the "
+                                                             "frame's light depends on orientation"),
+                                        ("black", "Black", "Nothing"),
+                                        ("visible", "Visible", "Its visible side's light")),
+                               surfaces=NOWHERE)
 
     def validated(self) -> "SSDOSettings":
         """Return self after checking every field, or raise SSDOInputError naming the bad one."""

@@ -1,7 +1,7 @@
 """How much of a frame's light comes from surfaces beyond it: the measure Auto Context decides by.
 
 Every half-slice the Bitmask march follows ends at the frame's border. The sectors still open
-there whose directions leave the frame (bitmask._beyond_border) are where a context view could
+there whose directions leave the frame (bitmask_march._beyond_border) are where a context view could
 bring what the frame cannot show: with the world in screen space, the occluders of that part of
 the sky; with the world traced, the senders of the bounce there. Their cosine-weighted share of
 the hemisphere, averaged over the frame's geometry, is the frame's *open share* (it also counts

@@ -14,7 +14,7 @@ or senders per hit: both are a small share of the work.
 numba is optional (`pip install "ssdo-addon[fast]"`): without it, or with SSDO_COMPILED=0 in the
 environment, the NumPy steps run. Setting numba up takes a process about 0.7 s, so this module is
 imported only for a march that repays it or where the caller set it up ahead
-(bitmask.load_compiled_steps_early); the march is compiled once per machine (numba's cache, beside
+(compiled_steps.load_compiled_steps_early); the march is compiled once per machine (numba's cache, beside
 this file where that is writable, else in the user's cache directory) and loaded before the
 tiles start."""
 
@@ -23,6 +23,8 @@ from __future__ import annotations
 import contextlib
 
 import numpy as np
+
+from . import sectors
 
 numba_failure = None
 try:                                 # an optional dependency: the NumPy steps are the reference
@@ -59,7 +61,7 @@ if numba is not None:
 
     @_inline
     def _table_position(xv, xe, abs_xe, base, scale):
-        """bitmask._sector's table position (before the index): the pseudo-angle, scaled, on the
+        """sectors.sector's table position (before the index): the pseudo-angle, scaled, on the
         gamma row's base."""
         out = np.abs(xv) + abs_xe
         out = xv / out
@@ -101,7 +103,7 @@ if numba is not None:
                plane_tolerance, plane_floor, connect, plane_slope, rounding_base,
                connect_tolerance, connect_floor, slice_weight, occluded, boundary, masks, popcount16,
                sectors, scale, record, senders, position_rows, fit, position_pad, indirect):
-        """Steps 0 .. steps + context_steps - 1 of bitmask._march_half_slices, in its order.
+        """Steps 0 .. steps + context_steps - 1 of bitmask_march._march_half_slices, in its order.
         lin_v, lin_n: (5, T) and lin_e (5, 2N, T): l0, l1, l2, const, key factor. Returns the
         claims (receiver column, sender pixel, weight) in NumPy's order when `record`; adds to
         `indirect` (3, T) when it has columns.
@@ -144,7 +146,7 @@ if numba is not None:
             offset = np.float32(step - steps) if context else np.float32(step)
             inverse = inverse_context if context else inverse_steps
             for n in range(lanes):
-                # the sample's pixel (bitmask._step_distance, _gather_sample)
+                # the sample's pixel (bitmask_march._step_distance, _gather_sample)
                 if context:
                     for t in range(count):
                         distance = (jitter[n, t] + offset) * inverse
@@ -197,7 +199,7 @@ if numba is not None:
                     front[t] = f
                     low[t] = min(f, b)
                     high[t] = max(f, b)
-                if connect:                     # _connect
+                if connect:                     # connect_samples
                     for t in range(count):
                         last_front = front1[n, t]
                         if (last_front < low[t] or last_front > high[t]) and above[t]:
@@ -317,10 +319,8 @@ def _arguments(values: dict) -> tuple:
 
 
 def march(ctx, r, m, occluded, indirect):
-    """Run the ordinary and context steps of bitmask._march_half_slices compiled; returns the claims
+    """Run the ordinary and context steps of bitmask_march._march_half_slices compiled; returns the claims
     (receiver column, sender pixel, weight) when ctx.records, else None. indirect: (3, T) or None."""
-    from . import bitmask
-
     fc = ctx.frame
     shape = m.step_col.shape
     count = shape[1]
@@ -348,9 +348,9 @@ def march(ctx, r, m, occluded, indirect):
             plane_tolerance=ctx.plane_tolerance_camera, plane_floor=fc.g.plane_floor, connect=ctx.connect,
             plane_slope=ctx.plane_slope if ctx.connect else nothing,
             rounding_base=np.float32(fc.g.plane_floor * fc.camera_scale),
-            connect_tolerance=bitmask.CONNECT_TOLERANCE, connect_floor=bitmask.CONNECT_FLOOR,
-            slice_weight=lanes(m.weight), occluded=occluded, boundary=bitmask.BOUNDARY, masks=bitmask.MASKS,
-            popcount16=bitmask.POPCOUNT16, sectors=bitmask.SECTORS, scale=np.float32(bitmask.ANGLE_BINS / 4),
+            connect_tolerance=sectors.CONNECT_TOLERANCE, connect_floor=sectors.CONNECT_FLOOR,
+            slice_weight=lanes(m.weight), occluded=occluded, boundary=sectors.BOUNDARY, masks=sectors.MASKS,
+            popcount16=sectors.POPCOUNT16, sectors=sectors.SECTORS, scale=np.float32(sectors.ANGLE_BINS / 4),
             record=record, senders=ctx.senders if gather else np.zeros((1, 8), np.float32),
             position_rows=r.position.T if gather else np.zeros((1, 3), np.float32),
             fit=ctx.lighting_fit if gather else np.zeros(4, np.float32),
@@ -393,16 +393,14 @@ def set_up() -> None:
 def usable(ctx) -> bool:
     """The contexts this loop reproduces: the NumPy steps' other branches (a step exponent, other
     hidden sides, senders or planes read per hit for a few receivers) stay in NumPy."""
-    from . import bitmask
-
-    if numba is None or bitmask.STEP_EXPONENT != 1.0:
+    if numba is None or sectors.STEP_EXPONENT != 1.0:
         return False
     if ctx.key.size >= 1 << 31:      # the loops index pixels in int32 (a frame of 46K x 46K)
         return False
     if ctx.connect and ctx.plane_slope is None:
         return False
     gathers = ctx.frame.do_indirect and ctx.records is None
-    return not gathers or (ctx.senders is not None and bitmask.HIDDEN_SIDE == "fitted"
+    return not gathers or (ctx.senders is not None and ctx.hidden_side == "fitted"
                            and ctx.lighting_fit is not None)
 
 

@@ -44,7 +44,8 @@ from ..scene.environment import OctahedralMap, UniformEnvironment
 from .gbuffer import GBuffer
 from ..base.memory import zeros
 from ..base.parallel import can_fork, run_jobs, run_threaded, shared_array
-from . import bitmask
+from . import bitmask, bitmask_march
+from .sectors import SECTORS
 from .sampling import SamplePattern, make_slices, pattern_set_index
 from ..config.settings import SSDOSettings
 from .transport import SenderRecords, Transport
@@ -440,14 +441,14 @@ def estimate(gbuffer: GBuffer, camera: Camera, pattern: SamplePattern, settings:
     records = None
     if settings.mode == "bitmask":
         if record:   # each claim takes at least one of its half-slice's 32 sectors
-            records = SenderRecords([pixels.size for _, pixels in tiles], 2 * settings.samples * bitmask.SECTORS,
+            records = SenderRecords([pixels.size for _, pixels in tiles], 2 * settings.samples * SECTORS,
                                     shared=workers > 1 and can_fork())
         bctx = bitmask.BitmaskContext.build(frame, camera, settings, make_slices(settings.samples, settings.seed),
                                             workers, region=region,
                                             few_receivers=visit is not None and columns * 64 < visited.size,
                                             records=records, open_beyond_border=open_beyond_border,
                                             receivers=int(np.count_nonzero(visited)))
-        light = lambda index, set_index, pixels, slots: bitmask.light_tile(bctx, set_index, pixels, out, slots,
+        light = lambda index, set_index, pixels, slots: bitmask_march.light_tile(bctx, set_index, pixels, out, slots,
                                                                            tile=index)
     else:
         if record:

@@ -1,7 +1,7 @@
 """More diffuse bounces from one march: the transport it found, recorded and applied again.
 
 A Bitmask march finds, for every receiver, the sender of each sector it claims and the weight of
-that claim (bits x slice weight, bitmask._claim). The light gathered is linear in what the senders
+that claim (bits x slice weight, bitmask.claim). The light gathered is linear in what the senders
 send, so the claims are the frame's transport operator M: Indirect = M (what the senders send).
 Kept, they give every further bounce as one more product, bounce k + 1 = M (albedo x bounce k),
 and in screen-space world mode the world light the senders pass on, M (albedo x Direct), from the
@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..base.parallel import BAND_THREADS, run_threaded, shared_array
+from .hidden_side import fitted_ratio, towards_receivers
 
 # Above this many traced pixels x slices (a context view's cells included) the claims are not kept
 # (module doc): about 5.5 claims of 12 bytes each, so at most about 1.1 GB. Under it: the default
@@ -136,9 +137,8 @@ class Transport:
 
     def with_hidden_sides(self, gbuffer, fit, hidden_side: str) -> np.ndarray:
         """(K,) float32 weights with each sender seen from behind (the receiver behind its tangent
-        plane) scaled as bitmask._add_senders does: by hidden_side_factor ("fitted"), 0 ("black")
+        plane) scaled as bitmask.add_senders does: by hidden_side_factor ("fitted"), 0 ("black")
         or 1 ("visible"). The receivers are the unpadded grid's pixels, in flat order."""
-        from .bitmask import fitted_ratio
 
         weights = self.weight.copy()
         if hidden_side == "visible" or not self.size:
@@ -156,7 +156,6 @@ class Transport:
         """Per part of the claims (_parts), the (claims, (k, 3) sender normals, (k, 3) unit vectors
         from sender to receiver) whose receiver lies behind the sender's tangent plane: found once
         per transport, whatever fit each bounce scales them by."""
-        from .bitmask import towards_receivers
 
         if self._behind is not None:
             return self._behind

@@ -54,9 +54,6 @@ CONTEXT_LAYER = "SSDO Context"
 # The largest finite half float: SSDO's layers are stored in half (_part).
 HALF_MAX = np.float32(np.finfo(np.float16).max)
 # Preview formats that hold no alpha.
-NO_ALPHA_SUFFIXES = (".jpg", ".jpeg")
-# libpng's PNG_FILTER_UP, as OpenImageIO's png:filter takes it (write_preview).
-PNG_FILTER_UP = 0x20
 
 
 # How an SSDO EXR is compressed (the EXR Codec setting, options.py): OpenEXR's codecs as
@@ -99,7 +96,7 @@ def quiet_library():
     return silenced(2)
 
 
-def _require_oiio():
+def require_oiio():
     if oiio is None:
         raise SSDOInputError("OpenImageIO is not installed: pip install openimageio")
 
@@ -149,7 +146,7 @@ class ExrChannels:
 
 def _open_input(path, what: str):
     """An OpenImageIO input for an existing file, or an SSDOInputError naming it."""
-    _require_oiio()
+    require_oiio()
     path = Path(path)
     if path.is_dir():
         raise SSDOInputError(f"{what} {path} is a folder, not a file")
@@ -381,7 +378,7 @@ def _atomic_target(path: Path) -> Path:
     return path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
 
 
-def _write(path: Path, spec, pixels: np.ndarray) -> None:
+def write_image(path: Path, spec, pixels: np.ndarray) -> None:
     _write_parts(path, [spec], [pixels])
 
 
@@ -400,7 +397,7 @@ def check_output_folder(path) -> None:
 def _write_parts(path, specs, pixels) -> None:
     """Write one or more parts to a temporary file beside `path`, then rename: an interrupted
     or failed write never leaves a truncated output, and never touches an existing one."""
-    _require_oiio()
+    require_oiio()
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -443,7 +440,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
     Channels are named `<layer_prefix>.<layer>.<channel>` as Blender names its passes, so
     Blender and compositors show each layer as a pass of the view layer.
     """
-    _require_oiio()
+    require_oiio()
     if codec not in (names := [name for name, _, _ in EXR_CODECS]):
         raise ValueError(f"EXR codec {codec!r} is not one of {', '.join(names)}")
     spec, pixels = _part(layers, layer_prefix, letters, camera, codec)
@@ -454,7 +451,7 @@ def write_layers(path, layers: dict, camera: Camera | None = None, layer_prefix:
             raise ValueError(f"header attribute {name!r} must start with {SSDO_ATTRIBUTE_PREFIX!r}")
         spec.attribute(name, value)
     if context is None:
-        _write(Path(path), spec, pixels)
+        write_image(Path(path), spec, pixels)
         return
     context_spec, context_pixels = _part(context[0], CONTEXT_LAYER, context[2], context[1], codec)
     # every part of a multi-part EXR shares the display window: the context's pixels are its
@@ -518,32 +515,6 @@ def _is_light(channel: str, layer_prefix: str) -> bool:
     """The SSDO layers hold light (and visibility) in half floats; passes keep their precision."""
     stem = channel[len(layer_prefix) + 1:] if layer_prefix and channel.startswith(layer_prefix + ".") else channel
     return stem.startswith("SSDO ")
-
-
-def write_preview(path, image: np.ndarray, view=None, log=None) -> None:
-    """Linear (H, W, 3 or 4) light as the 8-bit PNG (or JPEG, TIFF) Blender would save of it:
-    through `view` (display.ViewSettings; default plain sRGB). Alpha is kept unless all opaque, and
-    then the colour is straight (display_codes); a JPEG holds the premultiplied light, over black."""
-    from .display import ViewSettings, display_codes
-
-    _require_oiio()
-    if Path(path).suffix.lower() in NO_ALPHA_SUFFIXES and np.shape(image)[-1] == 4:
-        # no alpha to keep: the light over black, premultiplied as it is, as Blender saves a JPEG
-        image = np.asarray(image)[..., :3]
-    pixels = display_codes(image, view or ViewSettings(), log=log)
-    if pixels.shape[2] == 4 and (pixels[..., 3] == 255).all():
-        pixels = np.ascontiguousarray(pixels[..., :3])
-    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
-    # the codes are straight colour already (display_codes): OpenImageIO must not divide them by
-    # alpha again, as it does to what it takes for premultiplied
-    spec.attribute("oiio:UnassociatedAlpha", 1)
-    # zlib level 1, what Blender's PNG default (Compression 15%) comes to: OpenImageIO's 6 took
-    # 2-3x as long at 1080p for files a few percent smaller
-    spec.attribute("png:compressionLevel", 1)
-    # each row predicted from the one above (libpng's PNG_FILTER_UP) instead of a choice among
-    # all five filters per row: half the encoding time at 1080p, files within a few percent
-    spec.attribute("png:filter", PNG_FILTER_UP)
-    _write(Path(path), spec, pixels)
 
 
 def add_camera_attributes(path, camera: Camera, output=None, direct_has_world: bool | None = None,

@@ -13,6 +13,33 @@ from ..base.parallel import over_row_bands
 
 
 @dataclass
+class FrameSource:
+    """One render's whole frame and the passes that take its diffuse bounce apart.
+
+    image: (H, W, 4) Combined, linear RGBA; diffuse_color: (H, W, 3) of the same render;
+    diffuse_indirect: (H, W, 3), or None for a render without a diffuse bounce (or an engine
+    without the pass); world_in_image: whether the world's light on diffuse surfaces is in the
+    image (False: SSDO Direct brings it); background_in_image: whether the world itself is seen in
+    it, as background and in glossy and transmission (Cycles can hide the world from diffuse rays
+    alone; a black-world render shows neither, and `background` puts its radiance back per pixel).
+    """
+
+    image: np.ndarray
+    diffuse_color: np.ndarray
+    diffuse_indirect: np.ndarray | None = None
+    world_in_image: bool = True
+    film_transparent: bool = False
+    background_in_image: bool | None = None      # None: as world_in_image
+    # The engine's own indirect light is in the image and cannot be taken out (Eevee: no Diffuse
+    # Indirect pass, its world probe's light unshadowed in Diffuse Light): the frame is kept as is.
+    own_light_inseparable: bool = False
+
+    @property
+    def shows_world(self) -> bool:
+        return self.world_in_image if self.background_in_image is None else self.background_in_image
+
+
+@dataclass
 class RenderPasses:
     """Passes of one view layer, (H, W, C) float32, row 0 at the top."""
 
@@ -35,10 +62,8 @@ class RenderPasses:
     frame_diffuse_color: np.ndarray | None = None   # FRAME_ALBEDO, when the file has it
 
     def frame_source(self, world_in_image: bool):
-        """The render these passes came from as a frame.FrameSource, or None without Combined.
+        """The render these passes came from as a FrameSource, or None without Combined.
         What the file states about its frame (FRAME_*_ATTRIBUTE) overrides `world_in_image`."""
-        from ..lighting.finished_frame import FrameSource
-
         albedo = self.frame_diffuse_color if self.frame_diffuse_color is not None else self.diffuse_color
         if self.combined is None or albedo is None:
             return None

@@ -9,6 +9,7 @@ be creatable and writable. A missing output folder is made, as `--help` says.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 from pathlib import Path
 
@@ -188,3 +189,12 @@ def check_outputs(inputs, outputs) -> None:
                 raise SSDOInputError(f"{flag} {path} is the same file as {other_flag}; choose another path")
         writable_folder(path.parent, f"{flag} {path}")
         seen[flag] = path
+
+
+def file_digest(path) -> str:
+    """sha256 of a file's content, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..scene.environment import EquirectEnvironment, UniformEnvironment
 from ..errors import SSDOInputError
+from .paths import file_digest
 from ..config.settings import SSDOSettings
 
 WORLD_COLOR_ATTRIBUTE = "ssdoWorldColor"
@@ -72,15 +73,6 @@ def header(environment=None, settings: SSDOSettings | None = None) -> dict:
                   if field.name not in _UNSTATED_SETTINGS}
         attributes[SETTINGS_ATTRIBUTE] = json.dumps(stated, sort_keys=True)
     return attributes
-
-
-def file_digest(path) -> str:
-    """sha256 of a file's content, hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True)

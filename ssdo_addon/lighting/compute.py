@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..estimators import bitmask
+from ..estimators import compiled_steps
 from ..scene.camera import Camera
 from ..scene.context import ContextView, border_of, extended_grid, frame_region
 from ..estimators.denoise import atrous, geometry_aware_blur
@@ -161,7 +161,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     """Prepare, trace, denoise, upsample, stats: one frame's layers (compute_ssdo's work)."""
     timings = {}
     skipped = [] if ao else [SKIP_AO]
-    marches_compiled = bitmask.compiled_marches
+    marches_compiled = compiled_steps.compiled_marches
     check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
@@ -196,7 +196,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
         layers, full_resolution_pixels = _upsample(layers, frame, camera, settings, first)
         timings["upsample"] = time.perf_counter() - start
     return _finished(layers, frame, settings, skipped, timings, full_resolution_pixels, first,
-                     compiled_march=bitmask.compiled_marches > marches_compiled)
+                     compiled_march=compiled_steps.compiled_marches > marches_compiled)
 
 
 def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -> str | None:
@@ -416,7 +416,7 @@ def map_lookups(settings: SSDOSettings) -> int:
     1/64, where prefiltering to one slice blurred the map over the whole hemisphere)."""
     if settings.mode != "bitmask":
         return settings.samples
-    from ..estimators.bitmask import ENV_GROUPS
+    from ..estimators.sectors import ENV_GROUPS
 
     sets = settings.pattern_size ** 2 if settings.denoise else 1
     return settings.samples * ENV_GROUPS * sets
@@ -474,7 +474,8 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     pre-passes did this with a march each, at a quarter of the steps.
     marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
     with `settings`); the planes cover the whole grid."""
-    from ..estimators.bitmask import HIDDEN_SIDE, SECTORS, fit_basis, lighting_fit
+    from ..estimators.hidden_side import fit_basis, lighting_fit
+    from ..estimators.sectors import SECTORS
 
     if marches is None:
         raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region,
@@ -497,7 +498,7 @@ def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, al
     basis = fit_basis(gbuffer)       # each bounce's fit, over the same pixels
 
     def weights_for(light):          # the claims' weights, hidden sides scaled as `light` turns
-        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light, basis), HIDDEN_SIDE)
+        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light, basis), settings.hidden_side)
         weights *= np.float32(settings.bounce / SECTORS)
         return weights
 

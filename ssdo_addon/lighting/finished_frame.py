@@ -32,7 +32,7 @@ import numpy as np
 
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
-from ..files.passes import as_rgba
+from ..files.passes import FrameSource, as_rgba
 
 BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
 BOUNCE_REPLACED = "the render's diffuse bounce replaced by SSDO's"
@@ -40,33 +40,6 @@ DIFFUSE_ONLY = "the diffuse image only (the input has no Combined pass)"
 RENDER_KEPT = ("the render's image as rendered: its own light cannot be taken apart (Eevee writes no "
                "Diffuse Indirect and keeps its world probe's light in Diffuse Light), and SSDO's bounce "
                "added to it measured worse than Eevee's own frame outdoors")
-
-
-@dataclass
-class FrameSource:
-    """One render's whole frame and the passes that take its diffuse bounce apart.
-
-    image: (H, W, 4) Combined, linear RGBA; diffuse_color: (H, W, 3) of the same render;
-    diffuse_indirect: (H, W, 3), or None for a render without a diffuse bounce (or an engine
-    without the pass); world_in_image: whether the world's light on diffuse surfaces is in the
-    image (False: SSDO Direct brings it); background_in_image: whether the world itself is seen in
-    it, as background and in glossy and transmission (Cycles can hide the world from diffuse rays
-    alone; a black-world render shows neither, and `background` puts its radiance back per pixel).
-    """
-
-    image: np.ndarray
-    diffuse_color: np.ndarray
-    diffuse_indirect: np.ndarray | None = None
-    world_in_image: bool = True
-    film_transparent: bool = False
-    background_in_image: bool | None = None      # None: as world_in_image
-    # The engine's own indirect light is in the image and cannot be taken out (Eevee: no Diffuse
-    # Indirect pass, its world probe's light unshadowed in Diffuse Light): the frame is kept as is.
-    own_light_inseparable: bool = False
-
-    @property
-    def shows_world(self) -> bool:
-        return self.world_in_image if self.background_in_image is None else self.background_in_image
 
 
 @dataclass
@@ -174,7 +147,7 @@ def world_background(camera, environment) -> np.ndarray:
     """(H, W, 3) radiance of `environment` (UniformEnvironment or EquirectEnvironment) along each
     pixel's view ray: the background a render with that world shows."""
     from ..scene.environment import UniformEnvironment, direction_to_equirect_uv
-    from ..scene.synthetic import camera_rays
+    from ..scene.camera import camera_rays
 
     shape = (camera.height, camera.width, 3)
     if environment is None:

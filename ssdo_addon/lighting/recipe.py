@@ -28,7 +28,8 @@ import numpy as np
 from .compute import compute_ssdo
 from ..scene.environment import UniformEnvironment
 from ..errors import SSDOInputError
-from .finished_frame import FrameSource, finished_frame, world_background
+from ..files.passes import FrameSource
+from .finished_frame import finished_frame, world_background
 from ..base.parallel import over_row_bands
 from ..config.settings import resolution_name
 

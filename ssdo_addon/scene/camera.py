@@ -176,3 +176,22 @@ def border_window(border, width: int, height: int) -> tuple[int, int, int, int] 
     if right <= left or top <= bottom:
         return None
     return left, height - top, right - left, top - bottom
+
+
+def camera_rays(camera: Camera):
+    """World-space origins and unit directions through each pixel centre, (H, W, 3) float64."""
+    h, w = camera.height, camera.width
+    cols = (np.arange(w) + 0.5) / w * 2.0 - 1.0
+    rows = 1.0 - (np.arange(h) + 0.5) / h * 2.0
+    ndc_x, ndc_y = np.meshgrid(cols, rows)
+    inverse = np.linalg.inv(camera.world_to_ndc)
+
+    def unproject(z_ndc):
+        clip = np.stack([ndc_x, ndc_y, np.full_like(ndc_x, z_ndc), np.ones_like(ndc_x)], axis=-1)
+        world = clip @ inverse.T
+        return world[..., :3] / world[..., 3:4]
+
+    near, far = unproject(-1.0), unproject(1.0)
+    direction = far - near
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    return near, direction

@@ -98,7 +98,7 @@ class EquirectEnvironment:
                 raise SSDOInputError(f"world map {path} is damaged or truncated: its pixels cannot be "
                                      "read") from None
         environment = cls(data[..., [channels[n][1] for n in names]])
-        from ..files.provenance import file_digest
+        from ..files.paths import file_digest
 
         environment.source = (path.resolve(), file_digest(path))
         return environment

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, camera_rays
 
 
 def look_at_camera(eye, target, width, height, fov_deg=50.0, up=(0.0, 0.0, 1.0),
@@ -84,25 +84,6 @@ def cosine_directions(normal, count: int, rng) -> np.ndarray:
     bitangent = np.cross(normal, tangent)
     return (np.outer(radius * np.cos(phi), tangent) + np.outer(radius * np.sin(phi), bitangent)
             + np.outer(np.sqrt(1 - u1), normal))
-
-
-def camera_rays(camera: Camera):
-    """World-space origins and unit directions through each pixel centre, (H, W, 3) float64."""
-    h, w = camera.height, camera.width
-    cols = (np.arange(w) + 0.5) / w * 2.0 - 1.0
-    rows = 1.0 - (np.arange(h) + 0.5) / h * 2.0
-    ndc_x, ndc_y = np.meshgrid(cols, rows)
-    inverse = np.linalg.inv(camera.world_to_ndc)
-
-    def unproject(z_ndc):
-        clip = np.stack([ndc_x, ndc_y, np.full_like(ndc_x, z_ndc), np.ones_like(ndc_x)], axis=-1)
-        world = clip @ inverse.T
-        return world[..., :3] / world[..., 3:4]
-
-    near, far = unproject(-1.0), unproject(1.0)
-    direction = far - near
-    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
-    return near, direction
 
 
 def render_boxes(camera: Camera, boxes) -> SyntheticPasses:
