@@ -922,7 +922,7 @@ def scenario_apply_on_render_frames():
     result["group"] = compositor(scene)
     # what the UI's timer runs when the job ends (bpy.app.timers run only in the UI): it tags the
     # compositor tree on this Blender's API, leaves the group's mute as it was, and runs once
-    from bl_ext.user_default.ssdo.operators import handlers
+    from bl_ext.user_default.ssdo.handlers import apply_on_render as handlers
     group = compositor_tree_of(scene).nodes["SSDO Group"]
     muted = group.mute
     result["recomposite_returns"] = handlers._recomposite(scene.name_full)
@@ -1040,7 +1040,7 @@ def scenario_stereo_exr_by_view():
     """Blender's Stereo 3D render saved as one multi-view multilayer EXR (`Position.left.X`), lit
     by the command line a view at a time, each with its eye's camera from `camera --view`."""
     install()
-    from bl_ext.user_default.ssdo.operators import camera_export
+    from bl_ext.user_default.ssdo.commands import camera_export
     from ssdo_addon.commands.cli import main
     scene = open_sample("object_on_ground", 48, 36)
     scene.cycles.samples = 4
@@ -1149,7 +1149,7 @@ def scenario_apply_on_render_view_layers():
     result["leftover_capture_nodes"] = [n.name for n in compositor_tree_of(scene).nodes
                                         if n.name.startswith("SSDO Capture")]
     from types import SimpleNamespace
-    from bl_ext.user_default.ssdo.operators import handlers
+    from bl_ext.user_default.ssdo.handlers import apply_on_render as handlers
     result["clash"] = handlers._clashing_layer_names([SimpleNamespace(name="Second Layer"),
                                                       SimpleNamespace(name="Second.Layer")])
 

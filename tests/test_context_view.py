@@ -128,7 +128,7 @@ def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_pat
 
 
 def test_bounces_through_a_context_view_add_light_and_are_the_same_on_any_worker_count():
-    # the recorded marches of the frame's cells and the context's (api._marched_in_parts)
+    # the recorded marches of the frame's cells and the context's (bounces._marched_in_parts)
     settings = SSDOSettings(samples=4, steps=16, resolution=1, smoothing=0)
     camera, frame, context = _street(settings, border=(40, 30))
     albedo = np.where(frame.mask[..., None], np.float32(0.8), np.float32(0)) * np.ones(3, np.float32)

@@ -8,6 +8,7 @@ import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
 from ssdo_addon.lighting import compute as api
+from ssdo_addon.lighting import previous_frame, result
 from ssdo_addon.estimators import compiled_steps, kernel
 from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
 from ssdo_addon.scene.synthetic import room_scene
@@ -47,7 +48,7 @@ def test_ao_not_asked_changes_no_other_layer(room, contents, resolution):
     lean = light_passes(passes, camera, settings, contents, environment=SKY, ao=False)
     assert produced(lean) == produced(full)
     assert lean.ao is None and "SSDO AO" not in lean.layers()       # not computed, not written
-    assert lean.stats["skipped"] == [api.SKIP_AO] and full.stats["skipped"] == []
+    assert lean.stats["skipped"] == [result.SKIP_AO] and full.stats["skipped"] == []
     assert skip_note(lean.stats) == "skipped: AO not asked" and skip_note(full.stats) == ""
 
 
@@ -69,7 +70,7 @@ def test_bounce_0_on_a_traced_world_without_ao_is_not_traced(room, monkeypatch):
     lean = light_passes(passes, camera, settings, NORMAL_RENDER, ao=False)
     assert produced(lean) == produced(full)    # Direct, Indirect 0; the lit and finished frames the passes'
     assert lean.stats["traced"] is False and trace_note(lean.stats) == "not traced"
-    assert lean.stats["skipped"] == [api.SKIP_AO, api.SKIP_NO_LIGHT]
+    assert lean.stats["skipped"] == [result.SKIP_AO, result.SKIP_NO_LIGHT]
 
 
 def test_bounce_0_on_a_traced_world_with_ao_traces_for_ao(room):
@@ -83,7 +84,7 @@ def test_no_world_and_no_lamps_is_not_traced(room, no_tracing):
     dark = replace(passes, radiance=np.zeros_like(passes.radiance))
     lighting = light_passes(dark, camera, SSDOSettings(threads=1), BLACK_WORLD_RENDER, environment=(0, 0, 0),
                             ao=False)
-    assert lighting.stats["skipped"] == [api.SKIP_AO, api.SKIP_NO_LIGHT]
+    assert lighting.stats["skipped"] == [result.SKIP_AO, result.SKIP_NO_LIGHT]
     assert not lighting.direct.any() and not lighting.indirect.any() and not lighting.lit.any()
 
 
@@ -103,7 +104,7 @@ def test_a_frame_of_sky_alone_is_not_traced(room, no_tracing):
     camera, passes = room
     sky = replace(passes, mask=np.zeros_like(passes.mask))
     lighting = light_passes(sky, camera, SSDOSettings(threads=1), NORMAL_RENDER)
-    assert lighting.stats["skipped"] == [api.SKIP_NO_GEOMETRY]
+    assert lighting.stats["skipped"] == [result.SKIP_NO_GEOMETRY]
     assert np.all(lighting.ao == 1) and not lighting.direct.any() and not lighting.indirect.any()
 
 
@@ -139,7 +140,7 @@ class TestStill:
     def test_a_still_is_lit_twice_then_reused_to_the_bit(self, room):
         first, second, third = (self.light(room) for _ in range(3))
         assert not first.stats.get("reused") and not second.stats.get("reused")
-        assert third.stats["reused"] is True and third.stats["skipped"] == [api.SKIP_REUSED]
+        assert third.stats["reused"] is True and third.stats["skipped"] == [result.SKIP_REUSED]
         assert produced(third) == produced(first) and third.ao.tobytes() == first.ao.tobytes()
         third.direct[:] = -1                        # the kept layers are the cache's own copies
         assert produced(self.light(room)) == produced(first)
@@ -157,7 +158,7 @@ class TestStill:
         camera, passes = room
         self.light(room), self.light(room)
         row, col = 1, 1                            # not on the fingerprint's grid (every 7th row, 13th column)
-        assert row % api.FINGERPRINT_ROWS and col % api.FINGERPRINT_COLS
+        assert row % previous_frame.FINGERPRINT_ROWS and col % previous_frame.FINGERPRINT_COLS
         radiance = passes.radiance.copy()
         radiance[row, col] += 0.25
         changed = self.light(room, replace(passes, radiance=radiance))
@@ -174,4 +175,4 @@ class TestStill:
         for _ in range(3):
             lighting = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
             assert not lighting.stats.get("reused")
-        assert api._PREVIOUS.fingerprint is None
+        assert previous_frame.PREVIOUS_FRAME.fingerprint is None

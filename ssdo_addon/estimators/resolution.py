@@ -195,28 +195,8 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
             # finite for any depth: a tiny one must not turn 0 x inf into NaN below
             inv_tol = np.where(valid, 1.0 / np.maximum(PLANE_TOLERANCE * np.where(valid, z, 1), 1e-30), 0)
             inv_tol = np.minimum(inv_tol, 1e30).astype(np.float32)
-            acc = np.zeros((channels,) + valid.shape, np.float32)
-            total = np.zeros(valid.shape, np.float32)
-            for di in (0, 1):
-                if row_weights[di][a] == 0:
-                    continue
-                q = slice(di, di + count_r)
-                for dj in (0, 1):
-                    g_nrm, g_pos, g_layers = gathered[dj]
-                    q_n, q_p = g_nrm[:, q], g_pos[:, q]
-                    dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
-                    np.maximum(dot, 0, out=dot)
-                    for _ in range(NORMAL_POWER.bit_length() - 1):
-                        dot *= dot
-                    off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
-                    closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
-                    # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms;
-                    # so does a background one, whose normal is 0 (GBuffer), its dot product too
-                    pair = pair_weights[a][di][dj][span_cols]
-                    weight = pair * dot
-                    weight *= closeness
-                    total += weight
-                    acc += g_layers[:, q] * weight
+            acc, total = _alike_neighbours(p, n, inv_tol, gathered, [row_weights[di][a] for di in (0, 1)],
+                                           pair_weights[a], span_cols, count_r, channels)
             resolved = valid & (total >= MIN_WEIGHT)
             band = np.divide(acc, total, out=np.zeros_like(acc), where=resolved)
             lost = valid & ~resolved
@@ -232,3 +212,31 @@ def upsample(layers: np.ndarray, small: GBuffer, full: GBuffer, factor: int, wor
     band_rows = max(1, _BAND_ROWS // factor)
     run_threaded([(lo, min(small.height, lo + band_rows)) for lo in range(0, small.height, band_rows)], job, workers)
     return out, unresolved
+
+
+def _alike_neighbours(p, n, inv_tol, gathered, row_weights, pair_weights, span_cols, count_r, channels):
+    """The (C, R, W) sum of the four traced neighbours' layers, each weighted by its bilinear
+    weight x (normal alike: dot^NORMAL_POWER) x (on the pixel's tangent plane), and (R, W) the sum
+    of those weights, for one row phase of a band (upsample)."""
+    acc = np.zeros((channels,) + p.shape[1:], np.float32)
+    total = np.zeros(p.shape[1:], np.float32)
+    for di in (0, 1):
+        if row_weights[di] == 0:
+            continue
+        q = slice(di, di + count_r)
+        for dj in (0, 1):
+            g_nrm, g_pos, g_layers = gathered[dj]
+            q_n, q_p = g_nrm[:, q], g_pos[:, q]
+            dot = n[0] * q_n[0] + n[1] * q_n[1] + n[2] * q_n[2]
+            np.maximum(dot, 0, out=dot)
+            for _ in range(NORMAL_POWER.bit_length() - 1):
+                dot *= dot
+            off_plane = n[0] * (q_p[0] - p[0]) + n[1] * (q_p[1] - p[1]) + n[2] * (q_p[2] - p[2])
+            closeness = np.maximum(1 - np.abs(off_plane) * inv_tol, 0)
+            # a neighbour of weight 0 (dj = 1 at phase b = 0) adds exactly 0: finite terms;
+            # so does a background one, whose normal is 0 (GBuffer), its dot product too
+            weight = pair_weights[di][dj][span_cols] * dot
+            weight *= closeness
+            total += weight
+            acc += g_layers[:, q] * weight
+    return acc, total

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import hashlib
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -15,13 +14,16 @@ from ..estimators.denoise import atrous, geometry_aware_blur
 from ..scene.environment import EquirectEnvironment, UniformEnvironment
 from ..errors import SSDOInputError
 from ..estimators.gbuffer import check_passes, prepare_gbuffer
-from ..estimators.kernel import RawLayers, estimate, normalise
+from ..estimators.kernel import estimate, normalise
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
 from ..estimators.resolution import downsample, low_resolution_camera, trace_factor, upsample
 from ..estimators.sampling import make_pattern
 from ..config.settings import SSDOSettings
-from ..estimators.transport import TRANSPORT_PIXEL_SLICES, Transport
+from ..estimators.transport import TRANSPORT_PIXEL_SLICES
+from .bounces import estimate_with_transport
+from .previous_frame import PREVIOUS_FRAME, FrameInputs
+from .result import SKIP_AO, SKIP_NO_GEOMETRY, SKIP_NO_LIGHT, SSDOResult
 
 # The pre-passes march this many times fewer steps (see _estimate_with_pre_passes).
 FIRST_PASS_STEP_DIVISOR = 4
@@ -32,26 +34,6 @@ UNRESOLVED_SLICES = 16
 # medians): 1920x1080 (a 480x270 grid) filtered in 0.165 s on 2 processes, 0.087 s on 1;
 # 3840x2160 (960x540) 0.26 s on 2, 0.36 on 1.
 PARALLEL_FILTER_PIXELS = 1 << 18
-# Work a frame does not need, as the summary line names it after "skipped:" (stats["skipped"]).
-SKIP_AO = "AO not asked"
-SKIP_NO_LIGHT = "tracing (no world light to add and no light to bounce)"
-SKIP_NO_GEOMETRY = "tracing (no geometry in the frame)"
-SKIP_REUSED = "lighting (passes, camera, settings and world as the previous frame's: its layers reused)"
-
-
-@dataclass
-class SSDOResult:
-    """Layers shaped (H, W, 3) / (H, W), float32, row 0 at the top, always finite.
-
-    direct, indirect: light before albedo (multiply by Diffuse Color, as Blender's passes);
-    ao: cosine-weighted visibility in [0, 1] (1 on background).
-    stats: what was computed and skipped, and seconds per stage.
-    """
-
-    direct: np.ndarray
-    indirect: np.ndarray
-    ao: np.ndarray
-    stats: dict = field(default_factory=dict)
 
 
 def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
@@ -96,8 +78,8 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
         raise SSDOInputError(f"a context view needs mode bitmask (mode {settings.mode} samples within a radius)")
     reuse = reuse and context is None          # a context view is no part of a still's fingerprint
     if reuse:
-        inputs = _FrameInputs(position, normal, radiance, mask, albedo, camera, settings, environment, ao)
-        reused = _PREVIOUS.recall(inputs)
+        inputs = FrameInputs(position, normal, radiance, mask, albedo, camera, settings, environment, ao)
+        reused = PREVIOUS_FRAME.recall(inputs)
         if reused is not None:
             reused.stats["seconds"] = {"reuse": time.perf_counter() - start}
             if progress:
@@ -106,13 +88,13 @@ def compute_ssdo(position, normal, camera: Camera, radiance=None, mask=None,
     result = _compute(position, normal, camera, radiance, mask, environment, settings, progress, albedo, ao,
                       start, context)
     if reuse:
-        _PREVIOUS.remember(inputs, result)
+        PREVIOUS_FRAME.remember(inputs, result)
     return result
 
 
 def forget_previous_frame() -> None:
     """Drop the layers kept for a still (see compute_ssdo's reuse), e.g. when a scene is closed."""
-    _PREVIOUS.clear()
+    PREVIOUS_FRAME.clear()
 
 
 @dataclass(eq=False)
@@ -294,7 +276,7 @@ def _with_claims_or_none(gbuffer, camera, pattern, settings, *arguments, **keywo
     if int(gbuffer.valid.sum()) * settings.samples > TRANSPORT_PIXEL_SLICES:
         return None
     try:
-        return _estimate_with_transport(gbuffer, camera, pattern, settings, *arguments, **keywords)
+        return estimate_with_transport(gbuffer, camera, pattern, settings, *arguments, **keywords)
     except OSError:
         return None
 
@@ -460,79 +442,6 @@ def _estimate_with_pre_passes(gbuffer, camera, pattern, settings, environment, a
     return estimate(gbuffer, camera, pattern, settings, environment, progress=rest, visit=visit, region=region)
 
 
-def _estimate_with_transport(gbuffer, camera, pattern, settings, environment, albedo, progress,
-                             world_bounce: bool, more_bounces: int, region=None, marches=None):
-    """Bitmask's world bounce and more bounces from one march (transport.py): the march records
-    its claims, and the senders' light is applied to them once per bounce.
-
-    Bounce 1 gathers what the senders send: their own light, plus (world bounce) the world light
-    the same march found on them times their albedo; bounce k + 1 gathers bounce k found on the
-    senders times their albedo. The senders' hidden sides (bitmask module doc) are scaled by the fit
-    of what they send in bounce 1, and in the later bounces by the fit of that plus bounce 1 found
-    on them: the light passed on by then, which turns less with orientation than the lamps' (the
-    object on the ground's finished frame 0.0201 -> 0.0182; no sample scene worse). The
-    pre-passes did this with a march each, at a quarter of the steps.
-    marches: ((visit, settings), ...) marched in turn, each receiver in one (default: every pixel
-    with `settings`); the planes cover the whole grid."""
-    from ..estimators.hidden_side import fit_basis, lighting_fit
-    from ..estimators.sectors import SECTORS
-
-    if marches is None:
-        raw = estimate(gbuffer, camera, pattern, settings, environment, progress=progress, region=region,
-                       record=True)
-    else:
-        raw = _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, marches)
-    transport, planes = raw.transport, raw.planes
-    columns = planes.shape[1]
-    weight = planes[7]
-    found = lambda rows: np.divide(rows, weight, out=np.zeros_like(rows), where=weight > 0)
-
-    def passed_on(light):            # (3, H*W) found on the senders -> what they send, padded
-        sent = np.zeros_like(gbuffer.position_pad)
-        gbuffer.unpadded(sent)[:] = light.reshape(3, gbuffer.height, gbuffer.width) * albedo
-        return sent
-
-    sent = np.array(gbuffer.radiance_pad, np.float32, copy=True)
-    if world_bounce:
-        sent += passed_on(found(planes[1:4]))
-    basis = fit_basis(gbuffer)       # each bounce's fit, over the same pixels
-
-    def weights_for(light):          # the claims' weights, hidden sides scaled as `light` turns
-        weights = transport.with_hidden_sides(gbuffer, lighting_fit(gbuffer, light, basis), settings.hidden_side)
-        weights *= np.float32(settings.bounce / SECTORS)
-        return weights
-
-    bounce = transport.gathered(weights_for(sent), sent, columns)
-    total = bounce.copy()
-    if more_bounces:                 # the later bounces': all the light passed on by now
-        weights = weights_for(sent + passed_on(found(bounce)))
-    for _ in range(more_bounces):
-        bounce = transport.gathered(weights, passed_on(found(bounce)), columns)
-        total += bounce
-    planes[4:7] = total
-    return raw
-
-
-def _marched_in_parts(gbuffer, camera, pattern, environment, progress, region, marches) -> RawLayers:
-    """Recorded marches over disjoint sets of receivers, as one march over the whole grid: the
-    planes in flat order (background left open), the claims' receivers as the grid's pixels."""
-    planes = zeros((8, gbuffer.height * gbuffer.width))
-    planes[0] = 1.0
-    parts = []
-    for index, (visit, part_settings) in enumerate(marches):
-        head = (lambda f, i=index: progress((i + f) / len(marches))) if progress else None
-        raw = estimate(gbuffer, camera, pattern, part_settings, environment, progress=head, visit=visit,
-                       region=region, record=True)
-        order = np.flatnonzero(visit & gbuffer.valid)
-        planes[:, order] = raw.planes
-        # each receiver's claims stay together, as Transport's runs need
-        parts.append(Transport(receiver=order.take(raw.transport.receiver).astype(np.int32),
-                               sender=raw.transport.sender, weight=raw.transport.weight))
-    out = RawLayers(planes)
-    out.transport = Transport.joined(parts)
-    return out
-
-
 def _trace_unresolved(layers, unresolved, full, camera, pattern, settings, environment, albedo, first=0):
     """Trace at full resolution the pixels the upsampler could not fill (surfaces thinner than a
     traced block), in place. With albedo ((H, W, 3) Diffuse Color: screen-space world light),
@@ -602,83 +511,3 @@ def _as_environment(environment):
     return UniformEnvironment(array)
 
 
-# The fingerprint reads one pixel in FINGERPRINT_ROWS x FINGERPRINT_COLS of every input image.
-FINGERPRINT_ROWS, FINGERPRINT_COLS = 7, 13
-_DIGEST_ROWS = 64
-
-
-class _FrameInputs:
-    """Everything compute_ssdo's layers depend on: the images, and a header of the rest (camera,
-    settings but the worker count, which changes no bit, the world's colour, the AO request)."""
-
-    def __init__(self, position, normal, radiance, mask, albedo, camera, settings, environment, ao):
-        self.images = [position, normal, radiance, mask, albedo,
-                       environment.image if isinstance(environment, EquirectEnvironment) else None]
-        world = environment.color.tobytes() if isinstance(environment, UniformEnvironment) else b"map"
-        self.header = b"|".join([
-            repr((camera.width, camera.height, replace(settings, threads=0), bool(ao))).encode(),
-            np.asarray(camera.world_to_camera, np.float64).tobytes(),
-            np.asarray(camera.world_to_ndc, np.float64).tobytes(), world])
-
-    def _described(self, hasher):
-        hasher.update(self.header)
-        for image in self.images:
-            hasher.update(b"none" if image is None else repr((np.shape(image), np.asarray(image).dtype.str)).encode())
-
-    def fingerprint(self) -> bytes:
-        """A cheap digest of a sparse grid of every image's pixels: frames that differ there differ."""
-        hasher = hashlib.sha1()
-        self._described(hasher)
-        for image in self.images:
-            if image is not None:
-                hasher.update(np.ascontiguousarray(np.asarray(image)[::FINGERPRINT_ROWS, ::FINGERPRINT_COLS]))
-        return hasher.digest()
-
-    def digest(self) -> bytes:
-        """SHA-256 of every byte of the inputs (row blocks, so no whole-frame copy is made)."""
-        hasher = hashlib.sha256()
-        self._described(hasher)
-        for image in self.images:
-            if image is not None:
-                image = np.asarray(image)
-                for top in range(0, image.shape[0], _DIGEST_ROWS):
-                    hasher.update(np.ascontiguousarray(image[top:top + _DIGEST_ROWS]))
-        return hasher.digest()
-
-
-class _PreviousFrame:
-    """The last frame lit in this process, so that a still (a static shot, --frames over one
-    frame) is lit once.
-
-    Every frame leaves its fingerprint (a sparse sample: about a millisecond at 1080p). Only a
-    frame whose fingerprint equals the previous one's is digested whole (SHA-256 of every input
-    byte, about 60 ms at 1080p) and keeps a copy of its layers; the next frame with that digest
-    gets copies of them. So a changing shot pays for the fingerprint alone, and a still is lit
-    twice (its first two frames), then reused."""
-
-    def __init__(self):
-        self.clear()
-
-    def clear(self):
-        self.fingerprint, self.digest, self.result = None, None, None
-
-    def recall(self, inputs: _FrameInputs) -> SSDOResult | None:
-        self.candidate = inputs.fingerprint()
-        self.candidate_digest = None
-        if self.candidate != self.fingerprint:
-            return None
-        self.candidate_digest = inputs.digest()
-        if self.result is None or self.candidate_digest != self.digest:
-            return None
-        kept = self.result
-        # no march ran for these layers: none ran compiled
-        stats = dict(kept.stats, skipped=kept.stats["skipped"] + [SKIP_REUSED], reused=True, compiled_march=False)
-        return SSDOResult(direct=kept.direct.copy(), indirect=kept.indirect.copy(), ao=kept.ao.copy(), stats=stats)
-
-    def remember(self, inputs: _FrameInputs, result: SSDOResult) -> None:
-        self.fingerprint, self.digest = self.candidate, self.candidate_digest
-        self.result = None if self.digest is None else SSDOResult(
-            direct=result.direct.copy(), indirect=result.indirect.copy(), ao=result.ao.copy(), stats=dict(result.stats))
-
-
-_PREVIOUS = _PreviousFrame()
