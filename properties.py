@@ -10,6 +10,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 
 from ssdo_addon.options import OPTIONS, kernel_settings
 
+
 def _property(option):
     """The bpy property of one declared setting; enum identifiers are the values upper-cased
     (Blender's idiom), the commands spell them lower-case."""

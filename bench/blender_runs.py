@@ -35,11 +35,11 @@ def addon():
         spec.loader.exec_module(ssdo_blender)
     if not hasattr(bpy.types.Scene, "ssdo"):
         ssdo_blender.register()
-    import ssdo_blender.pipeline.run  # noqa: F401  (the modules callers reach through the package)
-    import ssdo_blender.pipeline.pass_render  # noqa: F401
-    import ssdo_blender.pipeline.writeback  # noqa: F401
-    import ssdo_blender.pipeline.scene_inputs  # noqa: F401
     import ssdo_blender.pipeline.overscan  # noqa: F401
+    import ssdo_blender.pipeline.pass_render  # noqa: F401
+    import ssdo_blender.pipeline.run  # noqa: F401  (the modules callers reach through the package)
+    import ssdo_blender.pipeline.scene_inputs  # noqa: F401
+    import ssdo_blender.pipeline.writeback  # noqa: F401
     return ssdo_blender
 
 

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 # Regions an artist looks at first, as fractions of the frame (top, bottom, left, right): in the
 # Cornell box the ceiling (lit by the bounce alone) and the blocks' faces and bases.
 CROPS = {"cornell_box": {"ceiling": (0.04, 0.22, 0.26, 0.74), "blocks": (0.42, 0.96, 0.28, 0.72)}}

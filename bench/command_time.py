@@ -23,7 +23,6 @@ import numpy as np
 from ssdo_addon.files import exr_io
 from ssdo_addon.scene.synthetic import room_scene
 
-
 # (input codec, output codec or None for the default)
 CASES = (("zip", None), ("zip", "none"), ("none", "none"))
 

@@ -19,13 +19,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
+from bench.kernel_time import peak_rss_mb  # noqa: E402
 from ssdo_addon import SSDOSettings  # noqa: E402
 from ssdo_addon.lighting.compute import compute_ssdo, trace_camera  # noqa: E402
 from ssdo_addon.scene.context import ContextView, widened_camera  # noqa: E402
 from ssdo_addon.scene.environment import UniformEnvironment  # noqa: E402
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes  # noqa: E402
-
-from bench.kernel_time import peak_rss_mb  # noqa: E402
 
 STREET = [Box((-50, -10, -1), (50, 200, 0), (0.5, 0.5, 0.5)), Box((-12, -10, 0), (-3, 200, 15), (0.6, 0.5, 0.4)),
           Box((3, -10, 0), (12, 200, 15), (0.4, 0.5, 0.6))]

@@ -11,16 +11,16 @@ the context render and the kernel. Writes DIR/context_view.md and .json.
 
 from __future__ import annotations
 
-import importlib
 import argparse
+import importlib
 import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ssdo_addon.estimators.hidden_side import HIDDEN_SIDES
 from ssdo_addon.config.settings import SSDOSettings
+from ssdo_addon.estimators.hidden_side import HIDDEN_SIDES
 
 from . import frame_quality as fq
 
@@ -133,8 +133,9 @@ def main(argv=None) -> int:
     config = fq.FrameConfig(**{**fq.asdict(fq.FULL), "width": args.size[0], "height": args.size[1],
                                "scenes": tuple(args.scenes)})
     log = lambda message: print(f"bench: {message}", flush=True)
-    from . import blender_runs as blender
     import bpy
+
+    from . import blender_runs as blender
 
     with tempfile.TemporaryDirectory(prefix="ssdo_context_") as folder:
         fq.warm_up(blender, args.scenes[0], folder)

@@ -13,8 +13,8 @@ border), and without the context view or with one bounce. Eevee's render times h
 
 from __future__ import annotations
 
-import importlib
 import argparse
+import importlib
 import json
 import os
 import sys

@@ -36,9 +36,9 @@ Diffuse Indirect x that render's Diffuse Color) in place of SSDO's: the error le
 
 from __future__ import annotations
 
-import importlib
 import argparse
 import hashlib
+import importlib
 import json
 import math
 import tempfile

@@ -15,8 +15,8 @@ send (the screen-space-limited bounce, the pass render's own sender radiance).
 
 from __future__ import annotations
 
-import importlib
 import argparse
+import importlib
 import tempfile
 
 import numpy as np

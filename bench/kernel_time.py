@@ -30,12 +30,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from ssdo_addon import SSDOSettings  # noqa: E402
-from ssdo_addon.estimators.compiled_steps import COMPILED_SWITCH, load_compiled_steps_early  # noqa: E402
-from ssdo_addon.options import OPTIONS  # noqa: E402
-from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes  # noqa: E402
 from ssdo_addon.config.settings import MODES  # noqa: E402
+from ssdo_addon.estimators.compiled_steps import COMPILED_SWITCH, load_compiled_steps_early  # noqa: E402
+from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes  # noqa: E402
+from ssdo_addon.options import OPTIONS  # noqa: E402
 from ssdo_addon.scene.synthetic import room_scene  # noqa: E402
-
 
 AO_LAYER_DEFAULT = next(option.default for option in OPTIONS if option.name == "ao_layer")
 

@@ -119,15 +119,16 @@ def eevee_table(rows) -> list[str]:
 
 
 def _auto_label(height: int) -> str:
-    from ssdo_addon.estimators.resolution import trace_factor
     from ssdo_addon.config.settings import resolution_name
+    from ssdo_addon.estimators.resolution import trace_factor
 
     return resolution_name(trace_factor(0, height))
 
 
 def write_report(out: Path, rows, references, scaling_data, config, seconds):
-    import bpy
     import platform
+
+    import bpy
 
     lines = ["# SSDO benchmark", "",
              f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, {platform.python_version()}, "

@@ -110,6 +110,7 @@ def main(argv=None) -> int:
                         help="also let hits on the second depth layer (peeled render) bring their light")
     args = parser.parse_args(argv)
     import bpy
+
     from . import blender_runs as blender
     from .metrics import interior_mask, relative_rmse
 
@@ -123,6 +124,7 @@ def main(argv=None) -> int:
             scene = blender.open_scene(name, config.width, config.height)
             from ssdo_addon import SSDOSettings  # loaded by open_scene
             from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, light_passes
+
             # Black-world passes: the limit itself adds the exact world light (ref["world_direct"]).
             passes, _, _, _ = blender.ssdo_pass_render(scene, folder, config.gbuffer_samples, keep_world=False)
             camera, environment = blender.ssdo_inputs(scene)

@@ -17,9 +17,10 @@ import bpy
 from ssdo_addon import SSDOInputError
 from ssdo_addon.commands.exits import EXIT_INPUT_ERROR, exit_code
 from ssdo_addon.config import frame_range
-from ..properties import set_from_command
+
 from ..pipeline import console, scene_inputs
 from ..pipeline.run import SSDORun, clear_cache
+from ..properties import set_from_command
 
 INTERRUPTED = "interrupted; frames finished so far are complete, no partial file was left"
 

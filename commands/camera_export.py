@@ -11,6 +11,7 @@ import sys
 import bpy
 
 from ssdo_addon.files import exr_io
+
 from ..pipeline import scene_inputs
 
 

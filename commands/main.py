@@ -16,14 +16,16 @@ import json
 import os
 import sys
 
-from ssdo_addon.files import paths
 from ssdo_addon.commands import requirements
-from ssdo_addon.scene.camera import Camera
+from ssdo_addon.commands.cli import (DEFAULTS, INT, PATH, _attach_negative_values, _declared_options, _Parser,
+                                     command_parser, kernel_settings)
 from ssdo_addon.commands.exits import exit_code, terminate_as_interrupt
-from ssdo_addon.commands.cli import (DEFAULTS, INT, PATH, _attach_negative_values, _declared_options, _Parser, command_parser, kernel_settings)
-from ssdo_addon.errors import SSDOInputError
-from ssdo_addon.options import OPTIONS, check_values
 from ssdo_addon.config.settings import check_frame, parse_frames
+from ssdo_addon.errors import SSDOInputError
+from ssdo_addon.files import paths
+from ssdo_addon.options import OPTIONS, check_values
+from ssdo_addon.scene.camera import Camera
+
 
 def build_parser() -> _Parser:
     parser, commands = command_parser(

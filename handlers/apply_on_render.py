@@ -28,15 +28,16 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ssdo_addon import SSDOInputError
-from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
+from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.files.passes import load_passes, with_denoised_indirect
 from ssdo_addon.lighting.frame_path import light_frame
 from ssdo_addon.lighting.recipe import NORMAL_RENDER
+
 from .. import compat
-from . import frame_capture
 from ..pipeline import pass_render, run, scene_inputs, writeback
 from ..pipeline.scene_state import SettingsGuard
+from . import frame_capture
 
 _captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
 _failed: dict = {}     # scene -> frames that could not be lit, while its render runs

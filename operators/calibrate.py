@@ -16,13 +16,14 @@ import tempfile
 import bpy
 import numpy as np
 
-from ssdo_addon.lighting import calibration
 from ssdo_addon.files import exr_io
+from ssdo_addon.lighting import calibration
 from ssdo_addon.lighting.recipe import PassContents
+
 from .. import compat
 from ..pipeline import console, pass_render, run, scene_inputs
-from .render import camera_poll, report_failure
 from ..pipeline.scene_state import SettingsGuard
+from .render import camera_poll, report_failure
 
 CALIBRATION_WIDTH = 96
 REFERENCE_SAMPLES = 64

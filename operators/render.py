@@ -10,6 +10,7 @@ import traceback
 import bpy
 
 from ssdo_addon import SSDOInputError
+
 from ..pipeline.run import SSDORun, has_cached
 
 TIMER_SECONDS = 0.05

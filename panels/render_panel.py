@@ -2,12 +2,10 @@
 sub-panels (Estimator, Passes, Output, Last Run) whose rows come from the one declaration of each
 setting (ssdo_addon/options.py), with Apply on Render as the panel's header toggle."""
 
-import contextlib
-
 import bpy
 
-from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.options import PANEL_SECTIONS
+
 from .presets import SSDO_PT_presets
 
 
@@ -29,13 +27,6 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
         SSDO_PT_presets.draw_panel_header(self.layout)
 
     def draw(self, context):
-        if context.scene.ssdo.mode == "BITMASK":
-            # the panel opened: numba set up on a thread while the user looks at it (once a session;
-            # after an install, its 8 s compile), so that the first Render SSDO can run compiled.
-            # Nothing here may stop the panel drawing: a thread that cannot start is Render SSDO's
-            # to meet (it runs the NumPy steps without it)
-            with contextlib.suppress(Exception):
-                load_compiled_steps_early()
         layout = self.layout
         row = layout.row(align=True)
         row.operator("ssdo.render", icon="RENDER_STILL")

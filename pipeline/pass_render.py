@@ -21,6 +21,7 @@ import bpy
 
 from ssdo_addon.files import exr_io
 from ssdo_addon.files.passes import as_rgba, load_passes, with_denoised_direct
+
 from .. import compat
 from . import console, overscan, pass_denoise, scene_inputs
 from .scene_state import SettingsGuard

@@ -20,17 +20,18 @@ import bpy
 
 from ssdo_addon import ContextView, SSDOInputError
 from ssdo_addon.estimators import compiled_steps
+from ssdo_addon.estimators.beyond_frame import continuing_share
+from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
-from ssdo_addon.estimators.beyond_frame import continuing_share
-from ssdo_addon.scene.context import border_of
-from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.lighting.frame_path import light_frame
 from ssdo_addon.lighting.recipe import PassContents, context_share
+from ssdo_addon.options import OPTIONS, pass_render_values
+from ssdo_addon.scene.context import border_of
+
 from . import overscan, pass_render, scene_inputs, writeback
 from .scene_state import plain_copy
 from .world_fingerprint import world_key
-
 
 # The context view renders with this many times fewer samples than the pass render: its cells
 # are the traced grid's, each the size of many frame pixels, and its light is far and second-order.
@@ -69,6 +70,8 @@ class _State:
 
 
 STATE = _State()
+# The settings the pass render's cache key reads (options.pass_render_values picks among them).
+PASS_OPTION_NAMES = tuple(option.name for option in OPTIONS if option.group == "passes")
 
 
 def clear_cache() -> None:
@@ -146,9 +149,10 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     # whether the passes hold the world's light (a traced world) is its own key: it decides what
     # SSDO adds, whatever the world is
     world = (contents.direct_has_world, world_key(scene.world) if world_rendered(settings, contents) else None)
-    return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name, settings.pass_engine,
-            settings.pass_samples, settings.denoise_passes, settings.filtered_frame, scene.render.film_transparent,
-            round(guard_band_rendered(scene, settings, kernel_settings), 6), camera.width, camera.height,
+    declared = {name: getattr(settings, name) for name in PASS_OPTION_NAMES}
+    declared["guard_band"] = round(guard_band_rendered(scene, settings, kernel_settings), 6)   # as rendered
+    return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name,
+            pass_render_values(declared), scene.render.film_transparent, camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 

@@ -14,6 +14,7 @@ from ssdo_addon.scene import stereo
 from ssdo_addon.scene.camera import border_window
 from ssdo_addon.scene.environment import EquirectEnvironment
 from ssdo_addon.scene.stereo import StereoRig
+
 from .. import compat
 from .scene_state import plain_copy
 from .world_fingerprint import world_key

@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
 
-from ..properties import command_value
 from ssdo_addon.files import exr_io, paths
 from ssdo_addon.files.display import ViewSettings
+from ssdo_addon.files.frame_exr import write_frame_exr
 from ssdo_addon.lighting.finished_frame import bounce_light
 from ssdo_addon.options import BY_NAME
-from ssdo_addon.files.frame_exr import write_frame_exr
+
 from .. import compat
 from ..handlers import frame_capture
+from ..properties import command_value
 from .scene_state import SettingsGuard
 
 IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",

@@ -6,12 +6,12 @@
 """
 
 try:
+    from .config.settings import SSDOSettings
+    from .errors import SSDOInputError
     from .lighting.compute import SSDOResult, compute_ssdo
     from .scene.camera import Camera
     from .scene.context import ContextView, widened_camera
     from .scene.environment import EquirectEnvironment, UniformEnvironment
-    from .errors import SSDOInputError
-    from .config.settings import SSDOSettings
 except ModuleNotFoundError as error:   # `python -m ssdo_addon` in a Python without numpy: one line
     from .commands.requirements import exit_if_run_as_command
 

@@ -12,9 +12,9 @@ tests/test_options.py) are made from this table, so a setting has one name every
 from __future__ import annotations
 
 from .config.declaration import PANEL, RENDERING, Option
+from .config.settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 from .files.exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
 from .lighting.recipe import DEFAULT_WORLD_LIGHT
-from .config.settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 
 KERNEL_DEFAULTS = SSDOSettings()
 
@@ -77,6 +77,16 @@ OPTIONS = declared_options() + (
 )
 
 BY_NAME = {option.name: option for option in OPTIONS}
+# The pass options that only the context view's render reads (its own cache key holds them).
+CONTEXT_VIEW_OPTIONS = ("context_view", "auto_context")
+
+
+def pass_render_values(values: dict, options=OPTIONS) -> tuple:
+    """(name, value) of every option the pass render reads, in declaration order, from {name:
+    value}: every "passes" option but the context view's. The add-on's cache of pass renders is
+    keyed on it, so an option declared tomorrow reaches the key without anyone listing it."""
+    return tuple((option.name, values[option.name]) for option in options
+                 if option.group == "passes" and option.name not in CONTEXT_VIEW_OPTIONS)
 
 
 def check_values(values: dict) -> None:

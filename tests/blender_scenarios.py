@@ -787,8 +787,9 @@ def scenario_frame_png():
     """The finished frame's PNG is Blender's own PNG of it under the scene's view transform, from
     the add-on (Image.save_render) and from the command line (OpenColorIO with Blender's config)."""
     install()
-    from ssdo_addon.commands.cli import main
     import OpenImageIO as oiio
+
+    from ssdo_addon.commands.cli import main
     scene = open_sample("outdoor_sky", 64, 48)
     scene.ssdo.output_exr = True
     cases = {"agx": ("AgX", "None", 0.0, 1.0), "standard_look": ("Standard", "Medium High Contrast", 0.7, 1.0)}
@@ -1041,6 +1042,7 @@ def scenario_stereo_exr_by_view():
     by the command line a view at a time, each with its eye's camera from `camera --view`."""
     install()
     from bl_ext.user_default.ssdo.commands import camera_export
+
     from ssdo_addon.commands.cli import main
     scene = open_sample("object_on_ground", 48, 36)
     scene.cycles.samples = 4
@@ -1099,7 +1101,7 @@ def scenario_pass_algebra_at_edges():
     scene.render.use_compositing = False
     scene.render.filepath = str(WORKDIR / "edges")
     bpy.ops.render.render(write_still=True)
-    from ssdo_addon.files import exr_io       # any part layout, 4.x or 5.x names
+    from ssdo_addon.files import exr_io  # any part layout, 4.x or 5.x names
     exr = exr_io.open_exr(WORKDIR / "edges.exr")
     try:
         kinds = ("combined", "diffuse_color", "diffuse_direct", "diffuse_indirect")
@@ -1149,6 +1151,7 @@ def scenario_apply_on_render_view_layers():
     result["leftover_capture_nodes"] = [n.name for n in compositor_tree_of(scene).nodes
                                         if n.name.startswith("SSDO Capture")]
     from types import SimpleNamespace
+
     from bl_ext.user_default.ssdo.handlers import apply_on_render as handlers
     result["clash"] = handlers._clashing_layer_names([SimpleNamespace(name="Second Layer"),
                                                       SimpleNamespace(name="Second.Layer")])
@@ -1260,8 +1263,8 @@ def scenario_compiled_march():
     # the extension is installed afresh, so numba's cache (in its __pycache__) is empty: the set-up
     # compiles for seconds, far longer than this 48x36 pass render
     result["first_compiled"] = "march compiled (numba)" in scene.ssdo.last_report
-    compiled_steps._early_load.join()
-    result["set_up"] = compiled_steps._numba_set_up
+    compiled_steps.active().early_load.join()
+    result["set_up"] = compiled_steps.active().set_up_done
     import numba
     result["numba"] = numba.__file__
     importlib.import_module("ssdo_addon.lighting.compute").forget_previous_frame()

@@ -2,12 +2,11 @@
 surfaces that run on past its border, against scenes whose answer is known."""
 
 import numpy as np
+from conftest import FLOOR, plane_scene, wall_scene
 
 from ssdo_addon.estimators.beyond_frame import continuing_share, open_share
 from ssdo_addon.lighting.recipe import AUTO_CONTEXT_CONTINUING, AUTO_CONTEXT_VIEW, context_share
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
-
-from conftest import FLOOR, plane_scene, wall_scene
 
 
 def _street():

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from ssdo_addon import Camera
 from conftest import ssdo_layers
 from test_blender import PYTHONS, ROOT
+
+from ssdo_addon import Camera
 
 pytestmark = pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
+from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.scene.camera import border_window
 from ssdo_addon.scene.context import widened_camera
-from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 SCENE = [Box((-50, -50, -1), (50, 50, 0), (0.6, 0.6, 0.6)), Box((-0.5, -0.5, 0), (0.5, 0.5, 1.0), (0.9, 0.3, 0.2))]

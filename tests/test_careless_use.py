@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from ssdo_addon.files import exr_io
-from ssdo_addon.commands.cli import main
+from conftest import wall_scene
 from test_blender import PYTHONS, ROOT
 from test_cli import write_blender_4x
-from conftest import wall_scene
+
+from ssdo_addon.commands.cli import main
+from ssdo_addon.files import exr_io
 
 
 @pytest.fixture

@@ -5,13 +5,12 @@ import json
 import numpy as np
 import OpenImageIO as oiio
 import pytest
+from conftest import wall_scene
 
 from ssdo_addon import Camera, SSDOSettings
-from ssdo_addon.files import exr_io, preview
-from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.commands.cli import main
-
-from conftest import wall_scene
+from ssdo_addon.errors import SSDOInputError
+from ssdo_addon.files import exr_io, preview
 
 LETTERS = {"Position": "XYZ", "Normal": "XYZ", "Depth": "Z"}
 

@@ -10,12 +10,11 @@ import pytest
 pytest.importorskip("numba")
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon.lighting import compute as api
 from ssdo_addon.estimators import compiled_march, compiled_steps  # noqa: E402
 from ssdo_addon.lighting.compute import trace_camera  # noqa: E402
+from ssdo_addon.lighting.recipe import NORMAL_RENDER, PassContents, light_passes  # noqa: E402
 from ssdo_addon.scene.context import ContextView, widened_camera  # noqa: E402
 from ssdo_addon.scene.environment import UniformEnvironment  # noqa: E402
-from ssdo_addon.lighting.recipe import NORMAL_RENDER, PassContents, light_passes  # noqa: E402
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes, room_scene  # noqa: E402
 
 SCREEN_WORLD = PassContents(direct_has_world=False)
@@ -39,21 +38,13 @@ def _boxes_from_above(orthographic: bool):
     return camera, replace(scene.as_render_passes(), diffuse_color=albedo, radiance=radiance)
 
 
-def _layers(monkeypatch, compiled: bool, light):
-    """light()'s layers with the compiled steps on or off, and how many tiles the compiled loop
-    marched in this process (forked workers' tiles are not counted), and the contexts' choices."""
+def _layers(monkeypatch, compiled: bool, light, steps=None):
+    """light()'s layers with the compiled steps on or off (every march compiled that can be: these
+    are short), how many marches ran compiled, and the marches' choices."""
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1" if compiled else "0")
-    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 0)       # these marches are short
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", compiled_steps._numba_set_up)    # restored after the test
-    calls, choices = [], []
-    march, usable = compiled_march.march, compiled_steps.compiled_march_usable
-    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
-    monkeypatch.setattr(compiled_steps, "compiled_march_usable",
-                        lambda *context: choices.append(usable(*context)) or choices[-1])
-    layers = light()
-    monkeypatch.setattr(compiled_march, "march", march)
-    monkeypatch.setattr(compiled_steps, "compiled_march_usable", usable)
-    return layers, len(calls), choices
+    with compiled_steps.using(steps or compiled_steps.CompiledSteps(pays_from=0)) as used:
+        layers = light()
+    return layers, used.compiled_marches, [decision.compiled for decision in used.decisions]
 
 
 def _assert_same_bits(monkeypatch, light):
@@ -99,9 +90,9 @@ def test_the_compiled_steps_give_the_same_bits_for_either_camera(monkeypatch, or
 def test_the_compiled_steps_gather_the_light_as_numpy_does_where_claims_are_not_kept(monkeypatch):
     """Where a grid is too large for its claims, each bounce is a march that gathers its senders'
     light itself (hidden sides included): forced here on a small grid."""
-    monkeypatch.setattr(api, "TRANSPORT_PIXEL_SLICES", 0)
     camera, passes = _boxes_from_above(False)
-    _assert_same_bits(monkeypatch, _lit(camera, passes, SSDOSettings(threads=1, resolution=1, diffuse_bounces=2)))
+    _assert_same_bits(monkeypatch, _lit(camera, passes, SSDOSettings(threads=1, resolution=1, diffuse_bounces=2,
+                                                                     claims_limit=0)))
 
 
 def test_the_compiled_steps_give_the_same_bits_through_a_context_view(monkeypatch):
@@ -137,10 +128,10 @@ def test_without_numba_or_when_switched_off_the_numpy_steps_run(monkeypatch):
     camera, passes = _room(64, 48)
     _, calls, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
     assert calls == 0
-    monkeypatch.setattr(compiled_march, "numba", None)
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    _, calls, _ = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
-    assert calls == 0
+    not_installed = compiled_steps.CompiledSteps(pays_from=0, set_up=lambda: "")
+    _, calls, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)), not_installed)
+    assert calls == 0 and choices and True not in choices
+    assert not_installed.failure is None            # not installed: nothing to say
 
 
 def test_a_broken_numba_leaves_the_march_in_numpy_and_says_why(monkeypatch):
@@ -148,15 +139,13 @@ def test_a_broken_numba_leaves_the_march_in_numpy_and_says_why(monkeypatch):
     NumPy steps, to their bits, and numba_failure says what happened (the CLI and the panel say it)."""
     camera, passes = _room(64, 48)
     reference, _, _ = _layers(monkeypatch, False, _lit(camera, passes, SSDOSettings(threads=1)))
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    monkeypatch.setattr(compiled_steps, "numba_failure", None)
 
     def broken():
         raise OSError("could not load libllvmlite.so")
-    monkeypatch.setattr(compiled_march, "set_up", broken)
-    lit, calls, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)))
+    steps = compiled_steps.CompiledSteps(pays_from=0, set_up=broken)
+    lit, calls, choices = _layers(monkeypatch, True, _lit(camera, passes, SSDOSettings(threads=1)), steps)
     assert calls == 0 and True not in choices
-    assert compiled_steps.numba_failure == "OSError: could not load libllvmlite.so"
+    assert steps.failure == "OSError: could not load libllvmlite.so"
     for name in reference:
         assert reference[name].tobytes() == lit[name].tobytes(), name
 
@@ -166,19 +155,14 @@ def test_a_short_march_in_a_process_without_numba_set_up_stays_in_numpy_until_it
     does not pay for it, unless numba was set up beforehand (the add-on's job start)."""
     camera, passes = _room(64, 48)
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
-    calls = []
-    march = compiled_march.march
-    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
-    settings = SSDOSettings(threads=1)
-    light = _lit(camera, passes, settings)
-    reference = light()
-    assert calls == []
-    compiled_steps.load_compiled_steps_early(wait=True)
-    assert compiled_steps._early_load is not None and not compiled_steps._early_load.is_alive()
-    compiled = light()
-    assert len(calls) >= 1
+    light = _lit(camera, passes, SSDOSettings(threads=1))
+    with compiled_steps.using(compiled_steps.CompiledSteps()) as steps:
+        reference = light()
+        assert steps.compiled_marches == 0 and steps.decisions
+        compiled_steps.load_compiled_steps_early(wait=True)
+        assert steps.early_load is not None and not steps.early_load.is_alive()
+        compiled = light()
+    assert steps.compiled_marches >= 1
     for name in reference:
         assert reference[name].tobytes() == compiled[name].tobytes(), name
 
@@ -187,20 +171,17 @@ def test_the_set_up_starts_once_and_a_missing_numba_is_looked_for_once(monkeypat
     """The panel asks at every redraw: one thread in all, and no search of sys.path each time
     where numba is not installed (the plain zip's Blender)."""
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
-    monkeypatch.setattr(compiled_steps, "_numba_missing", False)
     set_ups = []
-    monkeypatch.setattr(compiled_steps, "_set_up_numba", lambda: set_ups.append(1))
+    steps = compiled_steps.CompiledSteps(set_up=lambda: set_ups.append(1))
     for _ in range(3):
-        compiled_steps.load_compiled_steps_early()
-    compiled_steps._early_load.join(30)
+        steps.load_early()
+    steps.early_load.join(30)
     assert set_ups == [1]
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
     looked = []
-    monkeypatch.setattr(compiled_steps.importlib.util, "find_spec", lambda name: looked.append(name))   # not installed
+    missing = compiled_steps.CompiledSteps(find_spec=lambda name: looked.append(name))   # not installed
     for _ in range(3):
-        compiled_steps.load_compiled_steps_early()
-    assert looked == ["numba"] and compiled_steps._early_load is None
+        missing.load_early()
+    assert looked == ["numba"] and missing.early_load is None
 
 
 def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monkeypatch):
@@ -208,32 +189,25 @@ def test_a_march_waits_for_numbas_set_up_no_longer_than_compiling_saves_it(monke
     the NumPy steps (the same bits) instead of waiting, and the march after the set-up is compiled."""
     camera, passes = _room(160, 120)
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
-    monkeypatch.setattr(compiled_steps, "numba_failure", None)
-    calls = []
-    march, set_up = compiled_march.march, compiled_steps._set_up_numba
-    monkeypatch.setattr(compiled_march, "march", lambda *a: calls.append(1) or march(*a))
     release = threading.Event()
-    monkeypatch.setattr(compiled_steps, "_set_up_numba", lambda: release.wait(30) and set_up())   # a first compile
+    first_compile = lambda: compiled_steps.set_up_compiled_march() if release.wait(30) else "timed out"
     light = lambda: light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER, ao=True)
-    compiled_steps.load_compiled_steps_early()
-    loader, waits = compiled_steps._early_load, []
-    join = loader.join
-    loader.join = lambda timeout=None: waits.append(timeout) or join(timeout)
-    try:
-        first = light()
-        assert calls == [] and loader.is_alive()
-    finally:
-        release.set()            # the thread's set-up then runs while the test's patches hold
-        join(30)
-    assert first.stats["compiled_march"] is False          # what the summary line and the report say
-    # each march waited at most what its half-slice steps save compiled: at most 160x120 pixels,
-    # 3 slices, 36 steps, 15 ns each
-    assert waits and all(wait is not None and wait <= 160 * 120 * 2 * 3 * 36 * 15e-9 for wait in waits), waits
-    assert compiled_steps._numba_set_up
-    second = light()
-    assert len(calls) >= 1 and second.stats["compiled_march"] is True
+    with compiled_steps.using(compiled_steps.CompiledSteps(set_up=first_compile)) as steps:
+        compiled_steps.load_compiled_steps_early()
+        try:
+            first = light()
+            assert steps.compiled_marches == 0 and steps.early_load.is_alive()
+        finally:
+            release.set()
+            steps.early_load.join(30)
+        assert first.stats["compiled_march"] is False          # what the summary line and the report say
+        # each march waited at most what its half-slice steps save compiled: at most 160x120 pixels,
+        # 3 slices, 36 steps, 15 ns each
+        waits = [decision.waited for decision in steps.decisions]
+        assert waits and all(wait is not None and wait <= 160 * 120 * 2 * 3 * 36 * 15e-9 for wait in waits), waits
+        assert steps.set_up_done
+        second = light()
+    assert steps.compiled_marches >= 1 and second.stats["compiled_march"] is True
     first, second = first.layers(), second.layers()
     for name in first:
         assert first[name].tobytes() == second[name].tobytes(), name
@@ -245,21 +219,15 @@ def test_the_thin_surfaces_marched_again_at_full_resolution_count_as_the_few_pix
     command (0.3 s slower than the NumPy steps)."""
     camera, passes = _room(320, 240)
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
     # above the coarse march (17521 receivers, 3 slices, 36 steps: 3.8 M half-slice steps) and
     # below the full-resolution march of the frame's 70234 pixels (16 slices: 81 M)
-    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 10_000_000)
-    marched = []
-    usable = compiled_steps.compiled_march_usable
-    monkeypatch.setattr(compiled_steps, "compiled_march_usable",
-                        lambda ctx, receivers, workers: marched.append((receivers, ctx.slices.samples))
-                        or usable(ctx, receivers, workers))
-    lit = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
+    with compiled_steps.using(compiled_steps.CompiledSteps(pays_from=10_000_000)) as steps:
+        lit = light_passes(passes, camera, SSDOSettings(threads=1), NORMAL_RENDER)
+    marched = [(decision.receivers, decision.slices) for decision in steps.decisions]
     assert lit.stats["geometry_pixels"] == 70234
     assert len(marched) == 2 and marched[0] == (17521, 3)
     assert 0 < marched[1][0] < 100 and marched[1][1] == 16      # the thin surfaces, more slices
-    assert not compiled_steps._numba_set_up
+    assert not steps.set_up_done
 
 
 def test_a_ctrl_c_inside_numbas_own_python_is_raised_as_the_interrupt_it_is():
@@ -283,18 +251,18 @@ def test_the_summary_line_says_when_the_march_ran_compiled(monkeypatch, tmp_path
     """A one-off 1080p command sets no numba up (it would not repay it); a 64x48 one that is made to
     pay for it does, and says so."""
     from conftest import wall_scene
-    from ssdo_addon.commands.cli import main
     from test_cli import write_blender_4x
+
+    from ssdo_addon.commands.cli import main
 
     camera, scene = wall_scene(64, 48, wall_color=(0.8, 0.2, 0.1))
     lit = np.repeat(scene.mask[..., None].astype(np.float32), 3, axis=-1)
     write_blender_4x(tmp_path / "in.exr", camera, {"Position": scene.position, "Normal": scene.normal,
                                                    "Diffuse Color": lit * 0.5, "Diffuse Direct": lit})
     monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-    monkeypatch.setattr(compiled_steps, "_numba_set_up", False)
-    monkeypatch.setattr(compiled_steps, "_early_load", None)
-    assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "numpy.exr")]) == 0
+    with compiled_steps.using(compiled_steps.CompiledSteps()):
+        assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "numpy.exr")]) == 0
     assert "compiled march" not in capsys.readouterr().err
-    monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 0)
-    assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "compiled.exr")]) == 0
+    with compiled_steps.using(compiled_steps.CompiledSteps(pays_from=0)):
+        assert main(["passes", str(tmp_path / "in.exr"), "-o", str(tmp_path / "compiled.exr")]) == 0
     assert "3 slices, compiled march, world light traced" in capsys.readouterr().err

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
+from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.lighting.compute import trace_camera
 from ssdo_addon.scene.context import ContextView, widened_camera
-from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 # A street seen from 3 m straight above, and a lit wall beside it that the frame never shows:
@@ -89,8 +89,8 @@ def test_a_context_view_that_is_not_the_frame_widened_is_refused_in_one_line():
 def test_an_exr_holding_its_context_view_is_lit_again_with_it_to_the_bit(tmp_path, capfd):
     """What Render SSDO writes with EXR Passes: the frame's passes and, as a part of its own, the
     context view; `passes` of that file lights it with the context, to the same bits."""
-    from ssdo_addon.files import exr_io, provenance
     from ssdo_addon.commands.cli import main
+    from ssdo_addon.files import exr_io, provenance
     from ssdo_addon.files.passes import context_layers
     from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 

@@ -2,12 +2,10 @@
 
 import numpy as np
 import pytest
+from conftest import wall_scene
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-
 from ssdo_addon.scene.synthetic import room_scene
-
-from conftest import wall_scene
 
 
 @pytest.fixture(scope="module")
@@ -102,12 +100,12 @@ def test_worker_count_does_not_change_a_bit_with_more_bounces():
 def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march():
     # transport.py applies the senders' light to the claims afterwards; bitmask_senders.add_senders
     # gathers it during the march: the same sums in another order
-    from ssdo_addon.estimators.hidden_side import lighting_fit
-    from ssdo_addon.estimators.sectors import SECTORS
-    from ssdo_addon.scene.environment import UniformEnvironment
     from ssdo_addon.estimators.gbuffer import prepare_gbuffer
+    from ssdo_addon.estimators.hidden_side import lighting_fit
     from ssdo_addon.estimators.kernel import estimate
     from ssdo_addon.estimators.sampling import make_pattern
+    from ssdo_addon.estimators.sectors import SECTORS
+    from ssdo_addon.scene.environment import UniformEnvironment
 
     camera, passes = room_scene(96, 72)
     settings = SSDOSettings(samples=3, bounce=1.3, threads=2).validated()
@@ -126,18 +124,16 @@ def test_one_bounce_from_the_recorded_claims_is_the_bounce_gathered_in_the_march
     np.testing.assert_array_equal(np.delete(recorded.planes, [4, 5, 6], 0), np.delete(gathered.planes, [4, 5, 6], 0))
 
 
-def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
-    # above transport.TRANSPORT_PIXEL_SLICES the claims are not kept: the pre-passes light the
+def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each():
+    # above settings.claims_limit the claims are not kept: the pre-passes light the
     # bounces instead, at a quarter of the steps, to about the same light
-    from ssdo_addon.lighting import compute as api
-
     camera, passes = room_scene(128, 96)
     albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
-    run = lambda: compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                               albedo=albedo, environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1))
+    run = lambda limit=SSDOSettings().claims_limit: compute_ssdo(
+        passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask, albedo=albedo,
+        environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1, claims_limit=limit))
     from_claims = run()
-    monkeypatch.setattr(api, "TRANSPORT_PIXEL_SLICES", 10)
-    marched = run()
+    marched = run(limit=10)
     lit = passes.mask
     assert marched.indirect[lit].mean() == pytest.approx(from_claims.indirect[lit].mean(), rel=0.05)
     assert marched.indirect.tobytes() != from_claims.indirect.tobytes()
@@ -146,18 +142,16 @@ def test_a_frame_too_large_for_its_claims_bounces_by_a_march_each(monkeypatch):
 def test_claims_whose_memory_cannot_be_mapped_bounce_by_a_march_each(monkeypatch):
     # a system that commits what it maps (vm.overcommit_memory 2) may refuse the claims' bound:
     # the frame is lit as a frame too large for its claims is, not failed
-    from ssdo_addon.lighting import compute as api
     from ssdo_addon.estimators import kernel
 
     camera, passes = room_scene(96, 72)
     albedo = np.where(passes.mask[..., None], np.float32(0.7), np.float32(0)) * np.ones(3, np.float32)
-    run = lambda: compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                               albedo=albedo, environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1))
+    run = lambda limit=SSDOSettings().claims_limit: compute_ssdo(
+        passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask, albedo=albedo,
+        environment=(0.5, 0.7, 1.0), settings=SSDOSettings(resolution=1, claims_limit=limit))
 
     def refused(*_, **__):
         raise OSError(12, "Cannot allocate memory")
-    with monkeypatch.context() as patch:
-        patch.setattr(api, "TRANSPORT_PIXEL_SLICES", 10)
-        marched = run()
+    marched = run(limit=10)
     monkeypatch.setattr(kernel, "SenderRecords", refused)
     assert layer_bytes(run()) == layer_bytes(marched)

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from conftest import plane_scene
 
 from ssdo_addon import EquirectEnvironment, SSDOSettings, compute_ssdo
 from ssdo_addon.scene.environment import OctahedralMap, direction_to_equirect_uv, equirect_uv_to_direction
-
-from conftest import plane_scene
 
 
 @pytest.mark.parametrize("direction, uv", [((0, 0, 1), (None, 1.0)), ((0, 0, -1), (None, 0.0)),

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import ssdo_layers
 from test_blender import PYTHONS, ROOT
 

@@ -7,11 +7,10 @@ import pytest
 
 from ssdo_addon import SSDOSettings, UniformEnvironment
 from ssdo_addon.files.display import ViewSettings, blender_config, srgb_encode, to_display
-from ssdo_addon.files.passes import FrameSource
-from ssdo_addon.lighting.finished_frame import BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, spread_into_edges, world_background
-from ssdo_addon.files.passes import RenderPasses, sender_radiance
+from ssdo_addon.files.passes import FrameSource, RenderPasses, sender_radiance
+from ssdo_addon.lighting.finished_frame import (BOUNCE_ADDED, BOUNCE_REPLACED, DIFFUSE_ONLY, spread_into_edges,
+                                                world_background)
 from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, finish, light_passes
-
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
 
 ALBEDO = np.float32([0.6, 0.5, 0.4])
@@ -127,7 +126,6 @@ def test_the_finished_frame_is_finite_whatever_the_render_holds():
 
 def test_world_background_looks_the_map_up_along_each_view_ray():
     from ssdo_addon.scene.environment import EquirectEnvironment
-
     from ssdo_addon.scene.synthetic import look_at_camera
 
     camera = look_at_camera((0.0, 0.0, 1.0), (5.0, 0.0, 1.0), 32, 24)      # level: the horizon mid-frame

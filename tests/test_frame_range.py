@@ -3,9 +3,9 @@ scene is open, before the first frame renders)."""
 
 import pytest
 
-from ssdo_addon.errors import SSDOInputError
 from ssdo_addon.config.frame_range import check_in_scene, describe
 from ssdo_addon.config.settings import parse_frames
+from ssdo_addon.errors import SSDOInputError
 
 
 def test_a_million_frames_of_a_250_frame_scene_are_refused_before_any_render():

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from conftest import cosine_weighted_wall_visibility, plane_scene, ray_cast_sky_share, wall_scene
 
 from ssdo_addon import Camera, SSDOSettings, compute_ssdo
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
-
-from conftest import cosine_weighted_wall_visibility, plane_scene, ray_cast_sky_share, wall_scene
 
 SKY = (0.3, 0.6, 0.9)
 

@@ -7,11 +7,12 @@ import shutil
 import subprocess
 import sys
 
-from ssdo_addon.commands.cli import build_parser
-from ssdo_blender.commands.main import build_parser as build_blender_parser
-from ssdo_addon.options import KERNEL_DEFAULTS, OPTIONS, PANEL_SECTIONS
-from ssdo_addon.config.settings import SSDOSettings
 from test_blender import ROOT
+
+from ssdo_addon.commands.cli import build_parser
+from ssdo_addon.config.settings import SSDOSettings
+from ssdo_addon.options import KERNEL_DEFAULTS, OPTIONS, PANEL_SECTIONS
+from ssdo_blender.commands.main import build_parser as build_blender_parser
 
 sys.path.insert(0, str(ROOT / "farm"))
 import declared_settings  # noqa: E402
@@ -82,8 +83,7 @@ def test_the_core_imports_without_the_blender_side(tmp_path):
 
 
 def test_the_shipped_presets_set_declared_settings_to_valid_values():
-    from ssdo_addon.options import BY_NAME, PRESETS, kernel_settings
-    from ssdo_addon.options import check_values
+    from ssdo_addon.options import BY_NAME, PRESETS, check_values, kernel_settings
 
     for name, values in PRESETS.items():
         for setting, value in values.items():
@@ -106,9 +106,10 @@ def test_the_core_points_render_and_camera_to_the_blender_side(capsys):
 def test_a_kernel_setting_is_one_field_that_reaches_every_surface_it_names():
     """SSDOSettings' fields are the kernel's declarations: each one's Option is made from the field
     (name and default), validated by it, and on every surface it names (the panel's Estimator)."""
+    import pytest
+
     from ssdo_addon.config.declaration import field_option
     from ssdo_addon.errors import SSDOInputError
-    import pytest
 
     estimator = dict(PANEL_SECTIONS)["Estimator"]
     farm = {option.name for option in declared_settings.farm_options()}
@@ -127,3 +128,24 @@ def test_a_kernel_setting_is_one_field_that_reaches_every_surface_it_names():
     with pytest.raises(SSDOInputError, match=r"^resolution must be one of 0 \(auto\), 1 \(full\), 2 \(half\), "
                                              r"4 \(quarter\), got 3$"):
         KERNEL_DEFAULTS.with_(resolution=3)
+
+
+def test_the_pass_render_key_holds_every_pass_option_even_one_declared_later():
+    """The add-on's cached pass renders are keyed on options.pass_render_values: a pass option
+    added to the declarations changes the key with no list to update, so it never brings stale
+    passes back; the context view's own options stay out (its render has its own key)."""
+    from dataclasses import replace as replaced
+
+    from ssdo_addon.options import BY_NAME, CONTEXT_VIEW_OPTIONS, OPTIONS, pass_render_values
+
+    values = {option.name: option.default for option in OPTIONS}
+    key = pass_render_values(values)
+    assert {name for name, _ in key} == {option.name for option in OPTIONS if option.group == "passes"} \
+        - set(CONTEXT_VIEW_OPTIONS)
+    assert pass_render_values(dict(values, pass_samples=17)) != key
+    assert pass_render_values(dict(values, context_view=25.0)) == key
+    added = replaced(BY_NAME["pass_samples"], name="pass_bounces", default=2)
+    with_added = OPTIONS + (added,)
+    assert pass_render_values(dict(values, pass_bounces=2), with_added) != key
+    assert pass_render_values(dict(values, pass_bounces=2), with_added) != \
+        pass_render_values(dict(values, pass_bounces=3), with_added)

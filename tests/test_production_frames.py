@@ -4,13 +4,12 @@ inside the kernel, and the environment prefilter at one slice."""
 
 import numpy as np
 import pytest
+from conftest import plane_scene, wall_scene
+from test_kernel_analytic import _transformed
 
 from ssdo_addon import Camera, EquirectEnvironment, SSDOSettings, compute_ssdo
 from ssdo_addon.base.metrics import relative_rmse
 from ssdo_addon.scene.synthetic import room_scene
-
-from conftest import plane_scene, wall_scene
-from test_kernel_analytic import _transformed
 
 
 def _layers(result):

@@ -9,7 +9,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from test_blender import PYTHONS, ROOT, extension_zip  # noqa: F401  (the fixture)
 
 README = (ROOT / "README.md").read_text()

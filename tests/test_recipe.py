@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
+from conftest import plane_scene, wall_scene
 
 from ssdo_addon import SSDOInputError, SSDOSettings, UniformEnvironment
 from ssdo_addon.files.passes import RenderPasses, sender_radiance
 from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, PassContents, light_passes
-
-from conftest import plane_scene, wall_scene
 
 SKY = np.float32([0.3, 0.4, 0.6])
 LAMP = np.float32([1.0, 0.9, 0.8])

@@ -6,13 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from test_cli import LETTERS, passes, read_output, write_blender_4x  # noqa: F401 (passes: a fixture)
 
 from ssdo_addon import SSDOSettings
-from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.commands.cli import main
+from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.scene.environment import EquirectEnvironment, UniformEnvironment
-
-from test_cli import LETTERS, passes, read_output, write_blender_4x  # noqa: F401 (passes: a fixture)
 
 SSDO_LAYERS = ("SSDO Direct", "SSDO Indirect", "SSDO Lit")       # AO is not asked for
 # Not the defaults, so that a re-light that fell back to them would differ.

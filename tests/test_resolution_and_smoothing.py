@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
-from ssdo_addon.estimators.denoise import atrous
-from ssdo_addon.errors import SSDOInputError
-from ssdo_addon.estimators.gbuffer import prepare_gbuffer
 from ssdo_addon.base.metrics import relative_rmse
+from ssdo_addon.errors import SSDOInputError
+from ssdo_addon.estimators.denoise import atrous
+from ssdo_addon.estimators.gbuffer import prepare_gbuffer
 from ssdo_addon.estimators.resolution import block_sums, downsample, low_resolution_camera, trace_factor, upsample
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes, room_scene
 

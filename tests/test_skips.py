@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from ssdo_addon import SSDOSettings, compute_ssdo
+from ssdo_addon.estimators import compiled_steps, kernel
 from ssdo_addon.lighting import compute as api
 from ssdo_addon.lighting import previous_frame, result
-from ssdo_addon.estimators import compiled_steps, kernel
 from ssdo_addon.lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER, light_passes, skip_note, trace_note
 from ssdo_addon.scene.synthetic import room_scene
 
@@ -148,9 +148,8 @@ class TestStill:
     def test_reused_layers_say_no_march_ran_compiled(self, room, monkeypatch):
         pytest.importorskip("numba")
         monkeypatch.setenv(compiled_steps.COMPILED_SWITCH, "1")
-        monkeypatch.setattr(compiled_steps, "COMPILED_PAYS_FROM", 0)                 # this small march compiled
-        monkeypatch.setattr(compiled_steps, "_numba_set_up", compiled_steps._numba_set_up)  # restored after the test
-        first, _, third = (self.light(room) for _ in range(3))
+        with compiled_steps.using(compiled_steps.CompiledSteps(pays_from=0)):      # this small march compiled
+            first, _, third = (self.light(room) for _ in range(3))
         assert first.stats["compiled_march"] is True
         assert third.stats["reused"] is True and third.stats["compiled_march"] is False
 

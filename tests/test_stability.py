@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from conftest import plane_scene, wall_scene
 
 from ssdo_addon import Camera, SSDOInputError, SSDOSettings, compute_ssdo
 from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
-
-from conftest import plane_scene, wall_scene
 
 
 def assert_sane(result, shape):

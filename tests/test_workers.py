@@ -25,8 +25,7 @@ def _children_of(pid: int) -> list[int]:
     return children
 
 
-def test_a_stuck_worker_is_stopped_with_an_error_instead_of_a_hang(monkeypatch):
-    monkeypatch.setattr(parallel, "STALL_SECONDS", 1.0)
+def test_a_stuck_worker_is_stopped_with_an_error_instead_of_a_hang():
     parent = os.getpid()
 
     def run(job):
@@ -36,7 +35,7 @@ def test_a_stuck_worker_is_stopped_with_an_error_instead_of_a_hang(monkeypatch):
 
     start = time.monotonic()
     with pytest.raises(RuntimeError, match="finished no job in 1 s.*threads to 1"):
-        parallel.run_jobs(range(8), run, workers=2)
+        parallel.run_jobs(range(8), run, workers=2, stall_seconds=1.0)
     assert time.monotonic() - start < 30
     assert _children_of(parent) == []
 

@@ -47,7 +47,6 @@ import warnings
 
 import numpy as np
 
-
 # Linux's MAP_NORESERVE (Python 3.11's mmap module has no name for it; 0x4000 on x86 and ARM):
 # pages are committed as they are written, not when the mapping is made.
 _MAP_NORESERVE = getattr(mmap, "MAP_NORESERVE", 0x4000 if sys.platform.startswith("linux") and os.uname().machine
@@ -140,7 +139,7 @@ _EXIT_INTERRUPTED = 130
 _MAX_CLAIMS = 4096
 
 
-def run_jobs(jobs, run, workers: int, progress=None) -> None:
+def run_jobs(jobs, run, workers: int, progress=None, stall_seconds: float = STALL_SECONDS) -> None:
     """Call run(job) for every job, over `workers` processes; progress(fraction) in this one.
 
     Every process claims the next group of jobs when it is free, so none waits for another's fixed
@@ -149,7 +148,7 @@ def run_jobs(jobs, run, workers: int, progress=None) -> None:
 
     Raises what this process's share raised (KeyboardInterrupt on Ctrl-C or SIGTERM, after every
     worker is gone), KeyboardInterrupt when a worker was stopped by either signal, and RuntimeError
-    when a worker failed (its traceback printed), died, or made no progress for STALL_SECONDS."""
+    when a worker failed (its traceback printed), died, or made no progress for stall_seconds."""
     jobs = list(jobs)
     workers = max(1, min(workers, len(jobs)))
     if workers == 1 or not can_fork():
@@ -176,7 +175,7 @@ def run_jobs(jobs, run, workers: int, progress=None) -> None:
                 done_counts[0] += 1
             if progress:
                 progress(min(1.0, int(done_counts.sum()) / len(jobs)))
-        _wait_for(children, done_counts, len(jobs), progress, wake_read)
+        _wait_for(children, done_counts, len(jobs), progress, wake_read, stall_seconds)
     finally:
         for pid in children:          # interrupted or failed: no worker outlives the call
             _stop(pid)
@@ -246,7 +245,7 @@ def _worker(groups, claims, wake, run, done_counts, worker: int, mask) -> None:
         os._exit(status)
 
 
-def _wait_for(children: dict, done_counts, total: int, progress, wake: int) -> None:
+def _wait_for(children: dict, done_counts, total: int, progress, wake: int, stall_seconds: float) -> None:
     """Reap every worker in `children` (pid -> worker index), removing each as it is reaped. A
     byte on `wake` is a finished group; an empty read, every worker gone."""
     last_counts, last_change = done_counts.copy(), time.monotonic()
@@ -270,9 +269,9 @@ def _wait_for(children: dict, done_counts, total: int, progress, wake: int) -> N
             last_counts, last_change = done_counts.copy(), time.monotonic()
             if progress:
                 progress(min(1.0, int(done_counts.sum()) / total))
-        elif time.monotonic() - last_change > STALL_SECONDS:
+        elif time.monotonic() - last_change > stall_seconds:
             stuck = ", ".join(str(pid) for pid in children)
-            raise RuntimeError(f"SSDO worker process(es) {stuck} finished no job in {STALL_SECONDS:g} s and "
+            raise RuntimeError(f"SSDO worker process(es) {stuck} finished no job in {stall_seconds:g} s and "
                                "were stopped (a process forked from a threaded one can deadlock); "
                                "set threads to 1 to light in this process")
         if open_ and select.select([wake], [], [], _REAP_SECONDS)[0]:

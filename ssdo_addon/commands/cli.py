@@ -16,21 +16,21 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from .exits import exit_code, terminate_as_interrupt
+from ..config.settings import SSDOSettings
+from ..errors import SSDOInputError
 from ..files import exr_io, paths, preview, provenance
-from ..scene.camera import Camera
 from ..files.display import ViewSettings
+from ..files.frame_exr import write_frame_exr
+from ..files.passes import load_context, load_passes
+from ..lighting.compute import trace_camera
+from ..lighting.frame_path import COMPILED_NOTE, light_frame
+from ..lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER
 from ..options import OPTIONS
 from ..options import kernel_settings as declared_kernel_settings
-from ..scene.environment import EquirectEnvironment, UniformEnvironment
-from ..errors import SSDOInputError
-from ..lighting.compute import trace_camera
+from ..scene.camera import Camera
 from ..scene.context import border_of
-from ..files.passes import load_context, load_passes
-from ..lighting.recipe import BLACK_WORLD_RENDER, NORMAL_RENDER
-from ..lighting.frame_path import COMPILED_NOTE, light_frame
-from ..files.frame_exr import write_frame_exr
-from ..config.settings import SSDOSettings
+from ..scene.environment import EquirectEnvironment, UniformEnvironment
+from .exits import exit_code, terminate_as_interrupt
 
 DEFAULTS = SSDOSettings()
 

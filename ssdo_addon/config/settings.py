@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from .declaration import NOWHERE, field_option, setting
-from ..errors import SSDOInputError
 from ..base.parallel import available_cores
+from ..errors import SSDOInputError
+from .declaration import NOWHERE, field_option, setting
 
 MIN_SAMPLES, MAX_SAMPLES = 1, 256
 MIN_RADIUS, MAX_RADIUS = 1e-6, 1e6
@@ -115,6 +115,13 @@ class SSDOSettings:
     # What a sender seen from behind sends (estimators/hidden_side.py): "fitted", its visible side's
     # light scaled by the frame's fitted dependence on orientation; "black" and "visible" are the
     # alternatives measured against it (python -m bench.context_view --hidden-sides).
+    # More bounces send each bounce's light along the claims of one march (estimators/transport.py),
+    # about 66 bytes per traced pixel x slice: above this many (a context view's cells included),
+    # about 1.1 GB, each bounce is a march of its own instead, to about the same light. Under it:
+    # the default to 8K, the Final preset to 1440p and at 4K without its context view.
+    claims_limit: int = setting(1 << 24, "int", "Claims Limit", "Traced pixels x slices up to which more "
+                                                                "bounces are sent along one march's claims",
+                                minimum=0, maximum=1 << 40, surfaces=NOWHERE)
     hidden_side: str = setting("fitted", "enum", "Hidden Side", "What a surface seen from behind sends",
                                choices=(("fitted", "Fitted", "Its visible side's light, scaled by how the "
                                                              "frame's light depends on orientation"),

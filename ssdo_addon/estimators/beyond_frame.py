@@ -29,13 +29,13 @@ import math
 
 import numpy as np
 
+from ..config.settings import SSDOSettings
 from ..scene.camera import Camera
 from ..scene.environment import UniformEnvironment
 from .gbuffer import prepare_gbuffer
 from .kernel import estimate
 from .resolution import low_resolution_camera
 from .sampling import make_pattern
-from ..config.settings import SSDOSettings
 
 PROBE_PIXELS = 1 << 12
 PROBE_SLICES = 2

@@ -61,7 +61,6 @@ from .hidden_side import lighting_fit
 from .sectors import CONTEXT_STEP_SHARE, PLANE_TOLERANCE
 
 
-
 @dataclass(frozen=True, eq=False)
 class BitmaskContext:
     """What every Bitmask tile shares: the frame (kernel.FrameContext), the camera geometry of the
@@ -151,8 +150,7 @@ class BitmaskContext:
             plane_slope=plane_slopes(frame, inverse, offset)
             if settings.connect_surfaces and not few_receivers else None,
             records=records, open_beyond_border=open_beyond_border, hidden_side=settings.hidden_side)
-        compiled = compiled_steps.compiled_march_usable(ctx, receivers, workers)
-        compiled_steps.count_march(compiled)
+        compiled = compiled_steps.active().march_usable(ctx, receivers, workers)
         return dataclasses.replace(ctx, compiled=compiled)
 
 

@@ -12,6 +12,7 @@ from ..base.parallel import shared_array
 from .hidden_side import hidden_side_factor
 from .sectors import popcount
 
+
 def sender_rows(g, workers: int) -> np.ndarray:
     """What a sender contributes, one row per padded pixel so that a hit gathers one row:
     [normal, normal . position (its plane), radiance, 0]; shared with forked workers."""

@@ -9,6 +9,7 @@ import numpy as np
 
 from .sectors import CONNECT_FLOOR, CONNECT_TOLERANCE, sector
 
+
 def plane_slopes(frame, inverse, offset, pixels=None) -> np.ndarray:
     """(2, K) float32: how f (1 / key; the key for an orthographic camera) changes per column and
     per row on the tangent plane n . p = n . p_pixel of each padded pixel given (default: all).

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.camera import Camera
-from ..errors import SSDOInputError
 from ..base.parallel import run_threaded
+from ..errors import SSDOInputError
+from ..scene.camera import Camera
 
 # Positions this far from the camera (scene units) cannot be squared in float32; treat as background.
 MAX_CAMERA_DISTANCE = 1e15

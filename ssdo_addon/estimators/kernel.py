@@ -39,15 +39,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.camera import Camera
-from ..scene.environment import OctahedralMap, UniformEnvironment
-from .gbuffer import GBuffer
 from ..base.memory import zeros
 from ..base.parallel import can_fork, run_jobs, run_threaded, shared_array
-from . import bitmask, bitmask_march
-from .sectors import SECTORS
-from .sampling import SamplePattern, make_slices, pattern_set_index
 from ..config.settings import SSDOSettings
+from ..scene.camera import Camera
+from ..scene.environment import OctahedralMap, UniformEnvironment
+from . import bitmask, bitmask_march
+from .gbuffer import GBuffer
+from .sampling import SamplePattern, make_slices, pattern_set_index
+from .sectors import SECTORS
 from .transport import SenderRecords, Transport
 
 # Elements (samples x pixels) per tile array: ~128 KB of float32.

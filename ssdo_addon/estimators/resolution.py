@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..base.parallel import run_threaded
 from ..scene.camera import Camera
 from .gbuffer import GBuffer
-from ..base.parallel import run_threaded
 
 RESOLUTIONS = (1, 2, 4)
 # "Auto" traces the coarsest grid that keeps at least this many rows: the bounce is resolved to

@@ -13,9 +13,9 @@ can make (each claim takes at least one of its half-slice's 32 sectors), in shar
 without reserving it: only the pages written are committed, under a tenth of the bound. In one
 process the tiles' arrays are kept as they come. Either way they are read back in tile order,
 whatever process marched each tile, so the sums are the same for any worker count. A frame with
-more than TRANSPORT_PIXEL_SLICES traced pixels x slices (about 66 bytes each; full resolution at
+more than settings.claims_limit traced pixels x slices (about 66 bytes each; full resolution at
 4K with many slices, the Final preset with its context view above 1440p) lights its bounces with
-a march each instead (api.py), so the claims stay under about a gigabyte.
+a march each instead (lighting/compute.py), so the claims stay under about a gigabyte.
 """
 
 from __future__ import annotations
@@ -28,11 +28,6 @@ import numpy as np
 from ..base.parallel import BAND_THREADS, run_threaded, shared_array
 from .hidden_side import fitted_ratio, towards_receivers
 
-# Above this many traced pixels x slices (a context view's cells included) the claims are not kept
-# (module doc): about 5.5 claims of 12 bytes each, so at most about 1.1 GB. Under it: the default
-# to 8K (1920x1080 traced, 3 slices), the Final preset (6 slices, half resolution, 25 % context)
-# to 1440p and at 4K without its context view.
-TRANSPORT_PIXEL_SLICES = 1 << 24
 # Claims per part of the products over them (Transport._parts).
 PART_CLAIMS = 1 << 16
 

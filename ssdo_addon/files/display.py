@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..base.parallel import over_row_bands
 from ..errors import SSDOInputError
 from .exr_io import HALF_MAX
-from ..base.parallel import over_row_bands
 
 LINEAR_SPACE = "Linear Rec.709"
 ATTRIBUTES = {"display_device": "ssdoViewDisplay", "view_transform": "ssdoViewTransform", "look": "ssdoViewLook",

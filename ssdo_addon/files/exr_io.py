@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene.camera import Camera
-from ..errors import SSDOInputError
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
+from ..errors import SSDOInputError
+from ..scene.camera import Camera
 
 try:
     import OpenImageIO as oiio

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import exr_io
-from ..scene.camera import Camera
-from ..errors import SSDOInputError
 from ..base.parallel import over_row_bands
+from ..errors import SSDOInputError
+from ..scene.camera import Camera
+from . import exr_io
 
 
 @dataclass

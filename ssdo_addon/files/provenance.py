@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import base64
 import dataclasses
-import hashlib
 import json
 import zlib
 from dataclasses import dataclass
@@ -29,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene.environment import EquirectEnvironment, UniformEnvironment
-from ..errors import SSDOInputError
-from .paths import file_digest
 from ..config.settings import SSDOSettings
+from ..errors import SSDOInputError
+from ..scene.environment import EquirectEnvironment, UniformEnvironment
+from .paths import file_digest
 
 WORLD_COLOR_ATTRIBUTE = "ssdoWorldColor"
 # A frame lit with a context view around it (Render SSDO's Context View, in percent): `passes`

@@ -11,6 +11,7 @@ from ..estimators import kernel
 from ..estimators.kernel import RawLayers
 from ..estimators.transport import Transport
 
+
 def estimate_with_transport(gbuffer, camera, pattern, settings, environment, albedo, progress,
                              world_bounce: bool, more_bounces: int, region=None, marches=None):
     """Bitmask's world bounce and more bounces from one march (transport.py): the march records

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SSDOInputError
 from ..base.metrics import interior_mask, relative_rmse
-from .recipe import light_passes
 from ..config.settings import WHOLE_FRAME
+from ..errors import SSDOInputError
+from .recipe import light_passes
 
 RADIUS_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 BOUNCES = (0.5, 1.0, 1.5, 2.0, 3.0)

@@ -7,20 +7,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimators import compiled_steps
-from ..scene.camera import Camera
-from ..scene.context import ContextView, border_of, extended_grid, frame_region
-from ..estimators.denoise import atrous, geometry_aware_blur
-from ..scene.environment import EquirectEnvironment, UniformEnvironment
-from ..errors import SSDOInputError
-from ..estimators.gbuffer import check_passes, prepare_gbuffer
-from ..estimators.kernel import estimate, normalise
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
+from ..config.settings import SSDOSettings
+from ..errors import SSDOInputError
+from ..estimators import compiled_steps
+from ..estimators.denoise import atrous, geometry_aware_blur
+from ..estimators.gbuffer import check_passes, prepare_gbuffer
+from ..estimators.kernel import estimate, normalise
 from ..estimators.resolution import downsample, low_resolution_camera, trace_factor, upsample
 from ..estimators.sampling import make_pattern
-from ..config.settings import SSDOSettings
-from ..estimators.transport import TRANSPORT_PIXEL_SLICES
+from ..scene.camera import Camera
+from ..scene.context import ContextView, border_of, extended_grid, frame_region
+from ..scene.environment import EquirectEnvironment, UniformEnvironment
 from .bounces import estimate_with_transport
 from .previous_frame import PREVIOUS_FRAME, FrameInputs
 from .result import SKIP_AO, SKIP_NO_GEOMETRY, SKIP_NO_LIGHT, SSDOResult
@@ -143,7 +142,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
     """Prepare, trace, denoise, upsample, stats: one frame's layers (compute_ssdo's work)."""
     timings = {}
     skipped = [] if ao else [SKIP_AO]
-    marches_compiled = compiled_steps.compiled_marches
+    marches_compiled = compiled_steps.active().compiled_marches
     check_passes(position, normal, camera, radiance, mask)
     prepared_env = environment.prepared(map_lookups(settings))
     world_bounce = albedo is not None and settings.bounce > 0 and not prepared_env.is_black
@@ -178,7 +177,7 @@ def _compute(position, normal, camera, radiance, mask, environment, settings, pr
         layers, full_resolution_pixels = _upsample(layers, frame, camera, settings, first)
         timings["upsample"] = time.perf_counter() - start
     return _finished(layers, frame, settings, skipped, timings, full_resolution_pixels, first,
-                     compiled_march=compiled_steps.compiled_marches > marches_compiled)
+                     compiled_march=compiled_steps.active().compiled_marches > marches_compiled)
 
 
 def _untraced_reason(radiance, mask, settings, prepared_env, world_bounce, ao) -> str | None:
@@ -271,9 +270,9 @@ def _trace_in_context(frame: _Prepared, settings, progress) -> np.ndarray:
 
 def _with_claims_or_none(gbuffer, camera, pattern, settings, *arguments, **keywords):
     """_estimate_with_transport's layers, or None where the bounces take a march each instead: a
-    grid too large for its claims (transport.TRANSPORT_PIXEL_SLICES), or claims whose memory could
+    grid too large for its claims (settings.claims_limit), or claims whose memory could
     not be mapped (a system that commits what it maps, vm.overcommit_memory 2)."""
-    if int(gbuffer.valid.sum()) * settings.samples > TRANSPORT_PIXEL_SLICES:
+    if int(gbuffer.valid.sum()) * settings.samples > settings.claims_limit:
         return None
     try:
         return estimate_with_transport(gbuffer, camera, pattern, settings, *arguments, **keywords)

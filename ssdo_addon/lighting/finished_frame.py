@@ -146,8 +146,8 @@ def _in_bands(shape, parts) -> np.ndarray:
 def world_background(camera, environment) -> np.ndarray:
     """(H, W, 3) radiance of `environment` (UniformEnvironment or EquirectEnvironment) along each
     pixel's view ray: the background a render with that world shows."""
-    from ..scene.environment import UniformEnvironment, direction_to_equirect_uv
     from ..scene.camera import camera_rays
+    from ..scene.environment import UniformEnvironment, direction_to_equirect_uv
 
     shape = (camera.height, camera.width, 3)
     if environment is None:

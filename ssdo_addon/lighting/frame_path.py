@@ -69,7 +69,8 @@ def lighting_notes(stats: dict) -> list[str]:
         notes.append(COMPILED_NOTE)
     if skip_note(stats):
         notes.append(skip_note(stats))
-    if compiled_steps.numba_failure:
-        notes.append(f"numba is installed but could not be used ({compiled_steps.numba_failure}): "
+    failure = compiled_steps.active().failure
+    if failure:
+        notes.append(f"numba is installed but could not be used ({failure}): "
                      "the march ran in NumPy")
     return notes

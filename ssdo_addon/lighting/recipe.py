@@ -25,13 +25,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .compute import compute_ssdo
-from ..scene.environment import UniformEnvironment
-from ..errors import SSDOInputError
-from ..files.passes import FrameSource
-from .finished_frame import finished_frame, world_background
 from ..base.parallel import over_row_bands
 from ..config.settings import resolution_name
+from ..errors import SSDOInputError
+from ..files.passes import FrameSource
+from ..scene.environment import UniformEnvironment
+from .compute import compute_ssdo
+from .finished_frame import finished_frame, world_background
 
 WORLD_LIGHTS = ("traced", "screen")
 # What a user chooses: one of WORLD_LIGHTS, or "auto", which picks by the engine that renders the

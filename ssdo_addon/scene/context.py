@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
 from ..errors import SSDOInputError
 from ..estimators.gbuffer import GBuffer
+from .camera import Camera
 
 # How far the context's NDC may differ from the widened traced camera's (relative to the
 # matrix's largest entry): a render of that camera read back from Blender rounds in float32.
