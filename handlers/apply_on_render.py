@@ -28,6 +28,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ssdo_addon import SSDOInputError
+from ssdo_addon.base.memory import check_frame_fits
 from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.files.passes import load_passes, with_denoised_indirect
@@ -78,6 +79,11 @@ def on_render_init(scene, *_):
         writeback.check_writable(writeback.frame_output_path(scene.ssdo.output_path, scene.frame_start, True))
     except SSDOInputError as error:
         _stop_job(scene, f"Apply on Render cannot write its frames: {error}")
+        return
+    try:
+        check_frame_fits(*scene_inputs.render_size(scene), what=f"scene '{scene.name}''s render")
+    except SSDOInputError as error:
+        _stop_job(scene, f"Apply on Render cannot light its frames: {error}")
         return
     layers = rendered_view_layers(scene)
     clash = _clashing_layer_names(layers)

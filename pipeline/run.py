@@ -15,6 +15,7 @@ import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import bpy
 
@@ -25,7 +26,8 @@ from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
 from ssdo_addon.lighting.frame_path import light_frame
-from ssdo_addon.lighting.recipe import PassContents, context_share
+from ssdo_addon.base.memory import check_frame_fits as check_frame_fits_in_memory
+from ssdo_addon.lighting.recipe import AUTO_CONTEXT_VIEW, PassContents, context_share
 from ssdo_addon.options import OPTIONS, pass_render_values
 from ssdo_addon.scene.context import border_of
 
@@ -117,6 +119,20 @@ def auto_context_measures(scene, settings, kernel_settings) -> bool:
             and context_refused(scene, kernel_settings) is None)
 
 
+def check_frame_fits(scene, settings, kernel_settings) -> None:
+    """Refused in one line, before any render, where the frame's lighting (with its guard band, and
+    the largest context view this run could render) could not fit in the memory free here."""
+    width, height = scene_inputs.render_size(scene)
+    border_x, border_y = overscan.border_pixels(width, height, guard_band_rendered(scene, settings, kernel_settings))
+    share = settings.context_view if settings.context_view > 0 else AUTO_CONTEXT_VIEW if settings.auto_context else 0
+    cells = 0
+    if share > 0 and context_refused(scene, kernel_settings) is None:
+        _, (side_x, side_y) = context_grid(SimpleNamespace(width=width, height=height), kernel_settings, share)
+        factor = trace_factor(kernel_settings.resolution, height)
+        cells = (-(-width // factor) + 2 * side_x) * (-(-height // factor) + 2 * side_y)
+    check_frame_fits_in_memory(width + 2 * border_x, height + 2 * border_y, cells, what=f"scene '{scene.name}''s frame")
+
+
 def context_grid(camera, kernel_settings, share: float) -> tuple:
     """(trace factor, (cells per side)) of the context view `share` % around a frame seen by
     `camera`: the traced grid's cells, widened (overscan.context_cells)."""
@@ -128,7 +144,7 @@ def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tup
     """(ContextView, samples): the context view on `grid` (context_grid) rendered as the pass render
     is, with CONTEXT_SAMPLE_DIVISOR times fewer samples (`settings`: the scene's SSDO settings)."""
     samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
-    passes, _, camera = pass_render.render_passes(scene, view_layer, settings.pass_engine, samples, path,
+    passes, _, camera = pass_render.render_passes(scene, view_layer, pass_engine(scene, settings), samples, path,
                                                   keep_world=keep_world, denoise=settings.denoise_passes,
                                                   context_view=grid)
     return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
@@ -148,19 +164,31 @@ def _fingerprint(scene, view_layer, settings, kernel_settings, camera, contents)
     (handlers); the world's own edits are judged here, by what they do to its light."""
     # whether the passes hold the world's light (a traced world) is its own key: it decides what
     # SSDO adds, whatever the world is
-    world = (contents.direct_has_world, world_key(scene.world) if world_rendered(settings, contents) else None)
+    world = (contents.direct_has_world, world_key(scene.world) if world_rendered(scene, settings, contents) else None)
     declared = {name: getattr(settings, name) for name in PASS_OPTION_NAMES}
     declared["guard_band"] = round(guard_band_rendered(scene, settings, kernel_settings), 6)   # as rendered
+    declared["pass_engine"] = pass_engine(scene, settings)
     return (bpy.data.filepath, render_settings_key(scene), scene.name_full, scene.frame_current, view_layer.name,
             pass_render_values(declared), scene.render.film_transparent, camera.width, camera.height,
             camera.world_to_camera.round(9).tobytes(), camera.world_to_ndc.round(9).tobytes(), world)
 
 
-def world_rendered(settings, contents) -> bool:
+ENGINE_NAMES = {"CYCLES": "Cycles", "EEVEE": "Eevee"}
+
+
+def pass_engine(scene, settings) -> str:
+    """"CYCLES" or "EEVEE": the Pass Engine setting's, or with Scene's (the default) the scene's
+    own, Eevee's passes for an Eevee scene and Cycles' for Cycles and any other engine."""
+    if settings.pass_engine != "SCENE":
+        return settings.pass_engine
+    return "EEVEE" if scene.render.engine.startswith("BLENDER_EEVEE") else "CYCLES"
+
+
+def world_rendered(scene, settings, contents) -> bool:
     """Whether the cached renders hold the world's light: a traced world's passes, and Cycles'
     filtered frame, whose background, glossy and transmission see the world in either world mode
     (pass_render.render_frame); Eevee's screen-space frame renders with a black world."""
-    return contents.direct_has_world or (settings.filtered_frame and settings.pass_engine == "CYCLES")
+    return contents.direct_has_world or (settings.filtered_frame and pass_engine(scene, settings) == "CYCLES")
 
 
 # Render settings that change no pixel of the passes or the frame render.
@@ -224,7 +252,7 @@ class SSDORun:
         one then makes the cached passes stale for the next run."""
         settings = self.scene.ssdo
         kernel_settings = settings.kernel_settings()
-        contents = PassContents.for_world_light(settings.world_light.lower(), settings.pass_engine)
+        contents = PassContents.for_world_light(settings.world_light.lower(), pass_engine(self.scene, settings))
         work = self._stages(settings, kernel_settings, contents)
         try:
             while True:
@@ -265,6 +293,7 @@ class SSDORun:
         """The camera, the cache's fingerprint and whether the cached passes are fresh; everything
         that can refuse the run does so here, before any render."""
         start = time.perf_counter()
+        check_frame_fits(self.scene, settings, kernel_settings)
         depsgraph = bpy.context.evaluated_depsgraph_get()
         camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
         fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
@@ -297,8 +326,10 @@ class SSDORun:
         """The pass render (and the filtered frame's, when asked), cached for the next runs."""
         start = time.perf_counter()
         path = os.path.join(STATE.temp_folder(), f"passes_{abs(hash(self.key))}.exr")
+        engine = pass_engine(self.scene, settings)
+        self.notes.append(f"passes: {ENGINE_NAMES[engine]}")
         passes, border, render_camera = pass_render.render_passes(
-            self.scene, self.view_layer, settings.pass_engine, settings.pass_samples, path,
+            self.scene, self.view_layer, engine, settings.pass_samples, path,
             guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
             keep_world=contents.direct_has_world,
             denoise=settings.denoise_passes)
@@ -307,7 +338,7 @@ class SSDORun:
         start = time.perf_counter()
         frame = None
         if settings.filtered_frame:
-            frame = pass_render.render_frame(self.scene, self.view_layer, settings.pass_engine,
+            frame = pass_render.render_frame(self.scene, self.view_layer, engine,
                                              settings.pass_samples, path.replace(".exr", "_frame.exr"),
                                              keep_world=contents.direct_has_world)
         cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)

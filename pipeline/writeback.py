@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
+from ssdo_addon import SSDOInputError
 from ssdo_addon.files import exr_io, paths
 from ssdo_addon.files.display import ViewSettings
 from ssdo_addon.files.frame_exr import write_frame_exr
@@ -358,7 +359,11 @@ def bypass_group(guard, scene) -> None:
 def frame_output_path(path: str, frame: int, number_always: bool = False, suffix: str = "") -> str:
     """Blender-style output path: '//' is the .blend folder, an existing folder gets ssdo_####.exr,
     and the file name is numbered as Blender numbers its frames, `suffix` after the number
-    (paths.numbered_exr)."""
+    (paths.numbered_exr). An empty path is refused: it would write into whatever folder the
+    process was started in."""
+    if not path.strip():
+        raise SSDOInputError("SSDO's Output path is empty: set the folder (and file name) its EXRs and PNGs go "
+                             "to, for example //ssdo_ beside the .blend")
     path = bpy.path.abspath(path)
     if os.path.isdir(path) and not path.endswith(("/", "\\")):
         path += os.sep

@@ -29,8 +29,10 @@ OPTIONS = declared_options() + (
                                           "with screen-space visibility: no sky noise at few samples, but "
                                           "nothing off screen casts a shadow")),
            surfaces=RENDERING),
-    Option("pass_engine", "enum", "cycles", "Pass Engine", "The engine that renders the passes SSDO reads",
-           "passes", choices=(("cycles", "Cycles", "Render the passes with Cycles (CPU or GPU)"),
+    Option("pass_engine", "enum", "scene", "Pass Engine", "The engine that renders the passes SSDO reads",
+           "passes", choices=(("scene", "Scene's", "The scene's own engine: Eevee's passes for an Eevee scene, "
+                                                   "Cycles' for any other"),
+                              ("cycles", "Cycles", "Render the passes with Cycles (CPU or GPU)"),
                               ("eevee", "Eevee", "Render the passes with Eevee (fast on a GPU)")),
            surfaces=RENDERING),
     Option("pass_samples", "int", 16, "Pass Samples", "Render samples of the pass render's direct light (the "

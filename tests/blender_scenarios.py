@@ -374,6 +374,9 @@ def scenario_errors():
     result["unwritable"] = run_operator("render")
     result["unwritable_renders"] = addon.pipeline.run.STATE.renders - renders   # none: checked first
     result["unwritable_restored"] = snapshot(scene) == before
+    scene.ssdo.output_path = ""                                  # not the process's working folder
+    result["empty_output"] = run_operator("render")
+    result["empty_output_renders"] = addon.pipeline.run.STATE.renders - renders
     scene.ssdo.output_exr = False
     camera = scene.camera
     scene.camera = None
@@ -564,10 +567,12 @@ def scenario_pass_file():
 
 
 def scenario_eevee():
-    """The passes rendered by Eevee (small: software GL is slow here)."""
-    install()
+    """The passes rendered by Eevee (small: software GL is slow here), for an Eevee scene at the
+    default Pass Engine (the scene's), then Cycles' once the scene renders with Cycles."""
+    addon = install()
     scene = open_sample("object_on_ground", 32, 24)
-    scene.ssdo.pass_engine = "EEVEE"
+    scene.render.engine = addon.compat.eevee_engine_id()
+    result["pass_engine"] = scene.ssdo.pass_engine
     scene.ssdo.pass_samples = 1
     before = snapshot(scene)
     result["run"] = run_operator("render")
@@ -577,6 +582,9 @@ def scenario_eevee():
     result["world_light"] = scene.ssdo.world_light
     result["context_view"] = scene.ssdo.context_view
     result["report"] = scene.ssdo.last_report
+    scene.render.engine = "CYCLES"
+    result["cycles_run"] = run_operator("render")
+    result["cycles_report"] = scene.ssdo.last_report
 
 
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",

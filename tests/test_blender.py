@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -182,6 +183,7 @@ def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_pa
     assert "cannot create output folder" in result["unwritable"] and result["unwritable_restored"]
     assert result["unwritable_renders"] == 0                         # refused before any render
     assert "Traceback" not in result["unwritable"]
+    assert "Output path is empty" in result["empty_output"] and result["empty_output_renders"] == 0
 
 
 def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):
@@ -383,6 +385,8 @@ def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
     light (auto) takes the world out of Eevee's passes and brings it in screen space."""
     result = run_scenario(python, "eevee", extension_zip, tmp_path, timeout=900)
     assert result["run"] == "ok" and result["restored"]
+    assert result["pass_engine"] == "SCENE" and "passes: Eevee" in result["report"], result["report"]
+    assert result["cycles_run"] == "ok" and "passes: Cycles" in result["cycles_report"]    # not the cache
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
     assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
     assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
@@ -407,6 +411,29 @@ def test_command_line_render_writes_frames_and_previews(python, tmp_path):
                              cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
     assert "Fra:" not in completed.stdout + completed.stderr             # Blender's own lines need --verbose
+
+
+def test_a_frame_too_large_for_this_machine_is_refused_before_any_render(python, tmp_path):
+    """10000 % of 1920x1080 typed for 100 %: one line with the size and the memory it needs, exit
+    code 2, nothing rendered or written (it used to render for minutes, filling the temp folder)."""
+    huge = tmp_path / "huge.blend"
+    made = subprocess.run([python, "-c", "import bpy, sys; bpy.ops.wm.open_mainfile(filepath=sys.argv[1]); "
+                                         "bpy.context.scene.render.resolution_percentage = 10000; "
+                                         "bpy.ops.wm.save_as_mainfile(filepath=sys.argv[2])",
+                           str(ROOT / "sample_blends" / "cornell_box.blend"), str(huge)],
+                          capture_output=True, text=True, timeout=300)
+    assert made.returncode == 0, made.stderr[-2000:]
+    out, temp = tmp_path / "out", tmp_path / "temp"
+    temp.mkdir()
+    start = time.monotonic()
+    completed = subprocess.run([python, "-m", "ssdo_blender", "render", str(huge), "--out", str(out)], cwd=ROOT,
+                               capture_output=True, text=True, timeout=300, env=dict(os.environ, TMPDIR=str(temp)))
+    assert completed.returncode == 2, completed.stderr[-3000:]
+    errors = [line for line in completed.stderr.splitlines() if line.startswith("ssdo: error")]
+    assert len(errors) == 1 and "of memory" in errors[0] and "x" in errors[0], completed.stderr[-2000:]
+    assert time.monotonic() - start < 120          # Blender's start and the scene's opening, no render
+    assert not out.exists() or list(out.iterdir()) == []
+    assert list(temp.iterdir()) == []
 
 
 def test_the_composite_swaps_the_renders_bounce_for_ssdos(python, extension_zip, tmp_path):

@@ -14,6 +14,7 @@ from conftest import wall_scene
 from test_blender import PYTHONS, ROOT
 from test_cli import write_blender_4x
 
+from ssdo_addon import SSDOInputError
 from ssdo_addon.commands.cli import main
 from ssdo_addon.files import exr_io
 
@@ -371,3 +372,15 @@ def test_camera_of_a_frame_blender_cannot_have_is_one_line_before_blender_opens(
     assert completed.stderr.strip().splitlines() == [
         "ssdo: error: --frame 2147483648 is beyond Blender's frames (-1048574..1048574)"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_frame_whose_lighting_cannot_fit_is_refused_with_its_size_and_memory():
+    """The check Render SSDO, the render command and Apply on Render make before any render: a
+    frame at 10000 % of 1080p needs terabytes; 4K fits a machine with 2 GB free."""
+    from ssdo_addon.base.memory import check_frame_fits, lighting_memory
+
+    with pytest.raises(SSDOInputError, match=r"the frame is 192000x108000: lighting it takes about 3\.4 TB of "
+                                             r"memory and this machine has 16\.0 GB free"):
+        check_frame_fits(192000, 108000, available=16 * 10 ** 9)
+    check_frame_fits(3840, 2160, available=2 * 10 ** 9)
+    assert lighting_memory(1920, 1080, context_cells=720 * 406) > lighting_memory(1920, 1080)

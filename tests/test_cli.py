@@ -1,6 +1,7 @@
 """The command line on EXRs laid out as Blender 4.x and 5.x write them."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
@@ -261,6 +262,18 @@ def test_user_errors_are_one_line_and_exit_code_2(tmp_path, passes, arguments, m
     error = capsys.readouterr().err.strip().splitlines()
     assert len(error) == 1 and error[0].startswith("ssdo: error:") and message in error[0]
     assert not target.exists()
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs a folder no file can be made in (/proc)")
+def test_an_output_folder_no_file_can_be_made_in_is_refused_before_the_lighting(tmp_path, passes, capsys):
+    """/proc takes no new file, though its permission bits let root write: the folder is tried for
+    real before any work, so the frame is never lit to be thrown away."""
+    camera, layers = passes
+    source = tmp_path / "in.exr"
+    write_blender_4x(source, camera, layers)
+    assert main(["passes", str(source), "-o", "/proc/ssdo_out.exr"]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert error == ["ssdo: error: cannot write -o /proc/ssdo_out.exr: folder /proc is not writable"]
 
 
 def test_missing_position_pass_names_the_pass(tmp_path, passes, capsys):

@@ -18,6 +18,7 @@ import numpy as np
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
 from ..errors import SSDOInputError
+from .paths import can_create_files_in
 from ..scene.camera import Camera
 
 try:
@@ -390,7 +391,7 @@ def check_output_folder(path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise SSDOInputError(f"cannot create output folder {folder}: {error.strerror or error}") from None
-    if not os.access(folder, os.W_OK | os.X_OK):
+    if not os.access(folder, os.W_OK | os.X_OK) or not can_create_files_in(folder):
         raise SSDOInputError(f"cannot write to output folder {folder}: permission denied")
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import tempfile
 from pathlib import Path
 
 from ..errors import SSDOInputError
@@ -164,8 +165,19 @@ def writable_folder(folder: Path, what: str) -> None:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise SSDOInputError(f"cannot create the folder for {what}: {probe} is a file")
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not os.access(probe, os.W_OK | os.X_OK) or not can_create_files_in(probe):
         raise SSDOInputError(f"cannot write {what}: folder {probe} is not writable")
+
+
+def can_create_files_in(folder: Path) -> bool:
+    """Whether a file can be made in the existing `folder`, tried for real (an unnamed temporary
+    file, gone when closed): permission bits alone say yes for root under /proc, or on a
+    read-only mount."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
 
 
 def check_outputs(inputs, outputs) -> None:
