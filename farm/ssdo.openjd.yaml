@@ -88,7 +88,7 @@ parameterDefinitions:
   - name: PassEngine
     type: STRING
     default: ""
-    allowedValues: ["", "scene", "cycles", "eevee"]
+    allowedValues: ["", "cycles", "eevee", "scene"]
     description: "The engine that renders the passes SSDO reads; empty keeps the scene setting."
   - name: PassSamples
     type: STRING

@@ -30,10 +30,11 @@ OPTIONS = declared_options() + (
                                           "nothing off screen casts a shadow")),
            surfaces=RENDERING),
     Option("pass_engine", "enum", "scene", "Pass Engine", "The engine that renders the passes SSDO reads",
-           "passes", choices=(("scene", "Scene's", "The scene's own engine: Eevee's passes for an Eevee scene, "
-                                                   "Cycles' for any other"),
-                              ("cycles", "Cycles", "Render the passes with Cycles (CPU or GPU)"),
-                              ("eevee", "Eevee", "Render the passes with Eevee (fast on a GPU)")),
+           # (the choices' order is the files': a .blend stores an enum by its position)
+           "passes", choices=(("cycles", "Cycles", "Render the passes with Cycles (CPU or GPU)"),
+                              ("eevee", "Eevee", "Render the passes with Eevee (fast on a GPU)"),
+                              ("scene", "Scene's", "The scene's own engine: Eevee's passes for an Eevee scene, "
+                                                   "Cycles' for any other")),
            surfaces=RENDERING),
     Option("pass_samples", "int", 16, "Pass Samples", "Render samples of the pass render's direct light (the "
                                                       "geometry itself needs one); more gives a cleaner bounce",
