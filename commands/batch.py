@@ -8,7 +8,6 @@ of the finished frame through the scene's view transform.
 """
 
 import os
-import signal
 import sys
 import time
 
@@ -87,9 +86,6 @@ class FramesFailed(Exception):
 
 def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=False) -> int:
     """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, console.on_interrupt)
-
     def work():
         try:
             render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing)
@@ -97,7 +93,7 @@ def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=Fa
             return EXIT_INPUT_ERROR
 
     try:
-        with console.batch_output(verbose):
+        with console.batch_output(verbose), console.stopped_at_once(out_dir, f"ssdo: {INTERRUPTED}"):
             return exit_code(work, log=_log, interrupted=INTERRUPTED)
     finally:
         clear_cache()

@@ -1,6 +1,6 @@
 """`python -m ssdo_blender render|camera ...`: the commands that need Blender's Python module.
 
-They live with the add-on and run with its own copy of the engine (`ssdo_blender.ssdo_addon`),
+They live with the add-on and run with the one engine, `ssdo_addon`,
 so one process holds one engine; the bpy-free `python -m ssdo_addon passes` never loads this
 side. What the user typed is checked with the core's parsers and checks before Blender's module
 is imported; then the scene opens, and every path ends by os._exit (bpy's own exit handlers can

@@ -1,6 +1,6 @@
 """The Blender side: operators and handlers, thin layers over ssdo_addon/.
 
-Imported lazily (register), so that `python -m ssdo_blender render ...` (command.py) checks what
+Imported lazily (register), so that `python -m ssdo_blender render ...` (commands/main.py) checks what
 the user typed before Blender's module starts."""
 
 

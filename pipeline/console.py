@@ -5,7 +5,10 @@ temporary file would drown the add-on's own progress (and read like the output).
 from __future__ import annotations
 
 import contextlib
+import os
+import signal
 import sys
+import threading
 
 from ssdo_addon.files import exr_io
 
@@ -19,6 +22,60 @@ def on_interrupt(signum, frame):
     safe point instead (raise_if_interrupted: after each render, between stages and frames)."""
     global INTERRUPTED
     INTERRUPTED = True
+
+
+@contextlib.contextmanager
+def stopped_at_once(out_dir: str, message: str):
+    """Within: a first Ctrl-C stops the job at its next safe point (on_interrupt); a second, or a
+    farm's SIGTERM, ends the process at once, even in the middle of a render that may not reach a
+    safe point for minutes (a huge frame). Python's signal handlers run only between Blender's
+    calls, so a thread watches the bytes Python's C-level handler writes as each signal arrives;
+    before leaving it removes this process's half-written files in `out_dir` (each named with its
+    pid: paths.staged, the PNG's and EXR's temporaries) and Blender's session folder, and says
+    `message`. The kernel's forked workers restore the default handlers and write nothing there."""
+    read_end, write_end = os.pipe()
+    os.set_blocking(write_end, False)
+    kept = {signum: signal.signal(signum, on_interrupt) for signum in (signal.SIGINT, signal.SIGTERM)}
+    kept_fd = signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+    watcher = threading.Thread(target=_watch_for_a_stop, args=(read_end, out_dir, message), daemon=True,
+                               name="ssdo-stop")
+    watcher.start()
+    try:
+        yield
+    finally:
+        signal.set_wakeup_fd(kept_fd)
+        for signum, handler in kept.items():
+            signal.signal(signum, handler)
+        os.close(write_end)          # the watcher reads the end of the pipe and returns
+        watcher.join(5)
+        os.close(read_end)
+
+
+def _watch_for_a_stop(read_end: int, out_dir: str, message: str) -> None:
+    interrupts = 0
+    while True:
+        try:
+            received = os.read(read_end, 64)
+        except OSError:
+            return
+        if not received:
+            return
+        for signum in received:
+            interrupts += signum == signal.SIGINT
+            if signum == signal.SIGTERM or interrupts >= 2:
+                _leave_now(out_dir, message)
+
+
+def _leave_now(out_dir: str, message: str) -> None:
+    pid = f"-{os.getpid()}"
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(out_dir):
+            if entry.name.startswith(".") and pid in entry.name and entry.is_file():
+                os.unlink(entry.path)
+    remove_blender_session_folder()
+    print(message, file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os._exit(130)
 
 
 def raise_if_interrupted() -> None:
@@ -52,7 +109,6 @@ def engine_output():
 def remove_blender_session_folder() -> None:
     """Blender makes a blender_* folder in the temp directory when bpy is imported and removes it
     in exit handlers that headless scripts skip or never reach (they can hang); remove it here."""
-    import os
     import shutil
 
     bpy = sys.modules.get("bpy")

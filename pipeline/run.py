@@ -20,13 +20,13 @@ from types import SimpleNamespace
 import bpy
 
 from ssdo_addon import ContextView, SSDOInputError
+from ssdo_addon.base.memory import check_frame_fits as check_frame_fits_in_memory
 from ssdo_addon.estimators import compiled_steps
 from ssdo_addon.estimators.beyond_frame import continuing_share
 from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
 from ssdo_addon.lighting.frame_path import light_frame
-from ssdo_addon.base.memory import check_frame_fits as check_frame_fits_in_memory
 from ssdo_addon.lighting.recipe import AUTO_CONTEXT_VIEW, PassContents, context_share
 from ssdo_addon.options import OPTIONS, pass_render_values
 from ssdo_addon.scene.context import border_of

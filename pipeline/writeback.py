@@ -23,7 +23,7 @@ from .scene_state import SettingsGuard
 
 IMAGE_NAMES = {"direct": "SSDO Direct", "indirect": "SSDO Indirect", "ao": "SSDO AO", "lit": "SSDO Lit",
                "combined": "SSDO Combined", "diffuse_color": "SSDO Diffuse Color",
-               "bounce": "SSDO Bounce"}   # what the compositor's group adds (frame.bounce_light)
+               "bounce": "SSDO Bounce"}   # what the compositor's group adds (finished_frame.bounce_light)
 GROUP_NAME = "SSDO"
 # The group takes the render it composites apart: its Image, Diffuse Color and Diffuse Indirect
 # come from that render (its Render Layers node), SSDO Indirect from the last SSDO run.

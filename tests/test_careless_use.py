@@ -206,6 +206,41 @@ def test_render_interrupted_mid_frame_exits_130_and_leaves_no_litter(tmp_path, s
     assert list(temp.iterdir()) == []
 
 
+@pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
+@pytest.mark.parametrize("python", PYTHONS or [None], ids=lambda p: Path(p).parent.parent.name if p else "none")
+@pytest.mark.parametrize("signals", [(signal.SIGTERM,), (signal.SIGINT, signal.SIGINT)], ids=["kill", "ctrl-c-twice"])
+def test_a_kill_or_a_second_ctrl_c_ends_a_long_pass_render_at_once(tmp_path, python, signals):
+    """A pass render that would take minutes (4096 samples): Blender runs no Python until it ends,
+    so the job's safe points are far away; a farm's SIGTERM, or Ctrl-C twice, still ends it within
+    seconds, with exit code 130, one line and nothing left behind."""
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    process = subprocess.Popen([python, "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
+                                "--out", str(tmp_path / "out"), "--pass-samples", "4096", "--no-denoise-passes"],
+                               cwd=ROOT, env=dict(os.environ, TMPDIR=str(temp)), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not any(temp.glob("blender_*/ssdo_passes_*")):       # the pass render began (in Blender's folder)
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    time.sleep(1.0)                                            # inside Cycles' sampling now
+    start = time.monotonic()
+    for signum in signals:
+        process.send_signal(signum)
+        time.sleep(0.3)
+    try:
+        _, err = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        pytest.fail("the render still ran 30 s after it was stopped")
+    assert time.monotonic() - start < 10
+    assert process.returncode == 130, err[-2000:]
+    assert err.strip().splitlines() == ["ssdo: interrupted; frames finished so far are complete, "
+                                        "no partial file was left"]
+    assert list(temp.iterdir()) == []
+    assert not (tmp_path / "out").exists() or list((tmp_path / "out").iterdir()) == []
+
+
 def test_an_8_bit_world_map_is_decoded_from_srgb_with_a_note(workdir, capfd):
     import OpenImageIO as oiio
 

@@ -144,7 +144,7 @@ class BitmaskContext:
             senders=sender_rows(frame.g, workers)
             if frame.do_indirect and not few_receivers and records is None else None,
             region=region, context_steps=max(1, round(settings.steps * CONTEXT_STEP_SHARE)) if region else 0,
-            # recorded claims are lit afterwards, each bounce with its own fit (api.py)
+            # recorded claims are lit afterwards, each bounce with its own fit (lighting/bounces.py)
             lighting_fit=lighting_fit(frame.g) if frame.do_indirect and records is None else None,
             connect=settings.connect_surfaces,
             plane_slope=plane_slopes(frame, inverse, offset)

@@ -18,8 +18,8 @@ import numpy as np
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
 from ..errors import SSDOInputError
-from .paths import can_create_files_in
 from ..scene.camera import Camera
+from .paths import can_create_files_in
 
 try:
     import OpenImageIO as oiio

@@ -268,7 +268,7 @@ def with_denoised_direct(passes: RenderPasses, denoised_light) -> RenderPasses:
 
 def exr_layers(passes: RenderPasses, frame=None) -> tuple[dict, dict]:
     """The passes as an EXR carries them for a re-light ({layer: array}, {layer: channel letters}):
-    what load_passes reads back, and `frame` (a frame.FrameSource) as Combined, Diffuse Indirect and,
+    what load_passes reads back, and `frame` (a FrameSource) as Combined, Diffuse Indirect and,
     when its albedo is not the passes', FRAME_ALBEDO."""
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}

@@ -16,7 +16,7 @@ The lit image, the `SSDO Lit` layer, is the same sum either way:
     Diffuse Direct x Diffuse Color + Emission + (SSDO Direct + SSDO Indirect) x Diffuse Color.
 
 The finished frame, `SSDO Combined`, is the render's whole image with its diffuse bounce SSDO's
-(frame.py); `finish` makes it from the render that holds the frame, on every path.
+(finished_frame.py); `finish` makes it from the render that holds the frame, on every path.
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
     environment: the world light (UniformEnvironment, EquirectEnvironment or an RGB triple);
     read only when the passes hold no world light (contents.direct_has_world False).
     frame: what the finished frame is made from: "passes" (their own Combined, if they have one),
-    a frame.FrameSource, or None for no finished frame (a caller that crops and finishes later).
+    a passes.FrameSource, or None for no finished frame (a caller that crops and finishes later).
     ao: whether the SSDO AO layer is wanted; when not, it is not computed and Lighting.ao is None. reuse: a frame
     whose passes equal the previous reuse call's gets its layers back (compute_ssdo's). context: a
     context.ContextView around the frame, rendered with the same recipe (compute_ssdo's).
@@ -159,7 +159,7 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
 
 def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, environment=None) -> Lighting:
     """`lighting` with its finished frame made from `source`, the render that holds the frame
-    (frame.finished_frame; None: the diffuse image). The world's radiance for the background is
+    (finished_frame.finished_frame; None: the diffuse image). The world's radiance for the background is
     `environment`, used only when the source was rendered without the world."""
     background = None
     if source is not None and not source.shows_world and not source.film_transparent:
