@@ -35,14 +35,16 @@ def _small(guard, scene):
     guard.set(scene.render, "resolution_percentage", percent)
 
 
-def _reference(scene, view_layer, folder) -> np.ndarray:
-    """The diffuse image of a small one-bounce Cycles render: (DiffDir + DiffInd) x DiffCol + Emit."""
+def _reference(scene, view_layer, folder, bounces: int) -> np.ndarray:
+    """The diffuse image of a small Cycles render with the settings' own diffuse bounces (what the
+    user renders: a one-bounce reference fitted the default's four bounces darker still):
+    (DiffDir + DiffInd) x DiffCol + Emit."""
     guard = SettingsGuard()
     try:
         render = scene.render
         # the pass render's engine settings (no border, motion blur, sequencer): the same pixels
         pass_render.engine_settings(guard, scene, "CYCLES", REFERENCE_SAMPLES)
-        for name, value in (("use_denoising", False), ("max_bounces", 1), ("diffuse_bounces", 1),
+        for name, value in (("use_denoising", False), ("max_bounces", bounces), ("diffuse_bounces", bounces),
                             ("glossy_bounces", 0), ("transmission_bounces", 0), ("volume_bounces", 0),
                             ("filter_width", pass_render.NARROWEST_PIXEL_FILTER)):
             guard.set(scene.cycles, name, value)
@@ -81,7 +83,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
                                                           os.path.join(folder, "passes.exr"),
                                                           keep_world=contents.direct_has_world,
                                                           denoise=settings.denoise_passes)
-            reference = _reference(scene, view_layer, folder)
+            reference = _reference(scene, view_layer, folder, settings.kernel_settings().diffuse_bounces)
             environment = None if contents.direct_has_world else scene_inputs.world_light(scene)[0]
         finally:
             guard.restore()
@@ -93,7 +95,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
 
 
 class SSDO_OT_calibrate(bpy.types.Operator):
-    """Fit Radius, Bounce and Thickness to a small one-bounce Cycles render of this frame"""
+    """Fit Radius, Bounce and Thickness to a small Cycles render of this frame at the Diffuse Bounces set"""
 
     bl_idname = "ssdo.calibrate"
     bl_label = "Calibrate"

@@ -187,6 +187,38 @@ def scenario_calibrate():
     result["report"] = scene.ssdo.last_report
 
 
+def scenario_calibrate_held_out():
+    """Calibrate at the defaults (four bounces), then both settings scored on a view it was not
+    fitted on (the camera turned 12 degrees), against a Cycles render with the same bounces."""
+    import math
+    import tempfile
+
+    addon = install()                  # before the engine is imported: the extension's own
+    from ssdo_addon.base.metrics import interior_mask, relative_rmse
+    from ssdo_addon.lighting.recipe import PassContents, light_passes
+
+    scene = open_sample("cornell_box", 96, 72)
+    scene.ssdo.pass_samples = 16
+    default = scene.ssdo.kernel_settings()
+    result["run"] = run_operator("calibrate")
+    calibrated = scene.ssdo.kernel_settings()
+    result["fitted"] = [calibrated.radius, calibrated.bounce, calibrated.thickness]
+    scene.camera.rotation_euler[2] += math.radians(12)
+    layer = scene.view_layers[0]
+    pass_render, calibrate = addon.pipeline.pass_render, addon.operators.calibrate
+    contents = PassContents.for_world_light(scene.ssdo.world_light.lower(), "CYCLES")
+    with tempfile.TemporaryDirectory(dir=WORKDIR) as folder:
+        passes, _, camera = pass_render.render_passes(scene, layer, "CYCLES", 16, os.path.join(folder, "passes.exr"),
+                                                      keep_world=contents.direct_has_world, denoise=True)
+        scene.cycles.samples = 256
+        reference = calibrate._reference(scene, layer, folder, default.diffuse_bounces)
+    environment = None if contents.direct_has_world else addon.pipeline.scene_inputs.world_light(scene)[0]
+    scored = interior_mask(passes.mask)
+    error = lambda settings: relative_rmse(light_passes(passes, camera, settings, contents, environment).lit,
+                                           reference, scored)
+    result["default_error"], result["calibrated_error"] = error(default), error(calibrated)
+
+
 def scenario_calibrate_border():
     """Calibrate fits the whole frame whatever the render border (cropped or not), and puts the
     border and every other setting back."""

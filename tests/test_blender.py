@@ -336,6 +336,15 @@ def test_calibrate_fits_radius_bounce_and_thickness_and_lowers_the_error(python,
     assert after < before
 
 
+def test_calibrate_at_the_users_bounces_does_better_on_a_view_it_was_not_fitted_on(python, extension_zip,
+                                                                                   tmp_path):
+    """The fit's reference has the settings' own four bounces (it had one, and kept the default or
+    fitted it darker); on a view it never saw, against a render with those bounces, it is better."""
+    result = run_scenario(python, "calibrate_held_out", extension_zip, tmp_path)
+    assert result["run"] == "ok"
+    assert result["calibrated_error"] < result["default_error"], result    # the one-bounce fit: no change
+
+
 def test_calibrate_fits_the_whole_frame_whatever_the_render_border(python, extension_zip, tmp_path):
     result = run_scenario(python, "calibrate_border", extension_zip, tmp_path)
     assert result["runs"] == {"none": "ok", "cropped": "ok", "uncropped": "ok"}, result["runs"]
