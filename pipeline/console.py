@@ -37,7 +37,8 @@ def stopped_at_once(out_dir: str, message: str):
     os.set_blocking(write_end, False)
     kept = {signum: signal.signal(signum, on_interrupt) for signum in (signal.SIGINT, signal.SIGTERM)}
     kept_fd = signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
-    watcher = threading.Thread(target=_watch_for_a_stop, args=(read_end, out_dir, message), daemon=True,
+    terminal = os.dup(2)             # the message reaches it while a render has stderr silenced
+    watcher = threading.Thread(target=_watch_for_a_stop, args=(read_end, out_dir, message, terminal), daemon=True,
                                name="ssdo-stop")
     watcher.start()
     try:
@@ -49,9 +50,10 @@ def stopped_at_once(out_dir: str, message: str):
         os.close(write_end)          # the watcher reads the end of the pipe and returns
         watcher.join(5)
         os.close(read_end)
+        os.close(terminal)
 
 
-def _watch_for_a_stop(read_end: int, out_dir: str, message: str) -> None:
+def _watch_for_a_stop(read_end: int, out_dir: str, message: str, terminal: int) -> None:
     interrupts = 0
     while True:
         try:
@@ -63,18 +65,18 @@ def _watch_for_a_stop(read_end: int, out_dir: str, message: str) -> None:
         for signum in received:
             interrupts += signum == signal.SIGINT
             if signum == signal.SIGTERM or interrupts >= 2:
-                _leave_now(out_dir, message)
+                _leave_now(out_dir, message, terminal)
 
 
-def _leave_now(out_dir: str, message: str) -> None:
+def _leave_now(out_dir: str, message: str, terminal: int) -> None:
     pid = f"-{os.getpid()}"
     with contextlib.suppress(OSError):
         for entry in os.scandir(out_dir):
             if entry.name.startswith(".") and pid in entry.name and entry.is_file():
                 os.unlink(entry.path)
     remove_blender_session_folder()
-    print(message, file=sys.stderr, flush=True)
     sys.stdout.flush()
+    os.write(terminal, f"{message}\n".encode())
     os._exit(130)
 
 
@@ -96,11 +98,13 @@ def batch_output(verbose: bool):
 
 @contextlib.contextmanager
 def engine_output():
-    """Run a render with Blender's stdout shown or, within batch_output(False), discarded.
+    """Run a render with Blender's output shown or, within batch_output(False), discarded.
 
     Blender writes from C, so the file descriptor itself is redirected, not sys.stdout."""
     sys.stdout.flush()
-    with contextlib.nullcontext() if _engine_output_shown else exr_io.silenced(1):
+    # stderr too: Eevee's GPU set-up prints EGL errors there that are harmless and not the user's
+    with contextlib.nullcontext() if _engine_output_shown else exr_io.silenced(1), \
+            contextlib.nullcontext() if _engine_output_shown else exr_io.silenced(2):
         yield
         sys.stdout.flush()
     raise_if_interrupted()

@@ -422,6 +422,17 @@ def test_command_line_render_writes_frames_and_previews(python, tmp_path):
     assert "Fra:" not in completed.stdout + completed.stderr             # Blender's own lines need --verbose
 
 
+def test_an_eevee_pass_render_from_the_command_line_prints_only_the_add_ons_lines(python, tmp_path):
+    """Without --verbose the render command shows its own lines alone: Eevee's GPU set-up printed
+    three harmless `EGL Error` lines to stderr on these machines."""
+    completed = subprocess.run([python, "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
+                                "--out", str(tmp_path / "out"), "--pass-engine", "eevee", "--pass-samples", "1",
+                                "--no-filtered-frame"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    assert [line for line in completed.stderr.splitlines() if not line.startswith("ssdo: ")] == [], completed.stderr
+    assert "EGL" not in completed.stdout
+
+
 def test_a_frame_too_large_for_this_machine_is_refused_before_any_render(python, tmp_path):
     """10000 % of 1920x1080 typed for 100 %: one line with the size and the memory it needs, exit
     code 2, nothing rendered or written (it used to render for minutes, filling the temp folder)."""
