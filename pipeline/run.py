@@ -379,7 +379,7 @@ class SSDORun:
                                    # whole frame's grid, and `passes` then says it is left out
                                    context=context if not self.windowed else None)
         self.notes += wiring.notes(self.scene)
-        self.written = path
+        self.written = path if not wiring.png else f"{path} and {os.path.basename(wiring.png)}"
         self.timings["write"] = time.perf_counter() - start
 
     def _context_view(self, settings, kernel_settings, contents, cached):

@@ -176,6 +176,7 @@ class Wiring:
     shares, or a library's), if any."""
     enabled: list = field(default_factory=list)
     copied_from: str | None = None
+    png: str | None = None          # the finished frame's PNG written beside the EXR, if any
 
     def notes(self, scene) -> list:
         notes = []
@@ -416,7 +417,8 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
         images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
         try:
             if "combined" in images:
-                save_png(scene, images["combined"], os.path.splitext(exr_path)[0] + ".png")
+                wiring.png = os.path.splitext(exr_path)[0] + ".png"
+                save_png(scene, images["combined"], wiring.png)
         except Exception as error:      # raised once the EXR is in place, as when it was written first
             png_error = error
         written.result()

@@ -838,7 +838,7 @@ def scenario_frame_png():
         scene.view_settings.look = look
         scene.view_settings.exposure, scene.view_settings.gamma = exposure, gamma
         scene.ssdo.output_path = str(WORKDIR / f"{name}.exr")
-        entry = {"run": run_operator("render")}
+        entry = {"run": run_operator("render"), "report": scene.ssdo.last_report}
         layers = read_layers(WORKDIR / f"{name}.exr", names=("SSDO Combined",))
         # Blender's own PNG of the EXR's finished frame: an image of those pixels, saved as a render
         combined = layers["SSDO Combined"]

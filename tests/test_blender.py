@@ -485,6 +485,7 @@ def test_the_finished_frames_png_is_blenders_own_under_the_view_transform(python
     for name in ("agx", "standard_look"):
         case = result[name]
         assert case["run"] == "ok" and case["cli_code"] == 0, case
+        assert case["report"].endswith(f"wrote {tmp_path / name}.exr and {name}.png"), case["report"]   # both named
         assert case["addon_vs_blender"] <= 2.0 and case["cli_vs_blender"] <= 2.0, case   # of 255, on average
         assert case["plain_srgb_vs_blender"] > 10.0, case       # and the view transform is not plain sRGB
     # a transparent frame's partly covered pixels: straight colour, as Blender saves them (the
