@@ -42,6 +42,7 @@ from . import frame_capture
 
 _captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
 _failed: dict = {}     # scene -> frames that could not be lit, while its render runs
+_lit: dict = {}        # scene -> (frame, EXR path) of each frame lit, while its render runs
 _IGNORED_PREFIX = "SSDO"
 EXIT_INPUT_ERROR = 2
 
@@ -104,6 +105,7 @@ def on_render_init(scene, *_):
         raise
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
+    _lit[scene.name_full] = []
     load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
 
 
@@ -184,6 +186,12 @@ def _light_or_record(scene, label: str, light) -> None:
 def on_render_done(scene, *_):
     capture = _captures.pop(scene.name_full, None)
     failed = _failed.pop(scene.name_full, [])
+    lit = _lit.pop(scene.name_full, [])
+    if lit and not failed:       # the panel's Last Run: what the job lit and where it went
+        frames = sorted({frame for frame, _ in lit})
+        span = str(frames[0]) if len(frames) == 1 else f"{frames[0]}-{frames[-1]}"
+        scene.ssdo.last_report = (f"Apply on Render: {len(frames)} frame(s) lit ({span}); the last written to "
+                                  f"{lit[-1][1]} and its PNG")
     if capture is not None:
         guard, folder, layer_names = capture
         guard.restore()
@@ -247,6 +255,7 @@ def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
     writeback.publish(scene, lit.passes, lighting, NORMAL_RENDER, lit.camera, path, compositor=False, frame=lit.frame,
                       lit_with=provenance.header(None, kernel_settings))
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
+    _lit.setdefault(scene.name_full, []).append((frame, path))
 
 
 # Settings renamed since files were saved with them: old name -> new (same type, same enum order).

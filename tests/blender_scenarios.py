@@ -954,6 +954,7 @@ def scenario_apply_on_render_frames():
     scene.ssdo.output_path = str(WORKDIR / "shot.exr")
     bpy.ops.render.render(animation=True)
     result["files"] = sorted(p.name for p in WORKDIR.iterdir() if p.name.startswith("shot"))
+    result["report"] = scene.ssdo.last_report
     from ssdo_addon.files import exr_io
     exr = exr_io.open_exr(WORKDIR / "shot0002.exr")
     result["has_combined"] = "ViewLayer.SSDO Combined.A" in exr.channels or any("SSDO Combined" in n for n in exr.channels)

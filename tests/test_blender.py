@@ -512,6 +512,8 @@ def test_the_finished_frame_keeps_the_background_and_smooth_edges(python, extens
 def test_apply_on_render_numbers_each_finished_frame(python, extension_zip, tmp_path):
     result = run_scenario(python, "apply_on_render_frames", extension_zip, tmp_path)
     assert result["files"] == [f"shot{f:04d}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
+    assert result["report"].startswith("Apply on Render: 3 frame(s) lit (1-3); the last written to ") and \
+        result["report"].endswith("shot0003.exr and its PNG"), result["report"]        # Last Run: not empty
     assert result["has_combined"] and result["indirect_max"] > 0
     assert result["group"]["wired"]                            # wired back after the job
     # the UI's re-composite at the job's end: runs once (a timer returning None), keeps the mute,
