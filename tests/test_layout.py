@@ -122,3 +122,37 @@ def test_no_function_past_80_lines_outside_the_compiled_kernel():
                 if length > FUNCTION_LINES:
                     long[f"{relative}:{node.name}"] = length
     assert long == {}
+
+
+ONE_ENGINE = """
+import sys
+{setup}
+engines = sorted(name for name in sys.modules if name.split(".")[-1] == "ssdo_addon")
+errors = {{module.SSDOInputError for name, module in list(sys.modules.items())
+          if name.startswith(("ssdo_addon", "ssdo_blender")) and hasattr(module, "SSDOInputError")}}
+print(engines, len(errors))
+"""
+
+
+@pytest.mark.parametrize("setup", [
+    # pip install -e .: the Blender side's modules beside the engine's own command
+    "import ssdo_addon.commands.cli, ssdo_blender.commands.main, ssdo_blender.pipeline.run, "
+    "ssdo_blender.handlers.apply_on_render",
+    # python ADDON_FOLDER camera --help: the folder run as the add-on
+    "import runpy\nsys.argv = [{root!r}, 'camera', '--help']\ntry:\n    runpy.run_path({root!r}, run_name='__main__')\n"
+    "except SystemExit:\n    pass\nimport ssdo_blender.pipeline.run",
+], ids=["pip-editable", "addon-folder"])
+def test_the_engine_is_one_module_however_the_project_is_run(setup):
+    """One `ssdo_addon` and one SSDOInputError in a process that holds both sides (the extension
+    zip's case is tests/test_blender.py's): a test patching the engine patches what the add-on runs."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("bpy") is None:
+        pytest.skip("the Blender side needs bpy (pip install bpy)")
+    script = ONE_ENGINE.format(setup=setup.format(root=str(ROOT)))
+    completed = subprocess.run([sys.executable, "-c", script], cwd=ROOT.parent, capture_output=True, text=True,
+                               timeout=300)
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    assert completed.stdout.strip().splitlines()[-1] == "['ssdo_addon'] 1", completed.stdout[-2000:]
