@@ -37,49 +37,49 @@ parameterDefinitions:
     type: STRING
     default: ""
     allowedValues: ["", "classic", "marched", "bitmask"]
-    description: "Which estimator lights the image; empty keeps the scene setting."
+    description: "How the light is found: Bitmask, the default, is the most accurate; empty keeps the scene setting."
   - name: Samples
     type: STRING
     default: ""
-    description: "Directions per pixel; in Bitmask mode, slices (each two opposite directions). More is smoother and slower; empty keeps the scene setting."
+    description: "Directions traced per pixel: more is smoother and slower; empty keeps the scene setting."
   - name: Radius
     type: STRING
     default: ""
-    description: "How far from the receiving point occluders and bounce senders are looked for, in scene units. 0: the whole frame (Bitmask only); empty keeps the scene setting."
+    description: "How far light and shadow reach, in scene units; 0 reaches the whole frame (Bitmask only); empty keeps the scene setting."
   - name: Bounce
     type: STRING
     default: ""
-    description: "Strength of the indirect bounce, 1 being physical; 0 turns it off (and skips its work); empty keeps the scene setting."
+    description: "Strength of the bounced light, 1 being physical; 0 turns it off; empty keeps the scene setting."
   - name: DiffuseBounces
     type: STRING
     default: ""
-    description: "How many times light bounces between the surfaces the frame (and the context view) shows. Needs the Diffuse Color pass; without it, one; empty keeps the scene setting."
+    description: "How many times light bounces between the surfaces in view (one without a Diffuse Color pass); empty keeps the scene setting."
   - name: Steps
     type: STRING
     default: ""
-    description: "March steps per direction (Marched and Bitmask); the cost grows with them; empty keeps the scene setting."
+    description: "Steps along each direction: more finds thinner objects and costs more (not Classic); empty keeps the scene setting."
   - name: Thickness
     type: STRING
     default: ""
-    description: "How deep each visible surface is assumed to be; light passes behind thinner objects. 0: infinitely thick; empty keeps the scene setting."
+    description: "How deep each surface is taken to be: light passes behind thinner objects; 0 is solid; empty keeps the scene setting."
   - name: Resolution
     type: STRING
     default: ""
     allowedValues: ["", "auto", "full", "half", "quarter"]
-    description: "Trace the light on a coarser grid and bring it back along the image's edges; empty keeps the scene setting."
+    description: "Trace the light on a coarser grid and refine it along the image's edges; empty keeps the scene setting."
   - name: Denoise
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "Geometry-aware blur over the interleaved sample pattern, then the edge-aware smoothing; off gives the raw per-pixel estimate; empty keeps the scene setting."
+    description: "Smooth SSDO's noise along surfaces; off shows the raw estimate; empty keeps the scene setting."
   - name: Smoothing
     type: STRING
     default: ""
-    description: "Levels of the edge-aware a-trous filter after the pattern blur; each doubles its reach. 0 keeps the paper's blur alone; empty keeps the scene setting."
+    description: "How far Denoise Lighting smooths, each level twice as far as the one before; empty keeps the scene setting."
   - name: Seed
     type: STRING
     default: ""
-    description: "Sample pattern seed; the same seed gives the same image; empty keeps the scene setting."
+    description: "The noise pattern's seed: the same seed gives the same image; empty keeps the scene setting."
   - name: WorldLight
     type: STRING
     default: ""
@@ -93,40 +93,40 @@ parameterDefinitions:
   - name: PassSamples
     type: STRING
     default: ""
-    description: "Render samples of the pass render's direct light (the geometry itself needs one); more gives a cleaner bounce; empty keeps the scene setting."
+    description: "Samples of the pass render's light: more gives a cleaner bounce and takes longer; empty keeps the scene setting."
   - name: DenoisePasses
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "Denoise the Cycles pass render's direct light (lamps and a traced sky) with OpenImageDenoise, so few samples give clean shadows; empty keeps the scene setting."
+    description: "Denoise the Cycles pass render's light, so few samples give clean shadows; empty keeps the scene setting."
   - name: FilteredFrame
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "Render the frame's own image once more as the scene sets it (its pixel filter, glossy, transmission, film), without a diffuse bounce, for the finished frame: smooth edges and everything not diffuse. Off, the finished frame comes from the pass render: aliased edges, no glossy bounce; empty keeps the scene setting."
+    description: "Render the frame once more as the scene sets it, for smooth edges, glossy and transparency; empty keeps the scene setting."
   - name: GuardBand
     type: STRING
     default: ""
-    description: "Render the passes with a border of this share of the frame on every side, so occluders and senders just outside the frame count; the layers are cropped back to the frame; empty keeps the scene setting."
+    description: "Render the passes with a border of this share around the frame, so what lies just outside it counts; empty keeps the scene setting."
   - name: ContextView
     type: STRING
     default: ""
-    description: "Also render a coarse view around the frame from the same camera, this share of the frame wider on every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground and occluders beyond the frame light and shadow it (Bitmask). 0: none (with Auto Context, 25 % where surfaces run on past the frame's border); empty keeps the scene setting."
+    description: "Also render a coarse view this share wider on every side, so what lies beyond the frame lights and shadows it; empty keeps the scene setting."
   - name: AutoContext
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "With Context View and Guard Band 0, render a 25 % context view where at least 1 % of the view leaves the frame over surfaces that run on past its border (facades, streets, the ground, the walls of a room seen from inside; measured on the pass render): what lies there then lights the frame and shadows its sky. None for a space the frame holds whole; empty keeps the scene setting."
+    description: "With no Guard Band or Context View set, render a 25 % context view where surfaces run on past the frame; empty keeps the scene setting."
   - name: AoLayer
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "Also compute and write SSDO AO, plain ambient occlusion from the same samples (for comparison or compositing; the finished frame does not need it); empty keeps the scene setting."
+    description: "Also write SSDO AO, plain ambient occlusion, for comparison or compositing; empty keeps the scene setting."
   - name: ExrPasses
     type: STRING
     default: ""
     allowedValues: ["", "true", "false"]
-    description: "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so `python -m ssdo_addon passes` can light it again; larger and slower to write; empty keeps the scene setting."
+    description: "Also carry the passes in the EXR, so that it can be lit again (larger, slower to write); empty keeps the scene setting."
   - name: ExrCodec
     type: STRING
     default: ""

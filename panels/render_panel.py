@@ -4,7 +4,7 @@ setting (ssdo_addon/options.py), with Apply on Render as the panel's header togg
 
 import bpy
 
-from ssdo_addon.options import PANEL_SECTIONS
+from ssdo_addon.options import BY_NAME, PANEL_SECTIONS
 
 from .presets import SSDO_PT_presets
 
@@ -21,7 +21,7 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw_header(self, context):
-        self.layout.prop(context.scene.ssdo, "apply_on_render", text="")
+        self.layout.prop(context.scene.ssdo, "apply_on_render", text="Apply on Render")
 
     def draw_header_preset(self, context):
         SSDO_PT_presets.draw_panel_header(self.layout)
@@ -54,13 +54,16 @@ def _section_panel(title: str, names: tuple):
             if name == "steps" and settings.mode == "CLASSIC":
                 continue
             row = column.row()
-            if name == "smoothing":
-                row.enabled = settings.denoise
+            needs = BY_NAME[name].active_when
+            if needs:
+                row.active = bool(getattr(settings, needs))     # greyed: it does nothing now
             row.prop(settings, name)
             if name == "radius" and settings.radius == 0 and settings.mode != "BITMASK":
                 column.label(text=f"{settings.mode.title()} needs a radius in scene units", icon="ERROR")
         if title == "Output":
-            column.prop(settings, "output_path")
+            row = column.row()
+            row.active = settings.output_exr or settings.apply_on_render     # where the files go
+            row.prop(settings, "output_path")
 
     return type(f"SSDO_PT_{title.lower().replace(' ', '_')}", (_SSDOPanel, bpy.types.Panel), {
         "bl_label": title, "bl_parent_id": "SSDO_PT_render", "bl_options": {"DEFAULT_CLOSED"}, "draw": draw})

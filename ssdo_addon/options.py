@@ -21,13 +21,11 @@ KERNEL_DEFAULTS = SSDOSettings()
 OPTIONS = declared_options() + (
     Option("world_light", "enum", DEFAULT_WORLD_LIGHT, "World Light",
            "Where the world's own light on the scene comes from", "passes", choices=(
-               ("auto", "Auto", "Traced with Cycles passes, Screen Space with Eevee's (Eevee's world light has "
-                                "no traced sky shadows)"),
-               ("traced", "Traced", "The pass render keeps the world, so the engine traces its light with exact "
-                                    "shadows; SSDO adds the bounce"),
-               ("screen", "Screen Space", "The pass render uses a black world and SSDO brings the world's light "
-                                          "with screen-space visibility: no sky noise at few samples, but "
-                                          "nothing off screen casts a shadow")),
+               ("auto", "Auto", "Traced with Cycles' passes, in screen space with Eevee's"),
+               ("traced", "Traced", "The pass render traces the world's light with exact shadows; SSDO adds the "
+                                    "bounce"),
+               ("screen", "Screen Space", "SSDO brings the world's light in screen space: no sky noise, but nothing "
+                                          "off screen shadows")),
            surfaces=RENDERING),
     Option("pass_engine", "enum", "scene", "Pass Engine", "The engine that renders the passes SSDO reads",
            # (the choices' order is the files': a .blend stores an enum by its position)
@@ -36,46 +34,37 @@ OPTIONS = declared_options() + (
                               ("scene", "Scene's", "The scene's own engine: Eevee's passes for an Eevee scene, "
                                                    "Cycles' for any other")),
            surfaces=RENDERING),
-    Option("pass_samples", "int", 16, "Pass Samples", "Render samples of the pass render's direct light (the "
-                                                      "geometry itself needs one); more gives a cleaner bounce",
+    Option("pass_samples", "int", 16, "Pass Samples", "Samples of the pass render's light: more gives a cleaner "
+                                                      "bounce and takes longer",
            "passes", minimum=1, maximum=MAX_PASS_SAMPLES, soft_maximum=256, surfaces=RENDERING),
-    Option("denoise_passes", "bool", True, "Denoise Pass Light", "Denoise the Cycles pass render's direct light "
-                                                                 "(lamps and a traced sky) with OpenImageDenoise, "
-                                                                 "so few samples give clean shadows",
+    Option("denoise_passes", "bool", True, "Denoise Render", "Denoise the Cycles pass render's light, so few samples "
+                                                             "give clean shadows",
            "passes", surfaces=RENDERING),
-    Option("filtered_frame", "bool", True, "Filtered Frame",
-           "Render the frame's own image once more as the scene sets it (its pixel filter, glossy, transmission, "
-           "film), without a diffuse bounce, for the finished frame: smooth edges and everything not diffuse. "
-           "Off, the finished frame comes from the pass render: aliased edges, no glossy bounce",
+    Option("filtered_frame", "bool", True, "Frame Render",
+           "Render the frame once more as the scene sets it, for smooth edges, glossy and transparency",
            "passes", surfaces=RENDERING),
-    Option("guard_band", "float", 0.0, "Guard Band", "Render the passes with a border of this share of the frame "
-                                                     "on every side, so occluders and senders just outside the "
-                                                     "frame count; the layers are cropped back to the frame",
+    Option("guard_band", "float", 0.0, "Guard Band", "Render the passes with a border of this share around the "
+                                                     "frame, so what lies just outside it counts",
            "passes", minimum=0.0, maximum=MAX_GUARD_BAND, soft_maximum=25.0, unit="PERCENTAGE", surfaces=RENDERING),
     Option("context_view", "float", 0.0, "Context View",
-           "Also render a coarse view around the frame from the same camera, this share of the frame wider on "
-           "every side (at the traced grid's pixel size, a quarter of the pass samples), so that walls, ground "
-           "and occluders beyond the frame light and shadow it (Bitmask). 0: none (with Auto Context, 25 % where "
-           "surfaces run on past the frame's border)",
+           "Also render a coarse view this share wider on every side, so what lies beyond the frame lights and "
+           "shadows it",
            "passes", minimum=0.0, maximum=MAX_CONTEXT_VIEW, soft_maximum=100.0, unit="PERCENTAGE",
            surfaces=RENDERING),
     Option("auto_context", "bool", True, "Auto Context",
-           "With Context View and Guard Band 0, render a 25 % context view where at least 1 % of the view leaves "
-           "the frame over surfaces that run on past its border (facades, streets, the ground, the walls of a "
-           "room seen from inside; measured on the pass render): what lies there then lights the frame and "
-           "shadows its sky. None for a space the frame holds whole",
+           "With no Guard Band or Context View set, render a 25 % context view where surfaces run on past the frame",
            "passes", surfaces=RENDERING),
-    Option("ao_layer", "bool", False, "AO Layer", "Also compute and write SSDO AO, plain ambient occlusion from "
-                                                  "the same samples (for comparison or compositing; the finished "
-                                                  "frame does not need it)", "output"),
+    Option("ao_layer", "bool", False, "AO Layer", "Also write SSDO AO, plain ambient occlusion, for comparison or "
+                                                  "compositing", "output"),
     Option("exr_passes", "bool", False, "EXR Passes",
-           "Also carry the passes in the EXR (positions, normals, the render's light and its frame), so "
-           "`python -m ssdo_addon passes` can light it again; larger and slower to write", "output"),
-    Option("exr_codec", "enum", DEFAULT_EXR_CODEC, "EXR Codec", "How the EXR is compressed", "output", choices=EXR_CODECS),
+           "Also carry the passes in the EXR, so that it can be lit again (larger, slower to write)", "output",
+           active_when="output_exr"),
+    Option("exr_codec", "enum", DEFAULT_EXR_CODEC, "EXR Codec", "How the EXR is compressed", "output",
+           choices=EXR_CODECS, active_when="output_exr"),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
-    Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR with the passes, the SSDO layers, the "
-                                               "finished frame and the camera, and the finished frame's PNG",
+    Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR (the layers, the finished frame, the camera) "
+                                               "and the finished frame's PNG",
            "output", surfaces=PANEL),
 )
 

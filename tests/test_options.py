@@ -149,3 +149,21 @@ def test_the_pass_render_key_holds_every_pass_option_even_one_declared_later():
     assert pass_render_values(dict(values, pass_bounces=2), with_added) != key
     assert pass_render_values(dict(values, pass_bounces=2), with_added) != \
         pass_render_values(dict(values, pass_bounces=3), with_added)
+
+
+def test_every_panel_tooltip_is_one_sentence_and_the_docs_hold_the_rest():
+    """A tooltip a user reads at a glance (one sentence, at most 120 characters, its choices too),
+    and docs/blender.md's table names every panel setting by its label with the detail."""
+    from ssdo_addon.options import BY_NAME
+
+    table = (ROOT / "docs" / "blender.md").read_text().split("## The panel's settings", 1)[1]
+    for option in OPTIONS:
+        if "panel" not in option.surfaces:
+            continue
+        for text in (option.help,) + tuple(help_ for _, _, help_ in option.choices):
+            assert len(text) <= 120 and ". " not in text and not text.endswith("."), (option.name, text)
+        assert f"| **{option.label}** |" in table, option.label
+        if option.active_when:
+            assert BY_NAME[option.active_when].kind == "bool", option.name
+    assert BY_NAME["smoothing"].active_when == "denoise"
+    assert BY_NAME["exr_codec"].active_when == BY_NAME["exr_passes"].active_when == "output_exr"

@@ -48,52 +48,47 @@ class SSDOSettings:
         those grids with at least 120 rows), named as RESOLUTION_NAMES spells it.
     """
 
-    mode: str = setting("bitmask", "enum", "Mode", "Which estimator lights the image", choices=(
-        ("classic", "Classic", "The paper's estimator: one point per direction within the radius, occluders as "
-                               "small patch lights"),
-        ("marched", "Marched", "March each direction out to the radius and take the first surface it meets as "
-                               "the sender: distant walls bounce light, free air is not sky"),
-        ("bitmask", "Bitmask", "March screen-space slices and integrate each slice's hemisphere in 32 sectors "
-                               "(visibility bitmask): every surface sample shadows and lights a range of "
-                               "directions")))
+    mode: str = setting("bitmask", "enum", "Method", "How the light is found: Bitmask, the default, is the most "
+                                                     "accurate", choices=(
+        ("classic", "Classic", "The original paper's method: points within Reach; fast, the least accurate"),
+        ("marched", "Marched", "Marches each direction to the first surface within Reach"),
+        ("bitmask", "Bitmask", "Marches slices of the view: every surface in view shadows and lights the others")))
     # 3 slices: at 2 the flat-shaded torus of the benchmark's object scene kept 4.1% seed-to-seed
     # noise in SSDO Indirect (the normal-guided filter averages little on facets), at 3, 2.4%.
-    samples: int = setting(3, "int", "Samples", "Directions per pixel; in Bitmask mode, slices (each two "
-                                                "opposite directions). More is smoother and slower",
+    samples: int = setting(3, "int", "Directions", "Directions traced per pixel: more is smoother and slower",
                            minimum=MIN_SAMPLES, maximum=MAX_SAMPLES, soft_maximum=64)
-    radius: float = setting(WHOLE_FRAME, "float", "Radius", "How far from the receiving point occluders and "
-                                                            "bounce senders are looked for, in scene units. 0: the "
-                                                            "whole frame (Bitmask only)",
+    radius: float = setting(WHOLE_FRAME, "float", "Reach", "How far light and shadow reach, in scene units; 0 "
+                                                           "reaches the whole frame (Bitmask only)",
                             minimum=0.0, maximum=MAX_RADIUS, soft_maximum=20.0, unit="LENGTH")
-    bounce: float = setting(1.0, "float", "Bounce", "Strength of the indirect bounce, 1 being physical; 0 turns "
-                                                    "it off (and skips its work)",
+    bounce: float = setting(1.0, "float", "Bounce Strength", "Strength of the bounced light, 1 being physical; 0 "
+                                                             "turns it off",
                             minimum=0.0, maximum=MAX_BOUNCE, soft_maximum=4.0)
     # 4, as Cycles' default: the finished frame replaces the render's diffuse bounces with these,
     # and Bitmask applies each one past the first to the one march's claims (transport.py), a few
     # per cent of the lighting each; Marched marches again per bounce at a quarter of the steps,
     # Classic runs a whole pass per bounce (its cost grows with them).
-    diffuse_bounces: int = setting(MAX_DIFFUSE_BOUNCES, "int", "Diffuse Bounces",
-                                   "How many times light bounces between the surfaces the frame (and the "
-                                   "context view) shows. Needs the Diffuse Color pass; without it, one",
+    diffuse_bounces: int = setting(MAX_DIFFUSE_BOUNCES, "int", "Bounces",
+                                   "How many times light bounces between the surfaces in view (one without a Diffuse "
+                                   "Color pass)",
                                    minimum=1, maximum=MAX_DIFFUSE_BOUNCES)
-    steps: int = setting(36, "int", "Steps", "March steps per direction (Marched and Bitmask); the cost grows "
-                                             "with them", minimum=1, maximum=MAX_STEPS)
-    thickness: float = setting(0.6, "float", "Thickness", "How deep each visible surface is assumed to be; "
-                                                          "light passes behind thinner objects. 0: infinitely "
-                                                          "thick", minimum=0.0, soft_maximum=10.0, unit="LENGTH")
-    resolution: int = setting(0, "enum", "Resolution", "Trace the light on a coarser grid and bring it back "
-                                                       "along the image's edges", stored=RESOLUTION_NAMES, choices=(
+    steps: int = setting(36, "int", "Steps", "Steps along each direction: more finds thinner objects and costs more "
+                                             "(not Classic)", minimum=1, maximum=MAX_STEPS)
+    thickness: float = setting(0.6, "float", "Thickness", "How deep each surface is taken to be: light passes behind "
+                                                          "thinner objects; 0 is solid",
+                              minimum=0.0, soft_maximum=10.0, unit="LENGTH")
+    resolution: int = setting(0, "enum", "Trace Resolution", "Trace the light on a coarser grid and refine it along "
+                                                             "the image's edges", stored=RESOLUTION_NAMES, choices=(
         ("auto", "Auto", "The coarsest of the grids below with at least 120 rows"),
         ("full", "Full", "Trace every pixel"),
         ("half", "Half", "Trace one pixel in 2x2"),
         ("quarter", "Quarter", "Trace one pixel in 4x4")))
-    denoise: bool = setting(True, "bool", "Denoise", "Geometry-aware blur over the interleaved sample pattern, "
-                                                     "then the edge-aware smoothing; off gives the raw per-pixel "
-                                                     "estimate")
-    smoothing: int = setting(3, "int", "Smoothing", "Levels of the edge-aware a-trous filter after the pattern "
-                                                    "blur; each doubles its reach. 0 keeps the paper's blur alone",
-                             minimum=0, maximum=MAX_SMOOTHING)
-    seed: int = setting(0, "int", "Seed", "Sample pattern seed; the same seed gives the same image", minimum=0)
+    denoise: bool = setting(True, "bool", "Denoise Lighting", "Smooth SSDO's noise along surfaces; off shows the raw "
+                                                              "estimate")
+    smoothing: int = setting(3, "int", "Smoothing", "How far Denoise Lighting smooths, each level twice as far as "
+                                                    "the one before",
+                             minimum=0, maximum=MAX_SMOOTHING, active_when="denoise")
+    seed: int = setting(0, "int", "Noise Seed", "The noise pattern's seed: the same seed gives the same image",
+                        minimum=0)
     pattern_size: int = setting(4, "int", "Pattern Size", "Side of the interleaved-sampling tile: "
                                                           "pattern_size^2 direction sets", minimum=1, maximum=8,
                                 surfaces=NOWHERE)
