@@ -59,6 +59,9 @@ class SSDOSceneSettings(bpy.types.PropertyGroup):
         last_report=StringProperty(
             name="Last Run", description="What the last SSDO run did and how long each stage took",
             default="", options={"SKIP_SAVE"}),
+        last_summary=StringProperty(
+            name="Last Run Summary", description="The last run in three lines: what, where, how long",
+            default="", options={"SKIP_SAVE"}),
     )
 
     def kernel_settings(self):

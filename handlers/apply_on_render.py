@@ -140,7 +140,7 @@ def _stop_job(scene, message: str) -> None:
     exit code 2 before any frame renders (an exception in a handler is printed and ignored);
     in the UI the message goes to the panel's last report and the console."""
     print(f"SSDO: error: {message}", flush=True)
-    scene.ssdo.last_report = f"error: {message}"
+    scene.ssdo.last_report, scene.ssdo.last_summary = f"error: {message}", ""
     if bpy.app.background:
         import sys
 
@@ -190,6 +190,7 @@ def on_render_done(scene, *_):
     if lit and not failed:       # the panel's Last Run: what the job lit and where it went
         frames = sorted({frame for frame, _ in lit})
         span = str(frames[0]) if len(frames) == 1 else f"{frames[0]}-{frames[-1]}"
+        scene.ssdo.last_summary = ""
         scene.ssdo.last_report = (f"Apply on Render: {len(frames)} frame(s) lit ({span}); the last written to "
                                   f"{lit[-1][1]} and its PNG")
     if capture is not None:

@@ -90,7 +90,7 @@ def calibrate(scene, view_layer) -> calibration.Fit:
     start = settings.kernel_settings()
     fitted = calibration.fit(passes, camera, start, contents, reference, environment)
     settings.radius, settings.bounce, settings.thickness = fitted.radius, fitted.bounce, fitted.thickness
-    settings.last_report = fitted.describe(start)
+    settings.last_report, settings.last_summary = fitted.describe(start), ""
     return fitted
 
 

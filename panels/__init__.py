@@ -7,9 +7,9 @@ import bpy
 from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 
 from . import presets
-from .render_panel import SECTION_PANELS, SSDO_PT_last_run, SSDO_PT_render
+from .render_panel import SECTION_PANELS, SSDO_PT_last_run, SSDO_PT_last_run_details, SSDO_PT_render
 
-classes = presets.classes + (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run,)
+classes = presets.classes + (SSDO_PT_render,) + SECTION_PANELS + (SSDO_PT_last_run, SSDO_PT_last_run_details)
 
 
 def register(install_presets: bool = True):

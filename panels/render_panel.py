@@ -78,6 +78,22 @@ class SSDO_PT_last_run(_SSDOPanel, bpy.types.Panel):
         return bool(context.scene.ssdo.last_report)
 
     def draw(self, context):
+        settings = context.scene.ssdo
+        column = self.layout.column(align=True)
+        lines = settings.last_summary.splitlines() or settings.last_report.split("; ")[:3]
+        for line in lines:
+            column.label(text=line)
+
+
+class SSDO_PT_last_run_details(_SSDOPanel, bpy.types.Panel):
+    """Everything the last run's report says, one part a line (the Last Run panel's three lines
+    are its summary)."""
+
+    bl_label = "Details"
+    bl_parent_id = "SSDO_PT_last_run"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
         column = self.layout.column(align=True)
         for part in context.scene.ssdo.last_report.split("; "):
             column.label(text=part)

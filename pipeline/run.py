@@ -26,7 +26,7 @@ from ssdo_addon.estimators.beyond_frame import continuing_share
 from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
-from ssdo_addon.lighting.frame_path import light_frame
+from ssdo_addon.lighting.frame_path import light_frame, report_lines
 from ssdo_addon.lighting.recipe import AUTO_CONTEXT_VIEW, PassContents, context_share
 from ssdo_addon.options import OPTIONS, pass_render_values
 from ssdo_addon.scene.context import border_of
@@ -285,6 +285,7 @@ class SSDORun:
             yield self.STAGES[4]
             self._publish(lit, kernel_settings, contents, environment, context)
             settings.last_report = self.summary()
+            settings.last_summary = "\n".join(report_lines(self.timings, self.notes, self.written))
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             self.view_layer.update()

@@ -1341,6 +1341,7 @@ def scenario_declared_properties():
         bpy.data.images.remove(image)
     result["default_run"] = run_operator("render")
     result["default_report"] = scene.ssdo.last_report
+    result["default_summary"] = scene.ssdo.last_summary.splitlines()
     result["default_ao_image"] = "SSDO AO" in bpy.data.images
     # the shipped presets, through Blender's preset system
     preset = next(p for folder in bpy.utils.preset_paths("ssdo") for p in Path(folder).glob("Preview.py"))

@@ -645,6 +645,9 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
             "SSDO_PT_presets"} <= set(result["panels"])
     assert result["default_run"] == "ok" and not result["default_ao_image"]
     assert "skipped: AO not asked" in result["default_report"], result["default_report"]
+    what, where, took = result["default_summary"]           # the Last Run panel's three lines
+    assert what.startswith("Finished frame: ") and where.startswith("Into SSDO's images") and took.endswith(")")
+    assert "SSDO_PT_last_run_details" in result["panels"]
     assert result["preview_preset"] == {"samples": 2, "resolution": "QUARTER", "filtered_frame": False}
 
 

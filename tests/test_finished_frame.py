@@ -296,3 +296,14 @@ def test_the_layers_are_stored_in_half_floats_within_a_thousandth(tmp_path):
     np.testing.assert_allclose(stored, combined, rtol=1e-3)
     assert not np.array_equal(stored, combined)                 # half, not float
     np.testing.assert_array_equal(kept, position)              # float32, bit for bit
+
+
+def test_a_runs_report_opens_with_what_where_and_how_long():
+    """The Last Run panel's three lines (the rest of the report behind Details)."""
+    from ssdo_addon.lighting.frame_path import report_lines
+
+    notes = ["world: traced by the engine", "traced at quarter resolution", "finished frame: SSDO's bounce added"]
+    assert report_lines({"render": 2.5, "kernel": 0.5, "write": 0.25}, notes, "/out/ssdo_0001.exr and ssdo_0001.png") \
+        == ["Finished frame: SSDO's bounce added", "Wrote /out/ssdo_0001.exr and ssdo_0001.png",
+            "3.2 s (render 2.5 s, kernel 0.5 s)"]
+    assert report_lines({}, [], None) == ["Lit", "Into SSDO's images and the compositor group", "0.0 s"]

@@ -59,7 +59,7 @@ def light_frame(passes, camera, settings, contents: PassContents, environment=No
         notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
     finished = finish(lit, frame, passes.mask, camera, environment)
     return LitFrame(passes=passes, lighting=finished, frame=frame, camera=camera,
-                    notes=notes + lighting_notes(finished.stats) + [f"finished frame: {finished.frame_note}"])
+                    notes=notes + lighting_notes(finished.stats) + [FINISHED_NOTE + finished.frame_note])
 
 
 def lighting_notes(stats: dict) -> list[str]:
@@ -74,3 +74,18 @@ def lighting_notes(stats: dict) -> list[str]:
         notes.append(f"numba is installed but could not be used ({failure}): "
                      "the march ran in NumPy")
     return notes
+
+
+FINISHED_NOTE = "finished frame: "
+
+
+def report_lines(timings: dict, notes: list, written: str | None) -> list[str]:
+    """The three lines a run's report opens with: what the frame became, where it went and how
+    long it took (its longest stages); the notes hold the rest."""
+    finished = next((note[len(FINISHED_NOTE):] for note in notes if note.startswith(FINISHED_NOTE)), None)
+    what = f"Finished frame: {finished}" if finished else (notes[0] if notes else "Lit")
+    where = f"Wrote {written}" if written else "Into SSDO's images and the compositor group"
+    longest = sorted(timings.items(), key=lambda item: -item[1])[:2]
+    took = f"{sum(timings.values()):.1f} s" + (f" ({', '.join(f'{name} {seconds:.1f} s' for name, seconds in longest)})"
+                                               if longest else "")
+    return [what, where, took]
