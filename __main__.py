@@ -1,6 +1,6 @@
 """`python -m ssdo_blender render|camera ...` (after `pip install -e .`), or `python ADDON_FOLDER
 render|camera ...` with no install: the commands that need Blender's Python module, run by the
-add-on itself with its own copy of the engine (commands/main.py)."""
+add-on itself, with the one engine `ssdo_addon` (commands/main.py)."""
 
 import sys
 

@@ -82,7 +82,7 @@ def on_render_init(scene, *_):
         _stop_job(scene, f"Apply on Render cannot write its frames: {error}")
         return
     try:
-        check_frame_fits(*scene_inputs.render_size(scene), what=f"scene '{scene.name}''s render")
+        check_frame_fits(*scene_inputs.render_size(scene), what=f"the render of scene '{scene.name}'")
     except SSDOInputError as error:
         _stop_job(scene, f"Apply on Render cannot light its frames: {error}")
         return

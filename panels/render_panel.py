@@ -4,7 +4,7 @@ setting (ssdo_addon/options.py), with Apply on Render as the panel's header togg
 
 import bpy
 
-from ssdo_addon.options import BY_NAME, PANEL_SECTIONS
+from ssdo_addon.options import BY_NAME, EXR_WRITTEN, PANEL_SECTIONS
 
 from .presets import SSDO_PT_presets
 
@@ -56,13 +56,13 @@ def _section_panel(title: str, names: tuple):
             row = column.row()
             needs = BY_NAME[name].active_when
             if needs:
-                row.active = bool(getattr(settings, needs))     # greyed: it does nothing now
+                row.active = any(getattr(settings, need) for need in needs)     # greyed: it does nothing now
             row.prop(settings, name)
             if name == "radius" and settings.radius == 0 and settings.mode != "BITMASK":
                 column.label(text=f"{settings.mode.title()} needs a radius in scene units", icon="ERROR")
         if title == "Output":
             row = column.row()
-            row.active = settings.output_exr or settings.apply_on_render     # where the files go
+            row.active = any(getattr(settings, need) for need in EXR_WRITTEN)     # where the files go
             row.prop(settings, "output_path")
 
     return type(f"SSDO_PT_{title.lower().replace(' ', '_')}", (_SSDOPanel, bpy.types.Panel), {

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import sys
 import threading
 
+from ssdo_addon.base.parallel import stop_workers
 from ssdo_addon.files import exr_io
 
 _engine_output_shown = True   # off within batch_output(False): the batch command without --verbose
@@ -33,9 +35,15 @@ def stopped_at_once(out_dir: str, message: str):
     before leaving it removes this process's half-written files in `out_dir` (each named with its
     pid: paths.staged, the PNG's and EXR's temporaries) and Blender's session folder, and says
     `message`. The kernel's forked workers restore the default handlers and write nothing there."""
+    kept = {signum: signal.signal(signum, on_interrupt) for signum in (signal.SIGINT, signal.SIGTERM)}
+    if sys.platform == "win32":      # set_wakeup_fd takes a socket there: the first Ctrl-C's safe points alone
+        try:
+            yield
+        finally:
+            _restore(kept)
+        return
     read_end, write_end = os.pipe()
     os.set_blocking(write_end, False)
-    kept = {signum: signal.signal(signum, on_interrupt) for signum in (signal.SIGINT, signal.SIGTERM)}
     kept_fd = signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
     terminal = os.dup(2)             # the message reaches it while a render has stderr silenced
     watcher = threading.Thread(target=_watch_for_a_stop, args=(read_end, out_dir, message, terminal), daemon=True,
@@ -45,12 +53,17 @@ def stopped_at_once(out_dir: str, message: str):
         yield
     finally:
         signal.set_wakeup_fd(kept_fd)
-        for signum, handler in kept.items():
-            signal.signal(signum, handler)
+        _restore(kept)
         os.close(write_end)          # the watcher reads the end of the pipe and returns
         watcher.join(5)
         os.close(read_end)
         os.close(terminal)
+
+
+def _restore(handlers: dict) -> None:
+    for signum, handler in handlers.items():
+        if handler is not None:      # None: one installed from C, which Python cannot put back
+            signal.signal(signum, handler)
 
 
 def _watch_for_a_stop(read_end: int, out_dir: str, message: str, terminal: int) -> None:
@@ -69,10 +82,11 @@ def _watch_for_a_stop(read_end: int, out_dir: str, message: str, terminal: int) 
 
 
 def _leave_now(out_dir: str, message: str, terminal: int) -> None:
-    pid = f"-{os.getpid()}"
+    stop_workers()                   # the kernel's forked workers, if it was lighting
+    ours = re.compile(rf"^\..*\.(staged|tmp)-{os.getpid()}\.[^.]+$")     # paths.staged's, the EXR's and PNG's
     with contextlib.suppress(OSError):
         for entry in os.scandir(out_dir):
-            if entry.name.startswith(".") and pid in entry.name and entry.is_file():
+            if ours.match(entry.name) and entry.is_file():
                 os.unlink(entry.path)
     remove_blender_session_folder()
     sys.stdout.flush()

@@ -124,13 +124,14 @@ def check_frame_fits(scene, settings, kernel_settings) -> None:
     the largest context view this run could render) could not fit in the memory free here."""
     width, height = scene_inputs.render_size(scene)
     border_x, border_y = overscan.border_pixels(width, height, guard_band_rendered(scene, settings, kernel_settings))
-    share = settings.context_view if settings.context_view > 0 else AUTO_CONTEXT_VIEW if settings.auto_context else 0
+    share = settings.context_view if settings.context_view > 0 else \
+        AUTO_CONTEXT_VIEW if auto_context_measures(scene, settings, kernel_settings) else 0
     cells = 0
     if share > 0 and context_refused(scene, kernel_settings) is None:
         _, (side_x, side_y) = context_grid(SimpleNamespace(width=width, height=height), kernel_settings, share)
         factor = trace_factor(kernel_settings.resolution, height)
         cells = (-(-width // factor) + 2 * side_x) * (-(-height // factor) + 2 * side_y)
-    check_frame_fits_in_memory(width + 2 * border_x, height + 2 * border_y, cells, what=f"scene '{scene.name}''s frame")
+    check_frame_fits_in_memory(width + 2 * border_x, height + 2 * border_y, cells, what=f"the frame of scene '{scene.name}'")
 
 
 def context_grid(camera, kernel_settings, share: float) -> tuple:

@@ -360,11 +360,14 @@ def bypass_group(guard, scene) -> None:
 def frame_output_path(path: str, frame: int, number_always: bool = False, suffix: str = "") -> str:
     """Blender-style output path: '//' is the .blend folder, an existing folder gets ssdo_####.exr,
     and the file name is numbered as Blender numbers its frames, `suffix` after the number
-    (paths.numbered_exr). An empty path is refused: it would write into whatever folder the
-    process was started in."""
+    (paths.numbered_exr). An empty path is refused, and a '//' one while the .blend is not saved:
+    either would write into whatever folder the process was started in."""
     if not path.strip():
         raise SSDOInputError("SSDO's Output path is empty: set the folder (and file name) its EXRs and PNGs go "
                              "to, for example //ssdo_ beside the .blend")
+    if path.startswith("//") and not bpy.data.filepath:
+        raise SSDOInputError(f"SSDO's Output path {path} is beside the .blend, which is not saved yet: save it, or "
+                             "give the Output path a folder of its own")
     path = bpy.path.abspath(path)
     if os.path.isdir(path) and not path.endswith(("/", "\\")):
         path += os.sep

@@ -17,6 +17,8 @@ from .files.exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
 from .lighting.recipe import DEFAULT_WORLD_LIGHT
 
 KERNEL_DEFAULTS = SSDOSettings()
+# An EXR is written with the EXR setting on, and for every frame of Apply on Render.
+EXR_WRITTEN = ("output_exr", "apply_on_render")
 
 OPTIONS = declared_options() + (
     Option("world_light", "enum", DEFAULT_WORLD_LIGHT, "World Light",
@@ -58,9 +60,9 @@ OPTIONS = declared_options() + (
                                                   "compositing", "output"),
     Option("exr_passes", "bool", False, "EXR Passes",
            "Also carry the passes in the EXR, so that it can be lit again (larger, slower to write)", "output",
-           active_when="output_exr"),
+           active_when=EXR_WRITTEN),
     Option("exr_codec", "enum", DEFAULT_EXR_CODEC, "EXR Codec", "How the EXR is compressed", "output",
-           choices=EXR_CODECS, active_when="output_exr"),
+           choices=EXR_CODECS, active_when=EXR_WRITTEN),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR (the layers, the finished frame, the camera) "

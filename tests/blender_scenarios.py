@@ -396,6 +396,9 @@ def scenario_failure():
 
 def scenario_errors():
     addon = install()
+    unsaved = bpy.context.scene                  # the startup file, never saved: '//' is nowhere yet
+    unsaved.ssdo.output_exr = True
+    result["unsaved_output"] = run_operator("render")
     scene = open_sample("cornell_box")
     blocker = WORKDIR / "a_file"
     blocker.write_text("")

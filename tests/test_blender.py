@@ -184,6 +184,7 @@ def test_clear_errors_for_scenes_ssdo_cannot_light(python, extension_zip, tmp_pa
     assert result["unwritable_renders"] == 0                         # refused before any render
     assert "Traceback" not in result["unwritable"]
     assert "Output path is empty" in result["empty_output"] and result["empty_output_renders"] == 0
+    assert "which is not saved yet" in result["unsaved_output"], result["unsaved_output"]
 
 
 def test_a_non_uniform_world_is_baked_once(python, extension_zip, tmp_path):

@@ -396,7 +396,7 @@ def test_every_help_is_shown_whole(command):
     assert completed.returncode == 0 and not completed.stderr, completed.stderr
     assert "usage:" in completed.stdout
     if command == ["render"]:
-        assert "with Auto Context, 25 % where" in " ".join(completed.stdout.split())
+        assert "render a 25 % context view" in " ".join(completed.stdout.split())      # the % kept
 
 
 def test_camera_of_a_frame_blender_cannot_have_is_one_line_before_blender_opens(tmp_path):

@@ -163,7 +163,8 @@ def test_every_panel_tooltip_is_one_sentence_and_the_docs_hold_the_rest():
         for text in (option.help,) + tuple(help_ for _, _, help_ in option.choices):
             assert len(text) <= 120 and ". " not in text and not text.endswith("."), (option.name, text)
         assert f"| **{option.label}** |" in table, option.label
-        if option.active_when:
-            assert BY_NAME[option.active_when].kind == "bool", option.name
-    assert BY_NAME["smoothing"].active_when == "denoise"
-    assert BY_NAME["exr_codec"].active_when == BY_NAME["exr_passes"].active_when == "output_exr"
+        for need in option.active_when:
+            assert need == "apply_on_render" or BY_NAME[need].kind == "bool", option.name
+    assert BY_NAME["smoothing"].active_when == ("denoise",)
+    # Apply on Render writes its frames' EXRs with or without the EXR setting
+    assert BY_NAME["exr_codec"].active_when == BY_NAME["exr_passes"].active_when == ("output_exr", "apply_on_render")

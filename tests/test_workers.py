@@ -1,6 +1,9 @@
 """Forked workers never hang their caller and never outlive a call (parallel.run_jobs)."""
 
 import os
+import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -146,3 +149,34 @@ def test_jobs_on_threads_run_once_each_report_progress_here_and_stop_at_the_firs
     with pytest.raises(ValueError, match="tile 0 failed"):
         parallel.run_threaded(range(200), failing, 2)
     assert len(started) < 200
+
+
+@pytest.mark.skipif(not hasattr(os, "fork") or sys.platform == "win32", reason="forked workers, POSIX signals")
+def test_a_kill_during_the_kernel_leaves_no_worker_and_only_this_processs_files_go(tmp_path):
+    """The render command's immediate stop (pipeline/console.stopped_at_once) from inside run_jobs:
+    its workers are killed with it, not left to finish their jobs, and of the half-written files
+    in the output folder only this process's go (another task's of a similar pid stay)."""
+    script = """
+import os, sys, time
+from ssdo_blender.pipeline import console
+from ssdo_addon.base import parallel
+out = sys.argv[1]
+open(os.path.join(out, f".frame.staged-{os.getpid()}.exr"), "w").close()
+open(os.path.join(out, f".frame.tmp-{os.getpid()}7.exr"), "w").close()
+with console.stopped_at_once(out, "ssdo: stopped"):
+    print("running", flush=True)
+    parallel.run_jobs(range(64), lambda job: time.sleep(0.5), workers=3)
+"""
+    process = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "running"
+    deadline = time.monotonic() + 30
+    while len(_children_of(process.pid)) < 2:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    workers = _children_of(process.pid)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 130 and err.strip() == "ssdo: stopped", err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f".frame.tmp-{process.pid}7.exr"]
+    assert [pid for pid in workers if os.path.exists(f"/proc/{pid}")] == []

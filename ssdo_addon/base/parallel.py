@@ -163,7 +163,7 @@ def run_jobs(jobs, run, workers: int, progress=None, stall_seconds: float = STAL
     done_counts = shared_array((workers,), np.int64)
     claims = _claims_pipe(len(groups))
     wake_read, wake_write = os.pipe()
-    children = {}
+    children = _LiveWorkers()
     try:
         for worker in range(1, workers):
             children[_fork_worker(groups, claims, wake_write, run, done_counts, worker)] = worker
@@ -177,8 +177,9 @@ def run_jobs(jobs, run, workers: int, progress=None, stall_seconds: float = STAL
                 progress(min(1.0, int(done_counts.sum()) / len(jobs)))
         _wait_for(children, done_counts, len(jobs), progress, wake_read, stall_seconds)
     finally:
-        for pid in children:          # interrupted or failed: no worker outlives the call
+        for pid in list(children):    # interrupted or failed: no worker outlives the call
             _stop(pid)
+            del children[pid]
         for fd in (claims, wake_read, wake_write):
             if fd is not None:
                 os.close(fd)
@@ -280,6 +281,29 @@ def _wait_for(children: dict, done_counts, total: int, progress, wake: int, stal
         raise KeyboardInterrupt
     if failed:
         raise RuntimeError(f"SSDO worker process(es) failed: {'; '.join(failed)}")
+
+
+class _LiveWorkers(dict):
+    """pid -> worker index of one run_jobs call's workers, each listed in _LIVE while it runs."""
+
+    def __setitem__(self, pid, worker):
+        _LIVE.add(pid)
+        super().__setitem__(pid, worker)
+
+    def __delitem__(self, pid):
+        _LIVE.discard(pid)
+        super().__delitem__(pid)
+
+
+_LIVE: set = set()   # every worker of this process not yet reaped
+
+
+def stop_workers() -> None:
+    """Kill and reap every worker of this process now: for a process about to leave at once (a
+    farm's kill during the kernel), whose run_jobs will never reach its own clean-up."""
+    for pid in list(_LIVE):
+        _stop(pid)
+        _LIVE.discard(pid)
 
 
 def _stop(pid: int) -> None:

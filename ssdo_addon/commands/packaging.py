@@ -99,13 +99,17 @@ def build(output_dir, with_numba: bool = False, platforms=tuple(WHEEL_PLATFORMS)
     return zips
 
 
-def write_engine_wheel(into: Path, version: str) -> Path:
+def write_engine_wheel(into: Path, version: str, engine_dir: Path = ENGINE_DIR) -> Path:
     """The engine as a pure wheel (PEP 427: the package, METADATA, WHEEL and RECORD), written here
     rather than by a build backend so that the extension builds offline with plain Python; its
-    files in sorted order with a fixed date, so the same source gives the same bytes."""
+    files in sorted order with a fixed date, so the same source gives the same bytes. Its version
+    carries a digest of the engine's files (0.1.0+1a2b3c4d): Blender installs a wheel whose name
+    and version it has installed already as it is, so a rebuilt engine needs a version of its own."""
+    files = {path.relative_to(engine_dir.parent).as_posix(): path.read_bytes()
+             for path in sorted(engine_dir.rglob("*.py")) if "__pycache__" not in path.parts}
+    content = hashlib.sha256(b"".join(name.encode() + b"\0" + data for name, data in files.items())).hexdigest()
+    version = f"{version}+{content[:8]}"
     dist_info = f"ssdo_addon-{version}.dist-info"
-    files = {path.relative_to(SOURCE_DIR).as_posix(): path.read_bytes()
-             for path in sorted(ENGINE_DIR.rglob("*.py")) if "__pycache__" not in path.parts}
     files[f"{dist_info}/METADATA"] = f"Metadata-Version: 2.1\nName: ssdo_addon\nVersion: {version}\n".encode()
     files[f"{dist_info}/WHEEL"] = (b"Wheel-Version: 1.0\nGenerator: ssdo_addon.commands.packaging\n"
                                    b"Root-Is-Purelib: true\nTag: py3-none-any\n")

@@ -35,7 +35,7 @@ class Option:
     choices: tuple = ()       # enum: (value, label, help) with the value as the commands spell it
     surfaces: frozenset = EVERYWHERE
     stored: dict | None = None  # enum stored as another value: {spelling: stored value}
-    active_when: str | None = None  # the bool setting without which this one does nothing (greyed then)
+    active_when: tuple = ()   # the bool settings one of which it needs to do anything (greyed without)
 
     @property
     def flag(self) -> str:

@@ -86,7 +86,7 @@ class SSDOSettings:
                                                               "estimate")
     smoothing: int = setting(3, "int", "Smoothing", "How far Denoise Lighting smooths, each level twice as far as "
                                                     "the one before",
-                             minimum=0, maximum=MAX_SMOOTHING, active_when="denoise")
+                             minimum=0, maximum=MAX_SMOOTHING, active_when=("denoise",))
     seed: int = setting(0, "int", "Noise Seed", "The noise pattern's seed: the same seed gives the same image",
                         minimum=0)
     pattern_size: int = setting(4, "int", "Pattern Size", "Side of the interleaved-sampling tile: "
