@@ -41,20 +41,40 @@ def set_from_command(settings, name: str, value) -> None:
     setattr(settings, name, value.upper() if option.kind == "enum" else value)
 
 
+# Reach a scene gets when Whole Frame is switched off and it had none of its own: a room's or a
+# street's width, in scene units (the reach the Bitmask march had before it reached the whole frame).
+DEFAULT_REACH = 4.0
+
+
+def _whole_frame(settings) -> bool:
+    return settings.radius == 0.0
+
+
+def _set_whole_frame(settings, whole: bool) -> None:
+    """Reach 0 (the whole frame) on, or the reach the scene had before (DEFAULT_REACH if none) back."""
+    if whole and settings.radius > 0:
+        settings["kept_reach"] = settings.radius
+        settings.radius = 0.0
+    elif not whole and settings.radius == 0:
+        settings.radius = float(settings.get("kept_reach", DEFAULT_REACH))
+
+
 class SSDOSceneSettings(bpy.types.PropertyGroup):
     """Settings of SSDO for this scene."""
 
     __annotations__ = {option.name: _property(option) for option in OPTIONS if "panel" in option.surfaces}
     __annotations__.update(
+        whole_frame=BoolProperty(
+            name="Whole Frame", description="Light and shadow reach across the whole frame (Bitmask); off, as far "
+                                            "as Reach", get=_whole_frame, set=_set_whole_frame),
         apply_on_render=BoolProperty(
             name="Apply on Render",
-            description="Run SSDO after every F12 or animation render of this scene (also blender -b -a) and "
-                        "write each frame's SSDO layers and finished frame to the output folder; the render "
-                        "keeps its own world light",
+            description="Light every F12 and animation render of this scene and write its finished frames to "
+                        "the output path",
             default=False),
         output_path=StringProperty(
-            name="Output", description="EXR file or folder; '#' marks the frame number, a folder gets "
-                                       "ssdo_####.exr. Apply on Render writes each frame here, numbered",
+            name="Output", description="The EXR file or folder, '#' for the frame number (a folder gets "
+                                       "ssdo_####.exr)",
             default="//ssdo/", subtype="FILE_PATH"),
         last_report=StringProperty(
             name="Last Run", description="What the last SSDO run did and how long each stage took",

@@ -53,13 +53,17 @@ def _section_panel(title: str, names: tuple):
         for name in names:
             if name == "steps" and settings.mode == "CLASSIC":
                 continue
+            if name == "radius":
+                column.prop(settings, "whole_frame")
             row = column.row()
+            if name == "radius":
+                row.active = not settings.whole_frame          # the whole frame: no distance to set
             needs = BY_NAME[name].active_when
             if needs:
                 row.active = any(getattr(settings, need) for need in needs)     # greyed: it does nothing now
             row.prop(settings, name)
             if name == "radius" and settings.radius == 0 and settings.mode != "BITMASK":
-                column.label(text=f"{settings.mode.title()} needs a radius in scene units", icon="ERROR")
+                column.label(text=f"{settings.mode.title()} needs a Reach: switch Whole Frame off", icon="ERROR")
         if title == "Output":
             row = column.row()
             row.active = any(getattr(settings, need) for need in EXR_WRITTEN)     # where the files go

@@ -1333,6 +1333,17 @@ def scenario_declared_properties():
                             for o in OPTIONS if "panel" in o.surfaces and o.name in rna}
     result["declared"] = {o.name: {"label": o.label, "default": o.default.upper() if o.kind == "enum" else o.default}
                           for o in OPTIONS if "panel" in o.surfaces}
+    whole = []
+    scene.ssdo.radius = 0.0
+    scene.ssdo.whole_frame = False
+    whole.append(scene.ssdo.radius)             # none kept: the default reach
+    scene.ssdo.radius = 2.5
+    whole.append(scene.ssdo.whole_frame)
+    scene.ssdo.whole_frame = True
+    whole.append(scene.ssdo.radius)
+    scene.ssdo.whole_frame = False
+    whole.append(scene.ssdo.radius)             # the reach it had, back
+    result["whole_frame"] = whole
     result["threads_preference"] = "threads" in bpy.context.preferences.addons["bl_ext.user_default.ssdo"].preferences.bl_rna.properties
     panels = [name for name in dir(bpy.types) if name.startswith("SSDO_PT_")]
     result["panels"] = sorted(panels)

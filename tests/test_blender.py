@@ -642,6 +642,7 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
         assert made["label"] == declared["label"], name
         assert made["default"] == declared["default"] or abs(made["default"] - declared["default"]) < 1e-6, name
     assert result["threads_preference"]
+    assert result["whole_frame"] == [4.0, False, 0.0, 2.5]      # the Whole Frame toggle over Reach
     assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run",
             "SSDO_PT_presets"} <= set(result["panels"])
     assert result["default_run"] == "ok" and not result["default_ao_image"]
