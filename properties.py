@@ -8,6 +8,7 @@ Blender alone (Apply on Render, the output path, the last report) is written out
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from ssdo_addon.config.settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND
 from ssdo_addon.options import OPTIONS, kernel_settings
 
 
@@ -59,11 +60,60 @@ def _set_whole_frame(settings, whole: bool) -> None:
         settings.radius = float(settings.get("kept_reach", DEFAULT_REACH))
 
 
+# The panel's one choice of how far SSDO looks beyond the frame, over the three settings the
+# commands, the farm and the presets name (guard_band, context_view, auto_context).
+BEYOND_FRAME = (("AUTO", "Auto", "A 25 % context view where surfaces run on past the frame, none where the frame "
+                                 "holds the space whole", 0),
+                ("CONTEXT", "Context View", "A coarse wider view rendered around the frame, the share below", 1),
+                ("GUARD", "Guard Band", "The passes rendered with a border of the share below, cropped after", 2),
+                ("OFF", "Off", "Only what the frame shows", 3))
+# The share a choice starts from when the scene had none of its own (the Final preset's context,
+# a tenth of the frame for a border).
+DEFAULT_SHARES = {"CONTEXT": 25.0, "GUARD": 10.0}
+
+
+def _beyond_frame(settings) -> int:
+    if settings.context_view > 0:
+        return 1
+    if settings.guard_band > 0:
+        return 2
+    return 0 if settings.auto_context else 3
+
+
+def _set_beyond_frame(settings, choice: int) -> None:
+    name = BEYOND_FRAME[choice][0]
+    if settings.context_view > 0:
+        settings["kept_context_view"] = settings.context_view
+    if settings.guard_band > 0:
+        settings["kept_guard_band"] = settings.guard_band
+    settings.auto_context = name == "AUTO"
+    settings.context_view = settings.get("kept_context_view", DEFAULT_SHARES["CONTEXT"]) if name == "CONTEXT" else 0.0
+    settings.guard_band = settings.get("kept_guard_band", DEFAULT_SHARES["GUARD"]) if name == "GUARD" else 0.0
+
+
+def _beyond_share(settings) -> float:
+    return settings.context_view if settings.context_view > 0 else settings.guard_band
+
+
+def _set_beyond_share(settings, share: float) -> None:
+    if settings.context_view > 0:
+        settings.context_view = max(share, 0.1)
+    elif settings.guard_band > 0:
+        settings.guard_band = min(max(share, 0.1), MAX_GUARD_BAND)
+
+
 class SSDOSceneSettings(bpy.types.PropertyGroup):
     """Settings of SSDO for this scene."""
 
     __annotations__ = {option.name: _property(option) for option in OPTIONS if "panel" in option.surfaces}
     __annotations__.update(
+        beyond_frame=EnumProperty(
+            name="Beyond the Frame", description="How far past its border SSDO looks for what lights and "
+                                                 "shadows the frame", items=BEYOND_FRAME,
+            get=_beyond_frame, set=_set_beyond_frame),
+        beyond_share=FloatProperty(
+            name="Share", description="How much wider than the frame, on every side", subtype="PERCENTAGE",
+            min=0.1, max=MAX_CONTEXT_VIEW, soft_max=100.0, get=_beyond_share, set=_set_beyond_share),
         whole_frame=BoolProperty(
             name="Whole Frame", description="Light and shadow reach across the whole frame (Bitmask); off, as far "
                                             "as Reach", get=_whole_frame, set=_set_whole_frame),

@@ -8,6 +8,9 @@ from ssdo_addon.options import BY_NAME, EXR_WRITTEN, PANEL_SECTIONS
 
 from .presets import SSDO_PT_presets
 
+# The settings of what lies beyond the frame, in the panel one choice (properties.BEYOND_FRAME).
+BEYOND_FRAME_SETTINGS = ("guard_band", "context_view", "auto_context")
+
 
 class _SSDOPanel:
     bl_space_type = "PROPERTIES"
@@ -52,6 +55,12 @@ def _section_panel(title: str, names: tuple):
         column = layout.column()
         for name in names:
             if name == "steps" and settings.mode == "CLASSIC":
+                continue
+            if name in BEYOND_FRAME_SETTINGS:    # the three drawn as one choice and its share
+                if name == BEYOND_FRAME_SETTINGS[0]:
+                    column.prop(settings, "beyond_frame")
+                    if settings.beyond_frame in ("CONTEXT", "GUARD"):
+                        column.prop(settings, "beyond_share")
                 continue
             if name == "radius":
                 column.prop(settings, "whole_frame")

@@ -1344,6 +1344,15 @@ def scenario_declared_properties():
     scene.ssdo.whole_frame = False
     whole.append(scene.ssdo.radius)             # the reach it had, back
     result["whole_frame"] = whole
+    beyond, settings = [], scene.ssdo
+    state = lambda: (settings.beyond_frame, settings.guard_band, settings.context_view, settings.auto_context)
+    for choice, share in (("OFF", None), ("CONTEXT", None), ("CONTEXT", 40.0), ("GUARD", None), ("CONTEXT", None),
+                          ("AUTO", None)):
+        settings.beyond_frame = choice
+        if share is not None:
+            settings.beyond_share = share
+        beyond.append(state())
+    result["beyond_frame"] = beyond
     result["threads_preference"] = "threads" in bpy.context.preferences.addons["bl_ext.user_default.ssdo"].preferences.bl_rna.properties
     panels = [name for name in dir(bpy.types) if name.startswith("SSDO_PT_")]
     result["panels"] = sorted(panels)

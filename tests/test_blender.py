@@ -643,6 +643,10 @@ def test_the_panels_properties_are_made_from_the_declarations(python, extension_
         assert made["default"] == declared["default"] or abs(made["default"] - declared["default"]) < 1e-6, name
     assert result["threads_preference"]
     assert result["whole_frame"] == [4.0, False, 0.0, 2.5]      # the Whole Frame toggle over Reach
+    # Beyond the Frame: one choice over Guard Band, Context View and Auto Context, each share kept
+    assert result["beyond_frame"] == [["OFF", 0.0, 0.0, False], ["CONTEXT", 0.0, 25.0, False],
+                                      ["CONTEXT", 0.0, 40.0, False], ["GUARD", 10.0, 0.0, False],
+                                      ["CONTEXT", 0.0, 40.0, False], ["AUTO", 0.0, 0.0, True]], result["beyond_frame"]
     assert {"SSDO_PT_render", "SSDO_PT_estimator", "SSDO_PT_passes", "SSDO_PT_output", "SSDO_PT_last_run",
             "SSDO_PT_presets"} <= set(result["panels"])
     assert result["default_run"] == "ok" and not result["default_ao_image"]
