@@ -234,13 +234,14 @@ class SSDORun:
         self.progress = progress
         self.timings: dict[str, float] = {}
         self.notes: list[str] = []
-        self.result = None
-        self.passes = None
         self.written = None
-        self.frame = None
         self.context_share = 0.0     # the context view's share this run rendered (or kept)
-        self.windowed = False        # lit for the render border's window alone
-        self.lit = None              # frame_path.LitFrame
+        self.lit = None              # frame_path.LitFrame: the passes, layers and frame it lit
+
+    # What callers read of the frame lit (None before the Lighting stage).
+    result = property(lambda self: self.lit.lighting if self.lit else None)
+    passes = property(lambda self: self.lit.passes if self.lit else None)
+    frame = property(lambda self: self.lit.frame if self.lit else None)
 
     @property
     def key(self) -> str:
@@ -363,7 +364,6 @@ class SSDORun:
                           film_transparent=self.scene.render.film_transparent, ao=settings.ao_layer,
                           context=context, reuse=True, progress=self.progress, border=cached.border,
                           frame_camera=cached.frame_camera, window=window)
-        self.result, self.frame, self.passes, self.windowed = lit.lighting, lit.frame, lit.passes, window is not None
         self.lit = lit
         self.notes += lit.notes
         self.timings["kernel"] = time.perf_counter() - start
@@ -379,7 +379,7 @@ class SSDORun:
                                                 if context is not None else {})},
                                    # a window's EXR holds no context view: it lines up with the
                                    # whole frame's grid, and `passes` then says it is left out
-                                   context=context if not self.windowed else None)
+                                   context=context if lit.window is None else None)
         self.notes += wiring.notes(self.scene)
         self.written = path if not wiring.png else f"{path} and {os.path.basename(wiring.png)}"
         self.timings["write"] = time.perf_counter() - start

@@ -27,6 +27,7 @@ class LitFrame:
     frame: object            # passes.FrameSource or None
     camera: object
     notes: list
+    window: tuple | None = None   # the render border's window it was cut to, if any
 
     @property
     def stats(self) -> dict:
@@ -58,7 +59,7 @@ def light_frame(passes, camera, settings, contents: PassContents, environment=No
         passes, lit, frame, camera = windowed(passes, lit, frame, camera, window)
         notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
     finished = finish(lit, frame, passes.mask, camera, environment)
-    return LitFrame(passes=passes, lighting=finished, frame=frame, camera=camera,
+    return LitFrame(passes=passes, lighting=finished, frame=frame, camera=camera, window=window,
                     notes=notes + lighting_notes(finished.stats) + [FINISHED_NOTE + finished.frame_note])
 
 
