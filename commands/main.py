@@ -47,6 +47,14 @@ def build_parser() -> _Parser:
     _declared_options(render, "render", defaults=False)
     render.add_argument("--skip-existing", action="store_true",
                         help="leave frames whose EXR and PNG are both in DIR alone (a farm's re-run)")
+    render.add_argument("--shot", metavar="FRAMES",
+                        help="the whole shot --frames belongs to, when a farm task renders a part of it: each frame "
+                             "is lit with the frames of its Shot Window in the shot (default: --frames)")
+    render.add_argument("--stage", choices=("all", "trace", "finish"), default="all",
+                        help="trace: render and light --frames alone into --records; finish: finish and write them "
+                             "from there with their shot's light (a farm's two steps); all: both (the default)")
+    render.add_argument("--records", type=PATH, metavar="DIR",
+                        help="the folder a shot's frames wait in between --stage trace and finish")
     render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
 
     camera = commands.add_parser(
@@ -87,6 +95,7 @@ def run_render(args) -> int:
     check_values({option.name: getattr(args, option.name) for option in OPTIONS
                   if "render" in option.surfaces and option.group != "kernel"})
     frames = parse_frames(args.frames)
+    shot = _shot(args, frames)
     blend = paths.blend_input(args.blend)
     if args.out.exists() and not args.out.is_dir():
         raise SSDOInputError(f"--out {args.out} is a file; name a folder (it is made if missing)")
@@ -98,7 +107,27 @@ def run_render(args) -> int:
     # {setting name: value as typed}, None for "keep the scene's": the names are the properties' own
     overrides = {option.name: _plain(getattr(args, option.name)) for option in OPTIONS if "render" in option.surfaces}
     return batch.main(str(blend.resolve()), str(args.out.resolve()), frames, overrides, verbose=args.verbose,
-                      skip_existing=args.skip_existing)
+                      skip_existing=args.skip_existing, shot=shot, stage=args.stage,
+                      records=str(args.records.resolve()) if args.records else None)
+
+
+def _shot(args, frames):
+    """The shot's frames (--shot, else --frames), its stage checked against them and --records."""
+    shot = parse_frames(args.shot) if args.shot else frames
+    if args.shot and not frames:
+        raise SSDOInputError("--shot needs --frames: the part of the shot to render")
+    if shot and frames and not set(frames) <= set(shot):
+        outside = sorted(set(frames) - set(shot))
+        raise SSDOInputError(f"--frames {', '.join(map(str, outside[:5]))} not in --shot {args.shot}")
+    if args.stage != "all" and not args.records:
+        raise SSDOInputError(f"--stage {args.stage} needs --records DIR: where the shot's frames wait between stages")
+    if args.records and args.stage == "all":
+        raise SSDOInputError("--records is for --stage trace or finish (a farm's two steps)")
+    if args.records:
+        if args.records.exists() and not args.records.is_dir():
+            raise SSDOInputError(f"--records {args.records} is a file; name a folder (it is made if missing)")
+        paths.writable_folder(args.records, f"--records {args.records}")
+    return shot
 
 
 def _plain(value):

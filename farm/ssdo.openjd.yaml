@@ -1,6 +1,9 @@
 # SSDO for Blender on a render farm: render and light the frames of a .blend.
 # Open Job Description, job template specification 2023-09 (AWS Deadline Cloud runs it; `openjd run`
-# runs it on one machine). Each task renders a chunk of frames in one Blender start.
+# runs it on one machine). A shot is lit in two steps: Trace renders and lights each chunk of
+# frames alone (one Blender start a chunk) into OutputDir/.ssdo-shot; Finish, once every chunk is
+# traced, finishes each frame with the light of its Shot Window's frames and writes it; Clean
+# removes the folder. Any chunking gives the same bits as one `render --frames` run.
 #
 #   openjd run farm/ssdo.openjd.yaml -p SceneFile=$PWD/sample_blends/cornell_box.blend \
 #       -p Frames=1-3 -p OutputDir=$PWD/out/farm -p AddonDir=$PWD -p Python=$PWD/.venv/bin/python
@@ -10,8 +13,9 @@ extensions:
 name: "SSDO render: {{RawParam.SceneFile}}"
 description: >
   Renders each frame's passes with Blender's Python module and lights them with SSDO, writing
-  <OutputDir>/<scene>_<frame>.exr (passes, SSDO layers, SSDO Lit, camera) and a PNG of SSDO Lit,
-  each atomically. Frames whose outputs are complete are skipped unless Overwrite is true.
+  <OutputDir>/<scene>_<frame>.exr (the SSDO layers, the finished frame, the camera) and the finished
+  frame's PNG, each atomically, each frame lit with what its shot's neighbouring frames see. Frames
+  whose outputs are complete are skipped unless Overwrite is true.
 parameterDefinitions:
   - name: SceneFile
     type: PATH
@@ -132,6 +136,10 @@ parameterDefinitions:
     default: ""
     allowedValues: ["", "zip", "zips", "piz", "rle", "none", "dwaa", "dwab"]
     description: "How the EXR is compressed; empty keeps the scene setting."
+  - name: ShotWindow
+    type: STRING
+    default: ""
+    description: "Frames either side of each frame of an animation whose view of the same surfaces its light is averaged with, so the light holds still as the camera moves; 0 lights each frame alone; empty keeps the scene setting."
   # END declared settings
   - name: Overwrite
     type: STRING
@@ -168,7 +176,7 @@ jobEnvironments:
             fi
             exec "{{Param.Python}}" ssdo_addon/commands/requirements.py numpy OpenImageIO bpy 2>&1
 steps:
-  - name: Render
+  - name: Trace
     parameterSpace:
       taskParameterDefinitions:
         - name: Frame
@@ -188,7 +196,8 @@ steps:
           data: |
             set -u
             cd "{{Param.AddonDir}}" || { echo "ssdo: error: AddonDir {{Param.AddonDir}} is not a folder"; exit 2; }
-            args=(render "{{Param.SceneFile}}" --out "{{Param.OutputDir}}" --frames "{{Task.Param.Frame}}")
+            args=(render "{{Param.SceneFile}}" --out "{{Param.OutputDir}}" --frames "{{Task.Param.Frame}}"
+                  --shot "{{Param.Frames}}" --stage trace --records "{{Param.OutputDir}}/.ssdo-shot")
             # BEGIN declared settings (farm/declared_settings.py)
             [ -n "{{Param.Mode}}" ] && args+=(--mode "{{Param.Mode}}")
             [ -n "{{Param.Samples}}" ] && args+=(--samples "{{Param.Samples}}")
@@ -218,6 +227,77 @@ steps:
             [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)
             [ "{{Param.ExrPasses}}" = "false" ] && args+=(--no-exr-passes)
             [ -n "{{Param.ExrCodec}}" ] && args+=(--exr-codec "{{Param.ExrCodec}}")
+            [ -n "{{Param.ShotWindow}}" ] && args+=(--shot-window "{{Param.ShotWindow}}")
             # END declared settings
             [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
             exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1
+  - name: Finish
+    dependencies:
+      - dependsOn: Trace
+    parameterSpace:
+      taskParameterDefinitions:
+        - name: Frame
+          type: CHUNK[INT]
+          range: "{{Param.Frames}}"
+          chunks:
+            defaultTaskCount: "{{Param.FramesPerTask}}"
+            rangeConstraint: NONCONTIGUOUS
+    script:
+      actions:
+        onRun:
+          command: bash
+          args: ["{{Task.File.Run}}"]
+      embeddedFiles:
+        - name: Run
+          type: TEXT
+          data: |
+            set -u
+            cd "{{Param.AddonDir}}" || { echo "ssdo: error: AddonDir {{Param.AddonDir}} is not a folder"; exit 2; }
+            args=(render "{{Param.SceneFile}}" --out "{{Param.OutputDir}}" --frames "{{Task.Param.Frame}}"
+                  --shot "{{Param.Frames}}" --stage finish --records "{{Param.OutputDir}}/.ssdo-shot")
+            # BEGIN declared settings (farm/declared_settings.py)
+            [ -n "{{Param.Mode}}" ] && args+=(--mode "{{Param.Mode}}")
+            [ -n "{{Param.Samples}}" ] && args+=(--samples "{{Param.Samples}}")
+            [ -n "{{Param.Radius}}" ] && args+=(--radius "{{Param.Radius}}")
+            [ -n "{{Param.Bounce}}" ] && args+=(--bounce "{{Param.Bounce}}")
+            [ -n "{{Param.DiffuseBounces}}" ] && args+=(--diffuse-bounces "{{Param.DiffuseBounces}}")
+            [ -n "{{Param.Steps}}" ] && args+=(--steps "{{Param.Steps}}")
+            [ -n "{{Param.Thickness}}" ] && args+=(--thickness "{{Param.Thickness}}")
+            [ -n "{{Param.Resolution}}" ] && args+=(--resolution "{{Param.Resolution}}")
+            [ "{{Param.Denoise}}" = "true" ] && args+=(--denoise)
+            [ "{{Param.Denoise}}" = "false" ] && args+=(--no-denoise)
+            [ -n "{{Param.Smoothing}}" ] && args+=(--smoothing "{{Param.Smoothing}}")
+            [ -n "{{Param.Seed}}" ] && args+=(--seed "{{Param.Seed}}")
+            [ -n "{{Param.WorldLight}}" ] && args+=(--world-light "{{Param.WorldLight}}")
+            [ -n "{{Param.PassEngine}}" ] && args+=(--pass-engine "{{Param.PassEngine}}")
+            [ -n "{{Param.PassSamples}}" ] && args+=(--pass-samples "{{Param.PassSamples}}")
+            [ "{{Param.DenoisePasses}}" = "true" ] && args+=(--denoise-passes)
+            [ "{{Param.DenoisePasses}}" = "false" ] && args+=(--no-denoise-passes)
+            [ "{{Param.FilteredFrame}}" = "true" ] && args+=(--filtered-frame)
+            [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
+            [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
+            [ -n "{{Param.ContextView}}" ] && args+=(--context-view "{{Param.ContextView}}")
+            [ "{{Param.AutoContext}}" = "true" ] && args+=(--auto-context)
+            [ "{{Param.AutoContext}}" = "false" ] && args+=(--no-auto-context)
+            [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
+            [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
+            [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)
+            [ "{{Param.ExrPasses}}" = "false" ] && args+=(--no-exr-passes)
+            [ -n "{{Param.ExrCodec}}" ] && args+=(--exr-codec "{{Param.ExrCodec}}")
+            [ -n "{{Param.ShotWindow}}" ] && args+=(--shot-window "{{Param.ShotWindow}}")
+            # END declared settings
+            [ "{{Param.Overwrite}}" = "true" ] || args+=(--skip-existing)
+            exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1
+  - name: Clean
+    dependencies:
+      - dependsOn: Finish
+    script:
+      actions:
+        onRun:
+          command: bash
+          args: ["{{Task.File.Clean}}"]
+      embeddedFiles:
+        - name: Clean
+          type: TEXT
+          data: |
+            rm -rf "{{Param.OutputDir}}/.ssdo-shot"

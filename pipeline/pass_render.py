@@ -170,14 +170,15 @@ def load_passes_frame(path: str, layer: str) -> dict:
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
-                  keep_world: bool = True, denoise: bool = True, context_view=None):
+                  keep_world: bool = True, denoise: bool = True, context_view=None, motion: bool = False):
     """Render `scene` from its camera into a multilayer EXR at `path` and read it.
 
     guard_band: border in percent of the frame (see overscan.py). context_view: (trace factor,
     cells per side): render the context view around the traced grid instead of the frame
     (overscan.apply_context). keep_world: False swaps the
     world for a black one, so that Diffuse Direct holds the lamps' light alone. denoise: Cycles'
-    Diffuse Direct denoised by OpenImageDenoise (pass_denoise.py). Returns (RenderPasses, border
+    Diffuse Direct denoised by OpenImageDenoise (pass_denoise.py). motion: the Vector pass too
+    (a shot's frames: what moves on its own, ssdo_addon/shot/motion.py). Returns (RenderPasses, border
     pixels, the camera the passes were rendered with), the camera read while the border is in place.
     """
     guard = SettingsGuard()
@@ -199,6 +200,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         guard.set(render, "use_compositing", False)
         only_layer(guard, scene, view_layer)
         only_read_passes(guard, view_layer)
+        if motion:
+            guard.set(view_layer, "use_pass_vector", True)
         compat.set_multilayer_exr(guard, render.image_settings, codec=PASS_FILE_CODEC)
         guard.set(render, "use_file_extension", True)
         guard.set(render, "filepath", path)  # a still gets no frame number: written as given

@@ -219,13 +219,24 @@ def _console(message: str) -> None:
     print(f"SSDO: {message}", flush=True)
 
 
+def publish_lit(scene, view_layer, lit, path, contents, environment, context, lit_with):
+    """A lit frame (frame_path.LitFrame) into the scene's images and compositor and, with `path`,
+    its EXR and PNG (writeback.publish), as SSDORun lit it: `contents`, `environment`, `context`
+    and `lit_with` are its SSDORun.written_by."""
+    # a window's EXR holds no context view: it lines up with the whole frame's grid, and `passes`
+    # then says it is left out
+    return writeback.publish(scene, lit.passes, lit.lighting, contents, lit.camera, path, frame=lit.frame,
+                             view_layer=view_layer, lit_with=lit_with,
+                             context=context if lit.window is None else None)
+
+
 class SSDORun:
     """One run for one scene and frame. report(level, message) shows messages to the user."""
 
     STAGES = ("Checking the scene", "Reading the world light", "Rendering passes", "Lighting", "Writing layers")
 
     def __init__(self, scene, view_layer=None, report=None, rerun_only=False, output_path=None,
-                 progress=None):
+                 progress=None, write: bool = True, motion: bool = False):
         self.scene = scene
         self.view_layer = view_layer or scene.view_layers[0]
         self.report = report or (lambda level, message: _console(message))
@@ -237,6 +248,11 @@ class SSDORun:
         self.written = None
         self.context_share = 0.0     # the context view's share this run rendered (or kept)
         self.lit = None              # frame_path.LitFrame: the passes, layers and frame it lit
+        # write False: the run stops once the frame is lit, and `written_by` holds what writing it
+        # takes (a shot finishes it with its neighbours' light first: pipeline/shot.py)
+        self.write = write
+        self.motion = motion         # the pass render's Vector pass too (a shot's frames)
+        self.written_by: dict = {}
 
     # What callers read of the frame lit (None before the Lighting stage).
     result = property(lambda self: self.lit.lighting if self.lit else None)
@@ -284,10 +300,12 @@ class SSDORun:
             context = self._context_view(settings, kernel_settings, contents, cached)
             yield self.STAGES[3]
             lit = self._light(settings, kernel_settings, contents, environment, cached, context)
+            self.written_by = dict(contents=contents, environment=environment, context=context,
+                                   lit_with=self._lit_with(kernel_settings, environment, context))
+            if not self.write:
+                return
             yield self.STAGES[4]
-            self._publish(lit, kernel_settings, contents, environment, context)
-            settings.last_report = self.summary()
-            settings.last_summary = "\n".join(report_lines(self.timings, self.notes, self.written))
+            self.publish(lit)
         finally:
             # Restoring settings re-evaluates the scene; those updates are ours, not the user's.
             self.view_layer.update()
@@ -299,7 +317,8 @@ class SSDORun:
         check_frame_fits(self.scene, settings, kernel_settings)
         depsgraph = bpy.context.evaluated_depsgraph_get()
         camera = scene_inputs.camera_from_scene(self.scene, depsgraph)
-        fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents)
+        fingerprint = _fingerprint(self.scene, self.view_layer, settings, kernel_settings, camera, contents) + \
+            (self.motion,)
         cached = STATE.cache.get(self.key)
         fresh = cached is not None and cached.fingerprint == fingerprint and self.key not in STATE.dirty
         if self.rerun_only and not fresh:
@@ -335,7 +354,7 @@ class SSDORun:
             self.scene, self.view_layer, engine, settings.pass_samples, path,
             guard_band=guard_band_rendered(self.scene, settings, kernel_settings),
             keep_world=contents.direct_has_world,
-            denoise=settings.denoise_passes)
+            denoise=settings.denoise_passes, motion=self.motion)
         STATE.renders += 1
         self.timings["render"] = time.perf_counter() - start
         start = time.perf_counter()
@@ -369,20 +388,26 @@ class SSDORun:
         self.timings["kernel"] = time.perf_counter() - start
         return lit
 
-    def _publish(self, lit, kernel_settings, contents, environment, context):
+    def _lit_with(self, kernel_settings, environment, context) -> dict:
+        """What the frame was lit with, for its EXR's header (provenance.py)."""
+        return {**provenance.header(environment, kernel_settings),
+                **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share} if context is not None else {})}
+
+    def publish(self, lit) -> None:
+        """The Writing stage: `lit` (this run's frame, or it finished again with its shot's light)
+        into the images, the compositor and the files, and the run's report."""
+        if self.lit is not None and lit is not self.lit:
+            self.notes += lit.notes[len(self.lit.notes):]      # what the shot added (frame_path.relit)
+        self.lit = lit
         start = time.perf_counter()
         path = self._output_path()
-        wiring = writeback.publish(self.scene, lit.passes, lit.lighting, contents, lit.camera, path, frame=lit.frame,
-                                   view_layer=self.view_layer,
-                                   lit_with={**provenance.header(environment, kernel_settings),
-                                             **({provenance.CONTEXT_VIEW_ATTRIBUTE: self.context_share}
-                                                if context is not None else {})},
-                                   # a window's EXR holds no context view: it lines up with the
-                                   # whole frame's grid, and `passes` then says it is left out
-                                   context=context if lit.window is None else None)
+        wiring = publish_lit(self.scene, self.view_layer, lit, path, **self.written_by)
         self.notes += wiring.notes(self.scene)
         self.written = path if not wiring.png else f"{path} and {os.path.basename(wiring.png)}"
         self.timings["write"] = time.perf_counter() - start
+        settings = self.scene.ssdo
+        settings.last_report = self.summary()
+        settings.last_summary = "\n".join(report_lines(self.timings, self.notes, self.written))
 
     def _context_view(self, settings, kernel_settings, contents, cached):
         """The context view around the frame (rendered, or kept from the last run when the frame's

@@ -15,6 +15,10 @@ Scenes are built from primitives so they rebuild identically on every Blender ve
   height: the sunlit facades that light the street run behind the camera and above the frame.
 - window_interior.blend: a room lit by the sun through a window onto its floor and by the sky; the
   rest of the room is lit by that patch's bounce (the camera sees part of the patch).
+- room_pan.blend, street_dolly.blend, moving_crate.blend: shots of 8 frames (bench/shot.py):
+  a camera that pans and dollies in a closed room lit by an area lamp until its red wall leaves
+  the frame; a dolly down a sunlit street at eye height; a crate that slides past a green wall
+  while the camera turns slowly.
 - city_block.blend: the benchmark's heavy scene (bench/pipeline.py): 2,300 textured buildings
   (instances of one mesh) around a plaza with a statue of about a million triangles (a Suzanne
   subdivided five times, kept as a modifier so the file stays small), sun and sky, 1920x1080.
@@ -213,6 +217,82 @@ def build_window_interior():
     return scene
 
 
+SHOT_FRAMES = 8
+SHOT_RESOLUTION = (320, 180)
+
+
+def animate(obj, frames_and_values, path="location"):
+    """Keyframes of `obj`'s `path`, linear between them (a camera move at an even speed)."""
+    for frame, value in frames_and_values:
+        setattr(obj, path, value)
+        obj.keyframe_insert(path, frame=frame)
+    action = obj.animation_data.action
+    curves = action.fcurves if hasattr(action, "fcurves") else [c for layer in action.layers for s in layer.strips
+                                                                 for bag in s.channelbags for c in bag.fcurves]
+    for curve in curves:
+        for key in curve.keyframe_points:
+            key.interpolation = "LINEAR"
+
+
+def shot_scene(name: str):
+    scene = reset_scene(name)
+    scene.frame_start, scene.frame_end = 1, SHOT_FRAMES
+    scene.render.resolution_x, scene.render.resolution_y = SHOT_RESOLUTION
+    return scene
+
+
+def build_room_pan():
+    scene = shot_scene("Room Pan")
+    white, red = material("White", (0.75, 0.75, 0.75)), material("Red", (0.7, 0.06, 0.05))
+    add_box("Floor", (0, 0, -0.05), (6.2, 5.2, 0.1), white)
+    add_box("Ceiling", (0, 0, 2.85), (6.2, 5.2, 0.1), white)
+    add_box("Back", (0, 2.55, 1.4), (6.2, 0.1, 2.8), white)
+    add_box("Front", (0, -2.55, 1.4), (6.2, 0.1, 2.8), white)
+    add_box("Red Wall", (-3.05, 0, 1.4), (0.1, 5.2, 2.8), red)
+    add_box("East", (3.05, 0, 1.4), (0.1, 5.2, 2.8), white)
+    add_box("Plinth", (0.4, 0.8, 0.45), (0.9, 0.9, 0.9), white, rotation=(0, 0, math.radians(20)))
+    light_data = bpy.data.lights.new("Area Light", "AREA")
+    light_data.size, light_data.energy = 1.0, 250.0
+    light = bpy.data.objects.new("Area Light", light_data)
+    light.location = (0, 0, 2.78)
+    scene.collection.objects.link(light)
+    set_world_color(scene, (0.0, 0.0, 0.0))
+    camera = add_camera(scene, (-1.6, -2.2, 1.5), (-1.6, 1.0, 1.0), lens=24.0)
+    animate(camera, [(1, (-1.6, -2.2, 1.5)), (SHOT_FRAMES, (1.4, -1.5, 1.5))])
+    # the pan: it turns a little right as it moves right, so the red wall leaves the frame
+    start = tuple(camera.rotation_euler)
+    animate(camera, [(1, start), (SHOT_FRAMES, (start[0], start[1], start[2] + math.radians(-10)))],
+            "rotation_euler")
+    return scene
+
+
+def build_street_dolly():
+    scene = build_street_eye_level()
+    scene.name = "Street Dolly"
+    scene.frame_start, scene.frame_end = 1, SHOT_FRAMES
+    scene.render.resolution_x, scene.render.resolution_y = SHOT_RESOLUTION
+    animate(scene.camera, [(1, (2.0, -12.0, 1.6)), (SHOT_FRAMES, (1.0, -4.0, 1.6))])
+    return scene
+
+
+def build_moving_crate():
+    scene = shot_scene("Moving Crate")
+    white, green = material("White", (0.75, 0.75, 0.75)), material("Green", (0.1, 0.55, 0.12))
+    crate = material("Crate", (0.8, 0.8, 0.78))
+    add_box("Floor", (0, 0, -0.05), (8, 8, 0.1), white)
+    add_box("Back", (0, 2.05, 1.5), (8, 0.1, 3.0), white)
+    add_box("Green Wall", (-2.05, 0, 1.5), (0.1, 8, 3.0), green)
+    box = add_box("Crate", (-1.4, 0.6, 0.4), (0.8, 0.8, 0.8), crate)
+    animate(box, [(1, (-1.4, 0.6, 0.4)), (SHOT_FRAMES, (0.8, -0.2, 0.4))])
+    add_sun(scene, 3.0, (40, 0, 30))
+    set_world_color(scene, (0.5, 0.6, 0.8), strength=0.5)
+    camera = add_camera(scene, (1.5, -4.5, 1.6), (-0.6, 0.8, 0.6), lens=28.0)
+    animate(camera, [(1, tuple(camera.rotation_euler)),
+                     (SHOT_FRAMES, tuple(a + b for a, b in zip(camera.rotation_euler, (0, 0, math.radians(-6)))))],
+            "rotation_euler")
+    return scene
+
+
 def textured_material(name, color_a, color_b, scale):
     """A diffuse material whose colour is a procedural noise between two colours (the texture
     reaches Diffuse Color like an image texture would, with no file beside the .blend)."""
@@ -320,7 +400,8 @@ def main():
     builders = {"cornell_box": build_cornell_box, "outdoor_sky": build_outdoor_sky,
                 "object_on_ground": build_object_on_ground, "street_canyon": build_street_canyon,
                 "city_block": build_city_block, "street_eye_level": build_street_eye_level,
-                "window_interior": build_window_interior}
+                "window_interior": build_window_interior, "room_pan": build_room_pan,
+                "street_dolly": build_street_dolly, "moving_crate": build_moving_crate}
     wanted = [name for name in sys.argv[1:] if name in builders] or list(builders)
     for name, build in ((n, builders[n]) for n in wanted):
         scene = build()

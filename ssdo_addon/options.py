@@ -15,6 +15,7 @@ from .config.declaration import PANEL, RENDERING, Option
 from .config.settings import MAX_CONTEXT_VIEW, MAX_GUARD_BAND, MAX_PASS_SAMPLES, SSDOSettings, declared_options
 from .files.exr_io import DEFAULT_EXR_CODEC, EXR_CODECS
 from .lighting.recipe import DEFAULT_WORLD_LIGHT
+from .shot.shot_path import DEFAULT_WINDOW
 
 KERNEL_DEFAULTS = SSDOSettings()
 # An EXR is written with the EXR setting on, and for every frame of Apply on Render.
@@ -65,6 +66,10 @@ OPTIONS = declared_options() + (
            choices=EXR_CODECS, active_when=EXR_WRITTEN),
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
+    Option("shot_window", "int", DEFAULT_WINDOW, "Shot Window",
+           "Frames either side of each frame of an animation whose view of the same surfaces its light is averaged "
+           "with, so the light holds still as the camera moves; 0 lights each frame alone", "shot",
+           minimum=0, maximum=16, surfaces=RENDERING),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR (the layers, the finished frame, the camera) "
                                                "and the finished frame's PNG",
            "output", surfaces=PANEL),
@@ -107,6 +112,7 @@ PANEL_SECTIONS = (
     ("Estimator", tuple(option.name for option in declared_options() if "panel" in option.surfaces)),
     ("Passes", ("world_light", "pass_engine", "pass_samples", "denoise_passes", "filtered_frame", "guard_band",
                 "context_view", "auto_context")),
+    ("Animation", ("shot_window",)),
     ("Output", ("output_compositor", "output_exr", "exr_codec", "exr_passes", "ao_layer")),
 )
 

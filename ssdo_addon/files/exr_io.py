@@ -36,10 +36,11 @@ PASS_ALIASES = {
     "diffuse_indirect": ("Diffuse Indirect", "DiffInd"),
     "emission": ("Emission", "Emit"),
     "combined": ("Combined",),
+    "vector": ("Vector",),
 }
 PASS_CHANNELS = {"position": "XYZ", "normal": "XYZ", "depth": "Z", "diffuse_color": "RGB",
                  "diffuse_direct": "RGB", "diffuse_indirect": "RGB", "emission": "RGB",
-                 "combined": "RGBA"}
+                 "combined": "RGBA", "vector": "XYZW"}
 # Blender marks background with Depth 1e10 (Cycles); anything this far is not geometry.
 BACKGROUND_DEPTH = 1e9
 

@@ -60,6 +60,9 @@ class RenderPasses:
     attributes: dict | None = None          # the header's ssdo* statements (exr_io.open_exr)
 
     frame_diffuse_color: np.ndarray | None = None   # FRAME_ALBEDO, when the file has it
+    # Blender's Vector pass, (H, W, 4): each pixel's motion in pixels (y up) towards the previous
+    # frame (XY) and, negated, towards the next (ZW); a shot's pass render has it (shot/motion.py)
+    vector: np.ndarray | None = None
 
     def frame_source(self, world_in_image: bool):
         """The render these passes came from as a FrameSource, or None without Combined.
@@ -142,7 +145,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         else:
             raise SSDOInputError(f"{path}: no view layer {view_layer!r} with a Position pass "
                                  f"(found: {', '.join(layers) or 'none'})")
-        kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission") + \
+        kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission", "vector") + \
             (FRAME_KINDS if frame else ())
         found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind)) for kind in kinds}
         if found["position"] is None and found["normal"] is None and \
@@ -180,7 +183,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         emission=read["emission"], depth=depth,
                         direct_has_world=None if stated is None else bool(stated),
                         combined=as_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
-                        attributes=attributes, frame_diffuse_color=frame_albedo)
+                        attributes=attributes, frame_diffuse_color=frame_albedo, vector=read["vector"])
 
 
 def as_rgba(image):

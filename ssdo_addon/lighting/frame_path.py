@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 from ..estimators import compiled_steps
 from .crop import cropped_passes, cropped_result, windowed
-from .recipe import PassContents, finish, light_passes, skip_note, trace_note
+from .recipe import PassContents, finish, light_passes, lit_image, skip_note, trace_note
 
 COMPILED_NOTE = "march compiled (numba)"
 
@@ -61,6 +61,15 @@ def light_frame(passes, camera, settings, contents: PassContents, environment=No
     finished = finish(lit, frame, passes.mask, camera, environment)
     return LitFrame(passes=passes, lighting=finished, frame=frame, camera=camera, window=window,
                     notes=notes + lighting_notes(finished.stats) + [FINISHED_NOTE + finished.frame_note])
+
+
+def relit(lit: LitFrame, direct, indirect, environment=None, note: str | None = None) -> LitFrame:
+    """`lit` finished again with other SSDO light (before albedo) in place of its own: the shot's
+    (shot/blend.py). `environment` as light_frame was given it."""
+    lighting = replace(lit.lighting, direct=direct, indirect=indirect, lit=lit_image(lit.passes, direct, indirect),
+                       combined=None)
+    finished = finish(lighting, lit.frame, lit.passes.mask, lit.camera, environment)
+    return replace(lit, lighting=finished, notes=lit.notes + ([note] if note else []))
 
 
 def lighting_notes(stats: dict) -> list[str]:

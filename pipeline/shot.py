@@ -1,0 +1,92 @@
+"""A shot in Blender: each frame's passes rendered and lit alone and kept (a record), then each
+frame finished with the light its window of frames gives the same surfaces, and written
+(ssdo_addon/shot). `render --frames` does both in one process, holding a window's records at a
+time; the farm does them as two steps (records in the output folder), with the same bits."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+
+import bpy
+
+from ssdo_addon import SSDOInputError
+from ssdo_addon.shot.motion import moving_mask
+from ssdo_addon.shot.records import ShotRecord, load_record, record_path, save_record
+from ssdo_addon.shot.shot_path import finished_in_shot, window_of
+
+from . import scene_inputs
+from .run import SSDORun, publish_lit
+
+
+def shot_key(blend_path: str, overrides: dict) -> str:
+    """What a shot's records depend on besides the engine: the scene file and the settings given."""
+    digest = hashlib.sha1()
+    with open(blend_path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    digest.update(repr(sorted((name, value) for name, value in (overrides or {}).items())).encode())
+    return digest.hexdigest()[:16]
+
+
+def trace(scene, view_layer, frame: int, report) -> ShotRecord:
+    """`frame` rendered and lit alone, as Render SSDO lights it, kept to be finished in its shot.
+    An input error is kept as the record's `error` (its frame fails, its neighbours go on)."""
+    scene.frame_set(frame)
+    run = SSDORun(scene, view_layer, report=report, write=False, motion=True)
+    try:
+        run.run()
+    except SSDOInputError as error:
+        return ShotRecord(frame, None, extra={"error": str(error)})
+    lit = run.lit
+    before, after = (_camera_at(scene, frame + step, lit.window) for step in (-1, 1))
+    scene.frame_set(frame)
+    return ShotRecord(frame, lit, run.written_by["environment"], moving=moving_mask(lit.passes, lit.camera, before, after),
+                      extra={"written_by": run.written_by, "notes": run.notes, "timings": run.timings})
+
+
+def _camera_at(scene, frame: int, window):
+    """The render camera at `frame` (the Vector pass's frames either side), cut to the render
+    border's `window` as the lit frame's camera is."""
+    scene.frame_set(frame)
+    camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
+    return camera.window(*window).as_stored() if window is not None else camera
+
+
+def finish(scene, view_layer, record: ShotRecord, neighbours, path: str) -> str:
+    """The record's frame finished with its neighbours' light ((offset, record) pairs; records
+    whose frame failed are left out) and written to `path` and its PNG; returns the summary."""
+    start = time.perf_counter()
+    lit = finished_in_shot(record, ((offset, other) for offset, other in neighbours if other.lit is not None))
+    blend_seconds = time.perf_counter() - start
+    scene.frame_set(record.frame)
+    start = time.perf_counter()
+    publish_lit(scene, view_layer, lit, path, **record.extra["written_by"])
+    timings = dict(record.extra["timings"], shot=blend_seconds, write=time.perf_counter() - start)
+    stages = ", ".join(f"{name} {seconds:.2f} s" for name, seconds in timings.items())
+    return "; ".join([stages] + record.extra["notes"] + lit.notes[len(record.lit.notes):])
+
+
+class Records:
+    """A shot's records in `folder` under `key`, each read from disk when asked for."""
+
+    def __init__(self, folder: str, key: str):
+        self.folder, self.key = folder, key
+
+    def save(self, record: ShotRecord) -> None:
+        save_record(self.folder, record, self.key)
+
+    def load(self, frame: int) -> ShotRecord:
+        return load_record(self.folder, frame, self.key)
+
+    def drop(self, frame: int) -> None:
+        try:
+            os.remove(record_path(self.folder, frame))
+        except FileNotFoundError:
+            pass
+
+    def neighbours(self, shot: list, frame: int, window: int):
+        """(offset, record) of `frame`'s window in `shot`, each read when the blend reaches it."""
+        for offset, other in window_of(shot, shot.index(frame), window):
+            yield offset, self.load(other)
