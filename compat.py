@@ -21,7 +21,8 @@ DATA_COLORSPACE = "Non-Color"
 # Render Layers output sockets of the passes the add-on reads: 5.x names first, then 4.x.
 PASS_SOCKETS = {"image": ("Image",), "position": ("Position",), "normal": ("Normal",),
                 "diffuse_color": ("Diffuse Color", "DiffCol"), "diffuse_direct": ("Diffuse Direct", "DiffDir"),
-                "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit")}
+                "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit"),
+                "vector": ("Vector",)}
 
 
 def pass_socket(render_layers, kind: str, enabled_only: bool = False):

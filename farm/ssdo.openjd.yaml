@@ -139,7 +139,7 @@ parameterDefinitions:
   - name: ShotWindow
     type: STRING
     default: ""
-    description: "Frames either side of each frame of an animation whose view of the same surfaces its light is averaged with, so the light holds still as the camera moves; 0 lights each frame alone; empty keeps the scene setting."
+    description: "Frames either side whose view of the same surfaces each frame's light is averaged with; 0 lights each frame alone; empty keeps the scene setting."
   # END declared settings
   - name: Overwrite
     type: STRING

@@ -34,15 +34,18 @@ from ssdo_addon.files import exr_io, provenance
 from ssdo_addon.files.passes import load_passes, with_denoised_indirect
 from ssdo_addon.lighting.frame_path import light_frame
 from ssdo_addon.lighting.recipe import NORMAL_RENDER
+from ssdo_addon.shot.records import ShotRecord
 
 from .. import compat
 from ..pipeline import pass_render, run, scene_inputs, writeback
 from ..pipeline.scene_state import SettingsGuard
 from . import frame_capture
+from .render_shot import ALONE_NOTE, RenderShot
 
 _captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
 _failed: dict = {}     # scene -> frames that could not be lit, while its render runs
 _lit: dict = {}        # scene -> (frame, EXR path) of each frame lit, while its render runs
+_shots: dict = {}      # scene -> render_shot.RenderShot, while its render runs with a Shot Window
 _IGNORED_PREFIX = "SSDO"
 EXIT_INPUT_ERROR = 2
 
@@ -95,8 +98,11 @@ def on_render_init(scene, *_):
     guard = SettingsGuard()
     folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
     try:
+        shot = scene.ssdo.shot_window > 0 and not scene.render.use_motion_blur
         for layer in layers:
             pass_render.enable_passes(guard, layer, frame=True)
+            if shot:
+                guard.set(layer, "use_pass_vector", True)      # what moves on its own (render_shot.py)
         frame_capture.install(guard, scene, layers, folder)
         writeback.bypass_group(guard, scene)
     except Exception:
@@ -106,6 +112,8 @@ def on_render_init(scene, *_):
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
     _lit[scene.name_full] = []
+    if scene.ssdo.shot_window > 0:
+        _shots[scene.name_full] = RenderShot(folder, scene.ssdo.shot_window)
     load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
 
 
@@ -184,6 +192,11 @@ def _light_or_record(scene, label: str, light) -> None:
 
 @persistent
 def on_render_done(scene, *_):
+    shot = _shots.pop(scene.name_full, None)
+    if shot is not None and scene.name_full in _captures:
+        _light_or_record(scene, "of the shot", lambda: shot.finish_all(_publisher(scene)))
+        if shot.alone:
+            print(f"SSDO: {ALONE_NOTE}", flush=True)
     capture = _captures.pop(scene.name_full, None)
     failed = _failed.pop(scene.name_full, [])
     lit = _lit.pop(scene.name_full, [])
@@ -253,10 +266,23 @@ def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
     lighting = lit.lighting
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
     lit.passes.layer = layer_name
+    lit_with = provenance.header(None, kernel_settings)
     writeback.publish(scene, lit.passes, lighting, NORMAL_RENDER, lit.camera, path, compositor=False, frame=lit.frame,
-                      lit_with=provenance.header(None, kernel_settings))
+                      lit_with=lit_with)
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
     _lit.setdefault(scene.name_full, []).append((frame, path))
+    shot = _shots.get(scene.name_full)
+    if shot is not None:
+        shot.add(suffix, ShotRecord(frame, lit, extra={"path": path, "lit_with": lit_with}), _publisher(scene))
+
+
+def _publisher(scene):
+    """How a frame finished with its shot's light is written over the one lit alone."""
+    def publish(record, lit):
+        writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, record.extra["path"],
+                          compositor=False, frame=lit.frame, lit_with=record.extra["lit_with"])
+        print(f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again", flush=True)
+    return publish
 
 
 # Settings renamed since files were saved with them: old name -> new (same type, same enum order).

@@ -12,6 +12,7 @@ import time
 import bpy
 
 from ssdo_addon import SSDOInputError
+from ssdo_addon.options import BY_NAME
 from ssdo_addon.shot.motion import moving_mask
 from ssdo_addon.shot.records import ShotRecord, load_record, record_path, save_record
 from ssdo_addon.shot.shot_path import finished_in_shot, window_of
@@ -21,12 +22,15 @@ from .run import SSDORun, publish_lit
 
 
 def shot_key(blend_path: str, overrides: dict) -> str:
-    """What a shot's records depend on besides the engine: the scene file and the settings given."""
+    """What a shot's records depend on besides the engine: the scene file and the settings given
+    that light a frame (not the output's or the window's: the finish step's own)."""
     digest = hashlib.sha1()
     with open(blend_path, "rb") as file:
         for block in iter(lambda: file.read(1 << 20), b""):
             digest.update(block)
-    digest.update(repr(sorted((name, value) for name, value in (overrides or {}).items())).encode())
+    lighting = {name: value for name, value in (overrides or {}).items()
+                if name not in BY_NAME or BY_NAME[name].group in ("kernel", "passes")}
+    digest.update(repr(sorted(lighting.items())).encode())
     return digest.hexdigest()[:16]
 
 

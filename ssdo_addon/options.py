@@ -67,8 +67,8 @@ OPTIONS = declared_options() + (
     Option("output_compositor", "bool", True, "Compositor", "Add or update the SSDO node group in the compositor, "
                                                             "wired to the output", "output", surfaces=PANEL),
     Option("shot_window", "int", DEFAULT_WINDOW, "Shot Window",
-           "Frames either side of each frame of an animation whose view of the same surfaces its light is averaged "
-           "with, so the light holds still as the camera moves; 0 lights each frame alone", "shot",
+           "Frames either side whose view of the same surfaces each frame's light is averaged with; 0 lights each "
+           "frame alone", "shot",
            minimum=0, maximum=16, surfaces=RENDERING),
     Option("output_exr", "bool", False, "EXR", "Write a multilayer EXR (the layers, the finished frame, the camera) "
                                                "and the finished frame's PNG",
