@@ -554,6 +554,41 @@ def scenario_animation():
     result["ao_range"] = [float(ao.min()), float(ao.max())]
 
 
+def scenario_animation_shot():
+    """Apply on Render over a camera move with a sliding crate (moving_crate.blend): with the
+    Shot Window (3, the default) and without (0), the same render otherwise."""
+    install()
+    from ssdo_addon.files import exr_io
+    from ssdo_addon.files.passes import load_passes
+
+    layers = {}
+    for window in (3, 0):
+        scene = open_sample("moving_crate", 64, 36)
+        scene.ssdo.apply_on_render = True
+        scene.ssdo.shot_window = window
+        scene.ssdo.output_path = str(WORKDIR / f"window_{window}") + "/"
+        scene.frame_start, scene.frame_end = 1, 3
+        scene.cycles.samples = 4
+        scene.render.filepath = str(WORKDIR / f"render_{window}_")
+        scene.render.image_settings.file_format = "PNG"
+        before = snapshot(scene)
+        bpy.ops.render.render(animation=True)
+        result[f"restored_{window}"] = snapshot(scene) == before
+        result[f"files_{window}"] = sorted(p.name for p in (WORKDIR / f"window_{window}").iterdir())
+        path = WORKDIR / f"window_{window}" / "ssdo_0002.exr"
+        exr = exr_io.open_exr(path)
+        layers[window] = np.stack([exr.read(f"ViewLayer.SSDO Indirect.{c}") for c in "RGB"], -1)
+        exr.close()
+        colour = load_passes(path, frame=False).diffuse_color
+    # the crate's colour (0.8, 0.8, 0.78) is the only one with less blue than red; its inside pixels
+    crate = (colour[..., 0] > 0.76) & (colour[..., 2] < 0.99 * colour[..., 0])
+    inside = crate & np.roll(crate, 1, 0) & np.roll(crate, -1, 0) & np.roll(crate, 1, 1) & np.roll(crate, -1, 1)
+    room = (colour.max(axis=-1) > 0) & ~crate
+    result["crate_pixels"] = int(inside.sum())
+    result["crate_difference"] = float(np.abs(layers[3][inside] - layers[0][inside]).max())
+    result["room_difference"] = float(np.abs(layers[3][room] - layers[0][room]).mean() / layers[0][room].mean())
+
+
 def scenario_static_frames():
     """A static camera on a static scene gives bit-identical SSDO frames (no flicker): the
     sample pattern is fixed in screen space and the pass render's noise does not move."""

@@ -218,6 +218,17 @@ def test_apply_on_render_writes_every_animation_frame(python, extension_zip, tmp
     assert 0 <= result["ao_range"][0] < result["ao_range"][1] <= 1
 
 
+def test_apply_on_render_over_an_animation_finishes_frames_with_their_shot_and_a_moving_crate_alone(
+        python, extension_zip, tmp_path):
+    result = run_scenario(python, "animation_shot", extension_zip, tmp_path)
+    frames = [f"ssdo_000{f}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
+    assert result["files_3"] == result["files_0"] == frames and result["restored_3"] and result["restored_0"]
+    # the crate slides on its own (the Vector pass says so): its light is its own frame's, to the bit
+    assert result["crate_pixels"] > 10 and result["crate_difference"] == 0.0, result
+    # the still room took its neighbours' light (measured 1-3 % on the mean)
+    assert result["room_difference"] > 1e-3, result
+
+
 def test_the_pass_renders_black_world_is_black_and_its_light_denoised(python, extension_zip, tmp_path):
     result = run_scenario(python, "black_world", extension_zip, tmp_path)
     assert result["swapped_vs_lamps_only"] < 1e-6        # the world swapped out = a world that gives nothing

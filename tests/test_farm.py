@@ -33,36 +33,83 @@ def test_templates_pass_openjd_check(template):
 
 
 @pytest.mark.skipif(not PYTHONS, reason="no Python with bpy (pip install bpy)")
-def test_render_template_renders_chunks_skips_complete_frames_and_fails_clearly(tmp_path):
-    out, direct = tmp_path / "farm", tmp_path / "direct"
-    params = ["-p", f"SceneFile={ROOT / 'sample_blends' / 'cornell_box.blend'}", "-p", "Frames=1-3",
-              "-p", f"OutputDir={out}", "-p", f"AddonDir={ROOT}", "-p", f"Python={PYTHONS[0]}",
-              "-p", "FramesPerTask=2"]
+def test_render_template_lights_a_shot_in_steps_with_the_bits_of_one_run_and_fails_clearly(tmp_path):
+    """A camera move with a crate sliding past a green wall (moving_crate.blend, 3 of its frames at
+    96x54): Trace in tasks of 2 frames, Finish once all are traced, Clean; the same bits as one
+    `render --frames` run, and the moving crate keeps its own frame's light."""
+    out, direct, alone = tmp_path / "farm", tmp_path / "direct", tmp_path / "alone"
+    scene = _small_copy(tmp_path, "moving_crate", 96, 54)
+    params = ["-p", f"SceneFile={scene}", "-p", "Frames=1-3", "-p", f"OutputDir={out}", "-p", f"AddonDir={ROOT}",
+              "-p", f"Python={PYTHONS[0]}", "-p", "FramesPerTask=2", "-p", "ExrPasses=true"]
     code, log = openjd("run", RENDER_TEMPLATE, *params)
     assert code == 0, log[-3000:]
-    assert "Chunks run: 2" in log                                  # 3 frames in tasks of 2
-    names = sorted(p.name for p in out.iterdir())
-    assert names == [f"Cornell_Box_000{f}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
+    assert [step for step in ("Trace", "Finish", "Clean") if f"Running step '{step}'" in log] == \
+        ["Trace", "Finish", "Clean"]
+    assert "Chunks run: 5" in log                    # 2 chunks traced, 2 finished, 1 clean
+    names = sorted(p.name for p in out.iterdir())      # the records are gone with Clean
+    assert names == [f"Moving_Crate_000{f}.{ext}" for f in (1, 2, 3) for ext in ("exr", "png")]
     for frame in (1, 2, 3):
-        assert f"ssdo: frame {frame}: wrote" in log and " s (check " in log   # per-frame timings
-    # The same frames from the command line give the same layers, bit for bit.
-    completed = subprocess.run([PYTHONS[0], "-m", "ssdo_blender", "render", "sample_blends/cornell_box.blend",
-                                "--out", str(direct), "--frames", "1-3"], cwd=ROOT, capture_output=True, text=True,
-                               timeout=900)
-    assert completed.returncode == 0, completed.stderr[-2000:]
+        assert f"ssdo: frame {frame}: wrote" in log and " s (check " in log and "shot: blended with 2" in log
+    for target, extra in ((direct, []), (alone, ["--shot-window", "0"])):
+        completed = subprocess.run([PYTHONS[0], "-m", "ssdo_blender", "render", str(scene), "--out", str(target),
+                                    "--frames", "1-3", "--exr-passes", *extra], cwd=ROOT, capture_output=True,
+                                   text=True, timeout=900)
+        assert completed.returncode == 0, completed.stderr[-2000:]
     for frame in (1, 2, 3):
-        farm, cli = layers(out / f"Cornell_Box_000{frame}.exr"), layers(direct / f"Cornell_Box_000{frame}.exr")
+        farm, cli = layers(out / f"Moving_Crate_000{frame}.exr"), layers(direct / f"Moving_Crate_000{frame}.exr")
         assert farm.keys() == cli.keys() and all(np.array_equal(farm[k], cli[k]) for k in farm)
+    # the crate slides: its pixels keep their own frame's light, the still room took its neighbours'
+    shot_exr, alone_exr = out / "Moving_Crate_0002.exr", alone / "Moving_Crate_0002.exr"
+    crate = _crate_pixels(shot_exr)
+    assert crate.sum() > 50
+    shot, single = _indirect(shot_exr), _indirect(alone_exr)
+    np.testing.assert_array_equal(shot[crate], single[crate])
+    room = (_colour(shot_exr).max(axis=-1) > 0) & ~crate
+    assert np.abs(shot[room] - single[room]).mean() > 1e-4 * single[room].mean()
     # A re-run does no work: every frame is complete.
     stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     code, log = openjd("run", RENDER_TEMPLATE, *params)
-    assert code == 0 and log.count("complete already, skipped") == 3, log[-3000:]
+    assert code == 0 and log.count("complete already, skipped") == 3 and "rendered and lit" not in log, log[-3000:]
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == stamps
     # A broken scene path fails the task, with the reason in the log.
     broken = [p if not p.startswith("SceneFile=") else f"SceneFile={tmp_path / 'missing.blend'}" for p in params]
     code, log = openjd("run", RENDER_TEMPLATE, *broken)
     assert code != 0
     assert "ssdo: error: scene file" in log and "does not exist" in log
+
+
+def _small_copy(tmp_path, name, width, height):
+    """A copy of a sample scene at a test's size (a Blender run of its own)."""
+    target = tmp_path / f"{name}.blend"
+    script = (f"import bpy; bpy.ops.wm.open_mainfile(filepath={str(ROOT / 'sample_blends' / f'{name}.blend')!r}); "
+              f"s = bpy.context.scene; s.render.resolution_x, s.render.resolution_y = {width}, {height}; "
+              f"bpy.ops.wm.save_as_mainfile(filepath={str(target)!r}, copy=True); import os; os._exit(0)")
+    completed = subprocess.run([PYTHONS[0], "-c", script], capture_output=True, text=True, timeout=300)
+    assert completed.returncode == 0 and target.is_file(), completed.stderr[-2000:]
+    return target
+
+
+def _channels(path, stem, channels):
+    from ssdo_addon.files import exr_io
+
+    exr = exr_io.open_exr(path)
+    try:
+        return np.stack([exr.read(f"ViewLayer.{stem}.{c}") for c in channels], axis=-1)
+    finally:
+        exr.close()
+
+
+_indirect = lambda path: _channels(path, "SSDO Indirect", "RGB")
+def _colour(path):
+    from ssdo_addon.files.passes import load_passes
+
+    return load_passes(path, frame=False).diffuse_color
+
+
+def _crate_pixels(path):
+    """The crate's pixels: its colour (0.8, 0.8, 0.78) is the only one with less blue than red."""
+    colour = _colour(path)
+    return (colour[..., 0] > 0.76) & (colour[..., 2] < 0.99 * colour[..., 0])
 
 
 def test_passes_template_lights_the_bundled_pass_exr(tmp_path):
