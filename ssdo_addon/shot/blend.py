@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base.parallel import over_row_bands
 from .surfaces import SurfaceView, landing
 
 BORDER_SHARE = 0.25
@@ -68,11 +69,11 @@ def blended_light(centre: SurfaceView, others) -> BlendedLight:
     """The centre frame's direct and indirect SSDO light, blended with `others`, an iterable of
     (offset in the shot, SurfaceView) read one at a time (so only two frames are held at once)."""
     height, width = centre.mask.shape
-    rows, cols = np.indices((height, width))
-    own = np.where(centre.mask, confidence(rows, cols, height, width), 0).astype(np.float64)
+    rows, cols = np.indices((height, width), dtype=np.int32)
+    own = np.where(centre.mask, confidence(rows, cols, height, width), 0).astype(np.float32)
     total = own.copy()
-    direct = centre.direct.astype(np.float64) * own[..., None]
-    indirect = centre.indirect.astype(np.float64) * own[..., None]
+    direct = centre.direct * own[..., None]
+    indirect = centre.indirect * own[..., None]
     geometry = max(int(centre.mask.sum()), 1)
     floor = ENGINE_LIGHT_FLOOR * float(centre.engine_light[centre.mask].mean()) if centre.mask.any() else 0.0
     result = BlendedLight(direct=centre.direct, indirect=centre.indirect)
@@ -81,24 +82,33 @@ def blended_light(centre: SurfaceView, others) -> BlendedLight:
             result.left_out[offset] = "another world light"
             continue
         land = landing(centre, view)
-        seen = land.seen
-        at = (land.rows[seen], land.cols[seen])
-        mine, theirs = centre.engine_light[seen], view.engine_light[at]
+        mine = centre.engine_light[land.seen]
+        theirs = view.engine_light[land.rows[land.seen], land.cols[land.seen]]
         if mine.size and abs(float(theirs.mean()) - float(mine.mean())) > LIGHTS_CHANGED * max(
                 float(mine.mean()), float(theirs.mean()), 1e-12):
             result.left_out[offset] = "lit differently"
             continue
-        agree = np.abs(theirs - mine) <= ENGINE_LIGHT_CHANGE * np.maximum(theirs, mine) + floor
-        seen[seen] = agree
-        at = (land.rows[seen], land.cols[seen])
-        weight = confidence(at[0], at[1], view.camera.height, view.camera.width)
-        total[seen] += weight
-        direct[seen] += weight[:, None] * view.direct[at]
-        indirect[seen] += weight[:, None] * view.indirect[at]
-        result.shared[offset] = float(seen.sum()) / geometry
+        taken = np.zeros(height, np.int64)
+
+        def add(band, view=view, land=land, taken=taken):
+            seen = land.seen[band]
+            if not seen.any():
+                return
+            at = (land.rows[band][seen], land.cols[band][seen])
+            mine, theirs = centre.engine_light[band][seen], view.engine_light[at]
+            agree = np.abs(theirs - mine) <= ENGINE_LIGHT_CHANGE * np.maximum(theirs, mine) + floor
+            seen[seen] = agree
+            at = (at[0][agree], at[1][agree])
+            weight = confidence(at[0], at[1], view.camera.height, view.camera.width)
+            total[band][seen] += weight
+            direct[band][seen] += weight[:, None] * view.direct[at]
+            indirect[band][seen] += weight[:, None] * view.indirect[at]
+            taken[band.start] = int(seen.sum())
+        over_row_bands(height, add)
+        result.shared[offset] = float(taken.sum()) / geometry
     blended = centre.mask & (total > own)
     for mean, kept in ((direct, centre.direct), (indirect, centre.indirect)):
         mean[blended] /= total[blended][:, None]
         mean[~blended] = kept[~blended]          # seen by no other frame: its own light exactly
-    result.direct, result.indirect = direct.astype(np.float32), indirect.astype(np.float32)
+    result.direct, result.indirect = direct, indirect
     return result

@@ -78,20 +78,14 @@ class Landing:
     seen: np.ndarray
 
 
-def pixels_per_unit(camera, position_world: np.ndarray) -> np.ndarray:
-    """How many of `camera`'s pixels one scene unit across the view spans at each point, (N,): the
-    inverse of a pixel's footprint there (perspective or orthographic alike). position_world: (N, 3)."""
-    rows, _ = camera.relative_transforms()
+def _projection(camera):
+    """(pixel rows, origin, pixels across per unit at w = 1): a camera's projection for
+    camera-relative points. Along the camera's own x axis w does not change (perspective or
+    orthographic), so a scene unit across the view spans |pixel row 0 . axis| / w pixels."""
+    pixel_rows, _ = camera.relative_transforms()
     axis = np.asarray(camera.world_to_camera, np.float64)[0, :3]
     axis = axis / max(float(np.linalg.norm(axis)), 1e-300)
-    p_rel = position_world.astype(np.float64) - camera.origin_world
-    depth_scale = np.maximum(np.abs(p_rel).max(axis=-1, keepdims=True), 1e-12)
-    step = 1e-4 * depth_scale       # a small move at any distance from the camera
-    a = p_rel @ rows[:, :3].T + rows[:, 3]
-    b = (p_rel + step * axis) @ rows[:, :3].T + rows[:, 3]
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        moved = np.hypot(b[:, 0] / b[:, 2] - a[:, 0] / a[:, 2], b[:, 1] / b[:, 2] - a[:, 1] / a[:, 2]) / step[:, 0]
-    return np.where(np.isfinite(moved), moved, 0.0)
+    return pixel_rows, camera.origin_world, abs(float(pixel_rows[0, :3] @ axis))
 
 
 def landing(view_a: SurfaceView, view_b: SurfaceView) -> Landing:
@@ -102,16 +96,16 @@ def landing(view_a: SurfaceView, view_b: SurfaceView) -> Landing:
     cols_out = np.zeros((height, width), np.int32)
     seen_out = np.zeros((height, width), bool)
     camera = view_b.camera
-    pixel_rows, _ = camera.relative_transforms()
-    origin = camera.origin_world
-    cos_same = math.cos(math.radians(SAME_NORMAL_DEGREES))
+    rows_b, origin_b, across_b = _projection(camera)
+    rows_a, origin_a, across_a = _projection(view_a.camera)
+    cos_same = np.float32(math.cos(math.radians(SAME_NORMAL_DEGREES)))
 
     def land(band):
         mask = view_a.mask[band]
         if not mask.any():
             return
         position = view_a.position[band][mask].astype(np.float64)
-        q = (position - origin) @ pixel_rows[:, :3].T + pixel_rows[:, 3]
+        q = (position - origin_b) @ rows_b[:, :3].T + rows_b[:, 3]
         with np.errstate(divide="ignore", invalid="ignore"):
             col, row = q[:, 0] / q[:, 2], q[:, 1] / q[:, 2]
         inside = (q[:, 2] > 0) & (col >= 0) & (col < camera.width) & (row >= 0) & (row < camera.height)
@@ -122,14 +116,16 @@ def landing(view_a: SurfaceView, view_b: SurfaceView) -> Landing:
             seen &= ~view_a.moving[band][mask]
         if view_b.moving is not None:
             seen &= ~view_b.moving[row, col]
-        # the same surface: near enough, in the coarser of the two frames' pixels, and facing the same way
-        per_unit = np.minimum(pixels_per_unit(view_a.camera, position), pixels_per_unit(camera, position))
-        with np.errstate(divide="ignore"):
-            footprint = np.where(per_unit > 0, 1.0 / per_unit, np.inf)
+        # the same surface: within SAME_SURFACE_FOOTPRINTS of the coarser of the two frames' pixels
+        w_a = (position - origin_a) @ rows_a[2, :3] + rows_a[2, 3]
+        footprint = np.maximum(np.abs(w_a) / max(across_a, 1e-300), np.abs(q[:, 2]) / max(across_b, 1e-300))
         gap = np.linalg.norm(view_b.position[row, col].astype(np.float64) - position, axis=-1)
         seen &= gap <= SAME_SURFACE_FOOTPRINTS * footprint
-        facing = np.einsum("nc,nc->n", _unit(view_a.normal[band][mask]), _unit(view_b.normal[row, col]))
-        seen &= facing >= cos_same
+        # facing the same way
+        mine, theirs = view_a.normal[band][mask], view_b.normal[row, col]
+        dot = np.einsum("nc,nc->n", mine, theirs)
+        lengths = np.sqrt(np.einsum("nc,nc->n", mine, mine) * np.einsum("nc,nc->n", theirs, theirs))
+        seen &= dot >= cos_same * lengths
         if view_a.colour is not None and view_b.colour is not None:
             mine, theirs = view_a.colour[band][mask], view_b.colour[row, col]
             seen &= (np.abs(theirs - mine) <= SAME_COLOUR * np.maximum(np.maximum(theirs, mine), 1e-6)).all(axis=-1)
@@ -137,10 +133,3 @@ def landing(view_a: SurfaceView, view_b: SurfaceView) -> Landing:
 
     over_row_bands(height, land)
     return Landing(rows=rows_out, cols=cols_out, seen=seen_out)
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    vectors = np.asarray(vectors, np.float32)
-    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(length > 0, vectors / np.where(length > 0, length, 1), 0.0).astype(np.float32)
