@@ -21,9 +21,15 @@ INTERRUPTED = False         # set by the batch command's SIGINT/SIGTERM handler
 def on_interrupt(signum, frame):
     """Ctrl-C or a farm's kill: only sets the flag. Raised inside Blender (a render, an engine's
     set-up), a KeyboardInterrupt is printed and swallowed there, so the job stops at the next
-    safe point instead (raise_if_interrupted: after each render, between stages and frames)."""
+    safe point instead (raise_if_interrupted: after each render, between stages and frames).
+    A SIGTERM is the stop watcher's alone where there is one (stopped_at_once): both would say so."""
     global INTERRUPTED
+    if signum == signal.SIGTERM and _WATCHED:
+        return
     INTERRUPTED = True
+
+
+_WATCHED = False     # a watcher thread ends the process on a SIGTERM (stopped_at_once)
 
 
 @contextlib.contextmanager
@@ -48,10 +54,13 @@ def stopped_at_once(out_dir: str, message: str):
     terminal = os.dup(2)             # the message reaches it while a render has stderr silenced
     watcher = threading.Thread(target=_watch_for_a_stop, args=(read_end, out_dir, message, terminal), daemon=True,
                                name="ssdo-stop")
+    global _WATCHED
     watcher.start()
+    _WATCHED = True
     try:
         yield
     finally:
+        _WATCHED = False
         signal.set_wakeup_fd(kept_fd)
         _restore(kept)
         os.close(write_end)          # the watcher reads the end of the pipe and returns

@@ -20,7 +20,7 @@ import os
 import bpy
 
 from ssdo_addon.files import exr_io
-from ssdo_addon.files.passes import as_rgba, load_passes, with_denoised_direct
+from ssdo_addon.files.passes import as_rgba, load_passes, with_denoised_direct, with_world_direct
 
 from .. import compat
 from . import console, overscan, pass_denoise, scene_inputs
@@ -120,6 +120,10 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
     transparent film, and the finished frame puts the world's radiance behind each pixel's coverage."""
     guard = SettingsGuard()
     hide_from_diffuse = not keep_world and engine_choice == "CYCLES" and scene.world is not None
+    # Eevee's frame with the world kept has the world's light traced apart (render_passes): the
+    # frame keeps Eevee's lamps, and the finished frame adds the world's light (FrameSource.world_light)
+    eevee_world_apart = keep_world and engine_choice == "EEVEE"
+    keep_world = keep_world and not eevee_world_apart
     black_world = not (keep_world or hide_from_diffuse)
     film_transparent = scene.render.film_transparent
     try:
@@ -154,6 +158,27 @@ def render_frame(scene, view_layer, engine_choice: str, samples: int, path: str,
                        background_in_image=keep_world or hide_from_diffuse)
 
 
+def world_light_by_cycles(scene, view_layer, samples: int, path: str, guard_band: float, denoise: bool,
+                          context_view=None):
+    """(H, W, 3): the world's light on each pixel, before albedo, with Cycles' exact shadows (no
+    lamp, no bounce, denoised as the pass render's light is), on the grid of the pass render with
+    the same guard band or context view: what Eevee's passes lack."""
+    passes, _, _ = render_passes(scene, view_layer, "CYCLES", samples, path, guard_band, True, denoise, context_view,
+                                 lamps=False)
+    return passes.diffuse_direct
+
+
+def _world_alone(guard, scene) -> None:
+    """No lamp renders, and no emitting surface is sampled as a light: the world's light alone."""
+    for obj in scene.objects:
+        if obj.type == "LIGHT" and not obj.hide_render:
+            guard.set(obj, "hide_render", True)
+    for material in bpy.data.materials:
+        settings = getattr(material, "cycles", None)
+        if settings is not None and getattr(settings, "emission_sampling", "NONE") != "NONE":
+            guard.set(settings, "emission_sampling", "NONE")
+
+
 def load_passes_frame(path: str, layer: str) -> dict:
     """Combined (RGBA) and Diffuse Color of one view layer of a frame render's EXR."""
     exr = exr_io.open_exr(path)
@@ -170,7 +195,8 @@ def load_passes_frame(path: str, layer: str) -> dict:
 
 
 def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str, guard_band: float = 0.0,
-                  keep_world: bool = True, denoise: bool = True, context_view=None, motion: bool = False):
+                  keep_world: bool = True, denoise: bool = True, context_view=None, motion: bool = False,
+                  lamps: bool = True):
     """Render `scene` from its camera into a multilayer EXR at `path` and read it.
 
     guard_band: border in percent of the frame (see overscan.py). context_view: (trace factor,
@@ -180,7 +206,17 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
     Diffuse Direct denoised by OpenImageDenoise (pass_denoise.py). motion: the Vector pass too
     (a shot's frames: what moves on its own, ssdo_addon/shot/motion.py). Returns (RenderPasses, border
     pixels, the camera the passes were rendered with), the camera read while the border is in place.
+
+    Eevee with the world kept renders the lamps alone (Eevee's world light has no shadows) and
+    Cycles the world's light beside it (world_light_by_cycles): Diffuse Direct is their sum, the
+    world's share in RenderPasses.world_direct. lamps False: the world's light alone.
     """
+    if engine_choice == "EEVEE" and keep_world:
+        passes, border, camera = render_passes(scene, view_layer, engine_choice, samples, path, guard_band, False,
+                                               denoise, context_view, motion)
+        world = world_light_by_cycles(scene, view_layer, samples, path.replace(".exr", "_world.exr"), guard_band,
+                                      denoise, context_view)
+        return with_world_direct(passes, world), border, camera
     guard = SettingsGuard()
     try:
         render = scene.render
@@ -197,6 +233,8 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         if not keep_world:
             _swap_in_black_world(guard, scene)
             guard.set(render, "film_transparent", True)    # its Combined's alpha: where the world shows
+        if not lamps:
+            _world_alone(guard, scene)
         guard.set(render, "use_compositing", False)
         only_layer(guard, scene, view_layer)
         only_read_passes(guard, view_layer)

@@ -14,7 +14,7 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import bpy
@@ -26,6 +26,7 @@ from ssdo_addon.estimators.beyond_frame import continuing_share
 from ssdo_addon.estimators.resolution import trace_factor
 from ssdo_addon.files import provenance
 from ssdo_addon.lighting.compute import trace_camera
+from ssdo_addon.lighting.crop import crop
 from ssdo_addon.lighting.frame_path import light_frame, report_lines
 from ssdo_addon.lighting.recipe import AUTO_CONTEXT_VIEW, PassContents, context_share
 from ssdo_addon.options import OPTIONS, pass_render_values
@@ -336,7 +337,12 @@ class SSDORun:
         """The world light SSDO brings (None where the passes trace it)."""
         start = time.perf_counter()
         environment = None
-        if contents.direct_has_world:
+        if contents.direct_has_world and pass_engine(self.scene, self.scene.ssdo) == "EEVEE":
+            # traced by Cycles beside Eevee's lamps (pass_render.render_passes); the world's own
+            # radiance is still the background, which Eevee's black-world frame lacks
+            environment, _ = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
+            self.notes.append("world: traced by Cycles beside Eevee's lamps")
+        elif contents.direct_has_world:
             self.notes.append("world: traced by the engine")
         else:
             environment, kind = scene_inputs.world_light(self.scene, report=lambda m: self.report("INFO", m))
@@ -363,6 +369,8 @@ class SSDORun:
             frame = pass_render.render_frame(self.scene, self.view_layer, engine,
                                              settings.pass_samples, path.replace(".exr", "_frame.exr"),
                                              keep_world=contents.direct_has_world)
+        if frame is not None and passes.world_direct is not None:      # the world's light, traced apart
+            frame = replace(frame, world_light=crop(passes.world_direct, border))
         cached = CachedPasses(fingerprint, passes, render_camera, border, camera, frame)
         STATE.cache[self.key] = cached
         STATE.dirty.discard(self.key)

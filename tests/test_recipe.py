@@ -65,15 +65,16 @@ def test_world_light_choice_names_the_pass_render():
         PassContents.for_world_light("sky")
 
 
-def test_auto_world_light_traces_with_cycles_and_uses_the_screen_with_eevee():
-    """Eevee's Diffuse Light holds its world probe's light, without traced sky shadows: auto swaps
-    the world out of an Eevee pass render and brings it in screen space instead."""
+def test_auto_world_light_is_traced_with_either_engine_and_screen_space_is_a_choice():
+    """The world's light with exact shadows: Cycles traces it in its own passes, and beside
+    Eevee's (whose Diffuse Light holds its world probe's light without sky shadows, which let the
+    sky into a window-lit room); screen space stays a stated choice."""
     from ssdo_addon.lighting.recipe import DEFAULT_WORLD_LIGHT
 
     assert DEFAULT_WORLD_LIGHT == "auto"
     assert PassContents.for_world_light("auto", "CYCLES") == NORMAL_RENDER
-    assert PassContents.for_world_light("auto", "EEVEE") == BLACK_WORLD_RENDER
-    assert PassContents.for_world_light("traced", "EEVEE") == NORMAL_RENDER     # a stated choice is kept
+    assert PassContents.for_world_light("auto", "EEVEE") == NORMAL_RENDER
+    assert PassContents.for_world_light("screen", "EEVEE") == BLACK_WORLD_RENDER     # a stated choice is kept
     with pytest.raises(SSDOInputError, match="pass engine"):
         PassContents.for_world_light("auto", "WORKBENCH")
 

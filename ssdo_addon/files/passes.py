@@ -33,6 +33,9 @@ class FrameSource:
     # The engine's own indirect light is in the image and cannot be taken out (Eevee: no Diffuse
     # Indirect pass, its world probe's light unshadowed in Diffuse Light): the frame is kept as is.
     own_light_inseparable: bool = False
+    # The world's light on diffuse surfaces (before albedo), traced apart, that `image` lacks:
+    # Eevee renders the lamps, Cycles the world (pipeline/pass_render.py); the finished frame adds it
+    world_light: np.ndarray | None = None
 
     @property
     def shows_world(self) -> bool:
@@ -63,6 +66,8 @@ class RenderPasses:
     # Blender's Vector pass, (H, W, 4): each pixel's motion in pixels (y up) towards the previous
     # frame (XY) and, negated, towards the next (ZW); a shot's pass render has it (shot/motion.py)
     vector: np.ndarray | None = None
+    # the world's share of diffuse_direct where it was traced apart (Cycles' world beside Eevee's lamps)
+    world_direct: np.ndarray | None = None
 
     def frame_source(self, world_in_image: bool):
         """The render these passes came from as a FrameSource, or None without Combined.
@@ -71,6 +76,9 @@ class RenderPasses:
         if self.combined is None or albedo is None:
             return None
         stated = self.attributes or {}
+        if self.world_direct is not None:       # the render's image has the lamps alone: the world apart
+            return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
+                               world_in_image=False, background_in_image=False, world_light=self.world_direct)
         return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
                            world_in_image=bool(stated.get(FRAME_WORLD_ATTRIBUTE, world_in_image)),
                            film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)),
@@ -250,6 +258,18 @@ def with_denoised_indirect(passes: RenderPasses, denoised_light) -> RenderPasses
     from dataclasses import replace
 
     return replace(passes, diffuse_indirect=indirect)
+
+
+def with_world_direct(passes: RenderPasses, world) -> RenderPasses:
+    """The passes with the world's light on each pixel (before albedo, (H, W, 3+), traced by
+    another render) added to their lamps-only Diffuse Direct, the senders' light with it."""
+    from dataclasses import replace
+
+    world = np.where(passes.mask[..., None], np.maximum(np.asarray(world, np.float32)[..., :3], 0), 0)
+    direct = (passes.diffuse_direct if passes.diffuse_direct is not None else 0) + world
+    return replace(passes, diffuse_direct=direct.astype(np.float32), world_direct=world.astype(np.float32),
+                   radiance=sender_radiance(direct, passes.diffuse_color, passes.emission)
+                   if passes.diffuse_color is not None else passes.radiance)
 
 
 def with_denoised_direct(passes: RenderPasses, denoised_light) -> RenderPasses:

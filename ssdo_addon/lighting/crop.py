@@ -8,8 +8,8 @@ from dataclasses import replace
 
 RESULT_LAYERS = ("direct", "indirect", "ao", "lit")
 PASS_FIELDS = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
-               "combined", "diffuse_indirect", "vector")
-FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect")
+               "combined", "diffuse_indirect", "vector", "world_direct")
+FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect", "world_light")
 
 
 def crop(array, border):

@@ -108,6 +108,8 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
         return FinishedFrame(_in_bands(image.shape[:2], lambda rows: (image[rows],)), RENDER_KEPT)
     albedo = np.asarray(source.diffuse_color, np.float32)
     light = bounce_light(lighting, geometry, source.world_in_image)
+    if source.world_light is not None:        # the world's light, traced apart from the image's lamps
+        light = light + spread_into_edges(np.asarray(source.world_light, np.float32), geometry)
     own = source.diffuse_indirect
     replaced = own is not None and bool(np.any(own))
     black_world = not source.shows_world and not source.film_transparent and background is not None

@@ -34,14 +34,16 @@ from .compute import compute_ssdo
 from .finished_frame import finished_frame, world_background
 
 WORLD_LIGHTS = ("traced", "screen")
-# What a user chooses: one of WORLD_LIGHTS, or "auto", which picks by the engine that renders the
-# passes (the benchmark, docs/how-it-works.md "World light"): Cycles traces the world's light with exact shadows
-# and wins on every scene once its sky shadows are denoised; Eevee's Diffuse Light holds the world
-# probe's light with no traced sky shadows, which measured worse than Eevee's own image outdoors,
-# where SSDO's screen-space world light beat both.
+# What a user chooses: one of WORLD_LIGHTS, or "auto": traced, with either pass engine (the
+# benchmark, docs/how-it-works.md "World light"). Cycles traces the world's light with exact
+# shadows in its own pass render and wins on every scene once its sky shadows are denoised. Eevee's
+# Diffuse Light holds the world probe's light with no sky shadows, and SSDO's screen-space world
+# light lets the sky through every wall no view holds (a window-lit room 1.7x the truth's mean),
+# so with Eevee's passes Cycles traces the world's light alone beside them (no lamp, no bounce:
+# pipeline/pass_render.py), 0.40 -> 0.13 in that room, under no GI's 0.25.
 WORLD_LIGHT_CHOICES = ("auto",) + WORLD_LIGHTS
 DEFAULT_WORLD_LIGHT = "auto"
-AUTO_WORLD_LIGHT = {"CYCLES": "traced", "EEVEE": "screen"}
+AUTO_WORLD_LIGHT = {"CYCLES": "traced", "EEVEE": "traced"}
 BLACK = UniformEnvironment((0.0, 0.0, 0.0))
 
 
