@@ -638,23 +638,24 @@ def scenario_pass_file():
 
 def scenario_eevee():
     """The passes rendered by Eevee (small: software GL is slow here), for an Eevee scene at the
-    default Pass Engine (the scene's), then Cycles' once the scene renders with Cycles."""
+    default Pass Engine (the scene's), then Cycles' once the scene renders with Cycles: the room
+    lit by the sun through a window, whose sky reaches it through the window alone."""
     addon = install()
-    scene = open_sample("object_on_ground", 32, 24)
+    scene = open_sample("window_interior", 48, 36)
     scene.render.engine = addon.compat.eevee_engine_id()
     result["pass_engine"] = scene.ssdo.pass_engine
-    scene.ssdo.pass_samples = 1
     before = snapshot(scene)
     result["run"] = run_operator("render")
     result["restored"] = snapshot(scene) == before
     result["ao"] = image_stats("SSDO AO")
-    result["direct"] = image_stats("SSDO Direct")
     result["world_light"] = scene.ssdo.world_light
     result["context_view"] = scene.ssdo.context_view
     result["report"] = scene.ssdo.last_report
+    result["eevee_mean"] = float(image_pixels("SSDO Combined").reshape(-1, 4)[:, :3].mean())
     scene.render.engine = "CYCLES"
     result["cycles_run"] = run_operator("render")
     result["cycles_report"] = scene.ssdo.last_report
+    result["cycles_mean"] = float(image_pixels("SSDO Combined").reshape(-1, 4)[:, :3].mean())
 
 
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",

@@ -401,16 +401,18 @@ def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, exten
     assert result["user_passes_back"] is True
 
 
-def test_eevee_renders_the_passes(python, extension_zip, tmp_path):
+def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python, extension_zip, tmp_path):
     """One tiny Eevee run per Blender: software GL takes ~20 s even at 32x24 here. The default world
-    light (auto) takes the world out of Eevee's passes and brings it in screen space."""
+    light (auto) takes the world out of Eevee's passes and has Cycles trace it alone beside them,
+    so the window-lit room is as bright as with Cycles' passes (in screen space the sky came in
+    through every wall out of view: 1.7x the truth's mean at 160x120)."""
     result = run_scenario(python, "eevee", extension_zip, tmp_path, timeout=900)
     assert result["run"] == "ok" and result["restored"]
     assert result["pass_engine"] == "SCENE" and "passes: Eevee" in result["report"], result["report"]
     assert result["cycles_run"] == "ok" and "passes: Cycles" in result["cycles_report"]    # not the cache
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
-    assert result["world_light"] == "AUTO" and "world: screen space" in result["report"]
-    assert result["direct"]["max"] > 0.1                   # SSDO Direct holds the sky
+    assert result["world_light"] == "AUTO" and "world: traced by Cycles beside Eevee's lamps" in result["report"]
+    assert 0.8 < result["eevee_mean"] / result["cycles_mean"] < 1.25, result
     # Auto Context: the ground runs on past the frame's border, seen by the object's sides
     assert result["context_view"] == 0.0 and "Auto Context: " in result["report"], result["report"]
     assert "a 25 % context view" in result["report"] and "context render" in result["report"]

@@ -259,8 +259,9 @@ def find_pass(exr: ExrChannels, layer: str, kind: str, override: str | None = No
                 return names
             if kind == "combined" and all(f"{stem}.{c}" in exr.channels for c in "RGB"):
                 return [f"{stem}.{c}" for c in "RGB"]
-            if kind == "vector" and all(f"{stem}.{c}" in exr.channels for c in "RGBA"):   # a File Output node's
-                return [f"{stem}.{c}" for c in "RGBA"]
+            for spelled in ("RGBA", "XYZ"):     # a File Output node's: 5.x keeps a 3D vector's XYZ alone
+                if kind == "vector" and all(f"{stem}.{c}" in exr.channels for c in spelled):
+                    return [f"{stem}.{c}" for c in spelled]
     if override:
         raise SSDOInputError(
             f"{exr.path}: no channels {override}.{'/'.join(wanted)} for the {kind.replace('_', ' ')} pass")

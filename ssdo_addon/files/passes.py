@@ -63,7 +63,7 @@ class RenderPasses:
     attributes: dict | None = None          # the header's ssdo* statements (exr_io.open_exr)
 
     frame_diffuse_color: np.ndarray | None = None   # FRAME_ALBEDO, when the file has it
-    # Blender's Vector pass, (H, W, 4): each pixel's motion in pixels (y up) towards the previous
+    # Blender's Vector pass, (H, W, 4 or 3): each pixel's motion in pixels (y up) towards the previous
     # frame (XY) and, negated, towards the next (ZW); a shot's pass render has it (shot/motion.py)
     vector: np.ndarray | None = None
     # the world's share of diffuse_direct where it was traced apart (Cycles' world beside Eevee's lamps)

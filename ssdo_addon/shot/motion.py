@@ -41,10 +41,12 @@ def moving_mask(passes, camera, before=None, after=None) -> np.ndarray | None:
     if passes.vector is None or (before is None and after is None):
         return None
     moving = np.zeros(passes.mask.shape, bool)
-    for other, stated in ((before, passes.vector[..., :2]), (after, -passes.vector[..., 2:])):
-        if other is None:
+    # a Vector pass of three channels (Blender 5's File Output keeps a vector's XYZ) lacks the next
+    # frame's y: the x it has is compared alone
+    for other, stated in ((before, passes.vector[..., :2]), (after, -passes.vector[..., 2:4])):
+        if other is None or stated.shape[-1] == 0:
             continue
-        expected = camera_motion(passes.position, passes.mask, camera, other)
+        expected = camera_motion(passes.position, passes.mask, camera, other)[..., :stated.shape[-1]]
         off = np.linalg.norm(stated - expected, axis=-1)
         limit = MOTION_TOLERANCE + MOTION_SHARE * np.linalg.norm(expected, axis=-1)
         moving |= passes.mask & ~(off <= limit)           # NaN (behind the other camera) counts as moving
