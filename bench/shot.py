@@ -238,14 +238,31 @@ def measure_shot(blender, name, config, folder, log) -> dict:
                                              seconds=float(ref["seconds"]) / (2 * config.frames))
     rows["converged render"] = dict(temporal_scores(lights(references), geometries, references, references),
                                     seconds=float(ref["seconds"]) / config.frames)
-    return dict(scene=name, rows=rows, record_bytes=record_bytes, strip=_strip(ssdo, references, geometries))
+    return dict(scene=name, rows=rows, record_bytes=record_bytes, strip=_strip(ssdo, lights, geometries))
 
 
-def _strip(ssdo, references, geometries) -> dict:
-    """Frames for the README's strip: the converged frames, SSDO alone and SSDO over the shot."""
+# The strip's change rows: the relative change of light from the frame before, red brighter and
+# blue darker, full colour at CHANGE_SCALE.
+CHANGE_SCALE = 0.1
+
+
+def _strip(ssdo, lights, geometries) -> dict:
+    """The README's strip: SSDO's frames lit alone and over the shot, each with its change of
+    light from the frame before on the points both see."""
     default = max(w for w in ssdo if w <= 3)
-    return {"converged": np.stack(references), "alone": np.stack(ssdo[0][0]), "shot": np.stack(ssdo[default][0]),
-            "window": default}
+    strip = {"window": default}
+    for key, window in (("alone", 0), ("shot", default)):
+        images = ssdo[window][0]
+        light = lights(images)
+        changes = [np.zeros(images[0].shape[:2] + (3,), np.float32)]
+        for before, after, g_before, g_after in zip(light, light[1:], geometries, geometries[1:]):
+            rows, cols, seen = shared_points(g_after, g_before)
+            now, then = after.mean(axis=-1), before.mean(axis=-1)[rows, cols]
+            change = np.where(seen, (now - then) / max(float(now[seen].mean()), 1e-12), 0) / CHANGE_SCALE
+            changes.append(np.stack([np.clip(change, 0, 1), np.zeros_like(change), np.clip(-change, 0, 1)],
+                                    -1).astype(np.float32))
+        strip[key], strip[key + " change"] = np.stack(images), np.stack(changes)
+    return strip
 
 
 # -- the report ----------------------------------------------------------------------------------------
@@ -273,19 +290,27 @@ STRIP_FRAMES = 4
 
 
 def write_strip(shots, path, view) -> None:
-    """Rows: converged, SSDO alone, SSDO over the shot; columns: STRIP_FRAMES consecutive frames
-    from the middle of the first shot."""
-    from ssdo_addon.files.preview import write_preview
+    """Rows: SSDO alone, its change from the frame before, SSDO over the shot, its change;
+    columns: STRIP_FRAMES consecutive frames from the middle of the first shot. The frames through
+    the scene's view transform, the change maps as they are (red brighter, blue darker)."""
+    import OpenImageIO as oiio
+
+    from ssdo_addon.files.display import display_codes
 
     strip = shots[0]["strip"]
-    first = max(0, (len(strip["converged"]) - STRIP_FRAMES) // 2)
+    first = max(1, (len(strip["alone"]) - STRIP_FRAMES) // 2)
     rows = []
-    for key in ("converged", "alone", "shot"):
-        frames = strip[key][first:first + STRIP_FRAMES]
-        rgba = np.concatenate([np.concatenate([f[..., :3], np.ones(f.shape[:2] + (1,), np.float32)], -1)
-                               for f in frames], axis=1)
-        rows.append(rgba)
-    write_preview(path, np.concatenate(rows, axis=0).astype(np.float32), view=view)
+    for key in ("alone", "alone change", "shot", "shot change"):
+        frames = np.concatenate(list(strip[key][first:first + STRIP_FRAMES]), axis=1)[..., :3]
+        if key.endswith("change"):
+            rows.append(np.round(np.clip(frames, 0, 1) * 255).astype(np.uint8))
+        else:
+            rows.append(display_codes(np.ascontiguousarray(frames, np.float32), view)[..., :3])
+    image = np.ascontiguousarray(np.concatenate(rows, axis=0))
+    out = oiio.ImageBuf(oiio.ImageSpec(image.shape[1], image.shape[0], 3, oiio.UINT8))
+    out.set_pixels(oiio.ROI(), image)
+    if not out.write(path):
+        raise RuntimeError(f"cannot write {path}: {out.geterror()}")
 
 
 def run(blender, config, folder, log) -> dict:

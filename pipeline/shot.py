@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import os
 import time
+from dataclasses import replace
 
 import bpy
 
@@ -46,8 +47,22 @@ def trace(scene, view_layer, frame: int, report) -> ShotRecord:
     lit = run.lit
     before, after = (_camera_at(scene, frame + step, lit.window) for step in (-1, 1))
     scene.frame_set(frame)
-    return ShotRecord(frame, lit, run.written_by["environment"], moving=moving_mask(lit.passes, lit.camera, before, after),
-                      extra={"written_by": run.written_by, "notes": run.notes, "timings": run.timings})
+    moving = moving_mask(lit.passes, lit.camera, before, after)
+    return ShotRecord(frame, _kept(lit), run.written_by["environment"], moving=moving,
+                      extra={"written_by": _written_by(scene, run.written_by), "notes": run.notes,
+                             "timings": run.timings})
+
+
+def _kept(lit):
+    """What of a lit frame its record keeps: not what finishing it makes again (its lit image and
+    finished frame, frame_path.relit) nor the Vector pass once read (the record's `moving`)."""
+    return replace(lit, passes=replace(lit.passes, vector=None),
+                   lighting=replace(lit.lighting, lit=None, combined=None))
+
+
+def _written_by(scene, written_by: dict) -> dict:
+    """What writing the frame takes; the context view only where its EXR carries it (EXR Passes)."""
+    return written_by if scene.ssdo.exr_passes else dict(written_by, context=None)
 
 
 def _camera_at(scene, frame: int, window):
