@@ -5,10 +5,12 @@
 Contenders, each against bench.frame_quality's cached converged whole frame (Cycles, the scenes'
 own bounces): Eevee's own frame at 16 samples; Apply on Render on that same Eevee render (the
 render's image with SSDO's bounce added: Eevee writes no Diffuse Indirect pass, and its Diffuse
-Light keeps its world probe's light); Render SSDO with Eevee passes (World Light Auto: screen space,
-the pass render's world black and SSDO's screen-space world light in its place, the filtered frame
-render by Eevee too, Auto Context: a 25 % context view where surfaces run on past the frame's
-border), and without the context view or with one bounce. Eevee's render times here are software GL's, not a GPU's.
+Light keeps its world probe's light); Render SSDO with Eevee passes (World Light Auto: Eevee renders
+the lamps with a black world, Cycles the world's light alone beside them, the filtered frame render
+by Eevee too, Auto Context: a 25 % context view where surfaces run on past the frame's border), with
+World Light Screen Space (the world black in Eevee's passes, SSDO's screen-space world light in its
+place), Cycles with no diffuse bounce (no GI), and (without --quick) without the context view or
+with one bounce. Eevee's render times here are software GL's, not a GPU's.
 """
 
 from __future__ import annotations
@@ -79,6 +81,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.eevee_frames")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
+    parser.add_argument("--quick", action="store_true", help="the world-light rows alone (own, Apply on Render, "
+                                                               "the default, screen space, no GI)")
     args = parser.parse_args(argv)
     from . import blender_runs as blender
 
@@ -92,13 +96,19 @@ def main(argv=None) -> int:
             masks = regions(applied["mask"])
             rows = {"Eevee's own frame": applied["own"], "Apply on Render (Eevee's image + SSDO's bounce)":
                     applied["finished"],
-                    "Render SSDO, Eevee passes (the default: world in screen space, 4 bounces, Auto Context: "
-                    "25 % context view where surfaces run past the border)": render_ssdo_frame(blender, name, FULL),
+                    "Render SSDO, Eevee passes (the default: the world's light traced by Cycles beside Eevee's "
+                    "lamps, 4 bounces, Auto Context)": render_ssdo_frame(blender, name, FULL),
+                    "... World Light Screen Space (the default before: SSDO brings the world in screen space)":
+                        render_ssdo_frame(blender, name, FULL, world_light="SCREEN"),
+                    "no GI (Cycles 16 spp, 0 diffuse bounces, denoised)":
+                        frame_quality.cycles_frame(blender, name, FULL, folder, diffuse_bounces=0)[0][..., :3]}
+            if not args.quick:
+                rows.update({
                     "... Auto Context off (no context view)": render_ssdo_frame(blender, name, FULL, auto_context=False),
                     "... one diffuse bounce, no context view": render_ssdo_frame(blender, name, FULL, auto_context=False,
                                                                                diffuse_bounces=1),
                     "... one diffuse bounce, 25 % context view": render_ssdo_frame(blender, name, FULL,
-                                                                                 diffuse_bounces=1, context_view=25.0)}
+                                                                                 diffuse_bounces=1, context_view=25.0)})
             results[name] = {label: scores(image, ref, masks) for label, image in rows.items()}
             log(f"{name}: " + "; ".join(f"{label}: {r['rmse_whole']:.3f}" for label, r in results[name].items()))
     lines = ["# Eevee users' finished frames", "",

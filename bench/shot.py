@@ -2,6 +2,7 @@
 
     python -m bench.shot --out DIR           # 3 shots of 8 frames at 320x180 (about 30 minutes on 2 cores)
     python -m bench.shot --out DIR --smoke   # one shot of 3 frames at 64x36 (CI)
+    python -m bench.shot --blend-cost 1920x1080   # the finish's seconds per neighbour (no Blender)
 
 The shots are the sample scenes room_pan (a pan and dolly that takes a red wall out of a closed
 room's frame), street_dolly (a dolly down a sunlit street at eye height) and moving_crate (a crate
@@ -322,11 +323,49 @@ def run(blender, config, folder, log) -> dict:
                 seconds=time.perf_counter() - start)
 
 
+def blend_cost(width: int, height: int, neighbours: int = 2) -> dict:
+    """Seconds of the finish's parts for one neighbour at a size, on analytic boxes seen by a
+    moving camera (scene/synthetic.py): its landing, its blend, and reading its record."""
+    import pickle
+
+    from ssdo_addon.scene.synthetic import Box, look_at_camera, render_boxes
+    from ssdo_addon.shot.blend import blended_light
+    from ssdo_addon.shot.surfaces import SurfaceView, landing
+
+    boxes = [Box((-6, -6, -1), (6, 6, 0), (0.5, 0.5, 0.5)), Box((-6, 2, 0), (6, 2.5, 3), (0.5, 0.5, 0.5)),
+             Box((-6.5, -6, 0), (-6, 2, 3), (0.8, 0.1, 0.1))]
+    rng = np.random.default_rng(1)
+    views = []
+    for frame in range(neighbours + 1):
+        camera = look_at_camera((2.0 + 0.2 * frame, -5.0, 2.0), (-2.0 + 0.3 * frame, 0.5, 0.8), width, height)
+        surfaces = render_boxes(camera, boxes)
+        light = rng.random((height, width, 3), dtype=np.float32)
+        views.append(SurfaceView(camera=camera, position=surfaces.position, normal=surfaces.normal,
+                                 mask=surfaces.mask, direct=light, indirect=light, engine_light=light[..., 0],
+                                 lights_key="", colour=surfaces.radiance))
+    start = time.perf_counter()
+    landing(views[0], views[1])
+    landed = time.perf_counter() - start
+    start = time.perf_counter()
+    blended_light(views[0], [(offset, view) for offset, view in enumerate(views[1:], 1)])
+    blended = (time.perf_counter() - start) / neighbours
+    start = time.perf_counter()
+    pickle.loads(pickle.dumps(views[1], protocol=pickle.HIGHEST_PROTOCOL))
+    return dict(landing=landed, blend_per_neighbour=blended, record_round_trip=time.perf_counter() - start)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--out", type=Path)
     parser.add_argument("--smoke", action="store_true")
+    parser.add_argument("--blend-cost", metavar="WxH")
     args = parser.parse_args(argv)
+    if args.blend_cost:
+        width, height = (int(v) for v in args.blend_cost.split("x"))
+        print(json.dumps({k: round(v, 3) for k, v in blend_cost(width, height).items()}))
+        return 0
+    if args.out is None:
+        parser.error("--out is required")
     from . import blender_runs as blender
 
     config = SMOKE if args.smoke else FULL
