@@ -48,3 +48,16 @@ def test_smoke_run_writes_the_table_the_plot_and_the_verdicts(tmp_path):
                            capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert (tmp_path / "results.md").read_text() == table
+
+
+@pytest.mark.skipif(importlib.util.find_spec("bpy") is None, reason="bench.shot needs bpy")
+def test_the_shot_benchmarks_smoke_run_measures_every_window_against_cycles(tmp_path):
+    completed = subprocess.run([sys.executable, "-m", "bench.shot", "--out", str(tmp_path), "--smoke"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=900,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert completed.returncode == 0, completed.stdout[-3000:] + completed.stderr[-3000:]
+    table = (tmp_path / "shot.md").read_text()
+    for row in ("| SSDO, shot window 0 |", "| SSDO, shot window 1 |", "| Cycles 16 spp + OIDN |",
+                "| converged render, one half |", "A frame's record"):
+        assert row in table
+    assert (tmp_path / "shot_strip.png").stat().st_size > 1000
