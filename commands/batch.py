@@ -7,6 +7,7 @@ DIR/<scene>_<frame>.exr (SSDO layers, the finished frame SSDO Combined, camera; 
 of the finished frame through the scene's view transform.
 """
 
+import contextlib
 import os
 import shutil
 import sys
@@ -24,7 +25,7 @@ from ssdo_addon.shot.records import has_record
 from ssdo_addon.shot.shot_path import window_of
 
 from ..pipeline.run import STATE, SSDORun, clear_cache
-from ..pipeline.shot import Records, finish, shot_key, trace
+from ..pipeline.shot import Records, finish, job_folder, shot_key, trace
 from ..properties import set_from_command
 
 INTERRUPTED = "interrupted; frames finished so far are complete, no partial file was left"
@@ -94,64 +95,79 @@ def render_frames(blend_path, out_dir, frames=None, overrides=None, log=_log, sk
 
 
 def _render_shot(scene, frames, shot, out_dir, log, skip_existing, stage, records_folder, key) -> list[str]:
-    """The frames of a shot, each finished with its window's light (render_frames' stages)."""
+    """The frames of a shot, each finished with its window's light (render_frames' stages). A
+    frame that fails is reported in one line where it fails (its stage's task then fails) and
+    keeps no record: its neighbours go on without it."""
     window = scene.ssdo.shot_window
     view_layer = bpy.context.view_layer
-    records = Records(records_folder or tempfile.mkdtemp(prefix="shot_", dir=STATE.temp_folder()), key)
-    report = lambda level, message: console.raise_if_interrupted()      # between stages
-    complete = lambda frame: all(os.path.isfile(path) for path in frame_outputs(out_dir, scene.name, frame))
-    if stage == "trace":
-        for frame in frames:
-            console.raise_if_interrupted()
-            # needed while a frame of its window (itself included) is still to be written
-            window_frames = [frame] + [other for _, other in window_of(shot, shot.index(frame), window)]
-            if skip_existing and all(complete(other) for other in window_frames):
-                continue
-            if not has_record(records.folder, frame, key):
-                records.save(_traced(scene, view_layer, frame, report, log))
-        return []
-    todo = [frame for frame in frames if not (skip_existing and complete(frame))]
-    for frame in sorted(set(frames) - set(todo), key=shot.index):
-        log(f"ssdo: frame {frame}: complete already, skipped ({os.path.basename(frame_outputs(out_dir, scene.name, frame)[0])})")
-    traced: set = set()
-    written, failed = [], []
-    for frame in todo:
+    # a job's records apart from another's that shares the output folder (pipeline/shot.job_folder)
+    records = Records(job_folder(records_folder or tempfile.mkdtemp(prefix="shot_", dir=STATE.temp_folder()), key), key)
+    index = {frame: position for position, frame in enumerate(shot)}
+    paths = lambda frame: frame_outputs(out_dir, scene.name, frame)
+    complete = lambda frame: all(os.path.isfile(path) for path in paths(frame))
+    window_frames = lambda frame: [frame] + [other for _, other in window_of(shot, index[frame], window)]
+    failed, written = [], []
+
+    def traced(frame) -> None:
+        """`frame` rendered and lit alone into its record, or its failure said."""
         console.raise_if_interrupted()
-        index = shot.index(frame)
-        if stage == "all":
-            # this frame's window traced (each frame once, in shot order), the records no frame
-            # still to finish needs dropped
-            for other in shot[:index + window + 1]:
-                if other not in traced and abs(shot.index(other) - index) <= window:
-                    records.save(_traced(scene, view_layer, other, report, log))
-                    traced.add(other)
-            for other in [f for f in traced if shot.index(f) < index - window]:
-                records.drop(other)
-                traced.discard(other)
         start = time.perf_counter()
-        record = records.load(frame)
+        record = trace(scene, view_layer, frame, paths(frame)[0],
+                       report=lambda level, message: console.raise_if_interrupted())      # between stages
         if record.lit is None:
             log(f"ssdo: error: frame {frame}: {record.extra['error']}")
             failed.append(frame)
-            continue
-        path, preview = frame_outputs(out_dir, scene.name, frame)
-        summary = finish(scene, view_layer, record, records.neighbours(shot, frame, window), path)
-        log(f"ssdo: frame {frame}: wrote {path} and {os.path.basename(preview)} in "
-            f"{time.perf_counter() - start:.2f} s ({summary})")
-        written.append(path)
+            records.failed.add(frame)
+            return
+        records.save(record)
+        log(f"ssdo: frame {frame}: rendered and lit in {time.perf_counter() - start:.2f} s")
+
+    if stage == "trace":
+        for frame in frames:
+            # needed while a frame of its window (itself included) is still to be written; a
+            # re-run (--skip-existing) keeps the records this job already has
+            if skip_existing and (all(complete(other) for other in window_frames(frame))
+                                  or has_record(records.folder, frame, key)):
+                continue
+            traced(frame)
+    else:
+        todo = [frame for frame in frames if not (skip_existing and complete(frame))]
+        for frame in sorted(set(frames) - set(todo), key=index.get):
+            log(f"ssdo: frame {frame}: complete already, skipped ({os.path.basename(paths(frame)[0])})")
+        done: set = set()
+        for frame in todo:
+            if stage == "all":
+                # this frame's window traced (each frame once, in shot order), the records no
+                # frame still to finish needs dropped
+                for other in shot[max(0, index[frame] - window):index[frame] + window + 1]:
+                    if other not in done:
+                        traced(other)
+                        done.add(other)
+                for other in shot[max(0, index[frame] - 2 * window - 1):max(0, index[frame] - window)]:
+                    records.drop(other)
+            if frame not in records.failed and _finished(scene, view_layer, records, shot, frame, window,
+                                                         paths(frame), log, failed):
+                written.append(paths(frame)[0])
     if stage == "all":
         shutil.rmtree(records.folder, ignore_errors=True)
     if failed:
-        raise FramesFailed(failed)
+        raise FramesFailed(sorted(set(failed), key=index.get))
     return written
 
 
-def _traced(scene, view_layer, frame, report, log):
+def _finished(scene, view_layer, records, shot, frame, window, paths, log, failed) -> bool:
+    """One frame finished with its window's light and written (True), or its failure said."""
+    console.raise_if_interrupted()
     start = time.perf_counter()
-    record = trace(scene, view_layer, frame, report)
-    if record.lit is not None:
-        log(f"ssdo: frame {frame}: rendered and lit in {time.perf_counter() - start:.2f} s")
-    return record
+    try:
+        summary = finish(scene, view_layer, records.load(frame), records.neighbours(shot, frame, window), paths[0])
+    except SSDOInputError as error:
+        log(f"ssdo: error: frame {frame}: {error}")
+        failed.append(frame)
+        return False
+    log(f"ssdo: frame {frame}: wrote {paths[0]} and {os.path.basename(paths[1])} in "
+        f"{time.perf_counter() - start:.2f} s ({summary})")
+    return True
 
 
 class FramesFailed(Exception):
@@ -166,6 +182,11 @@ def main(blend_path, out_dir, frames, overrides, verbose=False, skip_existing=Fa
          records=None) -> int:
     """The render command's exit code: 0 done, 2 the user's input, 130 interrupted, 1 a bug."""
     def work():
+        if stage == "clean":          # the job's records alone: no scene opens
+            shutil.rmtree(job_folder(records, shot_key(blend_path, overrides)), ignore_errors=True)
+            with contextlib.suppress(OSError):
+                os.rmdir(records)      # the folder, once no other job's records are in it
+            return 0
         try:
             render_frames(blend_path, out_dir, frames, overrides, skip_existing=skip_existing, shot=shot,
                           stage=stage, records=records)

@@ -50,9 +50,10 @@ def build_parser() -> _Parser:
     render.add_argument("--shot", metavar="FRAMES",
                         help="the whole shot --frames belongs to, when a farm task renders a part of it: each frame "
                              "is lit with the frames of its Shot Window in the shot (default: --frames)")
-    render.add_argument("--stage", choices=("all", "trace", "finish"), default="all",
+    render.add_argument("--stage", choices=("all", "trace", "finish", "clean"), default="all",
                         help="trace: render and light --frames alone into --records; finish: finish and write them "
-                             "from there with their shot's light (a farm's two steps); all: both (the default)")
+                             "from there with their shot's light (a farm's two steps); clean: remove this job's "
+                             "records; all: trace and finish here (the default)")
     render.add_argument("--records", type=PATH, metavar="DIR",
                         help="the folder a shot's frames wait in between --stage trace and finish")
     render.add_argument("-v", "--verbose", action="store_true", help="show Blender's own render output too")
@@ -114,7 +115,7 @@ def run_render(args) -> int:
 def _shot(args, frames):
     """The shot's frames (--shot, else --frames), its stage checked against them and --records."""
     shot = parse_frames(args.shot) if args.shot else frames
-    if args.shot and not frames:
+    if args.shot and not frames and args.stage != "clean":
         raise SSDOInputError("--shot needs --frames: the part of the shot to render")
     if shot and frames and not set(frames) <= set(shot):
         outside = sorted(set(frames) - set(shot))
@@ -122,7 +123,7 @@ def _shot(args, frames):
     if args.stage != "all" and not args.records:
         raise SSDOInputError(f"--stage {args.stage} needs --records DIR: where the shot's frames wait between stages")
     if args.records and args.stage == "all":
-        raise SSDOInputError("--records is for --stage trace or finish (a farm's two steps)")
+        raise SSDOInputError("--records is for --stage trace, finish or clean (a farm's steps)")
     if args.records:
         if args.records.exists() and not args.records.is_dir():
             raise SSDOInputError(f"--records {args.records} is a file; name a folder (it is made if missing)")

@@ -295,9 +295,43 @@ steps:
       actions:
         onRun:
           command: bash
-          args: ["{{Task.File.Clean}}"]
+          args: ["{{Task.File.Run}}"]
       embeddedFiles:
-        - name: Clean
+        - name: Run
           type: TEXT
           data: |
-            rm -rf "{{Param.OutputDir}}/.ssdo-shot"
+            set -u
+            cd "{{Param.AddonDir}}" || { echo "ssdo: error: AddonDir {{Param.AddonDir}} is not a folder"; exit 2; }
+            args=(render "{{Param.SceneFile}}" --out "{{Param.OutputDir}}" --shot "{{Param.Frames}}" --stage clean --records "{{Param.OutputDir}}/.ssdo-shot")
+            # BEGIN declared settings (farm/declared_settings.py)
+            [ -n "{{Param.Mode}}" ] && args+=(--mode "{{Param.Mode}}")
+            [ -n "{{Param.Samples}}" ] && args+=(--samples "{{Param.Samples}}")
+            [ -n "{{Param.Radius}}" ] && args+=(--radius "{{Param.Radius}}")
+            [ -n "{{Param.Bounce}}" ] && args+=(--bounce "{{Param.Bounce}}")
+            [ -n "{{Param.DiffuseBounces}}" ] && args+=(--diffuse-bounces "{{Param.DiffuseBounces}}")
+            [ -n "{{Param.Steps}}" ] && args+=(--steps "{{Param.Steps}}")
+            [ -n "{{Param.Thickness}}" ] && args+=(--thickness "{{Param.Thickness}}")
+            [ -n "{{Param.Resolution}}" ] && args+=(--resolution "{{Param.Resolution}}")
+            [ "{{Param.Denoise}}" = "true" ] && args+=(--denoise)
+            [ "{{Param.Denoise}}" = "false" ] && args+=(--no-denoise)
+            [ -n "{{Param.Smoothing}}" ] && args+=(--smoothing "{{Param.Smoothing}}")
+            [ -n "{{Param.Seed}}" ] && args+=(--seed "{{Param.Seed}}")
+            [ -n "{{Param.WorldLight}}" ] && args+=(--world-light "{{Param.WorldLight}}")
+            [ -n "{{Param.PassEngine}}" ] && args+=(--pass-engine "{{Param.PassEngine}}")
+            [ -n "{{Param.PassSamples}}" ] && args+=(--pass-samples "{{Param.PassSamples}}")
+            [ "{{Param.DenoisePasses}}" = "true" ] && args+=(--denoise-passes)
+            [ "{{Param.DenoisePasses}}" = "false" ] && args+=(--no-denoise-passes)
+            [ "{{Param.FilteredFrame}}" = "true" ] && args+=(--filtered-frame)
+            [ "{{Param.FilteredFrame}}" = "false" ] && args+=(--no-filtered-frame)
+            [ -n "{{Param.GuardBand}}" ] && args+=(--guard-band "{{Param.GuardBand}}")
+            [ -n "{{Param.ContextView}}" ] && args+=(--context-view "{{Param.ContextView}}")
+            [ "{{Param.AutoContext}}" = "true" ] && args+=(--auto-context)
+            [ "{{Param.AutoContext}}" = "false" ] && args+=(--no-auto-context)
+            [ "{{Param.AoLayer}}" = "true" ] && args+=(--ao-layer)
+            [ "{{Param.AoLayer}}" = "false" ] && args+=(--no-ao-layer)
+            [ "{{Param.ExrPasses}}" = "true" ] && args+=(--exr-passes)
+            [ "{{Param.ExrPasses}}" = "false" ] && args+=(--no-exr-passes)
+            [ -n "{{Param.ExrCodec}}" ] && args+=(--exr-codec "{{Param.ExrCodec}}")
+            [ -n "{{Param.ShotWindow}}" ] && args+=(--shot-window "{{Param.ShotWindow}}")
+            # END declared settings
+            exec "{{Param.Python}}" "{{Param.AddonDir}}" "${args[@]}" 2>&1

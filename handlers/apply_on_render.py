@@ -98,7 +98,10 @@ def on_render_init(scene, *_):
     guard = SettingsGuard()
     folder = tempfile.mkdtemp(prefix="ssdo_frames_", dir=bpy.app.tempdir or None)
     try:
+        # a shot needs the Vector pass, which Blender writes only without motion blur
         shot = scene.ssdo.shot_window > 0 and not scene.render.use_motion_blur
+        if scene.ssdo.shot_window > 0 and not shot:
+            print(f"SSDO: {ALONE_NOTE}", flush=True)
         for layer in layers:
             pass_render.enable_passes(guard, layer, frame=True)
             if shot:
@@ -112,7 +115,7 @@ def on_render_init(scene, *_):
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
     _failed[scene.name_full] = []
     _lit[scene.name_full] = []
-    if scene.ssdo.shot_window > 0:
+    if shot:
         _shots[scene.name_full] = RenderShot(folder, scene.ssdo.shot_window)
     load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
 
@@ -191,9 +194,16 @@ def _light_or_record(scene, label: str, light) -> None:
 
 
 @persistent
-def on_render_done(scene, *_):
+def on_render_cancel(scene, *_):
+    """Esc: the frames written stay as they are (each lit alone or already finished); none is
+    finished now, so the cancel returns at once."""
+    on_render_done(scene, cancelled=True)
+
+
+@persistent
+def on_render_done(scene, *_, cancelled: bool = False):
     shot = _shots.pop(scene.name_full, None)
-    if shot is not None and scene.name_full in _captures:
+    if shot is not None and scene.name_full in _captures and not cancelled:
         _light_or_record(scene, "of the shot", lambda: shot.finish_all(_publisher(scene)))
         if shot.alone:
             print(f"SSDO: {ALONE_NOTE}", flush=True)
@@ -306,7 +316,7 @@ def on_load(*_):
 
 _HANDLERS = (("load_post", on_load), ("depsgraph_update_post", on_depsgraph_update), ("render_init", on_render_init),
              ("render_post", on_render_post), ("render_complete", on_render_done),
-             ("render_cancel", on_render_done))
+             ("render_cancel", on_render_cancel))
 
 
 def register():

@@ -22,8 +22,8 @@ from ssdo_addon.shot.records import ShotRecord, load_record, record_path, save_r
 from ssdo_addon.shot.shot_path import finished_in_shot, window_of
 
 KEY = "apply on render"
-ALONE_NOTE = ("Shot Window: each frame lit alone (the render has no Vector pass, or its frames step by more "
-              "than one: what moves cannot be told)")
+ALONE_NOTE = ("Shot Window: each frame lit alone (motion blur is on, so the render has no Vector pass, or its "
+              "frames step by more than one: what moves cannot be told)")
 
 
 @dataclass
@@ -34,6 +34,7 @@ class Stream:
     frames: list = field(default_factory=list)
     finished: set = field(default_factory=set)
     cameras: dict = field(default_factory=dict)     # frame: the camera it was seen with
+    first: object = None        # the first frame's record, in memory until a second frame comes
 
     def motion_of(self, record: ShotRecord):
         """What moves on its own in `record`, from the cameras of the frames one before and after."""
@@ -50,9 +51,16 @@ class RenderShot:
         self.alone = False          # some frame could not be told what moves in it
 
     def add(self, stream_key: str, record: ShotRecord, publish) -> None:
-        """A frame lit alone (and written); finishes the frame whose window it completes."""
+        """A frame lit alone (and written); finishes the frame whose window it completes. A job's
+        first frame waits in memory: a still (F12) saves nothing."""
         stream = self.streams.setdefault(stream_key, Stream(os.path.join(self.folder, f"shot_{len(self.streams)}")))
-        save_record(stream.folder, record, KEY)
+        if stream.first is not None:
+            save_record(stream.folder, stream.first, KEY)
+            stream.first = None
+        if stream.frames:
+            save_record(stream.folder, record, KEY)
+        else:
+            stream.first = record
         stream.frames.append(record.frame)
         stream.cameras[record.frame] = record.lit.camera
         ready = len(stream.frames) - 1 - self.window
@@ -60,8 +68,11 @@ class RenderShot:
             self._finish(stream, ready, publish)
 
     def finish_all(self, publish) -> None:
-        """The job ended: every frame not finished yet, with the frames its window has."""
+        """The job ended: every frame not finished yet, with the frames its window has (a still's
+        one frame has none: it stays as written)."""
         for stream in self.streams.values():
+            if len(stream.frames) < 2:
+                continue
             for index in range(len(stream.frames)):
                 if stream.frames[index] not in stream.finished:
                     self._finish(stream, index, publish)
@@ -70,7 +81,6 @@ class RenderShot:
         frames = stream.frames
         frame = frames[index]
         record = load_record(stream.folder, frame, KEY)
-        stream.finished.add(frame)
         record.moving = stream.motion_of(record)
         if record.moving is None:
             self.alone = True
@@ -78,9 +88,10 @@ class RenderShot:
             others = ((offset, _with_motion(load_record(stream.folder, other, KEY), stream))
                       for offset, other in window_of(frames, index, self.window))
             publish(record, finished_in_shot(record, others))
-        # no frame still to finish needs the records more than a window before this one
-        for old in frames[:max(0, index - self.window)]:
-            _remove(record_path(stream.folder, old))
+        stream.finished.add(frame)
+        # the next frame to finish needs none from a window before this one
+        if index - self.window >= 0:
+            _remove(record_path(stream.folder, frames[index - self.window]))
 
 
 def _with_motion(record: ShotRecord, stream: Stream) -> ShotRecord:

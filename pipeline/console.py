@@ -91,16 +91,29 @@ def _watch_for_a_stop(read_end: int, out_dir: str, message: str, terminal: int) 
 
 
 def _leave_now(out_dir: str, message: str, terminal: int) -> None:
-    stop_workers()                   # the kernel's forked workers, if it was lighting
-    ours = re.compile(rf"^\..*\.(staged|tmp)-{os.getpid()}\.[^.]+$")     # paths.staged's, the EXR's and PNG's
-    with contextlib.suppress(OSError):
-        for entry in os.scandir(out_dir):
-            if ours.match(entry.name) and entry.is_file():
-                os.unlink(entry.path)
-    remove_blender_session_folder()
-    sys.stdout.flush()
-    os.write(terminal, f"{message}\n".encode())
-    os._exit(130)
+    """Whatever fails on the way (a closed stderr, a worker already gone), the process ends."""
+    try:
+        stop_workers()                   # the kernel's forked workers, if it was lighting
+        ours = re.compile(rf"^\..*\.(staged|tmp)-{os.getpid()}\.[^.]+$")     # paths.staged's, the EXR's and PNG's
+        # the output folder, and a shot's records in it (OUT/.ssdo-shot/<job>/)
+        folders = [out_dir] + [entry.path for entry in _entries(os.path.join(out_dir, ".ssdo-shot")) if entry.is_dir()]
+        for folder in folders:
+            for entry in _entries(folder):
+                if ours.match(entry.name) and entry.is_file():
+                    with contextlib.suppress(OSError):
+                        os.unlink(entry.path)
+        remove_blender_session_folder()
+        sys.stdout.flush()
+        os.write(terminal, f"{message}\n".encode())
+    finally:
+        os._exit(130)
+
+
+def _entries(folder: str) -> list:
+    try:
+        return list(os.scandir(folder))
+    except OSError:
+        return []
 
 
 def raise_if_interrupted() -> None:

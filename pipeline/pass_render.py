@@ -169,9 +169,14 @@ def world_light_by_cycles(scene, view_layer, samples: int, path: str, guard_band
 
 
 def _world_alone(guard, scene) -> None:
-    """No lamp renders, and no emitting surface is sampled as a light: the world's light alone."""
+    """No lamp renders, and no emitting surface is sampled as a light: the world's light alone.
+    Every lamp's strength is 0 (its data: also the lamps of collection instances), and a lamp
+    whose data is linked from a library, which cannot be changed, does not render."""
+    for light in bpy.data.lights:
+        if light.library is None and light.energy != 0.0:
+            guard.set(light, "energy", 0.0)
     for obj in scene.objects:
-        if obj.type == "LIGHT" and not obj.hide_render:
+        if obj.type == "LIGHT" and obj.data is not None and obj.data.library is not None and not obj.hide_render:
             guard.set(obj, "hide_render", True)
     for material in bpy.data.materials:
         settings = getattr(material, "cycles", None)

@@ -5,10 +5,12 @@ time; the farm does them as two steps (records in the output folder), with the s
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import bpy
 
@@ -20,26 +22,46 @@ from ssdo_addon.shot.shot_path import finished_in_shot, window_of
 
 from . import scene_inputs
 from .run import SSDORun, publish_lit
+from .world_fingerprint import world_key
 
 
 def shot_key(blend_path: str, overrides: dict) -> str:
-    """What a shot's records depend on besides the engine: the scene file and the settings given
-    that light a frame (not the output's or the window's: the finish step's own)."""
+    """What a shot's records depend on besides the engine's code (records.engine_build): the scene
+    file, every setting given but the window (the finish step's own), Blender's version and the
+    add-on's own code. What the file links from elsewhere (textures, libraries) is not in it: a
+    re-run keeps its records only with --skip-existing."""
     digest = hashlib.sha1()
     with open(blend_path, "rb") as file:
         for block in iter(lambda: file.read(1 << 20), b""):
             digest.update(block)
-    lighting = {name: value for name, value in (overrides or {}).items()
-                if name not in BY_NAME or BY_NAME[name].group in ("kernel", "passes")}
-    digest.update(repr(sorted(lighting.items())).encode())
+    given = {name: value for name, value in (overrides or {}).items() if name != "shot_window"}
+    digest.update(repr((sorted(given.items()), bpy.app.version_string, _addon_build())).encode())
     return digest.hexdigest()[:16]
 
 
-def trace(scene, view_layer, frame: int, report) -> ShotRecord:
-    """`frame` rendered and lit alone, as Render SSDO lights it, kept to be finished in its shot.
-    An input error is kept as the record's `error` (its frame fails, its neighbours go on)."""
+@functools.lru_cache(maxsize=1)
+def _addon_build() -> str:
+    """A digest of the Blender side's own source (the engine's is records.engine_build)."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha1()
+    for folder in ("pipeline", "handlers", "commands", "operators"):
+        for path in sorted((root / folder).glob("*.py")):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def job_folder(root: str, key: str) -> str:
+    """Where a job's records wait: a folder of its own under `root` (--records), so that jobs
+    sharing an output folder never read or remove each other's."""
+    return os.path.join(root, key)
+
+
+def trace(scene, view_layer, frame: int, output_path: str, report) -> ShotRecord:
+    """`frame` rendered and lit alone, as Render SSDO lights it, kept to be finished in its shot
+    and written to `output_path` (checked now, before the work). An input error comes back as a
+    record with no frame and its `error` (the caller says it; its neighbours go on without it)."""
     scene.frame_set(frame)
-    run = SSDORun(scene, view_layer, report=report, write=False, motion=True)
+    run = SSDORun(scene, view_layer, report=report, write=False, motion=True, output_path=output_path)
     try:
         run.run()
     except SSDOInputError as error:
@@ -48,7 +70,10 @@ def trace(scene, view_layer, frame: int, report) -> ShotRecord:
     before, after = (_camera_at(scene, frame + step, lit.window) for step in (-1, 1))
     scene.frame_set(frame)
     moving = moving_mask(lit.passes, lit.camera, before, after)
+    if moving is None:           # no Vector pass: what moves cannot be told, so nothing is shared
+        moving = lit.passes.mask.copy()
     return ShotRecord(frame, _kept(lit), run.written_by["environment"], moving=moving,
+                      lights_key=world_key(scene.world) if scene.world is not None else "",
                       extra={"written_by": _written_by(scene, run.written_by), "notes": run.notes,
                              "timings": run.timings})
 
@@ -92,6 +117,7 @@ class Records:
 
     def __init__(self, folder: str, key: str):
         self.folder, self.key = folder, key
+        self.failed: set = set()       # frames whose trace failed in this process: no record
 
     def save(self, record: ShotRecord) -> None:
         save_record(self.folder, record, self.key)
@@ -108,4 +134,5 @@ class Records:
     def neighbours(self, shot: list, frame: int, window: int):
         """(offset, record) of `frame`'s window in `shot`, each read when the blend reaches it."""
         for offset, other in window_of(shot, shot.index(frame), window):
-            yield offset, self.load(other)
+            if other not in self.failed:
+                yield offset, self.load(other)

@@ -24,9 +24,9 @@ EXR_WRITTEN = ("output_exr", "apply_on_render")
 OPTIONS = declared_options() + (
     Option("world_light", "enum", DEFAULT_WORLD_LIGHT, "World Light",
            "Where the world's own light on the scene comes from", "passes", choices=(
-               ("auto", "Auto", "Traced with Cycles' passes, in screen space with Eevee's"),
-               ("traced", "Traced", "The pass render traces the world's light with exact shadows; SSDO adds the "
-                                    "bounce"),
+               ("auto", "Auto", "Traced: by Cycles' pass render, or by Cycles beside Eevee's"),
+               ("traced", "Traced", "The world's light traced with exact shadows (beside Eevee's passes by Cycles); "
+                                    "SSDO adds the bounce"),
                ("screen", "Screen Space", "SSDO brings the world's light in screen space: no sky noise, but nothing "
                                           "off screen shadows")),
            surfaces=RENDERING),

@@ -96,7 +96,9 @@ def test_frames_lit_differently_are_left_out():
     # a lamp animated: every sender brighter by a fifth from frame 3 on
     records = lit_shot(radiance_scale=lambda frame: 1.0 if frame < 3 else 1.2)
     finished = in_shot(records, 2)
-    assert "+1 (lit differently)" in finished.notes[-1] and "+1 (lit differently)" in finished.notes[-1]
+    note = finished.notes[-1]
+    assert "+1 (lit differently)" in note and "+2 (lit differently)" in note and "+3 (lit differently)" in note
+    assert "blended with 2 other frame(s)" in note            # -1 and -2, lit as frame 2 is
     centre = SurfaceView.of(records[2][0].lit)
     later_only = blended_light(centre, [(1, SurfaceView.of(records[3][0].lit))])
     np.testing.assert_array_equal(later_only.indirect, records[2][0].lit.lighting.indirect)

@@ -265,7 +265,8 @@ def with_world_direct(passes: RenderPasses, world) -> RenderPasses:
     another render) added to their lamps-only Diffuse Direct, the senders' light with it."""
     from dataclasses import replace
 
-    world = np.where(passes.mask[..., None], np.maximum(np.asarray(world, np.float32)[..., :3], 0), 0)
+    world = np.asarray(world, np.float32)[..., :3]
+    world = np.where(passes.mask[..., None] & np.isfinite(world), np.maximum(world, 0), 0)
     direct = (passes.diffuse_direct if passes.diffuse_direct is not None else 0) + world
     return replace(passes, diffuse_direct=direct.astype(np.float32), world_direct=world.astype(np.float32),
                    radiance=sender_radiance(direct, passes.diffuse_color, passes.emission)

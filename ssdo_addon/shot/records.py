@@ -27,6 +27,7 @@ class ShotRecord:
     lit: object                  # frame_path.LitFrame
     environment: object = None   # the world light it was lit with (None: in its passes)
     moving: object = None        # (H, W) bool: what moves on its own in it (motion.py), None: nothing stated
+    lights_key: str | None = None   # what the world's light is, stated by the caller (None: its data's digest)
     extra: dict = field(default_factory=dict)   # what the caller writes the frame with
 
 

@@ -46,16 +46,19 @@ class SurfaceView:
     moving: np.ndarray | None = None     # (H, W) bool: what moves on its own there (motion.py)
 
     @classmethod
-    def of(cls, lit, environment=None, moving=None) -> "SurfaceView":
+    def of(cls, lit, environment=None, moving=None, lights_key=None) -> "SurfaceView":
         """The view of a frame_path.LitFrame lit with `environment` (None: the world in its passes),
-        `moving` where it shows something that moves on its own (motion.moving_mask)."""
+        `moving` where it shows something that moves on its own (motion.moving_mask); lights_key
+        what the world is as its caller states it (the add-on: the world's settings, the same on
+        every machine), else a digest of the environment's data."""
         passes = lit.passes
         engine = passes.radiance if passes.radiance is not None else passes.diffuse_direct
         engine_light = (np.zeros(passes.mask.shape, np.float32) if engine is None
                         else np.asarray(engine, np.float32).mean(axis=-1))
         return cls(camera=lit.camera, position=passes.position, normal=passes.normal, mask=passes.mask,
                    direct=lit.lighting.direct, indirect=lit.lighting.indirect, engine_light=engine_light,
-                   lights_key=world_digest(environment), colour=passes.diffuse_color, moving=moving)
+                   lights_key=world_digest(environment) if lights_key is None else lights_key,
+                   colour=passes.diffuse_color, moving=moving)
 
 
 def world_digest(environment) -> str:
