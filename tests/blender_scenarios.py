@@ -743,6 +743,7 @@ def scenario_apply_on_render():
     install()
     scene = open_sample("object_on_ground", 48, 36)
     scene.ssdo.denoise_passes = False        # Apply on Render lights the render's passes as rendered
+    scene.ssdo.shot_window = 0               # each frame alone, as a one-shot (the shot: scenario_animation_shot)
     match_pass_render(scene)
     monkey = next(o for o in scene.objects if o.type == "MESH" and o.name.startswith("Suzanne"))
     for frame, x in ((1, -0.6), (3, 0.6)):

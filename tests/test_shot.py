@@ -170,3 +170,13 @@ def _vector_pass(points_then, mask, camera_then):
     q = (points_then.astype(np.float64) - camera_then.origin_world) @ pixel_rows[:, :3].T + pixel_rows[:, 3]
     col, row = q[..., 0] / q[..., 2], q[..., 1] / q[..., 2]
     return np.where(mask[..., None], np.stack([col - (cols + 0.5), (rows + 0.5) - row], -1), np.nan)
+
+
+def test_what_moves_keeps_its_surroundings_apart_by_its_own_size():
+    from ssdo_addon.shot.motion import with_surroundings
+
+    moving = np.zeros((100, 200), bool)
+    moving[40:44, 50:54] = True                      # 16 pixels: grown by 4 on every side
+    grown = with_surroundings(moving)
+    assert grown[36:48, 46:58].all() and grown.sum() == 12 * 12
+    assert with_surroundings(np.zeros((4, 4), bool)).sum() == 0 and with_surroundings(None) is None

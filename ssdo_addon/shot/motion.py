@@ -51,3 +51,21 @@ def moving_mask(passes, camera, before=None, after=None) -> np.ndarray | None:
         limit = MOTION_TOLERANCE + MOTION_SHARE * np.linalg.norm(expected, axis=-1)
         moving |= passes.mask & ~(off <= limit)           # NaN (behind the other camera) counts as moving
     return moving
+
+
+def with_surroundings(moving: np.ndarray | None) -> np.ndarray | None:
+    """`moving` grown by the moving surfaces' own size on screen (the square root of their pixel
+    count, at most half the frame's smaller side): what moves shadows and lights the surfaces
+    round it by about its own size, so the still floor under a walking character keeps its own
+    frame's light too, and its contact shadow does not trail behind it."""
+    if moving is None or not moving.any():
+        return moving
+    height, width = moving.shape
+    reach = min(int(np.ceil(np.sqrt(np.count_nonzero(moving)))), min(height, width) // 2)
+    table = np.zeros((height + 1, width + 1), np.int64)
+    np.cumsum(np.cumsum(moving, axis=0, dtype=np.int64), axis=1, out=table[1:, 1:])
+    rows, cols = np.arange(height), np.arange(width)
+    top, bottom = np.clip(rows - reach, 0, height), np.clip(rows + reach + 1, 0, height)
+    left, right = np.clip(cols - reach, 0, width), np.clip(cols + reach + 1, 0, width)
+    inside = (table[bottom][:, right] - table[top][:, right] - table[bottom][:, left] + table[top][:, left])
+    return inside > 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from ..lighting.frame_path import relit
 from .blend import blended_light
+from .motion import with_surroundings
 from .surfaces import SurfaceView
 
 # Frames either side whose light a frame is blended with; the benchmark (bench/shot.py) measured
@@ -32,8 +33,8 @@ def window_of(frames: list, index: int, window: int) -> list[tuple[int, int]]:
 def finished_in_shot(record, neighbours):
     """The centre record's frame (a frame_path.LitFrame) finished with the light of `neighbours`,
     an iterable of (offset, ShotRecord) that may read each record only when it is reached."""
-    centre = SurfaceView.of(record.lit, record.environment, record.moving, record.lights_key)
-    views = ((offset, SurfaceView.of(other.lit, other.environment, other.moving, other.lights_key))
+    centre = SurfaceView.of(record.lit, record.environment, with_surroundings(record.moving), record.lights_key)
+    views = ((offset, SurfaceView.of(other.lit, other.environment, with_surroundings(other.moving), other.lights_key))
              for offset, other in neighbours)
     blended = blended_light(centre, views)
     return relit(record.lit, blended.direct, blended.indirect, record.environment, blended.note())
