@@ -37,7 +37,6 @@ Diffuse Indirect x that render's Diffuse Color) in place of SSDO's: the error le
 from __future__ import annotations
 
 import argparse
-import hashlib
 import importlib
 import json
 import math
@@ -47,6 +46,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .references import scene_key
 
 CACHE = Path(__file__).resolve().parent / "cache"
 VERSION = 1
@@ -108,11 +109,8 @@ def scene_settings(scene) -> dict:
 def _reference_key(blender, name, config) -> str:
     import bpy
 
-    digest = hashlib.sha1()
-    digest.update(blender.scene_file(name).read_bytes())
-    digest.update(repr(("frame_quality", VERSION, bpy.app.version_string, config.width, config.height,
-                        config.reference_samples)).encode())
-    return digest.hexdigest()[:16]
+    return scene_key(blender, name, ("frame_quality", VERSION, bpy.app.version_string, config.width, config.height,
+                                     config.reference_samples))
 
 
 def reference(blender, name, config, folder, log) -> dict:

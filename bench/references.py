@@ -12,13 +12,18 @@ CACHE = Path(__file__).resolve().parent / "cache"
 BENCH_VERSION = 1
 
 
-def _reference_key(blender, scene_name, config) -> str:
+def scene_key(blender, scene_name, parts: tuple) -> str:
+    """A cached reference's key: the scene file and what else it was rendered with (`parts`)."""
     digest = hashlib.sha1()
     digest.update(blender.scene_file(scene_name).read_bytes())
-    import bpy
-    digest.update(repr((BENCH_VERSION, bpy.app.version_string, config.width, config.height,
-                        config.reference_samples)).encode())
+    digest.update(repr(parts).encode())
     return digest.hexdigest()[:16]
+
+
+def _reference_key(blender, scene_name, config) -> str:
+    import bpy
+    return scene_key(blender, scene_name, (BENCH_VERSION, bpy.app.version_string, config.width, config.height,
+                                           config.reference_samples))
 
 
 def reference(blender, scene_name, config, folder, log):

@@ -29,7 +29,7 @@ scene's bounces with `reference_samples` in two halves, no denoiser or adaptive 
 from __future__ import annotations
 
 import argparse
-import hashlib
+import importlib
 import json
 import math
 import os
@@ -123,10 +123,10 @@ def light_before_albedo(image, albedo):
 def _reference_key(blender, name, config) -> str:
     import bpy
 
-    digest = hashlib.sha1(blender.scene_file(name).read_bytes())
-    digest.update(repr(("shot", VERSION, bpy.app.version_string, config.width, config.height, config.frames,
-                        config.reference_samples)).encode())
-    return digest.hexdigest()[:16]
+    from .references import scene_key
+
+    return scene_key(blender, name, ("shot", VERSION, bpy.app.version_string, config.width, config.height,
+                                     config.frames, config.reference_samples))
 
 
 def reference(blender, name, config, folder, log) -> dict:
@@ -182,7 +182,7 @@ def ssdo_frames(blender, name, config, folder, log) -> dict:
     scene_name = blender.open_scene(name, config.width, config.height).name
     blend = os.path.join(folder, f"{name}_shot.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
-    batch = importlib_module("ssdo_blender.commands.batch")
+    batch = importlib.import_module("ssdo_blender.commands.batch")
     frames = list(range(1, config.frames + 1))
     records = os.path.join(folder, f"{name}_records")
     quiet = lambda message: None
@@ -213,12 +213,6 @@ def ssdo_frames(blender, name, config, folder, log) -> dict:
     package.pipeline.run.clear_cache()
     record_bytes = sum(f.stat().st_size for f in Path(records).iterdir()) / len(frames)
     return out, trace_seconds, record_bytes
-
-
-def importlib_module(name):
-    import importlib
-
-    return importlib.import_module(name)
 
 
 def measure_shot(blender, name, config, folder, log) -> dict:

@@ -277,8 +277,7 @@ def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
     lit.passes.layer = layer_name
     lit_with = provenance.header(None, kernel_settings)
-    writeback.publish(scene, lit.passes, lighting, NORMAL_RENDER, lit.camera, path, compositor=False, frame=lit.frame,
-                      lit_with=lit_with)
+    _write(scene, lit, path, lit_with)
     print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
     _lit.setdefault(scene.name_full, []).append((frame, path))
     shot = _shots.get(scene.name_full)
@@ -286,11 +285,17 @@ def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
         shot.add(suffix, ShotRecord(frame, lit, extra={"path": path, "lit_with": lit_with}), _publisher(scene))
 
 
+def _write(scene, lit, path, lit_with) -> None:
+    """A lit frame's images, EXR and PNG, as Apply on Render writes them (the compositor's group
+    is wired once the job ends)."""
+    writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, path, compositor=False,
+                      frame=lit.frame, lit_with=lit_with)
+
+
 def _publisher(scene):
     """How a frame finished with its shot's light is written over the one lit alone."""
     def publish(record, lit):
-        writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, record.extra["path"],
-                          compositor=False, frame=lit.frame, lit_with=record.extra["lit_with"])
+        _write(scene, lit, record.extra["path"], record.extra["lit_with"])
         print(f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again", flush=True)
     return publish
 

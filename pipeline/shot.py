@@ -15,9 +15,8 @@ from pathlib import Path
 import bpy
 
 from ssdo_addon import SSDOInputError
-from ssdo_addon.options import BY_NAME
 from ssdo_addon.shot.motion import moving_mask
-from ssdo_addon.shot.records import ShotRecord, load_record, record_path, save_record
+from ssdo_addon.shot.records import ShotRecord, load_record, record_path, save_record, source_digest
 from ssdo_addon.shot.shot_path import finished_in_shot, window_of
 
 from . import scene_inputs
@@ -42,12 +41,7 @@ def shot_key(blend_path: str, overrides: dict) -> str:
 @functools.lru_cache(maxsize=1)
 def _addon_build() -> str:
     """A digest of the Blender side's own source (the engine's is records.engine_build)."""
-    root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha1()
-    for folder in ("pipeline", "handlers", "commands", "operators"):
-        for path in sorted((root / folder).glob("*.py")):
-            digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
+    return source_digest(Path(__file__).resolve().parents[1], ("pipeline", "handlers", "commands", "operators"))
 
 
 def job_folder(root: str, key: str) -> str:

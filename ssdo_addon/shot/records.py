@@ -76,8 +76,13 @@ def _expected(key: str) -> tuple:
 @functools.lru_cache(maxsize=1)
 def engine_build() -> str:
     """A digest of the engine's own source: records of another build are another build's light."""
-    root = Path(__file__).resolve().parents[1]
+    return source_digest(Path(__file__).resolve().parents[1], ("**",))
+
+
+def source_digest(root: Path, folders) -> str:
+    """A digest of the Python source in `folders` (glob patterns) under `root`, names and bytes."""
     digest = hashlib.sha1()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    for folder in folders:
+        for path in sorted(root.glob(f"{folder}/*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:16]
