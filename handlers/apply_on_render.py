@@ -20,9 +20,11 @@ Render Result shows that frame finished. An output that cannot be written stops 
 its first frame (in `blender -b`, with exit code 2).
 """
 
+import functools
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 
 import bpy
 from bpy.app.handlers import persistent
@@ -31,21 +33,23 @@ from ssdo_addon import SSDOInputError
 from ssdo_addon.base.memory import check_frame_fits
 from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.files import exr_io, provenance
-from ssdo_addon.files.passes import load_passes, with_denoised_indirect
+from ssdo_addon.files.passes import FrameSource, load_passes, with_denoised_indirect, with_world_direct
 from ssdo_addon.lighting.frame_path import light_frame
 from ssdo_addon.lighting.recipe import NORMAL_RENDER
 from ssdo_addon.shot.records import ShotRecord
 
 from .. import compat
-from ..pipeline import pass_render, run, scene_inputs, writeback
+from ..pipeline import pass_render, run, scene_inputs, world_apart, writeback
 from ..pipeline.scene_state import SettingsGuard
-from . import frame_capture
+from . import frame_capture, main_thread
 from .render_shot import ALONE_NOTE, RenderShot
 
 _captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
 _failed: dict = {}     # scene -> frames that could not be lit, while its render runs
 _lit: dict = {}        # scene -> (frame, EXR path) of each frame lit, while its render runs
 _shots: dict = {}      # scene -> render_shot.RenderShot, while its render runs with a Shot Window
+_worlds: dict = {}     # scene -> its own world, hidden from surfaces while its Eevee render runs (or None)
+_cancelled: set = set()   # scenes whose render was cancelled: steps still queued finish nothing
 _IGNORED_PREFIX = "SSDO"
 EXIT_INPUT_ERROR = 2
 
@@ -108,16 +112,34 @@ def on_render_init(scene, *_):
                 guard.set(layer, "use_pass_vector", True)      # what moves on its own (render_shot.py)
         frame_capture.install(guard, scene, layers, folder)
         writeback.bypass_group(guard, scene)
+        world = _world_apart(guard, scene)
     except Exception:
         guard.restore()
         shutil.rmtree(folder, ignore_errors=True)
         raise
     _captures[scene.name_full] = (guard, folder, [layer.name for layer in layers])
+    _worlds[scene.name_full] = world
+    _cancelled.discard(scene.name_full)
     _failed[scene.name_full] = []
     _lit[scene.name_full] = []
     if shot:
         _shots[scene.name_full] = RenderShot(folder, scene.ssdo.shot_window)
     load_compiled_steps_early(scene.ssdo.kernel_settings())   # numba set up while the frames render
+
+
+def _world_apart(guard, scene):
+    """An Eevee render's world hidden from its surfaces for the job (world_apart.py): returns
+    the scene's own world, which Cycles traces after each frame, or None where Eevee's frame
+    keeps its world light (and is kept as rendered)."""
+    reason = world_apart.reason_not_apart(scene, scene.ssdo)
+    if reason is None:
+        world = scene.world
+        world_apart.hide_world_from_surfaces(guard, scene)
+        return world
+    if scene.render.engine.startswith("BLENDER_EEVEE"):
+        print(f"SSDO: Eevee's frames are kept as rendered ({reason}): its world light cannot be "
+              "traced apart", flush=True)
+    return None
 
 
 def rendered_view_layers(scene) -> list:
@@ -167,15 +189,29 @@ def on_render_post(scene, *_):
     if capture is None or run.STATE.running:
         return
     _, folder, layer_names = capture
+    frame, world = scene.frame_current, _worlds.get(scene.name_full)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
     # every layer's every view; the first layer's first view last, so that the SSDO images hold
     # it: the one the compositor group reads once the job ends
     for index, layer_name in reversed(list(enumerate(layer_names))):
         for view, view_suffix in reversed(scene_inputs.render_views(scene)):
             what = ", ".join(part for part in (layer_name if len(layer_names) > 1 else "", view) if part)
-            label = f"{scene.frame_current} ({what})" if what else str(scene.frame_current)
-            passes_path = frame_capture.captured_file(folder, scene.frame_current, index, view_suffix)
-            suffix = _layer_suffix(layer_names, layer_name) + view_suffix
-            _light_or_record(scene, label, lambda: _light_frame(scene, passes_path, layer_name, view, suffix))
+            label = f"{frame} ({what})" if what else str(frame)
+            frame_in = _FrameIn(frame, scene_inputs.rendered_camera(scene, depsgraph, view),  # a border: its window
+                                frame_capture.captured_file(folder, frame, index, view_suffix), layer_name,
+                                _layer_suffix(layer_names, layer_name) + view_suffix, world, folder)
+            light = functools.partial(_light_or_record, scene, label, functools.partial(_light_frame, scene, frame_in))
+            if world is None:
+                light()          # NumPy alone on this thread; what changes Blender's data is handed over
+            else:                # Cycles traces the world once the render job has ended (at once in -b)
+                main_thread.call(functools.partial(_unless_cancelled, scene, label, light), after_render=True)
+
+
+def _unless_cancelled(scene, label: str, step) -> None:
+    if scene.name_full in _cancelled:
+        print(f"SSDO: frame {label}: not finished (the render was cancelled)", flush=True)
+        return
+    step()
 
 
 def _light_or_record(scene, label: str, light) -> None:
@@ -197,11 +233,18 @@ def _light_or_record(scene, label: str, light) -> None:
 def on_render_cancel(scene, *_):
     """Esc: the frames written stay as they are (each lit alone or already finished); none is
     finished now, so the cancel returns at once."""
+    _cancelled.add(scene.name_full)
     on_render_done(scene, cancelled=True)
 
 
 @persistent
 def on_render_done(scene, *_, cancelled: bool = False):
+    """The job's end, on the main thread once every frame handed over before it is done."""
+    main_thread.call(functools.partial(_job_done, scene, cancelled), after_render=True)
+
+
+def _job_done(scene, cancelled: bool) -> None:
+    world_apart_job = _worlds.pop(scene.name_full, None) is not None
     shot = _shots.pop(scene.name_full, None)
     if shot is not None and scene.name_full in _captures and not cancelled:
         _light_or_record(scene, "of the shot", lambda: shot.finish_all(_publisher(scene)))
@@ -226,11 +269,11 @@ def on_render_done(scene, *_, cancelled: bool = False):
             # the compositor runs again at once, on the Render Result. A scene that does not
             # composite is left so (4.x: wiring the group would switch its use_nodes on)
             wiring = writeback.setup_compositor(scene, writeback.scene_images(scene),
-                                                scene.view_layers.get(layer_names[0]))
+                                                scene.view_layers.get(layer_names[0]), world_apart=world_apart_job)
             for note in wiring.notes(scene):
                 print(f"SSDO: {note}", flush=True)
             if not bpy.app.background:
-                bpy.app.timers.register(lambda: _recomposite(scene.name_full), first_interval=0.1)
+                _recomposite(scene.name_full)
     if failed:
         _stop_job(scene, f"Apply on Render could not light frame(s) {', '.join(map(str, failed))}")
 
@@ -258,45 +301,66 @@ def _denoised_indirect_light(path):
         exr.close()
 
 
-def _light_frame(scene, passes_path, layer_name, view="", suffix=""):
-    """Light one view layer's view of the frame just rendered, with the camera of that view, and
-    write its finished frame (`suffix` after the frame number)."""
-    settings = scene.ssdo
-    frame = scene.frame_current
-    passes = load_passes(passes_path)
-    denoised = _denoised_indirect_light(passes_path)
+@dataclass
+class _FrameIn:
+    """One view layer's view of a frame the user's render made, as its handler captured it."""
+
+    frame: int
+    camera: object           # the camera of that view (a cropped border: its window)
+    passes_path: str
+    layer_name: str
+    suffix: str              # after the frame number in the files' names
+    world: object            # the scene's world, hidden from its Eevee render, for Cycles to trace; or None
+    folder: str
+
+
+def _light_frame(scene, frame_in: _FrameIn):
+    """Light one view layer's view of a frame the user's render made and write its finished frame."""
+    settings, frame = scene.ssdo, frame_in.frame
+    passes = load_passes(frame_in.passes_path)
+    denoised = _denoised_indirect_light(frame_in.passes_path)
     if denoised is not None:
         passes = with_denoised_indirect(passes, denoised)
-    os.unlink(passes_path)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    camera = scene_inputs.rendered_camera(scene, depsgraph, view)  # a cropped border: its window
+    os.unlink(frame_in.passes_path)
     kernel_settings = settings.kernel_settings()
-    lit = light_frame(passes, camera, kernel_settings, NORMAL_RENDER, film_transparent=scene.render.film_transparent,
+    source = None
+    if frame_in.world is not None:          # Eevee's lamps in the frame, Cycles' world apart
+        world = world_apart.traced_world_light(scene, frame_in.world, frame_in.layer_name, frame,
+                                               settings.pass_samples, settings.denoise_passes, frame_in.folder)
+        passes = with_world_direct(passes, world)
+        source = FrameSource(image=passes.combined, diffuse_color=passes.diffuse_color, world_in_image=False,
+                             background_in_image=True, film_transparent=scene.render.film_transparent,
+                             world_light=passes.world_direct)
+    lit = light_frame(passes, frame_in.camera, kernel_settings, NORMAL_RENDER, frame=source,
+                      film_transparent=scene.render.film_transparent,
                       own_light_inseparable=scene.render.engine != "CYCLES", ao=settings.ao_layer, reuse=True)
-    lighting = lit.lighting
-    path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=suffix)
-    lit.passes.layer = layer_name
+    path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=frame_in.suffix)
+    lit.passes.layer = frame_in.layer_name
     lit_with = provenance.header(None, kernel_settings)
-    _write(scene, lit, path, lit_with)
-    print(f"SSDO: frame {frame}: wrote {path} ({lighting.frame_note})", flush=True)
+    _write(scene, lit, path, lit_with, f"SSDO: frame {frame}: wrote {path} ({lit.lighting.frame_note})")
     _lit.setdefault(scene.name_full, []).append((frame, path))
     shot = _shots.get(scene.name_full)
     if shot is not None:
-        shot.add(suffix, ShotRecord(frame, lit, extra={"path": path, "lit_with": lit_with}), _publisher(scene))
+        shot.add(frame_in.suffix, ShotRecord(frame, lit, extra={"path": path, "lit_with": lit_with}),
+                 _publisher(scene))
 
 
-def _write(scene, lit, path, lit_with) -> None:
-    """A lit frame's images, EXR and PNG, as Apply on Render writes them (the compositor's group
-    is wired once the job ends)."""
-    writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, path, compositor=False,
-                      frame=lit.frame, lit_with=lit_with)
+def _write(scene, lit, path, lit_with, said: str) -> None:
+    """A lit frame's images, EXR and PNG, as Apply on Render writes them, on the main thread (the
+    compositor's group is wired once the job ends); `said` printed once they are written."""
+    def write():
+        writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, path, compositor=False,
+                          frame=lit.frame, lit_with=lit_with, bounce_with_world=lit.frame is not None and
+                          lit.frame.world_light is not None)
+        print(said, flush=True)
+    main_thread.call(write)
 
 
 def _publisher(scene):
     """How a frame finished with its shot's light is written over the one lit alone."""
     def publish(record, lit):
-        _write(scene, lit, record.extra["path"], record.extra["lit_with"])
-        print(f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again", flush=True)
+        _write(scene, lit, record.extra["path"], record.extra["lit_with"],
+               f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again")
     return publish
 
 
@@ -306,9 +370,11 @@ RENAMED_SETTINGS = {"gbuffer_samples": "pass_samples", "gbuffer_engine": "pass_e
 
 @persistent
 def on_load(*_):
-    """File > Open and Revert: another file's (or the saved file's) passes must never come back;
-    settings saved under their old names are carried over."""
+    """File > Open and Revert: another file's (or the saved file's) passes must never come back,
+    nor a step handed over for a scene of the file before; settings saved under their old names
+    are carried over."""
     run.clear_cache()
+    main_thread.clear()
     for scene in bpy.data.scenes:
         stored = scene.get("ssdo")
         if stored is None:
@@ -334,4 +400,5 @@ def unregister():
         handlers = getattr(bpy.app.handlers, name)
         while function in handlers:
             handlers.remove(function)
+    main_thread.clear()
     run.clear_cache()

@@ -28,6 +28,7 @@ def install(guard, scene, view_layer, folder: str) -> None:
     tree, new = frame_capture.temporary_nodes(guard, scene)
     frame_capture.mute_users_nodes(guard, tree)
     layers = new("CompositorNodeRLayers", "SSDO Denoise Layers", (-900, 900))
+    layers.scene = scene             # a new node reads the context's scene: this render's may be another
     layers.layer = view_layer.name
     socket = {kind: compat.pass_socket(layers, pass_kind) for kind, pass_kind in
               (("direct", "diffuse_direct"), ("color", "diffuse_color"), ("normal", "normal"))}

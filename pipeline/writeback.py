@@ -94,15 +94,17 @@ def _new_image_name(scene, key: str) -> str:
     return IMAGE_NAMES[key] if plain else f"{IMAGE_NAMES[key]} ({scene.name_full})"
 
 
-def write_images(scene, result, diffuse_color, geometry=None) -> dict:
+def write_images(scene, result, diffuse_color, geometry=None, world_light=None) -> dict:
     """`scene`'s SSDO images (its own, or new ones: _new_image_name). result: a recipe.Lighting;
-    geometry: the pixels it lit, for the group's edge-spread bounce."""
+    geometry: the pixels it lit, for the group's edge-spread bounce; world_light: the world's light
+    traced apart that the render lacks (world_apart.py), which the group's bounce then brings too."""
+    bounce = bounce_light(result, geometry, world_light=world_light) if geometry is not None else None
     layers = {"direct": (result.direct, compat.LINEAR_COLORSPACE),
               "indirect": (result.indirect, compat.LINEAR_COLORSPACE),
               "lit": (result.lit, compat.LINEAR_COLORSPACE),
               "ao": (result.ao, compat.DATA_COLORSPACE),
               "combined": (result.combined, compat.LINEAR_COLORSPACE),
-              "bounce": (bounce_light(result, geometry) if geometry is not None else None, compat.LINEAR_COLORSPACE),
+              "bounce": (bounce, compat.LINEAR_COLORSPACE),
               "diffuse_color": (diffuse_color, compat.LINEAR_COLORSPACE)}
     images = {}
     for key, (pixels, colorspace) in layers.items():
@@ -190,7 +192,7 @@ class Wiring:
         return notes
 
 
-def setup_compositor(scene, images: dict, view_layer=None) -> Wiring:
+def setup_compositor(scene, images: dict, view_layer=None, world_apart: bool = False) -> Wiring:
     """Put the SSDO group right after the render's image; idempotent, deletes no user node.
 
     The group swaps the render's own diffuse bounce for SSDO's, so it is part of the render: the
@@ -199,7 +201,9 @@ def setup_compositor(scene, images: dict, view_layer=None) -> Wiring:
     its way to the compositor's output, so the user's grading nodes work on the finished frame
     (Render Layers -> SSDO -> Invert -> output). With no such chain the group feeds the output.
     Diffuse Color and Diffuse Indirect are switched on for the view layer (and stay on: every
-    later render needs them). Returns what the user is told of (Wiring).
+    later render needs them). world_apart: the images are of an Eevee render whose world was
+    hidden from its surfaces (world_apart.py): the group brings that light too and stays live.
+    Returns what the user is told of (Wiring).
     """
     view_layer = view_layer or scene.view_layers[0]
     enabled = [flag for flag in GROUP_PASS_FLAGS if hasattr(view_layer, flag) and not getattr(view_layer, flag)]
@@ -215,7 +219,7 @@ def setup_compositor(scene, images: dict, view_layer=None) -> Wiring:
     _feed_from_render(tree, render_layers, group_node, images)
     if not (target.is_linked and _upstream(group_node, target.links[0].from_node)):
         _after_render_image(tree, target, group_node, compat.pass_socket(render_layers, "image"))
-    follow_engine(scene)
+    follow_engine(scene, world_apart)
     return Wiring(_enabled_names(enabled), copied_from)
 
 
@@ -294,11 +298,12 @@ _MUTED_FOR_EEVEE = "ssdo_muted_for_eevee"
 _VIEW_LAYER = "ssdo_view_layer"
 
 
-def follow_engine(scene) -> None:
+def follow_engine(scene, world_apart: bool = False) -> None:
     """Mute the SSDO group for an Eevee render, so its frame passes through as rendered: Eevee's
     image already holds its own indirect light and it writes no Diffuse Indirect to swap out
     (bench/eevee_frames.py: Eevee's image + SSDO's bounce 0.118 against Eevee's own 0.070
-    outdoors), as Apply on Render keeps Eevee's frames. A Cycles render gets the swap."""
+    outdoors). A Cycles render gets the swap, and so does the Render Result of an Eevee job whose
+    world Apply on Render traced apart (`world_apart`): its image lacks the world's light."""
     tree = compat.compositor_tree_or_none(scene)
     node = tree.nodes.get(NODE_PREFIX + "Group") if tree is not None else None
     if node is None:
@@ -306,7 +311,7 @@ def follow_engine(scene) -> None:
     denoise = tree.nodes.get(DENOISE_NODE)
     if denoise is not None:
         denoise.mute = not frame_capture.render_denoised(scene, scene.view_layers.get(denoise.get(_VIEW_LAYER, "")))
-    eevee = scene.render.engine.startswith("BLENDER_EEVEE")
+    eevee = scene.render.engine.startswith("BLENDER_EEVEE") and not world_apart
     if eevee and not node.mute:
         node.mute = True
         node[_MUTED_FOR_EEVEE] = True
@@ -398,7 +403,7 @@ def save_png(scene, image, path: str) -> None:
 
 
 def publish(scene, passes, result, contents, camera, exr_path=None, compositor=True, frame=None,
-            view_layer=None, lit_with=None, context=None) -> Wiring:
+            view_layer=None, lit_with=None, context=None, bounce_with_world: bool = False) -> Wiring:
     """Everything a run hands to the user: the images, the compositor group (if the scene asks
     for it and `compositor`) and, given a path, the multilayer EXR and the finished frame's PNG
     beside it. Returns what the compositor's wiring changed (Wiring: to tell the user).
@@ -409,15 +414,16 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     moved there once the images and the compositor are done, so a run that fails before (or is
     interrupted) leaves no EXR, as when it was written after them; a PNG that fails leaves the
     EXR, as it did."""
+    world_light = frame.world_light if bounce_with_world else None
     if not exr_path:
-        return _images_and_compositor(scene, passes, result, compositor, view_layer)[1]
+        return _images_and_compositor(scene, passes, result, compositor, view_layer, world_light)[1]
     check_writable(exr_path)
     png_error = None
     with paths.staged(exr_path) as staged, ThreadPoolExecutor(1) as writer:   # left once the EXR is written
         written = writer.submit(write_exr, staged, passes, result, contents, camera, frame=frame,
                                 view=view_settings(scene), lit_with=lit_with, with_passes=scene.ssdo.exr_passes,
                                 context=context, codec=command_value(scene.ssdo, BY_NAME["exr_codec"]))
-        images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer)
+        images, wiring = _images_and_compositor(scene, passes, result, compositor, view_layer, world_light)
         try:
             if "combined" in images:
                 wiring.png = os.path.splitext(exr_path)[0] + ".png"
@@ -430,8 +436,8 @@ def publish(scene, passes, result, contents, camera, exr_path=None, compositor=T
     return wiring
 
 
-def _images_and_compositor(scene, passes, result, compositor, view_layer):
-    images = write_images(scene, result, passes.diffuse_color, passes.mask)
+def _images_and_compositor(scene, passes, result, compositor, view_layer, world_light=None):
+    images = write_images(scene, result, passes.diffuse_color, passes.mask, world_light)
     wiring = setup_compositor(scene, images, view_layer) if compositor and scene.ssdo.output_compositor else Wiring()
     return images, wiring
 

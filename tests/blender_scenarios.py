@@ -652,10 +652,37 @@ def scenario_eevee():
     result["context_view"] = scene.ssdo.context_view
     result["report"] = scene.ssdo.last_report
     result["eevee_mean"] = float(image_pixels("SSDO Combined").reshape(-1, 4)[:, :3].mean())
+    eevee_frames_by_apply_on_render(scene)
     scene.render.engine = "CYCLES"
     result["cycles_run"] = run_operator("render")
     result["cycles_report"] = scene.ssdo.last_report
     result["cycles_mean"] = float(image_pixels("SSDO Combined").reshape(-1, 4)[:, :3].mean())
+
+
+def eevee_frames_by_apply_on_render(scene):
+    """F12 with Apply on Render on the Eevee scene (its world hidden from surfaces, Cycles tracing
+    it after the frame), and Eevee's own frame as rendered (its world light unshadowed)."""
+    worlds_before = sorted(w.name for w in bpy.data.worlds)
+    scenes_before = sorted(s.name for s in bpy.data.scenes)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.filepath = str(WORKDIR / "eevee_own.exr")
+    before = snapshot(scene)
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "eevee_auto") + "/"
+    bpy.ops.render.render(write_still=True)
+    scene.ssdo.apply_on_render = False
+    frame = read_layers(WORKDIR / "eevee_auto" / "ssdo_0001.exr", names=("SSDO Combined",))["SSDO Combined"]
+    result["apply_mean"] = float(frame[..., :3].mean())
+    result["apply_pngs"] = sorted(p.name for p in (WORKDIR / "eevee_auto").iterdir())
+    result["apply_restored"] = (snapshot(scene) == before and sorted(w.name for w in bpy.data.worlds) == worlds_before
+                                and sorted(s.name for s in bpy.data.scenes) == scenes_before)
+    bpy.ops.render.render(write_still=True)
+    from ssdo_addon.files import exr_io
+    own = exr_io.open_exr(str(WORKDIR / "eevee_own.exr"))
+    try:
+        result["eevee_own_mean"] = float(exr_io.read_pass(own, ["R", "G", "B"]).mean())
+    finally:
+        own.close()
 
 
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",

@@ -413,6 +413,11 @@ def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python
     assert result["ao"]["finite"] and result["ao"]["min"] < 1.0
     assert result["world_light"] == "AUTO" and "world: traced by Cycles beside Eevee's lamps" in result["report"]
     assert 0.8 < result["eevee_mean"] / result["cycles_mean"] < 1.25, result
+    # F12 with Apply on Render: the same frame as Render SSDO's (the world hidden from Eevee's
+    # surfaces and traced by Cycles after the frame), where Eevee's own frame is several times too bright
+    assert result["apply_restored"] and result["apply_pngs"] == ["ssdo_0001.exr", "ssdo_0001.png"], result
+    assert 0.9 < result["apply_mean"] / result["eevee_mean"] < 1.1, result
+    assert result["eevee_own_mean"] > 2 * result["apply_mean"], result
     # Auto Context: the ground runs on past the frame's border, seen by the object's sides
     assert result["context_view"] == 0.0 and "Auto Context: " in result["report"], result["report"]
     assert "a 25 % context view" in result["report"] and "context render" in result["report"]

@@ -81,13 +81,17 @@ def spread_into_edges(light: np.ndarray, geometry: np.ndarray) -> np.ndarray:
     return out
 
 
-def bounce_light(lighting, geometry: np.ndarray, world_in_image: bool = True) -> np.ndarray:
+def bounce_light(lighting, geometry: np.ndarray, world_in_image: bool = True, world_light=None) -> np.ndarray:
     """The light before albedo that the finished frame adds in place of the render's own bounce:
-    SSDO Indirect (and SSDO Direct when the image lacks the world's diffuse light), spread one
-    pixel into the background around geometry for the render's filtered edge pixels. The
-    compositor's group adds this same light (writeback's `SSDO Bounce` image)."""
+    SSDO Indirect (and SSDO Direct when the image lacks the world's diffuse light, and the
+    world's light traced apart when the image has the lamps alone: FrameSource.world_light),
+    spread one pixel into the background around geometry for the render's filtered edge pixels.
+    The compositor's group adds this same light (writeback's `SSDO Bounce` image)."""
     light = lighting.indirect if world_in_image else lighting.indirect + lighting.direct
-    return spread_into_edges(np.asarray(light, np.float32), geometry)
+    light = spread_into_edges(np.asarray(light, np.float32), geometry)
+    if world_light is not None:
+        light = light + spread_into_edges(np.asarray(world_light, np.float32), geometry)
+    return light
 
 
 def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, background=None) -> FinishedFrame:
@@ -107,9 +111,7 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
         # outdoors (1.52 against 1.22 in the street canyon): never deliver a frame worse than it
         return FinishedFrame(_in_bands(image.shape[:2], lambda rows: (image[rows],)), RENDER_KEPT)
     albedo = np.asarray(source.diffuse_color, np.float32)
-    light = bounce_light(lighting, geometry, source.world_in_image)
-    if source.world_light is not None:        # the world's light, traced apart from the image's lamps
-        light = light + spread_into_edges(np.asarray(source.world_light, np.float32), geometry)
+    light = bounce_light(lighting, geometry, source.world_in_image, source.world_light)
     own = source.diffuse_indirect
     replaced = own is not None and bool(np.any(own))
     black_world = not source.shows_world and not source.film_transparent and background is not None
