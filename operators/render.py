@@ -1,8 +1,10 @@
 """Render SSDO (`bpy.ops.ssdo.render`): passes if needed, kernel, layers into Blender.
 
 execute() is the plain synchronous call (background, farms, headless bpy). invoke() in a UI
-steps the same pipeline from a timer so the interface stays responsive and Esc cancels
-cleanly between stages; the scene is restored either way.
+steps the same pipeline from a timer, with the kernel on a worker thread, so the interface
+stays responsive (progress in the status bar, the wait cursor) and Esc cancels cleanly between
+stages and within the kernel; the pass render itself is Blender's and blocks as a render does.
+The scene is restored either way.
 """
 
 import traceback
@@ -40,9 +42,9 @@ class _PipelineOperator:
     bl_options = {"REGISTER"}
     rerun_only = False
 
-    def _run(self, context):
+    def _run(self, context, modal: bool = False):
         return SSDORun(context.scene, context.view_layer, report=self._report, rerun_only=self.rerun_only,
-                       progress=self._progress)
+                       progress=None if modal else self._progress, lighting_in_thread=modal)
 
     def _report(self, level, message):
         if bpy.app.background:
@@ -74,17 +76,22 @@ class _PipelineOperator:
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
-        self._stages = self._run(context).stages()
+        self._pipeline = self._run(context, modal=True)
+        self._stages = self._pipeline.stages()
         self._timer = context.window_manager.event_timer_add(TIMER_SECONDS, window=context.window)
         context.window_manager.progress_begin(0, 100)
+        context.window.cursor_modal_set("WAIT")
         context.window_manager.modal_handler_add(self)
         self._step = 0
+        self._stage = None
         return {"RUNNING_MODAL"}
 
     def _finish(self, context):
         """Every way out of the modal run (done, failed, Esc) leaves no timer, progress or status text."""
         context.window_manager.event_timer_remove(self._timer)
         context.window_manager.progress_end()
+        if context.window is not None:
+            context.window.cursor_modal_restore()
         if context.workspace is not None:
             context.workspace.status_text_set(None)
 
@@ -98,9 +105,12 @@ class _PipelineOperator:
             return {"PASS_THROUGH"}
         try:
             stage = next(self._stages)
-            self._step += 1
-            context.window_manager.progress_update(self._step * 20)
-            context.workspace.status_text_set(f"SSDO: {stage}... (Esc to cancel)")
+            if stage != self._stage:      # the kernel's stage comes again each tick while it runs
+                self._stage, self._step = stage, self._step + 1
+            fraction = self._pipeline.fraction if stage == SSDORun.STAGES[3] else 0.0
+            context.window_manager.progress_update(int((self._step - 1 + fraction) * 20))
+            shown = f"{stage} {int(100 * fraction)} %" if fraction else stage
+            context.workspace.status_text_set(f"SSDO: {shown}... (Esc to cancel)")
             return {"RUNNING_MODAL"}
         except StopIteration:
             self._finish(context)

@@ -10,10 +10,12 @@ camera, resolution, view layer or pass settings invalidates them.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import shutil
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
@@ -83,6 +85,10 @@ def clear_cache() -> None:
     if STATE.folder and os.path.isdir(STATE.folder):
         shutil.rmtree(STATE.folder, ignore_errors=True)
     STATE.folder = None
+
+
+class KernelCancelled(Exception):
+    """Esc while the kernel ran on its worker thread."""
 
 
 @contextlib.contextmanager
@@ -237,7 +243,7 @@ class SSDORun:
     STAGES = ("Checking the scene", "Reading the world light", "Rendering passes", "Lighting", "Writing layers")
 
     def __init__(self, scene, view_layer=None, report=None, rerun_only=False, output_path=None,
-                 progress=None, write: bool = True, motion: bool = False):
+                 progress=None, write: bool = True, motion: bool = False, lighting_in_thread: bool = False):
         self.scene = scene
         self.view_layer = view_layer or scene.view_layers[0]
         self.report = report or (lambda level, message: _console(message))
@@ -254,6 +260,10 @@ class SSDORun:
         self.write = write
         self.motion = motion         # the pass render's Vector pass too (a shot's frames)
         self.written_by: dict = {}
+        # the kernel on a worker thread, its progress in `fraction` (the UI's modal run: _light)
+        self.lighting_in_thread = lighting_in_thread
+        self.fraction = 0.0
+        self.cancel = False
 
     # What callers read of the frame lit (None before the Lighting stage).
     result = property(lambda self: self.lit.lighting if self.lit else None)
@@ -300,7 +310,7 @@ class SSDORun:
                 self.notes.append("passes: cached")
             context = self._context_view(settings, kernel_settings, contents, cached)
             yield self.STAGES[3]
-            lit = self._light(settings, kernel_settings, contents, environment, cached, context)
+            lit = yield from self._light(settings, kernel_settings, contents, environment, cached, context)
             self.written_by = dict(contents=contents, environment=environment, context=context,
                                    lit_with=self._lit_with(kernel_settings, environment, context))
             if not self.write:
@@ -381,20 +391,42 @@ class SSDORun:
     def _light(self, settings, kernel_settings, contents, environment, cached, context):
         """The frame lit and finished through the engine's one frame path (frame_path.light_frame):
         cropped to the frame inside the guard band, and to the render border's window when F12
-        renders that alone."""
+        renders that alone. A generator: with `lighting_in_thread` the kernel runs on a worker
+        thread (NumPy and numba release the GIL) and the stage is yielded again until it is done,
+        so the UI's timer steps return at once: the interface redraws, the progress moves and Esc
+        is read while the kernel runs (Esc stops it at its next tile: `cancel`)."""
         start = time.perf_counter()
         if not cached.passes.mask.any():
             raise SSDOInputError("nothing is visible from the camera: every pixel is background")
+        # what is read of Blender's data is read here, on the main thread; the kernel reads none
         window = scene_inputs.cropped_window(self.scene)
+        film_transparent, ao = self.scene.render.film_transparent, settings.ao_layer
         # without a frame render, the pass render's own image: aliased edges, no glossy bounce
-        lit = light_frame(cached.passes, cached.camera, kernel_settings, contents, environment, frame=cached.frame,
-                          film_transparent=self.scene.render.film_transparent, ao=settings.ao_layer,
-                          context=context, reuse=True, progress=self.progress, border=cached.border,
-                          frame_camera=cached.frame_camera, window=window)
+        light = functools.partial(light_frame, cached.passes, cached.camera, kernel_settings, contents, environment,
+                                  frame=cached.frame, film_transparent=film_transparent, ao=ao, context=context,
+                                  reuse=True, border=cached.border, frame_camera=cached.frame_camera, window=window)
+        if not self.lighting_in_thread:
+            lit = light(progress=self.progress)
+        else:
+            with ThreadPoolExecutor(1, thread_name_prefix="ssdo-kernel") as worker:
+                done = worker.submit(light, progress=self._kernel_progress)
+                try:
+                    while not done.done():
+                        yield self.STAGES[3]
+                except GeneratorExit:       # Esc: the kernel stops at its next tile, then the pool is left
+                    self.cancel = True
+                    raise
+                lit = done.result()
         self.lit = lit
         self.notes += lit.notes
         self.timings["kernel"] = time.perf_counter() - start
         return lit
+
+    def _kernel_progress(self, fraction: float) -> None:
+        """The worker's progress, kept for the UI's timer to show; an Esc meanwhile stops the kernel."""
+        if self.cancel:
+            raise KernelCancelled("cancelled")
+        self.fraction = fraction
 
     def _lit_with(self, kernel_settings, environment, context) -> dict:
         """What the frame was lit with, for its EXR's header (provenance.py)."""

@@ -8,6 +8,7 @@ import importlib
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 SCENARIO, ZIP, WORKDIR = sys.argv[1], sys.argv[2], Path(sys.argv[3])
@@ -358,6 +359,33 @@ def scenario_edit_between_stages():
     stages.close()
     result["restored_after_cancel"] = snapshot(scene) == before
     result["dirty_after_cancel"] = scene.name_full in pipeline.STATE.dirty
+    kernel_on_a_worker_thread(pipeline, scene)
+
+
+def kernel_on_a_worker_thread(pipeline, scene):
+    """The modal run's kernel on a worker thread: the Lighting stage comes back while it runs, the
+    bits are the synchronous run's, and Esc (the generator closed) stops it with the scene restored."""
+    scene.ssdo.samples = 12
+    run_operator("render")
+    synchronous = image_pixels("SSDO Lit").copy()
+    scene.ssdo.samples = 16
+    run_operator("update")                  # another frame lit in between: nothing reused below
+    scene.ssdo.samples = 12
+    stages = list(pipeline.SSDORun(scene, bpy.context.view_layer, lighting_in_thread=True).stages())
+    result["thread_lighting_steps"] = stages.count("Lighting")
+    result["thread_same_bits"] = bool(np.array_equal(image_pixels("SSDO Lit"), synchronous))
+    scene.ssdo.samples = 20
+    before = snapshot(scene)
+    run = pipeline.SSDORun(scene, bpy.context.view_layer, lighting_in_thread=True)
+    stages = run.stages()
+    while next(stages) != "Lighting":
+        pass
+    next(stages)                            # the kernel is running on its thread now
+    start = time.perf_counter()
+    stages.close()
+    result["thread_cancel_seconds"] = time.perf_counter() - start
+    result["thread_cancelled"] = run.cancel and run.lit is None
+    result["thread_restored"] = snapshot(scene) == before
 
 
 def _first_principled(material):

@@ -164,6 +164,9 @@ def test_an_edit_between_the_modal_runs_stages_makes_the_cache_stale(python, ext
     assert result["lit_changed"] > 0.01, result                 # the Tall Block is gone from the lighting
     assert result["cancelled_at"] == "Lighting" and result["restored_after_cancel"]
     assert not result["dirty_after_cancel"]
+    # the UI's run: the kernel on a worker thread, the timer's steps come back while it runs
+    assert result["thread_lighting_steps"] >= 2 and result["thread_same_bits"], result
+    assert result["thread_cancelled"] and result["thread_restored"] and result["thread_cancel_seconds"] < 5, result
 
 
 def test_a_failure_mid_run_restores_every_setting(python, extension_zip, tmp_path):
