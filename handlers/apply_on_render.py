@@ -233,6 +233,8 @@ def _light_or_record(scene, label: str, light) -> None:
 def on_render_cancel(scene, *_):
     """Esc: the frames written stay as they are (each lit alone or already finished); none is
     finished now, so the cancel returns at once."""
+    if run.STATE.running:
+        return
     _cancelled.add(scene.name_full)
     on_render_done(scene, cancelled=True)
 
@@ -240,6 +242,8 @@ def on_render_cancel(scene, *_):
 @persistent
 def on_render_done(scene, *_, cancelled: bool = False):
     """The job's end, on the main thread once every frame handed over before it is done."""
+    if run.STATE.running:
+        return      # the add-on's own render (passes, the world traced apart): not a job of the user's
     main_thread.call(functools.partial(_job_done, scene, cancelled), after_render=True)
 
 
@@ -325,8 +329,9 @@ def _light_frame(scene, frame_in: _FrameIn):
     kernel_settings = settings.kernel_settings()
     source = None
     if frame_in.world is not None:          # Eevee's lamps in the frame, Cycles' world apart
-        world = world_apart.traced_world_light(scene, frame_in.world, frame_in.layer_name, frame,
-                                               settings.pass_samples, settings.denoise_passes, frame_in.folder)
+        with run.running():                 # the add-on's own render: its handlers stay out
+            world = world_apart.traced_world_light(scene, frame_in.world, frame_in.layer_name, frame,
+                                                   settings.pass_samples, settings.denoise_passes, frame_in.folder)
         passes = with_world_direct(passes, world)
         source = FrameSource(image=passes.combined, diffuse_color=passes.diffuse_color, world_in_image=False,
                              background_in_image=True, film_transparent=scene.render.film_transparent,

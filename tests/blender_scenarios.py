@@ -695,9 +695,17 @@ def eevee_frames_by_apply_on_render(scene):
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.filepath = str(WORKDIR / "eevee_own.exr")
     before = snapshot(scene)
+    images_before = sorted(image.name for image in bpy.data.images)
     scene.ssdo.apply_on_render = True
     scene.ssdo.output_path = str(WORKDIR / "eevee_auto") + "/"
+    rendered = []
+    count = lambda rendered_scene, *_: rendered.append(rendered_scene.name)
+    bpy.app.handlers.render_init.append(count)
     bpy.ops.render.render(write_still=True)
+    bpy.app.handlers.render_init.remove(count)
+    result["apply_rendered"] = rendered
+    # one frame's images, as Render SSDO left them; none for the scene that traced the world
+    result["apply_new_images"] = sorted(set(image.name for image in bpy.data.images) - set(images_before))
     scene.ssdo.apply_on_render = False
     frame = read_layers(WORKDIR / "eevee_auto" / "ssdo_0001.exr", names=("SSDO Combined",))["SSDO Combined"]
     result["apply_mean"] = float(frame[..., :3].mean())

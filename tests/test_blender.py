@@ -419,6 +419,8 @@ def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python
     # F12 with Apply on Render: the same frame as Render SSDO's (the world hidden from Eevee's
     # surfaces and traced by Cycles after the frame), where Eevee's own frame is several times too bright
     assert result["apply_restored"] and result["apply_pngs"] == ["ssdo_0001.exr", "ssdo_0001.png"], result
+    assert len(result["apply_rendered"]) == 2 and result["apply_rendered"][1] == "SSDO World Light", result
+    assert all(name.startswith("Render Result") for name in result["apply_new_images"]), result
     assert 0.9 < result["apply_mean"] / result["eevee_mean"] < 1.1, result
     assert result["eevee_own_mean"] > 2 * result["apply_mean"], result
     # Auto Context: the ground runs on past the frame's border, seen by the object's sides
