@@ -155,3 +155,36 @@ def test_an_output_without_its_passes_is_refused_with_the_option_that_keeps_them
     assert not again.exists()
     assert main(["passes", str(source), "-o", str(relit), "-q", "--exr-passes"]) == 0
     assert main(["passes", str(relit), "-o", str(again), "-q"]) == 0
+
+
+def test_a_frame_whose_world_was_traced_apart_is_lit_again_with_that_world_light(tmp_path, passes):
+    """Eevee's lamps in the image, the world's light traced by Cycles apart (FrameSource.world_light):
+    the EXR keeps that light as its Frame World Light layer, so `passes` finishes the same frame
+    again; without it the re-lit frame lacked the world's light on every surface."""
+    from dataclasses import replace
+
+    from ssdo_addon.files.frame_exr import write_frame_exr
+    from ssdo_addon.files.passes import load_passes, with_world_direct
+    from ssdo_addon.lighting.frame_path import light_frame
+    from ssdo_addon.lighting.recipe import PassContents
+
+    camera, layers = passes
+    source, lit_path = tmp_path / "in.exr", tmp_path / "lit.exr"
+    image = np.concatenate([layers["Diffuse Color"] * 0.5, np.ones(layers["Depth"].shape, np.float32)], axis=-1)
+    exr_io.write_layers(source, dict(layers, Combined=image), camera=camera, letters=dict(LETTERS, Combined="RGBA"))
+    rendered = load_passes(str(source))
+    world = np.full(rendered.position.shape, 0.4, np.float32)
+    apart = with_world_direct(rendered, world)
+    frame = replace(apart.frame_source(world_in_image=True), background_in_image=True)
+    contents = PassContents(direct_has_world=True)
+    settings = SSDOSettings(samples=4, seed=1)
+    first = light_frame(apart, camera, settings, contents, frame=frame)
+    write_frame_exr(str(lit_path), first.passes, first.lighting, contents, camera, frame=first.frame)
+    read = load_passes(str(lit_path))
+    assert read.world_direct is not None and np.array_equal(read.world_direct, apart.world_direct)
+    again = light_frame(read, camera, settings, contents)
+    assert again.frame.world_light is not None and again.frame.shows_world
+    np.testing.assert_allclose(again.lighting.combined, first.lighting.combined, atol=1e-6)
+    lacking = light_frame(replace(read, world_direct=None), camera, settings, contents)
+    mask = rendered.mask
+    assert (first.lighting.combined[mask, :3].mean() - lacking.lighting.combined[mask, :3].mean()) > 0.05

@@ -78,7 +78,9 @@ class RenderPasses:
         stated = self.attributes or {}
         if self.world_direct is not None:       # the render's image has the lamps alone: the world apart
             return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
-                               world_in_image=False, background_in_image=False, world_light=self.world_direct)
+                               world_in_image=False, film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)),
+                               background_in_image=bool(stated.get(FRAME_BACKGROUND_ATTRIBUTE, False)),
+                               world_light=self.world_direct)
         return FrameSource(image=self.combined, diffuse_color=albedo, diffuse_indirect=self.diffuse_indirect,
                            world_in_image=bool(stated.get(FRAME_WORLD_ATTRIBUTE, world_in_image)),
                            film_transparent=bool(stated.get(FRAME_FILM_ATTRIBUTE, False)),
@@ -121,6 +123,9 @@ FRAME_KINDS = ("combined", "diffuse_indirect")
 # In EXRs this add-on writes: the finished frame's own albedo when it came from a filtered frame
 # render (not the passes' Diffuse Color), and what that frame's image held.
 FRAME_ALBEDO = "Frame Diffuse Color"
+# The world's light on diffuse surfaces (before albedo) that the frame's image lacks, traced apart
+# (Cycles beside Eevee's lamps): FrameSource.world_light, so that a re-light adds it again.
+FRAME_WORLD_LIGHT = "Frame World Light"
 FRAME_WORLD_ATTRIBUTE = "ssdoFrameHasWorld"
 FRAME_FILM_ATTRIBUTE = "ssdoFrameFilmTransparent"
 FRAME_BACKGROUND_ATTRIBUTE = "ssdoFrameShowsWorld"
@@ -167,11 +172,11 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                 raise SSDOInputError(
                     f"{path}: no {kind.title()} pass in {where}; enable the {kind.title()} pass in View "
                     f"Layer Properties > Passes > Data, or name it with --{kind}-pass")
-        albedo_names = exr_io.find_pass(exr, layer, "diffuse_color", FRAME_ALBEDO) \
-            if frame and any(n.startswith(f"{layer}.{FRAME_ALBEDO}.") for n in exr.channels) else None
+        own = {"frame_albedo": _own_layer(exr, layer, FRAME_ALBEDO) if frame else None,
+               "world_direct": _own_layer(exr, layer, FRAME_WORLD_LIGHT) if frame else None}
         read = dict.fromkeys(found) | exr_io.read_passes(
-            exr, {kind: names for kind, names in {**found, "frame_albedo": albedo_names}.items() if names})
-        frame_albedo = read.pop("frame_albedo", None)
+            exr, {kind: names for kind, names in {**found, **own}.items() if names})
+        frame_albedo, world_direct = read.pop("frame_albedo", None), read.pop("world_direct", None)
         camera = exr_io.camera_from_attributes(exr)
         stated = exr.attributes.get(exr_io.CONTENTS_ATTRIBUTE)
         attributes = dict(exr.attributes)
@@ -191,7 +196,14 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         emission=read["emission"], depth=depth,
                         direct_has_world=None if stated is None else bool(stated),
                         combined=as_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
-                        attributes=attributes, frame_diffuse_color=frame_albedo, vector=read["vector"])
+                        attributes=attributes, frame_diffuse_color=frame_albedo, vector=read["vector"],
+                        world_direct=world_direct)
+
+
+def _own_layer(exr, layer: str, name: str):
+    """The RGB channels of a layer this add-on writes into its EXRs (FRAME_ALBEDO, FRAME_WORLD_LIGHT), or None."""
+    names = [f"{layer}.{name}.{c}" if layer else f"{name}.{c}" for c in "RGB"]
+    return names if all(n in exr.channels for n in names) else None
 
 
 def as_rgba(image):
@@ -309,4 +321,6 @@ def exr_layers(passes: RenderPasses, frame=None) -> tuple[dict, dict]:
             layers[FRAME_ALBEDO] = frame.diffuse_color
         if frame.diffuse_indirect is not None:
             layers["Diffuse Indirect"] = frame.diffuse_indirect
+        if frame.world_light is not None:
+            layers[FRAME_WORLD_LIGHT] = frame.world_light
     return layers, letters
