@@ -6,6 +6,7 @@ import bpy
 
 from ssdo_addon.options import BY_NAME, EXR_WRITTEN, PANEL_SECTIONS
 
+from ..pipeline import world_apart
 from .presets import SSDO_PT_presets
 
 # The settings of what lies beyond the frame, in the panel one choice (properties.BEYOND_FRAME).
@@ -39,9 +40,12 @@ class SSDO_PT_render(_SSDOPanel, bpy.types.Panel):
             box = layout.box()
             box.label(text="Apply on Render: each frame's finished frame goes to", icon="INFO")
             box.label(text="the output path, numbered; the render's own files stay as rendered")
-            if context.scene.render.engine != "CYCLES":
-                box.label(text="Eevee: its frames are kept as rendered (SSDO's bounce on Eevee's", icon="ERROR")
-                box.label(text="world light measured worse); use Render SSDO for finished frames")
+            if context.scene.render.engine.startswith("BLENDER_EEVEE"):
+                reason = world_apart.reason_not_apart(context.scene, context.scene.ssdo)
+                if reason is None:
+                    box.label(text="Eevee: the world's light is traced by Cycles after each frame")
+                else:
+                    box.label(text=f"Eevee: frames kept as rendered ({reason})", icon="ERROR")
 
 
 def _section_panel(title: str, names: tuple):
