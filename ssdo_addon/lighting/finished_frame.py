@@ -33,6 +33,7 @@ import numpy as np
 from ..base.memory import zeros
 from ..base.parallel import over_row_bands
 from ..files.passes import FrameSource, as_rgba
+from .edge_coverage import covered_light
 
 BOUNCE_ADDED = "SSDO's bounce added (the render has no diffuse bounce)"
 BOUNCE_REPLACED = "the render's diffuse bounce replaced by SSDO's"
@@ -94,12 +95,15 @@ def bounce_light(lighting, geometry: np.ndarray, world_in_image: bool = True, wo
     return light
 
 
-def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, background=None) -> FinishedFrame:
+def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, background=None,
+                   narrow=None) -> FinishedFrame:
     """The finished frame from `source` and SSDO's `lighting` (a recipe.Lighting of the same frame).
 
     geometry: (H, W) bool, the pixels SSDO lit. background: (H, W, 3) world radiance along each
     pixel's view ray, used only when the source was rendered without the world (and the film is
-    not transparent). Without a source (an input with no Combined pass), the diffuse image
+    not transparent). narrow: the pass render's edge_coverage.NarrowPasses when the source is a
+    filtered frame of its own: its silhouette pixels then give each surface they cover its own
+    light. Without a source (an input with no Combined pass), the diffuse image
     `SSDO Lit` with the geometry as alpha. Made in blocks of rows on threads (spread_into_edges).
     """
     if source is None:
@@ -115,11 +119,17 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     own = source.diffuse_indirect
     replaced = own is not None and bool(np.any(own))
     black_world = not source.shows_world and not source.film_transparent and background is not None
+    added = None
+    if narrow is not None:
+        with np.errstate(invalid="ignore", over="ignore"):
+            unbounced = image[..., :3] - np.asarray(own, np.float32)[..., :3] * albedo[..., :3] if replaced \
+                else image[..., :3]
+            added = covered_light(light, narrow, albedo, np.nan_to_num(unbounced, nan=0.0, posinf=0.0, neginf=0.0))
 
     def made(rows):
         with np.errstate(invalid="ignore", over="ignore"):     # a render's inf/NaN: made 0 after
             colour = albedo[rows, :, :3]
-            rgb = image[rows, :, :3] + light[rows] * colour
+            rgb = image[rows, :, :3] + (light[rows] * colour if added is None else added[rows])
             alpha = image[rows, :, 3:4]
             if replaced:
                 rgb = rgb - np.asarray(own[rows], np.float32)[..., :3] * colour

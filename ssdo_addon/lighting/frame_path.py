@@ -58,7 +58,7 @@ def light_frame(passes, camera, settings, contents: PassContents, environment=No
     if window is not None:
         passes, lit, frame, camera = windowed(passes, lit, frame, camera, window)
         notes.append(f"cropped to the render border ({window[2]}x{window[3]})")
-    finished = finish(lit, frame, passes.mask, camera, environment)
+    finished = finish(lit, frame, passes.mask, camera, environment, passes)
     return LitFrame(passes=passes, lighting=finished, frame=frame, camera=camera, window=window,
                     notes=notes + lighting_notes(finished.stats) + [FINISHED_NOTE + finished.frame_note])
 
@@ -68,7 +68,7 @@ def relit(lit: LitFrame, direct, indirect, environment=None, note: str | None = 
     (shot/blend.py). `environment` as light_frame was given it."""
     lighting = replace(lit.lighting, direct=direct, indirect=indirect, lit=lit_image(lit.passes, direct, indirect),
                        combined=None)
-    finished = finish(lighting, lit.frame, lit.passes.mask, lit.camera, environment)
+    finished = finish(lighting, lit.frame, lit.passes.mask, lit.camera, environment, lit.passes)
     return replace(lit, lighting=finished, notes=lit.notes + ([note] if note else []))
 
 

@@ -31,6 +31,7 @@ from ..errors import SSDOInputError
 from ..files.passes import FrameSource
 from ..scene.environment import UniformEnvironment
 from .compute import compute_ssdo
+from .edge_coverage import narrow_beside
 from .finished_frame import finished_frame, world_background
 
 WORLD_LIGHTS = ("traced", "screen")
@@ -155,18 +156,21 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
                         world_light=contents.world_light, stats=stats)
     if frame is not None:
         lighting = finish(lighting, frame if isinstance(frame, FrameSource) else None, passes.mask, camera,
-                          world)
+                          world, passes)
     return lighting
 
 
-def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, environment=None) -> Lighting:
+def finish(lighting: Lighting, source: FrameSource | None, geometry, camera, environment=None,
+           passes=None) -> Lighting:
     """`lighting` with its finished frame made from `source`, the render that holds the frame
     (finished_frame.finished_frame; None: the diffuse image). The world's radiance for the background is
-    `environment`, used only when the source was rendered without the world."""
+    `environment`, used only when the source was rendered without the world. passes: the passes
+    lit, whose surfaces a filtered frame's silhouette pixels are taken apart by (edge_coverage.py)."""
     background = None
     if source is not None and not source.shows_world and not source.film_transparent:
         background = world_background(camera, environment)
-    made = finished_frame(source, lighting, geometry, background)
+    narrow = narrow_beside(passes, source) if passes is not None else None
+    made = finished_frame(source, lighting, geometry, background, narrow)
     return replace(lighting, combined=made.rgba, frame_note=made.note)
 
 
