@@ -116,6 +116,25 @@ def covered_light(light, narrow: NarrowPasses, filtered_albedo, filtered_image) 
     return out
 
 
+def surface_edges(position, normal, geometry) -> np.ndarray:
+    """(H, W) bool: geometry pixels with a 3x3 neighbour on another surface or in the background,
+    by the same tests as covered_light (what the benchmark scores silhouettes on)."""
+    geometry = np.asarray(geometry, bool)
+    height, width = geometry.shape
+    pad = lambda array: np.pad(np.asarray(array, np.float32), ((1, 1), (1, 1), (0, 0)))
+    position_pad, normal_pad = pad(position), pad(normal)
+    geometry_pad = np.pad(geometry, 1, constant_values=True)
+    edges = np.zeros_like(geometry)
+    for dy, dx in _OFFSETS:
+        near = (slice(1 + dy, 1 + dy + height), slice(1 + dx, 1 + dx + width))
+        offset = position_pad[near] - position
+        distance = np.maximum(np.linalg.norm(offset, axis=-1), 1e-30)
+        slope = np.abs(np.einsum("hwc,hwc->hw", offset, normal)) / distance
+        turned = np.einsum("hwc,hwc->hw", normal_pad[near], normal) < NORMAL_COS
+        edges |= ~geometry_pad[near] | (geometry_pad[near] & ((slope > PLANE_SLOPE) | turned))
+    return edges & geometry
+
+
 def _candidates(narrow: NarrowPasses, filtered_albedo, filtered_image, scale: float) -> np.ndarray:
     """Flat indices of the geometry pixels whose filtered albedo or image differs from what their
     centre surface alone would give: the only pixels that can hold two surfaces."""
