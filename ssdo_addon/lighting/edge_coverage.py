@@ -8,18 +8,19 @@ centre's light: a dark face's light on the bright wall behind it, and back where
 along a slanted edge, a dotted line.
 
 So at a pixel where a neighbour lies on another surface (off the pixel's plane, or turned away
-from it), the frame's own filtered Diffuse Color and image say how much of each surface the pixel
-holds. With a = albedo and r = what the pass render's surface sends before any bounce (Diffuse
-Direct x Diffuse Color + Emission), the pixel's coverage of its centre surface is the alpha that
-best explains
+from it), the frame's own filtered Diffuse Color says how much of each surface the pixel holds:
+with a the pass render's albedo of each, the pixel's coverage of its centre surface is the alpha
+that best explains
 
     filtered albedo = alpha a_centre + (1 - alpha) a_other
-    filtered image  = alpha r_centre + (1 - alpha) r_other     (the frame's image, own bounce out)
 
-(least squares over both, leaning towards PRIOR_COVERAGE where they cannot tell the surfaces apart),
-and the pixel adds alpha a_centre L_centre + (1 - alpha) mean(a_other L_other), each surface with its
-own light L. A neighbour in the background leaves the pixel as it was (finished_frame spreads the
-light into the background side). Pixels away from edges are a_filtered x L, as before.
+(least squares over the channels, leaning towards PRIOR_COVERAGE where the albedos cannot tell
+the surfaces apart), and the pixel adds alpha a_centre L_centre + (1 - alpha) mean(a_other L_other),
+each surface with its own light L. The frame's image would tell surfaces of one albedo apart too,
+but its noise and denoiser against the pass render's measured worse on the benchmark's rooms
+(bench/results/edge_crops.md): it only picks the pixels looked at. A neighbour in the background
+leaves the pixel as it was (finished_frame spreads the light into the background side). Pixels
+away from edges are a_filtered x L, as before.
 """
 
 from __future__ import annotations
@@ -80,13 +81,12 @@ def covered_light(light, narrow: NarrowPasses, filtered_albedo, filtered_image) 
     if candidates.size == 0:
         return out
     flat = lambda array: np.asarray(array, np.float32).reshape(height * width, -1)
-    albedo, radiance, position, normal = (flat(getattr(narrow, name))[:, :3]
-                                          for name in ("albedo", "radiance", "position", "normal"))
+    albedo, position, normal = (flat(getattr(narrow, name))[:, :3] for name in ("albedo", "position", "normal"))
     geometry, lit = narrow.geometry.reshape(-1), flat(light) * albedo
     rows, cols = np.divmod(candidates, width)
     count = np.zeros(candidates.size, np.float32)
     background = np.zeros(candidates.size, bool)
-    sums = np.zeros((3, candidates.size, 3), np.float32)      # the other surface's albedo, radiance, lit
+    sums = np.zeros((2, candidates.size, 3), np.float32)      # the other surface's albedo, and albedo x light
     for dy, dx in _OFFSETS:
         inside = (rows + dy >= 0) & (rows + dy < height) & (cols + dx >= 0) & (cols + dx < width)
         near = np.where(inside, candidates + dy * width + dx, candidates)
@@ -98,19 +98,17 @@ def covered_light(light, narrow: NarrowPasses, filtered_albedo, filtered_image) 
         turned = np.einsum("kc,kc->k", normal[near], normal[candidates]) < NORMAL_COS
         elsewhere = near_geometry & ((slope > PLANE_SLOPE) | turned)
         count += elsewhere
-        for index, source in enumerate((albedo, radiance, lit)):
+        for index, source in enumerate((albedo, lit)):
             sums[index] += np.where(elsewhere[:, None], source[near], 0)
     edge = (count > 0) & ~background
     pixels = candidates[edge]
     if pixels.size == 0:
         return out
-    other_albedo, other_radiance, other_lit = sums[:, edge] / count[edge][None, :, None]
+    other_albedo, other_lit = sums[:, edge] / count[edge][None, :, None]
     albedo_gap = albedo[pixels] - other_albedo
-    radiance_gap = (radiance[pixels] - other_radiance) * scale
     seen_albedo = filtered_albedo.reshape(-1, 3)[pixels] - other_albedo
-    seen_image = (np.asarray(filtered_image, np.float32)[..., :3].reshape(-1, 3)[pixels] - other_radiance) * scale
-    numerator = np.sum(albedo_gap * seen_albedo + radiance_gap * seen_image, axis=-1) + PRIOR_WEIGHT * PRIOR_COVERAGE
-    denominator = np.sum(albedo_gap ** 2 + radiance_gap ** 2, axis=-1) + PRIOR_WEIGHT
+    numerator = np.sum(albedo_gap * seen_albedo, axis=-1) + PRIOR_WEIGHT * PRIOR_COVERAGE
+    denominator = np.sum(albedo_gap ** 2, axis=-1) + PRIOR_WEIGHT
     alpha = np.clip(numerator / denominator, 0.0, 1.0)[:, None]
     out.reshape(-1, 3)[pixels] = alpha * lit[pixels] + (1 - alpha) * other_lit
     return out
