@@ -257,8 +257,10 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         denoised = denoise and engine_choice == "CYCLES"
         if denoised:
             pass_denoise.install(guard, scene, view_layer, os.path.dirname(path))
-        bpy.context.view_layer.update()      # the camera matrix comes from the evaluated camera
-        camera = scene_inputs.camera_from_scene(scene, bpy.context.evaluated_depsgraph_get())
+        # the camera matrix comes from the evaluated camera: this view layer's own depsgraph, which
+        # also holds where no window gives a context (a timer's step, Apply on Render's world scene)
+        view_layer.update()
+        camera = scene_inputs.camera_from_scene(scene, view_layer.depsgraph)
         _render_to(scene, view_layer, path)
         passes = load_passes(path, view_layer=view_layer.name)
         if denoised:
