@@ -257,9 +257,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
         denoised = denoise and engine_choice == "CYCLES"
         if denoised:
             pass_denoise.install(guard, scene, view_layer, os.path.dirname(path))
-        # the camera matrix comes from the evaluated camera: this view layer's own depsgraph, which
-        # also holds where no window gives a context (a timer's step, Apply on Render's world scene)
-        view_layer.update()
+        view_layer.update()     # the evaluated camera, from this layer's depsgraph (a timer's step has no window)
         camera = scene_inputs.camera_from_scene(scene, view_layer.depsgraph)
         _render_to(scene, view_layer, path)
         passes = load_passes(path, view_layer=view_layer.name)
