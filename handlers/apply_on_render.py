@@ -24,7 +24,7 @@ import functools
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 from bpy.app.handlers import persistent
@@ -33,7 +33,7 @@ from ssdo_addon import SSDOInputError
 from ssdo_addon.base.memory import check_frame_fits
 from ssdo_addon.estimators.compiled_steps import load_compiled_steps_early
 from ssdo_addon.files import exr_io, provenance
-from ssdo_addon.files.passes import FrameSource, load_passes, with_denoised_indirect, with_world_direct
+from ssdo_addon.files.passes import load_passes, with_denoised_indirect, with_world_direct
 from ssdo_addon.lighting.frame_path import light_frame
 from ssdo_addon.lighting.recipe import NORMAL_RENDER
 from ssdo_addon.shot.records import ShotRecord
@@ -333,9 +333,9 @@ def _light_frame(scene, frame_in: _FrameIn):
             world = world_apart.traced_world_light(scene, frame_in.world, frame_in.layer_name, frame,
                                                    settings.pass_samples, settings.denoise_passes, frame_in.folder)
         passes = with_world_direct(passes, world)
-        source = FrameSource(image=passes.combined, diffuse_color=passes.diffuse_color, world_in_image=False,
-                             background_in_image=True, film_transparent=scene.render.film_transparent,
-                             world_light=passes.world_direct)
+        # the world apart (passes.frame_source), and still seen as the render's background
+        source = replace(passes.frame_source(world_in_image=False), background_in_image=True,
+                         film_transparent=scene.render.film_transparent)
     lit = light_frame(passes, frame_in.camera, kernel_settings, NORMAL_RENDER, frame=source,
                       film_transparent=scene.render.film_transparent,
                       own_light_inseparable=scene.render.engine != "CYCLES", ao=settings.ao_layer, reuse=True)

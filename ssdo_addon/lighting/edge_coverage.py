@@ -69,37 +69,26 @@ def narrow_beside(passes, frame) -> NarrowPasses | None:
 def covered_light(light, narrow: NarrowPasses, filtered_albedo, filtered_image) -> np.ndarray:
     """(H, W, 3): what the bounce adds to each pixel of the filtered frame, light (before albedo,
     H, W, 3) times the albedo of each surface the pixel covers (module docstring). filtered_image:
-    the frame's image without its own diffuse bounce (H, W, 3+). Only pixels whose filtered albedo
-    or image is not their centre surface's are taken apart (a few per cent of a frame); the rest
-    are light x filtered albedo."""
+    the frame's image (H, W, 3+). Only pixels whose filtered albedo or image is not their centre
+    surface's are taken apart (a few per cent of a frame); the rest are light x filtered albedo."""
     light = np.asarray(light, np.float32)
     filtered_albedo = np.asarray(filtered_albedo, np.float32)[..., :3]
     out = light * filtered_albedo
     height, width = narrow.geometry.shape
-    scale = _radiance_scale(narrow)
-    candidates = _candidates(narrow, filtered_albedo, np.asarray(filtered_image, np.float32)[..., :3], scale)
+    candidates = _candidates(narrow, filtered_albedo, np.asarray(filtered_image, np.float32)[..., :3],
+                             _radiance_scale(narrow))
     if candidates.size == 0:
         return out
-    flat = lambda array: np.asarray(array, np.float32).reshape(height * width, -1)
-    albedo, position, normal = (flat(getattr(narrow, name))[:, :3] for name in ("albedo", "position", "normal"))
-    geometry, lit = narrow.geometry.reshape(-1), flat(light) * albedo
-    rows, cols = np.divmod(candidates, width)
+    flat = lambda array: np.asarray(array, np.float32).reshape(height * width, -1)[:, :3]
+    albedo, light_flat = flat(narrow.albedo), flat(light)
     count = np.zeros(candidates.size, np.float32)
     background = np.zeros(candidates.size, bool)
     sums = np.zeros((2, candidates.size, 3), np.float32)      # the other surface's albedo, and albedo x light
-    for dy, dx in _OFFSETS:
-        inside = (rows + dy >= 0) & (rows + dy < height) & (cols + dx >= 0) & (cols + dx < width)
-        near = np.where(inside, candidates + dy * width + dx, candidates)
-        near_geometry = geometry[near] & inside
-        background |= inside & ~geometry[near]
-        offset = position[near] - position[candidates]
-        distance = np.linalg.norm(offset, axis=-1)
-        slope = np.abs(np.einsum("kc,kc->k", offset, normal[candidates])) / np.maximum(distance, 1e-30)
-        turned = np.einsum("kc,kc->k", normal[near], normal[candidates]) < NORMAL_COS
-        elsewhere = near_geometry & ((slope > PLANE_SLOPE) | turned)
+    for near, empty, elsewhere in _neighbour_surfaces(candidates, narrow):
+        background |= empty
         count += elsewhere
-        for index, source in enumerate((albedo, lit)):
-            sums[index] += np.where(elsewhere[:, None], source[near], 0)
+        sums[0] += np.where(elsewhere[:, None], albedo[near], 0)
+        sums[1] += np.where(elsewhere[:, None], albedo[near] * light_flat[near], 0)
     edge = (count > 0) & ~background
     pixels = candidates[edge]
     if pixels.size == 0:
@@ -110,27 +99,45 @@ def covered_light(light, narrow: NarrowPasses, filtered_albedo, filtered_image) 
     numerator = np.sum(albedo_gap * seen_albedo, axis=-1) + PRIOR_WEIGHT * PRIOR_COVERAGE
     denominator = np.sum(albedo_gap ** 2, axis=-1) + PRIOR_WEIGHT
     alpha = np.clip(numerator / denominator, 0.0, 1.0)[:, None]
-    out.reshape(-1, 3)[pixels] = alpha * lit[pixels] + (1 - alpha) * other_lit
+    out.reshape(-1, 3)[pixels] = alpha * (light_flat[pixels] * albedo[pixels]) + (1 - alpha) * other_lit
     return out
 
 
 def surface_edges(position, normal, geometry) -> np.ndarray:
     """(H, W) bool: geometry pixels with a 3x3 neighbour on another surface or in the background,
-    by the same tests as covered_light (what the benchmark scores silhouettes on)."""
+    by the same tests as covered_light, and those on the frame's border (what the benchmark scores
+    silhouettes on, bench/results/edge_crops.md)."""
     geometry = np.asarray(geometry, bool)
-    height, width = geometry.shape
-    pad = lambda array: np.pad(np.asarray(array, np.float32), ((1, 1), (1, 1), (0, 0)))
-    position_pad, normal_pad = pad(position), pad(normal)
-    geometry_pad = np.pad(geometry, 1, constant_values=True)
-    edges = np.zeros_like(geometry)
+    narrow = NarrowPasses(albedo=None, radiance=None, position=position, normal=normal, geometry=geometry)
+    pixels = np.flatnonzero(geometry)
+    edge = np.zeros(pixels.size, bool)
+    for _, empty, elsewhere in _neighbour_surfaces(pixels, narrow):
+        edge |= empty | elsewhere
+    edges = np.zeros(geometry.size, bool)
+    edges[pixels[edge]] = True
+    edges = edges.reshape(geometry.shape)
+    for border in (np.s_[0, :], np.s_[-1, :], np.s_[:, 0], np.s_[:, -1]):
+        edges[border] |= geometry[border]
+    return edges
+
+
+def _neighbour_surfaces(pixels, narrow: NarrowPasses):
+    """For each 3x3 neighbour of the flat `pixels`: (its flat index, whether it is in the frame's
+    background, whether it is geometry on another surface: off the pixel's plane or turned away).
+    A neighbour past the frame's edge is neither."""
+    height, width = narrow.geometry.shape
+    position = np.asarray(narrow.position, np.float32).reshape(height * width, -1)[:, :3]
+    normal = np.asarray(narrow.normal, np.float32).reshape(height * width, -1)[:, :3]
+    geometry = narrow.geometry.reshape(-1)
+    rows, cols = np.divmod(pixels, width)
+    own_position, own_normal = position[pixels], normal[pixels]
     for dy, dx in _OFFSETS:
-        near = (slice(1 + dy, 1 + dy + height), slice(1 + dx, 1 + dx + width))
-        offset = position_pad[near] - position
-        distance = np.maximum(np.linalg.norm(offset, axis=-1), 1e-30)
-        slope = np.abs(np.einsum("hwc,hwc->hw", offset, normal)) / distance
-        turned = np.einsum("hwc,hwc->hw", normal_pad[near], normal) < NORMAL_COS
-        edges |= ~geometry_pad[near] | (geometry_pad[near] & ((slope > PLANE_SLOPE) | turned))
-    return edges & geometry
+        inside = (rows + dy >= 0) & (rows + dy < height) & (cols + dx >= 0) & (cols + dx < width)
+        near = np.where(inside, pixels + dy * width + dx, pixels)
+        offset = position[near] - own_position
+        slope = np.abs(np.einsum("kc,kc->k", offset, own_normal)) / np.maximum(np.linalg.norm(offset, axis=-1), 1e-30)
+        turned = np.einsum("kc,kc->k", normal[near], own_normal) < NORMAL_COS
+        yield near, inside & ~geometry[near], inside & geometry[near] & ((slope > PLANE_SLOPE) | turned)
 
 
 def _candidates(narrow: NarrowPasses, filtered_albedo, filtered_image, scale: float) -> np.ndarray:

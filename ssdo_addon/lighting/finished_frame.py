@@ -120,11 +120,9 @@ def finished_frame(source: FrameSource | None, lighting, geometry: np.ndarray, b
     replaced = own is not None and bool(np.any(own))
     black_world = not source.shows_world and not source.film_transparent and background is not None
     added = None
-    if narrow is not None:
+    if narrow is not None:          # the image only picks the pixels looked at (edge_coverage.covered_light)
         with np.errstate(invalid="ignore", over="ignore"):
-            unbounced = image[..., :3] - np.asarray(own, np.float32)[..., :3] * albedo[..., :3] if replaced \
-                else image[..., :3]
-            added = covered_light(light, narrow, albedo, np.nan_to_num(unbounced, nan=0.0, posinf=0.0, neginf=0.0))
+            added = covered_light(light, narrow, albedo, image)
 
     def made(rows):
         with np.errstate(invalid="ignore", over="ignore"):     # a render's inf/NaN: made 0 after
