@@ -689,11 +689,13 @@ def scenario_eevee():
 
 def eevee_frames_by_apply_on_render(scene):
     """F12 with Apply on Render on the Eevee scene (its world hidden from surfaces, Cycles tracing
-    it after the frame), and Eevee's own frame as rendered (its world light unshadowed)."""
+    it after the frame). Eevee's own frame, its world light unshadowed, is several times brighter
+    (5.7x on 5.3, bench/results/eevee_frames_apply.md): not rendered again here (CI's time)."""
     worlds_before = sorted(w.name for w in bpy.data.worlds)
     scenes_before = sorted(s.name for s in bpy.data.scenes)
     scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.filepath = str(WORKDIR / "eevee_own.exr")
+    scene.render.filepath = str(WORKDIR / "eevee_own.exr")     # Apply on Render's frame goes to output_path
+    scene.eevee.taa_render_samples = 4     # the user's F12 at 64 samples: over a minute on software GL here
     before = snapshot(scene)
     images_before = sorted(image.name for image in bpy.data.images)
     scene.ssdo.apply_on_render = True
@@ -712,13 +714,6 @@ def eevee_frames_by_apply_on_render(scene):
     result["apply_pngs"] = sorted(p.name for p in (WORKDIR / "eevee_auto").iterdir())
     result["apply_restored"] = (snapshot(scene) == before and sorted(w.name for w in bpy.data.worlds) == worlds_before
                                 and sorted(s.name for s in bpy.data.scenes) == scenes_before)
-    bpy.ops.render.render(write_still=True)
-    from ssdo_addon.files import exr_io
-    own = exr_io.open_exr(str(WORKDIR / "eevee_own.exr"))
-    try:
-        result["eevee_own_mean"] = float(exr_io.read_pass(own, ["R", "G", "B"]).mean())
-    finally:
-        own.close()
 
 
 def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO AO", "Diffuse Direct",

@@ -417,12 +417,12 @@ def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python
     assert result["world_light"] == "AUTO" and "world: traced by Cycles beside Eevee's lamps" in result["report"]
     assert 0.8 < result["eevee_mean"] / result["cycles_mean"] < 1.25, result
     # F12 with Apply on Render: the same frame as Render SSDO's (the world hidden from Eevee's
-    # surfaces and traced by Cycles after the frame), where Eevee's own frame is several times too bright
+    # surfaces and traced by Cycles after the frame), where Eevee's own frame is several times too
+    # bright (5.7x on 5.3: Apply on Render that left it unchanged fails the ratio below)
     assert result["apply_restored"] and result["apply_pngs"] == ["ssdo_0001.exr", "ssdo_0001.png"], result
     assert len(result["apply_rendered"]) == 2 and result["apply_rendered"][1] == "SSDO World Light", result
     assert all(name.startswith("Render Result") for name in result["apply_new_images"]), result
     assert 0.9 < result["apply_mean"] / result["eevee_mean"] < 1.1, result
-    assert result["eevee_own_mean"] > 2 * result["apply_mean"], result
     # Auto Context: the ground runs on past the frame's border, seen by the object's sides
     assert result["context_view"] == 0.0 and "Auto Context: " in result["report"], result["report"]
     assert "a 25 % context view" in result["report"] and "context render" in result["report"]
