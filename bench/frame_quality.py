@@ -174,9 +174,10 @@ def _image_rgba(name, height, width) -> np.ndarray:
     return pixels.reshape(height, width, 4)[::-1]
 
 
-def ssdo_frame(blender, name, config, filtered: bool) -> dict:
-    """Render SSDO on a fresh copy of the scene (its own SSDO settings), as the panel's button runs
-    it; the finished frame read back from the `SSDO Combined` image."""
+def ssdo_frame(blender, name, config, filtered: bool, ao: bool = False) -> dict:
+    """Render SSDO on a fresh copy of the scene (its own SSDO settings; ao: the AO layer too), as
+    the panel's button runs it; the finished frame read back from the `SSDO Combined` image, and
+    the run's layers and passes (`lighting`, `passes`)."""
     scene = open_scene(blender, name, config.width, config.height)
     package = blender.addon()
     package.pipeline.run.clear_cache()
@@ -184,6 +185,8 @@ def ssdo_frame(blender, name, config, filtered: bool) -> dict:
     if forget is not None:        # a still's layers are kept for the next run: each contender lit cold
         forget()
     scene.ssdo.filtered_frame = filtered
+    if ao:
+        scene.ssdo.ao_layer = True
     run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     run.run()
     combined = _image_rgba("SSDO Combined", config.height, config.width)
@@ -196,6 +199,7 @@ def ssdo_frame(blender, name, config, filtered: bool) -> dict:
              "check + world": timings.get("check", 0.0) + timings.get("world", 0.0)}
     mask = np.asarray(run.passes.mask, bool)
     return dict(rgb=combined[..., :3], seconds=sum(timings.values()), split=split, mask=mask,
+                lighting=run.result, passes=run.passes,
                 frame=run.frame, note=run.result.frame_note, report=scene.ssdo.last_report,
                 image_matches_result=float(np.abs(combined - run.result.combined).max()),
                 albedo_mask_disagreement=int(np.count_nonzero((albedo.max(axis=-1) > 0) != mask)))

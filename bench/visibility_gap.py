@@ -50,23 +50,12 @@ def exact_open_share(blender, name, config, folder, samples: int) -> np.ndarray:
     return share
 
 
-def ssdo_run(blender, name, config):
-    """Render SSDO at the scene's own settings, aliased (the pass render's pixels): its Lighting and passes."""
-    scene = fq.open_scene(blender, name, config.width, config.height)
-    package = blender.addon()
-    package.pipeline.run.clear_cache()
-    scene.ssdo.filtered_frame = False
-    scene.ssdo.ao_layer = True
-    run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
-    run.run()
-    return run.result, run.passes
-
-
 def measure(blender, name, config, folder, samples: int) -> dict:
     from ssdo_addon.base.metrics import interior_mask
 
     reference = fq.reference(blender, name, config, folder, print)
-    lighting, passes = ssdo_run(blender, name, config)
+    run = fq.ssdo_frame(blender, name, config, filtered=False, ao=True)     # the pass render's pixels
+    lighting, passes = run["lighting"], run["passes"]
     exact = exact_open_share(blender, name, config, folder, samples)
     interior = interior_mask(np.asarray(passes.mask, bool))
     ssdo_open = np.asarray(lighting.ao, np.float64)[interior]

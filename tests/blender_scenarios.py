@@ -694,7 +694,7 @@ def eevee_frames_by_apply_on_render(scene):
     worlds_before = sorted(w.name for w in bpy.data.worlds)
     scenes_before = sorted(s.name for s in bpy.data.scenes)
     scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.filepath = str(WORKDIR / "eevee_own.exr")     # Apply on Render's frame goes to output_path
+    scene.render.filepath = str(WORKDIR / "f12.exr")     # Blender's own file; Apply on Render's goes to output_path
     scene.eevee.taa_render_samples = 4     # the user's F12 at 64 samples: over a minute on software GL here
     before = snapshot(scene)
     images_before = sorted(image.name for image in bpy.data.images)
