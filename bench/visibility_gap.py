@@ -66,8 +66,7 @@ def measure(blender, name, config, folder, samples: int) -> dict:
     return dict(scene=name, ssdo_open=float(ssdo_open.mean()), exact_open=float(exact.mean()),
                 open_but_blocked=float(np.clip(ssdo_open - exact, 0, 1).mean()),
                 blocked_but_open=float(np.clip(exact - ssdo_open, 0, 1).mean()),
-                indirect_ratio=ssdo_indirect / max(reference_indirect, 1e-12),
-                missing_indirect_share=1.0 - ssdo_indirect / max(reference_indirect, 1e-12))
+                indirect_ratio=ssdo_indirect / max(reference_indirect, 1e-12))
 
 
 def table(rows, samples: int) -> list[str]:
