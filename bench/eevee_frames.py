@@ -126,6 +126,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", nargs="+", default=list(SCENES))
     parser.add_argument("--quick", action="store_true", help="Eevee's own frames, Apply on Render, the default "
                                                                "and no GI alone")
+    parser.add_argument("--apply-only", action="store_true", help="Apply on Render beside Render SSDO and no GI "
+                                                                    "alone (no Eevee frames of its own, no bake)")
     args = parser.parse_args(argv)
     from . import blender_runs as blender
 
@@ -137,17 +139,19 @@ def main(argv=None) -> int:
             ref = reference(blender, name, FULL, folder, log)["final"][..., :3]
             applied = apply_on_render_frame(blender, name, FULL, folder)
             masks = regions(applied["mask"])
-            rows = {"Eevee's own frame": eevee_own_frame(blender, name, FULL, folder),
-                    "Eevee, ray tracing on": eevee_own_frame(blender, name, FULL, folder, raytracing=True),
-                    "Eevee, irradiance volume baked (time with the bake)":
-                        eevee_own_frame(blender, name, FULL, folder, volume_from=applied["points"]),
-                    "Apply on Render (F12: Eevee's lamps, the world traced by Cycles after the frame)":
-                        (applied["finished"], applied["seconds"]),
-                    "Render SSDO, Eevee passes (the default: the world's light traced by Cycles beside Eevee's "
-                    "lamps, 4 bounces, Auto Context)": render_ssdo_frame(blender, name, FULL),
-                    "no GI (Cycles 16 spp, 0 diffuse bounces, denoised)":
-                        frame_quality.cycles_frame(blender, name, FULL, folder, diffuse_bounces=0)}
-            if not args.quick:
+            rows = {}
+            if not args.apply_only:
+                rows["Eevee's own frame"] = eevee_own_frame(blender, name, FULL, folder)
+                rows["Eevee, ray tracing on"] = eevee_own_frame(blender, name, FULL, folder, raytracing=True)
+                rows["Eevee, irradiance volume baked (time with the bake)"] = \
+                    eevee_own_frame(blender, name, FULL, folder, volume_from=applied["points"])
+            rows["Apply on Render (F12: Eevee's lamps; the world traced and Auto Context's view rendered by "
+                 "Cycles after the frame)"] = (applied["finished"], applied["seconds"])
+            rows["Render SSDO, Eevee passes (the default: the world's light traced by Cycles beside Eevee's "
+                 "lamps, 4 bounces, Auto Context)"] = render_ssdo_frame(blender, name, FULL)
+            rows["no GI (Cycles 16 spp, 0 diffuse bounces, denoised)"] = \
+                frame_quality.cycles_frame(blender, name, FULL, folder, diffuse_bounces=0)
+            if not (args.quick or args.apply_only):
                 rows.update({
                     "... World Light Screen Space (SSDO brings the world in screen space)":
                         render_ssdo_frame(blender, name, FULL, world_light="SCREEN"),

@@ -41,7 +41,7 @@ from ssdo_addon.shot.records import ShotRecord
 from .. import compat
 from ..pipeline import pass_render, run, scene_inputs, world_apart, writeback
 from ..pipeline.scene_state import SettingsGuard
-from . import frame_capture, main_thread
+from . import frame_capture, frame_context, main_thread
 from .render_shot import ALONE_NOTE, RenderShot
 
 _captures: dict = {}   # scene -> (guard, folder, names of the view layers rendered) while its render runs
@@ -190,6 +190,8 @@ def on_render_post(scene, *_):
         return
     _, folder, layer_names = capture
     frame, world = scene.frame_current, _worlds.get(scene.name_full)
+    # a context view is rendered after the frame (frame_context.py), as the world traced apart is
+    renders_after = frame_context.may_render(scene, scene.ssdo.kernel_settings())
     depsgraph = bpy.context.evaluated_depsgraph_get()
     # every layer's every view; the first layer's first view last, so that the SSDO images hold
     # it: the one the compositor group reads once the job ends
@@ -201,9 +203,9 @@ def on_render_post(scene, *_):
                                 frame_capture.captured_file(folder, frame, index, view_suffix), layer_name,
                                 _layer_suffix(layer_names, layer_name) + view_suffix, world, folder)
             light = functools.partial(_light_or_record, scene, label, functools.partial(_light_frame, scene, frame_in))
-            if world is None:
+            if world is None and not renders_after:
                 light()          # NumPy alone on this thread; what changes Blender's data is handed over
-            else:                # Cycles traces the world once the render job has ended (at once in -b)
+            else:                # rendered once the render job has ended (at once in -b)
                 main_thread.call(functools.partial(_unless_cancelled, scene, label, light), after_render=True)
 
 
@@ -336,13 +338,19 @@ def _light_frame(scene, frame_in: _FrameIn):
         # the world apart (passes.frame_source), and still seen as the render's background
         source = replace(passes.frame_source(world_in_image=False), background_in_image=True,
                          film_transparent=scene.render.film_transparent)
+    context, share, context_note = frame_context.context_view(
+        scene, passes, frame_in.camera, kernel_settings, world=frame_in.world, layer_name=frame_in.layer_name,
+        frame=frame, folder=frame_in.folder)
     lit = light_frame(passes, frame_in.camera, kernel_settings, NORMAL_RENDER, frame=source,
-                      film_transparent=scene.render.film_transparent,
+                      film_transparent=scene.render.film_transparent, context=context,
                       own_light_inseparable=scene.render.engine != "CYCLES", ao=settings.ao_layer, reuse=True)
     path = writeback.frame_output_path(settings.output_path, frame, number_always=True, suffix=frame_in.suffix)
     lit.passes.layer = frame_in.layer_name
     lit_with = provenance.header(None, kernel_settings)
-    _write(scene, lit, path, lit_with, f"SSDO: frame {frame}: wrote {path} ({lit.lighting.frame_note})")
+    if context is not None:
+        lit_with[provenance.CONTEXT_VIEW_ATTRIBUTE] = share
+    said = "; ".join(part for part in (context_note, lit.lighting.frame_note) if part)
+    _write(scene, lit, path, lit_with, f"SSDO: frame {frame}: wrote {path} ({said})", context=context)
     _lit.setdefault(scene.name_full, []).append((frame, path))
     shot = _shots.get(scene.name_full)
     if shot is not None:
@@ -350,13 +358,14 @@ def _light_frame(scene, frame_in: _FrameIn):
                  _publisher(scene))
 
 
-def _write(scene, lit, path, lit_with, said: str) -> None:
+def _write(scene, lit, path, lit_with, said: str, context=None) -> None:
     """A lit frame's images, EXR and PNG, as Apply on Render writes them, on the main thread (the
-    compositor's group is wired once the job ends); `said` printed once they are written."""
+    compositor's group is wired once the job ends); `said` printed once they are written. context:
+    the frame's context view, in the EXR with EXR Passes (as Render SSDO writes it)."""
     def write():
         writeback.publish(scene, lit.passes, lit.lighting, NORMAL_RENDER, lit.camera, path, compositor=False,
-                          frame=lit.frame, lit_with=lit_with, bounce_with_world=lit.frame is not None and
-                          lit.frame.world_light is not None)
+                          frame=lit.frame, lit_with=lit_with, context=context,
+                          bounce_with_world=lit.frame is not None and lit.frame.world_light is not None)
         print(said, flush=True)
     main_thread.call(write)
 

@@ -148,11 +148,13 @@ def context_grid(camera, kernel_settings, share: float) -> tuple:
     return factor, overscan.context_cells(-(-camera.width // factor), -(-camera.height // factor), share)
 
 
-def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tuple, path: str):
+def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tuple, path: str, engine=None):
     """(ContextView, samples): the context view on `grid` (context_grid) rendered as the pass render
-    is, with CONTEXT_SAMPLE_DIVISOR times fewer samples (`settings`: the scene's SSDO settings)."""
+    is, with CONTEXT_SAMPLE_DIVISOR times fewer samples (`settings`: the scene's SSDO settings), by
+    `engine` (default the run's pass engine)."""
     samples = max(1, settings.pass_samples // CONTEXT_SAMPLE_DIVISOR)
-    passes, _, camera = pass_render.render_passes(scene, view_layer, pass_engine(scene, settings), samples, path,
+    engine = engine or pass_engine(scene, settings)
+    passes, _, camera = pass_render.render_passes(scene, view_layer, engine, samples, path,
                                                   keep_world=keep_world, denoise=settings.denoise_passes,
                                                   context_view=grid)
     return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,

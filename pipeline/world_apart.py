@@ -12,6 +12,7 @@ finished frame adds that light (FrameSource.world_light), counted once.
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import bpy
@@ -66,20 +67,30 @@ def hide_world_from_surfaces(guard, scene) -> None:
     guard.set(scene, "world", world)
 
 
+@contextlib.contextmanager
+def scene_apart(scene, world, frame: int, name: str = WORLD_SCENE):
+    """A copy of `scene` that shares its objects, at `frame`, with `world` (or the copy's own
+    where None) and no compositing of the user's: what a render handler may render in background
+    mode, where it can never render its own scene. Removed on leaving."""
+    copied = scene.copy()
+    copied.name = name
+    try:
+        if world is not None:
+            copied.world = world
+        copied.frame_current = frame
+        if hasattr(copied, "compositing_node_group"):      # 5.x: the tree is shared, not copied
+            copied.compositing_node_group = None
+        elif copied.node_tree is not None:                 # 4.x: the copy's own; its nodes read the user's scene
+            copied.node_tree.nodes.clear()
+        yield copied
+    finally:
+        bpy.data.scenes.remove(copied)
+
+
 def traced_world_light(scene, world, view_layer_name: str, frame: int, samples: int, denoise: bool, folder: str):
     """(H, W, 3): `world`'s light on each pixel of `scene`'s frame `frame`, before albedo,
     traced by Cycles alone (no lamp, no bounce) in a scene that shares `scene`'s objects."""
-    traced = scene.copy()
-    traced.name = WORLD_SCENE
-    try:
-        traced.world = world
-        traced.frame_current = frame
-        if hasattr(traced, "compositing_node_group"):      # 5.x: the tree is shared, not copied
-            traced.compositing_node_group = None
-        elif traced.node_tree is not None:                 # 4.x: the copy's own; its nodes read the user's scene
-            traced.node_tree.nodes.clear()
+    with scene_apart(scene, world, frame) as traced:
         layer = traced.view_layers[view_layer_name]
         path = os.path.join(folder, f"world_light_{frame:04d}.exr")
         return pass_render.world_light_by_cycles(traced, layer, samples, path, 0.0, denoise)
-    finally:
-        bpy.data.scenes.remove(traced)

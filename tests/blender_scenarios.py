@@ -711,6 +711,7 @@ def eevee_frames_by_apply_on_render(scene):
     scene.ssdo.apply_on_render = False
     frame = read_layers(WORKDIR / "eevee_auto" / "ssdo_0001.exr", names=("SSDO Combined",))["SSDO Combined"]
     result["apply_mean"] = float(frame[..., :3].mean())
+    result["apply_context"] = exr_attribute(WORKDIR / "eevee_auto" / "ssdo_0001.exr", "ssdoContextView")
     result["apply_pngs"] = sorted(p.name for p in (WORKDIR / "eevee_auto").iterdir())
     result["apply_restored"] = (snapshot(scene) == before and sorted(w.name for w in bpy.data.worlds) == worlds_before
                                 and sorted(s.name for s in bpy.data.scenes) == scenes_before)
@@ -730,6 +731,16 @@ def read_layers(path, names=("SSDO Lit", "SSDO Direct", "SSDO Indirect", "SSDO A
             if channels:
                 out[name] = exr_io.read_pass(exr, channels)
         return out
+    finally:
+        exr.close()
+
+
+def exr_attribute(path, name):
+    """One header attribute of an EXR (None when it has none)."""
+    from ssdo_addon.files import exr_io
+    exr = exr_io.open_exr(path)
+    try:
+        return exr.attributes.get(name)
     finally:
         exr.close()
 
@@ -818,9 +829,11 @@ def scenario_apply_on_render():
     result["group_after"] = compositor(scene)
     scene.ssdo.apply_on_render = False
     scene.ssdo.output_exr = True
-    scene.ssdo.auto_context = False        # Apply on Render renders no context view: nor does this one-shot
     errors, lagged = [], []
     auto = [read_layers(WORKDIR / "auto" / f"ssdo_{f:04d}.exr") for f in (1, 2, 3)]
+    # Auto Context decided on each frame as Render SSDO decides (the ground runs past the border)
+    result["context_attributes"] = [exr_attribute(WORKDIR / "auto" / f"ssdo_{f:04d}.exr", "ssdoContextView")
+                                    for f in (1, 2, 3)]
     for frame in (1, 2, 3):
         scene.frame_set(frame)
         scene.ssdo.output_path = str(WORKDIR / "oneshot") + "/"
