@@ -194,19 +194,23 @@ def on_render_post(scene, *_):
     renders_after = frame_context.may_render(scene, scene.ssdo.kernel_settings())
     depsgraph = bpy.context.evaluated_depsgraph_get()
     # every layer's every view; the first layer's first view last, so that the SSDO images hold
-    # it: the one the compositor group reads once the job ends
+    # it: the one the compositor group reads once the job ends. Every view's camera is read
+    # before any is lit: in -b a view lit at once renders its context view, whose widened camera
+    # the evaluated depsgraph would still hold
+    frames_in = []
     for index, layer_name in reversed(list(enumerate(layer_names))):
         for view, view_suffix in reversed(scene_inputs.render_views(scene)):
             what = ", ".join(part for part in (layer_name if len(layer_names) > 1 else "", view) if part)
-            label = f"{frame} ({what})" if what else str(frame)
-            frame_in = _FrameIn(frame, scene_inputs.rendered_camera(scene, depsgraph, view),  # a border: its window
-                                frame_capture.captured_file(folder, frame, index, view_suffix), layer_name,
-                                _layer_suffix(layer_names, layer_name) + view_suffix, world, folder)
-            light = functools.partial(_light_or_record, scene, label, functools.partial(_light_frame, scene, frame_in))
-            if world is None and not renders_after:
-                light()          # NumPy alone on this thread; what changes Blender's data is handed over
-            else:                # rendered once the render job has ended (at once in -b)
-                main_thread.call(functools.partial(_unless_cancelled, scene, label, light), after_render=True)
+            frames_in.append((f"{frame} ({what})" if what else str(frame),
+                              _FrameIn(frame, scene_inputs.rendered_camera(scene, depsgraph, view),  # a border: its window
+                                       frame_capture.captured_file(folder, frame, index, view_suffix), layer_name,
+                                       _layer_suffix(layer_names, layer_name) + view_suffix, world, folder)))
+    for label, frame_in in frames_in:
+        light = functools.partial(_light_or_record, scene, label, functools.partial(_light_frame, scene, frame_in))
+        if world is None and not renders_after:
+            light()          # NumPy alone on this thread; what changes Blender's data is handed over
+        else:                # rendered once the render job has ended (at once in -b)
+            main_thread.call(functools.partial(_unless_cancelled, scene, label, light), after_render=True)
 
 
 def _unless_cancelled(scene, label: str, step) -> None:
