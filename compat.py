@@ -22,6 +22,7 @@ DATA_COLORSPACE = "Non-Color"
 PASS_SOCKETS = {"image": ("Image",), "position": ("Position",), "normal": ("Normal",),
                 "diffuse_color": ("Diffuse Color", "DiffCol"), "diffuse_direct": ("Diffuse Direct", "DiffDir"),
                 "diffuse_indirect": ("Diffuse Indirect", "DiffInd"), "emission": ("Emission", "Emit"),
+                "glossy_color": ("Glossy Color", "GlossCol"),
                 "vector": ("Vector",)}
 
 

@@ -18,7 +18,8 @@ CAPTURE_LAYERS_NODE = "SSDO Capture Layers"
 FILE_PREFIX = "ssdo_capture_"
 # The passes captured (compat.PASS_SOCKETS kinds), and the render's whole frame for the finished
 # frame: its Image socket, written as Combined.
-CAPTURED = ("position", "normal", "diffuse_color", "diffuse_direct", "emission", "diffuse_indirect", "vector")
+CAPTURED = ("position", "normal", "diffuse_color", "diffuse_direct", "emission", "diffuse_indirect", "vector",
+            "glossy_color")
 FRAME_SLOT = "Combined"
 # The render's Diffuse Indirect x Diffuse Color, denoised, when the render is (see _denoised_indirect).
 DENOISED_INDIRECT_SLOT = "Denoised Indirect Light"

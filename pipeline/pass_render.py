@@ -27,11 +27,11 @@ from . import console, overscan, pass_denoise, scene_inputs
 from .scene_state import SettingsGuard
 
 PASS_FLAGS = ("use_pass_position", "use_pass_normal", "use_pass_diffuse_color", "use_pass_diffuse_direct",
-              "use_pass_emit", "use_pass_z")
+              "use_pass_emit", "use_pass_z", "use_pass_glossy_color")
 # Passes the user's view layer may have on that SSDO never reads: off for the pass render, so the
 # file it writes and reads back holds only what is read (and Combined, which Blender always writes).
 UNREAD_PASS_FLAGS = ("use_pass_mist", "use_pass_diffuse_indirect", "use_pass_glossy_direct",
-                     "use_pass_glossy_indirect", "use_pass_glossy_color", "use_pass_transmission_direct",
+                     "use_pass_glossy_indirect", "use_pass_transmission_direct",
                      "use_pass_transmission_indirect", "use_pass_transmission_color", "use_pass_ambient_occlusion",
                      "use_pass_shadow", "use_pass_uv", "use_pass_vector", "use_pass_object_index",
                      "use_pass_material_index", "use_pass_environment", "use_pass_cryptomatte_object",

@@ -157,8 +157,8 @@ def render_context_view(scene, view_layer, settings, keep_world: bool, grid: tup
     passes, _, camera = pass_render.render_passes(scene, view_layer, engine, samples, path,
                                                   keep_world=keep_world, denoise=settings.denoise_passes,
                                                   context_view=grid)
-    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.radiance,
-                       mask=passes.mask, albedo=passes.diffuse_color), samples
+    return ContextView(position=passes.position, normal=passes.normal, camera=camera, radiance=passes.sent,
+                       mask=passes.mask, albedo=passes.reflectance), samples
 
 
 def guard_band_rendered(scene, settings, kernel_settings) -> float:

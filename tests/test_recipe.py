@@ -106,3 +106,28 @@ def test_calibrate_finds_the_whole_frame_and_the_bounce_a_reference_was_lit_with
     fitted = fit(passes, camera, start, NORMAL_RENDER, reference)
     assert (fitted.radius, fitted.bounce) == (0.0, 2.0)
     assert fitted.after < 0.1 * fitted.before
+
+
+def test_senders_glossy_side_bounces_and_the_lit_image_keeps_its_diffuse_light():
+    """A sender's glossy lobe lights its neighbours too (in Cycles' Diffuse Indirect of theirs:
+    17 % beside the diffuse light in the window-lit room, 10 % in the street): with a Glossy
+    Color pass the bounce from the wall grows by the glossy share of what the wall reflects,
+    while the lit image's own light stays Diffuse Direct x Diffuse Color."""
+    from dataclasses import replace
+
+    camera, scene = wall_scene(80, 60, wall_color=(0.8, 0.2, 0.1))
+    direct = np.where(scene.mask[..., None], LAMP, 0).astype(np.float32)
+    plain = make_passes(scene, direct)
+    glossy_color = np.where(scene.mask[..., None], np.float32(0.1), 0).astype(np.float32)
+    glossy = replace(plain, glossy_color=glossy_color)
+    one_bounce = SETTINGS.with_(diffuse_bounces=1)
+    without = light_passes(plain, camera, one_bounce, NORMAL_RENDER)
+    with_glossy = light_passes(glossy, camera, one_bounce, NORMAL_RENDER)
+    bounced = without.indirect[scene.mask].sum(axis=-1) > 1e-3
+    # what the senders send grows from albedo x light to (albedo + 0.1) x light, per channel
+    albedo = np.float32([0.6, 0.5, 0.4])
+    expected = (albedo + 0.1) / albedo
+    ratio = with_glossy.indirect[scene.mask][bounced].sum(axis=0) / without.indirect[scene.mask][bounced].sum(axis=0)
+    np.testing.assert_allclose(ratio, expected, rtol=0.02)
+    direct_part = lambda lighting: lighting.lit - lighting.indirect * plain.diffuse_color
+    np.testing.assert_allclose(direct_part(with_glossy), direct_part(without), rtol=1e-5, atol=1e-6)

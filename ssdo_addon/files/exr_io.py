@@ -34,12 +34,13 @@ PASS_ALIASES = {
     "diffuse_color": ("Diffuse Color", "DiffCol"),
     "diffuse_direct": ("Diffuse Direct", "DiffDir"),
     "diffuse_indirect": ("Diffuse Indirect", "DiffInd"),
+    "glossy_color": ("Glossy Color", "GlossCol"),
     "emission": ("Emission", "Emit"),
     "combined": ("Combined",),
     "vector": ("Vector",),
 }
 PASS_CHANNELS = {"position": "XYZ", "normal": "XYZ", "depth": "Z", "diffuse_color": "RGB",
-                 "diffuse_direct": "RGB", "diffuse_indirect": "RGB", "emission": "RGB",
+                 "diffuse_direct": "RGB", "diffuse_indirect": "RGB", "glossy_color": "RGB", "emission": "RGB",
                  "combined": "RGBA", "vector": "XYZW"}
 # Blender marks background with Depth 1e10 (Cycles); anything this far is not geometry.
 BACKGROUND_DEPTH = 1e9

@@ -68,6 +68,28 @@ class RenderPasses:
     vector: np.ndarray | None = None
     # the world's share of diffuse_direct where it was traced apart (Cycles' world beside Eevee's lamps)
     world_direct: np.ndarray | None = None
+    # Glossy Color, when the render has it: what the senders' glossy side reflects (`reflectance`)
+    glossy_color: np.ndarray | None = None
+
+    @property
+    def reflectance(self) -> np.ndarray | None:
+        """What each sender passes on of the light that reaches it: Diffuse Color, plus Glossy
+        Color where the render has it. A sender's glossy lobe reflects onto its neighbours too, in
+        Cycles' Diffuse Indirect of theirs; sent as if diffuse (its share: the albedo of that lobe
+        seen from the camera, Glossy Color), which is right on average over a rough lobe's
+        directions, and never a highlight, since no glossy light pass is read."""
+        if self.diffuse_color is None or self.glossy_color is None:
+            return self.diffuse_color
+        return (np.asarray(self.diffuse_color, np.float32) + np.asarray(self.glossy_color, np.float32)[..., :3])
+
+    @property
+    def sent(self) -> np.ndarray | None:
+        """What each sender sends: `radiance` (its diffuse light and emission), plus its glossy
+        lobe's share, Diffuse Direct x Glossy Color (`reflectance`). The lit image keeps `radiance`:
+        a receiver's own glossy light is the render's."""
+        if self.radiance is None or self.glossy_color is None or self.diffuse_direct is None:
+            return self.radiance
+        return sender_radiance(self.diffuse_direct, self.reflectance, self.emission)
 
     def frame_source(self, world_in_image: bool):
         """The render these passes came from as a FrameSource, or None without Combined.
@@ -158,7 +180,8 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
         else:
             raise SSDOInputError(f"{path}: no view layer {view_layer!r} with a Position pass "
                                  f"(found: {', '.join(layers) or 'none'})")
-        kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission", "vector") + \
+        kinds = ("position", "normal", "depth", "diffuse_color", "diffuse_direct", "emission", "vector",
+                 "glossy_color") + \
             (FRAME_KINDS if frame else ())
         found = {kind: exr_io.find_pass(exr, layer, kind, overrides.get(kind)) for kind in kinds}
         if found["position"] is None and found["normal"] is None and \
@@ -197,7 +220,7 @@ def load_passes(path, view_layer: str | None = None, overrides: dict | None = No
                         direct_has_world=None if stated is None else bool(stated),
                         combined=as_rgba(read.get("combined")), diffuse_indirect=read.get("diffuse_indirect"),
                         attributes=attributes, frame_diffuse_color=frame_albedo, vector=read["vector"],
-                        world_direct=world_direct)
+                        world_direct=world_direct, glossy_color=read["glossy_color"])
 
 
 def _own_layer(exr, layer: str, name: str):
@@ -309,7 +332,7 @@ def exr_layers(passes: RenderPasses, frame=None) -> tuple[dict, dict]:
     layers = {"Position": passes.position, "Normal": passes.normal}
     letters = {"Position": "XYZ", "Normal": "XYZ"}
     for name, data in (("Diffuse Color", passes.diffuse_color), ("Diffuse Direct", passes.diffuse_direct),
-                       ("Emission", passes.emission)):
+                       ("Emission", passes.emission), ("Glossy Color", passes.glossy_color)):
         if data is not None:
             layers[name] = data
     if passes.depth is not None:

@@ -147,8 +147,9 @@ def light_passes(passes, camera, settings, contents: PassContents, environment=N
         world = environment
     if frame == "passes":
         frame = passes.frame_source(world_in_image=contents.direct_has_world) or "diffuse"
-    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.radiance, mask=passes.mask,
-                          environment=world, settings=settings, albedo=passes.diffuse_color, progress=progress, ao=ao,
+    # the senders send what their diffuse and glossy sides reflect (passes.sent, passes.reflectance)
+    result = compute_ssdo(passes.position, passes.normal, camera, radiance=passes.sent, mask=passes.mask,
+                          environment=world, settings=settings, albedo=passes.reflectance, progress=progress, ao=ao,
                           reuse=reuse, context=context)
     lit = lit_image(passes, result.direct, result.indirect)
     stats = dict(result.stats, world_light=contents.world_light)
