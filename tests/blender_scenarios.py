@@ -661,6 +661,8 @@ def scenario_pass_file():
     source.close()
     result["channels"] = channels
     result["mask_pixels"] = int(passes.mask.sum())
+    # the senders' glossy side (Glossy Color): what they send beyond their diffuse light and emission
+    result["glossy_share"] = float(passes.sent[passes.mask].sum() / passes.radiance[passes.mask].sum() - 1.0)
     result["user_passes_back"] = bool(layer.use_pass_mist and layer.use_pass_diffuse_indirect and layer.use_pass_combined)
 
 

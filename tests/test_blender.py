@@ -401,6 +401,8 @@ def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, exten
     assert "Combined" in written
     assert not any(word in written for word in ("Mist", "DiffInd", "Diffuse Indirect")), written
     assert "Position" in written and "Norm" in written
+    assert "GlossCol" in written or "Glossy Color" in written, written
+    assert 0.01 < result["glossy_share"] < 0.3, result       # Principled's specular layer: a few per cent
     assert result["mask_pixels"] > 0
     assert result["user_passes_back"] is True
 
