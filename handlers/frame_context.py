@@ -9,11 +9,15 @@ render another scene but never its own, and Cycles is what renders there (the wo
 apart is rendered the same way). Its cells are the traced grid's, so it costs a fraction of the
 frame. Without it a street or a room seen from inside lit on F12 lacked the light Render SSDO
 brings from past the frame: 1.03-1.18x Render SSDO's error (bench/results/eevee_frames_apply.md).
+Blender 5 in background mode gets none: it crashes on an animation's next frame once a handler
+has rendered another scene inside the job.
 """
 
 from __future__ import annotations
 
 import os
+
+import bpy
 
 from ssdo_addon import SSDOInputError
 from ssdo_addon.estimators.beyond_frame import continuing_share
@@ -38,6 +42,10 @@ def reason_not_rendered(scene, kernel_settings) -> str | None:
         return "the render has several views"
     if scene_inputs.cropped_window(scene) is not None:
         return "the render is cropped to its border"
+    if bpy.app.background and bpy.app.version >= (5, 0, 0):
+        # Blender 5.x segfaults on an animation's next frame once a render handler has rendered
+        # another scene mid-job (tested on 5.3, also with the copy's own camera); 4.x does not
+        return "Blender 5 in background mode cannot render it inside the render job"
     return None
 
 
@@ -55,8 +63,11 @@ def context_view(scene, passes, camera, kernel_settings, *, world, layer_name: s
     whose `passes` were rendered from `camera`. world: the scene's own world when the job hides
     it from its surfaces (world_apart.py), else None (the scene's world as it is)."""
     settings = scene.ssdo
-    if not may_render(scene, kernel_settings):
+    if not (settings.context_view > 0 or run.auto_context_measures(scene, settings, kernel_settings)):
         return None, 0.0, ""
+    why_not = reason_not_rendered(scene, kernel_settings)
+    if why_not:
+        return None, 0.0, f"no context view: {why_not}"
     measured = run.auto_context_measures(scene, settings, kernel_settings)
     continuing = continuing_share(passes.position, passes.normal, camera, passes.mask) if measured else None
     share = context_share(settings.context_view, settings.auto_context, continuing)

@@ -714,6 +714,7 @@ def eevee_frames_by_apply_on_render(scene):
     frame = read_layers(WORKDIR / "eevee_auto" / "ssdo_0001.exr", names=("SSDO Combined",))["SSDO Combined"]
     result["apply_mean"] = float(frame[..., :3].mean())
     result["apply_context"] = exr_attribute(WORKDIR / "eevee_auto" / "ssdo_0001.exr", "ssdoContextView")
+    result["apply_blender_5"] = bpy.app.version >= (5, 0, 0)
     result["apply_pngs"] = sorted(p.name for p in (WORKDIR / "eevee_auto").iterdir())
     result["apply_restored"] = (snapshot(scene) == before and sorted(w.name for w in bpy.data.worlds) == worlds_before
                                 and sorted(s.name for s in bpy.data.scenes) == scenes_before)
@@ -833,9 +834,12 @@ def scenario_apply_on_render():
     scene.ssdo.output_exr = True
     errors, lagged = [], []
     auto = [read_layers(WORKDIR / "auto" / f"ssdo_{f:04d}.exr") for f in (1, 2, 3)]
-    # Auto Context decided on each frame as Render SSDO decides (the ground runs past the border)
+    # Auto Context decided on each frame as Render SSDO decides (the ground runs past the border);
+    # Blender 5 in -b renders none inside the job, and the one-shot then renders none either
     result["context_attributes"] = [exr_attribute(WORKDIR / "auto" / f"ssdo_{f:04d}.exr", "ssdoContextView")
                                     for f in (1, 2, 3)]
+    result["blender_5"] = bpy.app.version >= (5, 0, 0)
+    scene.ssdo.auto_context = result["context_attributes"][0] is not None
     for frame in (1, 2, 3):
         scene.frame_set(frame)
         scene.ssdo.output_path = str(WORKDIR / "oneshot") + "/"

@@ -246,7 +246,8 @@ def test_apply_on_render_lights_each_frame_once_with_its_own_layers(python, exte
     assert max(result["errors"]) < 1e-3, result["errors"]       # frame N's files hold frame N
     assert min(result["lagged"]) > 1e-2, result["lagged"]       # (a one-frame lag would show)
     assert result["pngs"] == ["ssdo_0001.png", "ssdo_0002.png", "ssdo_0003.png"]
-    assert result["context_attributes"] == [25.0] * 3, result["context_attributes"]   # as the one-shot's
+    # as the one-shot's; Blender 5 in -b cannot render it inside the job (frame_context.py)
+    assert result["context_attributes"] == [None if result["blender_5"] else 25.0] * 3, result["context_attributes"]
     assert result["group_before"]["wired"] and result["group_after"] == result["group_before"]
     assert 0.95 < result["world_ratio"] < 1.5, result["world_ratio"]   # twice would be about 2
 
@@ -424,8 +425,11 @@ def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python
     # bright (5.7x on 5.3: Apply on Render that left it unchanged fails the ratio below)
     assert result["apply_restored"] and result["apply_pngs"] == ["ssdo_0001.exr", "ssdo_0001.png"], result
     # after the frame: Cycles traces the world apart and renders Auto Context's view around it
-    assert result["apply_rendered"][1:] == ["SSDO World Light", "SSDO Context View"], result
-    assert result["apply_context"] == 25.0, result
+    if result["apply_blender_5"]:      # in -b it cannot render another scene mid-job (frame_context.py)
+        assert result["apply_rendered"][1:] == ["SSDO World Light"] and result["apply_context"] is None, result
+    else:
+        assert result["apply_rendered"][1:] == ["SSDO World Light", "SSDO Context View"], result
+        assert result["apply_context"] == 25.0, result
     assert all(name.startswith("Render Result") for name in result["apply_new_images"]), result
     assert 0.9 < result["apply_mean"] / result["eevee_mean"] < 1.1, result
     # Auto Context: the ground runs on past the frame's border, seen by the object's sides

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 RESULT_LAYERS = ("direct", "indirect", "ao", "lit")
 PASS_FIELDS = ("position", "normal", "mask", "diffuse_color", "radiance", "diffuse_direct", "emission", "depth",
-               "combined", "diffuse_indirect", "vector", "world_direct")
+               "combined", "diffuse_indirect", "vector", "world_direct", "glossy_color")
 FRAME_FIELDS = ("image", "diffuse_color", "diffuse_indirect", "world_light")
 
 
