@@ -1783,6 +1783,31 @@ def scenario_two_scenes():
     result["images_after_long_runs"] = counts
 
 
+def scenario_main_thread_queue():
+    """The interface's hand-over of render handlers' steps (handlers/main_thread.py), driven as its
+    timer drives it: steps run in order, one per tick; one that fails is printed and the next
+    still runs; the timer stops once the queue is empty. (In background mode `call` runs a step
+    at once, so the timer's path is driven here directly.)"""
+    install()
+    main_thread = importlib.import_module("bl_ext.user_default.ssdo.handlers.main_thread")
+    ran = []
+
+    def failing():
+        ran.append("failing")
+        raise RuntimeError("a step that fails")
+
+    for step, after_render in ((lambda: ran.append("first"), False), (failing, False),
+                               (lambda: ran.append("renders"), True), (lambda: ran.append("last"), False)):
+        main_thread._queue.append((step, after_render))
+    ticks = []
+    while True:
+        wait = main_thread._drain()
+        ticks.append(wait)
+        if wait is None or len(ticks) > 10:
+            break
+    result["ran"], result["ticks"], result["pending"] = ran, ticks, main_thread.pending()
+
+
 globals()[f"scenario_{SCENARIO}"]()
 print("RESULT " + json.dumps(result), flush=True)
 sys.stderr.flush()

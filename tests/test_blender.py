@@ -394,6 +394,14 @@ def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path)
 
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
+def test_the_interfaces_timer_runs_handed_over_steps_in_order_one_per_tick(python, extension_zip, tmp_path):
+    """Render handlers hand every change of Blender data to the main thread; the timer that runs
+    them must keep their order, survive a failing step and stop when the queue is empty."""
+    result = run_scenario(python, "main_thread_queue", extension_zip, tmp_path)
+    assert result["ran"] == ["first", "failing", "renders", "last"], result
+    assert result["ticks"] == [0.0, 0.0, 0.0, None] and result["pending"] == 0, result
+
+
 def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, extension_zip, tmp_path):
     result = run_scenario(python, "pass_file", extension_zip, tmp_path)
     assert set(result["compression"]) == {"none"}
