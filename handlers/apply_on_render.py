@@ -251,6 +251,8 @@ def on_render_done(scene, *_, cancelled: bool = False):
     if run.STATE.running:
         return      # the add-on's own render (passes, the world traced apart): not a job of the user's
     main_thread.call(functools.partial(_job_done, scene, cancelled), after_render=True)
+    if bpy.app.background:
+        main_thread.run_pending()       # Blender 5: the frames' renders, now that the job has ended
 
 
 def _job_done(scene, cancelled: bool) -> None:
@@ -327,7 +329,7 @@ class _FrameIn:
 def _light_frame(scene, frame_in: _FrameIn):
     """Light one view layer's view of a frame the user's render made and write its finished frame."""
     settings, frame = scene.ssdo, frame_in.frame
-    passes = load_passes(frame_in.passes_path)
+    passes = pass_render.without_glossy_unless_sent(scene, load_passes(frame_in.passes_path))
     denoised = _denoised_indirect_light(frame_in.passes_path)
     if denoised is not None:
         passes = with_denoised_indirect(passes, denoised)
@@ -358,7 +360,8 @@ def _light_frame(scene, frame_in: _FrameIn):
     _lit.setdefault(scene.name_full, []).append((frame, path))
     shot = _shots.get(scene.name_full)
     if shot is not None:
-        shot.add(frame_in.suffix, ShotRecord(frame, lit, extra={"path": path, "lit_with": lit_with}),
+        extra = {"path": path, "lit_with": lit_with, "context": context}    # the context view: in its EXR again
+        shot.add(frame_in.suffix, ShotRecord(frame, lit, extra=extra),
                  _publisher(scene))
 
 
@@ -378,7 +381,8 @@ def _publisher(scene):
     """How a frame finished with its shot's light is written over the one lit alone."""
     def publish(record, lit):
         _write(scene, lit, record.extra["path"], record.extra["lit_with"],
-               f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again")
+               f"SSDO: frame {record.frame}: {lit.notes[-1]}; wrote {record.extra['path']} again",
+               context=record.extra.get("context"))
     return publish
 
 

@@ -9,8 +9,8 @@ render another scene but never its own, and Cycles is what renders there (the wo
 apart is rendered the same way). Its cells are the traced grid's, so it costs a fraction of the
 frame. Without it a street or a room seen from inside lit on F12 lacked the light Render SSDO
 brings from past the frame: 1.03-1.18x Render SSDO's error (bench/results/eevee_frames_apply.md).
-Blender 5 in background mode gets none: it crashes on an animation's next frame once a handler
-has rendered another scene inside the job.
+Blender 5 in background mode crashes on an animation's next frame once a handler has rendered
+another scene inside the job, so there it gets none (main_thread.py).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from ssdo_addon.lighting.recipe import NORMAL_RENDER, context_share
 from ssdo_addon.scene.context import border_of
 
 from ..pipeline import run, scene_inputs, world_apart
+from . import main_thread
 
 CONTEXT_SCENE = "SSDO Context View"
 # Cycles renders every context view of the user's renders: Eevee cannot render from inside a
@@ -42,20 +43,23 @@ def reason_not_rendered(scene, kernel_settings) -> str | None:
         return "the render has several views"
     if scene_inputs.cropped_window(scene) is not None:
         return "the render is cropped to its border"
-    if bpy.app.background and bpy.app.version >= (5, 0, 0):
-        # Blender 5.x segfaults on an animation's next frame once a render handler has rendered
-        # another scene mid-job (tested on 5.3, also with the copy's own camera); 4.x does not
-        return "Blender 5 in background mode cannot render it inside the render job"
+    if bpy.app.background and main_thread.RENDERS_AFTER_THE_JOB_IN_BACKGROUND:
+        # it could render only once the job has ended (main_thread.py), and a shot's frames lit
+        # then did not blend (5.3, under investigation): as before, lit at once without it
+        return "Blender 5 in background mode renders nothing inside the render job"
     return None
+
+
+def _asked(scene, kernel_settings) -> bool:
+    """One is asked for (Context View), or Auto Context decides."""
+    settings = scene.ssdo
+    return settings.context_view > 0 or run.auto_context_measures(scene, settings, kernel_settings)
 
 
 def may_render(scene, kernel_settings) -> bool:
     """Whether a frame of this job may get a context view (decided per frame once its passes are
     read): one is asked for, or Auto Context decides, and one can be rendered for this render."""
-    settings = scene.ssdo
-    if reason_not_rendered(scene, kernel_settings) is not None:
-        return False
-    return settings.context_view > 0 or run.auto_context_measures(scene, settings, kernel_settings)
+    return _asked(scene, kernel_settings) and reason_not_rendered(scene, kernel_settings) is None
 
 
 def context_view(scene, passes, camera, kernel_settings, *, world, layer_name: str, frame: int, folder: str):
@@ -63,7 +67,7 @@ def context_view(scene, passes, camera, kernel_settings, *, world, layer_name: s
     whose `passes` were rendered from `camera`. world: the scene's own world when the job hides
     it from its surfaces (world_apart.py), else None (the scene's world as it is)."""
     settings = scene.ssdo
-    if not (settings.context_view > 0 or run.auto_context_measures(scene, settings, kernel_settings)):
+    if not _asked(scene, kernel_settings):
         return None, 0.0, ""
     why_not = reason_not_rendered(scene, kernel_settings)
     if why_not:

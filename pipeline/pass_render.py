@@ -16,6 +16,7 @@ it in screen space (world light "screen"); recipe.PassContents states which the 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import bpy
 
@@ -44,6 +45,17 @@ PASS_FILE_CODEC = "NONE"
 
 # On the user's own render (Apply on Render) also its diffuse bounce, which SSDO's replaces.
 FRAME_PASS_FLAGS = ("use_pass_diffuse_indirect",)
+
+
+def sends_glossy(scene) -> bool:
+    """Whether the senders' glossy side bounces (RenderPasses.sent): as in the scene's own Cycles
+    render, where Reflective Caustics off leaves a glossy lobe out of its neighbours' bounce."""
+    return scene.render.engine != "CYCLES" or getattr(scene.cycles, "caustics_reflective", True)
+
+
+def without_glossy_unless_sent(scene, passes):
+    """`passes` with their Glossy Color dropped where the scene sends no glossy light (sends_glossy)."""
+    return passes if sends_glossy(scene) or passes.glossy_color is None else replace(passes, glossy_color=None)
 
 
 def enable_passes(guard: SettingsGuard, view_layer, frame: bool = False) -> None:
@@ -216,6 +228,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
     Cycles the world's light beside it (world_light_by_cycles): Diffuse Direct is their sum, the
     world's share in RenderPasses.world_direct. lamps False: the world's light alone.
     """
+    glossy = sends_glossy(scene)           # the scene's own, before the pass engine is set
     if engine_choice == "EEVEE" and keep_world:
         passes, border, camera = render_passes(scene, view_layer, engine_choice, samples, path, guard_band, False,
                                                denoise, context_view, motion)
@@ -272,7 +285,7 @@ def render_passes(scene, view_layer, engine_choice: str, samples: int, path: str
                 exr.close()
                 os.unlink(denoised_path)
             passes = with_denoised_direct(passes, light)
-        return passes, border, camera
+        return (passes if glossy else replace(passes, glossy_color=None)), border, camera
     finally:
         try:
             restore(guard)

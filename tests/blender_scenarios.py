@@ -663,6 +663,9 @@ def scenario_pass_file():
     result["mask_pixels"] = int(passes.mask.sum())
     # the senders' glossy side (Glossy Color): what they send beyond their diffuse light and emission
     result["glossy_share"] = float(passes.sent[passes.mask].sum() / passes.radiance[passes.mask].sum() - 1.0)
+    scene.cycles.caustics_reflective = False         # the scene's own bounce leaves the glossy lobe out
+    plain, _, _ = addon.pipeline.pass_render.render_passes(scene, layer, "CYCLES", 2, path, denoise=False)
+    result["glossy_share_without_caustics"] = float(plain.sent[plain.mask].sum() / plain.radiance[plain.mask].sum() - 1)
     result["user_passes_back"] = bool(layer.use_pass_mist and layer.use_pass_diffuse_indirect and layer.use_pass_combined)
 
 
@@ -834,12 +837,11 @@ def scenario_apply_on_render():
     scene.ssdo.output_exr = True
     errors, lagged = [], []
     auto = [read_layers(WORKDIR / "auto" / f"ssdo_{f:04d}.exr") for f in (1, 2, 3)]
-    # Auto Context decided on each frame as Render SSDO decides (the ground runs past the border);
-    # Blender 5 in -b renders none inside the job, and the one-shot then renders none either
+    # Auto Context decided on each frame as Render SSDO decides (the ground runs past the border)
     result["context_attributes"] = [exr_attribute(WORKDIR / "auto" / f"ssdo_{f:04d}.exr", "ssdoContextView")
                                     for f in (1, 2, 3)]
     result["blender_5"] = bpy.app.version >= (5, 0, 0)
-    scene.ssdo.auto_context = result["context_attributes"][0] is not None
+    scene.ssdo.auto_context = result["context_attributes"][0] is not None     # the one-shot decides alike
     for frame in (1, 2, 3):
         scene.frame_set(frame)
         scene.ssdo.output_path = str(WORKDIR / "oneshot") + "/"
@@ -1781,6 +1783,25 @@ def scenario_two_scenes():
             result["long_run"] = run_operator("render")
         counts.append(len(bpy.data.images))
     result["images_after_long_runs"] = counts
+
+
+def scenario_eevee_animation():
+    """Two frames of the window-lit room rendered by Eevee with Apply on Render, as `blender -b -a`
+    renders them (tiny: software GL): the world traced apart and the context view each frame."""
+    addon = install()
+    scene = open_sample("window_interior", 32, 24)
+    scene.render.engine = addon.compat.eevee_engine_id()
+    scene.eevee.taa_render_samples = 2
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.ssdo.apply_on_render = True
+    scene.ssdo.output_path = str(WORKDIR / "frames") + "/"
+    scene.render.filepath = str(WORKDIR / "own_")
+    scene.render.image_settings.file_format = "PNG"
+    bpy.ops.render.render(animation=True)
+    result["files"] = sorted(p.name for p in (WORKDIR / "frames").iterdir())
+    result["context_attributes"] = [exr_attribute(WORKDIR / "frames" / f"ssdo_{f:04d}.exr", "ssdoContextView")
+                                    for f in (1, 2) if (WORKDIR / "frames" / f"ssdo_{f:04d}.exr").exists()]
+    result["blender_5"] = bpy.app.version >= (5, 0, 0)
 
 
 def scenario_main_thread_queue():

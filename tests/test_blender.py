@@ -246,7 +246,7 @@ def test_apply_on_render_lights_each_frame_once_with_its_own_layers(python, exte
     assert max(result["errors"]) < 1e-3, result["errors"]       # frame N's files hold frame N
     assert min(result["lagged"]) > 1e-2, result["lagged"]       # (a one-frame lag would show)
     assert result["pngs"] == ["ssdo_0001.png", "ssdo_0002.png", "ssdo_0003.png"]
-    # as the one-shot's; Blender 5 in -b cannot render it inside the job (frame_context.py)
+    # as the one-shot's; Blender 5 in -b renders none inside the job (handlers/frame_context.py)
     assert result["context_attributes"] == [None if result["blender_5"] else 25.0] * 3, result["context_attributes"]
     assert result["group_before"]["wired"] and result["group_after"] == result["group_before"]
     assert 0.95 < result["world_ratio"] < 1.5, result["world_ratio"]   # twice would be about 2
@@ -394,6 +394,15 @@ def test_a_static_camera_gives_identical_frames(python, extension_zip, tmp_path)
 
 
 @pytest.mark.skipif(os.environ.get("SSDO_EEVEE_TESTS", "1") == "0", reason="SSDO_EEVEE_TESTS=0")
+def test_an_eevee_animation_in_background_mode_lights_every_frame(python, extension_zip, tmp_path):
+    """`blender -b -a` of an Eevee scene with Apply on Render: Blender 5.3 segfaulted on frame 2
+    once a handler had rendered the world traced apart inside the job; the frames' renders now
+    wait for the job's end there (handlers/main_thread.py)."""
+    result = run_scenario(python, "eevee_animation", extension_zip, tmp_path)
+    assert result["files"] == ["ssdo_0001.exr", "ssdo_0001.png", "ssdo_0002.exr", "ssdo_0002.png"], result
+    assert result["context_attributes"] == [None if result["blender_5"] else 25.0] * 2, result
+
+
 def test_the_interfaces_timer_runs_handed_over_steps_in_order_one_per_tick(python, extension_zip, tmp_path):
     """Render handlers hand every change of Blender data to the main thread; the timer that runs
     them must keep their order, survive a failing step and stop when the queue is empty."""
@@ -412,6 +421,7 @@ def test_the_pass_file_is_uncompressed_and_holds_only_what_is_read(python, exten
     assert "Position" in written and "Norm" in written
     assert "GlossCol" in written or "Glossy Color" in written, written
     assert 0.01 < result["glossy_share"] < 0.3, result       # Principled's specular layer: a few per cent
+    assert result["glossy_share_without_caustics"] == 0.0, result      # Reflective Caustics off: as Cycles
     assert result["mask_pixels"] > 0
     assert result["user_passes_back"] is True
 
@@ -433,7 +443,7 @@ def test_eevee_renders_the_passes_and_cycles_the_worlds_light_beside_them(python
     # bright (5.7x on 5.3: Apply on Render that left it unchanged fails the ratio below)
     assert result["apply_restored"] and result["apply_pngs"] == ["ssdo_0001.exr", "ssdo_0001.png"], result
     # after the frame: Cycles traces the world apart and renders Auto Context's view around it
-    if result["apply_blender_5"]:      # in -b it cannot render another scene mid-job (frame_context.py)
+    if result["apply_blender_5"]:      # in -b: the world's trace once the job has ended, no context view
         assert result["apply_rendered"][1:] == ["SSDO World Light"] and result["apply_context"] is None, result
     else:
         assert result["apply_rendered"][1:] == ["SSDO World Light", "SSDO Context View"], result
