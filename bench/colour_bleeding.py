@@ -9,7 +9,8 @@ degrees of an axis), and each mean colour's saturation ((max - min) / sum of its
 printed beside SSDO's level against the reference's: a face opposite a green wall that comes out
 green where the truth is pale shows as a saturation above the reference's. Twice, from the same
 passes: the senders sending their diffuse light alone (as before) and with their glossy side
-(Diffuse Direct x Glossy Color, the default), whose white sheen the truth's bounce holds.
+(Diffuse Direct x Glossy Color, the default), whose white sheen the truth's bounce holds; both
+without a context view (Auto Context renders none in the Cornell box).
 bleeding_<scene>.png: the bounce as the image shows it (Indirect x Diffuse Color), diffuse senders,
 glossy senders, reference, at one exposure.
 """
@@ -39,7 +40,7 @@ def saturation(colour) -> float:
 
 
 def bounces(blender, name, config) -> dict:
-    """Render SSDO's passes and context view at the defaults, lit twice through the one recipe:
+    """Render SSDO's passes at the defaults, lit twice through the one recipe (no context view):
     {"diffuse senders": Indirect, "glossy senders": Indirect}, and the passes."""
     from ssdo_addon.lighting.recipe import NORMAL_RENDER, light_passes
 
@@ -49,12 +50,13 @@ def bounces(blender, name, config) -> dict:
     scene.ssdo.filtered_frame = False                  # the pass render's pixels, the reference's
     run = package.pipeline.run.SSDORun(scene, report=lambda level, message: None)
     run.run()
-    cached = package.pipeline.run.STATE.cache[run.key]       # the passes as rendered, and their context view
-    passes, context = cached.passes, cached.context
+    cached = package.pipeline.run.STATE.cache[run.key]       # the passes as rendered
+    passes = cached.passes
     settings = scene.ssdo.kernel_settings()
     out = {}
     for label, lit_passes in (("diffuse senders", replace(passes, glossy_color=None)), ("glossy senders", passes)):
-        out[label] = light_passes(lit_passes, cached.camera, settings, NORMAL_RENDER, context=context).indirect
+        # no context view for either: its senders' light already holds their glossy side
+        out[label] = light_passes(lit_passes, cached.camera, settings, NORMAL_RENDER).indirect
     return {"indirect": out, "passes": passes}
 
 
