@@ -210,14 +210,19 @@ def on_render_post(scene, *_):
         if world is None and not renders_after:
             light()          # NumPy alone on this thread; what changes Blender's data is handed over
         else:                # rendered once the render job has ended (at once in -b)
-            main_thread.call(functools.partial(_unless_cancelled, scene, label, light), after_render=True)
+            main_thread.call(functools.partial(_unless_cancelled, scene, label, light, frame_in), after_render=True)
 
 
-def _unless_cancelled(scene, label: str, step) -> None:
-    if scene.name_full in _cancelled:
+def _unless_cancelled(scene, label: str, step, frame_in) -> None:
+    """A frame's step once the job has ended: after Esc, a frame that needs no render of its own
+    (the world in its passes) is still lit, without the context view it was waiting for, as it
+    was lit during the job before; one whose world is traced apart is left (the cancel returns)."""
+    if scene.name_full not in _cancelled:
+        step()
+    elif frame_in.world is None:
+        _light_or_record(scene, label, functools.partial(_light_frame, scene, frame_in, context_allowed=False))
+    else:
         print(f"SSDO: frame {label}: not finished (the render was cancelled)", flush=True)
-        return
-    step()
 
 
 def _light_or_record(scene, label: str, light) -> None:
@@ -326,7 +331,7 @@ class _FrameIn:
     folder: str
 
 
-def _light_frame(scene, frame_in: _FrameIn):
+def _light_frame(scene, frame_in: _FrameIn, context_allowed: bool = True):
     """Light one view layer's view of a frame the user's render made and write its finished frame."""
     settings, frame = scene.ssdo, frame_in.frame
     passes = pass_render.without_glossy_unless_sent(scene, load_passes(frame_in.passes_path))
@@ -346,7 +351,7 @@ def _light_frame(scene, frame_in: _FrameIn):
                          film_transparent=scene.render.film_transparent)
     context, share, context_note = frame_context.context_view(
         scene, passes, frame_in.camera, kernel_settings, world=frame_in.world, layer_name=frame_in.layer_name,
-        frame=frame, folder=frame_in.folder)
+        frame=frame, folder=frame_in.folder) if context_allowed else (None, 0.0, "no context view: cancelled")
     lit = light_frame(passes, frame_in.camera, kernel_settings, NORMAL_RENDER, frame=source,
                       film_transparent=scene.render.film_transparent, context=context,
                       own_light_inseparable=scene.render.engine != "CYCLES", ao=settings.ao_layer, reuse=True)
