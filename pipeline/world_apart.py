@@ -74,10 +74,14 @@ def scene_apart(scene, world, frame: int, name: str = WORLD_SCENE):
     mode, where it can never render its own scene. Removed on leaving."""
     copied = scene.copy()
     copied.name = name
+    moved = frame != scene.frame_current
     try:
         if world is not None:
             copied.world = world
-        copied.frame_current = frame
+        if moved:      # a frame lit once the job has ended: its objects where they were at that frame
+            copied.frame_set(frame)
+        else:
+            copied.frame_current = frame
         if hasattr(copied, "compositing_node_group"):      # 5.x: the tree is shared, not copied
             copied.compositing_node_group = None
         elif copied.node_tree is not None:                 # 4.x: the copy's own; its nodes read the user's scene
@@ -85,6 +89,8 @@ def scene_apart(scene, world, frame: int, name: str = WORLD_SCENE):
         yield copied
     finally:
         bpy.data.scenes.remove(copied)
+        if moved:      # the objects it shares back where the scene's own frame has them
+            scene.frame_set(scene.frame_current)
 
 
 def traced_world_light(scene, world, view_layer_name: str, frame: int, samples: int, denoise: bool, folder: str):
